@@ -1,0 +1,150 @@
+//! Errors (bad input) and infeasibilities (a configuration that cannot be realised, which is a
+//! reported outcome, not a failure of the program).
+
+use serde::Serialize;
+
+/// Bad input: a description that cannot be turned into a model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A field has a value outside its domain.
+    #[error("field `{field}`: {reason}; fix: {fix}")]
+    InvalidField {
+        /// Dotted path of the field, e.g. `hand.fingers.0.links.1.length`.
+        field: String,
+        /// What is wrong with the value.
+        reason: String,
+        /// What would fix it.
+        fix: String,
+    },
+    /// A geometric construction failed (degenerate polygon, non-convex hull, ...).
+    #[error("geometry `{field}`: {reason}")]
+    Geometry {
+        /// Dotted path of the field that holds the geometry.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl Error {
+    /// Shorthand for [`Error::InvalidField`].
+    pub fn invalid(
+        field: impl Into<String>,
+        reason: impl Into<String>,
+        fix: impl Into<String>,
+    ) -> Self {
+        Error::InvalidField {
+            field: field.into(),
+            reason: reason.into(),
+            fix: fix.into(),
+        }
+    }
+
+    /// Shorthand for [`Error::Geometry`].
+    pub fn geometry(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::Geometry {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Why a grasp configuration cannot be realised. Reported as `feasible: false` with this reason.
+#[derive(Debug, Clone, PartialEq, Serialize, thiserror::Error)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum Infeasibility {
+    /// A contact point lies out of reach of its finger.
+    #[error(
+        "contact {finger} is out of reach: distance {distance_m:.4} m from the finger base, reach [{min_reach_m:.4}, {max_reach_m:.4}] m"
+    )]
+    Unreachable {
+        /// Finger index.
+        finger: usize,
+        /// Distance from the finger's first joint to the contact, m.
+        distance_m: f64,
+        /// Smallest reachable distance, m.
+        min_reach_m: f64,
+        /// Largest reachable distance, m.
+        max_reach_m: f64,
+    },
+    /// Numerical inverse kinematics did not reach the contact.
+    #[error("inverse kinematics of finger {finger} did not converge: residual {residual_m:.3e} m")]
+    IkNotConverged {
+        /// Finger index.
+        finger: usize,
+        /// Remaining distance between fingertip and contact, m.
+        residual_m: f64,
+    },
+    /// The contact point leaves the finger's plane of motion.
+    #[error("contact {finger} lies {offset_m:.3e} m off the plane of motion of its finger")]
+    OffPlane {
+        /// Finger index.
+        finger: usize,
+        /// Distance from the plane, m.
+        offset_m: f64,
+    },
+    /// A joint angle lies outside its limits.
+    #[error(
+        "finger {finger} joint {joint} at {angle_rad:.4} rad is outside its limits [{lower_rad:.4}, {upper_rad:.4}] rad"
+    )]
+    JointLimit {
+        /// Finger index.
+        finger: usize,
+        /// Joint index within the finger.
+        joint: usize,
+        /// Joint angle, rad.
+        angle_rad: f64,
+        /// Lower limit, rad.
+        lower_rad: f64,
+        /// Upper limit, rad.
+        upper_rad: f64,
+    },
+    /// The finger Jacobian is (near) singular.
+    #[error(
+        "finger {finger} is at a singular configuration: Jacobian sigma_min/sigma_max = {ratio:.3e}"
+    )]
+    SingularJacobian {
+        /// Finger index.
+        finger: usize,
+        /// Ratio of smallest to largest singular value of the (restricted) tip Jacobian.
+        ratio: f64,
+    },
+    /// The grasp matrix does not have full row rank (e.g. two point contacts in space).
+    #[error(
+        "the grasp matrix W has rank {rank}, not {expected}: the contacts cannot resist every object wrench (in space, use three or more point contacts)"
+    )]
+    RankDeficientGrasp {
+        /// Numerical rank of W.
+        rank: usize,
+        /// Required rank (3 planar, 6 spatial).
+        expected: usize,
+    },
+    /// The grasp is not force closure.
+    #[error("the grasp is not force closure: {reason}")]
+    NotForceClosure {
+        /// Why.
+        reason: String,
+    },
+    /// The whole-system inertia matrix of eq. (7) is singular.
+    #[error(
+        "the whole-system inertia matrix M_sys of eq. (7) is singular: reciprocal condition {rcond:.3e}"
+    )]
+    SingularSystem {
+        /// Smallest over largest singular value of M_sys.
+        rcond: f64,
+    },
+    /// The number of joints does not match the contact-force dimension (redundant or deficient fingers).
+    #[error(
+        "finger {finger} has {joints} joints but its contact force has {force_dim} components: the paper's model needs non-redundant fingers with a square Jacobian"
+    )]
+    NonSquareJacobian {
+        /// Finger index.
+        finger: usize,
+        /// Joints of the finger.
+        joints: usize,
+        /// Contact force components (2 planar, 3 spatial).
+        force_dim: usize,
+    },
+}

@@ -1,0 +1,1 @@
+//! Forward kinematics, fingertip Jacobian and its time derivative.
