@@ -1,1 +1,328 @@
-//! (in progress)
+//! One analysis of a grasp: from the model and an object pose to the accuracy measures of
+//! Section III, with every intermediate a user wants to see (joint angles, torques, contact forces,
+//! friction margins, force closure). An infeasible grasp is a result (`feasible: false` with the
+//! reasons), not an error.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde::Serialize;
+
+use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, white_noise_covariance};
+use crate::accuracy::linearization::{LinearModel, linearize};
+use crate::accuracy::output_controllability::{NConvention, OutputControllability, output_controllability};
+use crate::error::Infeasibility;
+use crate::grasp::force_closure::{ForceClosure, force_closure};
+use crate::grasp::friction::{ContactFrame, FrictionState};
+use crate::grasp::internal_forces::InternalForceBasis;
+use crate::space::{Dimension, Restriction};
+use crate::system::configuration::{GraspConfiguration, configure};
+use crate::system::equilibrium::{Equilibrium, equilibrium};
+use crate::system::whole_system::{WholeSystem, whole_system};
+use crate::system::{ObjectPose, StiffnessModel, SystemModel};
+
+/// Settings of an analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AnalysisOptions {
+    /// Weighting of the blocks of `N`.
+    pub convention: NConvention,
+    /// Which stiffness terms the linearisation keeps.
+    pub stiffness: StiffnessModel,
+    /// Disturbance variance per joint for the covariance prediction, N^2 m^2.
+    pub variance: f64,
+    /// Horizon of the prediction, s.
+    pub horizon_s: f64,
+    /// Period over which a white-noise draw is held, s.
+    pub sample_period_s: f64,
+}
+
+impl Default for AnalysisOptions {
+    fn default() -> Self {
+        AnalysisOptions {
+            convention: NConvention::PaperSi,
+            stiffness: StiffnessModel::Paper,
+            variance: 0.02,
+            horizon_s: 0.01,
+            sample_period_s: 1e-4,
+        }
+    }
+}
+
+/// A contact in a report.
+#[derive(Debug, Clone, Serialize)]
+pub struct ContactReport {
+    /// Position, hand frame, m.
+    pub position: Vec<f64>,
+    /// Outward surface normal, hand frame.
+    pub normal: Vec<f64>,
+    /// Friction coefficient.
+    pub mu: f64,
+    /// Force of the finger on the object at rest, hand frame, N.
+    pub force_n: Option<Vec<f64>>,
+    /// Friction state at rest (eq. (8)).
+    pub friction: Option<FrictionState>,
+}
+
+/// A predicted task-point scatter.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScatterPrediction {
+    /// Covariance of the task-point displacement (row-major d x d), m^2.
+    pub covariance_m2: Vec<Vec<f64>>,
+    /// Principal standard deviations, descending, m.
+    pub principal_std_m: Vec<f64>,
+    /// Major axis of the scatter, hand frame.
+    pub major_axis: Vec<f64>,
+    /// Angle between the major axis and the max singular vector (as lines), degrees.
+    pub major_axis_to_max_singular_vector_deg: Option<f64>,
+}
+
+/// The covariance predictions of the linear model.
+#[derive(Debug, Clone, Serialize)]
+pub struct Prediction {
+    /// Disturbance variance per joint, N^2 m^2.
+    pub variance: f64,
+    /// Horizon, s.
+    pub horizon_s: f64,
+    /// White-noise sample period, s.
+    pub sample_period_s: f64,
+    /// White noise drawn every sample period.
+    pub white_noise: ScatterPrediction,
+    /// One draw held over the horizon.
+    pub held: ScatterPrediction,
+}
+
+/// Everything one analysis reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct Analysis {
+    /// Whether the grasp can be realised: reachable, non-singular, force closure, inside the
+    /// friction cones.
+    pub feasible: bool,
+    /// Why not, in words.
+    pub reasons: Vec<String>,
+    /// The blocking infeasibility, structured, if the analysis had to stop early.
+    pub infeasibility: Option<Infeasibility>,
+    /// Planar or spatial.
+    pub dimension: Dimension,
+    /// Object pose: centre of mass, m, and rotation (planar: `[phi]` rad; spatial: row-major 3x3).
+    pub object_position: Vec<f64>,
+    /// Object orientation.
+    pub object_rotation: Vec<f64>,
+    /// Joint angles per finger, rad.
+    pub joint_angles: Option<Vec<Vec<f64>>>,
+    /// Joint torques per finger that hold the internal force at rest, N m.
+    pub joint_torques: Option<Vec<Vec<f64>>>,
+    /// The contacts.
+    pub contacts: Vec<ContactReport>,
+    /// Force closure of the contacts.
+    pub force_closure: ForceClosure,
+    /// Convention of the internal-force basis `E`.
+    pub internal_force_basis: Option<InternalForceBasis>,
+    /// Internal-force magnitudes `f_I0` in that basis, N.
+    pub internal_force: Option<Vec<f64>>,
+    /// The task point, hand frame, m.
+    pub task_point: Vec<f64>,
+    /// The task frame's precision axis, hand frame.
+    pub precision_axis: Vec<f64>,
+    /// Condition number `c` of eq. (13); `None` if `N` is rank deficient.
+    pub condition_number: Option<f64>,
+    /// Singular values of `N`, descending (units of the convention).
+    pub singular_values: Vec<f64>,
+    /// Left singular vector of the largest singular value, hand frame (unit).
+    pub max_singular_vector: Vec<f64>,
+    /// Left singular vector of the smallest singular value, hand frame (unit).
+    pub min_singular_vector: Vec<f64>,
+    /// Angle between the min singular vector and the precision axis, as lines, degrees.
+    pub min_vector_to_precision_axis_deg: Option<f64>,
+    /// Convention of `N`.
+    pub n_convention: NConvention,
+    /// Whether `K = 0` (then every convention gives the same `N`).
+    pub stiffness_is_zero: Option<bool>,
+    /// Stiffness model of the linearisation.
+    pub stiffness_model: StiffnessModel,
+    /// Covariance predictions of the linear model.
+    pub prediction: Option<Prediction>,
+}
+
+/// The intermediate results, for callers (simulation, planner, tests) that need the matrices.
+#[derive(Debug, Clone)]
+pub struct AnalysisData {
+    /// Fingers on the contacts.
+    pub config: GraspConfiguration,
+    /// Eq. (7) at rest.
+    pub system: WholeSystem,
+    /// The grasp at rest.
+    pub equilibrium: Equilibrium,
+    /// The linear model.
+    pub linear: LinearModel,
+    /// Eq. (12)-(13).
+    pub controllability: OutputControllability,
+}
+
+/// Components of a hand-frame vector to report: 2 in a planar analysis of the x-y plane, 3 otherwise.
+fn report_vec(r: &Restriction, v: &Vector3<f64>) -> Vec<f64> {
+    if r.dimension == Dimension::Planar && r.point_basis == Restriction::planar().point_basis {
+        vec![v.x, v.y]
+    } else {
+        vec![v.x, v.y, v.z]
+    }
+}
+
+/// Angle between two directions as lines (sign ignored), degrees.
+pub fn line_angle_deg(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    let c = (a.dot(b) / (a.norm() * b.norm())).abs().min(1.0);
+    c.acos().to_degrees()
+}
+
+/// The contact frames of `model` at `pose` (no inverse kinematics needed).
+pub fn contact_frames_at(model: &SystemModel, pose: &ObjectPose) -> Vec<ContactFrame> {
+    model
+        .contacts
+        .iter()
+        .map(|c| ContactFrame {
+            position: pose.transform_point(&c.surface.point),
+            normal: pose.rotation * c.surface.normal,
+            mu: c.mu,
+        })
+        .collect()
+}
+
+fn scatter(model: &SystemModel, cov: &DMatrix<f64>, max_vec: Option<&Vector3<f64>>) -> ScatterPrediction {
+    let (stds, axes) = principal_axes(cov);
+    let major = model.restriction.embed_point(&DVector::from_column_slice(axes.column(0).as_slice()));
+    ScatterPrediction {
+        covariance_m2: (0..cov.nrows()).map(|i| cov.row(i).iter().copied().collect()).collect(),
+        principal_std_m: stds,
+        major_axis: report_vec(&model.restriction, &major),
+        major_axis_to_max_singular_vector_deg: max_vec.map(|v| line_angle_deg(&major, v)),
+    }
+}
+
+/// Run the whole pipeline up to the accuracy measures; `Err` when a step cannot be done.
+pub fn analysis_data(
+    model: &SystemModel,
+    pose: &ObjectPose,
+    options: &AnalysisOptions,
+) -> Result<AnalysisData, Infeasibility> {
+    let config = configure(model, pose, None)?;
+    let zero = DVector::zeros(model.restriction.twist_dim());
+    let system = whole_system(model, &config, &zero);
+    let eq = equilibrium(model, &config, &system);
+    let linear = linearize(model, &config, &system, &eq, options.stiffness)?;
+    let controllability = output_controllability(&linear, options.convention);
+    Ok(AnalysisData { config, system, equilibrium: eq, linear, controllability })
+}
+
+/// Analyse the grasp of `model` with the object at `pose`.
+pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions) -> Analysis {
+    let r = &model.restriction;
+    let frames = contact_frames_at(model, pose);
+    let fc = force_closure(&frames, &pose.position, r);
+    let task_point = pose.transform_point(&model.task.point);
+    let precision_axis: Vector3<f64> = (pose.rotation * model.task.rotation).column(model.task.precision_axis).into();
+    let mut reasons = Vec::new();
+    if !fc.force_closure {
+        reasons.push(format!("not force closure: {}", fc.reason.clone().unwrap_or_default()));
+    }
+    let rot = match r.dimension {
+        Dimension::Planar => vec![pose.rotation[(1, 0)].atan2(pose.rotation[(0, 0)])],
+        Dimension::Spatial => pose.rotation.transpose().as_slice().to_vec(),
+    };
+    let mut out = Analysis {
+        feasible: false,
+        reasons: Vec::new(),
+        infeasibility: None,
+        dimension: r.dimension,
+        object_position: report_vec(r, &pose.position),
+        object_rotation: rot,
+        joint_angles: None,
+        joint_torques: None,
+        contacts: frames
+            .iter()
+            .map(|c| ContactReport {
+                position: report_vec(r, &c.position),
+                normal: report_vec(r, &c.normal),
+                mu: c.mu,
+                force_n: None,
+                friction: None,
+            })
+            .collect(),
+        force_closure: fc,
+        internal_force_basis: None,
+        internal_force: None,
+        task_point: report_vec(r, &task_point),
+        precision_axis: report_vec(r, &precision_axis),
+        condition_number: None,
+        singular_values: Vec::new(),
+        max_singular_vector: Vec::new(),
+        min_singular_vector: Vec::new(),
+        min_vector_to_precision_axis_deg: None,
+        n_convention: options.convention,
+        stiffness_is_zero: None,
+        stiffness_model: options.stiffness,
+        prediction: None,
+    };
+    let data = match analysis_data(model, pose, options) {
+        Ok(d) => d,
+        Err(e) => {
+            reasons.push(e.to_string());
+            out.infeasibility = Some(e);
+            out.reasons = reasons;
+            return out;
+        }
+    };
+    let eq = &data.equilibrium;
+    let per_finger = |v: &DVector<f64>| -> Vec<Vec<f64>> {
+        let mut off = 0;
+        model
+            .hand
+            .fingers
+            .iter()
+            .map(|f| {
+                let s = v.rows(off, f.dof()).iter().copied().collect();
+                off += f.dof();
+                s
+            })
+            .collect()
+    };
+    out.joint_angles = Some(data.config.finger_angles.clone());
+    out.joint_torques = Some(per_finger(&eq.joint_torques));
+    for (k, c) in out.contacts.iter_mut().enumerate() {
+        c.force_n = Some(report_vec(r, &eq.contact_forces[k]));
+        c.friction = Some(eq.friction[k]);
+    }
+    for (k, f) in eq.friction.iter().enumerate() {
+        if !f.inside {
+            reasons.push(format!(
+                "contact {k} slips at rest: its force lies outside the friction cone by {:.3} N",
+                -f.margin_n
+            ));
+        }
+    }
+    out.internal_force_basis = Some(data.config.internal.kind);
+    out.internal_force = Some(eq.internal_force.iter().copied().collect());
+    let oc = &data.controllability;
+    let vecs: Vec<Vector3<f64>> = (0..oc.left_singular_vectors.ncols())
+        .map(|k| r.embed_point(&oc.left_singular_vectors.column(k).into_owned()))
+        .collect();
+    out.condition_number = oc.condition_number;
+    if oc.condition_number.is_none() {
+        reasons.push("N is rank deficient: the task point is not output controllable".into());
+    }
+    out.singular_values = oc.singular_values.clone();
+    out.stiffness_is_zero = Some(oc.stiffness_is_zero);
+    if let (Some(vmax), Some(vmin)) = (vecs.first(), vecs.last()) {
+        out.max_singular_vector = report_vec(r, vmax);
+        out.min_singular_vector = report_vec(r, vmin);
+        out.min_vector_to_precision_axis_deg = Some(line_angle_deg(vmin, &precision_axis));
+    }
+    let white = white_noise_covariance(&data.linear, options.variance, options.sample_period_s, options.horizon_s);
+    let held = held_disturbance_covariance(&data.linear, options.variance, options.horizon_s);
+    out.prediction = Some(Prediction {
+        variance: options.variance,
+        horizon_s: options.horizon_s,
+        sample_period_s: options.sample_period_s,
+        white_noise: scatter(model, &white, vecs.first()),
+        held: scatter(model, &held, vecs.first()),
+    });
+    out.feasible = reasons.is_empty();
+    out.reasons = reasons;
+    out
+}

@@ -29,24 +29,13 @@ pub enum Error {
 
 impl Error {
     /// Shorthand for [`Error::InvalidField`].
-    pub fn invalid(
-        field: impl Into<String>,
-        reason: impl Into<String>,
-        fix: impl Into<String>,
-    ) -> Self {
-        Error::InvalidField {
-            field: field.into(),
-            reason: reason.into(),
-            fix: fix.into(),
-        }
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>, fix: impl Into<String>) -> Self {
+        Error::InvalidField { field: field.into(), reason: reason.into(), fix: fix.into() }
     }
 
     /// Shorthand for [`Error::Geometry`].
     pub fn geometry(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Error::Geometry {
-            field: field.into(),
-            reason: reason.into(),
-        }
+        Error::Geometry { field: field.into(), reason: reason.into() }
     }
 }
 
@@ -102,9 +91,7 @@ pub enum Infeasibility {
         upper_rad: f64,
     },
     /// The finger Jacobian is (near) singular.
-    #[error(
-        "finger {finger} is at a singular configuration: Jacobian sigma_min/sigma_max = {ratio:.3e}"
-    )]
+    #[error("finger {finger} is at a singular configuration: Jacobian sigma_min/sigma_max = {ratio:.3e}")]
     SingularJacobian {
         /// Finger index.
         finger: usize,
@@ -128,9 +115,7 @@ pub enum Infeasibility {
         reason: String,
     },
     /// The whole-system inertia matrix of eq. (7) is singular.
-    #[error(
-        "the whole-system inertia matrix M_sys of eq. (7) is singular: reciprocal condition {rcond:.3e}"
-    )]
+    #[error("the whole-system inertia matrix M_sys of eq. (7) is singular: reciprocal condition {rcond:.3e}")]
     SingularSystem {
         /// Smallest over largest singular value of M_sys.
         rcond: f64,

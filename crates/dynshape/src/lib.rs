@@ -27,5 +27,7 @@ pub mod rotation;
 pub mod scenario;
 pub mod space;
 pub mod system;
+#[cfg(test)]
+pub(crate) mod testing;
 
 pub use error::{Error, Infeasibility};

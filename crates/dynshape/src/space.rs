@@ -58,9 +58,7 @@ impl Restriction {
         Restriction {
             dimension: Dimension::Spatial,
             point_basis: Matrix3xX::from_column_slice(Matrix3::<f64>::identity().as_slice()),
-            twist_basis: Matrix6xX::from_column_slice(
-                nalgebra::Matrix6::<f64>::identity().as_slice(),
-            ),
+            twist_basis: Matrix6xX::from_column_slice(nalgebra::Matrix6::<f64>::identity().as_slice()),
         }
     }
 
@@ -80,11 +78,7 @@ impl Restriction {
         twist_basis.fixed_view_mut::<3, 1>(0, 0).copy_from(&e1);
         twist_basis.fixed_view_mut::<3, 1>(0, 1).copy_from(&e2);
         twist_basis.fixed_view_mut::<3, 1>(3, 2).copy_from(&n);
-        Restriction {
-            dimension: Dimension::Planar,
-            point_basis,
-            twist_basis,
-        }
+        Restriction { dimension: Dimension::Planar, point_basis, twist_basis }
     }
 
     /// Components of a point/force: 2 or 3.
@@ -110,8 +104,7 @@ impl Restriction {
         let d = self.point_dim();
         let mut s = DMatrix::zeros(3 * n, d * n);
         for i in 0..n {
-            s.view_mut((3 * i, d * i), (3, d))
-                .copy_from(&self.point_basis);
+            s.view_mut((3 * i, d * i), (3, d)).copy_from(&self.point_basis);
         }
         s
     }

@@ -1,1 +1,7 @@
-//! (in progress)
+//! Task accuracy against joint-torque disturbances (Section III): the linearised model of
+//! eqs. (9)-(11), the output controllability matrix of eq. (12) with its singular values, vectors
+//! and condition number (13), and the task point's covariance predicted by the linear model.
+
+pub mod covariance;
+pub mod linearization;
+pub mod output_controllability;

@@ -22,9 +22,7 @@ pub fn spatial_grasp_matrix(rho: &[Vector3<f64>]) -> DMatrix<f64> {
 /// basis and `S` the block-diagonal point basis. In the x-y plane its block `i` is the paper's
 /// `[1 0; 0 1; -rho_iy rho_ix]`.
 pub fn grasp_matrix(rho: &[Vector3<f64>], restriction: &Restriction) -> DMatrix<f64> {
-    restriction.twist_matrix().transpose()
-        * spatial_grasp_matrix(rho)
-        * restriction.contact_basis(rho.len())
+    restriction.twist_matrix().transpose() * spatial_grasp_matrix(rho) * restriction.contact_basis(rho.len())
 }
 
 /// The right pseudo-inverse `W+ = W^T (W W^T)^-1` of eq. (5), or `None` when `W` lacks full row
@@ -55,10 +53,7 @@ mod tests {
 
     #[test]
     fn planar_block_is_the_papers() {
-        let rho = [
-            Vector3::new(0.03, -0.01, 0.0),
-            Vector3::new(-0.02, 0.025, 0.0),
-        ];
+        let rho = [Vector3::new(0.03, -0.01, 0.0), Vector3::new(-0.02, 0.025, 0.0)];
         let w = grasp_matrix(&rho, &Restriction::planar());
         assert_eq!(w.shape(), (3, 4));
         for (i, r) in rho.iter().enumerate() {
@@ -69,11 +64,8 @@ mod tests {
 
     #[test]
     fn pseudo_inverse_is_a_right_inverse() {
-        let rho = [
-            Vector3::new(0.03, -0.01, 0.005),
-            Vector3::new(-0.02, 0.025, -0.01),
-            Vector3::new(0.001, 0.02, 0.03),
-        ];
+        let rho =
+            [Vector3::new(0.03, -0.01, 0.005), Vector3::new(-0.02, 0.025, -0.01), Vector3::new(0.001, 0.02, 0.03)];
         let w = grasp_matrix(&rho, &Restriction::spatial());
         let wp = grasp_pseudo_inverse(&w).unwrap();
         assert!((&w * &wp - DMatrix::identity(6, 6)).norm() < 1e-12);
@@ -81,10 +73,7 @@ mod tests {
 
     #[test]
     fn two_contacts_in_space_are_rank_five() {
-        let rho = [
-            Vector3::new(0.03, -0.01, 0.005),
-            Vector3::new(-0.02, 0.025, -0.01),
-        ];
+        let rho = [Vector3::new(0.03, -0.01, 0.005), Vector3::new(-0.02, 0.025, -0.01)];
         let w = grasp_matrix(&rho, &Restriction::spatial());
         assert_eq!(grasp_rank(&w), 5);
         assert!(grasp_pseudo_inverse(&w).is_none());
@@ -92,10 +81,7 @@ mod tests {
 
     #[test]
     fn tilted_plane_matches_planar() {
-        let rho = [
-            Vector3::new(0.03, -0.01, 0.0),
-            Vector3::new(-0.02, 0.025, 0.0),
-        ];
+        let rho = [Vector3::new(0.03, -0.01, 0.0), Vector3::new(-0.02, 0.025, 0.0)];
         let r = from_rpy(&Vector3::new(0.7, -0.3, 1.9));
         let rho_rot: Vec<_> = rho.iter().map(|p| r * p).collect();
         let w0 = grasp_matrix(&rho, &Restriction::planar());

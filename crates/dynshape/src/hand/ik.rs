@@ -1,1 +1,550 @@
 //! Inverse kinematics of a finger onto its contact point.
+//!
+//! A 2-joint finger with parallel axes (perpendicular to its links) moves in a plane and has the
+//! closed-form two-link solution; its two postures are told apart by [`FingerModel::elbow`], the
+//! sign of the last joint angle. Any other finger (the 3-joint spatial finger: abduction, then two
+//! parallel flexion joints) is solved numerically by Levenberg-Marquardt on the fingertip
+//! position, with the last joint kept on the elbow branch. Targets are in the hand frame (m);
+//! angles are returned wrapped to `(-pi, pi]`.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+
+use crate::error::Infeasibility;
+use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
+use crate::hand::{ElbowBranch, FingerModel};
+
+use std::f64::consts::PI;
+
+/// Distance a target may lie off a planar finger's plane of motion, m.
+pub const OFF_PLANE_TOLERANCE_M: f64 = 1e-9;
+/// Residual at which the numeric solver stops, m.
+pub const IK_TARGET_RESIDUAL_M: f64 = 1e-12;
+/// Largest residual the numeric solver still accepts as a solution, m.
+pub const IK_ACCEPT_RESIDUAL_M: f64 = 1e-9;
+/// Axes count as parallel (or as perpendicular to a link) within this sine/cosine.
+const AXIS_TOLERANCE: f64 = 1e-12;
+/// Slack on the reach bounds for targets exactly at full stretch or full fold, m.
+const REACH_SLACK_M: f64 = 1e-12;
+/// Levenberg-Marquardt iterations per seed.
+const MAX_ITERATIONS: usize = 200;
+
+/// Joint angles that put the fingertip on a target.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IkSolution {
+    /// Joint angles, rad, dim dof, each in `(-pi, pi]`.
+    pub q: Vec<f64>,
+    /// Distance between the fingertip at `q` and the target, m.
+    pub residual_m: f64,
+}
+
+/// `a` wrapped to `(-pi, pi]`.
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = a.rem_euclid(2.0 * PI);
+    if w > PI { w - 2.0 * PI } else { w }
+}
+
+/// Joint angles (rad) that put the fingertip of `finger` (index `finger_index`, for reports) on
+/// `target` (m, hand frame), on the finger's elbow branch.
+///
+/// Planar 2-joint fingers use the closed form and ignore `seed`; others start Levenberg-Marquardt
+/// from `seed` (rad, dim dof) or, without one, from a few fixed seeds on the elbow branch.
+///
+/// # Errors
+/// [`Infeasibility::OffPlane`] for a planar finger's target more than
+/// [`OFF_PLANE_TOLERANCE_M`] off its plane; [`Infeasibility::Unreachable`] when the target is out
+/// of reach; [`Infeasibility::IkNotConverged`] when the numeric solver ends with a residual above
+/// [`IK_ACCEPT_RESIDUAL_M`].
+pub fn inverse_kinematics(
+    finger: &FingerModel,
+    finger_index: usize,
+    target: &Vector3<f64>,
+    seed: Option<&[f64]>,
+) -> Result<IkSolution, Infeasibility> {
+    match planar_normal(finger) {
+        Some((normal, sign)) => planar_ik(finger, finger_index, target, &normal, sign),
+        None => numeric_ik(finger, finger_index, target, seed),
+    }
+}
+
+/// For a 2-joint finger whose axes are parallel and perpendicular to the links: the unit normal
+/// of its plane of motion (the first axis, hand frame) and `+1` or `-1` for whether the second
+/// axis points the same way.
+fn planar_normal(finger: &FingerModel) -> Option<(Vector3<f64>, f64)> {
+    let [l0, l1] = finger.links.as_slice() else {
+        return None;
+    };
+    let (a0n, a1n) = (l0.joint_axis.norm(), l1.joint_axis.norm());
+    if a0n == 0.0 || a1n == 0.0 {
+        return None;
+    }
+    let (a0, a1) = (l0.joint_axis / a0n, l1.joint_axis / a1n);
+    // Both axes are given in frames that differ by a rotation about the first axis, so parallel
+    // components mean parallel axes at every configuration.
+    let parallel = a0.cross(&a1).norm() <= AXIS_TOLERANCE;
+    let perpendicular = a0.x.abs() <= AXIS_TOLERANCE;
+    (parallel && perpendicular).then(|| (finger.base_rotation * a0, a0.dot(&a1).signum()))
+}
+
+/// Closed-form two-link solution in the plane through the first joint with normal `normal`.
+fn planar_ik(
+    finger: &FingerModel,
+    finger_index: usize,
+    target: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    sign: f64,
+) -> Result<IkSolution, Infeasibility> {
+    let (l0, l1) = (finger.links[0].length, finger.links[1].length);
+    let d = target - finger.base_position;
+    let offset = normal.dot(&d);
+    if offset.abs() > OFF_PLANE_TOLERANCE_M {
+        return Err(Infeasibility::OffPlane { finger: finger_index, offset_m: offset.abs() });
+    }
+    // In-plane frame: u is link 0's x axis at q0 = 0, w = normal x u, so that a joint angle is
+    // a rotation from u towards w.
+    let u = finger.base_rotation * Vector3::x();
+    let w = normal.cross(&u);
+    let (x, y) = (u.dot(&d), w.dot(&d));
+    let r = x.hypot(y);
+    let (min_reach, max_reach) = ((l0 - l1).abs(), l0 + l1);
+    if r > max_reach + REACH_SLACK_M || r < min_reach - REACH_SLACK_M {
+        return Err(Infeasibility::Unreachable {
+            finger: finger_index,
+            distance_m: r,
+            min_reach_m: min_reach,
+            max_reach_m: max_reach,
+        });
+    }
+    let cos_rel = ((r * r - l0 * l0 - l1 * l1) / (2.0 * l0 * l1)).clamp(-1.0, 1.0);
+    // The angle between the links, measured about the normal; joint 1 turns about sign * normal.
+    let q1 = match finger.elbow {
+        ElbowBranch::Positive => cos_rel.acos(),
+        ElbowBranch::Negative => -cos_rel.acos(),
+    };
+    let rel = sign * q1;
+    let q0 = y.atan2(x) - (l1 * rel.sin()).atan2(l0 + l1 * rel.cos());
+    let q = vec![wrap_angle(q0), wrap_angle(q1)];
+    let residual_m = (forward_kinematics(finger, &q).tip - target).norm();
+    Ok(IkSolution { q, residual_m })
+}
+
+/// Keeps the last joint on the elbow branch and every angle in `(-pi, pi]`.
+fn project(q: &mut [f64], elbow: ElbowBranch) {
+    for a in q.iter_mut() {
+        *a = wrap_angle(*a);
+    }
+    if let Some(last) = q.last_mut() {
+        *last = match elbow {
+            ElbowBranch::Positive => last.clamp(0.0, PI),
+            ElbowBranch::Negative => last.clamp(-PI, 0.0),
+        };
+    }
+}
+
+/// Fixed seeds on the elbow branch: the joint-limit midpoints, then a few spread postures.
+fn default_seeds(finger: &FingerModel) -> Vec<Vec<f64>> {
+    let n = finger.dof();
+    let bend = match finger.elbow {
+        ElbowBranch::Positive => 1.0,
+        ElbowBranch::Negative => -1.0,
+    };
+    let mid: Vec<f64> = finger
+        .links
+        .iter()
+        .map(|l| {
+            let m = 0.5 * (l.limits.0 + l.limits.1);
+            if m.is_finite() { m } else { 0.0 }
+        })
+        .collect();
+    let mut seeds = Vec::new();
+    for (offset, last) in [(0.0, 0.8), (0.0, 2.0), (1.5, 0.8), (-1.5, 0.8), (3.0, 0.8)] {
+        let mut s: Vec<f64> = mid.iter().map(|m| m + offset).collect();
+        if let Some(l) = s.last_mut() {
+            *l = bend * last;
+        }
+        if n > 0 {
+            project(&mut s, finger.elbow);
+            seeds.push(s);
+        }
+    }
+    seeds
+}
+
+/// Levenberg-Marquardt from one seed: returns the best configuration found and its residual.
+fn levenberg_marquardt(finger: &FingerModel, target: &Vector3<f64>, seed: &[f64]) -> IkSolution {
+    let n = finger.dof();
+    let mut q: Vec<f64> = (0..n).map(|j| seed.get(j).copied().unwrap_or(0.0)).collect();
+    project(&mut q, finger.elbow);
+    let mut kin = forward_kinematics(finger, &q);
+    let mut err = target - kin.tip;
+    // Damping in m^2 (the units of J J^T), started at a fraction of the link lengths squared.
+    let scale: f64 = finger.links.iter().map(|l| l.length * l.length).sum();
+    let mut lambda = 1e-3 * scale.max(f64::MIN_POSITIVE);
+    for _ in 0..MAX_ITERATIONS {
+        if err.norm() <= IK_TARGET_RESIDUAL_M {
+            break;
+        }
+        let jac = tip_jacobian(finger, &kin);
+        let jjt = &jac * jac.transpose();
+        let mut improved = false;
+        for _ in 0..30 {
+            let damped = jjt + nalgebra::Matrix3::identity() * lambda;
+            let Some(chol) = damped.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let step = jac.transpose() * chol.solve(&err);
+            let mut candidate: Vec<f64> = q.iter().zip(step.iter()).map(|(a, s)| a + s).collect();
+            project(&mut candidate, finger.elbow);
+            let cand_kin = forward_kinematics(finger, &candidate);
+            let cand_err = target - cand_kin.tip;
+            if cand_err.norm() < err.norm() {
+                q = candidate;
+                kin = cand_kin;
+                err = cand_err;
+                lambda = (lambda * 0.1).max(1e-12 * scale);
+                improved = true;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    IkSolution { q, residual_m: err.norm() }
+}
+
+/// Numeric inverse kinematics: Levenberg-Marquardt from `seed` or from the default seeds, keeping
+/// the best result.
+fn numeric_ik(
+    finger: &FingerModel,
+    finger_index: usize,
+    target: &Vector3<f64>,
+    seed: Option<&[f64]>,
+) -> Result<IkSolution, Infeasibility> {
+    let distance = (target - finger.base_position).norm();
+    let lengths = finger.links.iter().map(|l| l.length.abs());
+    let max_reach: f64 = lengths.clone().sum();
+    let longest = lengths.fold(0.0, f64::max);
+    // A necessary bound for any chain: the longest link cannot be folded back further than the
+    // others reach.
+    let min_reach = (2.0 * longest - max_reach).max(0.0);
+    if distance > max_reach + REACH_SLACK_M {
+        return Err(Infeasibility::Unreachable {
+            finger: finger_index,
+            distance_m: distance,
+            min_reach_m: min_reach,
+            max_reach_m: max_reach,
+        });
+    }
+    let seeds = match seed {
+        Some(s) => vec![s.to_vec()],
+        None => default_seeds(finger),
+    };
+    let mut best: Option<IkSolution> = None;
+    for s in &seeds {
+        let sol = levenberg_marquardt(finger, target, s);
+        let better = best.as_ref().is_none_or(|b| sol.residual_m < b.residual_m);
+        if better {
+            best = Some(sol);
+        }
+        if best.as_ref().is_some_and(|b| b.residual_m <= IK_TARGET_RESIDUAL_M) {
+            break;
+        }
+    }
+    match best {
+        Some(sol) if sol.residual_m <= IK_ACCEPT_RESIDUAL_M => Ok(sol),
+        Some(sol) => Err(Infeasibility::IkNotConverged { finger: finger_index, residual_m: sol.residual_m }),
+        None => Err(Infeasibility::IkNotConverged { finger: finger_index, residual_m: distance }),
+    }
+}
+
+/// Checks every joint angle `q` (rad, dim dof) against its limits.
+///
+/// # Errors
+/// [`Infeasibility::JointLimit`] for the first joint outside `[lower, upper]` (NaN angles too).
+pub fn check_joint_limits(finger: &FingerModel, finger_index: usize, q: &[f64]) -> Result<(), Infeasibility> {
+    for (joint, (link, &angle)) in finger.links.iter().zip(q).enumerate() {
+        let (lower, upper) = link.limits;
+        if !(lower..=upper).contains(&angle) {
+            return Err(Infeasibility::JointLimit {
+                finger: finger_index,
+                joint,
+                angle_rad: angle,
+                lower_rad: lower,
+                upper_rad: upper,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `sigma_min / sigma_max` of the fingertip Jacobian at `q` (rad): 1 is isotropic, 0 singular.
+/// For a planar finger the 3 x 2 Jacobian has two singular values, both in the plane.
+pub fn jacobian_conditioning(finger: &FingerModel, q: &[f64]) -> f64 {
+    let jac = tip_jacobian(finger, &forward_kinematics(finger, q));
+    let jac = DMatrix::from_iterator(3, jac.ncols(), jac.iter().copied());
+    let sv: DVector<f64> = jac.singular_values();
+    let max = sv.max();
+    if sv.is_empty() || max <= 0.0 { 0.0 } else { sv.min() / max }
+}
+
+/// Checks that the fingertip Jacobian at `q` (rad) is well conditioned.
+///
+/// # Errors
+/// [`Infeasibility::SingularJacobian`] when [`jacobian_conditioning`] is below `min_ratio`.
+pub fn check_conditioning(
+    finger: &FingerModel,
+    finger_index: usize,
+    q: &[f64],
+    min_ratio: f64,
+) -> Result<(), Infeasibility> {
+    let ratio = jacobian_conditioning(finger, q);
+    if ratio < min_ratio || ratio.is_nan() {
+        Err(Infeasibility::SingularJacobian { finger: finger_index, ratio })
+    } else {
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rotation::{axis_angle, from_rpy};
+    use crate::testing::{random_configuration, random_planar_finger, random_rotation, random_spatial_finger};
+    use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+
+    fn angle_distance(a: f64, b: f64) -> f64 {
+        wrap_angle(a - b).abs()
+    }
+
+    fn assert_angles(q: &[f64], expected: &[f64], tol: f64) {
+        for (a, b) in q.iter().zip(expected) {
+            assert!(angle_distance(*a, *b) < tol, "{q:?} vs {expected:?}");
+            assert!(*a > -PI && *a <= PI);
+        }
+    }
+
+    fn with_elbow(finger: &FingerModel, elbow: ElbowBranch) -> FingerModel {
+        FingerModel { elbow, ..finger.clone() }
+    }
+
+    fn planar_variants(rng: &mut ChaCha8Rng) -> Vec<FingerModel> {
+        let base = random_planar_finger(rng);
+        // The same finger in a tilted plane, and with other (still parallel) axis choices.
+        let tilted = FingerModel { base_rotation: random_rotation(rng), ..base.clone() };
+        let mut flipped = tilted.clone();
+        flipped.links[1].joint_axis = -Vector3::z();
+        let mut about_y = tilted.clone();
+        about_y.links[0].joint_axis = Vector3::y();
+        about_y.links[1].joint_axis = Vector3::y();
+        let mut oblique = tilted.clone();
+        let a = Vector3::new(0.0, 0.6, -0.8);
+        oblique.links[0].joint_axis = a;
+        oblique.links[1].joint_axis = a;
+        vec![base, tilted, flipped, about_y, oblique]
+    }
+
+    #[test]
+    fn wrap_angle_is_half_open() {
+        assert_eq!(wrap_angle(PI), PI);
+        assert_eq!(wrap_angle(-PI), PI);
+        assert!((wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-15);
+        assert!((wrap_angle(0.3) - 0.3).abs() < 1e-16);
+    }
+
+    #[test]
+    fn planar_ik_inverts_fk_on_both_branches() {
+        for seed in 0..10 {
+            let mut rng = ChaCha8Rng::seed_from_u64(300 + seed);
+            for finger in planar_variants(&mut rng) {
+                assert!(planar_normal(&finger).is_some());
+                for elbow in [ElbowBranch::Positive, ElbowBranch::Negative] {
+                    let f = with_elbow(&finger, elbow);
+                    let q = random_configuration(&mut rng, &f);
+                    let target = forward_kinematics(&f, &q).tip;
+                    let sol = inverse_kinematics(&f, 0, &target, None).expect("reachable");
+                    assert_angles(&sol.q, &q, 1e-9);
+                    let tip = forward_kinematics(&f, &sol.q).tip;
+                    assert!((tip - target).norm() < 1e-14, "seed {seed}");
+                    assert!(sol.residual_m < 1e-14);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn planar_ik_hits_random_targets_in_the_plane() {
+        for seed in 0..10 {
+            let mut rng = ChaCha8Rng::seed_from_u64(400 + seed);
+            for finger in planar_variants(&mut rng) {
+                let (l0, l1) = (finger.links[0].length, finger.links[1].length);
+                let (normal, _) = planar_normal(&finger).expect("planar");
+                let u = finger.base_rotation * Vector3::x();
+                let r = rng.random_range((l0 - l1).abs() + 1e-4..l0 + l1 - 1e-4);
+                let phi = rng.random_range(-PI..PI);
+                let target = finger.base_position + axis_angle(&normal, phi) * u * r;
+                for elbow in [ElbowBranch::Positive, ElbowBranch::Negative] {
+                    let f = with_elbow(&finger, elbow);
+                    let sol = inverse_kinematics(&f, 0, &target, None).expect("reachable");
+                    let tip = forward_kinematics(&f, &sol.q).tip;
+                    assert!((tip - target).norm() < 1e-14);
+                    match elbow {
+                        ElbowBranch::Positive => assert!(sol.q[1] >= 0.0),
+                        ElbowBranch::Negative => assert!(sol.q[1] <= 0.0),
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn planar_ik_reports_unreachable_and_off_plane() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for finger in planar_variants(&mut rng) {
+            let (l0, l1) = (finger.links[0].length, finger.links[1].length);
+            let (normal, _) = planar_normal(&finger).expect("planar");
+            let u = finger.base_rotation * Vector3::x();
+            let far = finger.base_position + u * (l0 + l1 + 1e-6);
+            match inverse_kinematics(&finger, 2, &far, None) {
+                Err(Infeasibility::Unreachable { finger: 2, distance_m, min_reach_m, max_reach_m }) => {
+                    assert!((distance_m - (l0 + l1 + 1e-6)).abs() < 1e-12);
+                    assert!((min_reach_m - (l0 - l1).abs()).abs() < 1e-15);
+                    assert!((max_reach_m - (l0 + l1)).abs() < 1e-15);
+                }
+                other => panic!("expected Unreachable, got {other:?}"),
+            }
+            let near = finger.base_position + u * 0.5 * ((l0 - l1).abs());
+            assert!(matches!(inverse_kinematics(&finger, 2, &near, None), Err(Infeasibility::Unreachable { .. })));
+            let reachable = finger.base_position + u * 0.5 * (l0 + l1 + (l0 - l1).abs());
+            let off = reachable + normal * 1e-6;
+            match inverse_kinematics(&finger, 1, &off, None) {
+                Err(Infeasibility::OffPlane { finger: 1, offset_m }) => assert!((offset_m - 1e-6).abs() < 1e-12),
+                other => panic!("expected OffPlane, got {other:?}"),
+            }
+            // Within the tolerance the target is accepted.
+            assert!(inverse_kinematics(&finger, 1, &(reachable + normal * 1e-10), None).is_ok());
+        }
+    }
+
+    #[test]
+    fn planar_ik_at_full_stretch() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let finger = random_planar_finger(&mut rng);
+        let target = forward_kinematics(&finger, &[0.4, 0.0]).tip;
+        let sol = inverse_kinematics(&finger, 0, &target, None).expect("reachable");
+        assert!((forward_kinematics(&finger, &sol.q).tip - target).norm() < 1e-9);
+    }
+
+    #[test]
+    fn numeric_ik_agrees_with_closed_form_on_planar_fingers() {
+        for seed in 0..6 {
+            let mut rng = ChaCha8Rng::seed_from_u64(500 + seed);
+            for finger in planar_variants(&mut rng) {
+                let q = random_configuration(&mut rng, &finger);
+                let target = forward_kinematics(&finger, &q).tip;
+                let sol = numeric_ik(&finger, 0, &target, None).expect("converges");
+                assert!(sol.residual_m <= IK_TARGET_RESIDUAL_M);
+                // Two links have only the two elbow postures, and the branch is enforced.
+                assert_angles(&sol.q, &q, 1e-8);
+            }
+        }
+    }
+
+    #[test]
+    fn spatial_ik_inverts_fk_on_both_branches() {
+        for seed in 0..10 {
+            let mut rng = ChaCha8Rng::seed_from_u64(600 + seed);
+            let finger = random_spatial_finger(&mut rng);
+            for elbow in [ElbowBranch::Positive, ElbowBranch::Negative] {
+                let f = with_elbow(&finger, elbow);
+                let q = random_configuration(&mut rng, &f);
+                let target = forward_kinematics(&f, &q).tip;
+                // Abduction by q0 + pi with flexion mirrored reaches the same point, so the
+                // angles are only unique near a seed.
+                let seed_q: Vec<f64> = q.iter().map(|a| a + rng.random_range(-0.1..0.1)).collect();
+                let sol = inverse_kinematics(&f, 0, &target, Some(&seed_q)).expect("converges");
+                assert!(sol.residual_m <= IK_TARGET_RESIDUAL_M, "seed {seed}");
+                assert_angles(&sol.q, &q, 1e-8);
+                let tip = forward_kinematics(&f, &sol.q).tip;
+                assert!((tip - target).norm() <= IK_TARGET_RESIDUAL_M);
+            }
+        }
+    }
+
+    #[test]
+    fn spatial_ik_from_default_seeds_hits_target_on_branch() {
+        for seed in 0..20 {
+            let mut rng = ChaCha8Rng::seed_from_u64(700 + seed);
+            let finger = random_spatial_finger(&mut rng);
+            for elbow in [ElbowBranch::Positive, ElbowBranch::Negative] {
+                let f = with_elbow(&finger, elbow);
+                let q = random_configuration(&mut rng, &f);
+                let target = forward_kinematics(&f, &q).tip;
+                let sol = inverse_kinematics(&f, 0, &target, None).expect("converges");
+                let tip = forward_kinematics(&f, &sol.q).tip;
+                assert!((tip - target).norm() <= IK_TARGET_RESIDUAL_M, "seed {seed}");
+                match elbow {
+                    ElbowBranch::Positive => assert!(sol.q[2] >= 0.0),
+                    ElbowBranch::Negative => assert!(sol.q[2] <= 0.0),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn spatial_ik_reports_unreachable() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let finger = random_spatial_finger(&mut rng);
+        let reach: f64 = finger.links.iter().map(|l| l.length).sum();
+        let dir = from_rpy(&Vector3::new(0.3, 0.2, 0.1)) * Vector3::x();
+        let target = finger.base_position + dir * (reach * 1.01);
+        match inverse_kinematics(&finger, 4, &target, None) {
+            Err(Infeasibility::Unreachable { finger: 4, max_reach_m, .. }) => {
+                assert!((max_reach_m - reach).abs() < 1e-15)
+            }
+            other => panic!("expected Unreachable, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn spatial_ik_reports_non_convergence_inside_the_reach_ball() {
+        // Inside the sum of lengths but closer than the flexion chain can fold: no solution.
+        let mut rng = ChaCha8Rng::seed_from_u64(10);
+        let mut finger = random_spatial_finger(&mut rng);
+        finger.links[1].length = 0.08;
+        finger.links[2].length = 0.02;
+        let target = finger.base_position + finger.base_rotation * Vector3::new(0.0, 0.0, 0.001);
+        match inverse_kinematics(&finger, 3, &target, None) {
+            Err(Infeasibility::IkNotConverged { finger: 3, residual_m }) => assert!(residual_m > IK_ACCEPT_RESIDUAL_M),
+            other => panic!("expected IkNotConverged, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn joint_limits_are_checked() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut finger = random_spatial_finger(&mut rng);
+        finger.links[1].limits = (-0.5, 1.0);
+        assert!(check_joint_limits(&finger, 0, &[0.0, 1.0, 0.2]).is_ok());
+        match check_joint_limits(&finger, 6, &[0.0, 1.2, 0.2]) {
+            Err(Infeasibility::JointLimit { finger: 6, joint: 1, angle_rad, lower_rad, upper_rad }) => {
+                assert_eq!((angle_rad, lower_rad, upper_rad), (1.2, -0.5, 1.0));
+            }
+            other => panic!("expected JointLimit, got {other:?}"),
+        }
+        assert!(check_joint_limits(&finger, 0, &[0.0, f64::NAN, 0.2]).is_err());
+    }
+
+    #[test]
+    fn conditioning_detects_a_stretched_finger() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let finger = random_planar_finger(&mut rng);
+        assert!(jacobian_conditioning(&finger, &[0.3, 0.0]) < 1e-12);
+        assert!(matches!(
+            check_conditioning(&finger, 0, &[0.3, 0.0], 1e-3),
+            Err(Infeasibility::SingularJacobian { finger: 0, .. })
+        ));
+        assert!(check_conditioning(&finger, 0, &[0.3, 1.5], 1e-3).is_ok());
+    }
+}

@@ -39,12 +39,7 @@ impl LinkModel {
     /// A uniform thin rod along the link's x axis: mass `line_density * length`, centre of mass at
     /// mid-length, inertia `diag(0, m l^2 / 12, m l^2 / 12)` about it. `line_density` in kg/m
     /// (the paper's 10 g/cm is 1.0 kg/m).
-    pub fn uniform_rod(
-        length: f64,
-        line_density: f64,
-        joint_axis: Vector3<f64>,
-        limits: (f64, f64),
-    ) -> Self {
+    pub fn uniform_rod(length: f64, line_density: f64, joint_axis: Vector3<f64>, limits: (f64, f64)) -> Self {
         let mass = line_density * length;
         let i = mass * length * length / 12.0;
         LinkModel {

@@ -1,0 +1,552 @@
+//! From a scenario description to the constant models: validation with field names, defaults,
+//! and the construction of the hand, object, contacts and task frame.
+
+use std::f64::consts::PI;
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+
+use super::schema::{ContactSpec, DisturbanceSpec, FingerSpec, LinkSpec, Scenario, ShapeSpec};
+use crate::accuracy::output_controllability::NConvention;
+use crate::error::Error;
+use crate::hand::{FingerModel, HandModel, LinkModel};
+use crate::object::polygon::{Polygon, regular_polygon};
+use crate::object::polyhedron::Polyhedron;
+use crate::object::{ObjectModel, SurfacePoint};
+use crate::rotation::{from_rpy, rot_z};
+use crate::space::{Dimension, Restriction};
+use crate::system::{ContactModel, ObjectPose, SystemModel, TaskFrame};
+
+/// How far a contact given as a point may lie from the surface, m.
+pub const CONTACT_SURFACE_TOLERANCE: f64 = 1e-6;
+
+/// The models built from a scenario.
+#[derive(Debug, Clone)]
+pub struct BuiltScenario {
+    /// The manipulation system.
+    pub model: SystemModel,
+    /// The object pose of the scenario.
+    pub pose: ObjectPose,
+    /// The object's centre of mass in the shape frame, m.
+    pub com_in_shape: Vector3<f64>,
+    /// The scenario with every derived default (centre of mass, inertia) written in.
+    pub resolved: Scenario,
+}
+
+fn finite(v: f64, field: &str) -> Result<f64, Error> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::invalid(field, format!("{v} is not a finite number"), "give a finite number"))
+    }
+}
+
+fn positive(v: f64, field: &str, unit: &str) -> Result<f64, Error> {
+    finite(v, field)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(field, format!("must be positive, got {v} {unit}"), format!("give a value > 0 {unit}")))
+    }
+}
+
+fn non_negative(v: f64, field: &str, unit: &str) -> Result<f64, Error> {
+    finite(v, field)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(field, format!("must not be negative, got {v} {unit}"), format!("give a value >= 0 {unit}")))
+    }
+}
+
+/// A point of `dim` components (2 planar: z = 0) as a 3-vector.
+fn point(v: &[f64], dim: Dimension, field: &str) -> Result<Vector3<f64>, Error> {
+    let n = dim.point_dim();
+    if v.len() != n {
+        return Err(Error::invalid(
+            field,
+            format!("has {} components, a {} scenario needs {n}", v.len(), dim_name(dim)),
+            format!("write {n} numbers in metres"),
+        ));
+    }
+    for (k, x) in v.iter().enumerate() {
+        finite(*x, &format!("{field}.{k}"))?;
+    }
+    Ok(if n == 2 { Vector3::new(v[0], v[1], 0.0) } else { Vector3::new(v[0], v[1], v[2]) })
+}
+
+fn vec3(v: &[f64], field: &str) -> Result<Vector3<f64>, Error> {
+    if v.len() != 3 {
+        return Err(Error::invalid(field, format!("has {} components, needs 3", v.len()), "write 3 numbers"));
+    }
+    for (k, x) in v.iter().enumerate() {
+        finite(*x, &format!("{field}.{k}"))?;
+    }
+    Ok(Vector3::new(v[0], v[1], v[2]))
+}
+
+fn dim_name(dim: Dimension) -> &'static str {
+    match dim {
+        Dimension::Planar => "planar",
+        Dimension::Spatial => "spatial",
+    }
+}
+
+/// A rotation: planar `[angle]` about z, spatial roll-pitch-yaw.
+fn rotation(v: &[f64], dim: Dimension, field: &str) -> Result<Matrix3<f64>, Error> {
+    match dim {
+        Dimension::Planar => {
+            if v.len() != 1 {
+                return Err(Error::invalid(
+                    field,
+                    format!("has {} components, a planar rotation is one angle", v.len()),
+                    "write `[angle]` in rad",
+                ));
+            }
+            Ok(rot_z(finite(v[0], field)?))
+        }
+        Dimension::Spatial => Ok(from_rpy(&vec3(v, field).map_err(|_| {
+            Error::invalid(field, "a spatial rotation needs roll, pitch and yaw", "write `[roll, pitch, yaw]` in rad")
+        })?)),
+    }
+}
+
+fn zero_rotation(dim: Dimension) -> Vec<f64> {
+    vec![0.0; if dim == Dimension::Planar { 1 } else { 3 }]
+}
+
+impl Scenario {
+    /// Fill in every default that does not need the geometry (the centre of mass and inertia of
+    /// the object are filled in by [`build`]).
+    pub fn resolve(&mut self) {
+        let dim = self.dimension;
+        let n = dim.point_dim();
+        self.gravity.get_or_insert_with(|| vec![0.0; n]);
+        let density = self.hand.line_density;
+        for (i, f) in self.hand.fingers.iter_mut().enumerate() {
+            f.name.get_or_insert_with(|| format!("finger{i}"));
+            f.base_rotation.get_or_insert_with(|| zero_rotation(dim));
+            for l in f.links.iter_mut() {
+                if dim == Dimension::Planar {
+                    l.axis.get_or_insert_with(|| vec![0.0, 0.0, 1.0]);
+                }
+                let mass = *l.mass.get_or_insert(density * l.length);
+                l.com.get_or_insert_with(|| vec![0.5 * l.length, 0.0, 0.0]);
+                let i_rod = mass * l.length * l.length / 12.0;
+                l.inertia.get_or_insert_with(|| vec![0.0, i_rod, i_rod]);
+                l.limits.get_or_insert_with(|| vec![-PI, PI]);
+            }
+        }
+        self.object.pose.rotation.get_or_insert_with(|| zero_rotation(dim));
+        let mu = self.grasp.mu;
+        for c in self.grasp.contacts.iter_mut() {
+            c.mu.get_or_insert(mu);
+        }
+        self.task.rotation.get_or_insert_with(|| zero_rotation(dim));
+    }
+}
+
+fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result<LinkModel, Error> {
+    let length = finite(l.length, &format!("{field}.length"))?;
+    if length <= 0.0 {
+        return Err(Error::invalid(
+            format!("{field}.length"),
+            format!(
+                "a link must have a positive length, got {length} m (a zero-length link has no fingertip and a singular Jacobian)"
+            ),
+            "give the link's length in metres, > 0",
+        ));
+    }
+    let axis = match &l.axis {
+        Some(a) => vec3(a, &format!("{field}.axis"))?,
+        None if dim == Dimension::Planar => Vector3::z(),
+        None => {
+            return Err(Error::invalid(
+                format!("{field}.axis"),
+                "missing: a spatial link needs its joint axis",
+                "write `axis = [x, y, z]` in the parent link's frame",
+            ));
+        }
+    };
+    if axis.norm() < 1e-12 {
+        return Err(Error::invalid(
+            format!("{field}.axis"),
+            "the joint axis is the zero vector",
+            "give a non-zero direction",
+        ));
+    }
+    let axis = axis.normalize();
+    if dim == Dimension::Planar && (axis.x.abs() > 1e-12 || axis.y.abs() > 1e-12) {
+        return Err(Error::invalid(
+            format!("{field}.axis"),
+            "in a planar scenario every joint turns about z",
+            "use `axis = [0, 0, 1]` or drop the field",
+        ));
+    }
+    let mass = non_negative(l.mass.unwrap_or(density * length), &format!("{field}.mass"), "kg")?;
+    let com = match &l.com {
+        Some(c) => vec3(c, &format!("{field}.com"))?,
+        None => Vector3::new(0.5 * length, 0.0, 0.0),
+    };
+    let i_rod = mass * length * length / 12.0;
+    let inertia = match &l.inertia {
+        Some(i) => {
+            let v = vec3(i, &format!("{field}.inertia"))?;
+            for k in 0..3 {
+                non_negative(v[k], &format!("{field}.inertia.{k}"), "kg m^2")?;
+            }
+            v
+        }
+        None => Vector3::new(0.0, i_rod, i_rod),
+    };
+    let limits = match &l.limits {
+        Some(v) if v.len() == 2 => {
+            let lo = finite(v[0], &format!("{field}.limits.0"))?;
+            let hi = finite(v[1], &format!("{field}.limits.1"))?;
+            if lo >= hi {
+                return Err(Error::invalid(
+                    format!("{field}.limits"),
+                    format!("lower limit {lo} rad is not below upper limit {hi} rad"),
+                    "write `[lower, upper]` with lower < upper",
+                ));
+            }
+            (lo, hi)
+        }
+        Some(_) => {
+            return Err(Error::invalid(
+                format!("{field}.limits"),
+                "needs two numbers",
+                "write `[lower, upper]` in rad",
+            ));
+        }
+        None => (-PI, PI),
+    };
+    Ok(LinkModel { joint_axis: axis, length, mass, com, inertia: Matrix3::from_diagonal(&inertia), limits })
+}
+
+fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f64) -> Result<FingerModel, Error> {
+    let field = format!("hand.fingers.{i}");
+    if f.links.is_empty() {
+        return Err(Error::invalid(
+            format!("{field}.links"),
+            "a finger needs at least one link",
+            "add `[[hand.fingers.links]]` tables",
+        ));
+    }
+    let base_position = point(&f.base, dim, &format!("{field}.base"))?;
+    let base_rotation =
+        rotation(f.base_rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, &format!("{field}.base_rotation"))?;
+    let links = f
+        .links
+        .iter()
+        .enumerate()
+        .map(|(k, l)| build_link(l, dim, density, &format!("{field}.links.{k}")))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(FingerModel {
+        name: f.name.clone().unwrap_or_else(|| format!("finger{i}")),
+        base_position,
+        base_rotation,
+        links,
+        elbow: f.elbow,
+    })
+}
+
+fn vertices2(v: &[Vec<f64>], field: &str) -> Result<Vec<Vector2<f64>>, Error> {
+    v.iter()
+        .enumerate()
+        .map(|(k, p)| point(p, Dimension::Planar, &format!("{field}.{k}")).map(|p| Vector2::new(p.x, p.y)))
+        .collect()
+}
+
+fn wrong_dim(dim: Dimension, kind: &str) -> Error {
+    Error::invalid(
+        "object.shape.kind",
+        format!("`{kind}` does not fit a {} scenario", dim_name(dim)),
+        match dim {
+            Dimension::Planar => "use `polygon` or `regular_polygon`, or set `dimension = \"spatial\"`",
+            Dimension::Spatial => "use `box`, `prism` or `convex_polyhedron`, or set `dimension = \"planar\"`",
+        },
+    )
+}
+
+/// Build the object; returns it and its centre of mass in the shape frame.
+fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
+    let dim = s.dimension;
+    let o = &s.object;
+    let mass = match o.mass {
+        Some(m) => positive(m, "object.mass", "kg")?,
+        None => {
+            return Err(Error::invalid("object.mass", "missing", "give the object's mass in kg, e.g. `mass = 0.066`"));
+        }
+    };
+    let field = "object.shape";
+    match (&o.shape, dim) {
+        (ShapeSpec::Polygon { .. } | ShapeSpec::RegularPolygon { .. }, Dimension::Planar) => {
+            let polygon = match &o.shape {
+                ShapeSpec::Polygon { vertices } => {
+                    Polygon::new(vertices2(vertices, &format!("{field}.vertices"))?, &format!("{field}.vertices"))?
+                }
+                ShapeSpec::RegularPolygon { sides, circumradius, first_vertex_angle } => {
+                    if *sides < 3 {
+                        return Err(Error::invalid(
+                            format!("{field}.sides"),
+                            format!("a polygon needs at least 3 sides, got {sides}"),
+                            "give sides >= 3",
+                        ));
+                    }
+                    positive(*circumradius, &format!("{field}.circumradius"), "m")?;
+                    Polygon::new(
+                        regular_polygon(
+                            *sides,
+                            *circumradius,
+                            finite(*first_vertex_angle, &format!("{field}.first_vertex_angle"))?,
+                        ),
+                        field,
+                    )?
+                }
+                _ => unreachable!("matched above"),
+            };
+            let com = match &o.com {
+                Some(c) => {
+                    let p = point(c, dim, "object.com")?;
+                    Some(Vector2::new(p.x, p.y))
+                }
+                None => None,
+            };
+            let izz = match &o.inertia {
+                Some(v) if v.len() == 1 => Some(positive(v[0], "object.inertia.0", "kg m^2")?),
+                Some(_) => {
+                    return Err(Error::invalid(
+                        "object.inertia",
+                        "a planar object takes one moment of inertia",
+                        "write `inertia = [izz]` in kg m^2",
+                    ));
+                }
+                None => None,
+            };
+            let com_shape = com.unwrap_or_else(|| polygon.centroid());
+            let obj = ObjectModel::planar(polygon, mass, com, izz, "object")?;
+            Ok((obj, Vector3::new(com_shape.x, com_shape.y, 0.0)))
+        }
+        (ShapeSpec::Box { .. } | ShapeSpec::Prism { .. } | ShapeSpec::ConvexPolyhedron { .. }, Dimension::Spatial) => {
+            let poly = match &o.shape {
+                ShapeSpec::Box { size } => {
+                    Polyhedron::cuboid(&vec3(size, &format!("{field}.size"))?, &format!("{field}.size"))?
+                }
+                ShapeSpec::Prism { vertices, depth } => {
+                    let polygon =
+                        Polygon::new(vertices2(vertices, &format!("{field}.vertices"))?, &format!("{field}.vertices"))?;
+                    Polyhedron::prism(&polygon, positive(*depth, &format!("{field}.depth"), "m")?, field)?
+                }
+                ShapeSpec::ConvexPolyhedron { vertices } => {
+                    let pts = vertices
+                        .iter()
+                        .enumerate()
+                        .map(|(k, p)| vec3(p, &format!("{field}.vertices.{k}")))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    Polyhedron::convex_hull(&pts, &format!("{field}.vertices"))?
+                }
+                _ => unreachable!("matched above"),
+            };
+            let com = match &o.com {
+                Some(c) => Some(point(c, dim, "object.com")?),
+                None => None,
+            };
+            let inertia = match &o.inertia {
+                Some(v) => {
+                    let d = vec3(v, "object.inertia")?;
+                    for k in 0..3 {
+                        positive(d[k], &format!("object.inertia.{k}"), "kg m^2")?;
+                    }
+                    Some(Matrix3::from_diagonal(&d))
+                }
+                None => None,
+            };
+            let com_shape = com.unwrap_or_else(|| poly.centroid());
+            let obj = ObjectModel::spatial(poly, mass, com, inertia, "object")?;
+            Ok((obj, com_shape))
+        }
+        (ShapeSpec::Polygon { .. }, _) => Err(wrong_dim(dim, "polygon")),
+        (ShapeSpec::RegularPolygon { .. }, _) => Err(wrong_dim(dim, "regular_polygon")),
+        (ShapeSpec::Box { .. }, _) => Err(wrong_dim(dim, "box")),
+        (ShapeSpec::Prism { .. }, _) => Err(wrong_dim(dim, "prism")),
+        (ShapeSpec::ConvexPolyhedron { .. }, _) => Err(wrong_dim(dim, "convex_polyhedron")),
+    }
+}
+
+fn build_contact(
+    c: &ContactSpec,
+    k: usize,
+    s: &Scenario,
+    object: &ObjectModel,
+    com: &Vector3<f64>,
+) -> Result<ContactModel, Error> {
+    let field = format!("grasp.contacts.{k}");
+    let dim = s.dimension;
+    let surface: SurfacePoint = match (&c.point, c.face) {
+        (Some(p), None) => {
+            let p = point(p, dim, &format!("{field}.point"))? - com;
+            object.surface_point_near(&p, CONTACT_SURFACE_TOLERANCE, &format!("{field}.point"))?
+        }
+        (None, Some(face)) => match (dim, c.s, &c.uv) {
+            (Dimension::Planar, Some(sv), None) => {
+                object.surface_point_on_face(face, &[finite(sv, &format!("{field}.s"))?], &field)?
+            }
+            (Dimension::Spatial, None, Some(uv)) if uv.len() == 2 => object.surface_point_on_face(
+                face,
+                &[finite(uv[0], &format!("{field}.uv.0"))?, finite(uv[1], &format!("{field}.uv.1"))?],
+                &field,
+            )?,
+            (Dimension::Planar, _, _) => {
+                return Err(Error::invalid(
+                    &field,
+                    "a planar contact on a face needs `s` (m from the face's start vertex) and no `uv`",
+                    "write `face = k, s = 0.01`",
+                ));
+            }
+            (Dimension::Spatial, _, _) => {
+                return Err(Error::invalid(
+                    &field,
+                    "a spatial contact on a face needs `uv = [u, v]` (m from the face centroid) and no `s`",
+                    "write `face = k, uv = [0.0, 0.01]`",
+                ));
+            }
+        },
+        (Some(_), Some(_)) => return Err(Error::invalid(&field, "gives both `point` and `face`", "keep one of them")),
+        (None, None) => {
+            return Err(Error::invalid(
+                &field,
+                "says neither where (`point`) nor on which face (`face`)",
+                "add `point = [...]` or `face = k` with `s`/`uv`",
+            ));
+        }
+    };
+    let mu = non_negative(c.mu.unwrap_or(s.grasp.mu), &format!("{field}.mu"), "")?;
+    Ok(ContactModel { surface, mu })
+}
+
+fn validate_disturbance(d: &DisturbanceSpec) -> Result<(), Error> {
+    non_negative(d.variance, "disturbance.variance", "N^2 m^2")?;
+    positive(d.horizon_s, "disturbance.horizon_s", "s")?;
+    positive(d.sample_period_s, "disturbance.sample_period_s", "s")?;
+    let steps = d.horizon_s / d.sample_period_s;
+    if steps < 1.0 - 1e-9 || (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) {
+        return Err(Error::invalid(
+            "disturbance.sample_period_s",
+            format!("the horizon {} s is not a whole number of sample periods of {} s", d.horizon_s, d.sample_period_s),
+            "choose a period that divides the horizon",
+        ));
+    }
+    if d.runs == 0 {
+        return Err(Error::invalid(
+            "disturbance.runs",
+            "must be at least 1",
+            "give the number of Monte Carlo runs, e.g. 50",
+        ));
+    }
+    Ok(())
+}
+
+/// Validate a (resolved) scenario and build its models.
+pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
+    let dim = s.dimension;
+    let restriction = match dim {
+        Dimension::Planar => Restriction::planar(),
+        Dimension::Spatial => Restriction::spatial(),
+    };
+    let gravity = point(s.gravity.as_deref().unwrap_or(&[0.0, 0.0, 0.0][..dim.point_dim()]), dim, "gravity")?;
+    let density = non_negative(s.hand.line_density, "hand.line_density", "kg/m")?;
+    if s.hand.fingers.is_empty() {
+        return Err(Error::invalid("hand.fingers", "the hand has no fingers", "add `[[hand.fingers]]` tables"));
+    }
+    let fingers = s
+        .hand
+        .fingers
+        .iter()
+        .enumerate()
+        .map(|(i, f)| build_finger(f, i, dim, density))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (object, com) = build_object(s)?;
+    if s.grasp.contacts.len() != fingers.len() {
+        return Err(Error::invalid(
+            "grasp.contacts",
+            format!("{} contacts for {} fingers", s.grasp.contacts.len(), fingers.len()),
+            "give exactly one contact per finger, in finger order",
+        ));
+    }
+    let contacts = s
+        .grasp
+        .contacts
+        .iter()
+        .enumerate()
+        .map(|(k, c)| build_contact(c, k, s, &object, &com))
+        .collect::<Result<Vec<_>, _>>()?;
+    let internal_force_n = non_negative(s.grasp.internal_force, "grasp.internal_force", "N")?;
+    let task_point = point(&s.task.point, dim, "task.point")? - com;
+    let task_rotation = rotation(s.task.rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, "task.rotation")?;
+    let precision_axis = match (s.task.precision_axis.as_str(), dim) {
+        ("x", _) => 0,
+        ("y", _) => 1,
+        ("z", Dimension::Spatial) => 2,
+        (other, _) => {
+            return Err(Error::invalid(
+                "task.precision_axis",
+                format!("`{other}` is not an axis of the task frame here"),
+                match dim {
+                    Dimension::Planar => "use \"x\" or \"y\"",
+                    Dimension::Spatial => "use \"x\", \"y\" or \"z\"",
+                },
+            ));
+        }
+    };
+    let pose = ObjectPose {
+        position: point(&s.object.pose.position, dim, "object.pose.position")?,
+        rotation: rotation(
+            s.object.pose.rotation.as_deref().unwrap_or(&zero_rotation(dim)),
+            dim,
+            "object.pose.rotation",
+        )?,
+    };
+    validate_disturbance(&s.disturbance)?;
+    if let NConvention::TimeScaled { time_unit_s } = s.analysis.convention {
+        positive(time_unit_s, "analysis.convention.time_unit_s", "s")?;
+    }
+
+    let mut resolved = s.clone();
+    resolved.resolve();
+    let n = dim.point_dim();
+    resolved.object.com = Some(com.as_slice()[..n].to_vec());
+    let off_diagonal = object.inertia[(0, 1)].abs() + object.inertia[(0, 2)].abs() + object.inertia[(1, 2)].abs();
+    resolved.object.inertia = match dim {
+        Dimension::Planar => Some(vec![object.inertia[(2, 2)]]),
+        // Only principal moments along the shape axes can be written back; a tensor with products
+        // of inertia stays implied by the shape (uniform density).
+        Dimension::Spatial if off_diagonal <= 1e-12 * object.inertia.norm() => {
+            Some((0..3).map(|k| object.inertia[(k, k)]).collect())
+        }
+        Dimension::Spatial => s.object.inertia.clone(),
+    };
+    let model = SystemModel {
+        hand: HandModel { fingers },
+        object,
+        contacts,
+        task: TaskFrame { point: task_point, rotation: task_rotation, precision_axis },
+        restriction,
+        gravity,
+        internal_force_n,
+    };
+    Ok(BuiltScenario { model, pose, com_in_shape: com, resolved })
+}
+
+impl BuiltScenario {
+    /// The analysis settings of the scenario.
+    pub fn analysis_options(&self) -> crate::analysis::AnalysisOptions {
+        let s = &self.resolved;
+        crate::analysis::AnalysisOptions {
+            convention: s.analysis.convention,
+            stiffness: s.analysis.stiffness,
+            variance: s.disturbance.variance,
+            horizon_s: s.disturbance.horizon_s,
+            sample_period_s: s.disturbance.sample_period_s,
+        }
+    }
+}

@@ -1,0 +1,17 @@
+//! Built-in scenarios, shipped as TOML files in `crates/dynshape/scenarios/`.
+
+/// `(name, TOML text)` of every built-in scenario.
+const BUILTINS: &[(&str, &str)] = &[
+    ("hexagon", include_str!("../../scenarios/hexagon.toml")),
+    ("three_finger_prism", include_str!("../../scenarios/three_finger_prism.toml")),
+];
+
+/// The TOML text of a built-in scenario.
+pub fn get(name: &str) -> Option<&'static str> {
+    BUILTINS.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+}
+
+/// Names of the built-in scenarios.
+pub fn names() -> Vec<&'static str> {
+    BUILTINS.iter().map(|(n, _)| *n).collect()
+}

@@ -1,0 +1,320 @@
+//! The scenario file schema (TOML). Every field, its unit and its default are documented here and
+//! in `docs/scenario.md`; [`Scenario::resolve`] fills in every default so that a resolved scenario
+//! written to a result file reproduces the run exactly.
+//!
+//! Vectors have 2 components in a planar scenario (the hand frame's x-y plane) and 3 in a spatial
+//! one. Points fixed on the object (contacts, task point, centre of mass) are in the *shape frame*,
+//! the frame in which the shape's vertices are given; the object frame of the paper has its origin
+//! at the centre of mass and the axes of the shape frame.
+
+use serde::{Deserialize, Serialize};
+
+use crate::accuracy::output_controllability::NConvention;
+use crate::hand::ElbowBranch;
+use crate::space::Dimension;
+use crate::system::StiffnessModel;
+
+/// A whole scenario: hand, object, grasp, task, analysis and disturbance settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// A short name for reports.
+    #[serde(default)]
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// `"planar"` (default) or `"spatial"`.
+    #[serde(default)]
+    pub dimension: Dimension,
+    /// Gravitational acceleration in the hand frame, m/s^2. Default: zero (the paper's examples lie
+    /// in a horizontal plane).
+    #[serde(default)]
+    pub gravity: Option<Vec<f64>>,
+    /// The hand.
+    pub hand: HandSpec,
+    /// The object.
+    pub object: ObjectSpec,
+    /// The contacts and the internal force.
+    pub grasp: GraspSpec,
+    /// The task frame.
+    pub task: TaskSpec,
+    /// Analysis settings.
+    #[serde(default)]
+    pub analysis: AnalysisSpec,
+    /// Disturbance model.
+    #[serde(default)]
+    pub disturbance: DisturbanceSpec,
+}
+
+/// The hand: fingers on a fixed palm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandSpec {
+    /// Line density of uniform links, kg/m, used for every link whose mass is not given. Default
+    /// 1.0 kg/m (the paper's 10 g/cm).
+    #[serde(default = "default_line_density")]
+    pub line_density: f64,
+    /// The fingers; finger `i` touches contact `i`.
+    pub fingers: Vec<FingerSpec>,
+}
+
+fn default_line_density() -> f64 {
+    1.0
+}
+
+/// One finger.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FingerSpec {
+    /// A name for reports. Default: `finger<i>`.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Position of the first joint in the hand frame, m.
+    pub base: Vec<f64>,
+    /// Planar: rotation of the base frame about z, rad (default 0: the links point along x at zero
+    /// joint angles). Spatial: roll, pitch, yaw of the base frame, rad (default 0, 0, 0).
+    #[serde(default)]
+    pub base_rotation: Option<Vec<f64>>,
+    /// Inverse-kinematics branch: the sign of the last joint's angle, `"positive"` or `"negative"`.
+    pub elbow: ElbowBranch,
+    /// Links from the base outwards.
+    pub links: Vec<LinkSpec>,
+}
+
+/// One link and the revolute joint that drives it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpec {
+    /// Length to the next joint (or the fingertip), m. Must be positive.
+    pub length: f64,
+    /// Joint axis in the parent link's frame (unit after normalisation). Planar: must be z
+    /// (the default); spatial: required.
+    #[serde(default)]
+    pub axis: Option<Vec<f64>>,
+    /// Mass, kg. Default: `hand.line_density * length`.
+    #[serde(default)]
+    pub mass: Option<f64>,
+    /// Centre of mass along the link (link frame, m). Default `[length / 2, 0, 0]`.
+    #[serde(default)]
+    pub com: Option<Vec<f64>>,
+    /// Principal moments of inertia about the centre of mass in the link frame, kg m^2
+    /// (`[ixx, iyy, izz]`). Default: a uniform thin rod, `[0, m l^2/12, m l^2/12]`.
+    #[serde(default)]
+    pub inertia: Option<Vec<f64>>,
+    /// Joint limits `[lower, upper]`, rad. Default `[-pi, pi]`.
+    #[serde(default)]
+    pub limits: Option<Vec<f64>>,
+}
+
+/// The object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    /// Mass, kg. Required, positive.
+    pub mass: Option<f64>,
+    /// The shape, in the shape frame.
+    pub shape: ShapeSpec,
+    /// Centre of mass in the shape frame, m. Default: the centroid (uniform density).
+    #[serde(default)]
+    pub com: Option<Vec<f64>>,
+    /// Planar: moment of inertia about the centre of mass, about z, kg m^2. Spatial: principal
+    /// moments `[ixx, iyy, izz]` about the centre of mass in the shape frame's axes. Default: uniform
+    /// density.
+    #[serde(default)]
+    pub inertia: Option<Vec<f64>>,
+    /// Pose of the object frame (origin at the centre of mass) in the hand frame.
+    pub pose: PoseSpec,
+}
+
+/// A shape.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    /// Planar: a simple polygon (convex or not), vertices `[[x, y], ...]` in m, either orientation.
+    Polygon {
+        /// Vertices, m.
+        vertices: Vec<Vec<f64>>,
+    },
+    /// Planar: a regular polygon centred on the shape frame's origin.
+    RegularPolygon {
+        /// Number of sides (>= 3).
+        sides: usize,
+        /// Distance from centre to vertex, m.
+        circumradius: f64,
+        /// Angle of the first vertex from the x axis, rad (pi/2 puts a vertex on top).
+        #[serde(default)]
+        first_vertex_angle: f64,
+    },
+    /// Spatial: a box centred on the origin with edges along the axes.
+    Box {
+        /// Edge lengths `[x, y, z]`, m.
+        size: Vec<f64>,
+    },
+    /// Spatial: a polygon in the x-y plane extruded along z, centred on z = 0.
+    Prism {
+        /// Vertices `[[x, y], ...]`, m.
+        vertices: Vec<Vec<f64>>,
+        /// Extrusion depth along z, m.
+        depth: f64,
+    },
+    /// Spatial: the convex hull of points `[[x, y, z], ...]`, m.
+    ConvexPolyhedron {
+        /// Points, m.
+        vertices: Vec<Vec<f64>>,
+    },
+}
+
+/// An object pose in the hand frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSpec {
+    /// Position of the centre of mass, m.
+    pub position: Vec<f64>,
+    /// Planar: `[phi]`, rotation about z, rad. Spatial: roll, pitch, yaw, rad. Default zero.
+    #[serde(default)]
+    pub rotation: Option<Vec<f64>>,
+}
+
+/// The grasp.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraspSpec {
+    /// Squeeze between every pair of contacts, N. Default 10 N (the paper's `f_I`).
+    #[serde(default = "default_internal_force")]
+    pub internal_force: f64,
+    /// Friction coefficient of contacts that do not give their own. Default 0.5 (Table I).
+    #[serde(default = "default_mu")]
+    pub mu: f64,
+    /// One contact per finger, in finger order.
+    pub contacts: Vec<ContactSpec>,
+}
+
+fn default_internal_force() -> f64 {
+    10.0
+}
+
+fn default_mu() -> f64 {
+    0.5
+}
+
+/// A contact point on the object's surface: either `point` (shape frame, must lie on the surface
+/// within 1 micrometre) or `face` with `s` (planar: m from the face's start vertex) or `uv`
+/// (spatial: m along the face's tangent axes from its centroid).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// A point on the surface, shape frame, m.
+    #[serde(default)]
+    pub point: Option<Vec<f64>>,
+    /// Face (planar: edge `k` from vertex `k` to vertex `k+1`) index.
+    #[serde(default)]
+    pub face: Option<usize>,
+    /// Planar: distance along the face from its start vertex, m.
+    #[serde(default)]
+    pub s: Option<f64>,
+    /// Spatial: coordinates along the face's tangent axes from its centroid, m.
+    #[serde(default)]
+    pub uv: Option<Vec<f64>>,
+    /// Friction coefficient. Default `grasp.mu`.
+    #[serde(default)]
+    pub mu: Option<f64>,
+}
+
+/// The task frame fixed on the object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// The task point (a peg tip), shape frame, m.
+    pub point: Vec<f64>,
+    /// Planar: `[angle]` of the task frame's x axis from the shape frame's x axis, rad. Spatial:
+    /// roll, pitch, yaw. Default zero.
+    #[serde(default)]
+    pub rotation: Option<Vec<f64>>,
+    /// The task-frame axis that needs precision: `"x"` (default), `"y"` or `"z"`.
+    #[serde(default = "default_axis")]
+    pub precision_axis: String,
+}
+
+fn default_axis() -> String {
+    "x".to_string()
+}
+
+/// Analysis settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisSpec {
+    /// Weighting of the blocks of N (eq. (12)) when `K != 0`: `{ kind = "paper_si" }` (default),
+    /// `{ kind = "time_scaled", time_unit_s = 0.01 }` or `{ kind = "acceleration" }`.
+    #[serde(default)]
+    pub convention: NConvention,
+    /// `"paper"` (default: `G = d g_sys / d x_O` only) or `"with_internal_force"` (adds the
+    /// geometric stiffness of the internal force).
+    #[serde(default)]
+    pub stiffness: StiffnessModel,
+}
+
+/// How the disturbance is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DisturbanceKind {
+    /// Drawn afresh every `sample_period_s` and held over it.
+    #[default]
+    WhiteNoise,
+    /// One draw per run, held over the whole horizon.
+    Held,
+}
+
+/// The joint-torque disturbance `d` of eq. (3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSpec {
+    /// `"white_noise"` (default) or `"held"`.
+    #[serde(default)]
+    pub kind: DisturbanceKind,
+    /// Variance per joint, N^2 m^2. Default 0.02 (the paper).
+    #[serde(default = "default_variance")]
+    pub variance: f64,
+    /// Horizon, s. Default 0.01 (the paper's 10 ms).
+    #[serde(default = "default_horizon")]
+    pub horizon_s: f64,
+    /// Period over which a white-noise draw is held, s. Default 1e-4. The scatter grows with the
+    /// square root of this period.
+    #[serde(default = "default_period")]
+    pub sample_period_s: f64,
+    /// Monte Carlo runs. Default 50 (the paper).
+    #[serde(default = "default_runs")]
+    pub runs: usize,
+    /// Seed of the random draws.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+}
+
+fn default_variance() -> f64 {
+    0.02
+}
+fn default_horizon() -> f64 {
+    0.01
+}
+fn default_period() -> f64 {
+    1e-4
+}
+fn default_runs() -> usize {
+    50
+}
+fn default_seed() -> u64 {
+    1
+}
+
+impl Default for DisturbanceSpec {
+    fn default() -> Self {
+        DisturbanceSpec {
+            kind: DisturbanceKind::default(),
+            variance: default_variance(),
+            horizon_s: default_horizon(),
+            sample_period_s: default_period(),
+            runs: default_runs(),
+            seed: default_seed(),
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! The dynamics of the whole manipulation system, eq. (7):
+//! `M_sys [xdd_O; f_I] = tau + d - h_sys - g_sys`, obtained by substituting the contact forces of
+//! eq. (5) and the joint accelerations of eq. (6) into the hand dynamics of eq. (3).
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+use super::SystemModel;
+use super::configuration::GraspConfiguration;
+use crate::error::Infeasibility;
+use crate::hand::dynamics::{bias_torques, gravity_torques, mass_matrix};
+use crate::hand::kinematics::tip_jacobian_dot;
+
+/// Smallest accepted reciprocal condition of `M_sys`.
+pub const SINGULAR_SYSTEM_RCOND: f64 = 1e-12;
+
+/// The terms of eq. (7) at one configuration and object twist. Joint-space quantities have
+/// `n_q` rows (all joints stacked); object-space ones `m` (3 planar, 6 spatial).
+#[derive(Debug, Clone)]
+pub struct WholeSystem {
+    /// Joint velocities `J^-1 W^T xdot_O` (eq. (1)), rad/s.
+    pub joint_velocities: DVector<f64>,
+    /// Hand inertia `M_H` (n_q x n_q, block diagonal), kg m^2.
+    pub mass_hand: DMatrix<f64>,
+    /// Hand velocity terms `h_H`, N m.
+    pub bias_hand: DVector<f64>,
+    /// Hand gravity torques `g_H`, N m.
+    pub gravity_hand: DVector<f64>,
+    /// Object inertia `M_O` (m x m), restricted, kg and kg m^2.
+    pub mass_object: DMatrix<f64>,
+    /// Object velocity terms `h_O` (gyroscopic moment), restricted.
+    pub bias_object: DVector<f64>,
+    /// Object gravity wrench `g_O = [-m g; 0]`, restricted.
+    pub gravity_object: DVector<f64>,
+    /// `M_sys` (n_q x n_q): columns `[M_H J^-1 W^T + J^T W+ M_O, J^T E]`.
+    pub mass_system: DMatrix<f64>,
+    /// `h_sys = h_H + M_H J^-1 (Wdot^T xdot_O - Jdot thetadot) + J^T W+ h_O`, N m.
+    pub bias_system: DVector<f64>,
+    /// `g_sys = g_H + J^T W+ g_O`, N m.
+    pub gravity_system: DVector<f64>,
+}
+
+/// The object's inertia about its centre of mass in the hand frame, and its mass.
+fn object_inertia_world(model: &SystemModel, config: &GraspConfiguration) -> (f64, Matrix3<f64>) {
+    let r = config.pose.rotation;
+    (model.object.mass, r * model.object.inertia * r.transpose())
+}
+
+/// Evaluate eq. (7) at `config` with object twist `twist` (restricted coordinates, m/s and rad/s).
+pub fn whole_system(model: &SystemModel, config: &GraspConfiguration, twist: &DVector<f64>) -> WholeSystem {
+    let res = &model.restriction;
+    let d = res.point_dim();
+    let nq = model.hand.dof();
+    let t = res.twist_matrix();
+    let j = &config.jacobian;
+    let w = &config.grasp_matrix;
+    let jlu = j.clone().lu();
+    let contact_velocity = w.transpose() * twist;
+    let joint_velocities = jlu.solve(&contact_velocity).unwrap_or_else(|| DVector::zeros(nq));
+
+    let mut mass_hand = DMatrix::zeros(nq, nq);
+    let mut bias_hand = DVector::zeros(nq);
+    let mut gravity_hand = DVector::zeros(nq);
+    let mut jdot_qd = DVector::zeros(d * model.contacts.len());
+    let mut offset = 0;
+    for (i, finger) in model.hand.fingers.iter().enumerate() {
+        let n = finger.dof();
+        let qi = &config.finger_angles[i];
+        let qdi: Vec<f64> = joint_velocities.rows(offset, n).iter().copied().collect();
+        mass_hand.view_mut((offset, offset), (n, n)).copy_from(&mass_matrix(finger, qi));
+        bias_hand.rows_mut(offset, n).copy_from(&bias_torques(finger, qi, &qdi));
+        gravity_hand.rows_mut(offset, n).copy_from(&gravity_torques(finger, qi, &model.gravity));
+        let jd = res.point_basis.transpose() * tip_jacobian_dot(finger, qi, &qdi);
+        let qdv = DVector::from_column_slice(&qdi);
+        jdot_qd.rows_mut(d * i, d).copy_from(&(jd * qdv));
+        offset += n;
+    }
+
+    let (mass, inertia) = object_inertia_world(model, config);
+    let mut mo6 = DMatrix::<f64>::zeros(6, 6);
+    mo6.view_mut((0, 0), (3, 3)).fill_diagonal(mass);
+    mo6.view_mut((3, 3), (3, 3)).copy_from(&inertia);
+    let mass_object = t.transpose() * &mo6 * &t;
+    let twist6 = &t * twist;
+    let omega = Vector3::new(twist6[3], twist6[4], twist6[5]);
+    let mut h6 = DVector::<f64>::zeros(6);
+    h6.rows_mut(3, 3).copy_from(&omega.cross(&(inertia * omega)));
+    let bias_object = t.transpose() * h6;
+    let mut g6 = DVector::<f64>::zeros(6);
+    g6.rows_mut(0, 3).copy_from(&(-mass * model.gravity));
+    let gravity_object = t.transpose() * g6;
+
+    // Wdot^T xdot_O: the centripetal acceleration omega x (omega x rho_i) of each contact point.
+    let mut wdot_xd = DVector::zeros(d * model.contacts.len());
+    for (i, rho) in config.rho.iter().enumerate() {
+        let a = omega.cross(&omega.cross(rho));
+        wdot_xd.rows_mut(d * i, d).copy_from(&(res.point_basis.transpose() * a));
+    }
+
+    let jt = j.transpose();
+    let jinv_wt = jlu.solve(&w.transpose()).unwrap_or_else(|| DMatrix::zeros(nq, w.nrows()));
+    let jt_wp = &jt * &config.grasp_pinv;
+    let m = w.nrows();
+    let ni = config.internal.dim();
+    let mut mass_system = DMatrix::zeros(nq, m + ni);
+    mass_system.columns_mut(0, m).copy_from(&(&mass_hand * &jinv_wt + &jt_wp * &mass_object));
+    mass_system.columns_mut(m, ni).copy_from(&(&jt * &config.internal.basis));
+    let accel_term = jlu.solve(&(wdot_xd - jdot_qd)).unwrap_or_else(|| DVector::zeros(nq));
+    let bias_system = &bias_hand + &mass_hand * accel_term + &jt_wp * &bias_object;
+    let gravity_system = &gravity_hand + &jt_wp * &gravity_object;
+    WholeSystem {
+        joint_velocities,
+        mass_hand,
+        bias_hand,
+        gravity_hand,
+        mass_object,
+        bias_object,
+        gravity_object,
+        mass_system,
+        bias_system,
+        gravity_system,
+    }
+}
+
+/// The inverse of `M_sys`, or the reason it has none.
+pub fn mass_system_inverse(ws: &WholeSystem) -> Result<DMatrix<f64>, Infeasibility> {
+    let m = &ws.mass_system;
+    if m.nrows() != m.ncols() {
+        return Err(Infeasibility::SingularSystem { rcond: 0.0 });
+    }
+    let sv = m.singular_values();
+    let rcond = if sv.max() > 0.0 { sv.min() / sv.max() } else { 0.0 };
+    if rcond.is_nan() || rcond <= SINGULAR_SYSTEM_RCOND {
+        return Err(Infeasibility::SingularSystem { rcond });
+    }
+    m.clone().try_inverse().ok_or(Infeasibility::SingularSystem { rcond })
+}
+
+/// Solve eq. (7) for the object acceleration (m/s^2, rad/s^2, restricted) and the internal-force
+/// magnitudes (N) under joint torques `tau` (N m, disturbance included).
+pub fn solve_accelerations(
+    ws: &WholeSystem,
+    m: usize,
+    tau: &DVector<f64>,
+) -> Result<(DVector<f64>, DVector<f64>), Infeasibility> {
+    let rhs = tau - &ws.bias_system - &ws.gravity_system;
+    let sol = ws.mass_system.clone().lu().solve(&rhs).ok_or(Infeasibility::SingularSystem { rcond: 0.0 })?;
+    let n = sol.len();
+    Ok((sol.rows(0, m).into_owned(), sol.rows(m, n - m).into_owned()))
+}
+
+/// Contact forces of eq. (5), restricted coordinates (d n), N: `W+ (M_O xdd + h_O + g_O) + E f_I`.
+pub fn contact_forces(
+    ws: &WholeSystem,
+    config: &GraspConfiguration,
+    object_acceleration: &DVector<f64>,
+    internal_force: &DVector<f64>,
+) -> DVector<f64> {
+    let wrench = &ws.mass_object * object_acceleration + &ws.bias_object + &ws.gravity_object;
+    &config.grasp_pinv * wrench + &config.internal.basis * internal_force
+}
