@@ -43,9 +43,13 @@ enum Command {
     },
 }
 
+/// Exit status of a run that completed but found the grasp infeasible.
+const EXIT_INFEASIBLE: u8 = 3;
+
 fn main() -> ExitCode {
     match run() {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(Outcome::Done) => ExitCode::SUCCESS,
+        Ok(Outcome::Infeasible) => ExitCode::from(EXIT_INFEASIBLE),
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
@@ -53,11 +57,27 @@ fn main() -> ExitCode {
     }
 }
 
-fn run() -> Result<()> {
+/// How a successful run ended.
+enum Outcome {
+    /// Everything asked for was done.
+    Done,
+    /// The report was written, but the grasp it describes cannot be realised.
+    Infeasible,
+}
+
+fn run() -> Result<Outcome> {
     let cli = Cli::parse();
     match cli.command {
         Command::Analyze { scenario, set, json } => analyze_cmd(&scenario, &set, json),
-        Command::Scenarios { show } => scenarios_cmd(show.as_deref()),
+        Command::Scenarios { show } => scenarios_cmd(show.as_deref()).map(|()| Outcome::Done),
+    }
+}
+
+/// Tell the user on stderr why the grasp is infeasible: what, which field, and the fix.
+fn report_infeasible(origin: &str, a: &Analysis) {
+    eprintln!("{origin}: the grasp is infeasible (reported with `feasible: false`, exit status {EXIT_INFEASIBLE}):");
+    for r in &a.reasons {
+        eprintln!("  field `{}`: {}\n    fix: {}", r.field, r.message, r.fix);
     }
 }
 
@@ -86,7 +106,7 @@ fn load_built(source: &str, set: &[String]) -> Result<(scenario::LoadedScenario,
     Ok((loaded, built))
 }
 
-fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<()> {
+fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<Outcome> {
     let start = Instant::now();
     let (loaded, built) = load_built(source, set)?;
     let options = built.analysis_options();
@@ -105,7 +125,12 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<()> {
     } else {
         print_summary(&loaded.origin, &a, elapsed);
     }
-    Ok(())
+    if a.feasible {
+        Ok(Outcome::Done)
+    } else {
+        report_infeasible(&loaded.origin, &a);
+        Ok(Outcome::Infeasible)
+    }
 }
 
 fn fmt_vec(v: &[f64], scale: f64, prec: usize) -> String {
@@ -117,7 +142,7 @@ fn print_summary(origin: &str, a: &Analysis, elapsed: f64) {
     println!("dynshape {} — analysis of {origin} ({:?})", env!("CARGO_PKG_VERSION"), a.dimension);
     println!("  feasible:            {}", a.feasible);
     for r in &a.reasons {
-        println!("    - {r}");
+        println!("    - {} (field `{}`)", r.message, r.field);
     }
     println!(
         "  force closure:       {} ({}, margin {:.4})",

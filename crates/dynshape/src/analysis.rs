@@ -89,14 +89,37 @@ pub struct Prediction {
     pub held: ScatterPrediction,
 }
 
+/// One reason a grasp is infeasible.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Reason {
+    /// What is wrong.
+    pub message: String,
+    /// The scenario field to change.
+    pub field: String,
+    /// What would fix it.
+    pub fix: String,
+}
+
+impl Reason {
+    fn new(message: impl Into<String>, field: impl Into<String>, fix: impl Into<String>) -> Self {
+        Reason { message: message.into(), field: field.into(), fix: fix.into() }
+    }
+}
+
+impl From<&Infeasibility> for Reason {
+    fn from(e: &Infeasibility) -> Self {
+        Reason::new(e.to_string(), e.field(), e.fix())
+    }
+}
+
 /// Everything one analysis reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct Analysis {
     /// Whether the grasp can be realised: reachable, non-singular, force closure, inside the
     /// friction cones.
     pub feasible: bool,
-    /// Why not, in words.
-    pub reasons: Vec<String>,
+    /// Why not: what, which scenario field, and the fix.
+    pub reasons: Vec<Reason>,
     /// The blocking infeasibility, structured, if the analysis had to stop early.
     pub infeasibility: Option<Infeasibility>,
     /// Planar or spatial.
@@ -219,7 +242,13 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     let precision_axis: Vector3<f64> = (pose.rotation * model.task.rotation).column(model.task.precision_axis).into();
     let mut reasons = Vec::new();
     if !fc.force_closure {
-        reasons.push(format!("not force closure: {}", fc.reason.clone().unwrap_or_default()));
+        let e = Infeasibility::NotForceClosure {
+            reason: fc
+                .reason
+                .clone()
+                .unwrap_or_else(|| "no internal force lies strictly inside every friction cone".into()),
+        };
+        reasons.push(Reason::from(&e));
     }
     let rot = match r.dimension {
         Dimension::Planar => vec![pose.rotation[(1, 0)].atan2(pose.rotation[(0, 0)])],
@@ -262,7 +291,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     let data = match analysis_data(model, pose, options) {
         Ok(d) => d,
         Err(e) => {
-            reasons.push(e.to_string());
+            reasons.push(Reason::from(&e));
             out.infeasibility = Some(e);
             out.reasons = reasons;
             return out;
@@ -290,9 +319,10 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     }
     for (k, f) in eq.friction.iter().enumerate() {
         if !f.inside {
-            reasons.push(format!(
-                "contact {k} slips at rest: its force lies outside the friction cone by {:.3} N",
-                -f.margin_n
+            reasons.push(Reason::new(
+                format!("contact {k} slips at rest: its force lies outside the friction cone by {:.3} N", -f.margin_n),
+                format!("grasp.contacts.{k}"),
+                "move the contact, raise its friction coefficient (mu) or change the internal force",
             ));
         }
     }
@@ -304,7 +334,11 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         .collect();
     out.condition_number = oc.condition_number;
     if oc.condition_number.is_none() {
-        reasons.push("N is rank deficient: the task point is not output controllable".into());
+        reasons.push(Reason::new(
+            "N is rank deficient: the task point is not output controllable",
+            "grasp.contacts",
+            "move the contacts or the task point",
+        ));
     }
     out.singular_values = oc.singular_values.clone();
     out.stiffness_is_zero = Some(oc.stiffness_is_zero);

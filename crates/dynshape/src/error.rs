@@ -133,3 +133,48 @@ pub enum Infeasibility {
         force_dim: usize,
     },
 }
+
+impl Infeasibility {
+    /// The scenario field a user would change to remove this infeasibility.
+    pub fn field(&self) -> String {
+        match self {
+            Infeasibility::Unreachable { finger, .. }
+            | Infeasibility::IkNotConverged { finger, .. }
+            | Infeasibility::OffPlane { finger, .. } => format!("grasp.contacts.{finger}"),
+            Infeasibility::JointLimit { finger, joint, .. } => format!("hand.fingers.{finger}.links.{joint}.limits"),
+            Infeasibility::SingularJacobian { finger, .. } => format!("grasp.contacts.{finger}"),
+            Infeasibility::NonSquareJacobian { finger, .. } => format!("hand.fingers.{finger}.links"),
+            Infeasibility::RankDeficientGrasp { .. }
+            | Infeasibility::NotForceClosure { .. }
+            | Infeasibility::SingularSystem { .. } => "grasp.contacts".into(),
+        }
+    }
+
+    /// What would fix it.
+    pub fn fix(&self) -> String {
+        match self {
+            Infeasibility::Unreachable { finger, .. } | Infeasibility::IkNotConverged { finger, .. } => format!(
+                "move contact {finger}, the object pose (object.pose) or the base of finger {finger} (hand.fingers.{finger}.base) so the contact lies within the finger's reach"
+            ),
+            Infeasibility::OffPlane { finger, .. } => {
+                format!("put contact {finger} in the plane of motion of finger {finger}")
+            }
+            Infeasibility::JointLimit { .. } => {
+                "widen the joint limits, choose the other elbow branch, or move the contact".into()
+            }
+            Infeasibility::SingularJacobian { finger, .. } => format!(
+                "move contact {finger} away from the posture where finger {finger} is fully stretched or folded"
+            ),
+            Infeasibility::NonSquareJacobian { .. } => {
+                "give each finger as many joints as its contact force has components (2 planar, 3 spatial)".into()
+            }
+            Infeasibility::RankDeficientGrasp { .. } => {
+                "use three or more non-collinear point contacts in space".into()
+            }
+            Infeasibility::NotForceClosure { .. } => {
+                "move the contacts so the line between them lies inside both friction cones, or raise grasp.mu".into()
+            }
+            Infeasibility::SingularSystem { .. } => "move the contacts away from a degenerate placement".into(),
+        }
+    }
+}

@@ -7,9 +7,13 @@
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, RngExt};
 
+use crate::hand::HandModel;
 use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
 use crate::hand::{ElbowBranch, FingerModel, LinkModel};
+use crate::object::ObjectModel;
 use crate::rotation::{from_rpy, rot_z};
+use crate::space::Restriction;
+use crate::system::{ContactModel, ObjectPose, SystemModel, TaskFrame};
 
 /// A random rotation (roll-pitch-yaw drawn uniformly; not Haar-uniform, which is not needed).
 pub(crate) fn random_rotation(rng: &mut impl Rng) -> Matrix3<f64> {
@@ -109,4 +113,132 @@ pub(crate) fn random_configuration(rng: &mut impl Rng, finger: &FingerModel) -> 
             return q;
         }
     }
+}
+
+/// Move a finger's base so that its tip sits at `target` at joint angles `q` (so the scene is
+/// reachable at a known, well-conditioned configuration).
+fn mount_at(finger: &mut FingerModel, q: &[f64], target: &Vector3<f64>) {
+    let tip = crate::hand::kinematics::forward_kinematics(finger, q).tip;
+    finger.base_position += target - tip;
+}
+
+/// A random planar manipulation system (random star-shaped polygon, mass, inertia, pose, two
+/// contacts on different faces, random fingers mounted to reach them, random task point and
+/// gravity) with the object pose.
+pub(crate) fn random_planar_scene(rng: &mut impl Rng, with_gravity: bool) -> (SystemModel, ObjectPose) {
+    use crate::object::polygon::Polygon;
+    use nalgebra::Vector2;
+    let pi = std::f64::consts::PI;
+    let n = rng.random_range(4..8usize);
+    let r0 = rng.random_range(0.02..0.04);
+    let vertices: Vec<Vector2<f64>> = (0..n)
+        .map(|k| {
+            let a = 2.0 * pi * (k as f64 + rng.random_range(-0.2..0.2)) / n as f64;
+            let r = r0 * rng.random_range(0.8..1.2);
+            Vector2::new(r * a.cos(), r * a.sin())
+        })
+        .collect();
+    let polygon = Polygon::new(vertices, "test").expect("star-shaped polygons are simple");
+    let object = ObjectModel::planar(polygon, rng.random_range(0.03..0.1), None, None, "test").expect("valid object");
+    let pose = ObjectPose {
+        position: Vector3::new(rng.random_range(-0.02..0.02), rng.random_range(0.04..0.08), 0.0),
+        rotation: rot_z(rng.random_range(-pi..pi)),
+    };
+    let f0 = rng.random_range(0..n);
+    let f1 = (f0 + rng.random_range(1..n)) % n;
+    let mut contacts = Vec::new();
+    let mut fingers = Vec::new();
+    for face in [f0, f1] {
+        let len = match &object.shape {
+            crate::object::Shape::Polygon(p) => p.face_length(face).unwrap_or(0.0),
+            crate::object::Shape::Polyhedron(_) => 0.0,
+        };
+        let surface = object.surface_point_on_face(face, &[len * rng.random_range(0.2..0.8)], "test").expect("on face");
+        let mut finger = random_planar_finger(rng);
+        let q = random_configuration(rng, &finger);
+        mount_at(&mut finger, &q, &pose.transform_point(&surface.point));
+        fingers.push(finger);
+        contacts.push(ContactModel { surface, mu: rng.random_range(0.3..1.0) });
+    }
+    let gravity = if with_gravity {
+        let a = rng.random_range(-pi..pi);
+        Vector3::new(a.cos(), a.sin(), 0.0) * 9.81
+    } else {
+        Vector3::zeros()
+    };
+    let model = SystemModel {
+        hand: HandModel { fingers },
+        object,
+        contacts,
+        task: TaskFrame {
+            point: Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), 0.0),
+            rotation: rot_z(rng.random_range(-pi..pi)),
+            precision_axis: 0,
+        },
+        restriction: Restriction::planar(),
+        gravity,
+        internal_force_n: rng.random_range(1.0..10.0),
+    };
+    (model, pose)
+}
+
+/// A random spatial manipulation system: a box of random size and pose, three contacts on three
+/// different faces, random 3-joint fingers mounted to reach them, gravity along a random direction.
+pub(crate) fn random_spatial_scene(rng: &mut impl Rng, with_gravity: bool) -> (SystemModel, ObjectPose) {
+    use crate::object::polyhedron::Polyhedron;
+    let size = Vector3::new(rng.random_range(0.03..0.06), rng.random_range(0.03..0.06), rng.random_range(0.03..0.06));
+    let object = ObjectModel::spatial(
+        Polyhedron::cuboid(&size, "test").expect("box"),
+        rng.random_range(0.03..0.1),
+        None,
+        None,
+        "test",
+    )
+    .expect("valid object");
+    let pose = ObjectPose {
+        position: Vector3::new(
+            rng.random_range(-0.02..0.02),
+            rng.random_range(-0.02..0.02),
+            rng.random_range(0.05..0.08),
+        ),
+        rotation: random_rotation(rng),
+    };
+    // Faces 0..3 are the side walls (-y, +x, +y, -x), 4 and 5 the bottom and top.
+    let faces = [[0usize, 1, 3], [1, 2, 3], [0, 2, 4], [1, 3, 5]][rng.random_range(0..4usize)];
+    let mut contacts = Vec::new();
+    let mut fingers = Vec::new();
+    for face in faces {
+        let uv = [rng.random_range(-0.008..0.008), rng.random_range(-0.008..0.008)];
+        let surface = object.surface_point_on_face(face, &uv, "test").expect("on face");
+        let mut finger = random_spatial_finger(rng);
+        let q = random_configuration(rng, &finger);
+        mount_at(&mut finger, &q, &pose.transform_point(&surface.point));
+        fingers.push(finger);
+        contacts.push(ContactModel { surface, mu: rng.random_range(0.3..1.0) });
+    }
+    let gravity = if with_gravity { random_rotation(rng) * Vector3::new(0.0, 0.0, -9.81) } else { Vector3::zeros() };
+    let model = SystemModel {
+        hand: HandModel { fingers },
+        object,
+        contacts,
+        task: TaskFrame {
+            point: Vector3::new(
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+            ),
+            rotation: random_rotation(rng),
+            precision_axis: 0,
+        },
+        restriction: Restriction::spatial(),
+        gravity,
+        internal_force_n: rng.random_range(1.0..10.0),
+    };
+    (model, pose)
+}
+
+/// A seeded generator for the property tests.
+pub(crate) fn rng(seed: u64) -> rand::rngs::ChaCha8Rng {
+    use rand::SeedableRng;
+    rand::rngs::ChaCha8Rng::seed_from_u64(seed)
 }

@@ -5,3 +5,6 @@
 pub mod covariance;
 pub mod linearization;
 pub mod output_controllability;
+
+#[cfg(test)]
+mod tests;

@@ -19,6 +19,8 @@ use std::f64::consts::PI;
 pub const OFF_PLANE_TOLERANCE_M: f64 = 1e-9;
 /// Residual at which the numeric solver stops, m.
 pub const IK_TARGET_RESIDUAL_M: f64 = 1e-12;
+/// Residual at which Levenberg-Marquardt stops improving, m (near machine precision at finger scale).
+const IK_POLISH_RESIDUAL_M: f64 = 1e-16;
 /// Largest residual the numeric solver still accepts as a solution, m.
 pub const IK_ACCEPT_RESIDUAL_M: f64 = 1e-9;
 /// Axes count as parallel (or as perpendicular to a link) within this sine/cosine.
@@ -155,13 +157,31 @@ fn default_seeds(finger: &FingerModel) -> Vec<Vec<f64>> {
             if m.is_finite() { m } else { 0.0 }
         })
         .collect();
+    // A grid over every joint but the last (offsets from mid-range), ordered from the middle
+    // outwards, and two bends of the last joint: numeric IK of a 3-joint finger has several
+    // basins, and a miss from a few seeds would wrongly report a reachable contact.
+    const OFFSETS: [f64; 4] = [0.0, 1.5, -1.5, 3.0];
+    let proximal = n.saturating_sub(1);
+    let mut combos: Vec<Vec<f64>> = vec![Vec::new()];
+    for _ in 0..proximal {
+        combos = combos.into_iter().flat_map(|c| OFFSETS.iter().map(move |o| [c.clone(), vec![*o]].concat())).collect();
+    }
+    combos.sort_by(|a, b| {
+        let sa: f64 = a.iter().map(|x| x.abs()).sum();
+        let sb: f64 = b.iter().map(|x| x.abs()).sum();
+        sa.total_cmp(&sb)
+    });
     let mut seeds = Vec::new();
-    for (offset, last) in [(0.0, 0.8), (0.0, 2.0), (1.5, 0.8), (-1.5, 0.8), (3.0, 0.8)] {
-        let mut s: Vec<f64> = mid.iter().map(|m| m + offset).collect();
-        if let Some(l) = s.last_mut() {
-            *l = bend * last;
-        }
-        if n > 0 {
+    for last in [0.8, 2.0] {
+        for c in &combos {
+            if n == 0 {
+                continue;
+            }
+            let mut s: Vec<f64> = mid.clone();
+            for (k, o) in c.iter().enumerate() {
+                s[k] += o;
+            }
+            s[n - 1] = bend * last;
             project(&mut s, finger.elbow);
             seeds.push(s);
         }
@@ -180,7 +200,9 @@ fn levenberg_marquardt(finger: &FingerModel, target: &Vector3<f64>, seed: &[f64]
     let scale: f64 = finger.links.iter().map(|l| l.length * l.length).sum();
     let mut lambda = 1e-3 * scale.max(f64::MIN_POSITIVE);
     for _ in 0..MAX_ITERATIONS {
-        if err.norm() <= IK_TARGET_RESIDUAL_M {
+        // Polish past the target residual: finite differences over the object pose (the
+        // linearisation's G) divide IK errors by a micrometre step.
+        if err.norm() <= IK_POLISH_RESIDUAL_M {
             break;
         }
         let jac = tip_jacobian(finger, &kin);

@@ -189,3 +189,6 @@ fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), (String, Str
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests;

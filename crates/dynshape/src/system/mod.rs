@@ -90,3 +90,6 @@ pub struct SystemModel {
     /// Nominal squeeze between every contact pair, N (the paper's `f_I = 10 N`).
     pub internal_force_n: f64,
 }
+
+#[cfg(test)]
+mod tests;

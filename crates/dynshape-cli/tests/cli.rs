@@ -1,0 +1,97 @@
+//! The `dynshape` binary end to end: JSON output, exit statuses, error messages.
+
+use std::process::{Command, Output};
+
+fn dynshape(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dynshape")).args(args).output().expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn analyze_json_has_the_documented_fields() {
+    let o = dynshape(&["analyze", "hexagon", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).expect("utf-8");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("one JSON object on stdout");
+    for key in [
+        "condition_number",
+        "singular_values",
+        "max_singular_vector",
+        "min_singular_vector",
+        "force_closure",
+        "joint_angles",
+        "joint_torques",
+        "scenario",
+        "program",
+        "feasible",
+        "n_convention",
+        "stiffness_model",
+    ] {
+        assert!(v.get(key).is_some(), "missing `{key}`");
+    }
+    let sv: Vec<f64> = serde_json::from_value(v["singular_values"].clone()).expect("numbers");
+    assert!(sv.windows(2).all(|w| w[0] >= w[1]), "descending");
+    let c = v["condition_number"].as_f64().expect("a number");
+    assert!((c - sv[0] / sv[1]).abs() < 1e-9 * c);
+    for key in ["max_singular_vector", "min_singular_vector"] {
+        let u: Vec<f64> = serde_json::from_value(v[key].clone()).expect("numbers");
+        assert!((u.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-12, "{key} is a unit vector");
+    }
+    assert_eq!(v["program"]["version"], env!("CARGO_PKG_VERSION"));
+    assert!(!text.contains("NaN"));
+}
+
+#[test]
+fn overrides_are_recorded_and_applied() {
+    let o = dynshape(&["analyze", "hexagon", "--json", "--set", "grasp.contacts.0.point.1=0.015"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["overrides"][0], "grasp.contacts.0.point.1=0.015");
+    assert_eq!(v["scenario"]["grasp"]["contacts"][0]["point"][1], 0.015);
+}
+
+#[test]
+fn bad_input_exits_non_zero_naming_file_and_field() {
+    let o = dynshape(&["analyze", "hexagon", "--set", "hand.fingers.0.links.0.length=0"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("hexagon") && e.contains("hand.fingers.0.links.0.length") && e.contains("fix"), "{e}");
+    assert!(!e.contains("panicked"));
+
+    let dir = std::env::temp_dir().join(format!("dynshape-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("broken.toml");
+    std::fs::write(&path, "name = \"broken\"\n[hand\n").expect("write");
+    let o = dynshape(&["analyze", path.to_str().expect("utf-8 path")]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("broken.toml") && e.contains("line 2"), "{e}");
+}
+
+#[test]
+fn infeasible_grasp_is_reported_with_exit_status_3() {
+    let o = dynshape(&["analyze", "hexagon", "--json", "--set", "object.pose.position=[0.0, 0.25]"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("the report is still written");
+    assert_eq!(v["feasible"], false);
+    assert_eq!(v["reasons"][0]["field"], "grasp.contacts.0");
+    assert!(stderr(&o).contains("out of reach"));
+}
+
+#[test]
+fn scenarios_and_help_are_complete() {
+    let o = dynshape(&["scenarios"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("hexagon") && text.contains("three_finger_prism"));
+    let o = dynshape(&["scenarios", "--show", "hexagon"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("[object]"));
+    for args in [&["--help"][..], &["analyze", "--help"], &["scenarios", "--help"]] {
+        let o = dynshape(args);
+        assert!(o.status.success());
+        assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
+    }
+}

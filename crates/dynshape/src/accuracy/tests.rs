@@ -1,0 +1,241 @@
+//! Property tests of the accuracy analysis on seeded random hands and grasps: eq. (12) against
+//! explicit powers of `A`, invariance under moving the whole scene, planar scenes computed through
+//! a tilted plane of space, closed-form covariances, and the stiffness models.
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+use super::covariance::{held_disturbance_covariance, white_noise_covariance};
+use super::output_controllability::{NConvention, output_controllability};
+use crate::analysis::{AnalysisOptions, analysis_data};
+use crate::rotation::{from_rpy, rot_z};
+use crate::space::Restriction;
+use crate::system::{ObjectPose, StiffnessModel, SystemModel};
+use crate::testing::{random_planar_scene, random_rotation, random_spatial_scene, rng};
+
+/// The whole scene moved rigidly by `x -> r x + t`, analysed in the subspace `restriction`.
+fn moved(
+    model: &SystemModel,
+    pose: &ObjectPose,
+    r: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    restriction: Restriction,
+) -> (SystemModel, ObjectPose) {
+    let mut m = model.clone();
+    for f in m.hand.fingers.iter_mut() {
+        f.base_position = r * f.base_position + t;
+        f.base_rotation = r * f.base_rotation;
+    }
+    m.gravity = r * model.gravity;
+    m.restriction = restriction;
+    (m, ObjectPose { position: r * pose.position + t, rotation: r * pose.rotation })
+}
+
+/// Singular values (descending) and hand-frame left singular vectors of a scene.
+fn structure(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions) -> (Vec<f64>, Vec<Vector3<f64>>) {
+    let data = analysis_data(model, pose, options).expect("feasible by construction");
+    let oc = &data.controllability;
+    let vecs = (0..oc.left_singular_vectors.ncols())
+        .map(|k| model.restriction.embed_point(&oc.left_singular_vectors.column(k).into_owned()))
+        .collect();
+    (oc.singular_values.clone(), vecs)
+}
+
+fn same_line(a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+    (a - b).norm() < 1e-6 || (a + b).norm() < 1e-6
+}
+
+fn assert_same_structure(
+    a: &(Vec<f64>, Vec<Vector3<f64>>),
+    b: &(Vec<f64>, Vec<Vector3<f64>>),
+    r: &Matrix3<f64>,
+    what: &str,
+) {
+    assert_eq!(a.0.len(), b.0.len());
+    for (x, y) in a.0.iter().zip(&b.0) {
+        assert!((x - y).abs() <= 1e-6 * x.abs().max(1e-300), "{what}: singular values {:?} vs {:?}", a.0, b.0);
+    }
+    // Vectors are compared only where the singular values are well separated.
+    let separated = a.0.windows(2).all(|w| (w[0] - w[1]) > 1e-3 * w[0]);
+    if separated {
+        for (u, v) in a.1.iter().zip(&b.1) {
+            assert!(same_line(&(r * u), v), "{what}: vector {u} rotated is not {v}");
+        }
+    }
+}
+
+#[test]
+fn output_controllability_equals_explicit_powers_of_a() {
+    let mut g = rng(21);
+    for k in 0..3 {
+        let (model, pose) = random_planar_scene(&mut g, true);
+        let options = AnalysisOptions::default();
+        let data = analysis_data(&model, &pose, &options).expect("feasible");
+        let lin = &data.linear;
+        let nq = model.hand.dof();
+        let m = model.restriction.twist_dim();
+        // Full state of eq. (9): [dx_O; int df_I; dxdot_O; df_I], A and B of eq. (11).
+        let minv = &lin.mass_system_inverse;
+        let mut gfull = DMatrix::zeros(nq, nq);
+        gfull.columns_mut(0, m).copy_from(&lin.gravity_stiffness);
+        let mut a = DMatrix::zeros(2 * nq, 2 * nq);
+        a.view_mut((0, nq), (nq, nq)).fill_with_identity();
+        a.view_mut((nq, 0), (nq, nq)).copy_from(&(-minv * gfull));
+        let mut b = DMatrix::zeros(2 * nq, nq);
+        b.view_mut((nq, 0), (nq, nq)).copy_from(minv);
+        let mut c = DMatrix::zeros(model.restriction.point_dim(), 2 * nq);
+        c.view_mut((0, 0), (c.nrows(), m)).copy_from(&lin.output_map);
+        let mut blocks = Vec::new();
+        let mut ak_b = b.clone();
+        for _ in 0..2 * nq {
+            blocks.push(&c * &ak_b);
+            ak_b = &a * ak_b;
+        }
+        let n_explicit = DMatrix::from_fn(c.nrows(), 2 * nq * nq, |i, j| blocks[j / nq][(i, j % nq)]);
+        let sv_explicit = n_explicit.singular_values();
+        let ours = output_controllability(lin, NConvention::PaperSi);
+        let mut e: Vec<f64> = sv_explicit.iter().copied().collect();
+        e.sort_by(|x, y| y.total_cmp(x));
+        for (x, y) in ours.singular_values.iter().zip(&e) {
+            assert!((x - y).abs() < 1e-8 * y, "scene {k}: {:?} vs {:?}", ours.singular_values, e);
+        }
+    }
+}
+
+#[test]
+fn moving_the_whole_scene_moves_the_singular_vectors() {
+    let mut g = rng(22);
+    let options = AnalysisOptions::default();
+    for k in 0..4 {
+        let gravity = k % 2 == 1;
+        let (model, pose) = random_planar_scene(&mut g, gravity);
+        let r = rot_z(0.3 + k as f64);
+        let t = Vector3::new(0.01, -0.02, 0.0);
+        let (m2, p2) = moved(&model, &pose, &r, &t, Restriction::planar());
+        assert_same_structure(&structure(&model, &pose, &options), &structure(&m2, &p2, &options), &r, "planar");
+
+        let (model, pose) = random_spatial_scene(&mut g, gravity);
+        let r = random_rotation(&mut g);
+        let t = Vector3::new(0.01, -0.02, 0.03);
+        let (m2, p2) = moved(&model, &pose, &r, &t, Restriction::spatial());
+        let opts = AnalysisOptions { convention: NConvention::TimeScaled { time_unit_s: 0.01 }, ..options };
+        assert_same_structure(&structure(&model, &pose, &opts), &structure(&m2, &p2, &opts), &r, "spatial");
+    }
+}
+
+#[test]
+fn planar_scene_equals_its_copy_in_a_tilted_plane_of_space() {
+    let mut g = rng(23);
+    for k in 0..4 {
+        let (model, pose) = random_planar_scene(&mut g, k % 2 == 1);
+        let r = from_rpy(&Vector3::new(0.4 + k as f64, -0.7, 1.1));
+        let (m2, p2) = moved(&model, &pose, &r, &Vector3::new(0.0, 0.01, 0.02), Restriction::plane(&r));
+        for stiffness in [StiffnessModel::Paper, StiffnessModel::WithInternalForce] {
+            let options = AnalysisOptions { stiffness, ..AnalysisOptions::default() };
+            assert_same_structure(
+                &structure(&model, &pose, &options),
+                &structure(&m2, &p2, &options),
+                &r,
+                "tilted plane",
+            );
+            let a = analysis_data(&model, &pose, &options).expect("feasible");
+            let b = analysis_data(&m2, &p2, &options).expect("feasible");
+            assert!((&a.equilibrium.joint_torques - &b.equilibrium.joint_torques).norm() < 1e-9, "torques differ");
+            let ca = white_noise_covariance(&a.linear, 0.02, 1e-3, 1e-2);
+            let cb = white_noise_covariance(&b.linear, 0.02, 1e-3, 1e-2);
+            assert!((&ca - &cb).norm() < 1e-6 * ca.norm(), "covariances differ");
+        }
+    }
+}
+
+#[test]
+fn covariances_match_closed_forms_without_stiffness() {
+    let mut g = rng(24);
+    let (model, pose) = random_planar_scene(&mut g, false);
+    let data = analysis_data(&model, &pose, &AnalysisOptions::default()).expect("feasible");
+    let lin = &data.linear;
+    assert!(lin.stiffness.iter().all(|v| *v == 0.0));
+    let pb = &lin.output_map * &lin.input_map;
+    let s2 = 0.02;
+    let (tf, dt) = (0.01, 0.001);
+    // x(t_f) = sum_j [int over period j of (t_f - s) ds] B_x d_j.
+    let steps = 10;
+    let weight: f64 = (0..steps).map(|j| (dt * (tf - j as f64 * dt - 0.5 * dt)).powi(2)).sum();
+    let expected_white = &pb * pb.transpose() * (s2 * weight);
+    let white = white_noise_covariance(lin, s2, dt, tf);
+    assert!((&white - &expected_white).norm() < 1e-10 * expected_white.norm());
+    let expected_held = &pb * pb.transpose() * (s2 * (0.5 * tf * tf).powi(2));
+    let held = held_disturbance_covariance(lin, s2, tf);
+    assert!((&held - &expected_held).norm() < 1e-10 * expected_held.norm());
+}
+
+#[test]
+fn one_white_noise_period_over_the_horizon_is_a_held_disturbance() {
+    let mut g = rng(25);
+    for gravity in [false, true] {
+        let (model, pose) = random_spatial_scene(&mut g, gravity);
+        let options = AnalysisOptions { stiffness: StiffnessModel::WithInternalForce, ..AnalysisOptions::default() };
+        let data = analysis_data(&model, &pose, &options).expect("feasible");
+        let a = white_noise_covariance(&data.linear, 0.02, 0.01, 0.01);
+        let b = held_disturbance_covariance(&data.linear, 0.02, 0.01);
+        assert!((&a - &b).norm() < 1e-12 * b.norm());
+    }
+}
+
+#[test]
+fn stiffness_models_agree_without_internal_force() {
+    let mut g = rng(26);
+    for k in 0..4 {
+        let (mut model, pose) =
+            if k % 2 == 0 { random_planar_scene(&mut g, true) } else { random_spatial_scene(&mut g, true) };
+        model.internal_force_n = 0.0;
+        let paper = analysis_data(&model, &pose, &AnalysisOptions::default()).expect("feasible");
+        let full = analysis_data(
+            &model,
+            &pose,
+            &AnalysisOptions { stiffness: StiffnessModel::WithInternalForce, ..AnalysisOptions::default() },
+        )
+        .expect("feasible");
+        let (a, b) = (&paper.linear.stiffness, &full.linear.stiffness);
+        assert!((a - b).norm() < 1e-5 * a.norm().max(1e-9), "scene {k}: K {a} vs {b}");
+        assert!(a.norm() > 0.0, "gravity must give a stiffness");
+    }
+}
+
+#[test]
+fn internal_force_adds_a_geometric_stiffness() {
+    let mut g = rng(27);
+    let (model, pose) = random_planar_scene(&mut g, false);
+    let full = analysis_data(
+        &model,
+        &pose,
+        &AnalysisOptions { stiffness: StiffnessModel::WithInternalForce, ..AnalysisOptions::default() },
+    )
+    .expect("feasible");
+    let k1 = full.linear.stiffness.clone();
+    assert!(k1.norm() > 0.0, "a squeezing grasp has a geometric stiffness");
+    // Linear in the internal force: doubling f_I doubles K.
+    let mut m2 = model.clone();
+    m2.internal_force_n *= 2.0;
+    let full2 = analysis_data(
+        &m2,
+        &pose,
+        &AnalysisOptions { stiffness: StiffnessModel::WithInternalForce, ..AnalysisOptions::default() },
+    )
+    .expect("feasible");
+    assert!((&full2.linear.stiffness - &k1 * 2.0).norm() < 1e-5 * k1.norm());
+}
+
+#[test]
+fn conventions_coincide_without_stiffness() {
+    let mut g = rng(28);
+    let (model, pose) = random_planar_scene(&mut g, false);
+    let data = analysis_data(&model, &pose, &AnalysisOptions::default()).expect("feasible");
+    let a = output_controllability(&data.linear, NConvention::PaperSi);
+    let b = output_controllability(&data.linear, NConvention::Acceleration);
+    let c = output_controllability(&data.linear, NConvention::TimeScaled { time_unit_s: 0.01 });
+    assert!(a.stiffness_is_zero);
+    for o in [&b, &c] {
+        assert_eq!(a.singular_values, o.singular_values);
+        assert_eq!(a.condition_number, o.condition_number);
+    }
+}
