@@ -134,7 +134,10 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<Outcome> {
 }
 
 fn fmt_vec(v: &[f64], scale: f64, prec: usize) -> String {
-    let parts: Vec<String> = v.iter().map(|x| format!("{:.*}", prec, x * scale)).collect();
+    // Values that round to zero print as 0, not -0.
+    let tiny = 0.5 * 10f64.powi(-(prec as i32));
+    let parts: Vec<String> =
+        v.iter().map(|x| x * scale).map(|x| format!("{:.*}", prec, if x.abs() < tiny { 0.0 } else { x })).collect();
     format!("[{}]", parts.join(", "))
 }
 

@@ -26,6 +26,7 @@ pub mod object;
 pub mod rotation;
 pub mod scenario;
 pub mod space;
+pub mod sweep;
 pub mod system;
 #[cfg(test)]
 pub(crate) mod testing;

@@ -129,3 +129,17 @@ fn infeasible_grasps_are_reported_results() {
     let json = serde_json::to_string(&a).expect("serialises");
     assert!(!json.contains("NaN"));
 }
+
+/// The built-in hexagon's geometry was chosen (docs/hexagon-geometry.md) so that it reproduces the
+/// paper's c = 2.0 and c = 1.3; this guards that choice against later changes of the model.
+#[test]
+fn builtin_hexagon_reproduces_the_papers_condition_numbers() {
+    for (yc1, yc2, paper) in [(0.018, 0.023, 2.0), (0.015, -0.010, 1.3)] {
+        let ov = vec![format!("grasp.contacts.0.point.1={yc1}"), format!("grasp.contacts.1.point.1={yc2}")];
+        let s = load("hexagon", &ov).expect("loads");
+        let b = build(&s.scenario).expect("builds");
+        let a = analyze(&b.model, &b.pose, &b.analysis_options());
+        let c = a.condition_number.expect("defined");
+        assert!((c - paper).abs() < 0.01, "c = {c} at ({yc1}, {yc2}), paper {paper}");
+    }
+}

@@ -1,0 +1,154 @@
+//! Sweeps of an analysis over scenario fields: the map of Fig. 5 (the max singular vector and the
+//! condition number over a grid of two parameters, by default the contact heights yc1, yc2).
+
+use serde::Serialize;
+
+use crate::analysis::analyze;
+use crate::error::Error;
+use crate::scenario::{ScenarioError, build, parse};
+
+/// One axis of a sweep: a scenario field and the values it takes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepAxis {
+    /// Dotted scenario field, e.g. `grasp.contacts.0.point.1`.
+    pub field: String,
+    /// The values, in the field's unit.
+    pub values: Vec<f64>,
+}
+
+impl SweepAxis {
+    /// An axis from `start:stop:step` (inclusive of `stop` when it falls on the grid, within
+    /// 1e-9 of a step).
+    pub fn parse(field: &str, range: &str, flag: &str) -> Result<Self, Error> {
+        let parts: Vec<&str> = range.split(':').collect();
+        let bad =
+            || Error::invalid(flag, format!("`{range}` is not `start:stop:step`"), "write e.g. `-0.015:0.015:0.0015`");
+        if parts.len() != 3 {
+            return Err(bad());
+        }
+        let num = |s: &str| s.trim().parse::<f64>().map_err(|_| bad());
+        let (start, stop, step) = (num(parts[0])?, num(parts[1])?, num(parts[2])?);
+        if !(start.is_finite() && stop.is_finite() && step.is_finite()) {
+            return Err(bad());
+        }
+        if step <= 0.0 {
+            return Err(Error::invalid(flag, format!("the step {step} must be positive"), "give a step > 0"));
+        }
+        if stop < start {
+            return Err(Error::invalid(flag, format!("stop {stop} lies below start {start}"), "swap them"));
+        }
+        if step > stop - start && stop > start {
+            return Err(Error::invalid(
+                flag,
+                format!("the step {step} is larger than the range {}", stop - start),
+                "use a smaller step",
+            ));
+        }
+        let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
+        if n > 1_000_000 {
+            return Err(Error::invalid(flag, format!("{n} values on one axis"), "use a coarser step"));
+        }
+        Ok(SweepAxis { field: field.to_string(), values: (0..n).map(|k| start + k as f64 * step).collect() })
+    }
+}
+
+/// One node of a map.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MapNode {
+    /// Value of the first axis.
+    pub x: f64,
+    /// Value of the second axis.
+    pub y: f64,
+    /// Whether the grasp at this node is feasible.
+    pub feasible: bool,
+    /// Condition number `c` (eq. (13)), if defined.
+    pub condition_number: Option<f64>,
+    /// Max singular vector, hand frame (empty if not computed).
+    pub max_singular_vector: Vec<f64>,
+    /// Min singular vector, hand frame (empty if not computed).
+    pub min_singular_vector: Vec<f64>,
+    /// Why the node is infeasible.
+    pub reasons: Vec<String>,
+}
+
+/// The map of Fig. 5: the analysis at every node of the grid `x` by `y` (row-major: `y` outer).
+/// `overrides` apply to every node before the axis values. `progress` is called with the number of
+/// nodes done.
+pub fn condition_map(
+    origin: &str,
+    text: &str,
+    overrides: &[String],
+    x: &SweepAxis,
+    y: &SweepAxis,
+    progress: &dyn Fn(usize),
+) -> Result<Vec<MapNode>, ScenarioError> {
+    let mut nodes = Vec::with_capacity(x.values.len() * y.values.len());
+    for &yv in &y.values {
+        for &xv in &x.values {
+            let mut ov = overrides.to_vec();
+            ov.push(format!("{}={xv:e}", x.field));
+            ov.push(format!("{}={yv:e}", y.field));
+            let scenario = parse(origin, text, &ov)?;
+            let node = match build(&scenario) {
+                Ok(b) => {
+                    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+                    MapNode {
+                        x: xv,
+                        y: yv,
+                        feasible: a.feasible,
+                        condition_number: a.condition_number,
+                        max_singular_vector: a.max_singular_vector,
+                        min_singular_vector: a.min_singular_vector,
+                        reasons: a.reasons.into_iter().map(|r| r.message).collect(),
+                    }
+                }
+                // A node whose values leave the model's domain (a contact off the surface, say) is
+                // an infeasible node, not a failed map.
+                Err(e) => MapNode {
+                    x: xv,
+                    y: yv,
+                    feasible: false,
+                    condition_number: None,
+                    max_singular_vector: Vec::new(),
+                    min_singular_vector: Vec::new(),
+                    reasons: vec![e.to_string()],
+                },
+            };
+            nodes.push(node);
+            progress(nodes.len());
+        }
+    }
+    Ok(nodes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::builtin;
+
+    #[test]
+    fn axis_parsing_counts_inclusive_nodes() {
+        let a = SweepAxis::parse("f", "-0.015:0.015:0.0015", "--x-range").expect("valid");
+        assert_eq!(a.values.len(), 21);
+        assert!((a.values[20] - 0.015).abs() < 1e-15);
+        assert!(SweepAxis::parse("f", "0:1:0", "--x-range").is_err());
+        assert!(SweepAxis::parse("f", "0:1:2", "--x-range").is_err());
+        assert!(SweepAxis::parse("f", "1:0:0.1", "--x-range").is_err());
+        assert!(SweepAxis::parse("f", "a:b", "--x-range").is_err());
+    }
+
+    #[test]
+    fn map_nodes_equal_single_analyses() {
+        let text = builtin::get("hexagon").expect("built-in");
+        let x = SweepAxis::parse("grasp.contacts.0.point.1", "-0.01:0.01:0.01", "x").expect("valid");
+        let y = SweepAxis::parse("grasp.contacts.1.point.1", "0.0:0.01:0.01", "y").expect("valid");
+        let nodes = condition_map("hexagon", text, &[], &x, &y, &|_| {}).expect("map");
+        assert_eq!(nodes.len(), 6);
+        let n = &nodes[4]; // y = 0.01, x = 0.0
+        let ov = vec!["grasp.contacts.0.point.1=0.0".to_string(), "grasp.contacts.1.point.1=0.01".to_string()];
+        let b = build(&parse("hexagon", text, &ov).expect("parses")).expect("builds");
+        let a = analyze(&b.model, &b.pose, &b.analysis_options());
+        assert_eq!(n.condition_number, a.condition_number);
+        assert_eq!(n.max_singular_vector, a.max_singular_vector);
+    }
+}
