@@ -7,7 +7,8 @@
 //! Data flows one way: a [`scenario`] file describes a hand ([`hand`]), an object ([`object`]) and a
 //! grasp ([`grasp`]); the whole manipulation system of the paper's eq. (7) is built from them
 //! ([`system`]); its linearisation gives the output controllability matrix of eq. (12) and the
-//! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting.
+//! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting; the nonlinear
+//! [`simulation`] checks the linear predictions by Monte Carlo.
 //!
 //! Units are SI throughout: metres, kilograms, seconds, newtons, radians. Every vector is expressed
 //! in the hand frame unless its doc comment says otherwise.
@@ -25,6 +26,7 @@ pub mod hand;
 pub mod object;
 pub mod rotation;
 pub mod scenario;
+pub mod simulation;
 pub mod space;
 pub mod system;
 #[cfg(test)]

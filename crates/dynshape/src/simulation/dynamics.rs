@@ -1,0 +1,602 @@
+//! Nonlinear forward dynamics of the whole manipulation system, eq. (7) with the velocity terms:
+//! `M_sys [xdd_O; f_I] = tau + d - h_sys - g_sys`, the joint torques `tau` held at the equilibrium
+//! `tau_0` and `d` the disturbance.
+//!
+//! State: the object pose ([`ObjectPose`], hand frame) and its restricted twist `[v; w]` (velocity
+//! of the centre of mass, m/s; angular velocity, rad/s; both hand frame). The joints follow from
+//! the contacts (eq. (1)), so they are not part of the state: every evaluation places the fingers by
+//! inverse kinematics, seeded with the previous step's angles to stay on one branch.
+//!
+//! Integration: the classical fourth-order Runge-Kutta tableau, written in the Munthe-Kaas form so
+//! that it keeps order four on the rotation group. Stage poses are the step's start pose displaced
+//! by `h * sum(a_ij k_j)` through the exponential map ([`ObjectPose::displaced`]); the rotation
+//! increments `k` are `dexp^-1(theta) w` (the angular velocity mapped into exponential coordinates
+//! around the start pose). In a plane the rotations commute, `dexp^-1` is the identity and this is
+//! plain RK4.
+
+use nalgebra::{DVector, Matrix3, Vector3};
+use serde::Serialize;
+
+use super::disturbance::{DisturbanceSignal, whole_steps};
+use crate::accuracy::linearization::task_point_and_map;
+use crate::error::{Error, Infeasibility};
+use crate::grasp::friction::{FrictionState, friction_state};
+use crate::hand::kinematics::kinetic_energy;
+use crate::rotation::skew;
+use crate::system::configuration::{GraspConfiguration, configure};
+use crate::system::equilibrium::{contact_frames, embed_contact_forces, equilibrium};
+use crate::system::whole_system::{WholeSystem, contact_forces, solve_accelerations, whole_system};
+use crate::system::{ObjectPose, SystemModel};
+
+/// Default integration step, s: a hundredth of the shortest sample period the paper's scale
+/// calls for (1e-4 s... 1e-3 s), far below the system's ~10 ms time constants.
+pub const DEFAULT_STEP_S: f64 = 1e-5;
+
+/// Integration settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SimulationOptions {
+    /// Fixed Runge-Kutta step, s.
+    pub step_s: f64,
+    /// Record a sample every this many steps (the first and last state are always recorded);
+    /// `0` records only those two.
+    pub record_every: usize,
+    /// Whether eq. (7) keeps `h_sys`. Always true outside the energy test, which switches it off
+    /// to show that the energy balance detects its absence.
+    #[serde(skip)]
+    pub(crate) velocity_terms: bool,
+}
+
+impl Default for SimulationOptions {
+    fn default() -> Self {
+        SimulationOptions { step_s: DEFAULT_STEP_S, record_every: 0, velocity_terms: true }
+    }
+}
+
+impl SimulationOptions {
+    /// Step `step_s` (s), recording every `record_every` steps (`0`: first and last only).
+    pub fn new(step_s: f64, record_every: usize) -> Self {
+        SimulationOptions { step_s, record_every, velocity_terms: true }
+    }
+}
+
+/// The simulated state: object pose and restricted twist.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimState {
+    /// Object pose, hand frame.
+    pub pose: ObjectPose,
+    /// Restricted twist `[v; w]`, m/s and rad/s (3 planar, 6 spatial).
+    pub twist: DVector<f64>,
+}
+
+/// Where a simulation starts: the grasp at rest and the torques that hold it.
+#[derive(Debug, Clone)]
+pub struct Start {
+    /// The state at rest.
+    pub state: SimState,
+    /// Equilibrium joint torques `tau_0 = J^T E f_I0 + g_sys` (eq. (7) at rest), N m, all joints.
+    pub joint_torques: DVector<f64>,
+    /// Nominal internal-force magnitudes `f_I0`, N.
+    pub internal_force: DVector<f64>,
+    /// Joint angles per finger at rest, rad: the first inverse-kinematics seeds.
+    pub seeds: Vec<Vec<f64>>,
+}
+
+/// The grasp of `model` held at rest at `pose`, with the torques of eq. (7) at zero velocity.
+pub fn start_at_rest(model: &SystemModel, pose: &ObjectPose) -> Result<Start, Infeasibility> {
+    let config = configure(model, pose, None)?;
+    let zero = DVector::zeros(model.restriction.twist_dim());
+    let ws = whole_system(model, &config, &zero);
+    let eq = equilibrium(model, &config, &ws);
+    Ok(Start {
+        state: SimState { pose: *pose, twist: zero },
+        joint_torques: eq.joint_torques,
+        internal_force: eq.internal_force,
+        seeds: config.finger_angles,
+    })
+}
+
+/// How a contact violates eq. (8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactEventKind {
+    /// The contact force left the friction cone with the finger still pushing: the fingertip would
+    /// slide (the model's no-slip assumption no longer holds).
+    Slip,
+    /// The normal force became negative: the finger would pull on the object and lift off.
+    Separation,
+}
+
+/// The onset of a friction violation at one contact. The simulation keeps the no-slip model and
+/// goes on; the event says from when on its results no longer describe the real grasp.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ContactEvent {
+    /// Time of the first step at which the violation was seen, s.
+    pub time_s: f64,
+    /// Contact (finger) index.
+    pub contact: usize,
+    /// Slip or separation.
+    pub kind: ContactEventKind,
+    /// Normal force at that time, N (negative for a separation).
+    pub normal_force_n: f64,
+    /// Friction margin `mu f_n - |f_t|` at that time, N (negative).
+    pub margin_n: f64,
+}
+
+/// One recorded state of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sample {
+    /// Time, s.
+    pub time_s: f64,
+    /// Task point, hand frame, m.
+    pub task_point_m: [f64; 3],
+    /// Object centre of mass, hand frame, m.
+    pub object_position_m: [f64; 3],
+    /// Object orientation, row-major 3x3.
+    pub object_rotation: [f64; 9],
+    /// Restricted object twist, m/s and rad/s.
+    pub twist: Vec<f64>,
+    /// Internal-force magnitudes `f_I` (eq. (7)), N, in the basis `E` of the configuration.
+    pub internal_force_n: Vec<f64>,
+    /// Force of each finger on the object (eq. (5)), hand frame, N.
+    pub contact_forces_n: Vec<[f64; 3]>,
+    /// Friction state of each contact (eq. (8)).
+    pub friction: Vec<FrictionState>,
+    /// Kinetic energy of the hand's links and the object, J.
+    pub kinetic_energy_j: f64,
+    /// Work done on the hand by the joint torques `tau_0 + d` since the start, J.
+    pub joint_work_j: f64,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum RunEnd {
+    /// The horizon was reached.
+    Completed {
+        /// End time, s.
+        time_s: f64,
+    },
+    /// The motion reached a configuration the model cannot describe (a contact out of reach, a
+    /// singular finger or grasp, non-finite accelerations). The last sample is the last valid state.
+    Stopped {
+        /// Time of the last valid state, s.
+        time_s: f64,
+        /// Why.
+        reason: Infeasibility,
+    },
+}
+
+/// A simulated run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Trajectory {
+    /// Integration step, s.
+    pub step_s: f64,
+    /// Recorded states, in time order; the first is the start, the last the final valid state.
+    pub samples: Vec<Sample>,
+    /// Onsets of friction violations, in time order.
+    pub events: Vec<ContactEvent>,
+    /// Completed or stopped, and why.
+    pub end: RunEnd,
+}
+
+impl Trajectory {
+    /// The last recorded (valid) state.
+    pub fn last(&self) -> Option<&Sample> {
+        self.samples.last()
+    }
+
+    /// Whether the horizon was reached.
+    pub fn completed(&self) -> bool {
+        matches!(self.end, RunEnd::Completed { .. })
+    }
+}
+
+/// Eq. (7) solved at one state.
+struct Evaluation {
+    config: GraspConfiguration,
+    system: WholeSystem,
+    acceleration: DVector<f64>,
+    internal_force: DVector<f64>,
+}
+
+/// Solve eq. (7) at `(pose, twist)` under the total joint torque `tau` (N m).
+fn evaluate(
+    model: &SystemModel,
+    pose: &ObjectPose,
+    twist: &DVector<f64>,
+    seeds: &[Vec<f64>],
+    tau: &DVector<f64>,
+    velocity_terms: bool,
+) -> Result<Evaluation, Infeasibility> {
+    let config = configure(model, pose, Some(seeds))?;
+    let mut system = whole_system(model, &config, twist);
+    if !velocity_terms {
+        system.bias_system.fill(0.0);
+    }
+    let m = model.restriction.twist_dim();
+    let (acceleration, internal_force) = solve_accelerations(&system, m, tau)?;
+    // An LU solve of a nearly singular M_sys returns huge or non-finite values instead of failing.
+    if acceleration.iter().chain(internal_force.iter()).any(|v| !v.is_finite()) {
+        return Err(Infeasibility::SingularSystem { rcond: 0.0 });
+    }
+    Ok(Evaluation { config, system, acceleration, internal_force })
+}
+
+/// `dexp^-1(theta)` on SO(3) for rotations `R = exp([theta]x) R_0` in the hand frame: the
+/// exponential-coordinate rate is `thetadot = dexp^-1(theta) w`,
+/// `dexp^-1 = I - [theta]/2 + (1 - (t/2) cot(t/2)) / t^2 [theta]^2`, `t = |theta|`.
+fn dexp_inv(theta: &Vector3<f64>) -> Matrix3<f64> {
+    let t2 = theta.norm_squared();
+    let t = t2.sqrt();
+    // The closed form cancels catastrophically for small angles; the series is exact to 1e-16 there.
+    let c = if t < 1e-3 { 1.0 / 12.0 + t2 / 720.0 } else { (1.0 - 0.5 * t / (0.5 * t).tan()) / t2 };
+    let s = skew(theta);
+    Matrix3::identity() - 0.5 * s + c * s * s
+}
+
+/// Kinetic energy (J) of the hand's links (joint velocities `qd` from eq. (1)) and of the object,
+/// `0.5 xdot^T M_O xdot`.
+pub fn system_kinetic_energy(
+    model: &SystemModel,
+    config: &GraspConfiguration,
+    system: &WholeSystem,
+    twist: &DVector<f64>,
+) -> f64 {
+    let mut offset = 0;
+    let mut hand = 0.0;
+    for (i, finger) in model.hand.fingers.iter().enumerate() {
+        let n = finger.dof();
+        let qd: Vec<f64> = system.joint_velocities.rows(offset, n).iter().copied().collect();
+        hand += kinetic_energy(finger, &config.finger_angles[i], &qd);
+        offset += n;
+    }
+    hand + 0.5 * twist.dot(&(&system.mass_object * twist))
+}
+
+fn vec3_array(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn row_major(r: &Matrix3<f64>) -> [f64; 9] {
+    let mut out = [0.0; 9];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[3 * i + j] = r[(i, j)];
+        }
+    }
+    out
+}
+
+/// A recorded sample from an evaluation at `state`.
+fn sample(model: &SystemModel, time_s: f64, state: &SimState, ev: &Evaluation, work: f64) -> Sample {
+    let (task, _) = task_point_and_map(model, &ev.config);
+    let f = contact_forces(&ev.system, &ev.config, &ev.acceleration, &ev.internal_force);
+    let forces = embed_contact_forces(model, &f);
+    let frames = contact_frames(model, &ev.config);
+    let friction = frames.iter().zip(&forces).map(|(c, f)| friction_state(c, f)).collect();
+    Sample {
+        time_s,
+        task_point_m: vec3_array(&task),
+        object_position_m: vec3_array(&state.pose.position),
+        object_rotation: row_major(&state.pose.rotation),
+        twist: state.twist.iter().copied().collect(),
+        internal_force_n: ev.internal_force.iter().copied().collect(),
+        contact_forces_n: forces.iter().map(vec3_array).collect(),
+        friction,
+        kinetic_energy_j: system_kinetic_energy(model, &ev.config, &ev.system, &state.twist),
+        joint_work_j: work,
+    }
+}
+
+/// Per-contact friction status, to report only the onset of each violation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Status {
+    Inside,
+    Violated(ContactEventKind),
+}
+
+fn status(f: &FrictionState) -> Status {
+    if f.normal_force_n < 0.0 {
+        Status::Violated(ContactEventKind::Separation)
+    } else if !f.inside {
+        Status::Violated(ContactEventKind::Slip)
+    } else {
+        Status::Inside
+    }
+}
+
+/// Runge-Kutta stage derivative: `(pdot, thetadot, xddot, work rate)`.
+struct Rate {
+    position: Vector3<f64>,
+    rotation: Vector3<f64>,
+    acceleration: DVector<f64>,
+    power: f64,
+}
+
+/// Integrate eq. (7) from `start` over `horizon_s` (a whole number of steps) with the joint
+/// torques `start.joint_torques + d(t)`.
+///
+/// Friction violations (eq. (8)) are checked at every step and reported as [`ContactEvent`]s; the
+/// integration continues. A configuration that cannot be evaluated ends the run
+/// ([`RunEnd::Stopped`]); this function only fails on bad settings.
+pub fn simulate(
+    model: &SystemModel,
+    start: &Start,
+    disturbance: &DisturbanceSignal,
+    horizon_s: f64,
+    options: &SimulationOptions,
+) -> Result<Trajectory, Error> {
+    let h = options.step_s;
+    let steps = whole_steps(horizon_s, h, "horizon_s")?;
+    let nq = model.hand.dof();
+    if start.joint_torques.len() != nq || disturbance.draws.iter().any(|d| d.len() != nq) {
+        return Err(Error::invalid(
+            "disturbance",
+            format!("joint torques and disturbances need {nq} entries (one per joint)"),
+            "draw the disturbance for this hand",
+        ));
+    }
+    let res = &model.restriction;
+    let m = res.twist_dim();
+    if start.state.twist.len() != m {
+        return Err(Error::invalid("twist", format!("needs {m} components"), "give a restricted twist"));
+    }
+    let every = options.record_every;
+    let mut samples = Vec::new();
+    let mut events = Vec::new();
+    let mut statuses: Vec<Status> = vec![Status::Inside; model.contacts.len()];
+    let mut state = start.state.clone();
+    let mut seeds = start.seeds.clone();
+    let mut work = 0.0;
+    let zero_d = DVector::zeros(nq);
+
+    // The rate of the state at a stage, and the evaluation behind it.
+    let rate = |pose: &ObjectPose,
+                twist: &DVector<f64>,
+                theta: &Vector3<f64>,
+                seeds: &[Vec<f64>],
+                tau: &DVector<f64>|
+     -> Result<(Rate, Evaluation), Infeasibility> {
+        let ev = evaluate(model, pose, twist, seeds, tau, options.velocity_terms)?;
+        let t6 = res.embed_twist(twist);
+        let v: Vector3<f64> = t6.fixed_rows::<3>(0).into();
+        let w: Vector3<f64> = t6.fixed_rows::<3>(3).into();
+        let r = Rate {
+            position: v,
+            rotation: dexp_inv(theta) * w,
+            acceleration: ev.acceleration.clone(),
+            power: tau.dot(&ev.system.joint_velocities),
+        };
+        Ok((r, ev))
+    };
+
+    let mut n = 0;
+    let end = loop {
+        let t = n as f64 * h;
+        let tau = &start.joint_torques + disturbance.at_step(n).unwrap_or(&zero_d);
+        let zero3 = Vector3::zeros();
+        // Stage 1 at the step's start: also the state's recorded sample and its friction check.
+        let (k1, ev1) = match rate(&state.pose, &state.twist, &zero3, &seeds, &tau) {
+            Ok(x) => x,
+            Err(reason) => break RunEnd::Stopped { time_s: t, reason },
+        };
+        seeds.clone_from(&ev1.config.finger_angles);
+        let s = sample(model, t, &state, &ev1, work);
+        for (i, f) in s.friction.iter().enumerate() {
+            let st = status(f);
+            if let Status::Violated(kind) = st {
+                if statuses[i] != st {
+                    events.push(ContactEvent {
+                        time_s: t,
+                        contact: i,
+                        kind,
+                        normal_force_n: f.normal_force_n,
+                        margin_n: f.margin_n,
+                    });
+                }
+            }
+            statuses[i] = st;
+        }
+        let last = n == steps;
+        if n == 0 || last || (every > 0 && n % every == 0) {
+            samples.push(s);
+        }
+        if last {
+            break RunEnd::Completed { time_s: t };
+        }
+
+        // Stages 2-4 of the classical tableau (a21 = a32 = 1/2, a43 = 1).
+        let mut ks = vec![k1];
+        let mut failed = None;
+        for a in [0.5, 0.5, 1.0] {
+            let prev = &ks[ks.len() - 1];
+            let theta = prev.rotation * (a * h);
+            let pose = state.pose.displaced(&(prev.position * (a * h)), &theta);
+            let twist = &state.twist + &prev.acceleration * (a * h);
+            match rate(&pose, &twist, &theta, &seeds, &tau) {
+                Ok((k, _)) => ks.push(k),
+                Err(reason) => {
+                    failed = Some(reason);
+                    break;
+                }
+            }
+        }
+        if let Some(reason) = failed {
+            // The sample of this step's start is the last valid state; make sure it is recorded.
+            if samples.last().map(|s| s.time_s) != Some(t) {
+                if let Ok((_, ev)) = rate(&state.pose, &state.twist, &zero3, &seeds, &tau) {
+                    samples.push(sample(model, t, &state, &ev, work));
+                }
+            }
+            break RunEnd::Stopped { time_s: t, reason };
+        }
+        let wts = [1.0, 2.0, 2.0, 1.0];
+        let mut dp = Vector3::zeros();
+        let mut dth = Vector3::zeros();
+        let mut dv = DVector::zeros(m);
+        let mut dw = 0.0;
+        for (k, wt) in ks.iter().zip(wts) {
+            dp += k.position * wt;
+            dth += k.rotation * wt;
+            dv += &k.acceleration * wt;
+            dw += k.power * wt;
+        }
+        let c = h / 6.0;
+        state.pose = state.pose.displaced(&(dp * c), &(dth * c));
+        state.twist += dv * c;
+        work += dw * c;
+        n += 1;
+    };
+    Ok(Trajectory { step_s: h, samples, events, end })
+}
+
+/// The task-point displacement (restricted coordinates, m) of the last state of `trajectory` from
+/// `start_point` (hand frame, m).
+pub fn task_displacement(model: &SystemModel, trajectory: &Trajectory, start_point: &[f64; 3]) -> Option<DVector<f64>> {
+    let s = trajectory.last()?;
+    let d = Vector3::new(
+        s.task_point_m[0] - start_point[0],
+        s.task_point_m[1] - start_point[1],
+        s.task_point_m[2] - start_point[2],
+    );
+    Some(model.restriction.restrict_point(&d))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario;
+
+    fn rotation_of(s: &Sample) -> Matrix3<f64> {
+        Matrix3::from_row_slice(&s.object_rotation)
+    }
+
+    pub(crate) fn hexagon() -> (SystemModel, ObjectPose) {
+        let loaded = scenario::load("hexagon", &[]).expect("built-in hexagon");
+        let built = scenario::build(&loaded.scenario).expect("hexagon builds");
+        (built.model, built.pose)
+    }
+
+    #[test]
+    fn at_rest_without_disturbance() {
+        let (model, pose) = hexagon();
+        let start = start_at_rest(&model, &pose).unwrap();
+        let opts = SimulationOptions::new(1e-4, 10);
+        let tr = simulate(&model, &start, &DisturbanceSignal::none(), 0.01, &opts).unwrap();
+        assert!(tr.completed(), "{:?}", tr.end);
+        assert!(tr.events.is_empty(), "{:?}", tr.events);
+        let first = &tr.samples[0];
+        for s in &tr.samples {
+            let moved: f64 = (0..3).map(|k| (s.task_point_m[k] - first.task_point_m[k]).abs()).sum();
+            assert!(moved < 1e-13, "t = {} moved {moved:e}", s.time_s);
+            for (f, f0) in s.internal_force_n.iter().zip(start.internal_force.iter()) {
+                assert!((f - f0).abs() < 1e-9 * f0.abs().max(1.0), "f_I {f} vs {f0}");
+            }
+            assert!((rotation_of(s) - pose.rotation).norm() < 1e-13);
+        }
+        assert_eq!(tr.samples.len(), 11);
+    }
+
+    /// A torque pattern that swings the hexagon by several millimetres and tens of degrees/s.
+    fn large_push(model: &SystemModel) -> DVector<f64> {
+        DVector::from_fn(model.hand.dof(), |i, _| [0.25, -0.15, 0.2, 0.1][i % 4])
+    }
+
+    fn energy_mismatch(velocity_terms: bool) -> (f64, f64, f64) {
+        let (model, pose) = hexagon();
+        let start = start_at_rest(&model, &pose).unwrap();
+        let mut opts = SimulationOptions::new(5e-5, 0);
+        opts.velocity_terms = velocity_terms;
+        let horizon = 0.02;
+        let d = DisturbanceSignal::constant(large_push(&model), 400);
+        let tr = simulate(&model, &start, &d, horizon, &opts).unwrap();
+        assert!(tr.completed(), "{:?}", tr.end);
+        let (s0, s1) = (&tr.samples[0], tr.last().unwrap());
+        let moved = (0..2).map(|k| (s1.task_point_m[k] - s0.task_point_m[k]).powi(2)).sum::<f64>().sqrt();
+        (s1.kinetic_energy_j - s0.kinetic_energy_j, s1.joint_work_j, moved)
+    }
+
+    #[test]
+    fn energy_balance_needs_the_velocity_terms() {
+        // No gravity and no dissipation: the joint torques' work is all kinetic energy (the rigid,
+        // non-sliding contacts do no net work on hand plus object).
+        let (ke, work, moved) = energy_mismatch(true);
+        assert!(moved > 3e-3, "large motion wanted, moved {moved} m");
+        let rel = ((ke - work) / work).abs();
+        assert!(rel < 1e-7, "KE {ke} J vs work {work} J: rel {rel:e}");
+        let (ke, work, _) = energy_mismatch(false);
+        let rel_dropped = ((ke - work) / work).abs();
+        eprintln!("energy: moved {moved:.3e} m, rel error {rel:.3e}; without h_sys {rel_dropped:.3e}");
+        assert!(rel_dropped > 1e-3, "without h_sys the balance should fail: rel {rel_dropped:e}");
+    }
+
+    #[test]
+    fn fourth_order_convergence() {
+        let (model, pose) = hexagon();
+        let start = start_at_rest(&model, &pose).unwrap();
+        let horizon = 0.02;
+        let run = |h: f64| {
+            let d = DisturbanceSignal::constant(large_push(&model), whole_steps(horizon, h, "h").unwrap());
+            let tr = simulate(&model, &start, &d, horizon, &SimulationOptions::new(h, 0)).unwrap();
+            let s = tr.last().unwrap().clone();
+            (DVector::from_column_slice(&s.object_position_m), s.twist)
+        };
+        let (p_ref, v_ref) = run(2.5e-5);
+        let (p1, v1) = run(1e-3);
+        let (p2, v2) = run(5e-4);
+        let e1 = (&p1 - &p_ref).norm();
+        let e2 = (&p2 - &p_ref).norm();
+        let ratio = e1 / e2;
+        assert!((12.0..20.0).contains(&ratio), "position error ratio {ratio} ({e1:e} / {e2:e})");
+        eprintln!("convergence: errors {e1:.3e} m, {e2:.3e} m, ratio {ratio:.2}");
+        let ratio_v = (DVector::from_vec(v1) - DVector::from_vec(v_ref.clone())).norm()
+            / (DVector::from_vec(v2) - DVector::from_vec(v_ref)).norm();
+        assert!((12.0..20.0).contains(&ratio_v), "velocity error ratio {ratio_v}");
+    }
+
+    #[test]
+    fn dexp_inverse_inverts_the_left_jacobian() {
+        // Finite difference of exp along theta against w: exp(theta + dexp^-1(theta) w h) ~ exp(w h) exp(theta).
+        for theta in [Vector3::new(0.3, -0.2, 0.5), Vector3::new(1e-4, 2e-4, -1e-4)] {
+            let w = Vector3::new(0.7, 0.1, -0.4);
+            let h = 1e-6;
+            let lhs = crate::rotation::exp_so3(&(theta + dexp_inv(&theta) * w * h));
+            let rhs = crate::rotation::exp_so3(&(w * h)) * crate::rotation::exp_so3(&theta);
+            assert!((lhs - rhs).norm() < 1e-11, "{:e}", (lhs - rhs).norm());
+        }
+    }
+
+    #[test]
+    fn a_grasp_driven_out_of_reach_stops_with_a_reason() {
+        let (model, pose) = hexagon();
+        let start = start_at_rest(&model, &pose).unwrap();
+        let push = DVector::from_fn(model.hand.dof(), |i, _| [3.0, 3.0, 3.0, 3.0][i % 4]);
+        let tr =
+            simulate(&model, &start, &DisturbanceSignal::constant(push, 2000), 0.2, &SimulationOptions::new(1e-4, 0))
+                .unwrap();
+        eprintln!("stopped: {:?}", tr.end);
+        assert!(!tr.completed(), "expected the grasp to fail under 3 N m");
+        let last = tr.last().unwrap();
+        assert!(last.task_point_m.iter().all(|v| v.is_finite()));
+        assert!(matches!(tr.end, RunEnd::Stopped { .. }));
+    }
+
+    #[test]
+    fn friction_violations_are_reported() {
+        let (mut model, pose) = hexagon();
+        // Little squeeze: a modest push already exceeds the friction cones.
+        model.internal_force_n = 0.2;
+        let start = start_at_rest(&model, &pose).unwrap();
+        let tr = simulate(
+            &model,
+            &start,
+            &DisturbanceSignal::constant(large_push(&model), 100),
+            0.01,
+            &SimulationOptions::new(1e-4, 0),
+        )
+        .unwrap();
+        eprintln!("events: {:?}", tr.events);
+        assert!(!tr.events.is_empty());
+        assert!(tr.events.iter().all(|e| e.margin_n < 0.0 && e.contact < 2));
+    }
+}

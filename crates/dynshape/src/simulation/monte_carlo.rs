@@ -1,0 +1,503 @@
+//! Monte Carlo runs of the nonlinear simulation and their comparison with the linear model
+//! (the paper's Section III-C experiment: 50 runs of white-noise joint-torque disturbances over
+//! `t_f = 10 ms`, and the scatter of the task point).
+//!
+//! Every run starts from the grasp at rest ([`start_at_rest`]), draws its own disturbance
+//! ([`draw`]) and is integrated over the horizon; its final task-point displacement is one sample.
+//! The samples' mean, covariance and principal axes are set against the singular structure of `N`
+//! (eqs. (12)-(13)) and against the covariance the linear model predicts for the same disturbance
+//! model, period and horizon ([`crate::accuracy::covariance`]), for both stiffness models.
+//!
+//! Agreement with a prediction `Sigma_0` accounts for the run count `N`. For Gaussian samples with
+//! covariance `Sigma_0`:
+//! - along each principal direction `u` of `Sigma_0` (variance `lambda`), the sample variance
+//!   `s^2 = u^T S u` satisfies `(N - 1) s^2 / lambda ~ chi^2(N - 1)`: the ratio `s^2 / lambda` is
+//!   reported with its central 95 % interval under the prediction;
+//! - the whole matrix is tested with the likelihood-ratio statistic for `Sigma = Sigma_0`
+//!   (Anderson, *An Introduction to Multivariate Statistical Analysis*, Sec. 10.8),
+//!   `L = (N - 1) [tr(Sigma_0^-1 S) - ln det(Sigma_0^-1 S) - d]`, asymptotically
+//!   `chi^2(d (d + 1) / 2)`, against its 95 % point;
+//! - the mean with `N mean^T Sigma_0^-1 mean ~ chi^2(d)`.
+//!
+//! Chi-square quantiles use the Wilson-Hilferty cube-root approximation, within about 1 % of the
+//! exact values for the degrees of freedom met here (3 or more).
+//!
+//! Runs are computed in parallel (rayon) and collected in run order; each run's random stream
+//! depends only on `(seed, run)`, so the result is bit-identical for any thread count.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::SimulationError;
+use super::disturbance::draw;
+use super::dynamics::{ContactEvent, RunEnd, SimulationOptions, simulate, start_at_rest, task_displacement};
+use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, white_noise_covariance};
+use crate::accuracy::linearization::{LinearModel, linearize, task_point_and_map};
+use crate::analysis::{AnalysisOptions, analysis_data};
+use crate::error::{Error, Infeasibility};
+use crate::scenario::schema::{DisturbanceKind, DisturbanceSpec};
+use crate::system::{ObjectPose, StiffnessModel, SystemModel};
+
+/// Two-sided confidence of the reported intervals and tests.
+pub const CONFIDENCE: f64 = 0.95;
+/// Standard normal quantile at `1 - (1 - CONFIDENCE) / 2` = 0.975.
+const Z_TWO_SIDED: f64 = 1.959_963_984_540_054;
+/// Standard normal quantile at `CONFIDENCE` = 0.95 (one-sided tests).
+const Z_ONE_SIDED: f64 = 1.644_853_626_951_472_2;
+
+/// Wilson-Hilferty approximation of the chi-square quantile with `k` degrees of freedom at the
+/// standard normal quantile `z`: `k (1 - 2/(9k) + z sqrt(2/(9k)))^3`.
+pub fn chi_square_quantile(k: f64, z: f64) -> f64 {
+    let a = 2.0 / (9.0 * k);
+    k * (1.0 - a + z * a.sqrt()).max(0.0).powi(3)
+}
+
+/// A scatter of task-point displacements, in the restriction's point coordinates (planar: hand
+/// `x, y`; spatial: hand `x, y, z`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scatter {
+    /// Mean displacement, m (zero for a prediction).
+    pub mean_m: Vec<f64>,
+    /// Covariance (row-major d x d), m^2; sample covariance with `N - 1` in the denominator.
+    pub covariance_m2: Vec<Vec<f64>>,
+    /// Principal standard deviations, descending, m.
+    pub principal_std_m: Vec<f64>,
+    /// Principal axes (unit, largest component positive), in the order of the deviations.
+    pub principal_axes: Vec<Vec<f64>>,
+    /// Angle between the major axis and the max singular vector of `N`, as lines, degrees.
+    pub major_axis_to_max_singular_vector_deg: f64,
+    /// Major over minor standard deviation (to compare with `c` of eq. (13)); `None` when the
+    /// minor one vanishes.
+    pub spread_ratio: Option<f64>,
+}
+
+/// Sampled against predicted variance along one principal direction of the prediction.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AxisAgreement {
+    /// The direction (unit).
+    pub axis: Vec<f64>,
+    /// Predicted standard deviation along it, m.
+    pub predicted_std_m: f64,
+    /// Sampled standard deviation along it, m.
+    pub sampled_std_m: f64,
+    /// Sampled over predicted variance.
+    pub variance_ratio: f64,
+    /// Central 95 % interval of that ratio if the prediction were exact, at this run count.
+    pub ratio_interval: [f64; 2],
+    /// Whether the ratio lies in the interval.
+    pub within: bool,
+}
+
+/// A linear prediction and how the samples agree with it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PredictionCheck {
+    /// Which stiffness the linear model holds.
+    pub stiffness_model: StiffnessModel,
+    /// The predicted scatter (mean zero).
+    pub predicted: Scatter,
+    /// Per principal direction of the prediction.
+    pub axes: Vec<AxisAgreement>,
+    /// Likelihood-ratio statistic for `Sigma = Sigma_0`; `None` when it is undefined (fewer runs
+    /// than dimensions, or a singular prediction).
+    pub likelihood_ratio: Option<f64>,
+    /// Its degrees of freedom, `d (d + 1) / 2`.
+    pub likelihood_ratio_dof: usize,
+    /// Its 95 % point.
+    pub likelihood_ratio_critical: f64,
+    /// `N mean^T Sigma_0^-1 mean`; `None` for a singular prediction.
+    pub mean_statistic: Option<f64>,
+    /// Its 95 % point (`chi^2(d)`).
+    pub mean_critical: f64,
+    /// Both statistics below their 95 % points.
+    pub agrees: bool,
+}
+
+/// A run that ended before the horizon.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FailedRun {
+    /// Run index.
+    pub run: usize,
+    /// Time of the last valid state, s.
+    pub time_s: f64,
+    /// Why it stopped.
+    pub reason: Infeasibility,
+}
+
+/// The friction events of one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunEvents {
+    /// Run index.
+    pub run: usize,
+    /// Onsets of slip or separation.
+    pub events: Vec<ContactEvent>,
+}
+
+/// The result of a Monte Carlo experiment.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MonteCarlo {
+    /// The disturbance model, horizon, run count and seed used.
+    pub disturbance: DisturbanceSpec,
+    /// Integration step, s.
+    pub step_s: f64,
+    /// Runs that reached the horizon (the samples).
+    pub completed_runs: usize,
+    /// Runs that did not, with the reason; not among the samples.
+    pub failed_runs: Vec<FailedRun>,
+    /// Runs during which a contact left its friction cone (eq. (8)); they remain among the samples.
+    pub friction_events: Vec<RunEvents>,
+    /// Task point at rest, hand frame, m.
+    pub start_task_point_m: [f64; 3],
+    /// Final task-point displacement of each completed run, in run order, m.
+    pub displacements_m: Vec<Vec<f64>>,
+    /// Condition number `c` of eq. (13) (the paper's `N`).
+    pub condition_number: Option<f64>,
+    /// Max singular vector of `N`, restricted point coordinates.
+    pub max_singular_vector: Vec<f64>,
+    /// The sampled scatter; `None` with fewer than two completed runs.
+    pub sampled: Option<Scatter>,
+    /// The linear predictions (paper's stiffness, then with the internal-force stiffness) and the
+    /// samples' agreement with each.
+    pub predictions: Vec<PredictionCheck>,
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect()
+}
+
+/// Angle between two directions as lines, degrees (0 for a zero vector).
+fn line_angle(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
+    let n = a.norm() * b.norm();
+    if n > 0.0 { (a.dot(b) / n).abs().min(1.0).acos().to_degrees() } else { 0.0 }
+}
+
+fn scatter(mean: &DVector<f64>, cov: &DMatrix<f64>, max_vector: &DVector<f64>) -> Scatter {
+    let (stds, axes) = principal_axes(cov);
+    let major = axes.column(0).into_owned();
+    let minor = stds.last().copied().unwrap_or(0.0);
+    Scatter {
+        mean_m: mean.iter().copied().collect(),
+        covariance_m2: rows(cov),
+        principal_std_m: stds.clone(),
+        principal_axes: (0..axes.ncols()).map(|k| axes.column(k).iter().copied().collect()).collect(),
+        major_axis_to_max_singular_vector_deg: line_angle(&major, max_vector),
+        spread_ratio: if minor > 0.0 { Some(stds[0] / minor) } else { None },
+    }
+}
+
+/// Sample mean and covariance (`N - 1` denominator) of the columns of `x` (d x N), `N >= 2`.
+fn mean_and_covariance(x: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
+    let n = x.ncols();
+    let mean = x.column_mean();
+    let mut cov = DMatrix::zeros(x.nrows(), x.nrows());
+    for k in 0..n {
+        let e = x.column(k) - &mean;
+        cov += &e * e.transpose();
+    }
+    (mean, cov / (n as f64 - 1.0).max(1.0))
+}
+
+/// Compare the sample `(mean, cov)` of `n` runs with the predicted covariance `pred`.
+fn check(
+    stiffness_model: StiffnessModel,
+    pred: &DMatrix<f64>,
+    sample: Option<(&DVector<f64>, &DMatrix<f64>)>,
+    n: usize,
+    max_vector: &DVector<f64>,
+) -> PredictionCheck {
+    let d = pred.nrows();
+    let dof = d * (d + 1) / 2;
+    let nf = n as f64;
+    let predicted = scatter(&DVector::zeros(d), pred, max_vector);
+    let (stds, axes) = principal_axes(pred);
+    let k = (nf - 1.0).max(1.0);
+    let interval = [chi_square_quantile(k, -Z_TWO_SIDED) / k, chi_square_quantile(k, Z_TWO_SIDED) / k];
+    let mut out = PredictionCheck {
+        stiffness_model,
+        predicted,
+        axes: Vec::new(),
+        likelihood_ratio: None,
+        likelihood_ratio_dof: dof,
+        likelihood_ratio_critical: chi_square_quantile(dof as f64, Z_ONE_SIDED),
+        mean_statistic: None,
+        mean_critical: chi_square_quantile(d as f64, Z_ONE_SIDED),
+        agrees: false,
+    };
+    let Some((mean, cov)) = sample else { return out };
+    for (c, std) in stds.iter().enumerate() {
+        let u = axes.column(c).into_owned();
+        let s2 = u.dot(&(cov * &u)).max(0.0);
+        let lambda = std * std;
+        let ratio = if lambda > 0.0 { s2 / lambda } else { f64::INFINITY };
+        out.axes.push(AxisAgreement {
+            axis: u.iter().copied().collect(),
+            predicted_std_m: *std,
+            sampled_std_m: s2.sqrt(),
+            variance_ratio: if ratio.is_finite() { ratio } else { f64::MAX },
+            ratio_interval: interval,
+            within: ratio >= interval[0] && ratio <= interval[1],
+        });
+    }
+    if let Some(chol) = pred.clone().cholesky() {
+        let inv = chol.inverse();
+        out.mean_statistic = Some(nf * mean.dot(&(&inv * mean)));
+        let a = &inv * cov;
+        let det = a.determinant();
+        if det > 0.0 && n > d {
+            out.likelihood_ratio = Some((nf - 1.0) * (a.trace() - det.ln() - d as f64));
+        }
+    }
+    out.agrees = matches!((out.likelihood_ratio, out.mean_statistic), (Some(l), Some(m))
+        if l <= out.likelihood_ratio_critical && m <= out.mean_critical);
+    out
+}
+
+/// The covariance the linear model `lin` predicts for `spec` (m^2, restricted point coordinates).
+pub fn predicted_covariance(lin: &LinearModel, spec: &DisturbanceSpec) -> DMatrix<f64> {
+    match spec.kind {
+        DisturbanceKind::WhiteNoise => white_noise_covariance(lin, spec.variance, spec.sample_period_s, spec.horizon_s),
+        DisturbanceKind::Held => held_disturbance_covariance(lin, spec.variance, spec.horizon_s),
+    }
+}
+
+/// Run `spec.runs` simulations of the grasp of `model` at `pose` under the disturbance `spec`
+/// (variance N^2 m^2, horizon and sample period s, seed) with the integration settings `options`
+/// (its `record_every` is ignored: only the final states are kept), and compare the task point's
+/// scatter with the linear predictions.
+///
+/// `progress(k)` is called (from any thread) each time a run finishes, with `k` the number of
+/// runs finished so far.
+///
+/// # Errors
+/// Invalid settings ([`SimulationError::Invalid`]), or a grasp that cannot be realised or
+/// linearised at `pose` ([`SimulationError::Infeasible`]). Runs that become infeasible on the way
+/// are reported in [`MonteCarlo::failed_runs`], not as errors.
+pub fn monte_carlo(
+    model: &SystemModel,
+    pose: &ObjectPose,
+    spec: &DisturbanceSpec,
+    options: &SimulationOptions,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<MonteCarlo, SimulationError> {
+    if spec.runs == 0 {
+        return Err(Error::invalid("disturbance.runs", "must be at least 1", "e.g. 50 (the paper)").into());
+    }
+    let nq = model.hand.dof();
+    // Validate the disturbance settings once, before any work.
+    draw(spec, nq, options.step_s, 0)?;
+    let analysis_options = AnalysisOptions {
+        stiffness: StiffnessModel::Paper,
+        variance: spec.variance,
+        horizon_s: spec.horizon_s,
+        sample_period_s: spec.sample_period_s,
+        ..AnalysisOptions::default()
+    };
+    let data = analysis_data(model, pose, &analysis_options)?;
+    let with_internal =
+        linearize(model, &data.config, &data.system, &data.equilibrium, StiffnessModel::WithInternalForce)?;
+    let start = start_at_rest(model, pose)?;
+    let (task0, _) = task_point_and_map(model, &data.config);
+    let start_point = [task0.x, task0.y, task0.z];
+    let run_options = SimulationOptions { record_every: 0, ..*options };
+
+    let finished = AtomicUsize::new(0);
+    let runs: Vec<Result<super::dynamics::Trajectory, Error>> = (0..spec.runs)
+        .into_par_iter()
+        .map(|r| {
+            let out = draw(spec, nq, options.step_s, r)
+                .and_then(|d| simulate(model, &start, &d, spec.horizon_s, &run_options));
+            progress(finished.fetch_add(1, Ordering::Relaxed) + 1);
+            out
+        })
+        .collect();
+
+    let mut failed_runs = Vec::new();
+    let mut friction_events = Vec::new();
+    let mut displacements = Vec::new();
+    for (r, run) in runs.into_iter().enumerate() {
+        let tr = run?;
+        if !tr.events.is_empty() {
+            friction_events.push(RunEvents { run: r, events: tr.events.clone() });
+        }
+        match &tr.end {
+            RunEnd::Completed { .. } => {
+                if let Some(d) = task_displacement(model, &tr, &start_point) {
+                    displacements.push(d);
+                }
+            }
+            RunEnd::Stopped { time_s, reason } => {
+                failed_runs.push(FailedRun { run: r, time_s: *time_s, reason: reason.clone() })
+            }
+        }
+    }
+
+    let oc = &data.controllability;
+    let max_vector: DVector<f64> = oc.left_singular_vectors.column(0).into_owned();
+    let n = displacements.len();
+    let sample = if n >= 2 {
+        let x = DMatrix::from_columns(&displacements);
+        Some(mean_and_covariance(&x))
+    } else {
+        None
+    };
+    let sampled = sample.as_ref().map(|(m, c)| scatter(m, c, &max_vector));
+    let predictions = [(StiffnessModel::Paper, &data.linear), (StiffnessModel::WithInternalForce, &with_internal)]
+        .iter()
+        .map(|(s, lin)| {
+            check(*s, &predicted_covariance(lin, spec), sample.as_ref().map(|(m, c)| (m, c)), n, &max_vector)
+        })
+        .collect();
+    Ok(MonteCarlo {
+        disturbance: spec.clone(),
+        step_s: options.step_s,
+        completed_runs: n,
+        failed_runs,
+        friction_events,
+        start_task_point_m: start_point,
+        displacements_m: displacements.iter().map(|d| d.iter().copied().collect()).collect(),
+        condition_number: oc.condition_number,
+        max_singular_vector: max_vector.iter().copied().collect(),
+        sampled,
+        predictions,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accuracy::covariance::discretize;
+    use crate::scenario;
+
+    fn hexagon() -> (SystemModel, ObjectPose) {
+        let loaded = scenario::load("hexagon", &[]).expect("built-in hexagon");
+        let built = scenario::build(&loaded.scenario).expect("hexagon builds");
+        (built.model, built.pose)
+    }
+
+    /// The paper's disturbance scaled down so the motion stays in the linear range.
+    fn small(kind: DisturbanceKind, runs: usize, sample_period_s: f64) -> DisturbanceSpec {
+        DisturbanceSpec { kind, variance: 0.02e-6, horizon_s: 0.01, sample_period_s, runs, seed: 11 }
+    }
+
+    /// The linear model's response to one run's draws: `[dx; dxdot] <- Phi [dx; dxdot] + Gamma d_k`.
+    fn linear_response(
+        lin: &LinearModel,
+        signal: &super::super::disturbance::DisturbanceSignal,
+        h: f64,
+    ) -> DVector<f64> {
+        let m = lin.stiffness.nrows();
+        let (phi, gamma) = discretize(lin, h * signal.period_steps as f64);
+        let mut z = DVector::zeros(2 * m);
+        for d in &signal.draws {
+            z = &phi * z + &gamma * d;
+        }
+        &lin.output_map * z.rows(0, m)
+    }
+
+    #[test]
+    fn runs_follow_the_linear_model_in_the_small_motion_limit() {
+        // Same draws through the nonlinear simulation and the linear model: no sampling error, so
+        // this checks the linearisation (and the simulation) run by run.
+        let (model, pose) = hexagon();
+        let data = analysis_data(&model, &pose, &AnalysisOptions::default()).unwrap();
+        let lin_k = linearize(&model, &data.config, &data.system, &data.equilibrium, StiffnessModel::WithInternalForce)
+            .unwrap();
+        let start = start_at_rest(&model, &pose).unwrap();
+        let (p0, _) = task_point_and_map(&model, &data.config);
+        let h = 1e-4;
+        for (kind, period) in [(DisturbanceKind::Held, 1e-3), (DisturbanceKind::WhiteNoise, 1e-3)] {
+            let spec = small(kind, 4, period);
+            let (mut worst_k, mut worst_paper) = (0.0f64, 0.0f64);
+            for r in 0..spec.runs {
+                let signal = draw(&spec, model.hand.dof(), h, r).unwrap();
+                let tr = simulate(&model, &start, &signal, spec.horizon_s, &SimulationOptions::new(h, 0)).unwrap();
+                let nl = task_displacement(&model, &tr, &[p0.x, p0.y, p0.z]).unwrap();
+                let lk = linear_response(&lin_k, &signal, h);
+                let lp = linear_response(&data.linear, &signal, h);
+                worst_k = worst_k.max((&nl - &lk).norm() / nl.norm());
+                worst_paper = worst_paper.max((&nl - &lp).norm() / nl.norm());
+            }
+            eprintln!(
+                "{kind:?}: worst relative difference, with internal-force stiffness {worst_k:.2e}, paper {worst_paper:.2e}"
+            );
+            assert!(worst_k < 2e-3, "{kind:?}: nonlinear vs linear (with internal force) {worst_k:e}");
+            // The paper's model leaves out a stiffness that acts within the horizon.
+            assert!(worst_paper > 10.0 * worst_k);
+        }
+    }
+
+    #[test]
+    fn sample_covariance_agrees_with_the_prediction_within_sampling_error() {
+        let (model, pose) = hexagon();
+        let opts = SimulationOptions::new(1e-4, 0);
+        for (kind, period) in [(DisturbanceKind::WhiteNoise, 1e-3), (DisturbanceKind::Held, 1e-3)] {
+            let spec = small(kind, 120, period);
+            let mc = monte_carlo(&model, &pose, &spec, &opts, &|_| {}).unwrap();
+            assert_eq!(mc.completed_runs, 120);
+            assert!(mc.failed_runs.is_empty() && mc.friction_events.is_empty());
+            let with_k = &mc.predictions[1];
+            assert_eq!(with_k.stiffness_model, StiffnessModel::WithInternalForce);
+            let paper = &mc.predictions[0];
+            eprintln!(
+                "{kind:?}: variance ratios (sampled/predicted) with internal force {:?}, paper {:?}; LR {:?} / {:.2}",
+                with_k.axes.iter().map(|a| a.variance_ratio).collect::<Vec<_>>(),
+                paper.axes.iter().map(|a| a.variance_ratio).collect::<Vec<_>>(),
+                with_k.likelihood_ratio,
+                with_k.likelihood_ratio_critical
+            );
+            assert!(with_k.agrees, "{with_k:?}");
+            assert!(with_k.axes.iter().all(|a| a.within), "{:?}", with_k.axes);
+        }
+    }
+
+    #[test]
+    fn same_seed_gives_bit_identical_results_on_any_thread_count() {
+        let (model, pose) = hexagon();
+        let spec = DisturbanceSpec { runs: 6, horizon_s: 0.002, ..DisturbanceSpec::default() };
+        let opts = SimulationOptions::new(1e-4, 0);
+        let run_on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let calls = AtomicUsize::new(0);
+            let most = AtomicUsize::new(0);
+            let mc = pool
+                .install(|| {
+                    monte_carlo(&model, &pose, &spec, &opts, &|k| {
+                        calls.fetch_add(1, Ordering::Relaxed);
+                        most.fetch_max(k, Ordering::Relaxed);
+                    })
+                })
+                .unwrap();
+            assert_eq!(calls.load(Ordering::Relaxed), spec.runs);
+            assert_eq!(most.load(Ordering::Relaxed), spec.runs);
+            serde_json::to_string(&mc).unwrap()
+        };
+        let one = run_on(1);
+        assert_eq!(one, run_on(3));
+        assert_eq!(one, run_on(1));
+        assert!(one.contains("\"seed\":1") && !one.contains("NaN") && !one.contains("null,\"predictions\""));
+    }
+
+    #[test]
+    fn bad_settings_are_errors_not_panics() {
+        let (model, pose) = hexagon();
+        let opts = SimulationOptions::new(1e-4, 0);
+        let mut spec = DisturbanceSpec { runs: 0, ..DisturbanceSpec::default() };
+        assert!(matches!(monte_carlo(&model, &pose, &spec, &opts, &|_| {}), Err(SimulationError::Invalid(_))));
+        spec.runs = 2;
+        spec.sample_period_s = 1.5e-4;
+        assert!(matches!(monte_carlo(&model, &pose, &spec, &opts, &|_| {}), Err(SimulationError::Invalid(_))));
+        let far = ObjectPose { position: pose.position + nalgebra::Vector3::new(0.0, 0.2, 0.0), ..pose };
+        spec.sample_period_s = 1e-4;
+        assert!(matches!(monte_carlo(&model, &far, &spec, &opts, &|_| {}), Err(SimulationError::Infeasible(_))));
+    }
+
+    #[test]
+    fn wilson_hilferty_is_close_to_tabulated_quantiles() {
+        // chi^2 tables: 49 dof at 2.5 % and 97.5 %, 3 dof at 95 %.
+        assert!((chi_square_quantile(49.0, -Z_TWO_SIDED) / 31.555 - 1.0).abs() < 0.005);
+        assert!((chi_square_quantile(49.0, Z_TWO_SIDED) / 70.222 - 1.0).abs() < 0.005);
+        assert!((chi_square_quantile(3.0, Z_ONE_SIDED) / 7.815 - 1.0).abs() < 0.01);
+    }
+}
