@@ -28,8 +28,9 @@ use crate::system::equilibrium::{contact_frames, embed_contact_forces, equilibri
 use crate::system::whole_system::{WholeSystem, contact_forces, solve_accelerations, whole_system};
 use crate::system::{ObjectPose, SystemModel};
 
-/// Default integration step, s: a hundredth of the shortest sample period the paper's scale
-/// calls for (1e-4 s... 1e-3 s), far below the system's ~10 ms time constants.
+/// Default integration step, s: a tenth of the shortest white-noise sample period in use (1e-4 s)
+/// and a thousandth of the system's ~10 ms time constants, so RK4's error is far below sampling
+/// error.
 pub const DEFAULT_STEP_S: f64 = 1e-5;
 
 /// Integration settings.
