@@ -7,7 +7,8 @@
 //! Data flows one way: a [`scenario`] file describes a hand ([`hand`]), an object ([`object`]) and a
 //! grasp ([`grasp`]); the whole manipulation system of the paper's eq. (7) is built from them
 //! ([`system`]); its linearisation gives the output controllability matrix of eq. (12) and the
-//! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting.
+//! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting, and
+//! [`figures`] draws them (SVG and PNG).
 //!
 //! Units are SI throughout: metres, kilograms, seconds, newtons, radians. Every vector is expressed
 //! in the hand frame unless its doc comment says otherwise.
@@ -20,6 +21,7 @@
 pub mod accuracy;
 pub mod analysis;
 pub mod error;
+pub mod figures;
 pub mod grasp;
 pub mod hand;
 pub mod object;

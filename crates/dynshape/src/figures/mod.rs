@@ -1,0 +1,134 @@
+//! Publication figures: the paper's grasp scenes (Fig. 3(a), 4(a), 7(a)), task-point scatters
+//! (Fig. 3(b), 4(b), 7(b)) and singular-vector maps (Fig. 5).
+//!
+//! Every figure is written twice, as `<dir>/<stem>.svg` and `<dir>/<stem>.png`, both
+//! [`FIGURE_SIZE_PX`] in size. The figure functions take plain data structs defined here, so they
+//! depend on nothing else in the crate; all data are planar (`[f64; 2]` = `(x, y)`).
+//!
+//! Text is rendered with DejaVu Sans, embedded in the crate (`assets/fonts/`, Bitstream Vera
+//! licence beside it) and registered with plotters as `sans-serif`: no system fonts, fontconfig or
+//! pkg-config are needed, at build time or at run time.
+//!
+//! Robustness: non-finite coordinates are skipped (a polyline is split at them), degenerate ranges
+//! are widened, and file-system problems are returned as [`FigureError`], never a panic.
+
+mod grasp;
+mod map;
+mod scatter;
+mod util;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+pub use grasp::{ContactMark, GraspScene, SingularDirections, TaskFrame2, grasp_figure};
+pub use map::{MapData, MapNode, map_figure};
+pub use scatter::{ScatterData, scatter_figure};
+
+/// Size of every figure, pixels (width, height). The SVG uses the same user units.
+pub const FIGURE_SIZE_PX: (u32, u32) = (1200, 900);
+
+/// The embedded font (DejaVu Sans; licence in `assets/fonts/DejaVuSans-LICENSE.txt`).
+const FONT_TTF: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+/// The family name the font is registered under; all text styles use it.
+const FONT_FAMILY: &str = "sans-serif";
+
+/// Where a figure was written.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FigurePaths {
+    /// The vector version, `<dir>/<stem>.svg`.
+    pub svg: PathBuf,
+    /// The raster version, `<dir>/<stem>.png`, [`FIGURE_SIZE_PX`] in size.
+    pub png: PathBuf,
+}
+
+/// Why a figure could not be written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FigureError {
+    /// The input data cannot be drawn (e.g. a map grid whose node count does not match its axes).
+    #[error("invalid figure input: {reason}")]
+    InvalidInput {
+        /// What is wrong.
+        reason: String,
+    },
+    /// The output directory could not be created.
+    #[error("cannot create figure directory {}: {source}", dir.display())]
+    CreateDir {
+        /// The directory.
+        dir: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// An output file could not be written (or the PNG could not be encoded).
+    #[error("cannot write figure file {}: {reason}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error, as text (I/O or image encoding).
+        reason: String,
+    },
+    /// The embedded font could not be registered with plotters.
+    #[error("the embedded font could not be registered with plotters")]
+    Font,
+    /// Plotters failed while drawing.
+    #[error("drawing failed: {reason}")]
+    Draw {
+        /// Plotters' message.
+        reason: String,
+    },
+}
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for FigureError {
+    fn from(e: DrawingAreaErrorKind<E>) -> Self {
+        FigureError::Draw { reason: e.to_string() }
+    }
+}
+
+/// Registers the embedded font once per process.
+fn ensure_font() -> Result<(), FigureError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok =
+        *REGISTERED.get_or_init(|| plotters::style::register_font(FONT_FAMILY, FontStyle::Normal, FONT_TTF).is_ok());
+    if ok { Ok(()) } else { Err(FigureError::Font) }
+}
+
+/// A figure that can be drawn onto any plotters backend.
+trait Figure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), FigureError>;
+}
+
+/// Draws `fig` into `<dir>/<stem>.svg` and `<dir>/<stem>.png`.
+fn write_figure(fig: &impl Figure, dir: &Path, stem: &str) -> Result<FigurePaths, FigureError> {
+    if stem.is_empty() || stem.contains(['/', '\\']) || stem == "." || stem == ".." {
+        return Err(FigureError::InvalidInput {
+            reason: format!("file stem {stem:?} must be a non-empty name without path separators"),
+        });
+    }
+    ensure_font()?;
+    std::fs::create_dir_all(dir).map_err(|source| FigureError::CreateDir { dir: dir.to_path_buf(), source })?;
+
+    let svg_path = dir.join(format!("{stem}.svg"));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, FIGURE_SIZE_PX).into_drawing_area();
+        root.fill(&WHITE)?;
+        fig.draw(&root)?;
+        root.present()?;
+    }
+    std::fs::write(&svg_path, svg).map_err(|e| FigureError::Write { path: svg_path.clone(), reason: e.to_string() })?;
+
+    let png_path = dir.join(format!("{stem}.png"));
+    {
+        let root = BitMapBackend::new(&png_path, FIGURE_SIZE_PX).into_drawing_area();
+        root.fill(&WHITE)?;
+        fig.draw(&root)?;
+        root.present().map_err(|e| FigureError::Write { path: png_path.clone(), reason: e.to_string() })?;
+    }
+    Ok(FigurePaths { svg: svg_path, png: png_path })
+}
+
+#[cfg(test)]
+mod tests;
