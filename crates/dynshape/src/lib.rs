@@ -8,7 +8,8 @@
 //! grasp ([`grasp`]); the whole manipulation system of the paper's eq. (7) is built from them
 //! ([`system`]); its linearisation gives the output controllability matrix of eq. (12) and the
 //! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting; the nonlinear
-//! [`simulation`] checks the linear predictions by Monte Carlo.
+//! [`simulation`] checks the linear predictions by Monte Carlo; [`sweep`] maps an analysis over two
+//! scenario fields, and [`figures`] draws the results (SVG and PNG).
 //!
 //! Units are SI throughout: metres, kilograms, seconds, newtons, radians. Every vector is expressed
 //! in the hand frame unless its doc comment says otherwise.
@@ -21,6 +22,7 @@
 pub mod accuracy;
 pub mod analysis;
 pub mod error;
+pub mod figures;
 pub mod grasp;
 pub mod hand;
 pub mod object;
