@@ -1,12 +1,19 @@
 //! `dynshape`: the command-line tool. Glue only: parse arguments, call the library, print.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use dynshape::analysis::analysis_data;
 use dynshape::analysis::{Analysis, analyze};
+use dynshape::figures::from_analysis::{grasp_scene, map_data, scatter_data};
+use dynshape::figures::{grasp_figure, map_figure, scatter_figure};
 use dynshape::scenario::{self, ScenarioError, builtin};
+use dynshape::simulation::monte_carlo::monte_carlo;
+use dynshape::sweep::{SweepAxis, condition_map};
+use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
 /// Grasp planning by dynamics shaping: how accurately does a grasped object's task point (a peg
@@ -34,6 +41,63 @@ enum Command {
         /// Print one JSON object on stdout instead of the readable summary.
         #[arg(long)]
         json: bool,
+    },
+    /// Monte Carlo simulation of the nonlinear dynamics of eq. (7) under joint-torque disturbances:
+    /// the scatter of the task point after the horizon, its principal axes, and their agreement
+    /// with the linear model's prediction. Writes the grasp and scatter figures with `--out`.
+    Simulate {
+        /// A scenario TOML file, or the name of a built-in scenario.
+        scenario: String,
+        /// Number of runs (overrides `disturbance.runs`).
+        #[arg(long)]
+        runs: Option<usize>,
+        /// Seed of the random draws (overrides `disturbance.seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override a scenario field (see `analyze --help`). Repeatable.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
+        /// Print one JSON object on stdout instead of the readable summary.
+        #[arg(long)]
+        json: bool,
+        /// Write figures (SVG and PNG) and the JSON result into this directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// The map of Fig. 5: the max singular vector and the condition number over a grid of two
+    /// scenario fields (by default the contact heights yc1, yc2 of a two-finger planar scenario
+    /// over +-1.5 cm in 0.15 cm steps, 21 x 21 nodes).
+    Map {
+        /// A scenario TOML file, or the name of a built-in scenario.
+        scenario: String,
+        /// The field on the map's x axis.
+        #[arg(long, default_value = "grasp.contacts.0.point.1")]
+        x: String,
+        /// Range of the x axis, `start:stop:step` in the field's unit.
+        #[arg(long, default_value = "-0.015:0.015:0.0015", allow_hyphen_values = true)]
+        x_range: String,
+        /// The field on the map's y axis.
+        #[arg(long, default_value = "grasp.contacts.1.point.1")]
+        y: String,
+        /// Range of the y axis, `start:stop:step`.
+        #[arg(long, default_value = "-0.015:0.015:0.0015", allow_hyphen_values = true)]
+        y_range: String,
+        /// Override a scenario field at every node. Repeatable.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
+        /// Print one JSON object on stdout instead of the readable summary.
+        #[arg(long)]
+        json: bool,
+        /// Write the map figure (SVG and PNG) and the JSON result into this directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Regenerate every figure of the paper the project can make (Figs. 3, 4, 5) into DIR, with a
+    /// report (report.md, report.json) that sets our numbers beside the paper's.
+    Reproduce {
+        /// Output directory.
+        #[arg(long, value_name = "DIR", default_value = "out/reproduce")]
+        out: PathBuf,
     },
     /// List the built-in scenarios, or print one as TOML.
     Scenarios {
@@ -69,6 +133,13 @@ fn run() -> Result<Outcome> {
     let cli = Cli::parse();
     match cli.command {
         Command::Analyze { scenario, set, json } => analyze_cmd(&scenario, &set, json),
+        Command::Simulate { scenario, runs, seed, set, json, out } => {
+            simulate_cmd(&scenario, runs, seed, set, json, out.as_deref())
+        }
+        Command::Map { scenario, x, x_range, y, y_range, set, json, out } => {
+            map_cmd(&scenario, (&x, &x_range), (&y, &y_range), &set, json, out.as_deref())
+        }
+        Command::Reproduce { out } => reproduce_cmd(&out),
         Command::Scenarios { show } => scenarios_cmd(show.as_deref()).map(|()| Outcome::Done),
     }
 }
@@ -200,4 +271,198 @@ fn print_summary(origin: &str, a: &Analysis, elapsed: f64) {
         );
     }
     println!("  elapsed:             {elapsed:.3} s");
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal, so logs stay clean).
+fn progress_bar(total: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>14} [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+/// Program, origin, overrides and resolved scenario: what every JSON result records.
+fn provenance(loaded: &scenario::LoadedScenario, built: &scenario::BuiltScenario) -> Result<serde_json::Value> {
+    Ok(json!({
+        "program": { "name": "dynshape", "version": env!("CARGO_PKG_VERSION") },
+        "scenario_origin": loaded.origin,
+        "overrides": loaded.overrides,
+        "scenario": serde_json::to_value(&built.resolved)?,
+    }))
+}
+
+fn write_json(dir: &Path, name: &str, v: &serde_json::Value) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output directory {}", dir.display()))?;
+    let path = dir.join(name);
+    std::fs::write(&path, serde_json::to_string_pretty(v)?)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(path)
+}
+
+fn simulate_cmd(
+    source: &str,
+    runs: Option<usize>,
+    seed: Option<u64>,
+    mut set: Vec<String>,
+    as_json: bool,
+    out: Option<&Path>,
+) -> Result<Outcome> {
+    let start = Instant::now();
+    if let Some(r) = runs {
+        set.push(format!("disturbance.runs={r}"));
+    }
+    if let Some(s) = seed {
+        set.push(format!("disturbance.seed={s}"));
+    }
+    let (loaded, built) = load_built(source, &set)?;
+    let spec = &built.resolved.disturbance;
+    let bar = progress_bar(spec.runs, "runs");
+    let mc = monte_carlo(&built.model, &built.pose, spec, &built.simulation_options(), &|k| bar.set_position(k as u64))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.origin))?;
+    bar.finish_and_clear();
+    let mut v = provenance(&loaded, &built)?;
+    v["monte_carlo"] = serde_json::to_value(&mc)?;
+    if let Some(dir) = out {
+        let data = analysis_data(&built.model, &built.pose, &built.analysis_options())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.origin))?;
+        let name = &built.resolved.name;
+        let g = grasp_figure(&grasp_scene(&built.model, &data, &format!("{name}: grasp")), dir, "grasp")?;
+        let s = scatter_figure(
+            &scatter_data(&built.model, &data, &mc, &format!("{name}: task-point scatter")),
+            dir,
+            "scatter",
+        )?;
+        v["figures"] = json!([g.svg, g.png, s.svg, s.png]);
+    }
+    v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
+    if let Some(dir) = out {
+        write_json(dir, "simulate.json", &v)?;
+    }
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "dynshape {} — Monte Carlo of {} ({} runs, seed {})",
+            env!("CARGO_PKG_VERSION"),
+            loaded.origin,
+            spec.runs,
+            spec.seed
+        );
+        println!(
+            "  disturbance: {:?}, variance {} N^2 m^2, horizon {} s, sample period {} s; step {} s",
+            spec.kind, spec.variance, spec.horizon_s, spec.sample_period_s, built.resolved.simulation.step_s
+        );
+        println!(
+            "  completed runs: {}, stopped: {}, with friction events: {}",
+            mc.completed_runs,
+            mc.failed_runs.len(),
+            mc.friction_events.len()
+        );
+        if let Some(s) = &mc.sampled {
+            println!("  sampled std along principal axes: {} mm", fmt_vec(&s.principal_std_m, 1e3, 4));
+            println!("  major axis vs max singular vector: {:.2} deg", s.major_axis_to_max_singular_vector_deg);
+            if let Some(r) = s.spread_ratio {
+                println!(
+                    "  spread ratio: {r:.3} (c = {})",
+                    mc.condition_number.map(|c| format!("{c:.3}")).unwrap_or_default()
+                );
+            }
+        }
+        for p in &mc.predictions {
+            println!(
+                "  linear prediction ({:?}): std {} mm, agrees within sampling error: {}",
+                p.stiffness_model,
+                fmt_vec(&p.predicted.principal_std_m, 1e3, 4),
+                p.agrees
+            );
+        }
+        if let Some(f) = v.get("figures") {
+            println!("  figures: {f}");
+        }
+        println!("  elapsed: {:.2} s", start.elapsed().as_secs_f64());
+    }
+    Ok(Outcome::Done)
+}
+
+fn map_cmd(
+    source: &str,
+    x: (&str, &str),
+    y: (&str, &str),
+    set: &[String],
+    as_json: bool,
+    out: Option<&Path>,
+) -> Result<Outcome> {
+    let start = Instant::now();
+    let (loaded, built) = load_built(source, set)?;
+    let text = builtin::get(source)
+        .map(str::to_string)
+        .map_or_else(|| std::fs::read_to_string(source).with_context(|| format!("cannot read {source}")), Ok)?;
+    let to_err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
+    let xa = SweepAxis::parse(x.0, x.1, "--x-range").map_err(to_err)?;
+    let ya = SweepAxis::parse(y.0, y.1, "--y-range").map_err(to_err)?;
+    let bar = progress_bar(xa.values.len() * ya.values.len(), "nodes");
+    let nodes = condition_map(&loaded.origin, &text, set, &xa, &ya, &|k| bar.set_position(k as u64))
+        .map_err(anyhow::Error::new)?;
+    bar.finish_and_clear();
+    let mut v = provenance(&loaded, &built)?;
+    v["x_axis"] = serde_json::to_value(&xa)?;
+    v["y_axis"] = serde_json::to_value(&ya)?;
+    v["nodes"] = serde_json::to_value(&nodes)?;
+    if let Some(dir) = out {
+        let md = map_data(
+            &nodes,
+            &xa,
+            &ya,
+            (&format!("{} [m]", xa.field), &format!("{} [m]", ya.field)),
+            1.0,
+            &format!("{}: max singular vector and c", built.resolved.name),
+        );
+        let p = map_figure(&md, dir, "map")?;
+        v["figures"] = json!([p.svg, p.png]);
+    }
+    v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
+    if let Some(dir) = out {
+        write_json(dir, "map.json", &v)?;
+    }
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        let feasible: Vec<f64> = nodes.iter().filter(|n| n.feasible).filter_map(|n| n.condition_number).collect();
+        let (lo, hi) = feasible.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &c| (a.min(c), b.max(c)));
+        println!("dynshape {} — map of {}", env!("CARGO_PKG_VERSION"), loaded.origin);
+        println!("  x: {} ({} values), y: {} ({} values)", xa.field, xa.values.len(), ya.field, ya.values.len());
+        println!("  feasible nodes: {} of {}; c from {lo:.3} to {hi:.3}", feasible.len(), nodes.len());
+        if let Some(f) = v.get("figures") {
+            println!("  figures: {f}");
+        }
+        println!("  elapsed: {:.2} s", start.elapsed().as_secs_f64());
+    }
+    Ok(Outcome::Done)
+}
+
+fn reproduce_cmd(out: &Path) -> Result<Outcome> {
+    let start = Instant::now();
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>20} [{bar:40}] {pos}/{len} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let report = dynshape::reproduce::reproduce(out, &|stage, done, total| {
+        bar.set_message(stage.to_string());
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    println!("dynshape {} — reproduction of the paper's figures in {}", env!("CARGO_PKG_VERSION"), out.display());
+    for c in &report.comparison {
+        println!("  {:<7} {:<48} paper: {:<40} ours: {}", c.figure, c.quantity, c.paper, c.ours);
+    }
+    println!("  report: {}, {}", out.join("report.md").display(), out.join("report.json").display());
+    println!("  elapsed: {:.1} s", start.elapsed().as_secs_f64());
+    Ok(Outcome::Done)
 }

@@ -95,3 +95,67 @@ fn scenarios_and_help_are_complete() {
         assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
     }
 }
+
+fn temp_dir(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("dynshape-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn simulate_is_reproducible_from_its_seed() {
+    let run = || {
+        let o = dynshape(&["simulate", "hexagon", "--runs", "3", "--seed", "7", "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+        v
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a["monte_carlo"], b["monte_carlo"], "same seed, same result");
+    assert_eq!(a["scenario"]["disturbance"]["seed"], 7);
+    assert_eq!(a["monte_carlo"]["displacements_m"].as_array().map(Vec::len), Some(3));
+}
+
+#[test]
+fn map_writes_its_figure_and_nodes() {
+    let dir = temp_dir("map");
+    let d = dir.to_str().expect("utf-8");
+    let o =
+        dynshape(&["map", "hexagon", "--x-range", "-0.01:0.01:0.01", "--y-range", "0:0.01:0.01", "--json", "--out", d]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["nodes"].as_array().map(Vec::len), Some(6));
+    for f in ["map.svg", "map.png", "map.json"] {
+        assert!(dir.join(f).exists(), "{f} written");
+    }
+    let o = dynshape(&["map", "hexagon", "--x-range", "0:1:0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--x-range"));
+}
+
+#[test]
+fn reproduce_writes_every_figure_and_the_report() {
+    let dir = temp_dir("reproduce");
+    let o = dynshape(&["reproduce", "--out", dir.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "fig3a_grasp.svg",
+        "fig3a_grasp.png",
+        "fig3b_scatter.svg",
+        "fig3b_scatter.png",
+        "fig4a_grasp.png",
+        "fig4b_scatter.png",
+        "fig5_map.svg",
+        "fig5_map.png",
+        "report.md",
+        "report.json",
+    ] {
+        assert!(dir.join(f).exists(), "{f} written");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("read")).expect("JSON");
+    let c3 = report["configurations"][0]["condition_number"].as_f64().expect("c");
+    assert!((c3 - 2.0).abs() < 0.01);
+    let md = std::fs::read_to_string(dir.join("report.md")).expect("read");
+    assert!(md.contains("| Fig. 5 |"));
+}

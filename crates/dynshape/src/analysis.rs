@@ -41,7 +41,7 @@ impl Default for AnalysisOptions {
             stiffness: StiffnessModel::Paper,
             variance: 0.02,
             horizon_s: 0.01,
-            sample_period_s: 1e-4,
+            sample_period_s: 1e-5,
         }
     }
 }

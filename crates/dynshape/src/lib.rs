@@ -26,6 +26,7 @@ pub mod figures;
 pub mod grasp;
 pub mod hand;
 pub mod object;
+pub mod reproduce;
 pub mod rotation;
 pub mod scenario;
 pub mod simulation;

@@ -12,6 +12,7 @@
 //! Robustness: non-finite coordinates are skipped (a polyline is split at them), degenerate ranges
 //! are widened, and file-system problems are returned as [`FigureError`], never a panic.
 
+pub mod from_analysis;
 mod grasp;
 mod map;
 mod scatter;

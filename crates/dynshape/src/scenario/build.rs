@@ -507,6 +507,18 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         )?,
     };
     validate_disturbance(&s.disturbance)?;
+    positive(s.simulation.step_s, "simulation.step_s", "s")?;
+    let periods = s.disturbance.sample_period_s / s.simulation.step_s;
+    if (periods - periods.round()).abs() > 1e-6 * periods.max(1.0) || periods < 1.0 - 1e-9 {
+        return Err(Error::invalid(
+            "disturbance.sample_period_s",
+            format!(
+                "the sample period {} s is not a whole multiple of the integration step simulation.step_s = {} s",
+                s.disturbance.sample_period_s, s.simulation.step_s
+            ),
+            "make the sample period a multiple of the step",
+        ));
+    }
     if let NConvention::TimeScaled { time_unit_s } = s.analysis.convention {
         positive(time_unit_s, "analysis.convention.time_unit_s", "s")?;
     }
@@ -548,5 +560,10 @@ impl BuiltScenario {
             horizon_s: s.disturbance.horizon_s,
             sample_period_s: s.disturbance.sample_period_s,
         }
+    }
+
+    /// The simulation settings of the scenario.
+    pub fn simulation_options(&self) -> crate::simulation::dynamics::SimulationOptions {
+        crate::simulation::dynamics::SimulationOptions::new(self.resolved.simulation.step_s, 0)
     }
 }

@@ -45,6 +45,29 @@ pub struct Scenario {
     /// Disturbance model.
     #[serde(default)]
     pub disturbance: DisturbanceSpec,
+    /// Nonlinear simulation settings.
+    #[serde(default)]
+    pub simulation: SimulationSpec,
+}
+
+/// Settings of the nonlinear simulation of eq. (7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSpec {
+    /// Fixed step of the 4th-order Runge-Kutta integrator, s. Default 1e-5. The white-noise sample
+    /// period must be a whole multiple of it.
+    #[serde(default = "default_step")]
+    pub step_s: f64,
+}
+
+fn default_step() -> f64 {
+    1e-5
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        SimulationSpec { step_s: default_step() }
+    }
 }
 
 /// The hand: fingers on a fixed palm.
@@ -278,7 +301,8 @@ pub struct DisturbanceSpec {
     /// Horizon, s. Default 0.01 (the paper's 10 ms).
     #[serde(default = "default_horizon")]
     pub horizon_s: f64,
-    /// Period over which a white-noise draw is held, s. Default 1e-4. The scatter grows with the
+    /// Period over which a white-noise draw is held, s. Default 1e-5, the default integration
+    /// step (`simulation.step_s`), which gives the paper's Fig. 3(b) scale. The scatter grows with the
     /// square root of this period.
     #[serde(default = "default_period")]
     pub sample_period_s: f64,
@@ -297,7 +321,7 @@ fn default_horizon() -> f64 {
     0.01
 }
 fn default_period() -> f64 {
-    1e-4
+    1e-5
 }
 fn default_runs() -> usize {
     50

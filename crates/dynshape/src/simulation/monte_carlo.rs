@@ -455,7 +455,7 @@ mod tests {
     #[test]
     fn same_seed_gives_bit_identical_results_on_any_thread_count() {
         let (model, pose) = hexagon();
-        let spec = DisturbanceSpec { runs: 6, horizon_s: 0.002, ..DisturbanceSpec::default() };
+        let spec = DisturbanceSpec { runs: 6, horizon_s: 0.002, sample_period_s: 1e-4, ..DisturbanceSpec::default() };
         let opts = SimulationOptions::new(1e-4, 0);
         let run_on = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();

@@ -1,0 +1,320 @@
+//! Regenerate the paper's figures that the project can make, with a report that sets our numbers
+//! beside the paper's: Figs. 3 and 4 (the hexagon grasps, their singular vectors and disturbance
+//! scatters) and Fig. 5 (the map of max singular vectors over the contact heights).
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::analysis::{AnalysisData, analysis_data};
+use crate::figures::from_analysis::{grasp_scene, map_data, scatter_data};
+use crate::figures::{FigureError, grasp_figure, map_figure, scatter_figure};
+use crate::scenario::{self, ScenarioError, builtin};
+use crate::simulation::SimulationError;
+use crate::simulation::monte_carlo::{MonteCarlo, monte_carlo};
+use crate::sweep::{SweepAxis, condition_map};
+
+/// What can stop a reproduction.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReproduceError {
+    /// A built-in scenario did not load (a bug: the built-ins are tested).
+    #[error("{0}")]
+    Scenario(#[from] ScenarioError),
+    /// The simulation could not run.
+    #[error("simulation: {0}")]
+    Simulation(#[from] SimulationError),
+    /// The grasp of a paper configuration is infeasible.
+    #[error("the paper configuration {0} is infeasible: {1}")]
+    Infeasible(String, crate::error::Infeasibility),
+    /// A figure could not be drawn or written.
+    #[error("figure: {0}")]
+    Figure(#[from] FigureError),
+    /// The report could not be written.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// One row of the comparison with the paper.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    /// The paper's figure.
+    pub figure: String,
+    /// What is compared.
+    pub quantity: String,
+    /// The paper's value (as stated or read off the figure).
+    pub paper: String,
+    /// Ours.
+    pub ours: String,
+    /// Where and why we differ.
+    pub note: String,
+}
+
+/// One of the paper's hexagon configurations, analysed and simulated.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConfigurationResult {
+    /// The paper's figure.
+    pub figure: String,
+    /// Contact heights above the centre of mass, m.
+    pub yc_m: [f64; 2],
+    /// The paper's condition number.
+    pub paper_condition_number: f64,
+    /// Ours.
+    pub condition_number: Option<f64>,
+    /// Singular values of N, descending.
+    pub singular_values: Vec<f64>,
+    /// Max and min singular vectors, hand frame.
+    pub max_singular_vector: Vec<f64>,
+    /// Min singular vector, hand frame.
+    pub min_singular_vector: Vec<f64>,
+    /// The Monte Carlo scatter and its comparison with the linear predictions.
+    pub monte_carlo: MonteCarlo,
+    /// Figures written.
+    pub figures: Vec<String>,
+}
+
+/// The whole reproduction.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReproduceReport {
+    /// Program name and version.
+    pub program: String,
+    /// The built-in scenario used, resolved.
+    pub scenario: scenario::Scenario,
+    /// Figs. 3 and 4.
+    pub configurations: Vec<ConfigurationResult>,
+    /// Fig. 5: nodes of the map.
+    pub map: Vec<crate::sweep::MapNode>,
+    /// Fig. 5: the two axes.
+    pub map_axes: [SweepAxis; 2],
+    /// The comparison rows.
+    pub comparison: Vec<Comparison>,
+    /// Every figure written.
+    pub figures: Vec<String>,
+}
+
+/// Progress of a reproduction: `(stage, done, total)`.
+pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
+
+fn fmt_vec(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{:.3}", if x.abs() < 5e-4 { 0.0 } else { *x })).collect();
+    format!("({})", parts.join(", "))
+}
+
+fn paths(p: &crate::figures::FigurePaths) -> Vec<String> {
+    vec![p.svg.display().to_string(), p.png.display().to_string()]
+}
+
+/// Run the paper's Section III-C and IV examples and write figures and reports into `out`.
+pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, ReproduceError> {
+    let text = builtin::get("hexagon").unwrap_or_default();
+    let origin = "built-in `hexagon`";
+    let mut figures = Vec::new();
+    let mut configurations = Vec::new();
+    let base = scenario::parse(origin, text, &[])?;
+    let resolved = scenario::build(&base).map_err(|e| ScenarioError::from_error(origin, e))?.resolved;
+    for (figure, yc, paper_c) in [("Fig. 3", [0.018, 0.023], 2.0), ("Fig. 4", [0.015, -0.010], 1.3)] {
+        let ov = vec![format!("grasp.contacts.0.point.1={}", yc[0]), format!("grasp.contacts.1.point.1={}", yc[1])];
+        let s = scenario::parse(origin, text, &ov)?;
+        let b = scenario::build(&s).map_err(|e| ScenarioError::from_error(origin, e))?;
+        let data: AnalysisData = analysis_data(&b.model, &b.pose, &b.analysis_options())
+            .map_err(|e| ReproduceError::Infeasible(figure.into(), e))?;
+        let runs = b.resolved.disturbance.runs;
+        let stage = format!("{figure} Monte Carlo");
+        let mc = monte_carlo(&b.model, &b.pose, &b.resolved.disturbance, &b.simulation_options(), &|k| {
+            progress(&stage, k, runs)
+        })?;
+        let num = if figure == "Fig. 3" { 3 } else { 4 };
+        let title = format!("{figure}(a): yc1 = {:.1} cm, yc2 = {:.1} cm", yc[0] * 100.0, yc[1] * 100.0);
+        let pa = grasp_figure(&grasp_scene(&b.model, &data, &title), out, &format!("fig{num}a_grasp"))?;
+        let title =
+            format!("{figure}(b): task point after {} ms, {} runs", b.resolved.disturbance.horizon_s * 1e3, runs);
+        let pb = scatter_figure(&scatter_data(&b.model, &data, &mc, &title), out, &format!("fig{num}b_scatter"))?;
+        let mut f = paths(&pa);
+        f.extend(paths(&pb));
+        figures.extend(f.clone());
+        let oc = &data.controllability;
+        let vec_of = |k: usize| -> Vec<f64> {
+            let v = b.model.restriction.embed_point(&oc.left_singular_vectors.column(k).into_owned());
+            vec![v.x, v.y]
+        };
+        configurations.push(ConfigurationResult {
+            figure: figure.into(),
+            yc_m: yc,
+            paper_condition_number: paper_c,
+            condition_number: oc.condition_number,
+            singular_values: oc.singular_values.clone(),
+            max_singular_vector: vec_of(0),
+            min_singular_vector: vec_of(oc.left_singular_vectors.ncols() - 1),
+            monte_carlo: mc,
+            figures: f,
+        });
+    }
+
+    let x = SweepAxis::parse("grasp.contacts.0.point.1", "-0.015:0.015:0.0015", "map x axis")
+        .map_err(|e| ScenarioError::from_error(origin, e))?;
+    let y = SweepAxis::parse("grasp.contacts.1.point.1", "-0.015:0.015:0.0015", "map y axis")
+        .map_err(|e| ScenarioError::from_error(origin, e))?;
+    let total = x.values.len() * y.values.len();
+    let nodes = condition_map(origin, text, &[], &x, &y, &|k| progress("Fig. 5 map", k, total))?;
+    let md = map_data(
+        &nodes,
+        &x,
+        &y,
+        ("yc1 [cm]", "yc2 [cm]"),
+        100.0,
+        "Fig. 5: max singular vector over the contact heights",
+    );
+    let pm = map_figure(&md, out, "fig5_map")?;
+    figures.extend(paths(&pm));
+
+    let comparison = compare(&configurations, &nodes, x.values.len());
+    let report = ReproduceReport {
+        program: format!("dynshape {}", env!("CARGO_PKG_VERSION")),
+        scenario: resolved,
+        configurations,
+        map: nodes,
+        map_axes: [x, y],
+        comparison,
+        figures,
+    };
+    write_reports(out, &report)?;
+    Ok(report)
+}
+
+fn compare(configs: &[ConfigurationResult], nodes: &[crate::sweep::MapNode], n_axis: usize) -> Vec<Comparison> {
+    let mut rows = Vec::new();
+    for c in configs {
+        let ours = c.condition_number.map(|v| format!("{v:.3}")).unwrap_or_else(|| "undefined".into());
+        rows.push(Comparison {
+            figure: c.figure.clone(),
+            quantity: "condition number c".into(),
+            paper: format!("{:.1}", c.paper_condition_number),
+            ours,
+            note: "the hexagon's size, the base spacing and the object's position are fitted to the paper's two c values (docs/hexagon-geometry.md)".into(),
+        });
+        rows.push(Comparison {
+            figure: c.figure.clone(),
+            quantity: "max / min singular vector (hand frame)".into(),
+            paper: "drawn in Fig. 3(a)/4(a); no numbers given".into(),
+            ours: format!("{} / {}", fmt_vec(&c.max_singular_vector), fmt_vec(&c.min_singular_vector)),
+            note: String::new(),
+        });
+        if let Some(s) = &c.monte_carlo.sampled {
+            rows.push(Comparison {
+                figure: c.figure.clone(),
+                quantity: "scatter major axis vs max singular vector".into(),
+                paper: "the scatter lies along the max singular vector".into(),
+                ours: format!("{:.1} deg", s.major_axis_to_max_singular_vector_deg),
+                note: format!(
+                    "{} runs; sampling error of the axis grows as the spread ratio nears 1",
+                    c.monte_carlo.completed_runs
+                ),
+            });
+            let pred = c.monte_carlo.predictions.first();
+            rows.push(Comparison {
+                figure: c.figure.clone(),
+                quantity: "scatter std along its principal axes".into(),
+                paper: "Fig. 3(b) spans about +-0.2 mm".into(),
+                ours: format!(
+                    "sampled {:.3} / {:.3} mm, linear prediction {} mm",
+                    s.principal_std_m.first().copied().unwrap_or(0.0) * 1e3,
+                    s.principal_std_m.get(1).copied().unwrap_or(0.0) * 1e3,
+                    pred.map(|p| format!("{:.3} / {:.3}", p.predicted.principal_std_m[0] * 1e3, p.predicted.principal_std_m[1] * 1e3))
+                        .unwrap_or_default()
+                ),
+                note: format!(
+                    "white noise drawn every {} s: the scatter scales with the square root of that period, which the paper does not state",
+                    c.monte_carlo.disturbance.sample_period_s
+                ),
+            });
+            rows.push(Comparison {
+                figure: c.figure.clone(),
+                quantity: "spread ratio (major / minor std) vs c".into(),
+                paper: format!("{:.1}", c.paper_condition_number),
+                ours: format!(
+                    "{} (c = {})",
+                    s.spread_ratio.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into()),
+                    c.condition_number.map(|v| format!("{v:.2}")).unwrap_or_default()
+                ),
+                note: "with G = 0 the linear model's spread ratio equals c exactly; the sample's differs by sampling error".into(),
+            });
+            let slips = c.monte_carlo.friction_events.len();
+            rows.push(Comparison {
+                figure: c.figure.clone(),
+                quantity: "runs in which a contact leaves its friction cone".into(),
+                paper: "none (the paper assumes the internal force keeps eq. (8) satisfied)".into(),
+                ours: format!("{slips} of {}", c.monte_carlo.completed_runs),
+                note: "our simulation keeps the no-slip model and flags the violation of eq. (8)".into(),
+            });
+        }
+    }
+    let cs: Vec<f64> = nodes.iter().filter_map(|n| n.condition_number.filter(|_| n.feasible)).collect();
+    let (lo, hi) = cs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &c| (a.min(c), b.max(c)));
+    rows.push(Comparison {
+        figure: "Fig. 5".into(),
+        quantity: "map grid".into(),
+        paper: "20 x 20 over +-1.5 cm in 0.15 cm steps".into(),
+        ours: format!("{n_axis} x {n_axis} ({} feasible), c from {lo:.2} to {hi:.2}", cs.len()),
+        note: "+-1.5 cm in 0.15 cm steps is 21 nodes per axis; we draw all 21".into(),
+    });
+    rows
+}
+
+fn write_reports(out: &Path, report: &ReproduceReport) -> Result<(), ReproduceError> {
+    let io = |path: PathBuf| move |source| ReproduceError::Io { path: path.clone(), source };
+    std::fs::create_dir_all(out).map_err(io(out.to_path_buf()))?;
+    let json_path = out.join("report.json");
+    let json = serde_json::to_string_pretty(report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+    std::fs::write(&json_path, json).map_err(io(json_path.clone()))?;
+    let md_path = out.join("report.md");
+    std::fs::write(&md_path, markdown(report)).map_err(io(md_path.clone()))?;
+    Ok(())
+}
+
+fn markdown(r: &ReproduceReport) -> String {
+    let mut s = String::new();
+    s.push_str(&format!("# Reproduction of the paper's figures\n\nGenerated by {}.\n\n", r.program));
+    s.push_str("Scenario: the built-in `hexagon` (its geometry and how it was chosen: docs/hexagon-geometry.md). ");
+    let d = &r.scenario.disturbance;
+    s.push_str(&format!(
+        "Disturbance: {:?}, variance {} N^2 m^2 per joint, horizon {} s, sample period {} s, {} runs, seed {}; integration step {} s.\n\n",
+        d.kind, d.variance, d.horizon_s, d.sample_period_s, d.runs, d.seed, r.scenario.simulation.step_s
+    ));
+    s.push_str("| figure | quantity | paper | ours | note |\n|---|---|---|---|---|\n");
+    for c in &r.comparison {
+        s.push_str(&format!("| {} | {} | {} | {} | {} |\n", c.figure, c.quantity, c.paper, c.ours, c.note));
+    }
+    s.push_str("\n## Agreement of the Monte Carlo scatter with the linear predictions\n\n");
+    s.push_str("| figure | model | sampled / predicted std per axis | 95 % interval of the variance ratio | likelihood-ratio statistic (critical) | agrees |\n|---|---|---|---|---|---|\n");
+    for c in &r.configurations {
+        for p in &c.monte_carlo.predictions {
+            let axes: Vec<String> =
+                p.axes.iter().map(|a| format!("{:.3}", a.sampled_std_m / a.predicted_std_m)).collect();
+            let iv: Vec<String> =
+                p.axes.iter().map(|a| format!("[{:.2}, {:.2}]", a.ratio_interval[0], a.ratio_interval[1])).collect();
+            s.push_str(&format!(
+                "| {} | {:?} | {} | {} | {} ({:.2}) | {} |\n",
+                c.figure,
+                p.stiffness_model,
+                axes.join(", "),
+                iv.join(", "),
+                p.likelihood_ratio.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into()),
+                p.likelihood_ratio_critical,
+                p.agrees
+            ));
+        }
+    }
+    s.push_str("\n## Figures\n\n");
+    for f in &r.figures {
+        if f.ends_with(".png") {
+            let name = Path::new(f).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            s.push_str(&format!("- [{name}]({name})\n"));
+        }
+    }
+    s
+}
