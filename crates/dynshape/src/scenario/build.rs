@@ -564,6 +564,9 @@ impl BuiltScenario {
 
     /// The simulation settings of the scenario.
     pub fn simulation_options(&self) -> crate::simulation::dynamics::SimulationOptions {
-        crate::simulation::dynamics::SimulationOptions::new(self.resolved.simulation.step_s, 0)
+        crate::simulation::dynamics::SimulationOptions {
+            convention: self.resolved.analysis.convention,
+            ..crate::simulation::dynamics::SimulationOptions::new(self.resolved.simulation.step_s, 0)
+        }
     }
 }

@@ -41,6 +41,8 @@ pub struct SimulationOptions {
     /// Record a sample every this many steps (the first and last state are always recorded);
     /// `0` records only those two.
     pub record_every: usize,
+    /// Convention of `N` for the singular vectors a Monte Carlo result is compared with.
+    pub convention: crate::accuracy::output_controllability::NConvention,
     /// Whether eq. (7) keeps `h_sys`. Always true outside the energy test, which switches it off
     /// to show that the energy balance detects its absence.
     #[serde(skip)]
@@ -49,14 +51,19 @@ pub struct SimulationOptions {
 
 impl Default for SimulationOptions {
     fn default() -> Self {
-        SimulationOptions { step_s: DEFAULT_STEP_S, record_every: 0, velocity_terms: true }
+        SimulationOptions {
+            step_s: DEFAULT_STEP_S,
+            record_every: 0,
+            convention: Default::default(),
+            velocity_terms: true,
+        }
     }
 }
 
 impl SimulationOptions {
     /// Step `step_s` (s), recording every `record_every` steps (`0`: first and last only).
     pub fn new(step_s: f64, record_every: usize) -> Self {
-        SimulationOptions { step_s, record_every, velocity_terms: true }
+        SimulationOptions { step_s, record_every, convention: Default::default(), velocity_terms: true }
     }
 }
 

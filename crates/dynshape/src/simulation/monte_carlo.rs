@@ -289,10 +289,10 @@ pub fn monte_carlo(
     draw(spec, nq, options.step_s, 0)?;
     let analysis_options = AnalysisOptions {
         stiffness: StiffnessModel::Paper,
+        convention: options.convention,
         variance: spec.variance,
         horizon_s: spec.horizon_s,
         sample_period_s: spec.sample_period_s,
-        ..AnalysisOptions::default()
     };
     let data = analysis_data(model, pose, &analysis_options)?;
     let with_internal =
@@ -425,6 +425,29 @@ mod tests {
             assert!(worst_k < 2e-3, "{kind:?}: nonlinear vs linear (with internal force) {worst_k:e}");
             // The paper's model leaves out a stiffness that acts within the horizon.
             assert!(worst_paper > 10.0 * worst_k);
+        }
+    }
+
+    #[test]
+    fn spatial_runs_follow_the_linear_model_in_the_small_motion_limit() {
+        // The spatial built-in under gravity: 3-D rotations in the integrator, G from finite
+        // differences and the internal-force stiffness, checked run by run without sampling error.
+        let loaded = scenario::load("three_finger_prism", &[]).expect("built-in");
+        let built = scenario::build(&loaded.scenario).expect("builds");
+        let (model, pose) = (built.model, built.pose);
+        let options = AnalysisOptions { stiffness: StiffnessModel::WithInternalForce, ..AnalysisOptions::default() };
+        let data = analysis_data(&model, &pose, &options).unwrap();
+        let start = start_at_rest(&model, &pose).unwrap();
+        let (p0, _) = task_point_and_map(&model, &data.config);
+        let h = 1e-4;
+        let spec = small(DisturbanceKind::WhiteNoise, 3, 1e-3);
+        for r in 0..spec.runs {
+            let signal = draw(&spec, model.hand.dof(), h, r).unwrap();
+            let tr = simulate(&model, &start, &signal, spec.horizon_s, &SimulationOptions::new(h, 0)).unwrap();
+            let nl = task_displacement(&model, &tr, &[p0.x, p0.y, p0.z]).unwrap();
+            let lin = linear_response(&data.linear, &signal, h);
+            let rel = (&nl - &lin).norm() / nl.norm();
+            assert!(rel < 2e-3, "run {r}: nonlinear vs linear {rel:e}");
         }
     }
 
