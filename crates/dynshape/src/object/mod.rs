@@ -78,14 +78,7 @@ impl ObjectModel {
     ) -> Result<Self, Error> {
         check_mass(mass, field)?;
         let com = match com {
-            Some(c) if !c.iter().all(|x| x.is_finite()) => {
-                return Err(Error::invalid(
-                    format!("{field}.com"),
-                    "the centre of mass must be finite",
-                    "give finite coordinates in metres, or omit it to use the centroid",
-                ));
-            }
-            Some(c) => c,
+            Some(c) => check_com(c, field)?,
             None => polygon.centroid(),
         };
         let shape = polygon.translated(&-com);
@@ -123,14 +116,7 @@ impl ObjectModel {
     ) -> Result<Self, Error> {
         check_mass(mass, field)?;
         let com = match com {
-            Some(c) if !c.iter().all(|x| x.is_finite()) => {
-                return Err(Error::invalid(
-                    format!("{field}.com"),
-                    "the centre of mass must be finite",
-                    "give finite coordinates in metres, or omit it to use the centroid",
-                ));
-            }
-            Some(c) => c,
+            Some(c) => check_com(c, field)?,
             None => polyhedron.centroid(),
         };
         let shape = polyhedron.translated(&-com);
@@ -289,6 +275,22 @@ impl ObjectModel {
                 .map(|vs| vs.iter().map(|v| (sp.point - v).norm()).fold(f64::INFINITY, f64::min)),
         };
         nearest.unwrap_or(0.0)
+    }
+}
+
+/// A given centre of mass (shape frame, m) must be finite.
+fn check_com<D: nalgebra::Dim, S: nalgebra::RawStorage<f64, D>>(
+    c: nalgebra::Matrix<f64, D, nalgebra::U1, S>,
+    field: &str,
+) -> Result<nalgebra::Matrix<f64, D, nalgebra::U1, S>, Error> {
+    if c.iter().all(|x| x.is_finite()) {
+        Ok(c)
+    } else {
+        Err(Error::invalid(
+            format!("{field}.com"),
+            "the centre of mass must be finite",
+            "give finite coordinates in metres, or omit it to use the centroid",
+        ))
     }
 }
 
