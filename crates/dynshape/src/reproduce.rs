@@ -290,7 +290,7 @@ fn markdown(r: &ReproduceReport) -> String {
         s.push_str(&format!("| {} | {} | {} | {} | {} |\n", c.figure, c.quantity, c.paper, c.ours, c.note));
     }
     s.push_str("\n## Agreement of the Monte Carlo scatter with the linear predictions\n\n");
-    s.push_str("| figure | model | sampled / predicted std per axis | 95 % interval of the variance ratio | likelihood-ratio statistic (critical) | agrees |\n|---|---|---|---|---|---|\n");
+    s.push_str("| figure | model | sampled / predicted variance along each predicted axis | its 95 % interval for this sample size | likelihood-ratio statistic (critical) | agrees |\n|---|---|---|---|---|---|\n");
     for c in &r.configurations {
         for p in &c.monte_carlo.predictions {
             let axes: Vec<String> =
