@@ -6,7 +6,9 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use dynshape::analysis::{Analysis, analyze};
+use dynshape::planner;
 use dynshape::scenario::{self, ScenarioError, builtin};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
 
 /// Grasp planning by dynamics shaping: how accurately does a grasped object's task point (a peg
@@ -35,6 +37,30 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Plan a grasp (the paper's Section V): search object poses and contact pairs for the grasp
+    /// whose min singular vector lies along the task frame's precision axis and whose condition
+    /// number c is the largest; print the best grasps and the candidates left after every stage.
+    Plan {
+        /// A scenario TOML file, or the name of a built-in scenario (`peg`, `peg_offset`,
+        /// `l_shape_x`, `l_shape_y`, ...); its `[plan]` section sets the search.
+        scenario: String,
+        /// Number of grasps to report (sets `plan.top_k`).
+        #[arg(long, value_name = "K")]
+        top: Option<usize>,
+        /// Override a scenario field, e.g. `--set plan.phi_step=0.07`. Repeatable.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
+        /// Print one JSON object on stdout instead of the readable summary.
+        #[arg(long)]
+        json: bool,
+        /// No collision checks, as the paper's search (sets `plan.paper_literal = true`): the best
+        /// grasps can then have a finger passing through the object.
+        #[arg(long)]
+        paper_literal: bool,
+        /// No progress bar on stderr.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// List the built-in scenarios, or print one as TOML.
     Scenarios {
         /// Print this built-in scenario's TOML (a starting point for your own file).
@@ -57,6 +83,9 @@ fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Analyze { scenario, set, json } => analyze_cmd(&scenario, &set, json),
+        Command::Plan { scenario, top, set, json, paper_literal, quiet } => {
+            plan_cmd(&scenario, top, &set, json, paper_literal, quiet)
+        }
         Command::Scenarios { show } => scenarios_cmd(show.as_deref()),
     }
 }
@@ -106,6 +135,119 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<()> {
         print_summary(&loaded.origin, &a, elapsed);
     }
     Ok(())
+}
+
+fn plan_cmd(
+    source: &str,
+    top: Option<usize>,
+    set: &[String],
+    as_json: bool,
+    paper_literal: bool,
+    quiet: bool,
+) -> Result<()> {
+    let start = Instant::now();
+    // The flags are overrides of the `[plan]` section, so the resolved scenario records them.
+    let mut overrides = set.to_vec();
+    if let Some(k) = top {
+        overrides.push(format!("plan.top_k={k}"));
+    }
+    if paper_literal {
+        overrides.push("plan.paper_literal=true".into());
+    }
+    let (loaded, built) = load_built(source, &overrides)?;
+    let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
+    let settings = planner::settings_for(&loaded.scenario, &built.model).map_err(err)?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::with_draw_target(Some(settings.pose_count() as u64), ProgressDrawTarget::stderr());
+        b.set_style(
+            ProgressStyle::with_template("{spinner} planning {pos}/{len} poses [{elapsed_precise}] {wide_bar}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let progress = |done: u64, _total: u64| bar.set_position(done);
+    let result = planner::plan(&built.model, &settings, &built.analysis_options(), Some(&progress)).map_err(err)?;
+    bar.finish_and_clear();
+    let elapsed = start.elapsed().as_secs_f64();
+    if as_json {
+        let mut resolved = built.resolved.clone();
+        resolved.plan = Some(loaded.scenario.plan.clone().unwrap_or_default());
+        let v = json!({
+            "program": { "name": "dynshape", "version": env!("CARGO_PKG_VERSION") },
+            "scenario_origin": loaded.origin,
+            "overrides": loaded.overrides,
+            "scenario": resolved,
+            "best": result.best(),
+            "top": result.top,
+            "counts": result.counts,
+            "settings": result.settings,
+            "elapsed_s": elapsed,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print_plan(&loaded.origin, &result, elapsed);
+    }
+    Ok(())
+}
+
+fn print_plan(origin: &str, p: &planner::Plan, elapsed: f64) {
+    let c = &p.counts;
+    println!("dynshape {} — grasp plan for {origin}", env!("CARGO_PKG_VERSION"));
+    println!(
+        "  search: {} poses x {} contact points ({} ordered pairs, {} force closure); collisions {}",
+        c.poses,
+        c.contact_points,
+        c.pairs,
+        c.pairs_force_closure,
+        if c.collisions_checked { "checked" } else { "not checked (paper-literal)" }
+    );
+    println!("  candidates surviving each stage:");
+    let rows: [(&str, u64); 10] = [
+        ("all (poses x pairs)", c.candidates),
+        ("1 force closure", c.force_closure),
+        ("2 reachable", c.reachable),
+        ("3 inverse kinematics", c.inverse_kinematics),
+        ("4 joint limits", c.joint_limits),
+        ("5 away from singularity", c.non_singular),
+        ("6 no finger through object", c.object_collision_free),
+        ("7 min vector along precision axis", c.precision_direction),
+        ("8 fingers clear of each other", c.finger_collision_free),
+        ("ranked by c", c.finger_collision_free),
+    ];
+    for (name, n) in rows {
+        println!("    {name:<36} {n:>12}");
+    }
+    match p.best() {
+        None => println!("  no grasp passes every stage: see the counts above for where the candidates fell out"),
+        Some(_) => {
+            println!("  rank        c  angle/deg   x/mm   y/mm  phi/rad  contact 0 (face, s/mm)  contact 1");
+            for g in &p.top {
+                println!(
+                    "  {:>4} {:>8.4} {:>10.3} {:>6.1} {:>6.1} {:>8.3}  ({}, {:>5.1})             ({}, {:>5.1}){}",
+                    g.rank,
+                    g.condition_number,
+                    g.angle_deg,
+                    g.object_pose.x * 1e3,
+                    g.object_pose.y * 1e3,
+                    g.object_pose.phi,
+                    g.contacts[0].face,
+                    g.contacts[0].s * 1e3,
+                    g.contacts[1].face,
+                    g.contacts[1].s * 1e3,
+                    if g.analysis.feasible { "" } else { "  [analysis: infeasible]" }
+                );
+            }
+            if let Some(b) = p.best() {
+                println!(
+                    "  best grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
+                    b.analyze_overrides.join("' --set '")
+                );
+                print_summary("the best grasp", &b.analysis, elapsed);
+            }
+        }
+    }
 }
 
 fn fmt_vec(v: &[f64], scale: f64, prec: usize) -> String {

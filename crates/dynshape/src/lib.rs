@@ -7,7 +7,8 @@
 //! Data flows one way: a [`scenario`] file describes a hand ([`hand`]), an object ([`object`]) and a
 //! grasp ([`grasp`]); the whole manipulation system of the paper's eq. (7) is built from them
 //! ([`system`]); its linearisation gives the output controllability matrix of eq. (12) and the
-//! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting.
+//! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting; the
+//! [`planner`] searches object poses and contacts for the grasp that best shapes them (Section V).
 //!
 //! Units are SI throughout: metres, kilograms, seconds, newtons, radians. Every vector is expressed
 //! in the hand frame unless its doc comment says otherwise.
@@ -23,6 +24,7 @@ pub mod error;
 pub mod grasp;
 pub mod hand;
 pub mod object;
+pub mod planner;
 pub mod rotation;
 pub mod scenario;
 pub mod space;

@@ -4,6 +4,10 @@
 const BUILTINS: &[(&str, &str)] = &[
     ("hexagon", include_str!("../../scenarios/hexagon.toml")),
     ("three_finger_prism", include_str!("../../scenarios/three_finger_prism.toml")),
+    ("peg", include_str!("../../scenarios/peg.toml")),
+    ("peg_offset", include_str!("../../scenarios/peg_offset.toml")),
+    ("l_shape_x", include_str!("../../scenarios/l_shape_x.toml")),
+    ("l_shape_y", include_str!("../../scenarios/l_shape_y.toml")),
 ];
 
 /// The TOML text of a built-in scenario.

@@ -45,6 +45,10 @@ pub struct Scenario {
     /// Disturbance model.
     #[serde(default)]
     pub disturbance: DisturbanceSpec,
+    /// The grasp planner's search space and criterion (`dynshape plan`); absent: the defaults of
+    /// [`PlanSpec`] (the paper's Section V).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<PlanSpec>,
 }
 
 /// The hand: fingers on a fixed palm.
@@ -315,6 +319,120 @@ impl Default for DisturbanceSpec {
             sample_period_s: default_period(),
             runs: default_runs(),
             seed: default_seed(),
+        }
+    }
+}
+
+/// The grasp planner's search (the paper's Section V): object poses on a grid, contact points along
+/// the allowed faces, the feasibility tests and the criterion. Every field has a default (the
+/// paper's values where it gives them). Grids are anchored at zero: the nodes are the multiples of
+/// the step inside the range (so `phi = 0` is a node), and a range with lower = upper is that one
+/// value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanSpec {
+    /// Range of the object's centre-of-mass x in the hand frame, `[lower, upper]`, m. Default
+    /// `[-0.05, 0.05]`.
+    #[serde(default = "default_plan_x")]
+    pub x: Vec<f64>,
+    /// Step of x, m. Default 0.01.
+    #[serde(default = "default_plan_xy_step")]
+    pub x_step: f64,
+    /// Range of the centre-of-mass y, m. Default `[0.05, 0.10]`.
+    #[serde(default = "default_plan_y")]
+    pub y: Vec<f64>,
+    /// Step of y, m. Default 0.01.
+    #[serde(default = "default_plan_xy_step")]
+    pub y_step: f64,
+    /// Range of the object's orientation phi, rad. Default `[-pi/2, pi/2]`.
+    #[serde(default = "default_plan_phi")]
+    pub phi: Vec<f64>,
+    /// Step of phi, rad. Default 0.035.
+    #[serde(default = "default_plan_phi_step")]
+    pub phi_step: f64,
+    /// Step of the contact points along a face, m, from the face's start vertex. Default 0.0005.
+    #[serde(default = "default_plan_contact_step")]
+    pub contact_step: f64,
+    /// Contacts keep at least this distance (along the face) from both ends of their face, m
+    /// (inclusive). Default 0.005.
+    #[serde(default = "default_plan_clearance")]
+    pub vertex_clearance: f64,
+    /// Faces (edge `k` runs from vertex `k` to `k + 1` of the counter-clockwise outline) on which
+    /// contacts may lie. Default: every face.
+    #[serde(default)]
+    pub faces: Option<Vec<usize>>,
+    /// Largest angle between the min singular vector and the task frame's precision axis, as lines
+    /// (sign ignored), degrees, in (0, 90]. Default 5.
+    #[serde(default = "default_plan_tolerance")]
+    pub angle_tolerance_deg: f64,
+    /// Number of grasps reported, best first. Default 10.
+    #[serde(default = "default_plan_top_k")]
+    pub top_k: usize,
+    /// Radius of every finger link for the collision checks, m. Default 0.004 (links 8 mm thick,
+    /// below the 5 mm vertex clearance so that every allowed contact can be reached).
+    #[serde(default = "default_plan_link_radius")]
+    pub link_radius: f64,
+    /// `true`: no collision checks, the paper's search literally (the best grasps can then have a
+    /// finger passing through the object). Default `false`.
+    #[serde(default)]
+    pub paper_literal: bool,
+    /// Smallest accepted `sigma_min / sigma_max` of each finger's tip Jacobian (distance from a
+    /// singular configuration), at least 1e-6 (the analysis' own limit). Default 0.05.
+    #[serde(default = "default_plan_min_ratio")]
+    pub min_jacobian_ratio: f64,
+}
+
+fn default_plan_x() -> Vec<f64> {
+    vec![-0.05, 0.05]
+}
+fn default_plan_y() -> Vec<f64> {
+    vec![0.05, 0.10]
+}
+fn default_plan_xy_step() -> f64 {
+    0.01
+}
+fn default_plan_phi() -> Vec<f64> {
+    vec![-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2]
+}
+fn default_plan_phi_step() -> f64 {
+    0.035
+}
+fn default_plan_contact_step() -> f64 {
+    0.0005
+}
+fn default_plan_clearance() -> f64 {
+    0.005
+}
+fn default_plan_tolerance() -> f64 {
+    5.0
+}
+fn default_plan_top_k() -> usize {
+    10
+}
+fn default_plan_link_radius() -> f64 {
+    0.004
+}
+fn default_plan_min_ratio() -> f64 {
+    0.05
+}
+
+impl Default for PlanSpec {
+    fn default() -> Self {
+        PlanSpec {
+            x: default_plan_x(),
+            x_step: default_plan_xy_step(),
+            y: default_plan_y(),
+            y_step: default_plan_xy_step(),
+            phi: default_plan_phi(),
+            phi_step: default_plan_phi_step(),
+            contact_step: default_plan_contact_step(),
+            vertex_clearance: default_plan_clearance(),
+            faces: None,
+            angle_tolerance_deg: default_plan_tolerance(),
+            top_k: default_plan_top_k(),
+            link_radius: default_plan_link_radius(),
+            paper_literal: false,
+            min_jacobian_ratio: default_plan_min_ratio(),
         }
     }
 }

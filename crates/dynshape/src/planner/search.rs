@@ -1,0 +1,325 @@
+//! The parallel search over object poses: per pose, every finger on every contact candidate once
+//! ([`kernel::finger_point`]), then every force-closure pair whose two fingers passed, with
+//! [`kernel::pair_gram`]. Only the counters and the top K are kept.
+
+use std::sync::atomic::{AtomicU64, Ordering as AtomicOrdering};
+
+use nalgebra::{Matrix2, Vector2};
+use rayon::prelude::*;
+
+use super::collision::{ObjectOutline, fingers_collide};
+use super::kernel::{
+    FINGER_STAGES, FingerPoint, FingerStage, GRAM_FALLBACK_RATIO, PlanarHand, PoseFrame, condition_by_svd,
+    direction_and_eigen, explicit_pbx, finger_point, pair_gram, stable_lambda_min,
+};
+use super::search_space::{ClosurePairs, ContactCandidate, PlanSettings};
+use super::top_k::{Ranked, TopK};
+
+/// Everything the search reads, constant over the poses.
+pub(crate) struct SearchInput<'a> {
+    pub hand: &'a PlanarHand,
+    pub settings: &'a PlanSettings,
+    pub candidates: &'a [ContactCandidate],
+    pub pairs: &'a ClosurePairs,
+    pub outline: &'a ObjectOutline,
+    /// Task point minus the centre of mass, object frame, m.
+    pub task_point: Vector2<f64>,
+    /// Precision axis, object frame.
+    pub precision_axis: Vector2<f64>,
+}
+
+/// Raw counters of one search: candidates that fell out at each stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct RawCounts {
+    /// Candidates (force-closure pairs x poses) failing per finger stage (index = stage).
+    pub finger_fail: [u64; FINGER_STAGES],
+    /// Candidates whose min singular vector is off the precision axis.
+    pub direction_fail: u64,
+    /// Candidates with the fingers colliding with each other.
+    pub finger_collision_fail: u64,
+    /// Candidates that passed everything.
+    pub ranked: u64,
+}
+
+impl RawCounts {
+    fn add(&mut self, o: &RawCounts) {
+        for k in 0..FINGER_STAGES {
+            self.finger_fail[k] += o.finger_fail[k];
+        }
+        self.direction_fail += o.direction_fail;
+        self.finger_collision_fail += o.finger_collision_fail;
+        self.ranked += o.ranked;
+    }
+}
+
+/// The pose's rotation, frame and hand-to-object transform.
+pub(crate) struct PoseSetup {
+    pub com: Vector2<f64>,
+    pub rot: Matrix2<f64>,
+    pub frame: PoseFrame,
+}
+
+pub(crate) fn pose_setup(input: &SearchInput<'_>, pose: usize) -> PoseSetup {
+    let (x, y, phi) = input.settings.pose(pose);
+    let (s, c) = phi.sin_cos();
+    let rot = Matrix2::new(c, -s, s, c);
+    let frame = PoseFrame {
+        mass_object: [input.hand.object_mass, input.hand.object_mass, input.hand.object_izz],
+        task_offset: rot * input.task_point,
+        precision_axis: rot * input.precision_axis,
+        cos_two_tol: (2.0 * input.settings.angle_tolerance_deg.to_radians()).cos(),
+    };
+    PoseSetup { com: Vector2::new(x, y), rot, frame }
+}
+
+/// Finger `f` on candidate `cand` at the pose, with the object-collision stage applied.
+pub(crate) fn evaluate_finger(
+    input: &SearchInput<'_>,
+    ps: &PoseSetup,
+    f: usize,
+    cand: &ContactCandidate,
+) -> FingerPoint {
+    let finger = &input.hand.fingers[f];
+    let c = ps.com + ps.rot * cand.point;
+    let mut fp = finger_point(finger, c, ps.com, input.settings.min_jacobian_ratio);
+    if fp.stage == FingerStage::Pass && !input.settings.paper_literal {
+        let inv = ps.rot.transpose();
+        let base = inv * (finger.base - ps.com);
+        let elbow = inv * (fp.elbow - ps.com);
+        if input.outline.finger_collides(base, elbow, cand.point, cand.face, cand.normal, input.settings.link_radius) {
+            fp.stage = FingerStage::ObjectCollision;
+        }
+    }
+    fp
+}
+
+/// Per-thread buffers and results.
+struct Worker {
+    counts: RawCounts,
+    top: TopK,
+    st0: Vec<FingerStage>,
+    fp0: Vec<FingerPoint>,
+    /// cum[j][k]: finger-1 candidates before j at stage k.
+    cum: Vec<[u32; FINGER_STAGES]>,
+    /// Compacted finger-1 data of the candidates that passed: A (6), Q (6), elbow, index.
+    a1: [Vec<f64>; 6],
+    q1: [Vec<f64>; 6],
+    elbow1: Vec<Vector2<f64>>,
+    index1: Vec<u32>,
+    pass_buf: Vec<bool>,
+    g_buf: [Vec<f64>; 3],
+}
+
+const BLOCK: usize = 256;
+
+impl Worker {
+    fn new(k: usize, n: usize) -> Self {
+        let v = || Vec::with_capacity(n);
+        Worker {
+            counts: RawCounts::default(),
+            top: TopK::new(k),
+            st0: Vec::with_capacity(n),
+            fp0: Vec::with_capacity(n),
+            cum: Vec::with_capacity(n + 1),
+            a1: [v(), v(), v(), v(), v(), v()],
+            q1: [v(), v(), v(), v(), v(), v()],
+            elbow1: Vec::with_capacity(n),
+            index1: Vec::with_capacity(n),
+            pass_buf: vec![false; BLOCK],
+            g_buf: [vec![0.0; BLOCK], vec![0.0; BLOCK], vec![0.0; BLOCK]],
+        }
+    }
+
+    fn pose(&mut self, input: &SearchInput<'_>, pose: usize) {
+        let ps = pose_setup(input, pose);
+        let n = input.candidates.len();
+        self.st0.clear();
+        self.fp0.clear();
+        for cand in input.candidates {
+            let fp = evaluate_finger(input, &ps, 0, cand);
+            self.st0.push(fp.stage);
+            self.fp0.push(fp);
+        }
+        self.cum.clear();
+        for v in self.a1.iter_mut().chain(self.q1.iter_mut()) {
+            v.clear();
+        }
+        self.elbow1.clear();
+        self.index1.clear();
+        let mut acc = [0u32; FINGER_STAGES];
+        for (j, cand) in input.candidates.iter().enumerate() {
+            self.cum.push(acc);
+            let fp = evaluate_finger(input, &ps, 1, cand);
+            acc[fp.stage as usize] += 1;
+            if fp.stage == FingerStage::Pass {
+                for k in 0..6 {
+                    self.a1[k].push(fp.a[k]);
+                    self.q1[k].push(fp.q_gram[k]);
+                }
+                self.elbow1.push(ps.rot.transpose() * (fp.elbow - ps.com));
+                self.index1.push(j as u32);
+            }
+        }
+        self.cum.push(acc);
+        let inv = ps.rot.transpose();
+        let bases = [inv * (input.hand.fingers[0].base - ps.com), inv * (input.hand.fingers[1].base - ps.com)];
+        let pass = FingerStage::Pass as usize;
+        for a in 0..n {
+            let k0 = self.st0[a] as usize;
+            let runs = &input.pairs.runs[input.pairs.offsets[a]..input.pairs.offsets[a + 1]];
+            for &(lo, hi) in runs {
+                let (lo, hi) = (lo as usize, hi as usize);
+                let mut rest = (hi - lo) as u64;
+                for k in 0..k0 {
+                    let nk = u64::from(self.cum[hi][k] - self.cum[lo][k]);
+                    self.counts.finger_fail[k] += nk;
+                    rest -= nk;
+                }
+                if k0 < pass {
+                    self.counts.finger_fail[k0] += rest;
+                    continue;
+                }
+                let (clo, chi) = (self.cum[lo][pass] as usize, self.cum[hi][pass] as usize);
+                self.pairs(input, &ps, pose, a, &bases, clo, chi);
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn pairs(
+        &mut self,
+        input: &SearchInput<'_>,
+        ps: &PoseSetup,
+        pose: usize,
+        a: usize,
+        bases: &[Vector2<f64>; 2],
+        clo: usize,
+        chi: usize,
+    ) {
+        let fa = self.fp0[a];
+        let collisions = !input.settings.paper_literal;
+        let radius = input.settings.link_radius;
+        let f0 = [bases[0], ps.rot.transpose() * (fa.elbow - ps.com), input.candidates[a].point];
+        let mut start = clo;
+        while start < chi {
+            let len = (chi - start).min(BLOCK);
+            gram_block(&ps.frame, &fa, &self.a1, &self.q1, start, len, &mut self.pass_buf, &mut self.g_buf);
+            for j in 0..len {
+                if !self.pass_buf[j] {
+                    self.counts.direction_fail += 1;
+                    continue;
+                }
+                let cj = start + j;
+                let b = self.index1[cj] as usize;
+                if collisions {
+                    let f1 = [bases[1], self.elbow1[cj], input.candidates[b].point];
+                    if fingers_collide(&f0, &f1, radius) {
+                        self.counts.finger_collision_fail += 1;
+                        continue;
+                    }
+                }
+                self.counts.ranked += 1;
+                let g = [self.g_buf[0][j], self.g_buf[1][j], self.g_buf[2][j]];
+                let (_, lmax, _) = direction_and_eigen(&ps.frame, g);
+                let lmin = stable_lambda_min(g, lmax);
+                let threshold = self.top.threshold();
+                // c >= threshold  <=>  lmax >= threshold^2 lmin (no division on the common path); the slack
+                // keeps exact ties for `offer`, whose order is total.
+                if threshold > 0.0 && lmax < threshold * threshold * lmin * (1.0 - 1e-12) {
+                    continue;
+                }
+                let c = if lmin > GRAM_FALLBACK_RATIO * lmax {
+                    (lmax / lmin).sqrt()
+                } else {
+                    let fb = evaluate_finger(input, ps, 1, &input.candidates[b]);
+                    condition_by_svd(&explicit_pbx(&ps.frame, &fa, &fb)).unwrap_or(f64::INFINITY)
+                };
+                self.top.offer(Ranked { c, pose: pose as u32, a: a as u32, b: b as u32 });
+            }
+            start += len;
+        }
+    }
+}
+
+/// The Gram matrices and direction tests of finger 0's point `fa` with the compacted finger-1
+/// points `start..start + len`: a branch-free loop over structure-of-arrays data that the compiler
+/// vectorises.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn gram_block(
+    frame: &PoseFrame,
+    fa: &FingerPoint,
+    a1: &[Vec<f64>; 6],
+    q1: &[Vec<f64>; 6],
+    start: usize,
+    len: usize,
+    pass: &mut [bool],
+    g: &mut [Vec<f64>; 3],
+) {
+    fn sub(v: &[f64], start: usize, len: usize) -> &[f64] {
+        &v[start..start + len]
+    }
+    let (b0, b1, b2, b3, b4, b5) = (
+        sub(&a1[0], start, len),
+        sub(&a1[1], start, len),
+        sub(&a1[2], start, len),
+        sub(&a1[3], start, len),
+        sub(&a1[4], start, len),
+        sub(&a1[5], start, len),
+    );
+    let (r0, r1, r2, r3, r4, r5) = (
+        sub(&q1[0], start, len),
+        sub(&q1[1], start, len),
+        sub(&q1[2], start, len),
+        sub(&q1[3], start, len),
+        sub(&q1[4], start, len),
+        sub(&q1[5], start, len),
+    );
+    let pass = &mut pass[..len];
+    let [g0, g1, g2] = g;
+    let (g0, g1, g2) = (&mut g0[..len], &mut g1[..len], &mut g2[..len]);
+    for j in 0..len {
+        let ab = [b0[j], b1[j], b2[j], b3[j], b4[j], b5[j]];
+        let qb = [r0[j], r1[j], r2[j], r3[j], r4[j], r5[j]];
+        let gm = pair_gram(frame, &fa.a, &fa.q_gram, &ab, &qb);
+        let (ok, _, _) = direction_and_eigen(frame, gm);
+        pass[j] = ok;
+        g0[j] = gm[0];
+        g1[j] = gm[1];
+        g2[j] = gm[2];
+    }
+}
+
+/// Run the search over every pose; `progress(done, total)` after each pose.
+pub(crate) fn search(
+    input: &SearchInput<'_>,
+    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+) -> (RawCounts, Vec<Ranked>) {
+    let total = input.settings.pose_count();
+    let done = AtomicU64::new(0);
+    let n = input.candidates.len();
+    let k = input.settings.top_k;
+    let (counts, top) = (0..total)
+        .into_par_iter()
+        .fold(
+            || Worker::new(k, n),
+            |mut w, pose| {
+                w.pose(input, pose);
+                let d = done.fetch_add(1, AtomicOrdering::Relaxed) + 1;
+                if let Some(p) = progress {
+                    p(d, total as u64);
+                }
+                w
+            },
+        )
+        .map(|w| (w.counts, w.top))
+        .reduce(
+            || (RawCounts::default(), TopK::new(k)),
+            |(mut c1, mut t1), (c2, t2)| {
+                c1.add(&c2);
+                t1.merge(t2);
+                (c1, t1)
+            },
+        );
+    (counts, top.into_vec())
+}

@@ -1,0 +1,330 @@
+//! The search space of Section V: object poses on a grid and contact points along the allowed
+//! faces, validated from the scenario's `[plan]` section ([`crate::scenario::schema::PlanSpec`]),
+//! and the contact pairs that are force closure (decided once, in the object frame).
+
+use nalgebra::{Vector2, Vector3};
+use serde::Serialize;
+
+use crate::error::Error;
+use crate::grasp::force_closure::two_finger_planar;
+use crate::grasp::friction::ContactFrame;
+use crate::object::{ObjectModel, Shape};
+use crate::scenario::schema::PlanSpec;
+use crate::space::Restriction;
+
+/// A validated `[plan]` section.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanSettings {
+    /// Object x positions of the centre of mass, hand frame, m.
+    pub xs: Vec<f64>,
+    /// Object y positions, m.
+    pub ys: Vec<f64>,
+    /// Object orientations, rad.
+    pub phis: Vec<f64>,
+    /// Contact step along a face, m.
+    pub contact_step: f64,
+    /// Clearance of every contact from the vertices of its face, m.
+    pub vertex_clearance: f64,
+    /// Faces on which contacts may lie (indices of the object's faces), ascending.
+    pub faces: Vec<usize>,
+    /// Largest angle between the min singular vector and the precision axis, degrees.
+    pub angle_tolerance_deg: f64,
+    /// Number of grasps kept.
+    pub top_k: usize,
+    /// Radius of the finger links for collision checks, m.
+    pub link_radius: f64,
+    /// Whether collision checks are off (the paper's search, literally).
+    pub paper_literal: bool,
+    /// Smallest accepted `sigma_min / sigma_max` of a finger's tip Jacobian.
+    pub min_jacobian_ratio: f64,
+}
+
+/// Nodes `k step` (integer `k`) within `[lo, hi]`: the grid is anchored at zero, so zero is a node
+/// whenever the range holds it. A range with `lo == hi` is the single node `lo`.
+pub fn grid_nodes(range: &[f64], step: f64, field: &str, step_field: &str, unit: &str) -> Result<Vec<f64>, Error> {
+    let [lo, hi] = range else {
+        return Err(Error::invalid(
+            field,
+            format!("needs two numbers, got {}", range.len()),
+            format!("write `[lower, upper]` in {unit}"),
+        ));
+    };
+    let (lo, hi) = (*lo, *hi);
+    if !(lo.is_finite() && hi.is_finite()) || lo > hi {
+        return Err(Error::invalid(
+            field,
+            format!("[{lo}, {hi}] is not a finite range with lower <= upper"),
+            format!("write `[lower, upper]` in {unit}"),
+        ));
+    }
+    if lo == hi {
+        return Ok(vec![lo]);
+    }
+    if !(step.is_finite() && step > 0.0) {
+        return Err(Error::invalid(
+            step_field,
+            format!("the step must be positive and finite, got {step} {unit}"),
+            format!("give a step > 0 {unit}"),
+        ));
+    }
+    if step > hi - lo {
+        return Err(Error::invalid(
+            step_field,
+            format!("the step {step} {unit} is larger than its range [{lo}, {hi}] ({} {unit})", hi - lo),
+            format!("give a step <= {} {unit}, or a range with lower = upper for a single value", hi - lo),
+        ));
+    }
+    let eps = 1e-9 * step;
+    let k0 = ((lo - eps) / step).ceil() as i64;
+    let k1 = ((hi + eps) / step).floor() as i64;
+    if k1 - k0 > 10_000_000 {
+        return Err(Error::invalid(step_field, format!("{} nodes are too many", k1 - k0 + 1), "give a larger step"));
+    }
+    let nodes: Vec<f64> = (k0..=k1).map(|k| k as f64 * step).collect();
+    if nodes.is_empty() {
+        return Err(Error::invalid(
+            field,
+            format!("no multiple of the step {step} {unit} lies in [{lo}, {hi}]"),
+            "widen the range or change the step",
+        ));
+    }
+    Ok(nodes)
+}
+
+impl PlanSettings {
+    /// Validate `spec` for `object` (whose face count the face list is checked against). Errors
+    /// name the field, e.g. `plan.x_step`.
+    pub fn from_spec(spec: &PlanSpec, object: &ObjectModel) -> Result<Self, Error> {
+        let xs = grid_nodes(&spec.x, spec.x_step, "plan.x", "plan.x_step", "m")?;
+        let ys = grid_nodes(&spec.y, spec.y_step, "plan.y", "plan.y_step", "m")?;
+        let phis = grid_nodes(&spec.phi, spec.phi_step, "plan.phi", "plan.phi_step", "rad")?;
+        if !(spec.contact_step.is_finite() && spec.contact_step > 0.0) {
+            return Err(Error::invalid(
+                "plan.contact_step",
+                format!("must be positive, got {} m", spec.contact_step),
+                "give a step > 0 m (the paper: 0.0005)",
+            ));
+        }
+        if !(spec.vertex_clearance.is_finite() && spec.vertex_clearance >= 0.0) {
+            return Err(Error::invalid(
+                "plan.vertex_clearance",
+                format!("must not be negative, got {} m", spec.vertex_clearance),
+                "give a clearance >= 0 m (the paper: 0.005)",
+            ));
+        }
+        let count = object.face_count();
+        let faces: Vec<usize> = match &spec.faces {
+            None => (0..count).collect(),
+            Some(list) => {
+                if list.is_empty() {
+                    return Err(Error::invalid(
+                        "plan.faces",
+                        "the list names no face",
+                        format!("name faces from 0 to {}, or drop the field for every face", count.saturating_sub(1)),
+                    ));
+                }
+                if let Some(bad) = list.iter().find(|&&f| f >= count) {
+                    return Err(Error::invalid(
+                        "plan.faces",
+                        format!("face {bad} does not exist: the object has {count} faces"),
+                        format!("use face indices from 0 to {}", count.saturating_sub(1)),
+                    ));
+                }
+                let mut v = list.clone();
+                v.sort_unstable();
+                v.dedup();
+                v
+            }
+        };
+        let tol = spec.angle_tolerance_deg;
+        if !(tol.is_finite() && tol > 0.0 && tol <= 90.0) {
+            return Err(Error::invalid(
+                "plan.angle_tolerance_deg",
+                format!("must lie in (0, 90] degrees, got {tol}"),
+                "give a tolerance in degrees (the default is 5)",
+            ));
+        }
+        if spec.top_k == 0 || spec.top_k > 100_000 {
+            return Err(Error::invalid(
+                "plan.top_k",
+                format!("must lie in [1, 100000], got {}", spec.top_k),
+                "give the number of grasps to keep (the default is 10)",
+            ));
+        }
+        if !(spec.link_radius.is_finite() && spec.link_radius >= 0.0) {
+            return Err(Error::invalid(
+                "plan.link_radius",
+                format!("must not be negative, got {} m", spec.link_radius),
+                "give the links' radius in metres",
+            ));
+        }
+        let ratio = spec.min_jacobian_ratio;
+        if !(crate::system::configuration::SINGULAR_JACOBIAN_RATIO..1.0).contains(&ratio) {
+            return Err(Error::invalid(
+                "plan.min_jacobian_ratio",
+                format!("must lie in [{:e}, 1), got {ratio}", crate::system::configuration::SINGULAR_JACOBIAN_RATIO),
+                "give the smallest accepted sigma_min / sigma_max of a finger Jacobian",
+            ));
+        }
+        Ok(PlanSettings {
+            xs,
+            ys,
+            phis,
+            contact_step: spec.contact_step,
+            vertex_clearance: spec.vertex_clearance,
+            faces,
+            angle_tolerance_deg: tol,
+            top_k: spec.top_k,
+            link_radius: spec.link_radius,
+            paper_literal: spec.paper_literal,
+            min_jacobian_ratio: ratio,
+        })
+    }
+
+    /// Number of object poses on the grid.
+    pub fn pose_count(&self) -> usize {
+        self.xs.len() * self.ys.len() * self.phis.len()
+    }
+
+    /// Pose number `i` (x slowest, phi fastest): `(x, y, phi)`, m, m, rad.
+    pub fn pose(&self, i: usize) -> (f64, f64, f64) {
+        let np = self.phis.len();
+        let ny = self.ys.len();
+        let (ix, rest) = (i / (ny * np), i % (ny * np));
+        (self.xs[ix], self.ys[rest / np], self.phis[rest % np])
+    }
+}
+
+/// A candidate contact point, object frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ContactCandidate {
+    /// Face index.
+    pub face: usize,
+    /// Distance along the face from its start vertex, m.
+    pub s: f64,
+    /// Position, object frame (origin at the centre of mass), m.
+    pub point: Vector2<f64>,
+    /// Outward normal of the face, object frame.
+    pub normal: Vector2<f64>,
+}
+
+/// Contact points at `s = k step` from each allowed face's start vertex, at least `clearance`
+/// from both of its ends (inclusive, to 1e-9 of the step), in face order.
+pub fn contact_candidates(object: &ObjectModel, settings: &PlanSettings) -> Vec<ContactCandidate> {
+    let Shape::Polygon(poly) = &object.shape else {
+        return Vec::new();
+    };
+    let step = settings.contact_step;
+    let eps = 1e-9 * step;
+    let mut out = Vec::new();
+    for &face in &settings.faces {
+        let (Some(len), Some(n)) = (poly.face_length(face), poly.outward_normal(face)) else {
+            continue;
+        };
+        let lo = settings.vertex_clearance;
+        let hi = len - settings.vertex_clearance;
+        if hi < lo - eps {
+            continue;
+        }
+        let k0 = ((lo - eps) / step).ceil().max(0.0) as i64;
+        let k1 = ((hi + eps) / step).floor() as i64;
+        for k in k0..=k1 {
+            let s = (k as f64 * step).clamp(0.0, len);
+            if let Some(p) = poly.point_on_face(face, s) {
+                out.push(ContactCandidate { face, s, point: p, normal: n });
+            }
+        }
+    }
+    out
+}
+
+/// The force-closure contact pairs `(a, b)` (finger 0 on candidate `a`, finger 1 on `b`), as runs
+/// of consecutive `b` per `a`: `runs[offsets[a]..offsets[a + 1]]` are half-open `b` ranges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosurePairs {
+    /// Start of each `a`'s runs in `runs`; length candidates + 1.
+    pub offsets: Vec<usize>,
+    /// Half-open ranges `[lo, hi)` of `b`.
+    pub runs: Vec<(u32, u32)>,
+    /// Number of force-closure pairs.
+    pub count: u64,
+}
+
+/// Decide two-finger force closure ([`two_finger_planar`]) once per ordered pair, in the object
+/// frame (closure is invariant under the object's rigid motion).
+pub fn closure_pairs(candidates: &[ContactCandidate], mu: [f64; 2]) -> ClosurePairs {
+    use rayon::prelude::*;
+    let r = Restriction::planar();
+    let frame = |c: &ContactCandidate, mu: f64| ContactFrame {
+        position: Vector3::new(c.point.x, c.point.y, 0.0),
+        normal: Vector3::new(c.normal.x, c.normal.y, 0.0),
+        mu,
+    };
+    let per_a: Vec<Vec<(u32, u32)>> = candidates
+        .par_iter()
+        .map(|ca| {
+            let fa = frame(ca, mu[0]);
+            let mut runs = Vec::new();
+            let mut start: Option<u32> = None;
+            for (b, cb) in candidates.iter().enumerate() {
+                let ok = two_finger_planar(&fa, &frame(cb, mu[1]), &r).force_closure;
+                match (ok, start) {
+                    (true, None) => start = Some(b as u32),
+                    (false, Some(s)) => {
+                        runs.push((s, b as u32));
+                        start = None;
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(s) = start {
+                runs.push((s, candidates.len() as u32));
+            }
+            runs
+        })
+        .collect();
+    let mut offsets = Vec::with_capacity(candidates.len() + 1);
+    let mut runs = Vec::new();
+    let mut count = 0u64;
+    offsets.push(0);
+    for r in per_a {
+        count += r.iter().map(|(lo, hi)| u64::from(hi - lo)).sum::<u64>();
+        runs.extend(r);
+        offsets.push(runs.len());
+    }
+    ClosurePairs { offsets, runs, count }
+}
+
+/// A point of the object frame as a 2-vector.
+pub(crate) fn xy(v: &Vector3<f64>) -> Vector2<f64> {
+    Vector2::new(v.x, v.y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_is_anchored_at_zero() {
+        let phi =
+            grid_nodes(&[-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2], 0.035, "f", "s", "rad").unwrap();
+        assert_eq!(phi.len(), 89);
+        assert!(phi.contains(&0.0));
+        let x = grid_nodes(&[-0.05, 0.05], 0.01, "f", "s", "m").unwrap();
+        assert_eq!(x.len(), 11);
+        let y = grid_nodes(&[0.05, 0.1], 0.01, "f", "s", "m").unwrap();
+        assert_eq!(y.len(), 6);
+        assert_eq!(grid_nodes(&[0.07, 0.07], 0.01, "f", "s", "m").unwrap(), vec![0.07]);
+    }
+
+    #[test]
+    fn bad_grids_name_their_field() {
+        for (range, step) in [(vec![0.0, 1.0], 0.0), (vec![0.0, 1.0], 2.0), (vec![1.0, 0.0], 0.1), (vec![0.0], 0.1)] {
+            let e = grid_nodes(&range, step, "plan.x", "plan.x_step", "m").unwrap_err();
+            let text = e.to_string();
+            assert!(text.contains("plan.x"), "{text}");
+        }
+        // Any range at least one step wide holds a node.
+        assert_eq!(grid_nodes(&[0.011, 0.019], 0.005, "plan.x", "plan.x_step", "m").unwrap(), vec![0.015]);
+    }
+}
