@@ -250,8 +250,14 @@ pub struct ClosurePairs {
     pub count: u64,
 }
 
-/// Decide two-finger force closure ([`two_finger_planar`]) once per ordered pair, in the object
-/// frame (closure is invariant under the object's rigid motion).
+/// Angular margin (rad) by which a pair must be force closure: pairs on the boundary of the
+/// friction cones (a contact-to-contact segment exactly at `atan(mu)` from a normal, which the grid
+/// produces) would otherwise be decided by rounding, and their mirror images could disagree.
+pub const FORCE_CLOSURE_MARGIN_RAD: f64 = 1e-9;
+
+/// Decide two-finger force closure ([`two_finger_planar`], with a margin above
+/// [`FORCE_CLOSURE_MARGIN_RAD`]) once per ordered pair, in the object frame (closure is invariant
+/// under the object's rigid motion).
 pub fn closure_pairs(candidates: &[ContactCandidate], mu: [f64; 2]) -> ClosurePairs {
     use rayon::prelude::*;
     let r = Restriction::planar();
@@ -267,7 +273,8 @@ pub fn closure_pairs(candidates: &[ContactCandidate], mu: [f64; 2]) -> ClosurePa
             let mut runs = Vec::new();
             let mut start: Option<u32> = None;
             for (b, cb) in candidates.iter().enumerate() {
-                let ok = two_finger_planar(&fa, &frame(cb, mu[1]), &r).force_closure;
+                let fc = two_finger_planar(&fa, &frame(cb, mu[1]), &r);
+                let ok = fc.force_closure && fc.margin > FORCE_CLOSURE_MARGIN_RAD;
                 match (ok, start) {
                     (true, None) => start = Some(b as u32),
                     (false, Some(s)) => {
