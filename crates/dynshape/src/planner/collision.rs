@@ -68,6 +68,8 @@ pub struct ObjectOutline {
     pub polygon: Polygon,
     /// Edge `k` runs from `edges[k].0` to `edges[k].1`.
     pub edges: Vec<(Vector2<f64>, Vector2<f64>)>,
+    /// Midpoint and half-length of each edge (its bounding circle), m.
+    pub edge_circles: Vec<(Vector2<f64>, f64)>,
     /// Radius of the circle about the origin that holds the outline, m.
     pub bounding_radius: f64,
 }
@@ -76,9 +78,38 @@ impl ObjectOutline {
     /// The outline of `polygon` (object frame).
     pub fn new(polygon: &Polygon) -> Self {
         let n = polygon.face_count();
-        let edges = (0..n).filter_map(|k| polygon.face_ends(k)).collect();
+        let edges: Vec<_> = (0..n).filter_map(|k| polygon.face_ends(k)).collect();
+        let edge_circles = edges.iter().map(|(a, b)| ((a + b) * 0.5, (b - a).norm() * 0.5)).collect();
         let bounding_radius = polygon.vertices().iter().map(|v| v.norm()).fold(0.0, f64::max);
-        ObjectOutline { polygon: polygon.clone(), edges, bounding_radius }
+        ObjectOutline { polygon: polygon.clone(), edges, edge_circles, bounding_radius }
+    }
+
+    /// Whether `p` lies strictly inside the outline (crossing number; points on an edge count as
+    /// outside, which the distance tests cover).
+    pub fn contains(&self, p: Vector2<f64>) -> bool {
+        let mut inside = false;
+        for &(a, b) in &self.edges {
+            if (a.y > p.y) != (b.y > p.y) {
+                let x = a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y);
+                if x > p.x {
+                    inside = !inside;
+                }
+            }
+        }
+        inside
+    }
+
+    /// Whether the segment `p`-`q` comes within `radius` of edge `k`: a bounding-circle test, then
+    /// the exact distance.
+    #[inline]
+    fn near_edge(&self, k: usize, p: Vector2<f64>, q: Vector2<f64>, radius: f64) -> bool {
+        let (m, h) = self.edge_circles[k];
+        let reach = h + radius;
+        if point_segment_dist2(m, p, q) > reach * reach {
+            return false;
+        }
+        let (c, d) = self.edges[k];
+        segment_segment_dist2(p, q, c, d) <= radius * radius
     }
 
     /// Whether a finger with first joint `base`, elbow `elbow` and fingertip on the contact `tip`
@@ -96,25 +127,18 @@ impl ObjectOutline {
         if (elbow - tip).dot(&normal) <= 0.0 {
             return true;
         }
-        let r2 = radius * radius;
         // Proximal link: a cheap bound first (the segment far from the bounding circle).
-        let far = point_segment_dist2(Vector2::zeros(), base, elbow).sqrt() > self.bounding_radius + radius;
+        let reach = self.bounding_radius + radius;
+        let far = point_segment_dist2(Vector2::zeros(), base, elbow) > reach * reach;
         if !far {
-            if self.polygon.point_in_polygon(&elbow) {
+            if self.contains(elbow) {
                 return true;
             }
-            for &(c, d) in &self.edges {
-                if segment_segment_dist2(base, elbow, c, d) <= r2 {
-                    return true;
-                }
-            }
-        }
-        for (k, &(c, d)) in self.edges.iter().enumerate() {
-            if k != face && segment_segment_dist2(elbow, tip, c, d) <= r2 {
+            if (0..self.edges.len()).any(|k| self.near_edge(k, base, elbow, radius)) {
                 return true;
             }
         }
-        false
+        (0..self.edges.len()).any(|k| k != face && self.near_edge(k, elbow, tip, radius))
     }
 }
 
@@ -164,5 +188,18 @@ mod tests {
         assert!(o.finger_collides(v(-3.0, 0.5), v(3.0, 0.5), tip, 1, v(1.0, 0.0), 0.0));
         // Distal link grazing the top face within the radius.
         assert!(o.finger_collides(v(5.0, 1.5), v(3.0, 1.05), v(1.0, 0.9), 1, v(1.0, 0.0), 0.2));
+    }
+
+    #[test]
+    fn crossing_number_agrees_with_the_polygon() {
+        let l = Polygon::new(vec![v(0.0, 0.0), v(5.0, 0.0), v(5.0, 2.0), v(2.0, 2.0), v(2.0, 6.0), v(0.0, 6.0)], "l")
+            .unwrap();
+        let o = ObjectOutline::new(&l);
+        for i in 0..40 {
+            for j in 0..40 {
+                let p = v(-1.0 + 0.17 * f64::from(i), -1.0 + 0.21 * f64::from(j));
+                assert_eq!(o.contains(p), l.point_in_polygon(&p), "{p:?}");
+            }
+        }
     }
 }

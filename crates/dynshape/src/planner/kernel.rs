@@ -139,10 +139,11 @@ pub const FINGER_STAGES: usize = 6;
 pub struct FingerPoint {
     /// First failing stage, or [`FingerStage::Pass`] (the collision stage is set by the caller).
     pub stage: FingerStage,
-    /// Joint angles, rad (zero unless the stage reached the limits test).
+    /// Joint angles, rad, when the joint limits needed them (zero otherwise: see
+    /// [`FingerPoint::joint_angles`]).
     pub q: [f64; 2],
-    /// `cos q1`, `sin q1` of the second joint.
-    pub cs1: [f64; 2],
+    /// `[cos q0, sin q0, cos q1, sin q1]`.
+    pub cs: [f64; 4],
     /// Elbow (second joint) position, hand frame, m.
     pub elbow: Vector2<f64>,
     /// `K^T M_H K`, kg (entries in kg, kg m, kg m^2).
@@ -158,7 +159,7 @@ impl FingerPoint {
         FingerPoint {
             stage,
             q: [0.0; 2],
-            cs1: [0.0; 2],
+            cs: [0.0; 4],
             elbow: Vector2::zeros(),
             a: [0.0; 6],
             q_gram: [0.0; 6],
@@ -231,10 +232,14 @@ pub fn finger_point(f: &PlanarFinger, c: Vector2<f64>, com: Vector2<f64>, min_ra
     let a = [dot_m(0, mk0), dot_m(0, mk1), dot_m(0, mk2), dot_m(1, mk1), dot_m(1, mk2), dot_m(2, mk2)];
     let dot = |i: usize, j: usize| k[0][i] * k[0][j] + k[1][i] * k[1][j];
     let q_gram = [dot(0, 0), dot(0, 1), dot(0, 2), dot(1, 1), dot(1, 2), dot(2, 2)];
-    if f.limits_trivial {
-        q = [s0.atan2(c0), wrap(s1.atan2(c1))];
+    FingerPoint { stage: FingerStage::Pass, q, cs: [c0, s0, c1, s1], elbow, a, q_gram, k }
+}
+
+impl FingerPoint {
+    /// The joint angles, rad, each in `(-pi, pi]` (as [`crate::hand::ik::inverse_kinematics`]).
+    pub fn joint_angles(&self) -> [f64; 2] {
+        [self.cs[1].atan2(self.cs[0]), wrap(self.cs[3].atan2(self.cs[2]))]
     }
-    FingerPoint { stage: FingerStage::Pass, q, cs1: [c1, s1], elbow, a, q_gram, k }
 }
 
 /// `a` wrapped to `(-pi, pi]`.
@@ -254,6 +259,25 @@ pub struct PoseFrame {
     pub precision_axis: Vector2<f64>,
     /// `cos(2 tolerance)`: the direction test's threshold.
     pub cos_two_tol: f64,
+}
+
+/// The direction test alone, without a square root: with `u = d - a`, `v = 2b` (see
+/// [`direction_and_eigen`]) and `k = cos(2 tol)`, `u >= k sqrt(u^2 + v^2)` is, for `k >= 0`,
+/// `u >= 0 and u^2 (1 - k^2) >= k^2 v^2`, and for `k < 0`, `u >= 0 or u^2 (1 - k^2) <= k^2 v^2`.
+#[inline(always)]
+pub fn direction_passes(frame: &PoseFrame, g: [f64; 3]) -> bool {
+    let [g00, g01, g11] = g;
+    let (ex, ey) = (frame.precision_axis.x, frame.precision_axis.y);
+    let ge0 = g00 * ex + g01 * ey;
+    let ge1 = g01 * ex + g11 * ey;
+    let a = ex * ge0 + ey * ge1;
+    let b = -ey * ge0 + ex * ge1;
+    let u = g00 + g11 - 2.0 * a;
+    let v = 2.0 * b;
+    let k = frame.cos_two_tol;
+    let lhs = u * u * (1.0 - k * k);
+    let rhs = k * k * v * v;
+    if k >= 0.0 { u >= 0.0 && lhs >= rhs } else { u >= 0.0 || lhs <= rhs }
 }
 
 /// The Gram matrix `det(S)^2 (P B_x)(P B_x)^T` of a pair, upper triangle `[g00, g01, g11]`.
@@ -424,5 +448,132 @@ impl PlanarHand {
             object_mass: model.object.mass,
             object_izz: model.object.inertia[(2, 2)],
         })
+    }
+}
+
+/// One finger on every contact candidate at one pose, as structure of arrays (index = candidate).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FingerTable {
+    /// First failing stage as `FingerStage as u8` (the collision stage is set by the caller).
+    pub stage: Vec<u8>,
+    /// `K^T M_H K`, entry `k` of [`Sym3`] in `a[k]`.
+    pub a: [Vec<f64>; 6],
+    /// `K^T K`, entry `k` in `q[k]`.
+    pub q: [Vec<f64>; 6],
+    /// Elbow position, hand frame, m.
+    pub elbow: [Vec<f64>; 2],
+}
+
+impl FingerTable {
+    fn resize(&mut self, n: usize) {
+        self.stage.resize(n, 0);
+        for v in self.a.iter_mut().chain(self.q.iter_mut()).chain(self.elbow.iter_mut()) {
+            v.resize(n, 0.0);
+        }
+    }
+}
+
+/// [`finger_point`] for every contact `(px[j], py[j])` (object frame, m) of an object at `com`
+/// with rotation `[[cos, -sin], [sin, cos]]` (`rot = (cos, sin)`), written into `out`: the same
+/// operations in the same order (so bit-identical results), as a branch-free loop the compiler
+/// vectorises. A finger with joint limits narrower than `[-pi, pi]` takes the scalar path.
+pub fn finger_table(
+    f: &PlanarFinger,
+    px: &[f64],
+    py: &[f64],
+    com: Vector2<f64>,
+    rot: (f64, f64),
+    min_ratio: f64,
+    out: &mut FingerTable,
+) {
+    let n = px.len().min(py.len());
+    out.resize(n);
+    let (cr, sr) = rot;
+    if !f.limits_trivial {
+        for j in 0..n {
+            let c = Vector2::new(com.x + (cr * px[j] - sr * py[j]), com.y + (sr * px[j] + cr * py[j]));
+            let p = finger_point(f, c, com, min_ratio);
+            out.stage[j] = p.stage as u8;
+            for k in 0..6 {
+                out.a[k][j] = p.a[k];
+                out.q[k][j] = p.q_gram[k];
+            }
+            out.elbow[0][j] = p.elbow.x;
+            out.elbow[1][j] = p.elbow.y;
+        }
+        return;
+    }
+    let (px, py) = (&px[..n], &py[..n]);
+    let stage = &mut out.stage[..n];
+    let [a0, a1, a2, a3, a4, a5] = &mut out.a;
+    let (a0, a1, a2, a3, a4, a5) = (&mut a0[..n], &mut a1[..n], &mut a2[..n], &mut a3[..n], &mut a4[..n], &mut a5[..n]);
+    let [q0, q1, q2, q3, q4, q5] = &mut out.q;
+    let (q0, q1, q2, q3, q4, q5) = (&mut q0[..n], &mut q1[..n], &mut q2[..n], &mut q3[..n], &mut q4[..n], &mut q5[..n]);
+    let [ex, ey] = &mut out.elbow;
+    let (ex, ey) = (&mut ex[..n], &mut ey[..n]);
+    let w = Vector2::new(-f.u.y, f.u.x);
+    let (lo, hi) = ((f.l0 - f.l1).abs() - REACH_SLACK_M, f.l0 + f.l1 + REACH_SLACK_M);
+    let lo2 = lo.max(0.0) * lo.max(0.0);
+    let hi2 = hi * hi;
+    let ratio2 = min_ratio * min_ratio;
+    for j in 0..n {
+        // Contact in the hand frame, as `com + R p` (Vector2 arithmetic in finger_point's order).
+        let cx = com.x + (cr * px[j] - sr * py[j]);
+        let cy = com.y + (sr * px[j] + cr * py[j]);
+        let dx = cx - f.base.x;
+        let dy = cy - f.base.y;
+        let x = f.u.x * dx + f.u.y * dy;
+        let y = w.x * dx + w.y * dy;
+        let r2 = x * x + y * y;
+        let reach_ok = r2 <= hi2 && r2 >= lo2;
+        let c1 = ((r2 - f.l0 * f.l0 - f.l1 * f.l1) / (2.0 * f.l0 * f.l1)).clamp(-1.0, 1.0);
+        let s1 = f.elbow_sign * (1.0 - c1 * c1).max(0.0).sqrt();
+        let (va, vb) = (f.l0 + f.l1 * c1, f.l1 * s1);
+        let inv_r2 = 1.0 / r2;
+        let c0 = (va * x + vb * y) * inv_r2;
+        let s0 = (va * y - vb * x) * inv_r2;
+        let (elx, ely) = (f.l0 * c0, f.l0 * s0);
+        let elbow_x = f.base.x + f.u.x * elx + w.x * ely;
+        let elbow_y = f.base.y + f.u.y * elx + w.y * ely;
+        let (j00, j10) = (-dy, dx);
+        let (j01, j11) = (-(cy - elbow_y), cx - elbow_x);
+        let det = j00 * j11 - j01 * j10;
+        let t = j00 * j00 + j10 * j10 + j01 * j01 + j11 * j11;
+        let sq = (t * t - 4.0 * det * det).max(0.0).sqrt();
+        let lmax = 0.5 * (t + sq);
+        let lmin = if t + sq > 0.0 { 2.0 * det * det / (t + sq) } else { 0.0 };
+        let sing_ok = lmin >= ratio2 * lmax && det != 0.0 && r2 > 1e-30;
+        stage[j] = if !reach_ok {
+            FingerStage::Unreachable as u8
+        } else if !sing_ok {
+            FingerStage::Singular as u8
+        } else {
+            FingerStage::Pass as u8
+        };
+        let inv_det = 1.0 / det;
+        let (i00, i01, i10, i11) = (j11 * inv_det, -j01 * inv_det, -j10 * inv_det, j00 * inv_det);
+        let (rx, ry) = (cx - com.x, cy - com.y);
+        let k = [[i00, i01, -i00 * ry + i01 * rx], [i10, i11, -i10 * ry + i11 * rx]];
+        let m11 = f.m11 + f.cross_cos * c1 + f.cross_sin * s1;
+        let m12 = f.m12 + 0.5 * (f.cross_cos * c1 + f.cross_sin * s1);
+        let m22 = f.m22;
+        let mk = |c: usize| (m11 * k[0][c] + m12 * k[1][c], m12 * k[0][c] + m22 * k[1][c]);
+        let (mk0, mk1, mk2) = (mk(0), mk(1), mk(2));
+        let dot_m = |i: usize, m: (f64, f64)| k[0][i] * m.0 + k[1][i] * m.1;
+        let dot = |i: usize, c: usize| k[0][i] * k[0][c] + k[1][i] * k[1][c];
+        a0[j] = dot_m(0, mk0);
+        a1[j] = dot_m(0, mk1);
+        a2[j] = dot_m(0, mk2);
+        a3[j] = dot_m(1, mk1);
+        a4[j] = dot_m(1, mk2);
+        a5[j] = dot_m(2, mk2);
+        q0[j] = dot(0, 0);
+        q1[j] = dot(0, 1);
+        q2[j] = dot(0, 2);
+        q3[j] = dot(1, 1);
+        q4[j] = dot(1, 2);
+        q5[j] = dot(2, 2);
+        ex[j] = elbow_x;
+        ey[j] = elbow_y;
     }
 }

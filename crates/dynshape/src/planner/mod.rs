@@ -134,11 +134,24 @@ pub struct PlannedGrasp {
     pub analysis: Analysis,
 }
 
+/// Where a search spent its time (wall clock), s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PlanTimings {
+    /// Contact candidates and the force-closure pairs.
+    pub pairs_s: f64,
+    /// The parallel search over the poses.
+    pub search_s: f64,
+    /// The general re-analysis of the top K.
+    pub report_s: f64,
+}
+
 /// The result of a search.
 #[derive(Debug, Clone, Serialize)]
 pub struct Plan {
     /// The settings searched.
     pub settings: PlanSettings,
+    /// Where the time went.
+    pub timings: PlanTimings,
     /// Survivors per stage.
     pub counts: StageCounts,
     /// The best grasps, best first (empty when no candidate survives every stage).
@@ -215,6 +228,7 @@ pub fn plan(
     if model.contacts.len() != 2 {
         return Err(Error::invalid("grasp.contacts", "the planner needs two contacts (their mu is used)", "give two"));
     }
+    let t0 = std::time::Instant::now();
     let outline = ObjectOutline::new(poly);
     let candidates = contact_candidates(&model.object, settings);
     let mu = [model.contacts[0].mu, model.contacts[1].mu];
@@ -230,7 +244,9 @@ pub fn plan(
         task_point: xy(&task.point),
         precision_axis: Vector2::new(axis.x, axis.y),
     };
+    let t1 = std::time::Instant::now();
     let (raw, ranked) = search::search(&input, progress);
+    let t2 = std::time::Instant::now();
     let poses = settings.pose_count() as u64;
     let n = candidates.len() as u64;
     let fc = poses * pairs.count;
@@ -286,7 +302,7 @@ pub fn plan(
                 angle_deg: direction_angle_deg(&ps.frame, g),
                 object_pose: pose,
                 contacts: vec![contact(ca), contact(cb)],
-                joint_angles: vec![fa.q.to_vec(), fb.q.to_vec()],
+                joint_angles: vec![fa.joint_angles().to_vec(), fb.joint_angles().to_vec()],
                 analyze_overrides: vec![
                     format!("object.pose.position=[{x:?}, {y:?}]"),
                     format!("object.pose.rotation=[{phi:?}]"),
@@ -299,5 +315,10 @@ pub fn plan(
             }
         })
         .collect();
-    Ok(Plan { settings: settings.clone(), counts, top })
+    let timings = PlanTimings {
+        pairs_s: (t1 - t0).as_secs_f64(),
+        search_s: (t2 - t1).as_secs_f64(),
+        report_s: t2.elapsed().as_secs_f64(),
+    };
+    Ok(Plan { settings: settings.clone(), timings, counts, top })
 }

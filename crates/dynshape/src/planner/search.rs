@@ -9,8 +9,9 @@ use rayon::prelude::*;
 
 use super::collision::{ObjectOutline, fingers_collide};
 use super::kernel::{
-    FINGER_STAGES, FingerPoint, FingerStage, GRAM_FALLBACK_RATIO, PlanarHand, PoseFrame, condition_by_svd,
-    direction_and_eigen, explicit_pbx, finger_point, pair_gram, stable_lambda_min,
+    FINGER_STAGES, FingerPoint, FingerStage, FingerTable, GRAM_FALLBACK_RATIO, PlanarHand, PoseFrame, Sym3,
+    condition_by_svd, direction_and_eigen, direction_passes, explicit_pbx, finger_point, finger_table, pair_gram,
+    stable_lambda_min,
 };
 use super::search_space::{ClosurePairs, ContactCandidate, PlanSettings};
 use super::top_k::{Ranked, TopK};
@@ -97,11 +98,14 @@ pub(crate) fn evaluate_finger(
 struct Worker {
     counts: RawCounts,
     top: TopK,
-    st0: Vec<FingerStage>,
-    fp0: Vec<FingerPoint>,
+    /// Contact candidates, object frame, structure of arrays.
+    px: Vec<f64>,
+    py: Vec<f64>,
+    tables: [FingerTable; 2],
     /// cum[j][k]: finger-1 candidates before j at stage k.
     cum: Vec<[u32; FINGER_STAGES]>,
-    /// Compacted finger-1 data of the candidates that passed: A (6), Q (6), elbow, index.
+    /// Compacted finger-1 data of the candidates that passed: A (6), Q (6), elbow (object frame),
+    /// candidate index.
     a1: [Vec<f64>; 6],
     q1: [Vec<f64>; 6],
     elbow1: Vec<Vector2<f64>>,
@@ -113,13 +117,15 @@ struct Worker {
 const BLOCK: usize = 256;
 
 impl Worker {
-    fn new(k: usize, n: usize) -> Self {
+    fn new(k: usize, candidates: &[ContactCandidate]) -> Self {
+        let n = candidates.len();
         let v = || Vec::with_capacity(n);
         Worker {
             counts: RawCounts::default(),
             top: TopK::new(k),
-            st0: Vec::with_capacity(n),
-            fp0: Vec::with_capacity(n),
+            px: candidates.iter().map(|c| c.point.x).collect(),
+            py: candidates.iter().map(|c| c.point.y).collect(),
+            tables: [FingerTable::default(), FingerTable::default()],
             cum: Vec::with_capacity(n + 1),
             a1: [v(), v(), v(), v(), v(), v()],
             q1: [v(), v(), v(), v(), v(), v()],
@@ -130,42 +136,71 @@ impl Worker {
         }
     }
 
+    /// Both fingers on every candidate: the vectorised kernel, then the object collisions of the
+    /// fingers that passed.
+    fn finger_tables(&mut self, input: &SearchInput<'_>, ps: &PoseSetup) {
+        let inv = ps.rot.transpose();
+        let rot = (ps.rot[(0, 0)], ps.rot[(1, 0)]);
+        for f in 0..2 {
+            let finger = &input.hand.fingers[f];
+            let t = &mut self.tables[f];
+            finger_table(finger, &self.px, &self.py, ps.com, rot, input.settings.min_jacobian_ratio, t);
+            if input.settings.paper_literal {
+                continue;
+            }
+            let base = inv * (finger.base - ps.com);
+            for (j, cand) in input.candidates.iter().enumerate() {
+                if t.stage[j] != FingerStage::Pass as u8 {
+                    continue;
+                }
+                let elbow = inv * (Vector2::new(t.elbow[0][j], t.elbow[1][j]) - ps.com);
+                if input.outline.finger_collides(
+                    base,
+                    elbow,
+                    cand.point,
+                    cand.face,
+                    cand.normal,
+                    input.settings.link_radius,
+                ) {
+                    t.stage[j] = FingerStage::ObjectCollision as u8;
+                }
+            }
+        }
+    }
+
     fn pose(&mut self, input: &SearchInput<'_>, pose: usize) {
         let ps = pose_setup(input, pose);
         let n = input.candidates.len();
-        self.st0.clear();
-        self.fp0.clear();
-        for cand in input.candidates {
-            let fp = evaluate_finger(input, &ps, 0, cand);
-            self.st0.push(fp.stage);
-            self.fp0.push(fp);
-        }
+        self.finger_tables(input, &ps);
         self.cum.clear();
         for v in self.a1.iter_mut().chain(self.q1.iter_mut()) {
             v.clear();
         }
         self.elbow1.clear();
         self.index1.clear();
+        let inv = ps.rot.transpose();
         let mut acc = [0u32; FINGER_STAGES];
-        for (j, cand) in input.candidates.iter().enumerate() {
-            self.cum.push(acc);
-            let fp = evaluate_finger(input, &ps, 1, cand);
-            acc[fp.stage as usize] += 1;
-            if fp.stage == FingerStage::Pass {
-                for k in 0..6 {
-                    self.a1[k].push(fp.a[k]);
-                    self.q1[k].push(fp.q_gram[k]);
+        let pass = FingerStage::Pass as usize;
+        {
+            let t1 = &self.tables[1];
+            for j in 0..n {
+                self.cum.push(acc);
+                let st = usize::from(t1.stage[j]);
+                acc[st] += 1;
+                if st == pass {
+                    for k in 0..6 {
+                        self.a1[k].push(t1.a[k][j]);
+                        self.q1[k].push(t1.q[k][j]);
+                    }
+                    self.elbow1.push(inv * (Vector2::new(t1.elbow[0][j], t1.elbow[1][j]) - ps.com));
+                    self.index1.push(j as u32);
                 }
-                self.elbow1.push(ps.rot.transpose() * (fp.elbow - ps.com));
-                self.index1.push(j as u32);
             }
         }
         self.cum.push(acc);
-        let inv = ps.rot.transpose();
         let bases = [inv * (input.hand.fingers[0].base - ps.com), inv * (input.hand.fingers[1].base - ps.com)];
-        let pass = FingerStage::Pass as usize;
         for a in 0..n {
-            let k0 = self.st0[a] as usize;
+            let k0 = usize::from(self.tables[0].stage[a]);
             let runs = &input.pairs.runs[input.pairs.offsets[a]..input.pairs.offsets[a + 1]];
             for &(lo, hi) in runs {
                 let (lo, hi) = (lo as usize, hi as usize);
@@ -196,17 +231,26 @@ impl Worker {
         clo: usize,
         chi: usize,
     ) {
-        let fa = self.fp0[a];
+        let t0 = &self.tables[0];
+        let aa: Sym3 = std::array::from_fn(|k| t0.a[k][a]);
+        let qa: Sym3 = std::array::from_fn(|k| t0.q[k][a]);
+        let elbow0 = Vector2::new(t0.elbow[0][a], t0.elbow[1][a]);
         let collisions = !input.settings.paper_literal;
         let radius = input.settings.link_radius;
-        let f0 = [bases[0], ps.rot.transpose() * (fa.elbow - ps.com), input.candidates[a].point];
+        let f0 = [bases[0], ps.rot.transpose() * (elbow0 - ps.com), input.candidates[a].point];
         let mut start = clo;
         while start < chi {
             let len = (chi - start).min(BLOCK);
-            gram_block(&ps.frame, &fa, &self.a1, &self.q1, start, len, &mut self.pass_buf, &mut self.g_buf);
+            let passed =
+                gram_block(&ps.frame, &aa, &qa, &self.a1, &self.q1, start, len, &mut self.pass_buf, &mut self.g_buf);
+            // Most blocks hold no candidate along the precision axis: skip the scan.
+            self.counts.direction_fail += (len - passed) as u64;
+            if passed == 0 {
+                start += len;
+                continue;
+            }
             for j in 0..len {
                 if !self.pass_buf[j] {
-                    self.counts.direction_fail += 1;
                     continue;
                 }
                 let cj = start + j;
@@ -231,6 +275,7 @@ impl Worker {
                 let c = if lmin > GRAM_FALLBACK_RATIO * lmax {
                     (lmax / lmin).sqrt()
                 } else {
+                    let fa = evaluate_finger(input, ps, 0, &input.candidates[a]);
                     let fb = evaluate_finger(input, ps, 1, &input.candidates[b]);
                     condition_by_svd(&explicit_pbx(&ps.frame, &fa, &fb)).unwrap_or(f64::INFINITY)
                 };
@@ -242,20 +287,21 @@ impl Worker {
 }
 
 /// The Gram matrices and direction tests of finger 0's point `fa` with the compacted finger-1
-/// points `start..start + len`: a branch-free loop over structure-of-arrays data that the compiler
+/// points `start..start + len` (returns how many pass the direction test): a branch-free loop over structure-of-arrays data that the compiler
 /// vectorises.
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
 fn gram_block(
     frame: &PoseFrame,
-    fa: &FingerPoint,
+    aa: &Sym3,
+    qa: &Sym3,
     a1: &[Vec<f64>; 6],
     q1: &[Vec<f64>; 6],
     start: usize,
     len: usize,
     pass: &mut [bool],
     g: &mut [Vec<f64>; 3],
-) {
+) -> usize {
     fn sub(v: &[f64], start: usize, len: usize) -> &[f64] {
         &v[start..start + len]
     }
@@ -278,16 +324,19 @@ fn gram_block(
     let pass = &mut pass[..len];
     let [g0, g1, g2] = g;
     let (g0, g1, g2) = (&mut g0[..len], &mut g1[..len], &mut g2[..len]);
+    let mut passed = 0;
     for j in 0..len {
         let ab = [b0[j], b1[j], b2[j], b3[j], b4[j], b5[j]];
         let qb = [r0[j], r1[j], r2[j], r3[j], r4[j], r5[j]];
-        let gm = pair_gram(frame, &fa.a, &fa.q_gram, &ab, &qb);
-        let (ok, _, _) = direction_and_eigen(frame, gm);
+        let gm = pair_gram(frame, aa, qa, &ab, &qb);
+        let ok = direction_passes(frame, gm);
         pass[j] = ok;
+        passed += usize::from(ok);
         g0[j] = gm[0];
         g1[j] = gm[1];
         g2[j] = gm[2];
     }
+    passed
 }
 
 /// Run the search over every pose; `progress(done, total)` after each pose.
@@ -297,12 +346,11 @@ pub(crate) fn search(
 ) -> (RawCounts, Vec<Ranked>) {
     let total = input.settings.pose_count();
     let done = AtomicU64::new(0);
-    let n = input.candidates.len();
     let k = input.settings.top_k;
     let (counts, top) = (0..total)
         .into_par_iter()
         .fold(
-            || Worker::new(k, n),
+            || Worker::new(k, input.candidates),
             |mut w, pose| {
                 w.pose(input, pose);
                 let d = done.fetch_add(1, AtomicOrdering::Relaxed) + 1;

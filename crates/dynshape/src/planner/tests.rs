@@ -99,8 +99,9 @@ fn closed_form_bx_equals_the_object_rows_of_m_sys_inverse() {
         // Joint angles too.
         for (i, fp) in [fa, fb].iter().enumerate() {
             for k in 0..2 {
-                let d = crate::hand::ik::wrap_angle(fp.q[k] - data.config.finger_angles[i][k]).abs();
-                assert!(d < 1e-9, "finger {i} joint {k}: {} vs {}", fp.q[k], data.config.finger_angles[i][k]);
+                let q = fp.joint_angles();
+                let d = crate::hand::ik::wrap_angle(q[k] - data.config.finger_angles[i][k]).abs();
+                assert!(d < 1e-9, "finger {i} joint {k}: {} vs {}", q[k], data.config.finger_angles[i][k]);
             }
         }
     }
@@ -118,7 +119,16 @@ fn kernel_condition_number_and_vectors_equal_the_general_analysis() {
             let fa = evaluate_finger(&input, &ps, 0, ca);
             let fb = evaluate_finger(&input, &ps, 1, cb);
             let g = pair_gram(&ps.frame, &fa.a, &fa.q_gram, &fb.a, &fb.q_gram);
-            let (_, lmax, _) = direction_and_eigen(&ps.frame, g);
+            let (passes, lmax, _) = direction_and_eigen(&ps.frame, g);
+            for tol in [1.0f64, 5.0, 30.0, 44.0, 46.0, 60.0, 89.0] {
+                let frame = kernel::PoseFrame { cos_two_tol: (2.0 * tol.to_radians()).cos(), ..ps.frame };
+                let angle = kernel::direction_angle_deg(&frame, g);
+                if (angle - tol).abs() > 1e-9 {
+                    assert_eq!(kernel::direction_passes(&frame, g), angle <= tol, "tol {tol}, angle {angle}");
+                    assert_eq!(direction_and_eigen(&frame, g).0, angle <= tol);
+                }
+            }
+            let _ = passes;
             let c = (lmax / stable_lambda_min(g, lmax)).sqrt();
             let (x, y, phi) = fx.settings.pose(pose);
             let an = analyze(
@@ -351,4 +361,41 @@ fn unsupported_models_are_refused_with_the_field() {
     assert!(e.to_string().contains("gravity"), "{e}");
     let (_, built) = load("three_finger_prism", &[]);
     assert!(PlanarHand::from_model(&built.model).is_err());
+}
+
+#[test]
+fn vectorised_finger_table_equals_the_scalar_kernel() {
+    for name in ["peg", "l_shape_x"] {
+        let fx = Fixture::new(name, &["plan.paper_literal=true"]);
+        let input = fx.input();
+        let px: Vec<f64> = fx.candidates.iter().map(|c| c.point.x).collect();
+        let py: Vec<f64> = fx.candidates.iter().map(|c| c.point.y).collect();
+        let mut table = kernel::FingerTable::default();
+        for pose in (0..fx.settings.pose_count()).step_by(97) {
+            let ps = pose_setup(&input, pose);
+            for f in 0..2 {
+                let rot = (ps.rot[(0, 0)], ps.rot[(1, 0)]);
+                kernel::finger_table(
+                    &fx.hand.fingers[f],
+                    &px,
+                    &py,
+                    ps.com,
+                    rot,
+                    fx.settings.min_jacobian_ratio,
+                    &mut table,
+                );
+                for (j, cand) in fx.candidates.iter().enumerate() {
+                    let p = evaluate_finger(&input, &ps, f, cand);
+                    assert_eq!(table.stage[j], p.stage as u8, "{name} pose {pose} finger {f} candidate {j}");
+                    if p.stage == FingerStage::Pass {
+                        for k in 0..6 {
+                            assert_eq!(table.a[k][j], p.a[k]);
+                            assert_eq!(table.q[k][j], p.q_gram[k]);
+                        }
+                        assert_eq!((table.elbow[0][j], table.elbow[1][j]), (p.elbow.x, p.elbow.y));
+                    }
+                }
+            }
+        }
+    }
 }
