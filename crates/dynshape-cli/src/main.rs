@@ -183,6 +183,7 @@ fn plan_cmd(
             "top": result.top,
             "counts": result.counts,
             "settings": result.settings,
+            "timings": result.timings,
             "elapsed_s": elapsed,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);

@@ -255,26 +255,24 @@ pub struct ClosurePairs {
 /// produces) would otherwise be decided by rounding, and their mirror images could disagree.
 pub const FORCE_CLOSURE_MARGIN_RAD: f64 = 1e-9;
 
-/// Decide two-finger force closure ([`two_finger_planar`], with a margin above
-/// [`FORCE_CLOSURE_MARGIN_RAD`]) once per ordered pair, in the object frame (closure is invariant
+/// Decide two-finger force closure (the test of [`two_finger_planar`], as [`closure_margin`], with
+/// a margin above [`FORCE_CLOSURE_MARGIN_RAD`]) once per ordered pair, in the object frame (closure is invariant
 /// under the object's rigid motion).
 pub fn closure_pairs(candidates: &[ContactCandidate], mu: [f64; 2]) -> ClosurePairs {
     use rayon::prelude::*;
-    let r = Restriction::planar();
-    let frame = |c: &ContactCandidate, mu: f64| ContactFrame {
-        position: Vector3::new(c.point.x, c.point.y, 0.0),
-        normal: Vector3::new(c.normal.x, c.normal.y, 0.0),
-        mu,
-    };
     let per_a: Vec<Vec<(u32, u32)>> = candidates
         .par_iter()
         .map(|ca| {
-            let fa = frame(ca, mu[0]);
             let mut runs = Vec::new();
             let mut start: Option<u32> = None;
             for (b, cb) in candidates.iter().enumerate() {
-                let fc = two_finger_planar(&fa, &frame(cb, mu[1]), &r);
-                let ok = fc.force_closure && fc.margin > FORCE_CLOSURE_MARGIN_RAD;
+                // Closure needs the segment strictly inside both cones, whose half-angles are below
+                // 90 degrees: a segment that does not point into the object at both contacts
+                // cannot be closure, and skips the full test.
+                let d = cb.point - ca.point;
+                let ok = d.dot(&ca.normal) < 0.0
+                    && d.dot(&cb.normal) > 0.0
+                    && closure_margin(ca, cb, mu) > FORCE_CLOSURE_MARGIN_RAD;
                 match (ok, start) {
                     (true, None) => start = Some(b as u32),
                     (false, Some(s)) => {
@@ -302,6 +300,36 @@ pub fn closure_pairs(candidates: &[ContactCandidate], mu: [f64; 2]) -> ClosurePa
     ClosurePairs { offsets, runs, count }
 }
 
+/// The margin of [`two_finger_planar`] for two contacts with in-plane unit normals, without its
+/// allocations: for each contact, `atan(mu)` minus the angle between the segment to the other
+/// contact and the inward normal; the smaller of the two, rad. A test checks the verdicts agree
+/// with [`two_finger_planar`] on every pair of the built-ins.
+pub fn closure_margin(ca: &ContactCandidate, cb: &ContactCandidate, mu: [f64; 2]) -> f64 {
+    let d = cb.point - ca.point;
+    if d.norm() <= 1e-12 {
+        return 0.0;
+    }
+    let mut margin = f64::INFINITY;
+    for (c, dir, mu) in [(ca, d, mu[0]), (cb, -d, mu[1])] {
+        let axis = -c.normal;
+        let cross = axis.x * dir.y - axis.y * dir.x;
+        let angle = cross.abs().atan2(axis.dot(&dir));
+        margin = margin.min(mu.atan() - angle);
+    }
+    margin
+}
+
+/// The verdict of [`two_finger_planar`] with the planner's margin, for the tests.
+pub fn closure_by_general_test(ca: &ContactCandidate, cb: &ContactCandidate, mu: [f64; 2]) -> bool {
+    let frame = |c: &ContactCandidate, mu: f64| ContactFrame {
+        position: Vector3::new(c.point.x, c.point.y, 0.0),
+        normal: Vector3::new(c.normal.x, c.normal.y, 0.0),
+        mu,
+    };
+    let fc = two_finger_planar(&frame(ca, mu[0]), &frame(cb, mu[1]), &Restriction::planar());
+    fc.force_closure && fc.margin > FORCE_CLOSURE_MARGIN_RAD
+}
+
 /// A point of the object frame as a 2-vector.
 pub(crate) fn xy(v: &Vector3<f64>) -> Vector2<f64> {
     Vector2::new(v.x, v.y)
@@ -310,6 +338,30 @@ pub(crate) fn xy(v: &Vector3<f64>) -> Vector2<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn closure_margin_agrees_with_the_general_two_finger_test() {
+        for name in ["peg", "peg_offset", "l_shape_x", "hexagon"] {
+            let loaded = crate::scenario::load(name, &["plan.contact_step=0.001".into()]).unwrap();
+            let built = crate::scenario::build(&loaded.scenario).unwrap();
+            let s = PlanSettings::from_spec(&loaded.scenario.plan.clone().unwrap_or_default(), &built.model.object)
+                .unwrap();
+            let cands = contact_candidates(&built.model.object, &s);
+            let mu = [0.5, 0.3];
+            let pairs = closure_pairs(&cands, mu);
+            let mut count = 0;
+            for (a, ca) in cands.iter().enumerate() {
+                let runs = &pairs.runs[pairs.offsets[a]..pairs.offsets[a + 1]];
+                for (b, cb) in cands.iter().enumerate() {
+                    let listed = runs.iter().any(|&(lo, hi)| (lo as usize..hi as usize).contains(&b));
+                    assert_eq!(listed, closure_by_general_test(ca, cb, mu), "{name}: ({a}, {b})");
+                    count += u64::from(listed);
+                }
+            }
+            assert_eq!(count, pairs.count);
+            assert!(count > 0);
+        }
+    }
 
     #[test]
     fn grid_is_anchored_at_zero() {
