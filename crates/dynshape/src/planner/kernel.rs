@@ -280,16 +280,28 @@ pub fn direction_passes(frame: &PoseFrame, g: [f64; 3]) -> bool {
     if k >= 0.0 { u >= 0.0 && lhs >= rhs } else { u >= 0.0 || lhs <= rhs }
 }
 
+/// `M_O + A_0`, finger 0's part of `S` with the object's (constant over finger 1's contacts).
+#[inline(always)]
+pub fn object_plus(frame: &PoseFrame, a0: &Sym3) -> Sym3 {
+    let m = &frame.mass_object;
+    [m[0] + a0[0], a0[1], a0[2], m[1] + a0[3], a0[4], m[2] + a0[5]]
+}
+
 /// The Gram matrix `det(S)^2 (P B_x)(P B_x)^T` of a pair, upper triangle `[g00, g01, g11]`.
 #[inline(always)]
 pub fn pair_gram(frame: &PoseFrame, a0: &Sym3, q0: &Sym3, a1: &Sym3, q1: &Sym3) -> [f64; 3] {
-    let m = &frame.mass_object;
-    let s00 = m[0] + a0[0] + a1[0];
-    let s01 = a0[1] + a1[1];
-    let s02 = a0[2] + a1[2];
-    let s11 = m[1] + a0[3] + a1[3];
-    let s12 = a0[4] + a1[4];
-    let s22 = m[2] + a0[5] + a1[5];
+    pair_gram_from(frame, &object_plus(frame, a0), q0, a1, q1)
+}
+
+/// [`pair_gram`] from `sa = M_O + A_0` ([`object_plus`]), bit-identical.
+#[inline(always)]
+pub fn pair_gram_from(frame: &PoseFrame, sa: &Sym3, q0: &Sym3, a1: &Sym3, q1: &Sym3) -> [f64; 3] {
+    let s00 = sa[0] + a1[0];
+    let s01 = sa[1] + a1[1];
+    let s02 = sa[2] + a1[2];
+    let s11 = sa[3] + a1[3];
+    let s12 = sa[4] + a1[4];
+    let s22 = sa[5] + a1[5];
     // adj(S) (symmetric).
     let c00 = s11 * s22 - s12 * s12;
     let c01 = s02 * s12 - s01 * s22;

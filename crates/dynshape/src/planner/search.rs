@@ -10,8 +10,8 @@ use rayon::prelude::*;
 use super::collision::{ObjectOutline, fingers_collide};
 use super::kernel::{
     FINGER_STAGES, FingerPoint, FingerStage, FingerTable, GRAM_FALLBACK_RATIO, PlanarHand, PoseFrame, Sym3,
-    condition_by_svd, direction_and_eigen, direction_passes, explicit_pbx, finger_point, finger_table, pair_gram,
-    stable_lambda_min,
+    condition_by_svd, direction_and_eigen, direction_passes, explicit_pbx, finger_point, finger_table, object_plus,
+    pair_gram_from, stable_lambda_min,
 };
 use super::search_space::{ClosurePairs, ContactCandidate, PlanSettings};
 use super::top_k::{Ranked, TopK};
@@ -324,11 +324,12 @@ fn gram_block(
     let pass = &mut pass[..len];
     let [g0, g1, g2] = g;
     let (g0, g1, g2) = (&mut g0[..len], &mut g1[..len], &mut g2[..len]);
+    let sa = object_plus(frame, aa);
     let mut passed = 0;
     for j in 0..len {
         let ab = [b0[j], b1[j], b2[j], b3[j], b4[j], b5[j]];
         let qb = [r0[j], r1[j], r2[j], r3[j], r4[j], r5[j]];
-        let gm = pair_gram(frame, aa, qa, &ab, &qb);
+        let gm = pair_gram_from(frame, &sa, qa, &ab, &qb);
         let ok = direction_passes(frame, gm);
         pass[j] = ok;
         passed += usize::from(ok);
