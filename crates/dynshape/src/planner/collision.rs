@@ -191,6 +191,19 @@ mod tests {
     }
 
     #[test]
+    fn crossing_fingers_collide_and_apart_ones_do_not() {
+        let left = [v(-3.0, 0.0), v(-4.0, 5.0), v(-1.0, 6.0)];
+        let right = [v(3.0, 0.0), v(4.0, 5.0), v(1.0, 6.0)];
+        assert!(!fingers_collide(&left, &right, 0.5));
+        // Tips 2 apart: clear with radius 0.9, touching with radius 1.
+        assert!(!fingers_collide(&left, &right, 0.99));
+        assert!(fingers_collide(&left, &right, 1.0));
+        // The right finger's distal link crossing the left finger's proximal link.
+        let crossing = [v(3.0, 0.0), v(0.0, 5.0), v(-5.0, 2.0)];
+        assert!(fingers_collide(&left, &crossing, 0.0));
+    }
+
+    #[test]
     fn crossing_number_agrees_with_the_polygon() {
         let l = Polygon::new(vec![v(0.0, 0.0), v(5.0, 0.0), v(5.0, 2.0), v(2.0, 2.0), v(2.0, 6.0), v(0.0, 6.0)], "l")
             .unwrap();

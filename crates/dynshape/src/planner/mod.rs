@@ -29,6 +29,11 @@
 //!
 //! Memory is bounded: per thread, the per-pose finger tables and the top K; the search runs on
 //! every core (rayon) and reports progress through a callback.
+//!
+//! **For drawings and simulations** of a planned grasp (Figs. 7-10): [`with_contacts`] and
+//! [`object_pose`] turn a [`PlannedGrasp`] into the [`SystemModel`] and [`ObjectPose`] that the
+//! analysis (and the simulation) take; [`PlannedGrasp::analyze_overrides`] does the same through
+//! the scenario file.
 
 pub mod collision;
 pub mod kernel;
