@@ -9,7 +9,9 @@
 //! ([`system`]); its linearisation gives the output controllability matrix of eq. (12) and the
 //! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting; the nonlinear
 //! [`simulation`] checks the linear predictions by Monte Carlo; [`sweep`] maps an analysis over two
-//! scenario fields, and [`figures`] draws the results (SVG and PNG).
+//! scenario fields; the [`planner`] searches object poses and contacts for the grasp that best
+//! shapes them (Section V); [`figures`] draws the results (SVG and PNG) and [`reproduce`]
+//! regenerates the paper's figures.
 //!
 //! Units are SI throughout: metres, kilograms, seconds, newtons, radians. Every vector is expressed
 //! in the hand frame unless its doc comment says otherwise.
@@ -26,6 +28,7 @@ pub mod figures;
 pub mod grasp;
 pub mod hand;
 pub mod object;
+pub mod planner;
 pub mod reproduce;
 pub mod rotation;
 pub mod scenario;
