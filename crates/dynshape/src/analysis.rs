@@ -190,8 +190,9 @@ fn report_vec(r: &Restriction, v: &Vector3<f64>) -> Vec<f64> {
 
 /// Angle between two directions as lines (sign ignored), degrees.
 pub fn line_angle_deg(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-    let c = (a.dot(b) / (a.norm() * b.norm())).abs().min(1.0);
-    c.acos().to_degrees()
+    // atan2 of |a x b| and |a . b| stays accurate for nearly parallel lines, where acos of the
+    // cosine loses half the digits.
+    a.cross(b).norm().atan2(a.dot(b).abs()).to_degrees()
 }
 
 /// The contact frames of `model` at `pose` (no inverse kinematics needed).

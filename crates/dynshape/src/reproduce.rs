@@ -1,6 +1,7 @@
 //! Regenerate the paper's figures that the project can make, with a report that sets our numbers
 //! beside the paper's: Figs. 3 and 4 (the hexagon grasps, their singular vectors and disturbance
-//! scatters) and Fig. 5 (the map of max singular vectors over the contact heights).
+//! scatters), Fig. 5 (the map of max singular vectors over the contact heights) and Figs. 7-10
+//! (the planner's best grasps for the pegs and the L-shaped object, and their scatters).
 
 use std::path::{Path, PathBuf};
 
@@ -78,6 +79,30 @@ pub struct ConfigurationResult {
     pub figures: Vec<String>,
 }
 
+/// One of the paper's planning examples (Figs. 7-10): the planner's best grasp, drawn and
+/// simulated.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanningResult {
+    /// The paper's figure.
+    pub figure: String,
+    /// The built-in scenario.
+    pub scenario: String,
+    /// What the paper reports for it.
+    pub paper: String,
+    /// Candidates left after every stage.
+    pub counts: crate::planner::StageCounts,
+    /// The best grasp (none if no candidate passed every stage).
+    pub best: Option<crate::planner::PlannedGrasp>,
+    /// Whether the best grasp has a mirror twin (pose x and phi negated) with equal c in the top K.
+    pub mirror_twin_in_top: bool,
+    /// Sampled std of the task point along the task frame's x axis (needs precision) and y axis, m.
+    pub sampled_std_task_xy_m: Option<[f64; 2]>,
+    /// The Monte Carlo scatter of the best grasp.
+    pub monte_carlo: Option<MonteCarlo>,
+    /// Figures written.
+    pub figures: Vec<String>,
+}
+
 /// The whole reproduction.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReproduceReport {
@@ -91,6 +116,8 @@ pub struct ReproduceReport {
     pub map: Vec<crate::sweep::MapNode>,
     /// Fig. 5: the two axes.
     pub map_axes: [SweepAxis; 2],
+    /// Figs. 7-10: the planner's examples.
+    pub planning: Vec<PlanningResult>,
     /// The comparison rows.
     pub comparison: Vec<Comparison>,
     /// Every figure written.
@@ -109,6 +136,50 @@ fn paths(p: &crate::figures::FigurePaths) -> Vec<String> {
     vec![p.svg.display().to_string(), p.png.display().to_string()]
 }
 
+/// A grasp drawn with its disturbance scatter: the scenario `text` with `overrides`, analysed,
+/// simulated (Monte Carlo with the scenario's disturbance) and drawn into `out` as
+/// `<stems.0>.{svg,png}` and `<stems.1>.{svg,png}`.
+pub struct GraspAndScatter {
+    /// The model the figures show.
+    pub model: crate::system::SystemModel,
+    /// The analysis at the scenario's pose.
+    pub data: AnalysisData,
+    /// The Monte Carlo scatter.
+    pub monte_carlo: MonteCarlo,
+    /// The figure files written.
+    pub figures: Vec<String>,
+}
+
+/// Analyse, simulate and draw one grasp (see [`GraspAndScatter`]). `label` names the stage in
+/// progress reports.
+#[allow(clippy::too_many_arguments)]
+pub fn grasp_and_scatter(
+    origin: &str,
+    text: &str,
+    overrides: &[String],
+    out: &Path,
+    stems: (&str, &str),
+    titles: (&str, &str),
+    label: &str,
+    progress: Progress<'_>,
+) -> Result<GraspAndScatter, ReproduceError> {
+    let s = scenario::parse(origin, text, overrides)?;
+    let b = scenario::build(&s).map_err(|e| ScenarioError::from_error(origin, e))?;
+    let data = analysis_data(&b.model, &b.pose, &b.analysis_options())
+        .map_err(|e| ReproduceError::Infeasible(label.into(), e))?;
+    let runs = b.resolved.disturbance.runs;
+    let stage = format!("{label} Monte Carlo");
+    let mc = monte_carlo(&b.model, &b.pose, &b.resolved.disturbance, &b.simulation_options(), &|k| {
+        progress(&stage, k, runs)
+    })?;
+    let pa = grasp_figure(&grasp_scene(&b.model, &data, titles.0), out, stems.0)?;
+    let title_b = format!("{}, {} runs", titles.1, mc.completed_runs);
+    let pb = scatter_figure(&scatter_data(&b.model, &data, &mc, &title_b), out, stems.1)?;
+    let mut figures = paths(&pa);
+    figures.extend(paths(&pb));
+    Ok(GraspAndScatter { model: b.model, data, monte_carlo: mc, figures })
+}
+
 /// Run the paper's Section III-C and IV examples and write figures and reports into `out`.
 pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, ReproduceError> {
     let text = builtin::get("hexagon").unwrap_or_default();
@@ -117,29 +188,21 @@ pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, 
     let mut configurations = Vec::new();
     let base = scenario::parse(origin, text, &[])?;
     let resolved = scenario::build(&base).map_err(|e| ScenarioError::from_error(origin, e))?.resolved;
+    let base = resolved.clone();
     for (figure, yc, paper_c) in [("Fig. 3", [0.018, 0.023], 2.0), ("Fig. 4", [0.015, -0.010], 1.3)] {
         let ov = vec![format!("grasp.contacts.0.point.1={}", yc[0]), format!("grasp.contacts.1.point.1={}", yc[1])];
-        let s = scenario::parse(origin, text, &ov)?;
-        let b = scenario::build(&s).map_err(|e| ScenarioError::from_error(origin, e))?;
-        let data: AnalysisData = analysis_data(&b.model, &b.pose, &b.analysis_options())
-            .map_err(|e| ReproduceError::Infeasible(figure.into(), e))?;
-        let runs = b.resolved.disturbance.runs;
-        let stage = format!("{figure} Monte Carlo");
-        let mc = monte_carlo(&b.model, &b.pose, &b.resolved.disturbance, &b.simulation_options(), &|k| {
-            progress(&stage, k, runs)
-        })?;
         let num = if figure == "Fig. 3" { 3 } else { 4 };
-        let title = format!("{figure}(a): yc1 = {:.1} cm, yc2 = {:.1} cm", yc[0] * 100.0, yc[1] * 100.0);
-        let pa = grasp_figure(&grasp_scene(&b.model, &data, &title), out, &format!("fig{num}a_grasp"))?;
-        let title =
-            format!("{figure}(b): task point after {} ms, {} runs", b.resolved.disturbance.horizon_s * 1e3, runs);
-        let pb = scatter_figure(&scatter_data(&b.model, &data, &mc, &title), out, &format!("fig{num}b_scatter"))?;
-        let mut f = paths(&pa);
-        f.extend(paths(&pb));
-        figures.extend(f.clone());
-        let oc = &data.controllability;
+        let titles = (
+            format!("{figure}(a): yc1 = {:.1} cm, yc2 = {:.1} cm", yc[0] * 100.0, yc[1] * 100.0),
+            format!("{figure}(b): task point after {} ms", base.disturbance.horizon_s * 1e3),
+        );
+        let stems = (format!("fig{num}a_grasp"), format!("fig{num}b_scatter"));
+        let pair =
+            grasp_and_scatter(origin, text, &ov, out, (&stems.0, &stems.1), (&titles.0, &titles.1), figure, progress)?;
+        figures.extend(pair.figures.clone());
+        let oc = &pair.data.controllability;
         let vec_of = |k: usize| -> Vec<f64> {
-            let v = b.model.restriction.embed_point(&oc.left_singular_vectors.column(k).into_owned());
+            let v = pair.model.restriction.embed_point(&oc.left_singular_vectors.column(k).into_owned());
             vec![v.x, v.y]
         };
         configurations.push(ConfigurationResult {
@@ -150,8 +213,8 @@ pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, 
             singular_values: oc.singular_values.clone(),
             max_singular_vector: vec_of(0),
             min_singular_vector: vec_of(oc.left_singular_vectors.ncols() - 1),
-            monte_carlo: mc,
-            figures: f,
+            monte_carlo: pair.monte_carlo,
+            figures: pair.figures,
         });
     }
 
@@ -172,13 +235,25 @@ pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, 
     let pm = map_figure(&md, out, "fig5_map")?;
     figures.extend(paths(&pm));
 
-    let comparison = compare(&configurations, &nodes, x.values.len());
+    let mut planning = Vec::new();
+    for (figure, name, paper) in [
+        ("Fig. 7", "peg", "symmetric optimum; the scatter along the task x axis is suppressed"),
+        ("Fig. 8", "peg_offset", "asymmetric optimum; the scatter along the task x axis is suppressed"),
+        ("Fig. 9", "l_shape_x", "min singular vector along the task x axis; scatter along it suppressed"),
+        ("Fig. 10", "l_shape_y", "the same object with the other task direction; scatter along task x suppressed"),
+    ] {
+        planning.push(plan_example(figure, name, paper, out, progress)?);
+    }
+    figures.extend(planning.iter().flat_map(|p| p.figures.clone()));
+
+    let comparison = compare(&configurations, &nodes, x.values.len(), &planning);
     let report = ReproduceReport {
         program: format!("dynshape {}", env!("CARGO_PKG_VERSION")),
         scenario: resolved,
         configurations,
         map: nodes,
         map_axes: [x, y],
+        planning,
         comparison,
         figures,
     };
@@ -186,7 +261,88 @@ pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, 
     Ok(report)
 }
 
-fn compare(configs: &[ConfigurationResult], nodes: &[crate::sweep::MapNode], n_axis: usize) -> Vec<Comparison> {
+/// Plan one built-in example, then draw and simulate its best grasp.
+fn plan_example(
+    figure: &str,
+    name: &str,
+    paper: &str,
+    out: &Path,
+    progress: Progress<'_>,
+) -> Result<PlanningResult, ReproduceError> {
+    let origin = format!("built-in `{name}`");
+    let text = builtin::get(name).unwrap_or_default();
+    let s = scenario::parse(&origin, text, &[])?;
+    let b = scenario::build(&s).map_err(|e| ScenarioError::from_error(&origin, e))?;
+    let settings = crate::planner::settings_for(&s, &b.model).map_err(|e| ScenarioError::from_error(&origin, e))?;
+    let stage = format!("{figure} planning");
+    let total = settings.pose_count();
+    let plan = crate::planner::plan(
+        &b.model,
+        &settings,
+        &b.analysis_options(),
+        Some(&|done: u64, _| progress(&stage, done as usize, total)),
+    )
+    .map_err(|e| ScenarioError::from_error(&origin, e))?;
+    let mut result = PlanningResult {
+        figure: figure.into(),
+        scenario: name.into(),
+        paper: paper.into(),
+        counts: plan.counts,
+        best: plan.best().cloned(),
+        mirror_twin_in_top: false,
+        sampled_std_task_xy_m: None,
+        monte_carlo: None,
+        figures: Vec::new(),
+    };
+    let Some(best) = plan.best() else { return Ok(result) };
+    result.mirror_twin_in_top = plan.top.iter().any(|g| {
+        (g.object_pose.x + best.object_pose.x).abs() < 1e-9
+            && (g.object_pose.phi + best.object_pose.phi).abs() < 1e-9
+            && (g.object_pose.y - best.object_pose.y).abs() < 1e-9
+            && (g.condition_number - best.condition_number).abs() < 1e-9 * best.condition_number
+    });
+    let num = &figure[5..];
+    let titles = (
+        format!("{figure}(a): best grasp for `{name}`, angle {:.1} deg", best.angle_deg),
+        format!("{figure}(b): task point after the disturbance"),
+    );
+    let stems = (format!("fig{num}a_grasp"), format!("fig{num}b_scatter"));
+    let pair = grasp_and_scatter(
+        &origin,
+        text,
+        &best.analyze_overrides,
+        out,
+        (&stems.0, &stems.1),
+        (&titles.0, &titles.1),
+        figure,
+        progress,
+    )?;
+    let axes = pair.data.config.pose.rotation * b.model.task.rotation;
+    if let Some(sc) = &pair.monte_carlo.sampled {
+        let along = |u: nalgebra::Vector3<f64>| -> f64 {
+            sc.principal_std_m
+                .iter()
+                .zip(&sc.principal_axes)
+                .map(|(s, a)| {
+                    let d = a.first().copied().unwrap_or(0.0) * u.x + a.get(1).copied().unwrap_or(0.0) * u.y;
+                    s * s * d * d
+                })
+                .sum::<f64>()
+                .sqrt()
+        };
+        result.sampled_std_task_xy_m = Some([along(axes.column(0).into()), along(axes.column(1).into())]);
+    }
+    result.monte_carlo = Some(pair.monte_carlo);
+    result.figures = pair.figures;
+    Ok(result)
+}
+
+fn compare(
+    configs: &[ConfigurationResult],
+    nodes: &[crate::sweep::MapNode],
+    n_axis: usize,
+    planning: &[PlanningResult],
+) -> Vec<Comparison> {
     let mut rows = Vec::new();
     for c in configs {
         let ours = c.condition_number.map(|v| format!("{v:.3}")).unwrap_or_else(|| "undefined".into());
@@ -262,6 +418,50 @@ fn compare(configs: &[ConfigurationResult], nodes: &[crate::sweep::MapNode], n_a
         ours: format!("{n_axis} x {n_axis} ({} feasible), c from {lo:.2} to {hi:.2}", cs.len()),
         note: "+-1.5 cm in 0.15 cm steps is 21 nodes per axis; we draw all 21".into(),
     });
+    for p in planning {
+        let Some(b) = &p.best else {
+            rows.push(Comparison {
+                figure: p.figure.clone(),
+                quantity: "best grasp".into(),
+                paper: p.paper.clone(),
+                ours: "no candidate passed every stage".into(),
+                note: format!("{} candidates ranked", p.counts.finger_collision_free),
+            });
+            continue;
+        };
+        let c = &b.contacts;
+        rows.push(Comparison {
+            figure: p.figure.clone(),
+            quantity: format!("best grasp of `{}`", p.scenario),
+            paper: p.paper.clone(),
+            ours: format!(
+                "c = {:.3}, min vector {:.2} deg from task x; pose ({:.3} m, {:.3} m, {:.3} rad); contacts face {} s = {:.1} mm, face {} s = {:.1} mm{}",
+                b.condition_number,
+                b.angle_deg,
+                b.object_pose.x,
+                b.object_pose.y,
+                b.object_pose.phi,
+                c[0].face,
+                c[0].s * 1e3,
+                c[1].face,
+                c[1].s * 1e3,
+                if p.mirror_twin_in_top { "; its mirror twin is in the top list with equal c" } else { "" }
+            ),
+            note: format!(
+                "{} of {} candidates met the direction criterion (collision checks on; the paper gives no c for these figures)",
+                p.counts.finger_collision_free, p.counts.candidates
+            ),
+        });
+        if let Some([sx, sy]) = p.sampled_std_task_xy_m {
+            rows.push(Comparison {
+                figure: p.figure.clone(),
+                quantity: "scatter std along task x / task y".into(),
+                paper: "suppressed along task x".into(),
+                ours: format!("{:.3} / {:.3} mm", sx * 1e3, sy * 1e3),
+                note: String::new(),
+            });
+        }
+    }
     rows
 }
 

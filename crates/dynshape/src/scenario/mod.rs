@@ -68,6 +68,8 @@ pub struct LoadedScenario {
     pub scenario: Scenario,
     /// The overrides, as given.
     pub overrides: Vec<String>,
+    /// The scenario's TOML text before overrides (for sweeps that re-parse it with more overrides).
+    pub text: String,
 }
 
 /// Read a scenario from a file path or a built-in name, apply `overrides` (`path.to.field=value`,
@@ -94,7 +96,7 @@ pub fn load(source: &str, overrides: &[String]) -> Result<LoadedScenario, Scenar
         (source.to_string(), text)
     };
     let scenario = parse(&origin, &text, overrides)?;
-    Ok(LoadedScenario { origin, scenario, overrides: overrides.to_vec() })
+    Ok(LoadedScenario { origin, scenario, overrides: overrides.to_vec(), text })
 }
 
 /// Parse scenario text, apply overrides and resolve defaults.

@@ -143,3 +143,14 @@ fn builtin_hexagon_reproduces_the_papers_condition_numbers() {
         assert!((c - paper).abs() < 0.01, "c = {c} at ({yc1}, {yc2}), paper {paper}");
     }
 }
+
+/// The planning examples use the paper's two-fingered hand of Section III-C ("other conditions are
+/// the same"): their `[hand]` must stay the hexagon's fitted hand.
+#[test]
+fn planning_builtins_use_the_hexagons_hand() {
+    let hand = |name: &str| load(name, &[]).expect("loads").scenario.hand;
+    let hexagon = hand("hexagon");
+    for name in ["peg", "peg_offset", "l_shape_x", "l_shape_y"] {
+        assert_eq!(hand(name), hexagon, "{name}: [hand] differs from hexagon.toml");
+    }
+}
