@@ -123,6 +123,10 @@ enum Command {
         /// No progress bar on stderr.
         #[arg(long)]
         quiet: bool,
+        /// Draw the best grasp (as Figs. 7(a)-10(a)) and simulate its disturbance scatter (as Figs.
+        /// 7(b)-10(b)) into this directory, with the plan's JSON.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
     },
     /// List the built-in scenarios, or print one as TOML.
     Scenarios {
@@ -165,8 +169,8 @@ fn run() -> Result<Outcome> {
             map_cmd(&scenario, (&x, &x_range), (&y, &y_range), &set, json, out.as_deref())
         }
         Command::Reproduce { out } => reproduce_cmd(&out),
-        Command::Plan { scenario, top, set, json, paper_literal, quiet } => {
-            plan_cmd(&scenario, top, &set, json, paper_literal, quiet)
+        Command::Plan { scenario, top, set, json, paper_literal, quiet, out } => {
+            plan_cmd(&scenario, top, &set, json, paper_literal, quiet, out.as_deref())
         }
         Command::Scenarios { show } => scenarios_cmd(show.as_deref()).map(|()| Outcome::Done),
     }
@@ -239,6 +243,7 @@ fn plan_cmd(
     as_json: bool,
     paper_literal: bool,
     quiet: bool,
+    out: Option<&Path>,
 ) -> Result<Outcome> {
     let start = Instant::now();
     // The flags are overrides of the `[plan]` section, so the resolved scenario records them.
@@ -266,7 +271,28 @@ fn plan_cmd(
     let result = planner::plan(&built.model, &settings, &built.analysis_options(), Some(&progress)).map_err(err)?;
     bar.finish_and_clear();
     let elapsed = start.elapsed().as_secs_f64();
-    if as_json {
+    let mut figures = Vec::new();
+    if let (Some(dir), Some(best)) = (out, result.best()) {
+        let mut ov = overrides.clone();
+        ov.extend(best.analyze_overrides.iter().cloned());
+        let name = &built.resolved.name;
+        let titles = (
+            format!("{name}: best grasp, c = {:.3}", best.condition_number),
+            format!("{name}: task point after the disturbance"),
+        );
+        let pair = dynshape::reproduce::grasp_and_scatter(
+            &loaded.origin,
+            &loaded.text,
+            &ov,
+            dir,
+            ("best_grasp", "best_scatter"),
+            (&titles.0, &titles.1),
+            "best grasp",
+            &|_, _, _| {},
+        )?;
+        figures = pair.figures;
+    }
+    if as_json || out.is_some() {
         let mut resolved = built.resolved.clone();
         resolved.plan = Some(loaded.scenario.plan.clone().unwrap_or_default());
         let v = json!({
@@ -280,10 +306,20 @@ fn plan_cmd(
             "settings": result.settings,
             "timings": result.timings,
             "elapsed_s": elapsed,
+            "figures": figures,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
+        if let Some(dir) = out {
+            write_json(dir, "plan.json", &v)?;
+        }
+        if as_json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        }
+    }
+    if !as_json {
         print_plan(&loaded.origin, &result, elapsed);
+        if !figures.is_empty() {
+            println!("  figures: {}", figures.join(", "));
+        }
     }
     Ok(Outcome::Done)
 }

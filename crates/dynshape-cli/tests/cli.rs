@@ -159,3 +159,22 @@ fn reproduce_writes_every_figure_and_the_report() {
     let md = std::fs::read_to_string(dir.join("report.md")).expect("read");
     assert!(md.contains("| Fig. 5 |"));
 }
+
+#[test]
+fn plan_writes_the_best_grasp_and_its_scatter() {
+    let dir = temp_dir("plan");
+    let d = dir.to_str().expect("utf-8");
+    let coarse = ["--set", "plan.phi_step=0.175", "--set", "plan.contact_step=0.002", "--set", "disturbance.runs=4"];
+    let mut args = vec!["plan", "peg", "--quiet", "--json", "--out", d];
+    args.extend(coarse);
+    let o = dynshape(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    for key in ["best", "top", "counts", "elapsed_s", "scenario", "program"] {
+        assert!(v.get(key).is_some(), "missing `{key}`");
+    }
+    assert!(v["best"]["condition_number"].as_f64().is_some_and(|c| c >= 1.0));
+    for f in ["best_grasp.svg", "best_grasp.png", "best_scatter.svg", "best_scatter.png", "plan.json"] {
+        assert!(dir.join(f).exists(), "{f} written");
+    }
+}

@@ -148,9 +148,11 @@ fn builtin_hexagon_reproduces_the_papers_condition_numbers() {
 /// the same"): their `[hand]` must stay the hexagon's fitted hand.
 #[test]
 fn planning_builtins_use_the_hexagons_hand() {
-    let hand = |name: &str| load(name, &[]).expect("loads").scenario.hand;
-    let hexagon = hand("hexagon");
+    let get = |name: &str| load(name, &[]).expect("loads").scenario;
+    let hexagon = get("hexagon");
     for name in ["peg", "peg_offset", "l_shape_x", "l_shape_y"] {
-        assert_eq!(hand(name), hexagon, "{name}: [hand] differs from hexagon.toml");
+        let s = get(name);
+        assert_eq!(s.hand, hexagon.hand, "{name}: [hand] differs from hexagon.toml");
+        assert_eq!(s.disturbance, hexagon.disturbance, "{name}: [disturbance] differs from hexagon.toml");
     }
 }
