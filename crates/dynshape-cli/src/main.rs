@@ -123,6 +123,11 @@ enum Command {
         /// No progress bar on stderr.
         #[arg(long)]
         quiet: bool,
+        /// Refine the best grid grasps by a continuous local search over the pose and the contacts
+        /// along their faces (sets `plan.refine_starts`; `--refine` alone refines the best 3, or
+        /// `plan.top_k` if fewer). The budget per start is `plan.refine_evaluations`.
+        #[arg(long, value_name = "STARTS", num_args = 0..=1, require_equals = true, default_missing_value = "3")]
+        refine: Option<usize>,
     },
     /// List the built-in scenarios, or print one as TOML.
     Scenarios {
@@ -165,8 +170,8 @@ fn run() -> Result<Outcome> {
             map_cmd(&scenario, (&x, &x_range), (&y, &y_range), &set, json, out.as_deref())
         }
         Command::Reproduce { out } => reproduce_cmd(&out),
-        Command::Plan { scenario, top, set, json, paper_literal, quiet } => {
-            plan_cmd(&scenario, top, &set, json, paper_literal, quiet)
+        Command::Plan { scenario, top, set, json, paper_literal, quiet, refine } => {
+            plan_cmd(&scenario, top, &set, json, paper_literal, quiet, refine)
         }
         Command::Scenarios { show } => scenarios_cmd(show.as_deref()).map(|()| Outcome::Done),
     }
@@ -239,6 +244,7 @@ fn plan_cmd(
     as_json: bool,
     paper_literal: bool,
     quiet: bool,
+    refine: Option<usize>,
 ) -> Result<Outcome> {
     let start = Instant::now();
     // The flags are overrides of the `[plan]` section, so the resolved scenario records them.
@@ -249,9 +255,19 @@ fn plan_cmd(
     if paper_literal {
         overrides.push("plan.paper_literal=true".into());
     }
-    let (loaded, built) = load_built(source, &overrides)?;
+    if let Some(n) = refine {
+        overrides.push(format!("plan.refine_starts={n}"));
+    }
+    let (mut loaded, built) = load_built(source, &overrides)?;
+    // `--refine` alone asks for 3 starts, never more than the grasps kept.
+    if refine == Some(3) {
+        if let Some(p) = loaded.scenario.plan.as_mut() {
+            p.refine_starts = p.refine_starts.min(p.top_k);
+        }
+    }
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
     let settings = planner::settings_for(&loaded.scenario, &built.model).map_err(err)?;
+    let refine_settings = planner::refine_settings_for(&loaded.scenario).map_err(err)?;
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -263,7 +279,9 @@ fn plan_cmd(
         b
     };
     let progress = |done: u64, _total: u64| bar.set_position(done);
-    let result = planner::plan(&built.model, &settings, &built.analysis_options(), Some(&progress)).map_err(err)?;
+    let result =
+        planner::plan_and_refine(&built.model, &settings, &refine_settings, &built.analysis_options(), Some(&progress))
+            .map_err(err)?;
     bar.finish_and_clear();
     let elapsed = start.elapsed().as_secs_f64();
     if as_json {
@@ -276,6 +294,7 @@ fn plan_cmd(
             "scenario": resolved,
             "best": result.best(),
             "top": result.top,
+            "refined": result.refined,
             "counts": result.counts,
             "settings": result.settings,
             "timings": result.timings,
@@ -342,7 +361,48 @@ fn print_plan(origin: &str, p: &planner::Plan, elapsed: f64) {
                 );
                 print_summary("the best grasp", &b.analysis, elapsed);
             }
+            if let Some(r) = &p.refined {
+                print_refined(r);
+            }
         }
+    }
+}
+
+fn print_refined(r: &planner::refine::Refinement) {
+    println!(
+        "  beyond the grid: {} starts refined (pattern search, at most {} evaluations each) in {:.3} s",
+        r.grasps.len(),
+        r.settings.max_evaluations,
+        r.time_s
+    );
+    println!(
+        "  start   grid c  refined c  gain/%  angle/deg   x/mm   y/mm  phi/rad  contact 0 (face, s/mm)  contact 1  evals"
+    );
+    for g in &r.grasps {
+        println!(
+            "  {:>5} {:>8.4} {:>10.4} {:>7.3} {:>10.3} {:>6.2} {:>6.2} {:>8.4}  ({}, {:>6.2})            ({}, {:>6.2}) {:>6}{}{}",
+            g.start_rank,
+            g.grid_condition_number,
+            g.condition_number,
+            100.0 * g.improvement,
+            g.angle_deg,
+            g.object_pose.x * 1e3,
+            g.object_pose.y * 1e3,
+            g.object_pose.phi,
+            g.contacts[0].face,
+            g.contacts[0].s * 1e3,
+            g.contacts[1].face,
+            g.contacts[1].s * 1e3,
+            g.evaluations,
+            if g.converged { "" } else { "  [budget spent]" },
+            if g.verified { "" } else { "  [analysis disagrees]" }
+        );
+    }
+    if let Some(b) = r.best_grasp() {
+        println!(
+            "  best refined grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
+            b.analyze_overrides.join("' --set '")
+        );
     }
 }
 

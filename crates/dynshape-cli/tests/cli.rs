@@ -159,3 +159,30 @@ fn reproduce_writes_every_figure_and_the_report() {
     let md = std::fs::read_to_string(dir.join("report.md")).expect("read");
     assert!(md.contains("| Fig. 5 |"));
 }
+
+#[test]
+fn plan_refine_reports_refined_grasps_beside_the_grid() {
+    let args = ["plan", "peg", "--json", "--quiet", "--refine=2", "--set", "plan.contact_step=0.001"];
+    let o = dynshape(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object on stdout");
+    assert_eq!(v["scenario"]["plan"]["refine_starts"].as_u64(), Some(2));
+    let grasps = v["refined"]["grasps"].as_array().expect("refined grasps");
+    assert_eq!(grasps.len(), 2);
+    for g in grasps {
+        let (grid, refined) = (g["grid_condition_number"].as_f64().unwrap(), g["condition_number"].as_f64().unwrap());
+        assert!(refined >= grid, "{refined} < {grid}");
+        assert_eq!(g["verified"].as_bool(), Some(true));
+        for key in ["object_pose", "contacts", "angle_deg", "evaluations", "improvement", "shift", "analyze_overrides"]
+        {
+            assert!(g.get(key).is_some(), "missing `{key}`");
+        }
+    }
+    // Without the flag: no `refined`; more starts than grasps kept: an error naming the field.
+    let o = dynshape(&["plan", "peg", "--json", "--quiet", "--set", "plan.contact_step=0.001"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert!(v["refined"].is_null());
+    let o = dynshape(&["plan", "peg", "--quiet", "--top", "1", "--refine=2"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("plan.refine_starts"), "{}", stderr(&o));
+}

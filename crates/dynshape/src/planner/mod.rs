@@ -34,9 +34,14 @@
 //! [`object_pose`] turn a [`PlannedGrasp`] into the [`SystemModel`] and [`ObjectPose`] that the
 //! analysis (and the simulation) take; [`PlannedGrasp::analyze_overrides`] does the same through
 //! the scenario file.
+//!
+//! **Beyond the grid** ([`refine`]): with `plan.refine_starts > 0`, [`plan_and_refine`] refines the
+//! best grid grasps by a continuous local search over the pose and the contacts along their faces,
+//! and reports them beside the grid's in [`Plan::refined`].
 
 pub mod collision;
 pub mod kernel;
+pub mod refine;
 mod search;
 pub mod search_space;
 pub mod top_k;
@@ -161,6 +166,10 @@ pub struct Plan {
     pub counts: StageCounts,
     /// The best grasps, best first (empty when no candidate survives every stage).
     pub top: Vec<PlannedGrasp>,
+    /// The continuous refinement of the best grid grasps ([`plan_and_refine`]); `None` when not
+    /// asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refined: Option<refine::Refinement>,
 }
 
 impl Plan {
@@ -173,6 +182,30 @@ impl Plan {
 /// The validated settings of a scenario's `[plan]` section (defaults when it has none).
 pub fn settings_for(scenario: &Scenario, model: &SystemModel) -> Result<PlanSettings, Error> {
     PlanSettings::from_spec(&scenario.plan.clone().unwrap_or_default(), &model.object)
+}
+
+/// The validated refinement settings of a scenario's `[plan]` section (defaults when it has none).
+pub fn refine_settings_for(scenario: &Scenario) -> Result<refine::RefineSettings, Error> {
+    refine::RefineSettings::from_spec(&scenario.plan.clone().unwrap_or_default())
+}
+
+/// [`plan`], then, when `refine_settings.starts > 0`, the continuous refinement of the best grid
+/// grasps ([`refine::refine`]) in [`Plan::refined`].
+///
+/// # Errors
+/// As [`plan`].
+pub fn plan_and_refine(
+    model: &SystemModel,
+    settings: &PlanSettings,
+    refine_settings: &refine::RefineSettings,
+    options: &AnalysisOptions,
+    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+) -> Result<Plan, Error> {
+    let mut p = plan(model, settings, options, progress)?;
+    if refine_settings.starts > 0 {
+        p.refined = Some(refine::refine(model, &p, settings, refine_settings, options)?);
+    }
+    Ok(p)
 }
 
 /// The contact candidates of `settings` on the object of `model`.
@@ -325,5 +358,5 @@ pub fn plan(
         search_s: (t2 - t1).as_secs_f64(),
         report_s: t2.elapsed().as_secs_f64(),
     };
-    Ok(Plan { settings: settings.clone(), timings, counts, top })
+    Ok(Plan { settings: settings.clone(), timings, counts, top, refined: None })
 }

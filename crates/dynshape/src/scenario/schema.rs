@@ -404,6 +404,16 @@ pub struct PlanSpec {
     /// singular configuration), at least 1e-6 (the analysis' own limit). Default 0.05.
     #[serde(default = "default_plan_min_ratio")]
     pub min_jacobian_ratio: f64,
+    /// Continuous refinement beyond the grid ([`crate::planner::refine`]): how many of the best
+    /// grid grasps (best first, at most `top_k`) start a local search over the pose and the two
+    /// contacts' positions along their faces, under every feasibility test and the criterion.
+    /// Default 0 (no refinement).
+    #[serde(default)]
+    pub refine_starts: usize,
+    /// Hard budget of the refinement: evaluations of candidate grasps per start, in [1, 1e6].
+    /// Default 5000.
+    #[serde(default = "default_plan_refine_evaluations")]
+    pub refine_evaluations: usize,
 }
 
 fn default_plan_x() -> Vec<f64> {
@@ -436,6 +446,9 @@ fn default_plan_top_k() -> usize {
 fn default_plan_link_radius() -> f64 {
     0.004
 }
+fn default_plan_refine_evaluations() -> usize {
+    5000
+}
 fn default_plan_min_ratio() -> f64 {
     0.05
 }
@@ -457,6 +470,8 @@ impl Default for PlanSpec {
             link_radius: default_plan_link_radius(),
             paper_literal: false,
             min_jacobian_ratio: default_plan_min_ratio(),
+            refine_starts: 0,
+            refine_evaluations: default_plan_refine_evaluations(),
         }
     }
 }
