@@ -198,6 +198,10 @@ impl Worker {
             }
         }
         self.cum.push(acc);
+        // gram_block reads whole chunks: zero padding keeps a run's last chunk in bounds.
+        for v in self.a1.iter_mut().chain(self.q1.iter_mut()) {
+            v.extend_from_slice(&[0.0; LANES - 1]);
+        }
         let bases = [inv * (input.hand.fingers[0].base - ps.com), inv * (input.hand.fingers[1].base - ps.com)];
         for a in 0..n {
             let k0 = usize::from(self.tables[0].stage[a]);
@@ -286,9 +290,19 @@ impl Worker {
     }
 }
 
-/// The Gram matrices and direction tests of finger 0's point `fa` with the compacted finger-1
-/// points `start..start + len` (returns how many pass the direction test): a branch-free loop over structure-of-arrays data that the compiler
-/// vectorises.
+/// Width of [`gram_block`]'s fixed chunks: one AVX2 register of `f64`.
+const LANES: usize = 4;
+
+/// The Gram matrices and direction tests of finger 0's point (`aa`, `qa`) with the compacted
+/// finger-1 points `start..start + len` (returns how many pass the direction test).
+///
+/// Why fixed chunks of [`LANES`]: the runs of force-closure partners are short (about 30 on the
+/// peg), so a plain loop spent a large share of its time in the compiler's scalar remainder loop.
+/// Here every run is rounded up to whole chunks, each chunk a branch-free lane loop the compiler
+/// vectorises without a remainder; the lanes past `len` read the next compacted entries or the
+/// zero padding that [`Worker::pose`] appends (so they stay in bounds) and are discarded. Every
+/// lane performs [`pair_gram_from`]'s and [`direction_passes`]' operations in their order, so the
+/// results are bit-identical to the scalar kernel's.
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
 fn gram_block(
@@ -302,42 +316,54 @@ fn gram_block(
     pass: &mut [bool],
     g: &mut [Vec<f64>; 3],
 ) -> usize {
-    fn sub(v: &[f64], start: usize, len: usize) -> &[f64] {
-        &v[start..start + len]
+    let chunks = len.div_ceil(LANES);
+    let padded = chunks * LANES;
+    fn sub(v: &[f64], start: usize, padded: usize) -> &[f64] {
+        &v[start..start + padded]
     }
     let (b0, b1, b2, b3, b4, b5) = (
-        sub(&a1[0], start, len),
-        sub(&a1[1], start, len),
-        sub(&a1[2], start, len),
-        sub(&a1[3], start, len),
-        sub(&a1[4], start, len),
-        sub(&a1[5], start, len),
+        sub(&a1[0], start, padded),
+        sub(&a1[1], start, padded),
+        sub(&a1[2], start, padded),
+        sub(&a1[3], start, padded),
+        sub(&a1[4], start, padded),
+        sub(&a1[5], start, padded),
     );
     let (r0, r1, r2, r3, r4, r5) = (
-        sub(&q1[0], start, len),
-        sub(&q1[1], start, len),
-        sub(&q1[2], start, len),
-        sub(&q1[3], start, len),
-        sub(&q1[4], start, len),
-        sub(&q1[5], start, len),
+        sub(&q1[0], start, padded),
+        sub(&q1[1], start, padded),
+        sub(&q1[2], start, padded),
+        sub(&q1[3], start, padded),
+        sub(&q1[4], start, padded),
+        sub(&q1[5], start, padded),
     );
-    let pass = &mut pass[..len];
+    let pass = &mut pass[..padded];
     let [g0, g1, g2] = g;
-    let (g0, g1, g2) = (&mut g0[..len], &mut g1[..len], &mut g2[..len]);
+    let (g0, g1, g2) = (&mut g0[..padded], &mut g1[..padded], &mut g2[..padded]);
     let sa = object_plus(frame, aa);
-    let mut passed = 0;
-    for j in 0..len {
-        let ab = [b0[j], b1[j], b2[j], b3[j], b4[j], b5[j]];
-        let qb = [r0[j], r1[j], r2[j], r3[j], r4[j], r5[j]];
-        let gm = pair_gram_from(frame, &sa, qa, &ab, &qb);
-        let ok = direction_passes(frame, gm);
-        pass[j] = ok;
-        passed += usize::from(ok);
-        g0[j] = gm[0];
-        g1[j] = gm[1];
-        g2[j] = gm[2];
+    for c in 0..chunks {
+        let o = c * LANES;
+        let lanes = |v: &[f64]| -> [f64; LANES] { v[o..o + LANES].try_into().expect("in bounds") };
+        let (l0, l1, l2, l3, l4, l5) = (lanes(b0), lanes(b1), lanes(b2), lanes(b3), lanes(b4), lanes(b5));
+        let (m0, m1, m2, m3, m4, m5) = (lanes(r0), lanes(r1), lanes(r2), lanes(r3), lanes(r4), lanes(r5));
+        let mut ok = [false; LANES];
+        let mut out = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            let ab = [l0[l], l1[l], l2[l], l3[l], l4[l], l5[l]];
+            let qb = [m0[l], m1[l], m2[l], m3[l], m4[l], m5[l]];
+            let gm = pair_gram_from(frame, &sa, qa, &ab, &qb);
+            ok[l] = direction_passes(frame, gm);
+            out[0][l] = gm[0];
+            out[1][l] = gm[1];
+            out[2][l] = gm[2];
+        }
+        pass[o..o + LANES].copy_from_slice(&ok);
+        g0[o..o + LANES].copy_from_slice(&out[0]);
+        g1[o..o + LANES].copy_from_slice(&out[1]);
+        g2[o..o + LANES].copy_from_slice(&out[2]);
     }
-    passed
+    pass[len..].fill(false);
+    pass.iter().filter(|&&p| p).count()
 }
 
 /// Run the search over every pose; `progress(done, total)` after each pose.
