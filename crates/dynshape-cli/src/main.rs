@@ -93,8 +93,9 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
-    /// Regenerate every figure of the paper the project can make (Figs. 3, 4, 5) into DIR, with a
-    /// report (report.md, report.json) that sets our numbers beside the paper's.
+    /// Regenerate every figure of the paper the project can make (Figs. 3, 4, 5 from the hexagon;
+    /// Figs. 7-10 from the planner on the pegs and the L-shape) into DIR, with a report (report.md,
+    /// report.json) that sets our numbers beside the paper's.
     Reproduce {
         /// Output directory.
         #[arg(long, value_name = "DIR", default_value = "out/reproduce")]
