@@ -261,18 +261,26 @@ pub struct PoseFrame {
     pub cos_two_tol: f64,
 }
 
-/// The direction test alone, without a square root: with `u = d - a`, `v = 2b` (see
-/// [`direction_and_eigen`]) and `k = cos(2 tol)`, `u >= k sqrt(u^2 + v^2)` is, for `k >= 0`,
-/// `u >= 0 and u^2 (1 - k^2) >= k^2 v^2`, and for `k < 0`, `u >= 0 or u^2 (1 - k^2) <= k^2 v^2`.
+/// The Gram matrix `g` seen from the precision axis `e`: `(d - a, b)` with `a = e^T G e`,
+/// `d = f^T G f = trace - a`, `b = e^T G f` (`f` = `e` turned by 90 degrees). The one place the
+/// direction tests below take these from, so their operations (and bits) stay the same.
 #[inline(always)]
-pub fn direction_passes(frame: &PoseFrame, g: [f64; 3]) -> bool {
+fn axis_frame(frame: &PoseFrame, g: [f64; 3]) -> (f64, f64) {
     let [g00, g01, g11] = g;
     let (ex, ey) = (frame.precision_axis.x, frame.precision_axis.y);
     let ge0 = g00 * ex + g01 * ey;
     let ge1 = g01 * ex + g11 * ey;
     let a = ex * ge0 + ey * ge1;
     let b = -ey * ge0 + ex * ge1;
-    let u = g00 + g11 - 2.0 * a;
+    (g00 + g11 - 2.0 * a, b)
+}
+
+/// The direction test alone, without a square root: with `u = d - a`, `v = 2b` (see
+/// [`direction_and_eigen`]) and `k = cos(2 tol)`, `u >= k sqrt(u^2 + v^2)` is, for `k >= 0`,
+/// `u >= 0 and u^2 (1 - k^2) >= k^2 v^2`, and for `k < 0`, `u >= 0 or u^2 (1 - k^2) <= k^2 v^2`.
+#[inline(always)]
+pub fn direction_passes(frame: &PoseFrame, g: [f64; 3]) -> bool {
+    let (u, b) = axis_frame(frame, g);
     let v = 2.0 * b;
     let k = frame.cos_two_tol;
     let lhs = u * u * (1.0 - k * k);
@@ -342,14 +350,8 @@ pub fn pair_gram_from(frame: &PoseFrame, sa: &Sym3, q0: &Sym3, a1: &Sym3, q1: &S
 /// turned by 90 degrees), that eigenvector makes the angle `atan2(-2b, d - a) / 2` with `e`.
 #[inline(always)]
 pub fn direction_and_eigen(frame: &PoseFrame, g: [f64; 3]) -> (bool, f64, f64) {
-    let [g00, g01, g11] = g;
-    let (ex, ey) = (frame.precision_axis.x, frame.precision_axis.y);
-    let ge0 = g00 * ex + g01 * ey;
-    let ge1 = g01 * ex + g11 * ey;
-    let a = ex * ge0 + ey * ge1;
-    let b = -ey * ge0 + ex * ge1;
-    let trace = g00 + g11;
-    let u = trace - 2.0 * a; // d - a, with d = trace - a
+    let trace = g[0] + g[2];
+    let (u, b) = axis_frame(frame, g);
     let v = 2.0 * b;
     let disc = (u * u + v * v).sqrt();
     let passes = u >= frame.cos_two_tol * disc;
@@ -361,13 +363,7 @@ pub fn direction_and_eigen(frame: &PoseFrame, g: [f64; 3]) -> (bool, f64, f64) {
 /// Angle between the min singular vector of a pair's `P B_x` and the precision axis, as lines,
 /// degrees, from its Gram matrix.
 pub fn direction_angle_deg(frame: &PoseFrame, g: [f64; 3]) -> f64 {
-    let [g00, g01, g11] = g;
-    let (ex, ey) = (frame.precision_axis.x, frame.precision_axis.y);
-    let ge0 = g00 * ex + g01 * ey;
-    let ge1 = g01 * ex + g11 * ey;
-    let a = ex * ge0 + ey * ge1;
-    let b = -ey * ge0 + ex * ge1;
-    let u = g00 + g11 - 2.0 * a;
+    let (u, b) = axis_frame(frame, g);
     (0.5 * (-2.0 * b).atan2(u)).abs().to_degrees()
 }
 
