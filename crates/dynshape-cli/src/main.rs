@@ -33,12 +33,8 @@ enum Command {
     /// controllability matrix of eq. (12), its singular values and vectors and the condition number c
     /// of eq. (13), and the task-point scatter the linear model predicts.
     Analyze {
-        /// A scenario TOML file, or the name of a built-in scenario (see `dynshape scenarios`).
-        scenario: String,
-        /// Override a scenario field, e.g. `--set grasp.contacts.0.point.1=0.015`
-        /// (array elements by index; the value is read as TOML). Repeatable.
-        #[arg(long = "set", value_name = "PATH=VALUE")]
-        set: Vec<String>,
+        #[command(flatten)]
+        input: ScenarioArgs,
         /// Print one JSON object on stdout instead of the readable summary.
         #[arg(long)]
         json: bool,
@@ -47,17 +43,14 @@ enum Command {
     /// the scatter of the task point after the horizon, its principal axes, and their agreement
     /// with the linear model's prediction. Writes the grasp and scatter figures with `--out`.
     Simulate {
-        /// A scenario TOML file, or the name of a built-in scenario.
-        scenario: String,
+        #[command(flatten)]
+        input: ScenarioArgs,
         /// Number of runs (overrides `disturbance.runs`).
         #[arg(long)]
         runs: Option<usize>,
         /// Seed of the random draws (overrides `disturbance.seed`).
         #[arg(long)]
         seed: Option<u64>,
-        /// Override a scenario field (see `analyze --help`). Repeatable.
-        #[arg(long = "set", value_name = "PATH=VALUE")]
-        set: Vec<String>,
         /// Print one JSON object on stdout instead of the readable summary.
         #[arg(long)]
         json: bool,
@@ -69,8 +62,8 @@ enum Command {
     /// scenario fields (by default the contact heights yc1, yc2 of a two-finger planar scenario
     /// over +-1.5 cm in 0.15 cm steps, 21 x 21 nodes).
     Map {
-        /// A scenario TOML file, or the name of a built-in scenario.
-        scenario: String,
+        #[command(flatten)]
+        input: ScenarioArgs,
         /// The field on the map's x axis.
         #[arg(long, default_value = "grasp.contacts.0.point.1")]
         x: String,
@@ -83,9 +76,6 @@ enum Command {
         /// Range of the y axis, `start:stop:step`.
         #[arg(long, default_value = "-0.015:0.015:0.0015", allow_hyphen_values = true)]
         y_range: String,
-        /// Override a scenario field at every node. Repeatable.
-        #[arg(long = "set", value_name = "PATH=VALUE")]
-        set: Vec<String>,
         /// Print one JSON object on stdout instead of the readable summary.
         #[arg(long)]
         json: bool,
@@ -113,18 +103,28 @@ enum Command {
     },
 }
 
+/// The scenario a command runs on, and the overrides of its fields.
+#[derive(clap::Args)]
+struct ScenarioArgs {
+    /// A scenario TOML file, or the name of a built-in scenario (see `dynshape scenarios`).
+    scenario: String,
+    /// Override a scenario field, e.g. `--set grasp.contacts.0.point.1=0.015` or
+    /// `--set plan.phi_step=0.07` (array elements by index; the value is read as TOML; a map
+    /// applies it at every node). Repeatable.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<String>,
+}
+
 /// Arguments of `dynshape plan`.
 #[derive(clap::Args)]
 struct PlanArgs {
-    /// A scenario TOML file, or the name of a built-in scenario (`peg`, `peg_offset`,
-    /// `l_shape_x`, `l_shape_y`, ...); its `[plan]` section sets the search.
-    scenario: String,
+    /// The scenario (its `[plan]` section sets the search; built-ins `peg`, `peg_offset`,
+    /// `l_shape_x`, `l_shape_y`).
+    #[command(flatten)]
+    input: ScenarioArgs,
     /// Number of grasps to report (sets `plan.top_k`).
     #[arg(long, value_name = "K")]
     top: Option<usize>,
-    /// Override a scenario field, e.g. `--set plan.phi_step=0.07`. Repeatable.
-    #[arg(long = "set", value_name = "PATH=VALUE")]
-    set: Vec<String>,
     /// Print one JSON object on stdout instead of the readable summary.
     #[arg(long)]
     json: bool,
@@ -171,11 +171,11 @@ enum Outcome {
 fn run() -> Result<Outcome> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Analyze { scenario, set, json } => analyze_cmd(&scenario, &set, json),
-        Command::Simulate { scenario, runs, seed, set, json, out } => {
+        Command::Analyze { input: ScenarioArgs { scenario, set }, json } => analyze_cmd(&scenario, &set, json),
+        Command::Simulate { input: ScenarioArgs { scenario, set }, runs, seed, json, out } => {
             simulate_cmd(&scenario, runs, seed, set, json, out.as_deref())
         }
-        Command::Map { scenario, x, x_range, y, y_range, set, json, out } => {
+        Command::Map { input: ScenarioArgs { scenario, set }, x, x_range, y, y_range, json, out } => {
             map_cmd(&scenario, (&x, &x_range), (&y, &y_range), &set, json, out.as_deref())
         }
         Command::Reproduce { out } => reproduce_cmd(&out),
@@ -245,7 +245,15 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<Outcome> {
 }
 
 fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
-    let PlanArgs { scenario: source, top, set, json: as_json, paper_literal, quiet, out, refine } = args;
+    let PlanArgs {
+        input: ScenarioArgs { scenario: source, set },
+        top,
+        json: as_json,
+        paper_literal,
+        quiet,
+        out,
+        refine,
+    } = args;
     let (top, as_json, paper_literal, quiet, refine, out) =
         (*top, *as_json, *paper_literal, *quiet, *refine, out.as_deref());
     let start = Instant::now();
@@ -633,14 +641,11 @@ fn map_cmd(
 ) -> Result<Outcome> {
     let start = Instant::now();
     let (loaded, built) = load_built(source, set)?;
-    let text = builtin::get(source)
-        .map(str::to_string)
-        .map_or_else(|| std::fs::read_to_string(source).with_context(|| format!("cannot read {source}")), Ok)?;
     let to_err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
     let xa = SweepAxis::parse(x.0, x.1, "--x-range").map_err(to_err)?;
     let ya = SweepAxis::parse(y.0, y.1, "--y-range").map_err(to_err)?;
     let bar = progress_bar(xa.values.len() * ya.values.len(), "nodes");
-    let nodes = condition_map(&loaded.origin, &text, set, &xa, &ya, &|k| bar.set_position(k as u64))
+    let nodes = condition_map(&loaded.origin, &loaded.text, set, &xa, &ya, &|k| bar.set_position(k as u64))
         .map_err(anyhow::Error::new)?;
     bar.finish_and_clear();
     let mut v = provenance(&loaded, &built)?;
