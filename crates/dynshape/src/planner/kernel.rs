@@ -10,14 +10,25 @@
 //! - `B_x = (M_O + sum_i K_i^T M_Hi K_i)^-1 K^T`: substituting eq. (6) into eq. (3) and premultiplying
 //!   by `K^T` gives `(M_O + K^T M_H K) xdd_O = K^T tau`, the object rows of `M_sys^-1` of eq. (7).
 //!
+//! Coordinates (why: they make the pair kernel short). The object's twist is taken at the task
+//! point, with its translation resolved along the precision axis `e` and `f` (`e` turned by +90
+//! degrees): `x' = (v_t . e, v_t . f, omega) = T x_O` with `T = diag(R, 1) [[1, 0, -t_y], [0, 1,
+//! t_x], [0, 0, 1]]`, `t` the task point minus the centre of mass, `R` the rotation whose rows are
+//! `e` and `f`. Then `K'_i = K_i T^-1 = J_i^-1 [e | f | z x (c_i - p_task)]` (the grasp block about
+//! the task point), `M'_O = T^-T M_O T^-1` (the object's inertia about the task point), and the
+//! task-point map `P` of eq. (12) becomes `[I | 0]`: `P B_x = R^T [I | 0] S'^-1 K'^T` with
+//! `S' = M'_O + sum_i K'^T_i M_Hi K'_i`. `det T = 1`, so `det S' = det S`.
+//!
 //! What depends on one finger and one contact point at one pose is computed once
-//! ([`FingerPoint`]: `A_i = K_i^T M_Hi K_i` and `Q_i = K_i^T K_i`, two symmetric 3 x 3 matrices); a
-//! contact pair then costs `S = M_O + A_0 + A_1`, its adjugate, and the 2 x 2 Gram matrix
-//! `P adj(S) (Q_0 + Q_1) adj(S) P^T = det(S)^2 (P B_x)(P B_x)^T`, whose eigenvalues are the squared
-//! singular values of `P B_x` up to the common factor `det(S)^2` (which changes neither `c` nor the
-//! singular vectors).
+//! ([`FingerPoint`]: `A_i = K'^T_i M_Hi K'_i` and `Q_i = K'^T_i K'_i`, two symmetric 3 x 3
+//! matrices); a contact pair then costs `S' = M'_O + A_0 + A_1`, the first two rows `Z` of its
+//! adjugate, and the 2 x 2 Gram matrix `Z (Q_0 + Q_1) Z^T = det(S)^2 R (P B_x)(P B_x)^T R^T`: its
+//! eigenvalues are the squared singular values of `P B_x` up to the common factor `det(S)^2`
+//! (which changes neither `c` nor the singular vectors), and its entries are already in the
+//! precision axis' frame, so the direction test reads them directly. Products are summed with
+//! fused multiply-adds ([`f64::mul_add`]), one rounding each, on every path alike.
 
-use nalgebra::{Matrix2x4, Matrix3, Vector2};
+use nalgebra::{Matrix2, Matrix2x4, Matrix3, Vector2};
 
 use crate::error::Error;
 use crate::hand::{ElbowBranch, FingerModel};
@@ -168,11 +179,11 @@ impl FingerPoint {
     }
 }
 
-/// Evaluate finger `f` on the contact point `c` (hand frame, m) of an object whose centre of mass
-/// is at `com` (hand frame, m): inverse kinematics on the elbow branch, joint limits, and
-/// `sigma_min / sigma_max` of the tip Jacobian against `min_ratio`; then `A` and `Q`.
+/// Evaluate finger `f` on the contact point `c` (hand frame, m) of an object at `frame`: inverse
+/// kinematics on the elbow branch, joint limits, and `sigma_min / sigma_max` of the tip Jacobian
+/// against `min_ratio`; then `K'`, `A` and `Q` ([`finger_matrices`]).
 #[inline]
-pub fn finger_point(f: &PlanarFinger, c: Vector2<f64>, com: Vector2<f64>, min_ratio: f64) -> FingerPoint {
+pub fn finger_point(f: &PlanarFinger, c: Vector2<f64>, frame: &PoseFrame, min_ratio: f64) -> FingerPoint {
     let d = c - f.base;
     let w = Vector2::new(-f.u.y, f.u.x);
     let (x, y) = (f.u.dot(&d), w.dot(&d));
@@ -218,21 +229,43 @@ pub fn finger_point(f: &PlanarFinger, c: Vector2<f64>, com: Vector2<f64>, min_ra
         return FingerPoint::failed(FingerStage::Singular);
     }
     let inv_det = 1.0 / det;
-    let (i00, i01, i10, i11) = (j11 * inv_det, -j01 * inv_det, -j10 * inv_det, j00 * inv_det);
-    let rho = c - com;
-    // W_i^T = [[1, 0, -rho_y], [0, 1, rho_x]]; K = J^-1 W_i^T.
-    let k = [[i00, i01, -i00 * rho.y + i01 * rho.x], [i10, i11, -i10 * rho.y + i11 * rho.x]];
+    let jinv = [j11 * inv_det, -j01 * inv_det, -j10 * inv_det, j00 * inv_det];
+    let (k, a, q_gram) = finger_matrices(f, frame, jinv, c1, s1, c.x, c.y);
+    FingerPoint { stage: FingerStage::Pass, q, cs: [c0, s0, c1, s1], elbow, a, q_gram, k }
+}
+
+/// `K' = J^-1 [e | f | z x (c - p_task)]` (2 x 3, the finger's block in the task coordinates of
+/// the module doc), `A = K'^T M_H K'` and `Q = K'^T K'`, from the inverse tip Jacobian
+/// `jinv = [[i00, i01], [i10, i11]]`, the elbow angle's cosine and sine, and the contact `(cx,
+/// cy)` (hand frame, m). Shared by [`finger_point`] and [`finger_table`], so the two agree to the
+/// bit.
+#[inline(always)]
+fn finger_matrices(
+    f: &PlanarFinger,
+    frame: &PoseFrame,
+    jinv: [f64; 4],
+    c1: f64,
+    s1: f64,
+    cx: f64,
+    cy: f64,
+) -> ([[f64; 3]; 2], Sym3, Sym3) {
+    let [i00, i01, i10, i11] = jinv;
+    let (ex, ey) = (frame.axis.x, frame.axis.y);
+    let (rx, ry) = (cx - frame.task_point.x, cy - frame.task_point.y);
+    // A row (a, b) of J^-1 times the columns e = (ex, ey), f = (-ey, ex), z x r = (-ry, rx).
+    let row = |a: f64, b: f64| [a.mul_add(ex, b * ey), b.mul_add(ex, -(a * ey)), b.mul_add(rx, -(a * ry))];
+    let k = [row(i00, i01), row(i10, i11)];
     let m11 = f.m11 + f.cross_cos * c1 + f.cross_sin * s1;
     let m12 = f.m12 + 0.5 * (f.cross_cos * c1 + f.cross_sin * s1);
     let m22 = f.m22;
-    // M K, column by column.
-    let mk = |j: usize| (m11 * k[0][j] + m12 * k[1][j], m12 * k[0][j] + m22 * k[1][j]);
+    // M K', column by column.
+    let mk = |j: usize| (m11.mul_add(k[0][j], m12 * k[1][j]), m12.mul_add(k[0][j], m22 * k[1][j]));
     let (mk0, mk1, mk2) = (mk(0), mk(1), mk(2));
-    let dot_m = |i: usize, m: (f64, f64)| k[0][i] * m.0 + k[1][i] * m.1;
+    let dot_m = |i: usize, m: (f64, f64)| k[0][i].mul_add(m.0, k[1][i] * m.1);
     let a = [dot_m(0, mk0), dot_m(0, mk1), dot_m(0, mk2), dot_m(1, mk1), dot_m(1, mk2), dot_m(2, mk2)];
-    let dot = |i: usize, j: usize| k[0][i] * k[0][j] + k[1][i] * k[1][j];
-    let q_gram = [dot(0, 0), dot(0, 1), dot(0, 2), dot(1, 1), dot(1, 2), dot(2, 2)];
-    FingerPoint { stage: FingerStage::Pass, q, cs: [c0, s0, c1, s1], elbow, a, q_gram, k }
+    let dot = |i: usize, j: usize| k[0][i].mul_add(k[0][j], k[1][i] * k[1][j]);
+    let q = [dot(0, 0), dot(0, 1), dot(0, 2), dot(1, 1), dot(1, 2), dot(2, 2)];
+    (k, a, q)
 }
 
 impl FingerPoint {
@@ -248,31 +281,72 @@ fn wrap(a: f64) -> f64 {
     if a <= -std::f64::consts::PI { a + 2.0 * std::f64::consts::PI } else { a }
 }
 
-/// What is constant over the contact pairs at one pose.
+/// One object pose, and what is constant over the contact pairs at it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PoseFrame {
-    /// `M_O = diag(m, m, I_zz)` (planar, rotation invariant), kg, kg m^2.
-    pub mass_object: [f64; 3],
-    /// Task point minus the centre of mass, hand frame, m: `P = [[1, 0, -t_y], [0, 1, t_x]]`.
-    pub task_offset: Vector2<f64>,
-    /// The precision axis, hand frame (unit).
-    pub precision_axis: Vector2<f64>,
-    /// `cos(2 tolerance)`: the direction test's threshold.
+    /// Object centre of mass, hand frame, m.
+    pub com: Vector2<f64>,
+    /// Object orientation (object frame to hand frame).
+    pub rot: Matrix2<f64>,
+    /// Task point, hand frame, m.
+    pub task_point: Vector2<f64>,
+    /// The precision axis `e`, hand frame (unit); `f` is `e` turned by +90 degrees.
+    pub axis: Vector2<f64>,
+    /// `M'_O`: the object's inertia in the task coordinates `(v_t . e, v_t . f, omega)` (kg, kg m,
+    /// kg m^2), the constant part of `S'`.
+    pub mass_object: Sym3,
+    /// `cos(2 tolerance)`: the direction test's threshold `k`.
     pub cos_two_tol: f64,
+    /// `1 - k^2` and `4 k^2`, the direction test's constants ([`direction_passes`]).
+    pub direction_weights: (f64, f64),
 }
 
-/// The Gram matrix `g` seen from the precision axis `e`: `(d - a, b)` with `a = e^T G e`,
-/// `d = f^T G f = trace - a`, `b = e^T G f` (`f` = `e` turned by 90 degrees). The one place the
-/// direction tests below take these from, so their operations (and bits) stay the same.
+impl PoseFrame {
+    /// The object of `hand` with its centre of mass at `com` (hand frame, m) turned by `phi`
+    /// (rad); `task_point` (task point minus centre of mass, m) and `precision_axis` (unit) in the
+    /// object frame; the direction test's tolerance in degrees.
+    pub fn new(
+        hand: &PlanarHand,
+        com: Vector2<f64>,
+        phi: f64,
+        task_point: Vector2<f64>,
+        precision_axis: Vector2<f64>,
+        tolerance_deg: f64,
+    ) -> Self {
+        let (s, c) = phi.sin_cos();
+        let rot = Matrix2::new(c, -s, s, c);
+        let t = rot * task_point;
+        let e = rot * precision_axis;
+        let f = Vector2::new(-e.y, e.x);
+        let m = hand.object_mass;
+        // v_com = v_t + omega (t_y, -t_x): the parallel-axis coupling, resolved along e and f.
+        let n = Vector2::new(t.y, -t.x);
+        let (ne, nf) = (n.dot(&e), n.dot(&f));
+        PoseFrame {
+            com,
+            rot,
+            task_point: com + t,
+            axis: e,
+            mass_object: [m, 0.0, m * ne, m, m * nf, hand.object_izz + m * t.norm_squared()],
+            cos_two_tol: 0.0,
+            direction_weights: (0.0, 0.0),
+        }
+        .with_tolerance(tolerance_deg)
+    }
+
+    /// The same pose with the direction test's tolerance set to `tolerance_deg`.
+    pub fn with_tolerance(self, tolerance_deg: f64) -> Self {
+        let k = (2.0 * tolerance_deg.to_radians()).cos();
+        PoseFrame { cos_two_tol: k, direction_weights: (1.0 - k * k, 4.0 * k * k), ..self }
+    }
+}
+
+/// The Gram matrix `g` (precision-axis frame, see the module doc) as `(d - a, b)`, with
+/// `a = e^T G e = g00`, `d = f^T G f = g11`, `b = e^T G f = g01`: the one place the direction
+/// tests below take these from, so their operations (and bits) stay the same.
 #[inline(always)]
-fn axis_frame(frame: &PoseFrame, g: [f64; 3]) -> (f64, f64) {
-    let [g00, g01, g11] = g;
-    let (ex, ey) = (frame.precision_axis.x, frame.precision_axis.y);
-    let ge0 = g00 * ex + g01 * ey;
-    let ge1 = g01 * ex + g11 * ey;
-    let a = ex * ge0 + ey * ge1;
-    let b = -ey * ge0 + ex * ge1;
-    (g00 + g11 - 2.0 * a, b)
+fn axis_frame(g: [f64; 3]) -> (f64, f64) {
+    (g[2] - g[0], g[1])
 }
 
 /// The direction test alone, without a square root: with `u = d - a`, `v = 2b` (see
@@ -280,78 +354,76 @@ fn axis_frame(frame: &PoseFrame, g: [f64; 3]) -> (f64, f64) {
 /// `u >= 0 and u^2 (1 - k^2) >= k^2 v^2`, and for `k < 0`, `u >= 0 or u^2 (1 - k^2) <= k^2 v^2`.
 #[inline(always)]
 pub fn direction_passes(frame: &PoseFrame, g: [f64; 3]) -> bool {
-    let (u, b) = axis_frame(frame, g);
-    let v = 2.0 * b;
-    let k = frame.cos_two_tol;
-    let lhs = u * u * (1.0 - k * k);
-    let rhs = k * k * v * v;
-    if k >= 0.0 { u >= 0.0 && lhs >= rhs } else { u >= 0.0 || lhs <= rhs }
+    if frame.cos_two_tol >= 0.0 {
+        direction_passes_as::<true>(frame, g)
+    } else {
+        direction_passes_as::<false>(frame, g)
+    }
 }
 
-/// `M_O + A_0`, finger 0's part of `S` with the object's (constant over finger 1's contacts).
+/// [`direction_passes`] for a tolerance known to be at most 45 degrees (`ACUTE`, `k >= 0`) or
+/// above it, so a vectorised caller decides the branch once per block.
+#[inline(always)]
+pub fn direction_passes_as<const ACUTE: bool>(frame: &PoseFrame, g: [f64; 3]) -> bool {
+    let (u, b) = axis_frame(g);
+    let (wu, wv) = frame.direction_weights;
+    let lhs = u * u * wu;
+    let rhs = b * b * wv;
+    if ACUTE { u >= 0.0 && lhs >= rhs } else { u >= 0.0 || lhs <= rhs }
+}
+
+/// `M'_O + A_0`, finger 0's part of `S'` with the object's (constant over finger 1's contacts).
 #[inline(always)]
 pub fn object_plus(frame: &PoseFrame, a0: &Sym3) -> Sym3 {
-    let m = &frame.mass_object;
-    [m[0] + a0[0], a0[1], a0[2], m[1] + a0[3], a0[4], m[2] + a0[5]]
+    std::array::from_fn(|k| frame.mass_object[k] + a0[k])
 }
 
-/// The Gram matrix `det(S)^2 (P B_x)(P B_x)^T` of a pair, upper triangle `[g00, g01, g11]`.
+/// The Gram matrix `det(S)^2 R (P B_x)(P B_x)^T R^T` of a pair, precision-axis frame, upper
+/// triangle `[g00, g01, g11]`.
 #[inline(always)]
 pub fn pair_gram(frame: &PoseFrame, a0: &Sym3, q0: &Sym3, a1: &Sym3, q1: &Sym3) -> [f64; 3] {
-    pair_gram_from(frame, &object_plus(frame, a0), q0, a1, q1)
+    pair_gram_from(&object_plus(frame, a0), q0, a1, q1)
 }
 
-/// [`pair_gram`] from `sa = M_O + A_0` ([`object_plus`]), bit-identical.
+/// [`pair_gram`] from `sa = M'_O + A_0` ([`object_plus`]), bit-identical.
 #[inline(always)]
-pub fn pair_gram_from(frame: &PoseFrame, sa: &Sym3, q0: &Sym3, a1: &Sym3, q1: &Sym3) -> [f64; 3] {
+pub fn pair_gram_from(sa: &Sym3, q0: &Sym3, a1: &Sym3, q1: &Sym3) -> [f64; 3] {
     let s00 = sa[0] + a1[0];
     let s01 = sa[1] + a1[1];
     let s02 = sa[2] + a1[2];
     let s11 = sa[3] + a1[3];
     let s12 = sa[4] + a1[4];
     let s22 = sa[5] + a1[5];
-    // adj(S) (symmetric).
-    let c00 = s11 * s22 - s12 * s12;
-    let c01 = s02 * s12 - s01 * s22;
-    let c02 = s01 * s12 - s02 * s11;
-    let c11 = s00 * s22 - s02 * s02;
-    let c12 = s01 * s02 - s00 * s12;
-    let c22 = s00 * s11 - s01 * s01;
-    let (tx, ty) = (frame.task_offset.x, frame.task_offset.y);
-    // Z = P adj(S) (2 x 3).
-    let z00 = c00 - ty * c02;
-    let z01 = c01 - ty * c12;
-    let z02 = c02 - ty * c22;
-    let z10 = c01 + tx * c02;
-    let z11 = c11 + tx * c12;
-    let z12 = c12 + tx * c22;
+    // Z: the first two rows of adj(S') (symmetric), z0 = (c00, c01, c02), z1 = (c01, c11, c12).
+    let c00 = s11.mul_add(s22, -(s12 * s12));
+    let c01 = s02.mul_add(s12, -(s01 * s22));
+    let c02 = s01.mul_add(s12, -(s02 * s11));
+    let c11 = s00.mul_add(s22, -(s02 * s02));
+    let c12 = s01.mul_add(s02, -(s00 * s12));
     let q00 = q0[0] + q1[0];
     let q01 = q0[1] + q1[1];
     let q02 = q0[2] + q1[2];
     let q11 = q0[3] + q1[3];
     let q12 = q0[4] + q1[4];
     let q22 = q0[5] + q1[5];
-    // Q Z^T, columns w0 (for row z0) and w1.
-    let w00 = q00 * z00 + q01 * z01 + q02 * z02;
-    let w01 = q01 * z00 + q11 * z01 + q12 * z02;
-    let w02 = q02 * z00 + q12 * z01 + q22 * z02;
-    let w10 = q00 * z10 + q01 * z11 + q02 * z12;
-    let w11 = q01 * z10 + q11 * z11 + q12 * z12;
-    let w12 = q02 * z10 + q12 * z11 + q22 * z12;
-    let g00 = z00 * w00 + z01 * w01 + z02 * w02;
-    let g01 = z00 * w10 + z01 * w11 + z02 * w12;
-    let g11 = z10 * w10 + z11 * w11 + z12 * w12;
-    [g00, g01, g11]
+    let dot = |a: [f64; 3], b: [f64; 3]| a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]));
+    let (z0, z1) = ([c00, c01, c02], [c01, c11, c12]);
+    let (qr0, qr1, qr2) = ([q00, q01, q02], [q01, q11, q12], [q02, q12, q22]);
+    // Q Z^T, one column per row of Z.
+    let w0 = [dot(qr0, z0), dot(qr1, z0), dot(qr2, z0)];
+    let w1 = [dot(qr0, z1), dot(qr1, z1), dot(qr2, z1)];
+    [dot(z0, w0), dot(z0, w1), dot(z1, w1)]
 }
 
 /// The direction test and the ranking key of a Gram matrix `g`: `(passes, lambda_max, lambda_min)`.
 /// Passes when the eigenvector of the smaller eigenvalue lies within the tolerance of the
-/// precision axis `e`, as lines: with `a = e^T G e`, `d = f^T G f`, `b = e^T G f` (`f` = `e`
-/// turned by 90 degrees), that eigenvector makes the angle `atan2(-2b, d - a) / 2` with `e`.
+/// precision axis `e`, as lines: with `a = e^T G e`, `d = f^T G f`, `b = e^T G f` (the entries of
+/// `g`, which is in the precision axis' frame), that eigenvector makes the angle
+/// `atan2(-2b, d - a) / 2` with `e`.
 #[inline(always)]
 pub fn direction_and_eigen(frame: &PoseFrame, g: [f64; 3]) -> (bool, f64, f64) {
     let trace = g[0] + g[2];
-    let (u, b) = axis_frame(frame, g);
+    let (u, b) = axis_frame(g);
     let v = 2.0 * b;
     let disc = (u * u + v * v).sqrt();
     let passes = u >= frame.cos_two_tol * disc;
@@ -362,8 +434,8 @@ pub fn direction_and_eigen(frame: &PoseFrame, g: [f64; 3]) -> (bool, f64, f64) {
 
 /// Angle between the min singular vector of a pair's `P B_x` and the precision axis, as lines,
 /// degrees, from its Gram matrix.
-pub fn direction_angle_deg(frame: &PoseFrame, g: [f64; 3]) -> f64 {
-    let (u, b) = axis_frame(frame, g);
+pub fn direction_angle_deg(g: [f64; 3]) -> f64 {
+    let (u, b) = axis_frame(g);
     (0.5 * (-2.0 * b).atan2(u)).abs().to_degrees()
 }
 
@@ -373,22 +445,13 @@ pub fn stable_lambda_min(g: [f64; 3], lmax: f64) -> f64 {
     if lmax > 0.0 { (g[0] * g[2] - g[1] * g[1]) / lmax } else { 0.0 }
 }
 
-/// The explicit 2 x 4 matrix `P B_x` of a pair (columns: finger 0's joints, then finger 1's), for
-/// the SVD fallback and the tests.
+/// The explicit 2 x 4 matrix `P B_x` of a pair (hand frame; columns: finger 0's joints, then
+/// finger 1's), for the SVD fallback and the tests.
 pub fn explicit_pbx(frame: &PoseFrame, p0: &FingerPoint, p1: &FingerPoint) -> Matrix2x4<f64> {
     let m = &frame.mass_object;
     let (a0, a1) = (&p0.a, &p1.a);
-    let s = Matrix3::new(
-        m[0] + a0[0] + a1[0],
-        a0[1] + a1[1],
-        a0[2] + a1[2],
-        a0[1] + a1[1],
-        m[1] + a0[3] + a1[3],
-        a0[4] + a1[4],
-        a0[2] + a1[2],
-        a0[4] + a1[4],
-        m[2] + a0[5] + a1[5],
-    );
+    let e = |k: usize| m[k] + a0[k] + a1[k];
+    let s = Matrix3::new(e(0), e(1), e(2), e(1), e(3), e(4), e(2), e(4), e(5));
     let mut kt = nalgebra::Matrix3x4::zeros();
     for (col, p) in [(0, p0), (2, p1)] {
         for i in 0..2 {
@@ -398,9 +461,10 @@ pub fn explicit_pbx(frame: &PoseFrame, p0: &FingerPoint, p1: &FingerPoint) -> Ma
         }
     }
     let bx = s.cholesky().map(|c| c.solve(&kt)).unwrap_or_else(nalgebra::Matrix3x4::zeros);
-    let (tx, ty) = (frame.task_offset.x, frame.task_offset.y);
-    let p = nalgebra::Matrix2x3::new(1.0, 0.0, -ty, 0.0, 1.0, tx);
-    p * bx
+    // The task-point rows along e and f, back to the hand frame: R^T [I | 0].
+    let (ax, f) = (frame.axis, Vector2::new(-frame.axis.y, frame.axis.x));
+    let rt = nalgebra::Matrix2x3::new(ax.x, f.x, 0.0, ax.y, f.y, 0.0);
+    rt * bx
 }
 
 /// `c` of `P B_x` by an SVD (`None` when `sigma_min` vanishes), for ill-conditioned pairs.
@@ -481,26 +545,28 @@ impl FingerTable {
     }
 }
 
-/// [`finger_point`] for every contact `(px[j], py[j])` (object frame, m) of an object at `com`
-/// with rotation `[[cos, -sin], [sin, cos]]` (`rot = (cos, sin)`), written into `out`: the same
-/// operations in the same order (so bit-identical results), as a branch-free loop the compiler
-/// vectorises. A finger with joint limits narrower than `[-pi, pi]` takes the scalar path.
-pub fn finger_table(
+/// [`finger_point`] for every contact `(px[j], py[j])` (object frame, m) of an object at `frame`,
+/// written into `out`: the same operations in the same order (so bit-identical results), as a
+/// branch-free loop the compiler vectorises. A finger with joint limits narrower than `[-pi, pi]`
+/// takes the scalar path. Always inlined: [`super::isa::Isa::finger_table`] compiles it once per
+/// instruction set.
+#[inline(always)]
+pub(crate) fn finger_table(
     f: &PlanarFinger,
     px: &[f64],
     py: &[f64],
-    com: Vector2<f64>,
-    rot: (f64, f64),
+    frame: &PoseFrame,
     min_ratio: f64,
     out: &mut FingerTable,
 ) {
     let n = px.len().min(py.len());
     out.resize(n);
-    let (cr, sr) = rot;
+    let com = frame.com;
+    let (cr, sr) = (frame.rot[(0, 0)], frame.rot[(1, 0)]);
     if !f.limits_trivial {
         for j in 0..n {
             let c = Vector2::new(com.x + (cr * px[j] - sr * py[j]), com.y + (sr * px[j] + cr * py[j]));
-            let p = finger_point(f, c, com, min_ratio);
+            let p = finger_point(f, c, frame, min_ratio);
             out.stage[j] = p.stage as u8;
             for k in 0..6 {
                 out.a[k][j] = p.a[k];
@@ -559,28 +625,20 @@ pub fn finger_table(
             FingerStage::Pass as u8
         };
         let inv_det = 1.0 / det;
-        let (i00, i01, i10, i11) = (j11 * inv_det, -j01 * inv_det, -j10 * inv_det, j00 * inv_det);
-        let (rx, ry) = (cx - com.x, cy - com.y);
-        let k = [[i00, i01, -i00 * ry + i01 * rx], [i10, i11, -i10 * ry + i11 * rx]];
-        let m11 = f.m11 + f.cross_cos * c1 + f.cross_sin * s1;
-        let m12 = f.m12 + 0.5 * (f.cross_cos * c1 + f.cross_sin * s1);
-        let m22 = f.m22;
-        let mk = |c: usize| (m11 * k[0][c] + m12 * k[1][c], m12 * k[0][c] + m22 * k[1][c]);
-        let (mk0, mk1, mk2) = (mk(0), mk(1), mk(2));
-        let dot_m = |i: usize, m: (f64, f64)| k[0][i] * m.0 + k[1][i] * m.1;
-        let dot = |i: usize, c: usize| k[0][i] * k[0][c] + k[1][i] * k[1][c];
-        a0[j] = dot_m(0, mk0);
-        a1[j] = dot_m(0, mk1);
-        a2[j] = dot_m(0, mk2);
-        a3[j] = dot_m(1, mk1);
-        a4[j] = dot_m(1, mk2);
-        a5[j] = dot_m(2, mk2);
-        q0[j] = dot(0, 0);
-        q1[j] = dot(0, 1);
-        q2[j] = dot(0, 2);
-        q3[j] = dot(1, 1);
-        q4[j] = dot(1, 2);
-        q5[j] = dot(2, 2);
+        let jinv = [j11 * inv_det, -j01 * inv_det, -j10 * inv_det, j00 * inv_det];
+        let (_, a, q) = finger_matrices(f, frame, jinv, c1, s1, cx, cy);
+        a0[j] = a[0];
+        a1[j] = a[1];
+        a2[j] = a[2];
+        a3[j] = a[3];
+        a4[j] = a[4];
+        a5[j] = a[5];
+        q0[j] = q[0];
+        q1[j] = q[1];
+        q2[j] = q[2];
+        q3[j] = q[3];
+        q4[j] = q[4];
+        q5[j] = q[5];
         ex[j] = elbow_x;
         ey[j] = elbow_y;
     }

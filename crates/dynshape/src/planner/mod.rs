@@ -40,6 +40,7 @@
 //! and reports them beside the grid's in [`Plan::refined`].
 
 pub mod collision;
+mod isa;
 pub mod kernel;
 pub mod refine;
 mod search;
@@ -153,6 +154,9 @@ pub struct PlanTimings {
     pub search_s: f64,
     /// The general re-analysis of the top K.
     pub report_s: f64,
+    /// The instruction set of the search's hot loops: `"avx512"` or `"baseline"` (AVX2 on
+    /// x86-64); the results are bit-identical on either.
+    pub instruction_set: &'static str,
 }
 
 /// The result of a search.
@@ -283,7 +287,8 @@ pub fn plan(
         precision_axis: Vector2::new(axis.x, axis.y),
     };
     let t1 = std::time::Instant::now();
-    let (raw, ranked) = search::search(&input, progress);
+    let isa = isa::Isa::detect();
+    let (raw, ranked) = search::search(&input, isa, progress);
     let t2 = std::time::Instant::now();
     let poses = settings.pose_count() as u64;
     let n = candidates.len() as u64;
@@ -322,7 +327,7 @@ pub fn plan(
             let ps = pose_setup(&input, r.pose as usize);
             let fa = evaluate_finger(&input, &ps, 0, ca);
             let fb = evaluate_finger(&input, &ps, 1, cb);
-            let g = pair_gram(&ps.frame, &fa.a, &fa.q_gram, &fb.a, &fb.q_gram);
+            let g = pair_gram(&ps, &fa.a, &fa.q_gram, &fb.a, &fb.q_gram);
             let op = object_pose(&pose);
             let contact = |c: &ContactCandidate| {
                 let h = op.transform_point(&Vector3::new(c.point.x, c.point.y, 0.0));
@@ -337,7 +342,7 @@ pub fn plan(
             PlannedGrasp {
                 rank: i + 1,
                 condition_number: r.c,
-                angle_deg: direction_angle_deg(&ps.frame, g),
+                angle_deg: direction_angle_deg(g),
                 object_pose: pose,
                 contacts: vec![contact(ca), contact(cb)],
                 joint_angles: vec![fa.joint_angles().to_vec(), fb.joint_angles().to_vec()],
@@ -357,6 +362,7 @@ pub fn plan(
         pairs_s: (t1 - t0).as_secs_f64(),
         search_s: (t2 - t1).as_secs_f64(),
         report_s: t2.elapsed().as_secs_f64(),
+        instruction_set: isa.name(),
     };
     Ok(Plan { settings: settings.clone(), timings, counts, top, refined: None })
 }

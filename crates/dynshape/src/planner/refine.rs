@@ -28,7 +28,7 @@
 //! Every refined grasp is re-analysed by [`crate::analysis::analyze`] (`verified` says whether the
 //! analysis is feasible, agrees on `c` and meets the criterion).
 
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -183,17 +183,10 @@ impl Problem<'_> {
         if closure_margin(&contacts[0], &contacts[1], self.mu) <= FORCE_CLOSURE_MARGIN_RAD {
             return None;
         }
-        let (sn, cs) = phi.sin_cos();
-        let rot = Matrix2::new(cs, -sn, sn, cs);
-        let inv = rot.transpose();
         let com = Vector2::new(x, y);
         let tol = (s.angle_tolerance_deg - angle_margin).max(angle_margin);
-        let frame = PoseFrame {
-            mass_object: [self.hand.object_mass, self.hand.object_mass, self.hand.object_izz],
-            task_offset: rot * self.task_point,
-            precision_axis: rot * self.precision_axis,
-            cos_two_tol: (2.0 * tol.to_radians()).cos(),
-        };
+        let frame = PoseFrame::new(self.hand, com, phi, self.task_point, self.precision_axis, tol);
+        let (rot, inv) = (frame.rot, frame.rot.transpose());
         let ratio = s.min_jacobian_ratio * (1.0 + ratio_margin);
         let radius = s.link_radius + length_margin;
         let collisions = !s.paper_literal;
@@ -201,7 +194,7 @@ impl Problem<'_> {
         let mut fingers = [None, None];
         for (f, c) in contacts.iter().enumerate() {
             let finger = &self.hand.fingers[f];
-            let fp = finger_point(finger, com + rot * c.point, com, ratio);
+            let fp = finger_point(finger, com + rot * c.point, &frame, ratio);
             if fp.stage != FingerStage::Pass {
                 return None;
             }
@@ -228,7 +221,7 @@ impl Problem<'_> {
         } else {
             condition_by_svd(&explicit_pbx(&frame, &fingers[0], &fingers[1]))?
         };
-        c.is_finite().then_some(Evaluation { c, angle_deg: direction_angle_deg(&frame, g), fingers })
+        c.is_finite().then_some(Evaluation { c, angle_deg: direction_angle_deg(g), fingers })
     }
 }
 

@@ -4,13 +4,14 @@
 
 use std::sync::atomic::{AtomicU64, Ordering as AtomicOrdering};
 
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::Vector2;
 use rayon::prelude::*;
 
 use super::collision::{ObjectOutline, fingers_collide};
+use super::isa::Isa;
 use super::kernel::{
     FINGER_STAGES, FingerPoint, FingerStage, FingerTable, GRAM_FALLBACK_RATIO, PlanarHand, PoseFrame, Sym3,
-    condition_by_svd, direction_and_eigen, direction_passes, explicit_pbx, finger_point, finger_table, object_plus,
+    condition_by_svd, direction_and_eigen, direction_passes_as, explicit_pbx, finger_point, object_plus,
     pair_gram_from, stable_lambda_min,
 };
 use super::search_space::{ClosurePairs, ContactCandidate, PlanSettings};
@@ -53,36 +54,29 @@ impl RawCounts {
     }
 }
 
-/// The pose's rotation, frame and hand-to-object transform.
-pub(crate) struct PoseSetup {
-    pub com: Vector2<f64>,
-    pub rot: Matrix2<f64>,
-    pub frame: PoseFrame,
-}
-
-pub(crate) fn pose_setup(input: &SearchInput<'_>, pose: usize) -> PoseSetup {
+/// The frame of pose `pose` of the grid.
+pub(crate) fn pose_setup(input: &SearchInput<'_>, pose: usize) -> PoseFrame {
     let (x, y, phi) = input.settings.pose(pose);
-    let (s, c) = phi.sin_cos();
-    let rot = Matrix2::new(c, -s, s, c);
-    let frame = PoseFrame {
-        mass_object: [input.hand.object_mass, input.hand.object_mass, input.hand.object_izz],
-        task_offset: rot * input.task_point,
-        precision_axis: rot * input.precision_axis,
-        cos_two_tol: (2.0 * input.settings.angle_tolerance_deg.to_radians()).cos(),
-    };
-    PoseSetup { com: Vector2::new(x, y), rot, frame }
+    PoseFrame::new(
+        input.hand,
+        Vector2::new(x, y),
+        phi,
+        input.task_point,
+        input.precision_axis,
+        input.settings.angle_tolerance_deg,
+    )
 }
 
 /// Finger `f` on candidate `cand` at the pose, with the object-collision stage applied.
 pub(crate) fn evaluate_finger(
     input: &SearchInput<'_>,
-    ps: &PoseSetup,
+    ps: &PoseFrame,
     f: usize,
     cand: &ContactCandidate,
 ) -> FingerPoint {
     let finger = &input.hand.fingers[f];
     let c = ps.com + ps.rot * cand.point;
-    let mut fp = finger_point(finger, c, ps.com, input.settings.min_jacobian_ratio);
+    let mut fp = finger_point(finger, c, ps, input.settings.min_jacobian_ratio);
     if fp.stage == FingerStage::Pass && !input.settings.paper_literal {
         let inv = ps.rot.transpose();
         let base = inv * (finger.base - ps.com);
@@ -110,41 +104,40 @@ struct Worker {
     q1: [Vec<f64>; 6],
     elbow1: Vec<Vector2<f64>>,
     index1: Vec<u32>,
-    pass_buf: Vec<bool>,
-    g_buf: [Vec<f64>; 3],
+    gram: GramOut,
+    isa: Isa,
 }
 
 const BLOCK: usize = 256;
 
 impl Worker {
-    fn new(k: usize, candidates: &[ContactCandidate]) -> Self {
+    fn new(k: usize, candidates: &[ContactCandidate], isa: Isa) -> Self {
         let n = candidates.len();
-        let v = || Vec::with_capacity(n);
+        let v = || vec![0.0; n + MAX_LANES];
         Worker {
             counts: RawCounts::default(),
             top: TopK::new(k),
             px: candidates.iter().map(|c| c.point.x).collect(),
             py: candidates.iter().map(|c| c.point.y).collect(),
             tables: [FingerTable::default(), FingerTable::default()],
-            cum: Vec::with_capacity(n + 1),
+            cum: vec![[0; FINGER_STAGES]; n + 1],
             a1: [v(), v(), v(), v(), v(), v()],
             q1: [v(), v(), v(), v(), v(), v()],
-            elbow1: Vec::with_capacity(n),
-            index1: Vec::with_capacity(n),
-            pass_buf: vec![false; BLOCK],
-            g_buf: [vec![0.0; BLOCK], vec![0.0; BLOCK], vec![0.0; BLOCK]],
+            elbow1: vec![Vector2::zeros(); n],
+            index1: vec![0; n],
+            gram: GramOut::new(),
+            isa,
         }
     }
 
     /// Both fingers on every candidate: the vectorised kernel, then the object collisions of the
     /// fingers that passed.
-    fn finger_tables(&mut self, input: &SearchInput<'_>, ps: &PoseSetup) {
+    fn finger_tables(&mut self, input: &SearchInput<'_>, ps: &PoseFrame) {
         let inv = ps.rot.transpose();
-        let rot = (ps.rot[(0, 0)], ps.rot[(1, 0)]);
         for f in 0..2 {
             let finger = &input.hand.fingers[f];
             let t = &mut self.tables[f];
-            finger_table(finger, &self.px, &self.py, ps.com, rot, input.settings.min_jacobian_ratio, t);
+            self.isa.finger_table(finger, &self.px, &self.py, ps, input.settings.min_jacobian_ratio, t);
             if input.settings.paper_literal {
                 continue;
             }
@@ -172,35 +165,35 @@ impl Worker {
         let ps = pose_setup(input, pose);
         let n = input.candidates.len();
         self.finger_tables(input, &ps);
-        self.cum.clear();
-        for v in self.a1.iter_mut().chain(self.q1.iter_mut()) {
-            v.clear();
-        }
-        self.elbow1.clear();
-        self.index1.clear();
         let inv = ps.rot.transpose();
         let mut acc = [0u32; FINGER_STAGES];
         let pass = FingerStage::Pass as usize;
+        let mut m = 0;
         {
             let t1 = &self.tables[1];
             for j in 0..n {
-                self.cum.push(acc);
+                self.cum[j] = acc;
                 let st = usize::from(t1.stage[j]);
-                acc[st] += 1;
-                if st == pass {
-                    for k in 0..6 {
-                        self.a1[k].push(t1.a[k][j]);
-                        self.q1[k].push(t1.q[k][j]);
-                    }
-                    self.elbow1.push(inv * (Vector2::new(t1.elbow[0][j], t1.elbow[1][j]) - ps.com));
-                    self.index1.push(j as u32);
+                // Not `acc[st] += 1`: a store at a run-time index into `acc` would stall the
+                // next copy on store forwarding; these compares keep `acc` in registers.
+                for (k, v) in acc.iter_mut().enumerate() {
+                    *v += u32::from(st == k);
                 }
+                // Compaction without a branch: every candidate is written at slot m, and kept
+                // by moving m on.
+                for k in 0..6 {
+                    self.a1[k][m] = t1.a[k][j];
+                    self.q1[k][m] = t1.q[k][j];
+                }
+                self.elbow1[m] = inv * (Vector2::new(t1.elbow[0][j], t1.elbow[1][j]) - ps.com);
+                self.index1[m] = j as u32;
+                m += usize::from(st == pass);
             }
         }
-        self.cum.push(acc);
+        self.cum[n] = acc;
         // gram_block reads whole chunks: zero padding keeps a run's last chunk in bounds.
         for v in self.a1.iter_mut().chain(self.q1.iter_mut()) {
-            v.extend_from_slice(&[0.0; LANES - 1]);
+            v[m..m + MAX_LANES - 1].fill(0.0);
         }
         let bases = [inv * (input.hand.fingers[0].base - ps.com), inv * (input.hand.fingers[1].base - ps.com)];
         for a in 0..n {
@@ -228,7 +221,7 @@ impl Worker {
     fn pairs(
         &mut self,
         input: &SearchInput<'_>,
-        ps: &PoseSetup,
+        ps: &PoseFrame,
         pose: usize,
         a: usize,
         bases: &[Vector2<f64>; 2],
@@ -237,6 +230,7 @@ impl Worker {
     ) {
         let t0 = &self.tables[0];
         let aa: Sym3 = std::array::from_fn(|k| t0.a[k][a]);
+        let sa = object_plus(ps, &aa);
         let qa: Sym3 = std::array::from_fn(|k| t0.q[k][a]);
         let elbow0 = Vector2::new(t0.elbow[0][a], t0.elbow[1][a]);
         let collisions = !input.settings.paper_literal;
@@ -245,8 +239,7 @@ impl Worker {
         let mut start = clo;
         while start < chi {
             let len = (chi - start).min(BLOCK);
-            let passed =
-                gram_block(&ps.frame, &aa, &qa, &self.a1, &self.q1, start, len, &mut self.pass_buf, &mut self.g_buf);
+            let passed = self.isa.gram_block(ps, &sa, &qa, &self.a1, &self.q1, start, len, &mut self.gram);
             // Most blocks hold no candidate along the precision axis: skip the scan.
             self.counts.direction_fail += (len - passed) as u64;
             if passed == 0 {
@@ -254,7 +247,7 @@ impl Worker {
                 continue;
             }
             for j in 0..len {
-                if !self.pass_buf[j] {
+                if !self.gram.pass[j] {
                     continue;
                 }
                 let cj = start + j;
@@ -267,8 +260,8 @@ impl Worker {
                     }
                 }
                 self.counts.ranked += 1;
-                let g = [self.g_buf[0][j], self.g_buf[1][j], self.g_buf[2][j]];
-                let (_, lmax, _) = direction_and_eigen(&ps.frame, g);
+                let g = [self.gram.g[0][j], self.gram.g[1][j], self.gram.g[2][j]];
+                let (_, lmax, _) = direction_and_eigen(ps, g);
                 let lmin = stable_lambda_min(g, lmax);
                 let threshold = self.top.threshold();
                 // c >= threshold  <=>  lmax >= threshold^2 lmin (no division on the common path); the slack
@@ -281,7 +274,7 @@ impl Worker {
                 } else {
                     let fa = evaluate_finger(input, ps, 0, &input.candidates[a]);
                     let fb = evaluate_finger(input, ps, 1, &input.candidates[b]);
-                    condition_by_svd(&explicit_pbx(&ps.frame, &fa, &fb)).unwrap_or(f64::INFINITY)
+                    condition_by_svd(&explicit_pbx(ps, &fa, &fb)).unwrap_or(f64::INFINITY)
                 };
                 self.top.offer(Ranked { c, pose: pose as u32, a: a as u32, b: b as u32 });
             }
@@ -290,85 +283,105 @@ impl Worker {
     }
 }
 
-/// Width of [`gram_block`]'s fixed chunks: one AVX2 register of `f64`.
-const LANES: usize = 4;
+/// The widest chunk of [`gram_block`] (AVX-512: 8 `f64`); the compacted finger-1 data carry
+/// `MAX_LANES - 1` zeros of padding.
+pub(crate) const MAX_LANES: usize = 8;
 
-/// The Gram matrices and direction tests of finger 0's point (`aa`, `qa`) with the compacted
-/// finger-1 points `start..start + len` (returns how many pass the direction test).
+/// [`gram_block`]'s output, one entry per pair of a block.
+pub(crate) struct GramOut {
+    /// Whether the pair passed the direction test.
+    pub pass: Vec<bool>,
+    /// Its Gram matrix, `[g00, g01, g11]` in `g[0..3][j]`.
+    pub g: [Vec<f64>; 3],
+}
+
+impl GramOut {
+    fn new() -> Self {
+        let n = BLOCK + MAX_LANES;
+        GramOut { pass: vec![false; n], g: [vec![0.0; n], vec![0.0; n], vec![0.0; n]] }
+    }
+}
+
+/// The Gram matrices and direction tests of finger 0's point (`sa = M'_O + A_0`, `qa`) with the
+/// compacted finger-1 points `start..start + len` (`len <= BLOCK`); returns how many pass the
+/// direction test.
 ///
-/// Why fixed chunks of [`LANES`]: the runs of force-closure partners are short (about 30 on the
+/// Why fixed chunks of `L` lanes: the runs of force-closure partners are short (about 30 on the
 /// peg), so a plain loop spent a large share of its time in the compiler's scalar remainder loop.
 /// Here every run is rounded up to whole chunks, each chunk a branch-free lane loop the compiler
 /// vectorises without a remainder; the lanes past `len` read the next compacted entries or the
 /// zero padding that [`Worker::pose`] appends (so they stay in bounds) and are discarded. Every
 /// lane performs [`pair_gram_from`]'s and [`direction_passes`]' operations in their order, so the
-/// results are bit-identical to the scalar kernel's.
+/// results are bit-identical to the scalar kernel's. Always inlined: [`Isa::gram_block`] compiles
+/// it once per instruction set.
 #[allow(clippy::too_many_arguments)]
-#[inline(never)]
-fn gram_block(
+#[inline(always)]
+pub(crate) fn gram_block<const L: usize>(
     frame: &PoseFrame,
-    aa: &Sym3,
+    sa: &Sym3,
     qa: &Sym3,
     a1: &[Vec<f64>; 6],
     q1: &[Vec<f64>; 6],
     start: usize,
     len: usize,
-    pass: &mut [bool],
-    g: &mut [Vec<f64>; 3],
+    out: &mut GramOut,
 ) -> usize {
-    let chunks = len.div_ceil(LANES);
-    let padded = chunks * LANES;
-    fn sub(v: &[f64], start: usize, padded: usize) -> &[f64] {
-        &v[start..start + padded]
+    if frame.cos_two_tol >= 0.0 {
+        gram_chunks::<L, true>(frame, sa, qa, a1, q1, start, len, out)
+    } else {
+        gram_chunks::<L, false>(frame, sa, qa, a1, q1, start, len, out)
     }
-    let (b0, b1, b2, b3, b4, b5) = (
-        sub(&a1[0], start, padded),
-        sub(&a1[1], start, padded),
-        sub(&a1[2], start, padded),
-        sub(&a1[3], start, padded),
-        sub(&a1[4], start, padded),
-        sub(&a1[5], start, padded),
-    );
-    let (r0, r1, r2, r3, r4, r5) = (
-        sub(&q1[0], start, padded),
-        sub(&q1[1], start, padded),
-        sub(&q1[2], start, padded),
-        sub(&q1[3], start, padded),
-        sub(&q1[4], start, padded),
-        sub(&q1[5], start, padded),
-    );
-    let pass = &mut pass[..padded];
-    let [g0, g1, g2] = g;
+}
+
+/// [`gram_block`] with the direction test's branch decided ([`direction_passes_as`]).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gram_chunks<const L: usize, const ACUTE: bool>(
+    frame: &PoseFrame,
+    sa: &Sym3,
+    qa: &Sym3,
+    a1: &[Vec<f64>; 6],
+    q1: &[Vec<f64>; 6],
+    start: usize,
+    len: usize,
+    out: &mut GramOut,
+) -> usize {
+    let chunks = len.div_ceil(L);
+    let padded = chunks * L;
+    let b: [&[f64]; 6] = std::array::from_fn(|k| &a1[k][start..start + padded]);
+    let r: [&[f64]; 6] = std::array::from_fn(|k| &q1[k][start..start + padded]);
+    let pass = &mut out.pass[..padded];
+    let [g0, g1, g2] = &mut out.g;
     let (g0, g1, g2) = (&mut g0[..padded], &mut g1[..padded], &mut g2[..padded]);
-    let sa = object_plus(frame, aa);
+    let mut passed = 0;
     for c in 0..chunks {
-        let o = c * LANES;
-        let lanes = |v: &[f64]| -> [f64; LANES] { v[o..o + LANES].try_into().expect("in bounds") };
-        let (l0, l1, l2, l3, l4, l5) = (lanes(b0), lanes(b1), lanes(b2), lanes(b3), lanes(b4), lanes(b5));
-        let (m0, m1, m2, m3, m4, m5) = (lanes(r0), lanes(r1), lanes(r2), lanes(r3), lanes(r4), lanes(r5));
-        let mut ok = [false; LANES];
-        let mut out = [[0.0; LANES]; 3];
-        for l in 0..LANES {
-            let ab = [l0[l], l1[l], l2[l], l3[l], l4[l], l5[l]];
-            let qb = [m0[l], m1[l], m2[l], m3[l], m4[l], m5[l]];
-            let gm = pair_gram_from(frame, &sa, qa, &ab, &qb);
-            ok[l] = direction_passes(frame, gm);
-            out[0][l] = gm[0];
-            out[1][l] = gm[1];
-            out[2][l] = gm[2];
+        let o = c * L;
+        let lanes = |v: &[f64]| -> [f64; L] { v[o..o + L].try_into().expect("in bounds") };
+        let ab: [[f64; L]; 6] = std::array::from_fn(|k| lanes(b[k]));
+        let qb: [[f64; L]; 6] = std::array::from_fn(|k| lanes(r[k]));
+        let mut ok = [false; L];
+        let mut res = [[0.0; L]; 3];
+        for l in 0..L {
+            let gm = pair_gram_from(sa, qa, &std::array::from_fn(|k| ab[k][l]), &std::array::from_fn(|k| qb[k][l]));
+            // Lanes past `len` (padding or the next run's entries) never pass.
+            ok[l] = direction_passes_as::<ACUTE>(frame, gm) & (o + l < len);
+            res[0][l] = gm[0];
+            res[1][l] = gm[1];
+            res[2][l] = gm[2];
         }
-        pass[o..o + LANES].copy_from_slice(&ok);
-        g0[o..o + LANES].copy_from_slice(&out[0]);
-        g1[o..o + LANES].copy_from_slice(&out[1]);
-        g2[o..o + LANES].copy_from_slice(&out[2]);
+        passed += ok.iter().map(|&p| usize::from(p)).sum::<usize>();
+        pass[o..o + L].copy_from_slice(&ok);
+        g0[o..o + L].copy_from_slice(&res[0]);
+        g1[o..o + L].copy_from_slice(&res[1]);
+        g2[o..o + L].copy_from_slice(&res[2]);
     }
-    pass[len..].fill(false);
-    pass.iter().filter(|&&p| p).count()
+    passed
 }
 
 /// Run the search over every pose; `progress(done, total)` after each pose.
 pub(crate) fn search(
     input: &SearchInput<'_>,
+    isa: Isa,
     progress: Option<&(dyn Fn(u64, u64) + Sync)>,
 ) -> (RawCounts, Vec<Ranked>) {
     let total = input.settings.pose_count();
@@ -377,7 +390,7 @@ pub(crate) fn search(
     let (counts, top) = (0..total)
         .into_par_iter()
         .fold(
-            || Worker::new(k, input.candidates),
+            || Worker::new(k, input.candidates, isa),
             |mut w, pose| {
                 w.pose(input, pose);
                 let d = done.fetch_add(1, AtomicOrdering::Relaxed) + 1;

@@ -92,7 +92,7 @@ fn closed_form_bx_equals_the_object_rows_of_m_sys_inverse() {
         let (x, y, phi) = fx.settings.pose(pose);
         let model = with_contacts(&fx.built.model, ca, cb);
         let data = analysis_data(&model, &object_pose(&PlanPose { x, y, phi }), &fx.built.analysis_options()).unwrap();
-        let pbx = kernel::explicit_pbx(&ps.frame, &fa, &fb);
+        let pbx = kernel::explicit_pbx(&ps, &fa, &fb);
         let general = &data.linear.output_map * &data.linear.input_map;
         let err = (general.clone() - nalgebra::DMatrix::from_column_slice(2, 4, pbx.as_slice())).norm();
         assert!(err <= 1e-9 * general.norm(), "pose {pose} ({a}, {b}): P B_x differs by {err:e}\n{general}\n{pbx}");
@@ -118,11 +118,11 @@ fn kernel_condition_number_and_vectors_equal_the_general_analysis() {
             let (ca, cb) = (&fx.candidates[a], &fx.candidates[b]);
             let fa = evaluate_finger(&input, &ps, 0, ca);
             let fb = evaluate_finger(&input, &ps, 1, cb);
-            let g = pair_gram(&ps.frame, &fa.a, &fa.q_gram, &fb.a, &fb.q_gram);
-            let (passes, lmax, _) = direction_and_eigen(&ps.frame, g);
+            let g = pair_gram(&ps, &fa.a, &fa.q_gram, &fb.a, &fb.q_gram);
+            let (passes, lmax, _) = direction_and_eigen(&ps, g);
             for tol in [1.0f64, 5.0, 30.0, 44.0, 46.0, 60.0, 89.0] {
-                let frame = kernel::PoseFrame { cos_two_tol: (2.0 * tol.to_radians()).cos(), ..ps.frame };
-                let angle = kernel::direction_angle_deg(&frame, g);
+                let frame = ps.with_tolerance(tol);
+                let angle = kernel::direction_angle_deg(g);
                 if (angle - tol).abs() > 1e-9 {
                     assert_eq!(kernel::direction_passes(&frame, g), angle <= tol, "tol {tol}, angle {angle}");
                     assert_eq!(direction_and_eigen(&frame, g).0, angle <= tol);
@@ -138,11 +138,12 @@ fn kernel_condition_number_and_vectors_equal_the_general_analysis() {
             );
             let cg = an.condition_number.unwrap();
             assert!(rel(c, cg) < 1e-9, "{name} pose {pose} ({a}, {b}): c {c} vs {cg}");
-            let angle = kernel::direction_angle_deg(&ps.frame, g);
+            let angle = kernel::direction_angle_deg(g);
             let ag = an.min_vector_to_precision_axis_deg.unwrap();
             assert!((angle - ag).abs() < 1e-6, "{name}: angle {angle} vs {ag}");
             // The min vector itself, as a line: the kernel's from the Gram matrix.
-            let th = 0.5 * (2.0 * g[1]).atan2(g[0] - g[2]) + std::f64::consts::FRAC_PI_2;
+            // (g is in the precision axis' frame: turn the angle back to the hand frame.)
+            let th = 0.5 * (2.0 * g[1]).atan2(g[0] - g[2]) + std::f64::consts::FRAC_PI_2 + ps.axis.y.atan2(ps.axis.x);
             let vmin = Vector3::new(th.cos(), th.sin(), 0.0);
             let vg = Vector3::new(an.min_singular_vector[0], an.min_singular_vector[1], 0.0);
             assert!(line_angle_deg(&vmin, &vg) < 1e-6, "{name}: min vector {vmin:?} vs {vg:?}");
@@ -374,16 +375,7 @@ fn vectorised_finger_table_equals_the_scalar_kernel() {
         for pose in (0..fx.settings.pose_count()).step_by(97) {
             let ps = pose_setup(&input, pose);
             for f in 0..2 {
-                let rot = (ps.rot[(0, 0)], ps.rot[(1, 0)]);
-                kernel::finger_table(
-                    &fx.hand.fingers[f],
-                    &px,
-                    &py,
-                    ps.com,
-                    rot,
-                    fx.settings.min_jacobian_ratio,
-                    &mut table,
-                );
+                kernel::finger_table(&fx.hand.fingers[f], &px, &py, &ps, fx.settings.min_jacobian_ratio, &mut table);
                 for (j, cand) in fx.candidates.iter().enumerate() {
                     let p = evaluate_finger(&input, &ps, f, cand);
                     assert_eq!(table.stage[j], p.stage as u8, "{name} pose {pose} finger {f} candidate {j}");
@@ -396,6 +388,30 @@ fn vectorised_finger_table_equals_the_scalar_kernel() {
                     }
                 }
             }
+        }
+    }
+}
+
+#[test]
+fn avx512_and_baseline_searches_are_bit_identical() {
+    let detected = isa::Isa::detect();
+    if detected == isa::Isa::baseline() {
+        eprintln!("this CPU has no AVX-512 (or DYNSHAPE_ISA=baseline): only the baseline path runs");
+    }
+    for literal in [true, false] {
+        let lit = format!("plan.paper_literal={literal}");
+        let fx = Fixture::new(
+            "peg",
+            &["plan.contact_step=0.002", "plan.phi_step=0.14", "plan.angle_tolerance_deg=30.0", "plan.top_k=40", &lit],
+        );
+        let input = fx.input();
+        let (c_wide, t_wide) = search::search(&input, detected, None);
+        let (c_base, t_base) = search::search(&input, isa::Isa::baseline(), None);
+        assert!(c_base.ranked > 40, "the grid should rank candidates: {c_base:?}");
+        assert_eq!(c_wide, c_base);
+        assert_eq!(t_wide.len(), t_base.len());
+        for (w, b) in t_wide.iter().zip(&t_base) {
+            assert_eq!((w.c.to_bits(), w.pose, w.a, w.b), (b.c.to_bits(), b.pose, b.a, b.b));
         }
     }
 }
