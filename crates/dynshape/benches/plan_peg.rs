@@ -5,6 +5,8 @@
 //! and median wall time of the library call over a few runs, the split between the force-closure
 //! pairs, the parallel search and the re-analysis of the top K, and candidates per second. The
 //! whole process (`dynshape plan peg --quiet`) adds start-up and output on top of this.
+//! `DYNSHAPE_ISA=baseline` times the AVX2 copy of the hot loops instead of the AVX-512 one (see
+//! `planner/isa.rs`).
 
 use std::time::Instant;
 
@@ -34,9 +36,9 @@ fn main() {
         let Some(p) = last else { return };
         let c = &p.counts;
         println!(
-            "peg, paper_literal = {literal}: best {:.4} s, median {:.4} s over {runs} runs \
+            "peg, paper_literal = {literal}, {}: best {:.4} s, median {:.4} s over {runs} runs \
              (pairs {:.4} s, search {:.4} s, re-analysis {:.4} s)",
-            best, median, bt.pairs_s, bt.search_s, bt.report_s
+            bt.instruction_set, best, median, bt.pairs_s, bt.search_s, bt.report_s
         );
         println!(
             "  {} candidates, {} after force closure, {} reachable, {} evaluated by the pair kernel: \

@@ -17,8 +17,8 @@
 
 #![allow(unsafe_code)]
 
-use super::kernel::{self, FingerTable, PlanarFinger, PoseFrame, Sym3};
-use super::search;
+use super::kernel::{self, FingerTable, PlanarFinger, PoseFrame};
+use super::search::{self, GramOut, PairBlock};
 
 /// Which copy of the hot loops runs. Only [`Isa::detect`] and [`Isa::baseline`] make one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -63,8 +63,7 @@ impl Isa {
     pub fn finger_table(
         self,
         f: &PlanarFinger,
-        px: &[f64],
-        py: &[f64],
+        (px, py): (&[f64], &[f64]),
         frame: &PoseFrame,
         min_ratio: f64,
         out: &mut FingerTable,
@@ -73,31 +72,20 @@ impl Isa {
         if self.avx512 {
             // SAFETY: `avx512` is only true when `detect` found every feature `finger_table_avx512`
             // is compiled with.
-            unsafe { finger_table_avx512(f, px, py, frame, min_ratio, out) };
+            unsafe { finger_table_avx512(f, (px, py), frame, min_ratio, out) };
             return;
         }
-        kernel::finger_table(f, px, py, frame, min_ratio, out);
+        kernel::finger_table(f, (px, py), frame, min_ratio, out);
     }
 
     /// [`search::gram_block`] on this instruction set.
-    #[allow(clippy::too_many_arguments)]
-    pub fn gram_block(
-        self,
-        frame: &PoseFrame,
-        sa: &Sym3,
-        qa: &Sym3,
-        a1: &[Vec<f64>; 6],
-        q1: &[Vec<f64>; 6],
-        start: usize,
-        len: usize,
-        out: &mut search::GramOut,
-    ) -> usize {
+    pub fn gram_block(self, frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
         #[cfg(target_arch = "x86_64")]
         if self.avx512 {
             // SAFETY: as in `finger_table`.
-            return unsafe { gram_block_avx512(frame, sa, qa, a1, q1, start, len, out) };
+            return unsafe { gram_block_avx512(frame, block, out) };
         }
-        search::gram_block::<BASELINE_LANES>(frame, sa, qa, a1, q1, start, len, out)
+        search::gram_block::<BASELINE_LANES>(frame, block, out)
     }
 }
 
@@ -105,27 +93,16 @@ impl Isa {
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
 fn finger_table_avx512(
     f: &PlanarFinger,
-    px: &[f64],
-    py: &[f64],
+    (px, py): (&[f64], &[f64]),
     frame: &PoseFrame,
     min_ratio: f64,
     out: &mut FingerTable,
 ) {
-    kernel::finger_table(f, px, py, frame, min_ratio, out);
+    kernel::finger_table(f, (px, py), frame, min_ratio, out);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
-#[allow(clippy::too_many_arguments)]
-fn gram_block_avx512(
-    frame: &PoseFrame,
-    sa: &Sym3,
-    qa: &Sym3,
-    a1: &[Vec<f64>; 6],
-    q1: &[Vec<f64>; 6],
-    start: usize,
-    len: usize,
-    out: &mut search::GramOut,
-) -> usize {
-    search::gram_block::<AVX512_LANES>(frame, sa, qa, a1, q1, start, len, out)
+fn gram_block_avx512(frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
+    search::gram_block::<AVX512_LANES>(frame, block, out)
 }

@@ -553,8 +553,7 @@ impl FingerTable {
 #[inline(always)]
 pub(crate) fn finger_table(
     f: &PlanarFinger,
-    px: &[f64],
-    py: &[f64],
+    (px, py): (&[f64], &[f64]),
     frame: &PoseFrame,
     min_ratio: f64,
     out: &mut FingerTable,

@@ -137,7 +137,7 @@ impl Worker {
         for f in 0..2 {
             let finger = &input.hand.fingers[f];
             let t = &mut self.tables[f];
-            self.isa.finger_table(finger, &self.px, &self.py, ps, input.settings.min_jacobian_ratio, t);
+            self.isa.finger_table(finger, (&self.px, &self.py), ps, input.settings.min_jacobian_ratio, t);
             if input.settings.paper_literal {
                 continue;
             }
@@ -239,7 +239,8 @@ impl Worker {
         let mut start = clo;
         while start < chi {
             let len = (chi - start).min(BLOCK);
-            let passed = self.isa.gram_block(ps, &sa, &qa, &self.a1, &self.q1, start, len, &mut self.gram);
+            let block = PairBlock { sa, qa, a1: &self.a1, q1: &self.q1, start, len };
+            let passed = self.isa.gram_block(ps, &block, &mut self.gram);
             // Most blocks hold no candidate along the precision axis: skip the scan.
             self.counts.direction_fail += (len - passed) as u64;
             if passed == 0 {
@@ -287,6 +288,22 @@ impl Worker {
 /// `MAX_LANES - 1` zeros of padding.
 pub(crate) const MAX_LANES: usize = 8;
 
+/// Finger 0's point and a block of compacted finger-1 points: [`gram_block`]'s input.
+pub(crate) struct PairBlock<'a> {
+    /// `M'_O + A_0` ([`object_plus`]).
+    pub sa: Sym3,
+    /// `Q_0`.
+    pub qa: Sym3,
+    /// Compacted finger-1 `A` and `Q`, entry `k` of [`Sym3`] in `a1[k]` (zero padded).
+    pub a1: &'a [Vec<f64>; 6],
+    /// See `a1`.
+    pub q1: &'a [Vec<f64>; 6],
+    /// First compacted finger-1 point of the block.
+    pub start: usize,
+    /// Points in the block, at most `BLOCK`.
+    pub len: usize,
+}
+
 /// [`gram_block`]'s output, one entry per pair of a block.
 pub(crate) struct GramOut {
     /// Whether the pair passed the direction test.
@@ -302,50 +319,35 @@ impl GramOut {
     }
 }
 
-/// The Gram matrices and direction tests of finger 0's point (`sa = M'_O + A_0`, `qa`) with the
-/// compacted finger-1 points `start..start + len` (`len <= BLOCK`); returns how many pass the
-/// direction test.
+/// The Gram matrices and direction tests of finger 0's point with the block's finger-1 points;
+/// returns how many pass the direction test.
 ///
 /// Why fixed chunks of `L` lanes: the runs of force-closure partners are short (about 30 on the
 /// peg), so a plain loop spent a large share of its time in the compiler's scalar remainder loop.
 /// Here every run is rounded up to whole chunks, each chunk a branch-free lane loop the compiler
 /// vectorises without a remainder; the lanes past `len` read the next compacted entries or the
 /// zero padding that [`Worker::pose`] appends (so they stay in bounds) and are discarded. Every
-/// lane performs [`pair_gram_from`]'s and [`direction_passes`]' operations in their order, so the
-/// results are bit-identical to the scalar kernel's. Always inlined: [`Isa::gram_block`] compiles
-/// it once per instruction set.
-#[allow(clippy::too_many_arguments)]
+/// lane performs [`pair_gram_from`]'s and [`direction_passes_as`]' operations in their order, so
+/// the results are bit-identical to the scalar kernel's. Always inlined: [`Isa::gram_block`]
+/// compiles it once per instruction set.
 #[inline(always)]
-pub(crate) fn gram_block<const L: usize>(
-    frame: &PoseFrame,
-    sa: &Sym3,
-    qa: &Sym3,
-    a1: &[Vec<f64>; 6],
-    q1: &[Vec<f64>; 6],
-    start: usize,
-    len: usize,
-    out: &mut GramOut,
-) -> usize {
+pub(crate) fn gram_block<const L: usize>(frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
     if frame.cos_two_tol >= 0.0 {
-        gram_chunks::<L, true>(frame, sa, qa, a1, q1, start, len, out)
+        gram_chunks::<L, true>(frame, block, out)
     } else {
-        gram_chunks::<L, false>(frame, sa, qa, a1, q1, start, len, out)
+        gram_chunks::<L, false>(frame, block, out)
     }
 }
 
 /// [`gram_block`] with the direction test's branch decided ([`direction_passes_as`]).
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn gram_chunks<const L: usize, const ACUTE: bool>(
     frame: &PoseFrame,
-    sa: &Sym3,
-    qa: &Sym3,
-    a1: &[Vec<f64>; 6],
-    q1: &[Vec<f64>; 6],
-    start: usize,
-    len: usize,
+    block: &PairBlock<'_>,
     out: &mut GramOut,
 ) -> usize {
+    let PairBlock { sa, qa, a1, q1, start, len } = block;
+    let (start, len) = (*start, *len);
     let chunks = len.div_ceil(L);
     let padded = chunks * L;
     let b: [&[f64]; 6] = std::array::from_fn(|k| &a1[k][start..start + padded]);
