@@ -8,8 +8,8 @@
 use std::path::Path;
 
 use dynshape::figures::{
-    ContactMark, GraspScene, MapData, MapNode, ScatterData, SingularDirections, TaskFrame2, grasp_figure, map_figure,
-    scatter_figure,
+    ContactMark, GraspScene, MapData, MapNode, ScatterData, SingularDirections, TaskFrame2, TaskFrameAxes,
+    grasp_figure, map_figure, scatter_figure,
 };
 
 /// Elbow position of a planar 2-link finger from `base` reaching `tip`, elbow on the `outward` side.
@@ -79,6 +79,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         predicted_covariance: Some(cov),
         show_sample_ellipse: true,
         sigma_level: 2.0,
+        task_frame: Some(TaskFrameAxes { x_axis: [1.0, 0.0], y_axis: [0.0, 1.0], precision_axis: Some(0) }),
     };
     let p = scatter_figure(&scatter, dir, "scatter")?;
     println!("{}\n{}", p.svg.display(), p.png.display());

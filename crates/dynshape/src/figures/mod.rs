@@ -1,5 +1,5 @@
 //! Publication figures: the paper's grasp scenes (Fig. 3(a), 4(a), 7(a)), task-point scatters
-//! (Fig. 3(b), 4(b), 7(b)) and singular-vector maps (Fig. 5).
+//! (Fig. 3(b), 4(b), 7(b)-10(b), with the task frame's axes) and singular-vector maps (Fig. 5).
 //!
 //! Every figure is written twice, as `<dir>/<stem>.svg` and `<dir>/<stem>.png`, both
 //! [`FIGURE_SIZE_PX`] in size. The figure functions take plain data structs defined here, so they
@@ -26,7 +26,7 @@ use plotters::prelude::*;
 
 pub use grasp::{ContactMark, GraspScene, SingularDirections, TaskFrame2, grasp_figure};
 pub use map::{MapData, MapNode, map_figure};
-pub use scatter::{ScatterData, scatter_figure};
+pub use scatter::{ScatterData, TaskFrameAxes, scatter_figure};
 
 /// Size of every figure, pixels (width, height). The SVG uses the same user units.
 pub const FIGURE_SIZE_PX: (u32, u32) = (1200, 900);

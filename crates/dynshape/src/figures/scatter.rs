@@ -1,9 +1,10 @@
-//! The task-point scatter (the paper's Fig. 3(b), 4(b), 7(b)).
+//! The task-point scatter (the paper's Fig. 3(b), 4(b), 7(b)-10(b)).
 
 use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::grasp::SingularDirections;
 use super::util::{self, Bounds, Mark};
@@ -11,6 +12,31 @@ use super::{Figure, FigureError, FigurePaths, write_figure};
 
 /// Metres to millimetres.
 const MM: f64 = 1000.0;
+/// Length of a task-frame arrow of unit projection, as a fraction of the plot's smaller half-side.
+const FRAME_FRACTION: f64 = 0.45;
+/// Task-frame axes whose projection on the plot plane is shorter than this (nearly normal to it)
+/// are not drawn.
+const MIN_PROJECTION: f64 = 0.05;
+
+/// The task frame's axes at the nominal task point, drawn as arrows from it (the arrows of the
+/// paper's Fig. 7(b)-10(b), "the task frame of the initial grasp configuration").
+///
+/// The directions are those of the frame at the analysed (undisturbed) object pose: the columns of
+/// the object rotation times the task rotation, in the hand frame. Only their hand-frame x-y
+/// components are kept, the plane the scatter shows: unit vectors in a planar scene, shorter in a
+/// spatial one where an axis tilts out of that plane (drawn foreshortened).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskFrameAxes {
+    /// The task frame's x axis, hand frame x-y components, dimensionless (length at most 1; a
+    /// longer vector is drawn as a unit one).
+    pub x_axis: [f64; 2],
+    /// The task frame's y axis, hand frame x-y components, dimensionless (as `x_axis`).
+    pub y_axis: [f64; 2],
+    /// The task-frame axis that needs positional precision: 0 = x, 1 = y, 2 = z (the numbering of
+    /// `system::TaskFrame::precision_axis`). Its arrow is drawn heavier (x or y) and the panel
+    /// names it. `None`: not stated.
+    pub precision_axis: Option<usize>,
+}
 
 /// Task-point positions after disturbances, with the linear model's prediction.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,6 +60,10 @@ pub struct ScatterData {
     pub show_sample_ellipse: bool,
     /// Ellipse size in standard deviations, e.g. 2.0.
     pub sigma_level: f64,
+    /// The task frame at the nominal point, drawn as two labelled arrows (`x_T`, `y_T`) from the
+    /// plot's origin, 0.45 of the plot's smaller half-side long for a unit axis, so they show at
+    /// any scatter size (their length is not a displacement).
+    pub task_frame: Option<TaskFrameAxes>,
 }
 
 impl Default for ScatterData {
@@ -47,6 +77,7 @@ impl Default for ScatterData {
             predicted_covariance: None,
             show_sample_ellipse: false,
             sigma_level: 2.0,
+            task_frame: None,
         }
     }
 }
@@ -100,7 +131,8 @@ impl Figure for ScatterData {
             b.add([-x, -y]);
         }
         let (x, y) = b.ranges(0.08, 1e-6, [-0.1..0.1, -0.1..0.1]);
-        let (x, y) = util::equalize(x, y, util::plot_px(&area)?);
+        let px = util::plot_px(&area)?;
+        let (x, y) = util::equalize(x, y, px);
         let mut chart = util::build_chart(&area, x.clone(), y.clone())?;
         util::draw_mesh(&mut chart, "Δx [mm]", "Δy [mm]")?;
 
@@ -142,6 +174,27 @@ impl Figure for ScatterData {
         }
         chart.draw_series(points.iter().map(|p| Cross::new(*p, 7, util::INK.stroke_width(2))))?;
         legend.push((Mark::Cross { color: util::INK }, "task point samples"));
+        if let Some(tf) = &self.task_frame {
+            // Over the samples, from the nominal point (the origin of the displacement plot).
+            let per_px = (x.end - x.start) / px.0;
+            let len = FRAME_FRACTION * (0.5 * (x.end - x.start)).min(0.5 * (y.end - y.start));
+            let mut drawn = false;
+            for (k, (axis, name)) in [(tf.x_axis, "x_T"), (tf.y_axis, "y_T")].into_iter().enumerate() {
+                let n = axis[0].hypot(axis[1]);
+                let Some(d) = util::unit(axis).filter(|_| n >= MIN_PROJECTION) else { continue };
+                let l = len * n.min(1.0);
+                let width = if tf.precision_axis == Some(k) { 5 } else { 3 };
+                util::draw_arrow(&mut chart, zero, d, l, per_px, util::TASK_FRAME, width, false)?;
+                let at = [(l + 28.0 * per_px) * d[0], (l + 28.0 * per_px) * d[1]];
+                let style =
+                    util::font(util::LEGEND_FONT).color(&util::TASK_FRAME).pos(Pos::new(HPos::Center, VPos::Center));
+                chart.draw_series(std::iter::once(Text::new(name, (at[0], at[1]), style)))?;
+                drawn = true;
+            }
+            if drawn {
+                legend.push((Mark::Line { color: util::TASK_FRAME, width: 3, dashed: false }, "task frame x_T, y_T"));
+            }
+        }
         if nominal_ok {
             chart.draw_series(std::iter::once(Circle::new((0.0, 0.0), 7, util::AXIS_X.filled())))?;
             legend.push((Mark::Dot { color: util::AXIS_X }, "nominal task point"));
@@ -166,6 +219,15 @@ impl Figure for ScatterData {
                 notes.push("sample std along".to_string());
                 notes.push(format!("  max sv: {a:.3} mm"));
                 notes.push(format!("  min sv: {b:.3} mm"));
+            }
+        }
+        if let Some(tf) = &self.task_frame {
+            let fmt = |a: [f64; 2]| format!("({:.3}, {:.3})", a[0], a[1]);
+            notes.push("task frame (hand x-y):".to_string());
+            notes.push(format!("  x_T = {}", fmt(tf.x_axis)));
+            notes.push(format!("  y_T = {}", fmt(tf.y_axis)));
+            if let Some(name) = tf.precision_axis.and_then(|k| ["x_T", "y_T", "z_T"].get(k)) {
+                notes.push(format!("  precision along {name}"));
             }
         }
         util::draw_notes(&panel, y + 16, &notes)?;

@@ -103,6 +103,7 @@ fn scatter() -> ScatterData {
         predicted_covariance: Some(cov),
         show_sample_ellipse: true,
         sigma_level: 2.0,
+        task_frame: None,
     }
 }
 
@@ -156,6 +157,57 @@ fn scatter_figure_writes_svg_and_png() {
     let img = check_png(&paths.png);
     assert!(count(&img, util::SV_MAX) > 200, "max singular vector line drawn");
     assert!(count(&img, util::ELLIPSE_PRED) > 200, "predicted ellipse drawn");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The SVG colour attribute plotters writes for `c`.
+fn svg_color(c: RGBColor) -> String {
+    format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)
+}
+
+#[test]
+fn scatter_draws_the_task_frame_only_when_given() {
+    let dir = temp_dir("scatter-frame");
+    let bare = scatter_figure(&scatter(), &dir, "bare").expect("figure written");
+    let svg = std::fs::read_to_string(&bare.svg).expect("svg readable");
+    for absent in ["x_T", "y_T", "task frame", &svg_color(util::TASK_FRAME)] {
+        assert!(!svg.contains(absent), "no task frame given, yet the SVG has {absent:?}");
+    }
+    let bare_png = check_png(&bare.png);
+    assert_eq!(count(&bare_png, util::TASK_FRAME), 0, "no task-frame pixels without a frame");
+
+    // The frame turned by 30 degrees, precision along its x axis.
+    let (s, c) = 30f64.to_radians().sin_cos();
+    let data = ScatterData {
+        task_frame: Some(TaskFrameAxes { x_axis: [c, s], y_axis: [-s, c], precision_axis: Some(0) }),
+        ..scatter()
+    };
+    let framed = scatter_figure(&data, &dir, "framed").expect("figure written");
+    check_svg(
+        &framed.svg,
+        &[
+            // The arrow labels are text elements of their own (plotters writes the text on a line
+            // of its own; the panel's lines hold more than the name).
+            "\nx_T\n",
+            "\ny_T\n",
+            "task frame x_T, y_T",
+            "x_T = (0.866, 0.500)",
+            "precision along x_T",
+            &svg_color(util::TASK_FRAME),
+        ],
+    );
+    let img = check_png(&framed.png);
+    assert!(count(&img, util::TASK_FRAME) > 300, "task-frame arrows drawn");
+
+    // An axis normal to the plot (a spatial frame seen edge-on) is left out; the other stays.
+    let edge_on = ScatterData {
+        task_frame: Some(TaskFrameAxes { x_axis: [1.0, 0.0], y_axis: [0.0, 0.01], precision_axis: None }),
+        ..scatter()
+    };
+    let p = scatter_figure(&edge_on, &dir, "edge-on").expect("figure written");
+    let svg = std::fs::read_to_string(&p.svg).expect("svg readable");
+    assert!(svg.contains("\nx_T\n") && !svg.contains("\ny_T\n"), "only the in-plane axis is labelled");
+    assert!(!svg.contains("precision along"), "no precision axis stated");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -218,6 +270,7 @@ fn non_finite_and_empty_inputs_are_drawn_without_panicking() {
     s.samples.push([f64::INFINITY, f64::NEG_INFINITY]);
     s.predicted_covariance = Some([[f64::NAN, 0.0], [0.0, 1.0]]);
     s.sigma_level = -1.0;
+    s.task_frame = Some(TaskFrameAxes { x_axis: [f64::NAN, 1.0], y_axis: [0.0, 0.0], precision_axis: Some(7) });
     let p = scatter_figure(&s, &dir, "scatter").expect("non-finite scatter drawn");
     check_svg(&p.svg, &["50 samples"]);
     s.nominal = [f64::NAN, 0.0];
@@ -256,6 +309,7 @@ fn extreme_finite_inputs_are_drawn_without_panicking() {
     s.samples.push([1e300, -1e300]);
     s.predicted_covariance = Some([[1e308, 0.0], [0.0, 1e308]]);
     s.sigma_level = 1e300;
+    s.task_frame = Some(TaskFrameAxes { x_axis: [1e308, 1e308], y_axis: [-1e300, 1e-300], precision_axis: Some(1) });
     scatter_figure(&s, &dir, "scatter").expect("extreme scatter drawn");
     let mut m = map();
     m.x_values[0] = -1e308;

@@ -40,6 +40,8 @@ pub(super) const AXIS_X: RGBColor = RGBColor(200, 30, 30);
 pub(super) const AXIS_Y: RGBColor = RGBColor(0, 140, 70);
 pub(super) const ELLIPSE_PRED: RGBColor = RGBColor(0, 150, 115);
 pub(super) const ELLIPSE_SAMPLE: RGBColor = RGBColor(230, 159, 0);
+/// The task-frame arrows of the scatter: a brown, apart from the singular-vector and ellipse hues.
+pub(super) const TASK_FRAME: RGBColor = RGBColor(140, 80, 20);
 
 /// The chart type every figure uses.
 pub(super) type Chart2<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
