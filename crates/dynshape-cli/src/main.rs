@@ -300,7 +300,7 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         ov.extend(best.analyze_overrides.iter().cloned());
         let name = &built.resolved.name;
         let titles = (
-            format!("{name}: best grasp, c = {:.3}", best.condition_number),
+            format!("{name}: best grasp"),
             format!("{name}: task point after the disturbance"),
         );
         let pair = dynshape::reproduce::grasp_and_scatter(
