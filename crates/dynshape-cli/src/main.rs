@@ -299,10 +299,7 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         let mut ov = overrides.clone();
         ov.extend(best.analyze_overrides.iter().cloned());
         let name = &built.resolved.name;
-        let titles = (
-            format!("{name}: best grasp"),
-            format!("{name}: task point after the disturbance"),
-        );
+        let titles = (format!("{name}: best grasp"), format!("{name}: task point after the disturbance"));
         let pair = dynshape::reproduce::grasp_and_scatter(
             &loaded.origin,
             &loaded.text,

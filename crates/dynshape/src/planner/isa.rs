@@ -63,7 +63,8 @@ impl Isa {
     pub fn finger_table(
         self,
         f: &PlanarFinger,
-        (px, py): (&[f64], &[f64]),
+        px: &[f64],
+        py: &[f64],
         frame: &PoseFrame,
         min_ratio: f64,
         out: &mut FingerTable,
@@ -72,10 +73,10 @@ impl Isa {
         if self.avx512 {
             // SAFETY: `avx512` is only true when `detect` found every feature `finger_table_avx512`
             // is compiled with.
-            unsafe { finger_table_avx512(f, (px, py), frame, min_ratio, out) };
+            unsafe { finger_table_avx512(f, px, py, frame, min_ratio, out) };
             return;
         }
-        kernel::finger_table(f, (px, py), frame, min_ratio, out);
+        kernel::finger_table(f, px, py, frame, min_ratio, out);
     }
 
     /// [`search::gram_block`] on this instruction set.
@@ -93,12 +94,13 @@ impl Isa {
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
 fn finger_table_avx512(
     f: &PlanarFinger,
-    (px, py): (&[f64], &[f64]),
+    px: &[f64],
+    py: &[f64],
     frame: &PoseFrame,
     min_ratio: f64,
     out: &mut FingerTable,
 ) {
-    kernel::finger_table(f, (px, py), frame, min_ratio, out);
+    kernel::finger_table(f, px, py, frame, min_ratio, out);
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -369,7 +369,8 @@ pub fn direction_passes_as<const ACUTE: bool>(frame: &PoseFrame, g: [f64; 3]) ->
     let (wu, wv) = frame.direction_weights;
     let lhs = u * u * wu;
     let rhs = b * b * wv;
-    if ACUTE { u >= 0.0 && lhs >= rhs } else { u >= 0.0 || lhs <= rhs }
+    // `&` and `|`, not `&&` and `||`: no branch, so the lane loops stay vectorised.
+    if ACUTE { (u >= 0.0) & (lhs >= rhs) } else { (u >= 0.0) | (lhs <= rhs) }
 }
 
 /// `M'_O + A_0`, finger 0's part of `S'` with the object's (constant over finger 1's contacts).
@@ -549,11 +550,13 @@ impl FingerTable {
 /// written into `out`: the same operations in the same order (so bit-identical results), as a
 /// branch-free loop the compiler vectorises. A finger with joint limits narrower than `[-pi, pi]`
 /// takes the scalar path. Always inlined: [`super::isa::Isa::finger_table`] compiles it once per
-/// instruction set.
+/// instruction set. (Keep `px` and `py` separate slice arguments: passed as a tuple they lose the
+/// compiler's no-alias guarantee and the loop is no longer vectorised, 3x slower.)
 #[inline(always)]
 pub(crate) fn finger_table(
     f: &PlanarFinger,
-    (px, py): (&[f64], &[f64]),
+    px: &[f64],
+    py: &[f64],
     frame: &PoseFrame,
     min_ratio: f64,
     out: &mut FingerTable,

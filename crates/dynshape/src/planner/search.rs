@@ -137,7 +137,7 @@ impl Worker {
         for f in 0..2 {
             let finger = &input.hand.fingers[f];
             let t = &mut self.tables[f];
-            self.isa.finger_table(finger, (&self.px, &self.py), ps, input.settings.min_jacobian_ratio, t);
+            self.isa.finger_table(finger, &self.px, &self.py, ps, input.settings.min_jacobian_ratio, t);
             if input.settings.paper_literal {
                 continue;
             }
@@ -289,6 +289,7 @@ impl Worker {
 pub(crate) const MAX_LANES: usize = 8;
 
 /// Finger 0's point and a block of compacted finger-1 points: [`gram_block`]'s input.
+#[derive(Clone, Copy)]
 pub(crate) struct PairBlock<'a> {
     /// `M'_O + A_0` ([`object_plus`]).
     pub sa: Sym3,
@@ -346,8 +347,8 @@ fn gram_chunks<const L: usize, const ACUTE: bool>(
     block: &PairBlock<'_>,
     out: &mut GramOut,
 ) -> usize {
-    let PairBlock { sa, qa, a1, q1, start, len } = block;
-    let (start, len) = (*start, *len);
+    // By value: read through `block`, they would be reloaded after every store to `out`.
+    let PairBlock { sa, qa, a1, q1, start, len } = *block;
     let chunks = len.div_ceil(L);
     let padded = chunks * L;
     let b: [&[f64]; 6] = std::array::from_fn(|k| &a1[k][start..start + padded]);
@@ -355,7 +356,6 @@ fn gram_chunks<const L: usize, const ACUTE: bool>(
     let pass = &mut out.pass[..padded];
     let [g0, g1, g2] = &mut out.g;
     let (g0, g1, g2) = (&mut g0[..padded], &mut g1[..padded], &mut g2[..padded]);
-    let mut passed = 0;
     for c in 0..chunks {
         let o = c * L;
         let lanes = |v: &[f64]| -> [f64; L] { v[o..o + L].try_into().expect("in bounds") };
@@ -364,20 +364,21 @@ fn gram_chunks<const L: usize, const ACUTE: bool>(
         let mut ok = [false; L];
         let mut res = [[0.0; L]; 3];
         for l in 0..L {
-            let gm = pair_gram_from(sa, qa, &std::array::from_fn(|k| ab[k][l]), &std::array::from_fn(|k| qb[k][l]));
-            // Lanes past `len` (padding or the next run's entries) never pass.
-            ok[l] = direction_passes_as::<ACUTE>(frame, gm) & (o + l < len);
+            let gm = pair_gram_from(&sa, &qa, &std::array::from_fn(|k| ab[k][l]), &std::array::from_fn(|k| qb[k][l]));
+            ok[l] = direction_passes_as::<ACUTE>(frame, gm);
             res[0][l] = gm[0];
             res[1][l] = gm[1];
             res[2][l] = gm[2];
         }
-        passed += ok.iter().map(|&p| usize::from(p)).sum::<usize>();
         pass[o..o + L].copy_from_slice(&ok);
         g0[o..o + L].copy_from_slice(&res[0]);
         g1[o..o + L].copy_from_slice(&res[1]);
         g2[o..o + L].copy_from_slice(&res[2]);
     }
-    passed
+    // Lanes past `len` (padding or the next run's entries) never pass. (Counted here, not per
+    // chunk: a per-lane mask in the lane loop costs the 4-lane AVX2 copy half its speed.)
+    pass[len..].fill(false);
+    pass.iter().filter(|&&p| p).count()
 }
 
 /// Run the search over every pose; `progress(done, total)` after each pose.

@@ -375,7 +375,7 @@ fn vectorised_finger_table_equals_the_scalar_kernel() {
         for pose in (0..fx.settings.pose_count()).step_by(97) {
             let ps = pose_setup(&input, pose);
             for f in 0..2 {
-                kernel::finger_table(&fx.hand.fingers[f], (&px, &py), &ps, fx.settings.min_jacobian_ratio, &mut table);
+                kernel::finger_table(&fx.hand.fingers[f], &px, &py, &ps, fx.settings.min_jacobian_ratio, &mut table);
                 for (j, cand) in fx.candidates.iter().enumerate() {
                     let p = evaluate_finger(&input, &ps, f, cand);
                     assert_eq!(table.stage[j], p.stage as u8, "{name} pose {pose} finger {f} candidate {j}");
