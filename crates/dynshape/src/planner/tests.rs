@@ -151,6 +151,19 @@ fn kernel_condition_number_and_vectors_equal_the_general_analysis() {
     }
 }
 
+/// Each finger's base, elbow and tip in the object frame, by the general forward kinematics at
+/// the joint angles `q`.
+fn finger_chains(m: &SystemModel, op: &ObjectPose, q: &[Vec<f64>]) -> [[Vector2<f64>; 3]; 2] {
+    let to_obj = |p: &Vector3<f64>| {
+        let l = op.rotation.transpose() * (p - op.position);
+        Vector2::new(l.x, l.y)
+    };
+    std::array::from_fn(|i| {
+        let k = forward_kinematics(&m.hand.fingers[i], &q[i]);
+        [to_obj(&k.joint_origins[0]), to_obj(&k.joint_origins[1]), to_obj(&k.tip)]
+    })
+}
+
 /// Every candidate of the grid through the general path: force closure, `analysis_data`, the
 /// conditioning of each finger, the collision rules on the general joint angles, the criterion.
 /// Returns the number ranked and the ranked list, best first, with the planner's tie order.
@@ -177,16 +190,7 @@ fn brute_force(fx: &Fixture) -> (u64, Vec<top_k::Ranked>) {
                 if (0..2).any(|i| jacobian_conditioning(&m.hand.fingers[i], &q[i]) < s.min_jacobian_ratio) {
                     continue;
                 }
-                // Fingers in the object frame.
-                let to_obj = |p: &Vector3<f64>| {
-                    let l = op.rotation.transpose() * (p - op.position);
-                    Vector2::new(l.x, l.y)
-                };
-                let chain = |i: usize| {
-                    let k = forward_kinematics(&m.hand.fingers[i], &q[i]);
-                    [to_obj(&k.joint_origins[0]), to_obj(&k.joint_origins[1]), to_obj(&k.tip)]
-                };
-                let (f0, f1) = (chain(0), chain(1));
+                let [f0, f1] = finger_chains(&m, &op, q);
                 if !s.paper_literal {
                     let cs = [&fx.candidates[a], &fx.candidates[b]];
                     let hit = [&f0, &f1]
@@ -303,7 +307,9 @@ fn every_top_grasp_passes_dynshape_analyze() {
         let (loaded, built) = load(name, &fast);
         let settings = settings_for(&loaded.scenario, &built.model).unwrap();
         let p = plan(&built.model, &settings, &built.analysis_options(), None).unwrap();
-        assert!(!p.top.is_empty());
+        assert!(!p.top.is_empty() && !settings.paper_literal);
+        let crate::object::Shape::Polygon(polygon) = &built.model.object.shape else { panic!("planar") };
+        let outline = ObjectOutline::new(polygon);
         for g in &p.top {
             // Through the scenario file, as `dynshape analyze <scenario> --set ...` does.
             let mut o: Vec<&str> = fast.to_vec();
@@ -318,6 +324,16 @@ fn every_top_grasp_passes_dynshape_analyze() {
             let ratio =
                 |i: usize| jacobian_conditioning(&b.model.hand.fingers[i], &an.joint_angles.as_ref().unwrap()[i]);
             assert!(ratio(0) >= settings.min_jacobian_ratio && ratio(1) >= settings.min_jacobian_ratio);
+            // The collision rules, on the general kinematics' joints.
+            let chains = finger_chains(&b.model, &b.pose, an.joint_angles.as_ref().unwrap());
+            for (f, c) in chains.iter().zip(&g.contacts) {
+                let normal = polygon.outward_normal(c.face).unwrap();
+                let point = Vector2::new(c.point_object[0], c.point_object[1]);
+                assert!((f[2] - point).norm() < 1e-9, "{name} rank {}: tip off its contact", g.rank);
+                let hit = outline.finger_collides(f[0], f[1], point, c.face, normal, settings.link_radius);
+                assert!(!hit, "{name} rank {}: a finger passes through the object", g.rank);
+            }
+            assert!(!fingers_collide(&chains[0], &chains[1], settings.link_radius), "{name} rank {}", g.rank);
         }
     }
 }
