@@ -181,7 +181,7 @@ impl FingerPoint {
 
 /// Evaluate finger `f` on the contact point `c` (hand frame, m) of an object at `frame`: inverse
 /// kinematics on the elbow branch, joint limits, and `sigma_min / sigma_max` of the tip Jacobian
-/// against `min_ratio`; then `K'`, `A` and `Q` ([`finger_matrices`]).
+/// against `min_ratio`; then `K'`, `A` and `Q` (`finger_matrices`).
 #[inline]
 pub fn finger_point(f: &PlanarFinger, c: Vector2<f64>, frame: &PoseFrame, min_ratio: f64) -> FingerPoint {
     let d = c - f.base;

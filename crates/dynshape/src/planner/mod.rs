@@ -30,6 +30,14 @@
 //! Memory is bounded: per thread, the per-pose finger tables and the top K; the search runs on
 //! every core (rayon) and reports progress through a callback.
 //!
+//! **Speed** (`cargo bench -p dynshape --bench plan_peg`): the pair kernel works in task
+//! coordinates (see [`kernel`]), so a pair costs about 60 floating-point operations; the two hot
+//! loops are compiled twice, for the build's AVX2 baseline and for AVX-512, and the copy is chosen
+//! at run time (`isa.rs`; the plan's `timings.instruction_set` says which ran, and both give the
+//! same bits). On the 2-core machine of this project the full Section V peg grid (41.2 million
+//! candidates reach the pair kernel) takes about 0.08 s as a whole `dynshape plan --paper-literal`
+//! process and 0.07 s with the collision checks; the issue notes give the split.
+//!
 //! **For drawings and simulations** of a planned grasp (Figs. 7-10): [`with_contacts`] and
 //! [`object_pose`] turn a [`PlannedGrasp`] into the [`SystemModel`] and [`ObjectPose`] that the
 //! analysis (and the simulation) take; [`PlannedGrasp::analyze_overrides`] does the same through
