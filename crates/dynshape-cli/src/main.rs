@@ -297,7 +297,7 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
     let mut figures = Vec::new();
     if let (Some(dir), Some(best)) = (out, result.best()) {
         let mut ov = overrides.clone();
-        ov.extend(best.analyze_overrides.iter().cloned());
+        ov.extend(best.grasp.analyze_overrides.iter().cloned());
         let name = &built.resolved.name;
         let titles = (format!("{name}: best grasp"), format!("{name}: task point after the disturbance"));
         let pair = dynshape::reproduce::grasp_and_scatter(
@@ -380,24 +380,24 @@ fn print_plan(origin: &str, p: &planner::Plan, elapsed: f64) {
                 println!(
                     "  {:>4} {:>8.4} {:>10.3} {:>6.1} {:>6.1} {:>8.3}  ({}, {:>5.1})             ({}, {:>5.1}){}",
                     g.rank,
-                    g.condition_number,
-                    g.angle_deg,
-                    g.object_pose.x * 1e3,
-                    g.object_pose.y * 1e3,
-                    g.object_pose.phi,
-                    g.contacts[0].face,
-                    g.contacts[0].s * 1e3,
-                    g.contacts[1].face,
-                    g.contacts[1].s * 1e3,
-                    if g.analysis.feasible { "" } else { "  [analysis: infeasible]" }
+                    g.grasp.condition_number,
+                    g.grasp.angle_deg,
+                    g.grasp.object_pose.x * 1e3,
+                    g.grasp.object_pose.y * 1e3,
+                    g.grasp.object_pose.phi,
+                    g.grasp.contacts[0].face,
+                    g.grasp.contacts[0].s * 1e3,
+                    g.grasp.contacts[1].face,
+                    g.grasp.contacts[1].s * 1e3,
+                    if g.grasp.analysis.feasible { "" } else { "  [analysis: infeasible]" }
                 );
             }
             if let Some(b) = p.best() {
                 println!(
                     "  best grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
-                    b.analyze_overrides.join("' --set '")
+                    b.grasp.analyze_overrides.join("' --set '")
                 );
-                print_summary("the best grasp", &b.analysis, elapsed);
+                print_summary("the best grasp", &b.grasp.analysis, elapsed);
             }
             if let Some(r) = &p.refined {
                 print_refined(r);
@@ -421,16 +421,16 @@ fn print_refined(r: &planner::refine::Refinement) {
             "  {:>5} {:>8.4} {:>10.4} {:>7.3} {:>10.3} {:>6.2} {:>6.2} {:>8.4}  ({}, {:>6.2})            ({}, {:>6.2}) {:>6}{}{}",
             g.start_rank,
             g.grid_condition_number,
-            g.condition_number,
+            g.grasp.condition_number,
             100.0 * g.improvement,
-            g.angle_deg,
-            g.object_pose.x * 1e3,
-            g.object_pose.y * 1e3,
-            g.object_pose.phi,
-            g.contacts[0].face,
-            g.contacts[0].s * 1e3,
-            g.contacts[1].face,
-            g.contacts[1].s * 1e3,
+            g.grasp.angle_deg,
+            g.grasp.object_pose.x * 1e3,
+            g.grasp.object_pose.y * 1e3,
+            g.grasp.object_pose.phi,
+            g.grasp.contacts[0].face,
+            g.grasp.contacts[0].s * 1e3,
+            g.grasp.contacts[1].face,
+            g.grasp.contacts[1].s * 1e3,
             g.evaluations,
             if g.converged { "" } else { "  [budget spent]" },
             if g.verified { "" } else { "  [analysis disagrees]" }
@@ -439,7 +439,7 @@ fn print_refined(r: &planner::refine::Refinement) {
     if let Some(b) = r.best_grasp() {
         println!(
             "  best refined grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
-            b.analyze_overrides.join("' --set '")
+            b.grasp.analyze_overrides.join("' --set '")
         );
     }
 }

@@ -50,7 +50,7 @@ fn main() {
             c.reachable as f64 / bt.search_s
         );
         if let Some(b) = p.best() {
-            println!("  best c = {:.4}, angle {:.3} deg", b.condition_number, b.angle_deg);
+            println!("  best c = {:.4}, angle {:.3} deg", b.grasp.condition_number, b.grasp.angle_deg);
         }
     }
 }

@@ -294,8 +294,8 @@ fn plan_example(
         monte_carlo: None,
         figures: Vec::new(),
     };
-    let Some(best) = plan.best() else { return Ok(result) };
-    result.mirror_twin_in_top = plan.top.iter().any(|g| {
+    let Some(best) = plan.best().map(|g| &g.grasp) else { return Ok(result) };
+    result.mirror_twin_in_top = plan.top.iter().map(|g| &g.grasp).any(|g| {
         (g.object_pose.x + best.object_pose.x).abs() < 1e-9
             && (g.object_pose.phi + best.object_pose.phi).abs() < 1e-9
             && (g.object_pose.y - best.object_pose.y).abs() < 1e-9
@@ -419,7 +419,7 @@ fn compare(
         note: "+-1.5 cm in 0.15 cm steps is 21 nodes per axis; we draw all 21".into(),
     });
     for p in planning {
-        let Some(b) = &p.best else {
+        let Some(b) = p.best.as_ref().map(|g| &g.grasp) else {
             rows.push(Comparison {
                 figure: p.figure.clone(),
                 quantity: "best grasp".into(),

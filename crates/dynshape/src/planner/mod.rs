@@ -39,9 +39,9 @@
 //! process and 0.07 s with the collision checks; the issue notes give the split.
 //!
 //! **For drawings and simulations** of a planned grasp (Figs. 7-10): [`with_contacts`] and
-//! [`object_pose`] turn a [`PlannedGrasp`] into the [`SystemModel`] and [`ObjectPose`] that the
-//! analysis (and the simulation) take; [`PlannedGrasp::analyze_overrides`] does the same through
-//! the scenario file.
+//! [`object_pose`] turn a planned grasp ([`GraspSolution`], in [`PlannedGrasp`] and
+//! [`refine::RefinedGrasp`]) into the [`SystemModel`] and [`ObjectPose`] that the analysis (and the
+//! simulation) take; [`GraspSolution::analyze_overrides`] does the same through the scenario file.
 //!
 //! **Beyond the grid** ([`refine`]): with `plan.refine_starts > 0`, [`plan_and_refine`] refines the
 //! best grid grasps by a continuous local search over the pose and the contacts along their faces,
@@ -132,11 +132,11 @@ pub struct PlannedContact {
     pub position: Vec<f64>,
 }
 
-/// One planned grasp.
+/// A planned grasp, whoever found it (the grid search, [`plan`], or the continuous refinement,
+/// [`refine`]): the kernel's criterion values, the object pose, the contacts, the joint angles and
+/// the general analysis. Built by [`GraspSolution::new`].
 #[derive(Debug, Clone, Serialize)]
-pub struct PlannedGrasp {
-    /// 1 for the best.
-    pub rank: usize,
+pub struct GraspSolution {
     /// `c` of eq. (13) from the planner's kernel.
     pub condition_number: f64,
     /// Angle between the min singular vector and the precision axis, as lines, degrees (kernel).
@@ -151,6 +151,57 @@ pub struct PlannedGrasp {
     pub analyze_overrides: Vec<String>,
     /// The general analysis of this grasp (torques, friction margins, singular values and vectors).
     pub analysis: Analysis,
+}
+
+impl GraspSolution {
+    /// The grasp of `model` at `pose` with finger 0 on `contacts[0]` and finger 1 on `contacts[1]`,
+    /// given the kernel's `condition_number`, `angle_deg` (degrees) and `joint_angles` (per
+    /// finger, rad): maps the contacts to the hand frame, writes the `analyze` overrides and runs
+    /// the general analysis ([`analyze`] with `options`).
+    pub fn new(
+        model: &SystemModel,
+        options: &AnalysisOptions,
+        pose: PlanPose,
+        contacts: [&ContactCandidate; 2],
+        condition_number: f64,
+        angle_deg: f64,
+        joint_angles: Vec<Vec<f64>>,
+    ) -> Self {
+        let PlanPose { x, y, phi } = pose;
+        let [ca, cb] = contacts;
+        let op = object_pose(&pose);
+        let contact = |c: &ContactCandidate| {
+            let h = op.transform_point(&Vector3::new(c.point.x, c.point.y, 0.0));
+            PlannedContact { face: c.face, s: c.s, point_object: vec![c.point.x, c.point.y], position: vec![h.x, h.y] }
+        };
+        let analysis = analyze(&with_contacts(model, ca, cb), &op, options);
+        GraspSolution {
+            condition_number,
+            angle_deg,
+            object_pose: pose,
+            contacts: vec![contact(ca), contact(cb)],
+            joint_angles,
+            analyze_overrides: vec![
+                format!("object.pose.position=[{x:?}, {y:?}]"),
+                format!("object.pose.rotation=[{phi:?}]"),
+                format!(
+                    "grasp.contacts=[{{ face = {}, s = {:?} }}, {{ face = {}, s = {:?} }}]",
+                    ca.face, ca.s, cb.face, cb.s
+                ),
+            ],
+            analysis,
+        }
+    }
+}
+
+/// One grasp of the grid search, ranked.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlannedGrasp {
+    /// 1 for the best.
+    pub rank: usize,
+    /// The grasp (its fields appear beside `rank` in the JSON).
+    #[serde(flatten)]
+    pub grasp: GraspSolution,
 }
 
 /// Where a search spent its time (wall clock), s.
@@ -336,34 +387,9 @@ pub fn plan(
             let fa = evaluate_finger(&input, &ps, 0, ca);
             let fb = evaluate_finger(&input, &ps, 1, cb);
             let g = pair_gram(&ps, &fa.a, &fa.q_gram, &fb.a, &fb.q_gram);
-            let op = object_pose(&pose);
-            let contact = |c: &ContactCandidate| {
-                let h = op.transform_point(&Vector3::new(c.point.x, c.point.y, 0.0));
-                PlannedContact {
-                    face: c.face,
-                    s: c.s,
-                    point_object: vec![c.point.x, c.point.y],
-                    position: vec![h.x, h.y],
-                }
-            };
-            let analysis = analyze(&with_contacts(model, ca, cb), &op, options);
-            PlannedGrasp {
-                rank: i + 1,
-                condition_number: r.c,
-                angle_deg: direction_angle_deg(g),
-                object_pose: pose,
-                contacts: vec![contact(ca), contact(cb)],
-                joint_angles: vec![fa.joint_angles().to_vec(), fb.joint_angles().to_vec()],
-                analyze_overrides: vec![
-                    format!("object.pose.position=[{x:?}, {y:?}]"),
-                    format!("object.pose.rotation=[{phi:?}]"),
-                    format!(
-                        "grasp.contacts=[{{ face = {}, s = {:?} }}, {{ face = {}, s = {:?} }}]",
-                        ca.face, ca.s, cb.face, cb.s
-                    ),
-                ],
-                analysis,
-            }
+            let joint_angles = vec![fa.joint_angles().to_vec(), fb.joint_angles().to_vec()];
+            let grasp = GraspSolution::new(model, options, pose, [ca, cb], r.c, direction_angle_deg(g), joint_angles);
+            PlannedGrasp { rank: i + 1, grasp }
         })
         .collect();
     let timings = PlanTimings {

@@ -38,8 +38,8 @@ use super::kernel::{
     direction_angle_deg, direction_passes, explicit_pbx, finger_point, pair_gram, stable_lambda_min,
 };
 use super::search_space::{ContactCandidate, FORCE_CLOSURE_MARGIN_RAD, PlanSettings, closure_margin, xy};
-use super::{Plan, PlanPose, PlannedContact, PlannedGrasp, object_pose, with_contacts};
-use crate::analysis::{Analysis, AnalysisOptions, analyze};
+use super::{GraspSolution, Plan, PlanPose, PlannedGrasp};
+use crate::analysis::AnalysisOptions;
 use crate::error::Error;
 use crate::object::{Polygon, Shape};
 use crate::scenario::schema::PlanSpec;
@@ -93,31 +93,22 @@ pub struct RefinedGrasp {
     pub start_rank: usize,
     /// `c` of the grid grasp.
     pub grid_condition_number: f64,
-    /// `c` of the refined grasp (kernel); never below `grid_condition_number`.
-    pub condition_number: f64,
-    /// `condition_number / grid_condition_number - 1`: what the grid's resolution cost.
+    /// `grasp.condition_number / grid_condition_number - 1`: what the grid's resolution cost.
     pub improvement: f64,
-    /// Angle between the min singular vector and the precision axis, as lines, degrees (kernel).
-    pub angle_deg: f64,
-    /// The refined object pose.
-    pub object_pose: PlanPose,
-    /// Finger 0's contact, then finger 1's (same faces as the grid grasp).
-    pub contacts: Vec<PlannedContact>,
-    /// Joint angles per finger, rad (kernel).
-    pub joint_angles: Vec<Vec<f64>>,
     /// Refined minus grid: `[dx (m), dy (m), dphi (rad), ds0 (m), ds1 (m)]`.
     pub shift: Vec<f64>,
     /// Candidate evaluations spent (at most the budget).
     pub evaluations: usize,
     /// `true`: the steps shrank below [`MIN_STEP_RATIO`] of the grid's; `false`: the budget ran out.
     pub converged: bool,
-    /// `--set` overrides that make `dynshape analyze` of the same scenario analyse this grasp.
-    pub analyze_overrides: Vec<String>,
-    /// The general analysis of the refined grasp.
-    pub analysis: Analysis,
     /// Whether the analysis is feasible, its `c` equals the kernel's (to 1e-6, relative) and its min
     /// singular vector lies within the tolerance.
     pub verified: bool,
+    /// The refined grasp (its fields appear beside the others in the JSON): its `condition_number`
+    /// (kernel) is never below `grid_condition_number`, its contacts lie on the grid grasp's faces,
+    /// and its `analysis` is the general analysis of the refined grasp.
+    #[serde(flatten)]
+    pub grasp: GraspSolution,
 }
 
 /// The refinement of a plan's best grid grasps.
@@ -345,7 +336,7 @@ pub fn refine(
     let grasps: Vec<RefinedGrasp> = starts
         .par_iter()
         .map(|g| {
-            let faces = [g.contacts[0].face, g.contacts[1].face];
+            let faces = [g.grasp.contacts[0].face, g.grasp.contacts[1].face];
             let range = |f: usize| {
                 let len = polygon.face_length(f).unwrap_or(0.0);
                 (settings.vertex_clearance, (len - settings.vertex_clearance).max(settings.vertex_clearance))
@@ -363,8 +354,8 @@ pub fn refine(
                 lower: [xl, yl, pl, r0.0, r1.0],
                 upper: [xh, yh, ph, r0.1, r1.1],
             };
-            let pose = &g.object_pose;
-            let start: Point = [pose.x, pose.y, pose.phi, g.contacts[0].s, g.contacts[1].s];
+            let pose = &g.grasp.object_pose;
+            let start: Point = [pose.x, pose.y, pose.phi, g.grasp.contacts[0].s, g.grasp.contacts[1].s];
             let step0: Point = [
                 xs,
                 ys,
@@ -375,7 +366,7 @@ pub fn refine(
             let mut search = PatternSearch { problem: &problem, budget: refine.max_evaluations, evaluations: 0 };
             // Restarts with the grid's steps from each converged point, while they improve: the
             // coordinate moves stall where the optimum lies on a constraint's slanted boundary.
-            let (mut best, mut f_best, mut converged) = search.run(start, g.condition_number, step0);
+            let (mut best, mut f_best, mut converged) = search.run(start, g.grasp.condition_number, step0);
             while converged {
                 let (b, f, c) = search.run(best, f_best, step0);
                 if f <= f_best {
@@ -398,8 +389,8 @@ pub fn refine(
         .iter()
         .enumerate()
         .fold(None, |acc: Option<(usize, f64)>, (i, r)| match acc {
-            Some((_, c)) if c >= r.condition_number => acc,
-            _ => Some((i, r.condition_number)),
+            Some((_, c)) if c >= r.grasp.condition_number => acc,
+            _ => Some((i, r.grasp.condition_number)),
         })
         .map(|(i, _)| i);
     Ok(Refinement { settings: *refine, time_s: t0.elapsed().as_secs_f64(), best, grasps })
@@ -425,45 +416,28 @@ fn report(
     let (start, best) = (&found.start, &found.best);
     let [x, y, phi, _, _] = *best;
     let pose = PlanPose { x, y, phi };
-    let op = object_pose(&pose);
-    let grid_c = g.condition_number;
+    let grid_c = g.grasp.condition_number;
     // The kernel accepted the start in the grid search, so `eval` is `None` only by rounding, and
     // then `best` is the start: report the grid's values.
     let (c, angle_deg, joint_angles) = found.eval.as_ref().map_or_else(
-        || (grid_c, g.angle_deg, g.joint_angles.clone()),
+        || (grid_c, g.grasp.angle_deg, g.grasp.joint_angles.clone()),
         |e| (e.c.max(grid_c), e.angle_deg, e.fingers.iter().map(|f| f.joint_angles().to_vec()).collect()),
     );
-    let [ca, cb] = found.contacts;
-    let planned = |c: &ContactCandidate| {
-        let h = op.transform_point(&Vector3::new(c.point.x, c.point.y, 0.0));
-        PlannedContact { face: c.face, s: c.s, point_object: vec![c.point.x, c.point.y], position: vec![h.x, h.y] }
-    };
-    let analysis = analyze(&with_contacts(model, &ca, &cb), &op, options);
+    let [ca, cb] = &found.contacts;
+    let grasp = GraspSolution::new(model, options, pose, [ca, cb], c, angle_deg, joint_angles);
+    let analysis = &grasp.analysis;
     let verified = analysis.feasible
         && analysis.condition_number.is_some_and(|ca| (ca - c).abs() <= 1e-6 * c)
         && analysis.min_vector_to_precision_axis_deg.is_some_and(|a| a <= settings.angle_tolerance_deg);
     RefinedGrasp {
         start_rank: g.rank,
         grid_condition_number: grid_c,
-        condition_number: c,
         improvement: c / grid_c - 1.0,
-        angle_deg,
-        object_pose: pose,
-        contacts: vec![planned(&ca), planned(&cb)],
-        joint_angles,
         shift: (0..DIM).map(|k| best[k] - start[k]).collect(),
         evaluations: found.evaluations,
         converged: found.converged,
-        analyze_overrides: vec![
-            format!("object.pose.position=[{x:?}, {y:?}]"),
-            format!("object.pose.rotation=[{phi:?}]"),
-            format!(
-                "grasp.contacts=[{{ face = {}, s = {:?} }}, {{ face = {}, s = {:?} }}]",
-                ca.face, ca.s, cb.face, cb.s
-            ),
-        ],
-        analysis,
         verified,
+        grasp,
     }
 }
 
@@ -472,9 +446,12 @@ mod tests {
     use nalgebra::{Vector2, Vector3};
 
     use super::*;
+    use crate::analysis::analyze;
     use crate::hand::ik::jacobian_conditioning;
     use crate::hand::kinematics::forward_kinematics;
-    use crate::planner::{plan_and_refine, refine_settings_for, settings_for};
+    use crate::planner::{
+        PlannedContact, object_pose, plan_and_refine, refine_settings_for, settings_for, with_contacts,
+    };
     use crate::scenario::{self, BuiltScenario, LoadedScenario};
 
     fn load(name: &str, overrides: &[&str]) -> (LoadedScenario, BuiltScenario) {
@@ -502,16 +479,16 @@ mod tests {
             assert!((point - Vector2::new(c.point_object[0], c.point_object[1])).norm() < 1e-12);
             ContactCandidate { face: c.face, s: c.s, point, normal: poly.outward_normal(c.face).unwrap() }
         };
-        let (ca, cb) = (cand(&g.contacts[0]), cand(&g.contacts[1]));
+        let (ca, cb) = (cand(&g.grasp.contacts[0]), cand(&g.grasp.contacts[1]));
         let m = with_contacts(model, &ca, &cb);
-        let op = object_pose(&g.object_pose);
+        let op = object_pose(&g.grasp.object_pose);
         let an = analyze(&m, &op, &built.analysis_options());
         let what = format!("{name} start {}", g.start_rank);
         assert!(an.feasible, "{what}: {:?}", an.reasons);
         assert!(an.force_closure.force_closure, "{what}");
         assert!(closure_margin(&ca, &cb, [m.contacts[0].mu, m.contacts[1].mu]) > FORCE_CLOSURE_MARGIN_RAD);
         let c = an.condition_number.unwrap();
-        assert!((c - g.condition_number).abs() <= 1e-9 * c, "{what}: {c} vs {}", g.condition_number);
+        assert!((c - g.grasp.condition_number).abs() <= 1e-9 * c, "{what}: {c} vs {}", g.grasp.condition_number);
         assert!(c >= g.grid_condition_number * (1.0 - 1e-12), "{what}: {c} < grid {}", g.grid_condition_number);
         assert!(an.min_vector_to_precision_axis_deg.unwrap() <= s.angle_tolerance_deg, "{what}");
         let q = an.joint_angles.as_ref().unwrap();
@@ -537,14 +514,14 @@ mod tests {
             assert!(!fingers_collide(&f0, &f1, s.link_radius), "{what}");
         }
         // The allowed ranges: pose within the grid's extent, contacts clear of the vertices.
-        let p = &g.object_pose;
+        let p = &g.grasp.object_pose;
         let inside = |v: f64, nodes: &[f64]| v >= nodes[0] && v <= nodes[nodes.len() - 1];
         assert!(inside(p.x, &s.xs) && inside(p.y, &s.ys) && inside(p.phi, &s.phis), "{what}: {p:?}");
-        for c in &g.contacts {
+        for c in &g.grasp.contacts {
             let len = poly.face_length(c.face).unwrap();
             assert!(c.s >= s.vertex_clearance && c.s <= len - s.vertex_clearance, "{what}: s = {}", c.s);
         }
-        assert!(g.verified && g.analysis.feasible, "{what}");
+        assert!(g.verified && g.grasp.analysis.feasible, "{what}");
     }
 
     #[test]
@@ -559,15 +536,15 @@ mod tests {
             assert_eq!(r.grasps.len(), 3.min(p.top.len()));
             for (g, top) in r.grasps.iter().zip(&p.top) {
                 assert_eq!(g.start_rank, top.rank);
-                assert_eq!(g.grid_condition_number, top.condition_number);
-                assert!(g.condition_number >= g.grid_condition_number, "{name}");
+                assert_eq!(g.grid_condition_number, top.grasp.condition_number);
+                assert!(g.grasp.condition_number >= g.grid_condition_number, "{name}");
                 assert!(g.evaluations <= r.settings.max_evaluations);
-                assert_eq!(g.contacts[0].face, top.contacts[0].face);
-                assert_eq!(g.contacts[1].face, top.contacts[1].face);
+                assert_eq!(g.grasp.contacts[0].face, top.grasp.contacts[0].face);
+                assert_eq!(g.grasp.contacts[1].face, top.grasp.contacts[1].face);
                 check_general(name, &built, &s, g);
             }
             let best = r.best_grasp().unwrap();
-            assert!(r.grasps.iter().all(|g| g.condition_number <= best.condition_number));
+            assert!(r.grasps.iter().all(|g| g.grasp.condition_number <= best.grasp.condition_number));
         }
     }
 
@@ -577,12 +554,12 @@ mod tests {
         let (_, _, s, p) = planned("peg", &fast);
         let g = p.refined.as_ref().unwrap().best_grasp().unwrap();
         let mut o: Vec<&str> = fast.to_vec();
-        o.extend(g.analyze_overrides.iter().map(String::as_str));
+        o.extend(g.grasp.analyze_overrides.iter().map(String::as_str));
         let (_, b) = load("peg", &o);
         let an = analyze(&b.model, &b.pose, &b.analysis_options());
         assert!(an.feasible, "{:?}", an.reasons);
         let c = an.condition_number.unwrap();
-        assert!((c - g.condition_number).abs() <= 1e-9 * c);
+        assert!((c - g.grasp.condition_number).abs() <= 1e-9 * c);
         assert!(an.min_vector_to_precision_axis_deg.unwrap() <= s.angle_tolerance_deg);
     }
 
@@ -599,7 +576,7 @@ mod tests {
         for g in &p.refined.as_ref().unwrap().grasps {
             assert_eq!(g.evaluations, 7);
             assert!(!g.converged);
-            assert!(g.condition_number >= g.grid_condition_number);
+            assert!(g.grasp.condition_number >= g.grid_condition_number);
             check_general("peg (budget 7)", &built, &s, g);
         }
         // No refinement asked: no field.

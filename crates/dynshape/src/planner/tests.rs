@@ -243,7 +243,7 @@ fn pruned_planner_equals_brute_force_on_a_reduced_grid() {
         assert_eq!(p.top.len(), 15);
         // The same sequence of c, and every planned grasp among the brute force's with its c
         // (mirror twins have equal c up to rounding, so their order may differ).
-        for (g, r) in p.top.iter().zip(&all) {
+        for (PlannedGrasp { rank, grasp: g }, r) in p.top.iter().zip(&all) {
             assert!(rel(g.condition_number, r.c) < 1e-9, "{} vs {}", g.condition_number, r.c);
             let found = all.iter().any(|r| {
                 let (x, y, phi) = fx.settings.pose(r.pose as usize);
@@ -253,14 +253,14 @@ fn pruned_planner_equals_brute_force_on_a_reduced_grid() {
                         == (ca.face, ca.s, cb.face, cb.s)
                     && rel(g.condition_number, r.c) < 1e-9
             });
-            assert!(found, "rank {} is not a brute-force candidate", g.rank);
+            assert!(found, "rank {rank} is not a brute-force candidate");
         }
     }
 }
 
 /// The mirror image (about the hand's y axis) of a peg grasp: pose `(-x, y, -phi)`, finger 0 on
 /// the mirror of finger 1's contact and vice versa (the hand is mirror symmetric).
-fn mirror_c(fx: &Fixture, g: &PlannedGrasp) -> f64 {
+fn mirror_c(fx: &Fixture, g: &GraspSolution) -> f64 {
     let find = |p: &[f64]| {
         fx.candidates
             .iter()
@@ -280,10 +280,10 @@ fn symmetric_peg_has_mirror_twin_optima_and_the_moved_cone_breaks_them() {
     let fast = ["plan.contact_step=0.001", "plan.phi_step=0.07"];
     let fx = Fixture::new("peg", &fast);
     let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), None).unwrap();
-    let best = p.best().unwrap();
-    for g in &p.top {
+    let best = &p.best().unwrap().grasp;
+    for PlannedGrasp { rank, grasp: g } in &p.top {
         let c = mirror_c(&fx, g);
-        assert!(rel(c, g.condition_number) < 1e-9, "mirror twin of rank {}: {c} vs {}", g.rank, g.condition_number);
+        assert!(rel(c, g.condition_number) < 1e-9, "mirror twin of rank {rank}: {c} vs {}", g.condition_number);
     }
     // The mirror image of the optimum is optimal too: its c equals the best.
     assert!(rel(mirror_c(&fx, best), best.condition_number) < 1e-9);
@@ -292,7 +292,7 @@ fn symmetric_peg_has_mirror_twin_optima_and_the_moved_cone_breaks_them() {
     // has no mirror symmetry, so its "mirror" is another grasp with another c).
     let fo = Fixture::new("peg_offset", &fast);
     let po = plan(&fo.built.model, &fo.settings, &fo.built.analysis_options(), None).unwrap();
-    let b = po.best().unwrap();
+    let b = &po.best().unwrap().grasp;
     let symmetric_pose = b.object_pose.x == 0.0 && b.object_pose.phi == 0.0;
     let mirrored_contacts = (b.contacts[0].point_object[0] + b.contacts[1].point_object[0]).abs() < 1e-9
         && (b.contacts[0].point_object[1] - b.contacts[1].point_object[1]).abs() < 1e-9;
@@ -310,15 +310,15 @@ fn every_top_grasp_passes_dynshape_analyze() {
         assert!(!p.top.is_empty() && !settings.paper_literal);
         let crate::object::Shape::Polygon(polygon) = &built.model.object.shape else { panic!("planar") };
         let outline = ObjectOutline::new(polygon);
-        for g in &p.top {
+        for PlannedGrasp { rank, grasp: g } in &p.top {
             // Through the scenario file, as `dynshape analyze <scenario> --set ...` does.
             let mut o: Vec<&str> = fast.to_vec();
             o.extend(g.analyze_overrides.iter().map(String::as_str));
             let (_, b) = load(name, &o);
             let an = analyze(&b.model, &b.pose, &b.analysis_options());
-            assert!(an.feasible, "{name} rank {}: {:?}", g.rank, an.reasons);
+            assert!(an.feasible, "{name} rank {rank}: {:?}", an.reasons);
             let c = an.condition_number.unwrap();
-            assert!(rel(c, g.condition_number) < 1e-9, "{name} rank {}: {c} vs {}", g.rank, g.condition_number);
+            assert!(rel(c, g.condition_number) < 1e-9, "{name} rank {rank}: {c} vs {}", g.condition_number);
             assert!(an.min_vector_to_precision_axis_deg.unwrap() <= settings.angle_tolerance_deg + 1e-9);
             assert!(g.analysis.feasible);
             let ratio =
@@ -329,11 +329,11 @@ fn every_top_grasp_passes_dynshape_analyze() {
             for (f, c) in chains.iter().zip(&g.contacts) {
                 let normal = polygon.outward_normal(c.face).unwrap();
                 let point = Vector2::new(c.point_object[0], c.point_object[1]);
-                assert!((f[2] - point).norm() < 1e-9, "{name} rank {}: tip off its contact", g.rank);
+                assert!((f[2] - point).norm() < 1e-9, "{name} rank {rank}: tip off its contact");
                 let hit = outline.finger_collides(f[0], f[1], point, c.face, normal, settings.link_radius);
-                assert!(!hit, "{name} rank {}: a finger passes through the object", g.rank);
+                assert!(!hit, "{name} rank {rank}: a finger passes through the object");
             }
-            assert!(!fingers_collide(&chains[0], &chains[1], settings.link_radius), "{name} rank {}", g.rank);
+            assert!(!fingers_collide(&chains[0], &chains[1], settings.link_radius), "{name} rank {rank}");
         }
     }
 }
