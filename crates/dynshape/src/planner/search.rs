@@ -247,37 +247,41 @@ impl Worker {
                 start += len;
                 continue;
             }
-            for j in 0..len {
-                if !self.gram.pass[j] {
-                    continue;
-                }
-                let cj = start + j;
-                let b = self.index1[cj] as usize;
-                if collisions {
-                    let f1 = [bases[1], self.elbow1[cj], input.candidates[b].point];
-                    if fingers_collide(&f0, &f1, radius) {
-                        self.counts.finger_collision_fail += 1;
+            let words = self.gram.pass;
+            for (w, &word) in words.iter().enumerate() {
+                let mut bits = word;
+                while bits != 0 {
+                    let cj = start + w * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let b = self.index1[cj] as usize;
+                    if collisions {
+                        let f1 = [bases[1], self.elbow1[cj], input.candidates[b].point];
+                        if fingers_collide(&f0, &f1, radius) {
+                            self.counts.finger_collision_fail += 1;
+                            continue;
+                        }
+                    }
+                    self.counts.ranked += 1;
+                    // The lane's Gram matrix again, by the same operations (so the same bits).
+                    let (ab, qb) = (std::array::from_fn(|k| self.a1[k][cj]), std::array::from_fn(|k| self.q1[k][cj]));
+                    let g = pair_gram_from(&sa, &qa, &ab, &qb);
+                    let (_, lmax, _) = direction_and_eigen(ps, g);
+                    let lmin = stable_lambda_min(g, lmax);
+                    let threshold = self.top.threshold();
+                    // c >= threshold  <=>  lmax >= threshold^2 lmin (no division on the common path); the
+                    // slack keeps exact ties for `offer`, whose order is total.
+                    if threshold > 0.0 && lmax < threshold * threshold * lmin * (1.0 - 1e-12) {
                         continue;
                     }
+                    let c = if lmin > GRAM_FALLBACK_RATIO * lmax {
+                        (lmax / lmin).sqrt()
+                    } else {
+                        let fa = evaluate_finger(input, ps, 0, &input.candidates[a]);
+                        let fb = evaluate_finger(input, ps, 1, &input.candidates[b]);
+                        condition_by_svd(&explicit_pbx(ps, &fa, &fb)).unwrap_or(f64::INFINITY)
+                    };
+                    self.top.offer(Ranked { c, pose: pose as u32, a: a as u32, b: b as u32 });
                 }
-                self.counts.ranked += 1;
-                let g = [self.gram.g[0][j], self.gram.g[1][j], self.gram.g[2][j]];
-                let (_, lmax, _) = direction_and_eigen(ps, g);
-                let lmin = stable_lambda_min(g, lmax);
-                let threshold = self.top.threshold();
-                // c >= threshold  <=>  lmax >= threshold^2 lmin (no division on the common path); the slack
-                // keeps exact ties for `offer`, whose order is total.
-                if threshold > 0.0 && lmax < threshold * threshold * lmin * (1.0 - 1e-12) {
-                    continue;
-                }
-                let c = if lmin > GRAM_FALLBACK_RATIO * lmax {
-                    (lmax / lmin).sqrt()
-                } else {
-                    let fa = evaluate_finger(input, ps, 0, &input.candidates[a]);
-                    let fb = evaluate_finger(input, ps, 1, &input.candidates[b]);
-                    condition_by_svd(&explicit_pbx(ps, &fa, &fb)).unwrap_or(f64::INFINITY)
-                };
-                self.top.offer(Ranked { c, pose: pose as u32, a: a as u32, b: b as u32 });
             }
             start += len;
         }
@@ -305,18 +309,15 @@ pub(crate) struct PairBlock<'a> {
     pub len: usize,
 }
 
-/// [`gram_block`]'s output, one entry per pair of a block.
+/// [`gram_block`]'s output: bit `j % 64` of `pass[j / 64]` says whether pair `j` of the block
+/// passed the direction test.
 pub(crate) struct GramOut {
-    /// Whether the pair passed the direction test.
-    pub pass: Vec<bool>,
-    /// Its Gram matrix, `[g00, g01, g11]` in `g[0..3][j]`.
-    pub g: [Vec<f64>; 3],
+    pub pass: [u64; BLOCK / 64],
 }
 
 impl GramOut {
     fn new() -> Self {
-        let n = BLOCK + MAX_LANES;
-        GramOut { pass: vec![false; n], g: [vec![0.0; n], vec![0.0; n], vec![0.0; n]] }
+        GramOut { pass: [0; BLOCK / 64] }
     }
 }
 
@@ -353,32 +354,29 @@ fn gram_chunks<const L: usize, const ACUTE: bool>(
     let padded = chunks * L;
     let b: [&[f64]; 6] = std::array::from_fn(|k| &a1[k][start..start + padded]);
     let r: [&[f64]; 6] = std::array::from_fn(|k| &q1[k][start..start + padded]);
-    let pass = &mut out.pass[..padded];
-    let [g0, g1, g2] = &mut out.g;
-    let (g0, g1, g2) = (&mut g0[..padded], &mut g1[..padded], &mut g2[..padded]);
+    out.pass = [0; BLOCK / 64];
     for c in 0..chunks {
         let o = c * L;
         let lanes = |v: &[f64]| -> [f64; L] { v[o..o + L].try_into().expect("in bounds") };
         let ab: [[f64; L]; 6] = std::array::from_fn(|k| lanes(b[k]));
         let qb: [[f64; L]; 6] = std::array::from_fn(|k| lanes(r[k]));
         let mut ok = [false; L];
-        let mut res = [[0.0; L]; 3];
         for l in 0..L {
             let gm = pair_gram_from(&sa, &qa, &std::array::from_fn(|k| ab[k][l]), &std::array::from_fn(|k| qb[k][l]));
             ok[l] = direction_passes_as::<ACUTE>(frame, gm);
-            res[0][l] = gm[0];
-            res[1][l] = gm[1];
-            res[2][l] = gm[2];
         }
-        pass[o..o + L].copy_from_slice(&ok);
-        g0[o..o + L].copy_from_slice(&res[0]);
-        g1[o..o + L].copy_from_slice(&res[1]);
-        g2[o..o + L].copy_from_slice(&res[2]);
+        let mut mask = 0u64;
+        for (l, &p) in ok.iter().enumerate() {
+            mask |= u64::from(p) << l;
+        }
+        // L divides 64, so a chunk's bits never straddle two words.
+        out.pass[o / 64] |= mask << (o % 64);
     }
-    // Lanes past `len` (padding or the next run's entries) never pass. (Counted here, not per
-    // chunk: a per-lane mask in the lane loop costs the 4-lane AVX2 copy half its speed.)
-    pass[len..].fill(false);
-    pass.iter().filter(|&&p| p).count()
+    // Lanes past `len` (padding or the next run's entries) never pass.
+    if len % 64 != 0 {
+        out.pass[len / 64] &= (1u64 << (len % 64)) - 1;
+    }
+    out.pass.iter().map(|w| w.count_ones() as usize).sum()
 }
 
 /// Run the search over every pose; `progress(done, total)` after each pose.
