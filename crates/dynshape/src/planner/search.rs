@@ -328,9 +328,9 @@ impl GramOut {
 /// peg), so a plain loop spent a large share of its time in the compiler's scalar remainder loop.
 /// Here every run is rounded up to whole chunks, each chunk a branch-free lane loop the compiler
 /// vectorises without a remainder; the lanes past `len` read the next compacted entries or the
-/// zero padding that [`Worker::pose`] writes after the compacted data (so they stay in bounds) and are discarded. Every
-/// lane performs [`pair_gram_from`]'s and [`direction_passes_as`]' operations in their order, so
-/// the results are bit-identical to the scalar kernel's. Always inlined: [`Isa::gram_block`]
+/// zero padding that [`Worker::pose`] writes after the compacted data (so they stay in bounds)
+/// and are discarded. Every lane performs [`pair_gram_from`]'s and [`direction_passes_as`]'
+/// operations in their order, so the results are bit-identical to the scalar kernel's. Always inlined: [`Isa::gram_block`]
 /// compiles it once per instruction set.
 #[inline(always)]
 pub(crate) fn gram_block<const L: usize>(frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
