@@ -184,28 +184,14 @@ impl FingerPoint {
 /// against `min_ratio`; then `K'`, `A` and `Q` (`finger_matrices`).
 #[inline]
 pub fn finger_point(f: &PlanarFinger, c: Vector2<f64>, frame: &PoseFrame, min_ratio: f64) -> FingerPoint {
-    let d = c - f.base;
-    let w = Vector2::new(-f.u.y, f.u.x);
-    let (x, y) = (f.u.dot(&d), w.dot(&d));
-    let r2 = x * x + y * y;
-    let (lo, hi) = ((f.l0 - f.l1).abs() - REACH_SLACK_M, f.l0 + f.l1 + REACH_SLACK_M);
-    // NaN inputs fail here too.
-    if !(r2 <= hi * hi && r2 >= lo.max(0.0) * lo.max(0.0)) {
+    let g = finger_geometry(f, c.x, c.y, min_ratio * min_ratio);
+    if !g.reachable {
         return FingerPoint::failed(FingerStage::Unreachable);
     }
-    if r2 <= 1e-30 {
-        // Fully folded with equal links: the first joint's column of J vanishes.
+    if !g.tip_off_base {
         return FingerPoint::failed(FingerStage::Singular);
     }
-    let c1 = ((r2 - f.l0 * f.l0 - f.l1 * f.l1) / (2.0 * f.l0 * f.l1)).clamp(-1.0, 1.0);
-    let s1 = f.elbow_sign * (1.0 - c1 * c1).max(0.0).sqrt();
-    // Tip in the first link's frame: (l0 + l1 c1, l1 s1) = R(-q0) (x, y).
-    let (va, vb) = (f.l0 + f.l1 * c1, f.l1 * s1);
-    let inv_r2 = 1.0 / r2;
-    let c0 = (va * x + vb * y) * inv_r2;
-    let s0 = (va * y - vb * x) * inv_r2;
-    let e_local = Vector2::new(f.l0 * c0, f.l0 * s0);
-    let elbow = f.base + f.u * e_local.x + w * e_local.y;
+    let [c0, s0, c1, s1] = g.cs;
     let mut q = [0.0; 2];
     if !f.limits_trivial {
         q = [s0.atan2(c0), wrap(s1.atan2(c1))];
@@ -215,23 +201,72 @@ pub fn finger_point(f: &PlanarFinger, c: Vector2<f64>, frame: &PoseFrame, min_ra
             }
         }
     }
-    // Hand-frame Jacobian columns z x (tip - joint).
-    let r0 = d;
-    let r1 = c - elbow;
-    let (j00, j10, j01, j11) = (-r0.y, r0.x, -r1.y, r1.x);
+    if !g.well_conditioned {
+        return FingerPoint::failed(FingerStage::Singular);
+    }
+    let (k, a, q_gram) = finger_matrices(f, frame, g.jinv, c1, s1, c.x, c.y);
+    let elbow = Vector2::new(g.elbow[0], g.elbow[1]);
+    FingerPoint { stage: FingerStage::Pass, q, cs: g.cs, elbow, a, q_gram, k }
+}
+
+/// A two-link finger reaching for one point, before any test is applied: [`finger_geometry`].
+#[derive(Debug, Clone, Copy)]
+struct FingerGeometry {
+    /// Within reach (with `REACH_SLACK_M`); NaN inputs are not.
+    reachable: bool,
+    /// The tip is not on the first joint (`r^2 > 1e-30`; there the first Jacobian column vanishes).
+    tip_off_base: bool,
+    /// Tip Jacobian `sigma_min / sigma_max >= min_ratio` and invertible.
+    well_conditioned: bool,
+    /// `[cos q0, sin q0, cos q1, sin q1]`.
+    cs: [f64; 4],
+    /// Elbow (second joint), hand frame, m.
+    elbow: [f64; 2],
+    /// The tip Jacobian's inverse `[[i00, i01], [i10, i11]]`, rad per m.
+    jinv: [f64; 4],
+}
+
+/// Inverse kinematics of `f` for the tip at `(cx, cy)` (hand frame, m) on its elbow branch by the
+/// law of cosines (one square root, no trigonometry), and the tip Jacobian's conditioning and
+/// inverse (its columns are `z x (tip - joint)`), computed without branches whatever the tests'
+/// outcome. Shared by [`finger_point`] and [`finger_table`], so the scalar and vectorised paths
+/// agree to the bit.
+#[inline(always)]
+fn finger_geometry(f: &PlanarFinger, cx: f64, cy: f64, min_ratio_sq: f64) -> FingerGeometry {
+    let w = Vector2::new(-f.u.y, f.u.x);
+    let (lo, hi) = ((f.l0 - f.l1).abs() - REACH_SLACK_M, f.l0 + f.l1 + REACH_SLACK_M);
+    let (dx, dy) = (cx - f.base.x, cy - f.base.y);
+    let x = f.u.x * dx + f.u.y * dy;
+    let y = w.x * dx + w.y * dy;
+    let r2 = x * x + y * y;
+    let reachable = r2 <= hi * hi && r2 >= lo.max(0.0) * lo.max(0.0);
+    let c1 = ((r2 - f.l0 * f.l0 - f.l1 * f.l1) / (2.0 * f.l0 * f.l1)).clamp(-1.0, 1.0);
+    let s1 = f.elbow_sign * (1.0 - c1 * c1).max(0.0).sqrt();
+    // Tip in the first link's frame: (l0 + l1 c1, l1 s1) = R(-q0) (x, y).
+    let (va, vb) = (f.l0 + f.l1 * c1, f.l1 * s1);
+    let inv_r2 = 1.0 / r2;
+    let c0 = (va * x + vb * y) * inv_r2;
+    let s0 = (va * y - vb * x) * inv_r2;
+    let (elx, ely) = (f.l0 * c0, f.l0 * s0);
+    let elbow = [f.base.x + f.u.x * elx + w.x * ely, f.base.y + f.u.y * elx + w.y * ely];
+    let (j00, j10) = (-dy, dx);
+    let (j01, j11) = (-(cy - elbow[1]), cx - elbow[0]);
     let det = j00 * j11 - j01 * j10;
     let t = j00 * j00 + j10 * j10 + j01 * j01 + j11 * j11;
     let sq = (t * t - 4.0 * det * det).max(0.0).sqrt();
     let lmax = 0.5 * (t + sq);
     let lmin = if t + sq > 0.0 { 2.0 * det * det / (t + sq) } else { 0.0 };
     // sigma_min / sigma_max >= min_ratio  <=>  lambda_min >= min_ratio^2 lambda_max.
-    if !(lmin >= min_ratio * min_ratio * lmax && det != 0.0) {
-        return FingerPoint::failed(FingerStage::Singular);
-    }
+    let well_conditioned = (lmin >= min_ratio_sq * lmax) & (det != 0.0);
     let inv_det = 1.0 / det;
-    let jinv = [j11 * inv_det, -j01 * inv_det, -j10 * inv_det, j00 * inv_det];
-    let (k, a, q_gram) = finger_matrices(f, frame, jinv, c1, s1, c.x, c.y);
-    FingerPoint { stage: FingerStage::Pass, q, cs: [c0, s0, c1, s1], elbow, a, q_gram, k }
+    FingerGeometry {
+        reachable,
+        tip_off_base: r2 > 1e-30,
+        well_conditioned,
+        cs: [c0, s0, c1, s1],
+        elbow,
+        jinv: [j11 * inv_det, -j01 * inv_det, -j10 * inv_det, j00 * inv_det],
+    }
 }
 
 /// `K' = J^-1 [e | f | z x (c - p_task)]` (2 x 3, the finger's block in the task coordinates of
@@ -587,47 +622,21 @@ pub(crate) fn finger_table(
     let (q0, q1, q2, q3, q4, q5) = (&mut q0[..n], &mut q1[..n], &mut q2[..n], &mut q3[..n], &mut q4[..n], &mut q5[..n]);
     let [ex, ey] = &mut out.elbow;
     let (ex, ey) = (&mut ex[..n], &mut ey[..n]);
-    let w = Vector2::new(-f.u.y, f.u.x);
-    let (lo, hi) = ((f.l0 - f.l1).abs() - REACH_SLACK_M, f.l0 + f.l1 + REACH_SLACK_M);
-    let lo2 = lo.max(0.0) * lo.max(0.0);
-    let hi2 = hi * hi;
     let ratio2 = min_ratio * min_ratio;
     for j in 0..n {
         // Contact in the hand frame, as `com + R p` (Vector2 arithmetic in finger_point's order).
         let cx = com.x + (cr * px[j] - sr * py[j]);
         let cy = com.y + (sr * px[j] + cr * py[j]);
-        let dx = cx - f.base.x;
-        let dy = cy - f.base.y;
-        let x = f.u.x * dx + f.u.y * dy;
-        let y = w.x * dx + w.y * dy;
-        let r2 = x * x + y * y;
-        let reach_ok = r2 <= hi2 && r2 >= lo2;
-        let c1 = ((r2 - f.l0 * f.l0 - f.l1 * f.l1) / (2.0 * f.l0 * f.l1)).clamp(-1.0, 1.0);
-        let s1 = f.elbow_sign * (1.0 - c1 * c1).max(0.0).sqrt();
-        let (va, vb) = (f.l0 + f.l1 * c1, f.l1 * s1);
-        let inv_r2 = 1.0 / r2;
-        let c0 = (va * x + vb * y) * inv_r2;
-        let s0 = (va * y - vb * x) * inv_r2;
-        let (elx, ely) = (f.l0 * c0, f.l0 * s0);
-        let elbow_x = f.base.x + f.u.x * elx + w.x * ely;
-        let elbow_y = f.base.y + f.u.y * elx + w.y * ely;
-        let (j00, j10) = (-dy, dx);
-        let (j01, j11) = (-(cy - elbow_y), cx - elbow_x);
-        let det = j00 * j11 - j01 * j10;
-        let t = j00 * j00 + j10 * j10 + j01 * j01 + j11 * j11;
-        let sq = (t * t - 4.0 * det * det).max(0.0).sqrt();
-        let lmax = 0.5 * (t + sq);
-        let lmin = if t + sq > 0.0 { 2.0 * det * det / (t + sq) } else { 0.0 };
-        let sing_ok = lmin >= ratio2 * lmax && det != 0.0 && r2 > 1e-30;
-        stage[j] = if !reach_ok {
+        let g = finger_geometry(f, cx, cy, ratio2);
+        stage[j] = if !g.reachable {
             FingerStage::Unreachable as u8
-        } else if !sing_ok {
+        } else if !(g.well_conditioned & g.tip_off_base) {
             FingerStage::Singular as u8
         } else {
             FingerStage::Pass as u8
         };
-        let inv_det = 1.0 / det;
-        let jinv = [j11 * inv_det, -j01 * inv_det, -j10 * inv_det, j00 * inv_det];
+        let [elbow_x, elbow_y] = g.elbow;
+        let (c1, s1, jinv) = (g.cs[2], g.cs[3], g.jinv);
         let (_, a, q) = finger_matrices(f, frame, jinv, c1, s1, cx, cy);
         a0[j] = a[0];
         a1[j] = a[1];

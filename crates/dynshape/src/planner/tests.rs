@@ -222,21 +222,29 @@ fn brute_force(fx: &Fixture) -> (u64, Vec<top_k::Ranked>) {
 
 #[test]
 fn pruned_planner_equals_brute_force_on_a_reduced_grid() {
-    for literal in [true, false] {
+    // Without and with collisions, then with a joint limit that cuts some candidates (the finger
+    // tables' scalar path).
+    let limit = "hand.fingers.0.links.0.limits=[-0.6, 0.6]";
+    for (literal, limits) in [(true, false), (false, false), (false, true)] {
         let lit = format!("plan.paper_literal={literal}");
-        let fx = Fixture::new(
-            "peg",
-            &[
-                "plan.x=[-0.01, 0.01]",
-                "plan.y=[0.06, 0.08]",
-                "plan.phi=[-0.105, 0.105]",
-                "plan.contact_step=0.004",
-                "plan.angle_tolerance_deg=60.0",
-                "plan.top_k=15",
-                &lit,
-            ],
-        );
+        let mut o = vec![
+            "plan.x=[-0.01, 0.01]",
+            "plan.y=[0.06, 0.08]",
+            "plan.phi=[-0.105, 0.105]",
+            "plan.contact_step=0.004",
+            "plan.angle_tolerance_deg=60.0",
+            "plan.top_k=15",
+            &lit,
+        ];
+        if limits {
+            o.push(limit);
+        }
+        let fx = Fixture::new("peg", &o);
         let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), None).unwrap();
+        if limits {
+            let c = &p.counts;
+            assert!(c.joint_limits < c.inverse_kinematics && c.joint_limits > 0, "the limit should cut some: {c:?}");
+        }
         let (ranked, all) = brute_force(&fx);
         assert!(ranked > 20, "the reduced grid should rank some candidates, got {ranked}");
         assert_eq!(p.counts.finger_collision_free, ranked, "ranked candidates (paper_literal = {literal})");
