@@ -8,6 +8,10 @@
 //! condition numbers, and prints the best candidates and the sensitivity of c around the chosen one.
 //!
 //! Run: `cargo run --release -p dynshape --example hexagon_fit` (see docs/hexagon-geometry.md).
+//! `-- base-spacing` runs only the last part: the fit curve followed along the base spacing from
+//! the built-in hexagon's geometry, with the peg's planned optimum (Fig. 7) at each spacing (about
+//! 3 s). The built-in's base spacing is chosen from that table; the rest of the output describes
+//! the built-in geometry (its two c values, sensitivity, elbow branches).
 //!
 //! Scanned, for a regular hexagon with a vertex on top (the task point) and contacts on its two
 //! vertical sides (x = -+a cos 30 deg in the shape frame):
@@ -25,6 +29,7 @@ use std::time::Instant;
 
 use dynshape::analysis::{Analysis, analyze};
 use dynshape::hand::kinematics::forward_kinematics;
+use dynshape::planner;
 use dynshape::scenario::{self, BuiltScenario};
 
 /// The paper's two configurations: (yc1, yc2) in m and the reported c.
@@ -249,9 +254,132 @@ fn fmt_vec(v: &[f64]) -> String {
     format!("[{}]", v.iter().map(|x| format!("{x:+.4}")).collect::<Vec<_>>().join(", "))
 }
 
+/// The open parameters as the built-in hexagon sets them (elbows negative/positive).
+fn builtin_geometry(text: &str) -> Option<Geometry> {
+    let built = scenario::build(&scenario::parse("built-in `hexagon`", text, &[]).ok()?).ok()?;
+    Some(Geometry {
+        a: built.model.task.point.y,
+        b: built.model.hand.fingers[1].base_position.x,
+        y0: built.pose.position.y,
+        elbows: [0, 1],
+    })
+}
+
+/// `(a, y0)` with `c1 = 2.0` and `c2 = 1.3` exactly at base half-spacing `g.b`, by Newton's method
+/// from `g` (central-difference Jacobian); `None` when it leaves the feasible set or does not
+/// converge.
+fn fit_at_spacing(text: &str, mut g: Geometry) -> Option<(Geometry, [Outcome; 2])> {
+    let residual = |g: &Geometry| evaluate(text, g).map(|o| ([o[0].c - CONFIGS[0].2, o[1].c - CONFIGS[1].2], o));
+    for _ in 0..30 {
+        let (r, out) = residual(&g)?;
+        if r[0].abs().max(r[1].abs()) < 1e-9 {
+            return Some((g, out));
+        }
+        let h = 1e-5;
+        let col = |da: f64, dy: f64| {
+            let (p, _) = residual(&Geometry { a: g.a + da, y0: g.y0 + dy, ..g })?;
+            let (m, _) = residual(&Geometry { a: g.a - da, y0: g.y0 - dy, ..g })?;
+            Some([(p[0] - m[0]) / (2.0 * h), (p[1] - m[1]) / (2.0 * h)])
+        };
+        let (ja, jy) = (col(h, 0.0)?, col(0.0, h)?);
+        let det = ja[0] * jy[1] - jy[0] * ja[1];
+        if det.abs() < 1e-12 {
+            return None;
+        }
+        // Newton step, limited to 5 mm.
+        let da = (-(r[0] * jy[1] - jy[0] * r[1]) / det).clamp(-0.005, 0.005);
+        let dy = (-(ja[0] * r[1] - r[0] * ja[1]) / det).clamp(-0.005, 0.005);
+        g.a += da;
+        g.y0 += dy;
+        if g.a < 0.0461 {
+            return None;
+        }
+    }
+    None
+}
+
+/// The base spacing the paper leaves open, followed along the curve of exact fits (c1 = 2.0,
+/// c2 = 1.3), and what it does to the peg's planned optimum (Fig. 7).
+fn base_spacing_study(text: &str) {
+    let Some(start) = builtin_geometry(text) else {
+        println!("the built-in hexagon does not build");
+        return;
+    };
+    println!(
+        "
+base spacing along the fit curve (c1 = 2.0, c2 = 1.3 exactly; elbows negative/positive), and the"
+    );
+    println!("peg's best grasp (built-in `peg`, full Section V grid, collisions on) with the bases at -+b:");
+    println!(
+        "  b (cm)  a (cm)  y0 (cm)  task y (cm)  figure-consistent | peg: best c  angle  pose (x cm, y cm, phi rad) | best c at x = 0, phi = 0"
+    );
+    let peg_best = |b: f64, symmetric: bool| {
+        let mut o = vec![format!("hand.fingers.0.base=[{}, 0.0]", -b), format!("hand.fingers.1.base=[{b}, 0.0]")];
+        if symmetric {
+            o.extend(["plan.x=[0.0, 0.0]".to_string(), "plan.phi=[0.0, 0.0]".to_string()]);
+        }
+        let loaded = scenario::load("peg", &o).ok()?;
+        let built = scenario::build(&loaded.scenario).ok()?;
+        let settings = planner::settings_for(&loaded.scenario, &built.model).ok()?;
+        let p = planner::plan(&built.model, &settings, &built.analysis_options(), None).ok()?;
+        p.best().map(|g| (g.grasp.condition_number, g.grasp.angle_deg, g.grasp.object_pose))
+    };
+    // Continuation outwards from the built-in geometry, both ways.
+    // 0.5 mm steps, 12 each way.
+    const STEP: f64 = 0.0005;
+    const STEPS: usize = 12;
+    let mut rows = Vec::new();
+    for dir in [-1.0, 1.0] {
+        let mut g = start;
+        for k in 0..STEPS {
+            let b = start.b + dir * STEP * k as f64;
+            if b < 0.0 || (dir > 0.0 && k == 0) {
+                continue;
+            }
+            let Some((fit, out)) = fit_at_spacing(text, Geometry { b, ..g }) else { break };
+            g = fit;
+            rows.push((fit, Candidate::new(fit, out)));
+        }
+    }
+    rows.sort_by(|x, y| x.0.b.total_cmp(&y.0.b));
+    for (g, cand) in rows {
+        let consistent = if cand.hint_consistent() {
+            "yes".to_string()
+        } else if cand.out.iter().any(|o| o.collides) {
+            "no: link through object".to_string()
+        } else if cand.out.iter().all(|o| o.elbows_out) {
+            format!("no: task y {:+.1} cm off", (g.y0 + g.a - TASK_Y_HINT) * 100.0)
+        } else {
+            "no: elbow inside".to_string()
+        };
+        let best = peg_best(g.b, false);
+        let sym = peg_best(g.b, true);
+        let show_best = best.map_or("none".to_string(), |(c, angle, p)| {
+            format!("{c:.3}  {angle:5.2}  ({:+.0}, {:.0}, {:+.3})", p.x * 100.0, p.y * 100.0, p.phi)
+        });
+        let show_sym = sym.map_or("none".to_string(), |(c, _, p)| format!("{c:.3} (y {:.0} cm)", p.y * 100.0));
+        println!(
+            "  {:6.2}  {:6.3}  {:7.3}  {:11.2}  {consistent:<24} | {show_best} | {show_sym}",
+            g.b * 100.0,
+            g.a * 100.0,
+            g.y0 * 100.0,
+            (g.y0 + g.a) * 100.0
+        );
+    }
+}
+
 fn main() {
     let t0 = Instant::now();
     let text = scenario::builtin::get("hexagon").expect("the built-in hexagon scenario");
+    if std::env::args().any(|a| a == "base-spacing") {
+        base_spacing_study(text);
+        println!(
+            "
+total {:.1} s",
+            t0.elapsed().as_secs_f64()
+        );
+        return;
+    }
 
     // 1. Coarse grid over every open parameter.
     let a_vals = linspace(0.047, 0.060, 14); // 1 mm steps
@@ -337,14 +465,18 @@ fn main() {
     };
     let tied = refine(text, tied_start, true, Candidate::hint_consistent);
     println!("refined best with the task point at y = 0.105 m exactly:\n  {}", tied.line());
-    // Prefer the exact task-point height when it reproduces both numbers to the paper's precision
-    // (one decimal: within 0.05).
-    let hits = |c: &Candidate| (c.out[0].c - 2.0).abs() < 0.05 && (c.out[1].c - 1.3).abs() < 0.05;
-    let chosen = if hits(&tied) { tied } else { band };
-
-    // 3. The chosen geometry in detail.
-    let g = chosen.g;
-    println!("\nchosen geometry: {}", g.label());
+    // 3. The built-in hexagon's geometry in detail. It lies on the curve of exact fits, at the
+    // base spacing chosen from the study at the end (the peg's optimum symmetric, as in Fig. 7).
+    let Some(g) = builtin_geometry(text) else {
+        println!("the built-in hexagon does not build");
+        return;
+    };
+    let Some(out) = evaluate(text, &g) else {
+        println!("the built-in geometry is infeasible");
+        return;
+    };
+    let chosen = Candidate::new(g, out);
+    println!("\nthe built-in geometry: {}\n  {}", g.label(), chosen.line());
     for (k, (yc1, yc2, paper)) in CONFIGS.iter().enumerate() {
         let (o, an) = evaluate_one(text, &g, *yc1, *yc2).expect("the chosen geometry is feasible");
         println!(
@@ -374,7 +506,7 @@ fn main() {
     }
 
     // 4. Sensitivity of c around the chosen geometry: central differences, +-1 mm and +-10 %.
-    println!("\nsensitivity at the chosen geometry (one parameter at a time, the others held):");
+    println!("\nsensitivity at the built-in geometry (one parameter at a time, the others held):");
     println!(
         "  param    value   dc1/dp   dc2/dp   c1(-1mm) c1(+1mm) c2(-1mm) c2(+1mm)  c1(-10%) c1(+10%) c2(-10%) c2(+10%)"
     );
@@ -414,8 +546,8 @@ fn main() {
             show(hi10, 1),
         );
     }
-    println!("  (c1, c2) at the chosen geometry: ({:.3}, {:.3})", base[0], base[1]);
-    println!("\nelbow branch effect at the chosen (a, b, y0):");
+    println!("  (c1, c2) at the built-in geometry: ({:.3}, {:.3})", base[0], base[1]);
+    println!("\nelbow branch effect at the built-in (a, b, y0):");
     for [e0, e1] in ELBOW_PAIRS {
         let h = Geometry { elbows: [e0, e1], ..g };
         match evaluate(text, &h) {
@@ -430,5 +562,6 @@ fn main() {
             None => println!("  {:>8}/{:<8}: infeasible", BRANCHES[e0], BRANCHES[e1]),
         }
     }
+    base_spacing_study(text);
     println!("\ntotal {:.1} s", t0.elapsed().as_secs_f64());
 }
