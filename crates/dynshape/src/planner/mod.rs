@@ -34,7 +34,7 @@
 //! coordinates (see [`kernel`]), so a pair costs about 60 floating-point operations; the two hot
 //! loops are compiled twice, for the build's AVX2 baseline and for AVX-512, and the copy is chosen
 //! at run time (`isa.rs`; the plan's `timings.instruction_set` says which ran, and both give the
-//! same bits). On the 2-core machine of this project the full Section V peg grid (41.2 million
+//! same bits). On the 2-core machine of this project the full Section V peg grid (40 million
 //! candidates reach the pair kernel) takes about 0.08 s as a whole `dynshape plan --paper-literal`
 //! process and 0.07 s with the collision checks; the issue notes give the split.
 //!
