@@ -378,17 +378,11 @@ fn print_plan(origin: &str, p: &planner::Plan, elapsed: f64) {
             println!("  rank        c  angle/deg   x/mm   y/mm  phi/rad  contact 0 (face, s/mm)  contact 1");
             for g in &p.top {
                 println!(
-                    "  {:>4} {:>8.4} {:>10.3} {:>6.1} {:>6.1} {:>8.3}  ({}, {:>5.1})             ({}, {:>5.1}){}",
+                    "  {:>4} {:>8.4} {:>10.3} {}{}",
                     g.rank,
                     g.grasp.condition_number,
                     g.grasp.angle_deg,
-                    g.grasp.object_pose.x * 1e3,
-                    g.grasp.object_pose.y * 1e3,
-                    g.grasp.object_pose.phi,
-                    g.grasp.contacts[0].face,
-                    g.grasp.contacts[0].s * 1e3,
-                    g.grasp.contacts[1].face,
-                    g.grasp.contacts[1].s * 1e3,
+                    pose_and_contacts(&g.grasp, 1),
                     if g.grasp.analysis.feasible { "" } else { "  [analysis: infeasible]" }
                 );
             }
@@ -406,6 +400,23 @@ fn print_plan(origin: &str, p: &planner::Plan, elapsed: f64) {
     }
 }
 
+/// The `x/mm y/mm phi/rad (face, s/mm) (face, s/mm)` columns of a grasp row: `d` decimals of a
+/// millimetre, `d + 2` of a radian.
+fn pose_and_contacts(g: &planner::GraspSolution, d: usize) -> String {
+    let (p, c) = (&g.object_pose, &g.contacts);
+    let (pd, w, gap) = (d + 2, 4 + d, " ".repeat(14 - d));
+    format!(
+        "{:>6.d$} {:>6.d$} {:>8.pd$}  ({}, {:>w$.d$}){gap}({}, {:>w$.d$})",
+        p.x * 1e3,
+        p.y * 1e3,
+        p.phi,
+        c[0].face,
+        c[0].s * 1e3,
+        c[1].face,
+        c[1].s * 1e3
+    )
+}
+
 fn print_refined(r: &planner::refine::Refinement) {
     println!(
         "  beyond the grid: {} starts refined (pattern search, at most {} evaluations each) in {:.3} s",
@@ -418,19 +429,13 @@ fn print_refined(r: &planner::refine::Refinement) {
     );
     for g in &r.grasps {
         println!(
-            "  {:>5} {:>8.4} {:>10.4} {:>7.3} {:>10.3} {:>6.2} {:>6.2} {:>8.4}  ({}, {:>6.2})            ({}, {:>6.2}) {:>6}{}{}",
+            "  {:>5} {:>8.4} {:>10.4} {:>7.3} {:>10.3} {} {:>6}{}{}",
             g.start_rank,
             g.grid_condition_number,
             g.grasp.condition_number,
             100.0 * g.improvement,
             g.grasp.angle_deg,
-            g.grasp.object_pose.x * 1e3,
-            g.grasp.object_pose.y * 1e3,
-            g.grasp.object_pose.phi,
-            g.grasp.contacts[0].face,
-            g.grasp.contacts[0].s * 1e3,
-            g.grasp.contacts[1].face,
-            g.grasp.contacts[1].s * 1e3,
+            pose_and_contacts(&g.grasp, 2),
             g.evaluations,
             if g.converged { "" } else { "  [budget spent]" },
             if g.verified { "" } else { "  [analysis disagrees]" }
