@@ -10,6 +10,7 @@ use serde::Serialize;
 use crate::analysis::{AnalysisData, analysis_data};
 use crate::figures::from_analysis::{grasp_scene, map_data, scatter_data};
 use crate::figures::{FigureError, grasp_figure, map_figure, scatter_figure};
+use crate::planner;
 use crate::scenario::{self, ScenarioError, builtin};
 use crate::simulation::SimulationError;
 use crate::simulation::monte_carlo::{MonteCarlo, monte_carlo};
@@ -79,6 +80,19 @@ pub struct ConfigurationResult {
     pub figures: Vec<String>,
 }
 
+/// Whether `h` is the mirror image of `g` about the hand's y axis (for an object symmetric about
+/// its own y axis): pose `(-x, y, -phi)`, finger 0 on the mirror of `g`'s finger-1 contact and
+/// finger 1 on the mirror of its finger-0 contact (object frame), to 1e-9 m and rad.
+fn is_mirror_image(g: &planner::GraspSolution, h: &planner::GraspSolution) -> bool {
+    let (p, q) = (&g.object_pose, &h.object_pose);
+    let mirrored = |a: &[f64], b: &[f64]| (a[0] + b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9;
+    (p.x + q.x).abs() < 1e-9
+        && (p.y - q.y).abs() < 1e-9
+        && (p.phi + q.phi).abs() < 1e-9
+        && mirrored(&g.contacts[1].point_object, &h.contacts[0].point_object)
+        && mirrored(&g.contacts[0].point_object, &h.contacts[1].point_object)
+}
+
 /// One of the paper's planning examples (Figs. 7-10): the planner's best grasp, drawn and
 /// simulated.
 #[derive(Debug, Clone, Serialize)]
@@ -93,7 +107,11 @@ pub struct PlanningResult {
     pub counts: crate::planner::StageCounts,
     /// The best grasp (none if no candidate passed every stage).
     pub best: Option<crate::planner::PlannedGrasp>,
-    /// Whether the best grasp has a mirror twin (pose x and phi negated) with equal c in the top K.
+    /// Whether the best grasp is its own mirror image about the hand's y axis: pose `x = 0`,
+    /// `phi = 0`, and the two contacts mirror images of each other (Fig. 7's symmetric optimum).
+    pub best_is_symmetric: bool,
+    /// Whether the best grasp, when not symmetric, has its mirror twin (pose x and phi negated,
+    /// contacts mirrored and swapped between the fingers) with equal c in the top K.
     pub mirror_twin_in_top: bool,
     /// Sampled std of the task point along the task frame's x axis (needs precision) and y axis, m.
     pub sampled_std_task_xy_m: Option<[f64; 2]>,
@@ -289,18 +307,19 @@ fn plan_example(
         paper: paper.into(),
         counts: plan.counts,
         best: plan.best().cloned(),
+        best_is_symmetric: false,
         mirror_twin_in_top: false,
         sampled_std_task_xy_m: None,
         monte_carlo: None,
         figures: Vec::new(),
     };
     let Some(best) = plan.best().map(|g| &g.grasp) else { return Ok(result) };
-    result.mirror_twin_in_top = plan.top.iter().map(|g| &g.grasp).any(|g| {
-        (g.object_pose.x + best.object_pose.x).abs() < 1e-9
-            && (g.object_pose.phi + best.object_pose.phi).abs() < 1e-9
-            && (g.object_pose.y - best.object_pose.y).abs() < 1e-9
-            && (g.condition_number - best.condition_number).abs() < 1e-9 * best.condition_number
-    });
+    result.best_is_symmetric = is_mirror_image(best, best);
+    result.mirror_twin_in_top = !result.best_is_symmetric
+        && plan.top.iter().map(|g| &g.grasp).any(|g| {
+            is_mirror_image(best, g)
+                && (g.condition_number - best.condition_number).abs() < 1e-9 * best.condition_number
+        });
     let num = &figure[5..];
     let titles = (
         format!("{figure}(a): best grasp for `{name}`, angle {:.1} deg", best.angle_deg),
@@ -445,7 +464,13 @@ fn compare(
                 c[0].s * 1e3,
                 c[1].face,
                 c[1].s * 1e3,
-                if p.mirror_twin_in_top { "; its mirror twin is in the top list with equal c" } else { "" }
+                if p.best_is_symmetric {
+                    "; a symmetric grasp (its own mirror image)"
+                } else if p.mirror_twin_in_top {
+                    "; its mirror twin is in the top list with equal c"
+                } else {
+                    ""
+                }
             ),
             note: format!(
                 "{} of {} candidates met the direction criterion (collision checks on; the paper gives no c for these figures)",
@@ -517,4 +542,42 @@ fn markdown(r: &ReproduceReport) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mirror_images_are_recognised_and_tilted_grasps_are_not_their_own() {
+        let o: Vec<String> =
+            ["plan.contact_step=0.001", "plan.phi_step=0.07", "plan.top_k=30"].iter().map(|s| s.to_string()).collect();
+        let loaded = scenario::load("peg", &o).unwrap();
+        let built = scenario::build(&loaded.scenario).unwrap();
+        let settings = planner::settings_for(&loaded.scenario, &built.model).unwrap();
+        let plan = planner::plan(&built.model, &settings, &built.analysis_options(), None).unwrap();
+        let top: Vec<&planner::GraspSolution> = plan.top.iter().map(|g| &g.grasp).collect();
+        let (mut symmetric, mut twins) = (0, 0);
+        for g in &top {
+            let tilted = g.object_pose.x != 0.0 || g.object_pose.phi != 0.0;
+            if tilted {
+                assert!(!is_mirror_image(g, g), "a tilted grasp is not its own mirror image");
+            }
+            if is_mirror_image(g, g) {
+                symmetric += 1;
+            }
+            // The peg is mirror symmetric: a grasp's mirror image, when in the list, has its c.
+            for h in &top {
+                if !std::ptr::eq(*g, *h) && is_mirror_image(g, h) {
+                    assert!((g.condition_number - h.condition_number).abs() < 1e-9 * g.condition_number);
+                    assert!(is_mirror_image(h, g), "the relation is symmetric");
+                    twins += 1;
+                }
+            }
+        }
+        assert!(
+            symmetric > 0 && twins > 0,
+            "the peg's top list should hold symmetric grasps and mirror twins: {symmetric}, {twins}"
+        );
+    }
 }
