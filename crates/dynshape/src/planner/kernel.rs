@@ -424,24 +424,14 @@ pub fn pair_gram(frame: &PoseFrame, a0: &Sym3, q0: &Sym3, a1: &Sym3, q1: &Sym3) 
 /// [`pair_gram`] from `sa = M'_O + A_0` ([`object_plus`]), bit-identical.
 #[inline(always)]
 pub fn pair_gram_from(sa: &Sym3, q0: &Sym3, a1: &Sym3, q1: &Sym3) -> [f64; 3] {
-    let s00 = sa[0] + a1[0];
-    let s01 = sa[1] + a1[1];
-    let s02 = sa[2] + a1[2];
-    let s11 = sa[3] + a1[3];
-    let s12 = sa[4] + a1[4];
-    let s22 = sa[5] + a1[5];
+    let [s00, s01, s02, s11, s12, s22]: Sym3 = std::array::from_fn(|k| sa[k] + a1[k]);
     // Z: the first two rows of adj(S') (symmetric), z0 = (c00, c01, c02), z1 = (c01, c11, c12).
     let c00 = s11.mul_add(s22, -(s12 * s12));
     let c01 = s02.mul_add(s12, -(s01 * s22));
     let c02 = s01.mul_add(s12, -(s02 * s11));
     let c11 = s00.mul_add(s22, -(s02 * s02));
     let c12 = s01.mul_add(s02, -(s00 * s12));
-    let q00 = q0[0] + q1[0];
-    let q01 = q0[1] + q1[1];
-    let q02 = q0[2] + q1[2];
-    let q11 = q0[3] + q1[3];
-    let q12 = q0[4] + q1[4];
-    let q22 = q0[5] + q1[5];
+    let [q00, q01, q02, q11, q12, q22]: Sym3 = std::array::from_fn(|k| q0[k] + q1[k]);
     let dot = |a: [f64; 3], b: [f64; 3]| a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]));
     let (z0, z1) = ([c00, c01, c02], [c01, c11, c12]);
     let (qr0, qr1, qr2) = ([q00, q01, q02], [q01, q11, q12], [q02, q12, q22]);
