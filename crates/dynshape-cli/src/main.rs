@@ -270,10 +270,10 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
     }
     let (mut loaded, built) = load_built(source, &overrides)?;
     // `--refine` alone asks for 3 starts, never more than the grasps kept.
-    if refine == Some(3) {
-        if let Some(p) = loaded.scenario.plan.as_mut() {
-            p.refine_starts = p.refine_starts.min(p.top_k);
-        }
+    if refine == Some(3)
+        && let Some(p) = loaded.scenario.plan.as_mut()
+    {
+        p.refine_starts = p.refine_starts.min(p.top_k);
     }
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
     let settings = planner::settings_for(&loaded.scenario, &built.model).map_err(err)?;

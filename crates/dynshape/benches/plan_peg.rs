@@ -5,8 +5,8 @@
 //! and median wall time of the library call over a few runs, the split between the force-closure
 //! pairs, the parallel search and the re-analysis of the top K, and candidates per second. The
 //! whole process (`dynshape plan peg --quiet`) adds start-up and output on top of this.
-//! `DYNSHAPE_ISA=baseline` times the AVX2 copy of the hot loops instead of the AVX-512 one (see
-//! `planner/isa.rs`).
+//! The hot loops run the widest copy the CPU has (AVX-512, AVX2 or the build target's baseline);
+//! `DYNSHAPE_ISA=baseline|avx2|avx512` times another (see `planner/isa.rs`).
 
 use std::time::Instant;
 

@@ -32,9 +32,9 @@
 //!
 //! **Speed** (`cargo bench -p dynshape --bench plan_peg`): the pair kernel works in task
 //! coordinates (see [`kernel`]), so a pair costs about 60 floating-point operations; the two hot
-//! loops are compiled twice, for the build's AVX2 baseline and for AVX-512, and the copy is chosen
-//! at run time (`isa.rs`; the plan's `timings.instruction_set` says which ran, and both give the
-//! same bits). On the 2-core machine of this project the full Section V peg grid (40 million
+//! loops are compiled three times, for the build target's baseline, AVX2 and AVX-512, and the copy
+//! is chosen at run time (`isa.rs`; the plan's `timings.instruction_set` says which ran, and all
+//! give the same bits). On the 2-core machine of this project the full Section V peg grid (40 million
 //! candidates reach the pair kernel) takes about 0.08 s as a whole `dynshape plan --paper-literal`
 //! process and 0.07 s with the collision checks; the issue notes give the split.
 //!
@@ -213,8 +213,8 @@ pub struct PlanTimings {
     pub search_s: f64,
     /// The general re-analysis of the top K.
     pub report_s: f64,
-    /// The instruction set of the search's hot loops: `"avx512"` or `"baseline"` (AVX2 on
-    /// x86-64); the results are bit-identical on either.
+    /// The instruction set of the search's hot loops: `"avx512"`, `"avx2"` or `"baseline"` (the
+    /// build target's, SSE2 on x86-64); the results are bit-identical on each.
     pub instruction_set: &'static str,
 }
 
@@ -346,7 +346,7 @@ pub fn plan(
         precision_axis: Vector2::new(axis.x, axis.y),
     };
     let t1 = std::time::Instant::now();
-    let isa = isa::Isa::detect();
+    let isa = isa::Isa::detect()?;
     let (raw, ranked) = search::search(&input, isa, progress);
     let t2 = std::time::Instant::now();
     let poses = settings.pose_count() as u64;

@@ -416,12 +416,25 @@ fn vectorised_finger_table_equals_the_scalar_kernel() {
     }
 }
 
+/// Each instruction-set path this CPU runs against the baseline (the build target's, SSE2 on
+/// x86-64) on the peg, with and without collision checks: the same counts and the same top list
+/// to the bit. A path the CPU lacks is said so, not compared.
 #[test]
-fn avx512_and_baseline_searches_are_bit_identical() {
-    let detected = isa::Isa::detect();
-    if detected == isa::Isa::baseline() {
-        eprintln!("this CPU has no AVX-512 (or DYNSHAPE_ISA=baseline): only the baseline path runs");
-    }
+fn every_available_isa_path_matches_the_baseline_bit_for_bit() {
+    let wider: Vec<isa::Isa> = isa::Path::ALL[1..]
+        .iter()
+        .filter_map(|&p| {
+            let found = isa::Isa::checked(p);
+            if found.is_none() {
+                eprintln!(
+                    "{} path not available on this CPU (lacks {}): not compared",
+                    p.name(),
+                    p.missing_features().join(", ")
+                );
+            }
+            found
+        })
+        .collect();
     for literal in [true, false] {
         let lit = format!("plan.paper_literal={literal}");
         let fx = Fixture::new(
@@ -429,13 +442,18 @@ fn avx512_and_baseline_searches_are_bit_identical() {
             &["plan.contact_step=0.002", "plan.phi_step=0.14", "plan.angle_tolerance_deg=30.0", "plan.top_k=40", &lit],
         );
         let input = fx.input();
-        let (c_wide, t_wide) = search::search(&input, detected, None);
         let (c_base, t_base) = search::search(&input, isa::Isa::baseline(), None);
         assert!(c_base.ranked > 40, "the grid should rank candidates: {c_base:?}");
-        assert_eq!(c_wide, c_base);
-        assert_eq!(t_wide.len(), t_base.len());
-        for (w, b) in t_wide.iter().zip(&t_base) {
-            assert_eq!((w.c.to_bits(), w.pose, w.a, w.b), (b.c.to_bits(), b.pose, b.a, b.b));
+        assert_eq!(t_base.len(), 40);
+        for &path in &wider {
+            assert_ne!(path, isa::Isa::baseline());
+            let (c_wide, t_wide) = search::search(&input, path, None);
+            assert_eq!(c_wide, c_base, "{} counts", path.name());
+            assert_eq!(t_wide.len(), t_base.len());
+            for (w, b) in t_wide.iter().zip(&t_base) {
+                assert_eq!((w.c.to_bits(), w.pose, w.a, w.b), (b.c.to_bits(), b.pose, b.a, b.b), "{}", path.name());
+            }
+            eprintln!("{} path compared with baseline (paper_literal = {literal}): bit-identical", path.name());
         }
     }
 }

@@ -392,16 +392,16 @@ pub fn simulate(
         let s = sample(model, t, &state, &ev1, work);
         for (i, f) in s.friction.iter().enumerate() {
             let st = status(f);
-            if let Status::Violated(kind) = st {
-                if statuses[i] != st {
-                    events.push(ContactEvent {
-                        time_s: t,
-                        contact: i,
-                        kind,
-                        normal_force_n: f.normal_force_n,
-                        margin_n: f.margin_n,
-                    });
-                }
+            if let Status::Violated(kind) = st
+                && statuses[i] != st
+            {
+                events.push(ContactEvent {
+                    time_s: t,
+                    contact: i,
+                    kind,
+                    normal_force_n: f.normal_force_n,
+                    margin_n: f.margin_n,
+                });
             }
             statuses[i] = st;
         }
@@ -431,10 +431,10 @@ pub fn simulate(
         }
         if let Some(reason) = failed {
             // The sample of this step's start is the last valid state; make sure it is recorded.
-            if samples.last().map(|s| s.time_s) != Some(t) {
-                if let Ok((_, ev)) = rate(&state.pose, &state.twist, &zero3, &seeds, &tau) {
-                    samples.push(sample(model, t, &state, &ev, work));
-                }
+            if samples.last().map(|s| s.time_s) != Some(t)
+                && let Ok((_, ev)) = rate(&state.pose, &state.twist, &zero3, &seeds, &tau)
+            {
+                samples.push(sample(model, t, &state, &ev, work));
             }
             break RunEnd::Stopped { time_s: t, reason };
         }
