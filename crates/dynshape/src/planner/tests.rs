@@ -24,6 +24,8 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / a.abs().max(b.abs())
 }
 
+mod random_hands;
+
 /// Everything the search reads, for the tests.
 struct Fixture {
     built: BuiltScenario,
