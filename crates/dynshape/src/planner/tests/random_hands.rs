@@ -88,16 +88,12 @@ fn kernel_equals_the_general_analysis_on_random_hands_with_off_axis_centres_of_m
 
         // Joint angles: the closed-form inverse kinematics on the elbow branch.
         for (i, p) in ks.points.iter().enumerate() {
-            let q = p.joint_angles();
-            for k in 0..2 {
-                let d = crate::hand::ik::wrap_angle(q[k] - data.config.finger_angles[i][k]).abs();
-                assert!(
-                    d < 1e-10,
-                    "scene {scene} finger {i} joint {k}: {} vs {}",
-                    q[k],
-                    data.config.finger_angles[i][k]
-                );
+            let general = &data.config.finger_angles[i];
+            for (k, (q, qg)) in p.joint_angles().iter().zip(general).enumerate() {
+                let d = crate::hand::ik::wrap_angle(q - qg).abs();
+                assert!(d < 1e-10, "scene {scene} finger {i} joint {k}: {q} vs {qg}");
             }
+            assert_eq!(general.len(), 2);
         }
 
         // P B_x, entry by entry (independent of any decomposition).
