@@ -154,10 +154,26 @@ fn main() -> ExitCode {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::Infeasible) => ExitCode::from(EXIT_INFEASIBLE),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::from(2)
         }
     }
+}
+
+/// The error and its causes, `outer: inner: ...`, up to the first [`ScenarioError`]: its text
+/// already holds what its sources say (origin, field, message and fix).
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for (k, cause) in e.chain().enumerate() {
+        if k > 0 {
+            text.push_str(": ");
+        }
+        text.push_str(&cause.to_string());
+        if cause.is::<ScenarioError>() {
+            break;
+        }
+    }
+    text
 }
 
 /// How a successful run ended.
@@ -276,8 +292,8 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         }
     }
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
-    let settings = planner::settings_for(&loaded.scenario, &built.model).map_err(err)?;
-    let refine_settings = planner::refine_settings_for(&loaded.scenario).map_err(err)?;
+    let settings = scenario::plan_settings(&loaded.scenario, &built.model).map_err(err)?;
+    let refine_settings = scenario::refine_settings(&loaded.scenario).map_err(err)?;
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -564,7 +580,7 @@ fn simulate_cmd(
         set.push(format!("disturbance.seed={s}"));
     }
     let (loaded, built) = load_built(source, &set)?;
-    let spec = &built.resolved.disturbance;
+    let spec = &built.disturbance();
     let bar = progress_bar(spec.runs, "runs");
     let mc = monte_carlo(&built.model, &built.pose, spec, &built.simulation_options(), &|k| bar.set_position(k as u64))
         .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.origin))?;

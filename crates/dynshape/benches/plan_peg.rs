@@ -20,7 +20,7 @@ fn main() {
         let overrides = vec![format!("plan.paper_literal={literal}")];
         let loaded = scenario::load("peg", &overrides).expect("built-in peg");
         let built = scenario::build(&loaded.scenario).expect("builds");
-        let settings = planner::settings_for(&loaded.scenario, &built.model).expect("settings");
+        let settings = dynshape::scenario::plan_settings(&loaded.scenario, &built.model).expect("settings");
         let options = built.analysis_options();
         let mut times = Vec::new();
         let mut last = None;

@@ -320,7 +320,7 @@ base spacing along the fit curve (c1 = 2.0, c2 = 1.3 exactly; elbows negative/po
         }
         let loaded = scenario::load("peg", &o).ok()?;
         let built = scenario::build(&loaded.scenario).ok()?;
-        let settings = planner::settings_for(&loaded.scenario, &built.model).ok()?;
+        let settings = dynshape::scenario::plan_settings(&loaded.scenario, &built.model).ok()?;
         let p = planner::plan(&built.model, &settings, &built.analysis_options(), None).ok()?;
         p.best().map(|g| (g.grasp.condition_number, g.grasp.angle_deg, g.grasp.object_pose))
     };

@@ -8,9 +8,9 @@
 use std::time::Instant;
 
 use dynshape::scenario;
-use dynshape::scenario::schema::{DisturbanceKind, DisturbanceSpec};
 use dynshape::simulation::dynamics::SimulationOptions;
 use dynshape::simulation::monte_carlo::monte_carlo;
+use dynshape::simulation::{DisturbanceKind, DisturbanceModel};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let loaded = scenario::load("hexagon", &[])?;
@@ -23,7 +23,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (kind, period) in
         [(DisturbanceKind::WhiteNoise, 1e-4), (DisturbanceKind::WhiteNoise, 1e-3), (DisturbanceKind::Held, 1e-4)]
     {
-        let spec = DisturbanceSpec { kind, sample_period_s: period, ..DisturbanceSpec::default() };
+        let spec = DisturbanceModel { kind, sample_period_s: period, ..DisturbanceModel::default() };
         let t0 = Instant::now();
         let mc = monte_carlo(&built.model, &built.pose, &spec, &options, &|_| {})?;
         let secs = t0.elapsed().as_secs_f64();

@@ -19,6 +19,16 @@ use crate::system::equilibrium::{Equilibrium, equilibrium};
 use crate::system::whole_system::{WholeSystem, whole_system};
 use crate::system::{ObjectPose, StiffnessModel, SystemModel};
 
+/// Variance per joint of the paper's joint-torque disturbance (Section III-C), N^2 m^2: the
+/// default of the analysis, the simulation and a scenario's `disturbance.variance`.
+pub const PAPER_DISTURBANCE_VARIANCE_N2M2: f64 = 0.02;
+/// The paper's horizon `t_f` (10 ms), s: the default of `disturbance.horizon_s`.
+pub const PAPER_HORIZON_S: f64 = 0.01;
+/// Default period over which a white-noise draw is held, s. Equal to the default integration step
+/// ([`crate::simulation::dynamics::DEFAULT_STEP_S`]): that pairing gives the paper's Fig. 3(b)
+/// scale, since the scatter grows with the square root of this period.
+pub const DEFAULT_SAMPLE_PERIOD_S: f64 = 1e-5;
+
 /// Settings of an analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct AnalysisOptions {
@@ -39,9 +49,9 @@ impl Default for AnalysisOptions {
         AnalysisOptions {
             convention: NConvention::PaperSi,
             stiffness: StiffnessModel::Paper,
-            variance: 0.02,
-            horizon_s: 0.01,
-            sample_period_s: 1e-5,
+            variance: PAPER_DISTURBANCE_VARIANCE_N2M2,
+            horizon_s: PAPER_HORIZON_S,
+            sample_period_s: DEFAULT_SAMPLE_PERIOD_S,
         }
     }
 }
@@ -320,11 +330,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     }
     for (k, f) in eq.friction.iter().enumerate() {
         if !f.inside {
-            reasons.push(Reason::new(
-                format!("contact {k} slips at rest: its force lies outside the friction cone by {:.3} N", -f.margin_n),
-                format!("grasp.contacts.{k}"),
-                "move the contact, raise its friction coefficient (mu) or change the internal force",
-            ));
+            reasons.push(Reason::from(&Infeasibility::SlipsAtRest { contact: k, excess_n: -f.margin_n }));
         }
     }
     out.internal_force_basis = Some(data.config.internal.kind);
@@ -335,11 +341,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         .collect();
     out.condition_number = oc.condition_number;
     if oc.condition_number.is_none() {
-        reasons.push(Reason::new(
-            "N is rank deficient: the task point is not output controllable",
-            "grasp.contacts",
-            "move the contacts or the task point",
-        ));
+        reasons.push(Reason::from(&Infeasibility::RankDeficientN { singular_values: oc.singular_values.clone() }));
     }
     out.singular_values = oc.singular_values.clone();
     out.stiffness_is_zero = Some(oc.stiffness_is_zero);

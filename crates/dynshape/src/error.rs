@@ -132,6 +132,22 @@ pub enum Infeasibility {
         /// Contact force components (2 planar, 3 spatial).
         force_dim: usize,
     },
+    /// A contact force at rest lies outside its friction cone (eq. (8)): the grasp slips before
+    /// any disturbance acts.
+    #[error("contact {contact} slips at rest: its force lies outside the friction cone by {excess_n:.3} N")]
+    SlipsAtRest {
+        /// Contact index.
+        contact: usize,
+        /// How far the force lies outside the cone, N (positive).
+        excess_n: f64,
+    },
+    /// The output controllability matrix `N` of eq. (12) is rank deficient, so the condition
+    /// number `c` of eq. (13) is undefined.
+    #[error("N is rank deficient: the task point is not output controllable")]
+    RankDeficientN {
+        /// Singular values of `N`, descending (units of the convention).
+        singular_values: Vec<f64>,
+    },
 }
 
 impl Infeasibility {
@@ -144,9 +160,11 @@ impl Infeasibility {
             Infeasibility::JointLimit { finger, joint, .. } => format!("hand.fingers.{finger}.links.{joint}.limits"),
             Infeasibility::SingularJacobian { finger, .. } => format!("grasp.contacts.{finger}"),
             Infeasibility::NonSquareJacobian { finger, .. } => format!("hand.fingers.{finger}.links"),
+            Infeasibility::SlipsAtRest { contact, .. } => format!("grasp.contacts.{contact}"),
             Infeasibility::RankDeficientGrasp { .. }
             | Infeasibility::NotForceClosure { .. }
-            | Infeasibility::SingularSystem { .. } => "grasp.contacts".into(),
+            | Infeasibility::SingularSystem { .. }
+            | Infeasibility::RankDeficientN { .. } => "grasp.contacts".into(),
         }
     }
 
@@ -175,6 +193,10 @@ impl Infeasibility {
                 "move the contacts so the line between them lies inside both friction cones, or raise grasp.mu".into()
             }
             Infeasibility::SingularSystem { .. } => "move the contacts away from a degenerate placement".into(),
+            Infeasibility::SlipsAtRest { .. } => {
+                "move the contact, raise its friction coefficient (mu) or change the internal force".into()
+            }
+            Infeasibility::RankDeficientN { .. } => "move the contacts or the task point".into(),
         }
     }
 }

@@ -13,6 +13,31 @@
 //! shapes them (Section V); [`figures`] draws the results (SVG and PNG) and [`reproduce`]
 //! regenerates the paper's figures.
 //!
+//! ## Layers
+//!
+//! Each layer uses only the layers before it:
+//!
+//! ```text
+//! scenario (TOML schema, overrides, ScenarioError)
+//!   -> settings (scenario::settings: schema sections to each layer's own settings type)
+//!   -> model    (hand, object, grasp, system: SystemModel, ObjectPose)
+//!   -> analysis (accuracy, analysis: AnalysisOptions -> Analysis; simulation: DisturbanceModel)
+//!   -> plan     (planner: PlanSettings, RefineSettings -> Plan)
+//!   -> report   (sweep, figures, reproduce, the CLI)
+//! ```
+//!
+//! The layers below `scenario` never see the file format: the simulation takes a
+//! [`simulation::DisturbanceModel`], the planner a [`planner::PlanSettings`] and a
+//! [`planner::refine::RefineSettings`], the analysis an [`analysis::AnalysisOptions`]. They check
+//! the physical meaning of their own settings and name the fields of their own types; the
+//! conversion from the schema ([`scenario::settings`], and the methods of
+//! [`scenario::BuiltScenario`]) turns those names into the scenario's field paths. Each default is
+//! defined once, in the layer it belongs to (e.g. [`planner::search_space::paper`],
+//! [`simulation::disturbance::PAPER_RUNS`]), and the schema refers to it. Bad input is an
+//! [`Error`] (a field, what is wrong, the fix) or, with its origin, a [`scenario::ScenarioError`];
+//! a grasp that cannot be realised is an [`Infeasibility`], a reported result. [`sweep`] and
+//! [`reproduce`] sit above `scenario`: they re-read scenario text with more overrides.
+//!
 //! Units are SI throughout: metres, kilograms, seconds, newtons, radians. Every vector is expressed
 //! in the hand frame unless its doc comment says otherwise.
 //!

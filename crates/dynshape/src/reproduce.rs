@@ -187,9 +187,7 @@ pub fn grasp_and_scatter(
         .map_err(|e| ReproduceError::Infeasible(label.into(), e))?;
     let runs = b.resolved.disturbance.runs;
     let stage = format!("{label} Monte Carlo");
-    let mc = monte_carlo(&b.model, &b.pose, &b.resolved.disturbance, &b.simulation_options(), &|k| {
-        progress(&stage, k, runs)
-    })?;
+    let mc = monte_carlo(&b.model, &b.pose, &b.disturbance(), &b.simulation_options(), &|k| progress(&stage, k, runs))?;
     let pa = grasp_figure(&grasp_scene(&b.model, &data, titles.0), out, stems.0)?;
     let title_b = format!("{}, {} runs", titles.1, mc.completed_runs);
     let pb = scatter_figure(&scatter_data(&b.model, &data, &mc, &title_b), out, stems.1)?;
@@ -291,7 +289,7 @@ fn plan_example(
     let text = builtin::get(name).unwrap_or_default();
     let s = scenario::parse(&origin, text, &[])?;
     let b = scenario::build(&s).map_err(|e| ScenarioError::from_error(&origin, e))?;
-    let settings = crate::planner::settings_for(&s, &b.model).map_err(|e| ScenarioError::from_error(&origin, e))?;
+    let settings = scenario::plan_settings(&s, &b.model).map_err(|e| ScenarioError::from_error(&origin, e))?;
     let stage = format!("{figure} planning");
     let total = settings.pose_count();
     let plan = crate::planner::plan(
@@ -554,7 +552,7 @@ mod tests {
             ["plan.contact_step=0.001", "plan.phi_step=0.07", "plan.top_k=30"].iter().map(|s| s.to_string()).collect();
         let loaded = scenario::load("peg", &o).unwrap();
         let built = scenario::build(&loaded.scenario).unwrap();
-        let settings = planner::settings_for(&loaded.scenario, &built.model).unwrap();
+        let settings = scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
         let plan = planner::plan(&built.model, &settings, &built.analysis_options(), None).unwrap();
         let top: Vec<&planner::GraspSolution> = plan.top.iter().map(|g| &g.grasp).collect();
         let (mut symmetric, mut twins) = (0, 0);

@@ -1,5 +1,10 @@
 //! Sweeps of an analysis over scenario fields: the map of Fig. 5 (the max singular vector and the
 //! condition number over a grid of two parameters, by default the contact heights yc1, yc2).
+//!
+//! This module sits above [`crate::scenario`], not beside the analysis: an axis is a dotted
+//! scenario field, and every node re-parses the scenario text with the axis values as overrides,
+//! so that any field (a contact, a link length, the internal force) can be swept through the same
+//! validation and defaults as a file.
 
 use serde::Serialize;
 

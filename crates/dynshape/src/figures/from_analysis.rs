@@ -177,7 +177,7 @@ mod tests {
         let loaded = scenario::load("peg", &overrides).expect("built-in peg");
         let b = scenario::build(&loaded.scenario).expect("peg builds");
         let data = analysis_data(&b.model, &b.pose, &b.analysis_options()).expect("turned peg is feasible");
-        let mc = monte_carlo(&b.model, &b.pose, &b.resolved.disturbance, &b.simulation_options(), &|_| {})
+        let mc = monte_carlo(&b.model, &b.pose, &b.disturbance(), &b.simulation_options(), &|_| {})
             .expect("Monte Carlo runs");
         let frame = scatter_data(&b.model, &data, &mc, "peg").task_frame.expect("a task frame");
 

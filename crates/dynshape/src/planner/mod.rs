@@ -67,7 +67,6 @@ use crate::analysis::{Analysis, AnalysisOptions, analyze};
 use crate::error::Error;
 use crate::object::{Shape, SurfacePoint};
 use crate::rotation::rot_z;
-use crate::scenario::schema::Scenario;
 use crate::system::{ContactModel, ObjectPose, StiffnessModel, SystemModel};
 use collision::ObjectOutline;
 use kernel::{FingerStage, PlanarHand, direction_angle_deg, pair_gram};
@@ -240,16 +239,6 @@ impl Plan {
     pub fn best(&self) -> Option<&PlannedGrasp> {
         self.top.first()
     }
-}
-
-/// The validated settings of a scenario's `[plan]` section (defaults when it has none).
-pub fn settings_for(scenario: &Scenario, model: &SystemModel) -> Result<PlanSettings, Error> {
-    PlanSettings::from_spec(&scenario.plan.clone().unwrap_or_default(), &model.object)
-}
-
-/// The validated refinement settings of a scenario's `[plan]` section (defaults when it has none).
-pub fn refine_settings_for(scenario: &Scenario) -> Result<refine::RefineSettings, Error> {
-    refine::RefineSettings::from_spec(&scenario.plan.clone().unwrap_or_default())
 }
 
 /// [`plan`], then, when `refine_settings.starts > 0`, the continuous refinement of the best grid

@@ -42,7 +42,6 @@ use super::{GraspSolution, Plan, PlanPose, PlannedGrasp};
 use crate::analysis::AnalysisOptions;
 use crate::error::Error;
 use crate::object::{Polygon, Shape};
-use crate::scenario::schema::PlanSpec;
 use crate::system::SystemModel;
 
 /// A refined point keeps its min singular vector this much inside the angle tolerance, degrees.
@@ -56,7 +55,10 @@ pub const MIN_STEP_RATIO: f64 = 1e-5;
 /// Largest accepted `plan.refine_evaluations`.
 pub const MAX_REFINE_EVALUATIONS: usize = 1_000_000;
 
-/// The validated refinement fields of `[plan]`.
+/// Default budget of candidate evaluations per start.
+pub const DEFAULT_REFINE_EVALUATIONS: usize = 5000;
+
+/// The refinement's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct RefineSettings {
     /// Grid grasps refined, best first (0: none). More than the grid found: all of them.
@@ -66,23 +68,17 @@ pub struct RefineSettings {
 }
 
 impl RefineSettings {
-    /// Validate the refinement fields of `spec`; errors name the field.
-    pub fn from_spec(spec: &PlanSpec) -> Result<Self, Error> {
-        if spec.refine_starts > spec.top_k {
+    /// `starts` grid grasps refined with at most `max_evaluations` evaluations each, which must lie
+    /// in [1, [`MAX_REFINE_EVALUATIONS`]]; errors name the field of this type.
+    pub fn new(starts: usize, max_evaluations: usize) -> Result<Self, Error> {
+        if !(1..=MAX_REFINE_EVALUATIONS).contains(&max_evaluations) {
             return Err(Error::invalid(
-                "plan.refine_starts",
-                format!("{} starts, but only plan.top_k = {} grid grasps are kept", spec.refine_starts, spec.top_k),
-                "give at most plan.top_k starts, or raise plan.top_k",
+                "max_evaluations",
+                format!("must lie in [1, {MAX_REFINE_EVALUATIONS}], got {max_evaluations}"),
+                format!("give the evaluations allowed per start (the default is {DEFAULT_REFINE_EVALUATIONS})"),
             ));
         }
-        if !(1..=MAX_REFINE_EVALUATIONS).contains(&spec.refine_evaluations) {
-            return Err(Error::invalid(
-                "plan.refine_evaluations",
-                format!("must lie in [1, {MAX_REFINE_EVALUATIONS}], got {}", spec.refine_evaluations),
-                "give the evaluations allowed per start (the default is 5000)",
-            ));
-        }
-        Ok(RefineSettings { starts: spec.refine_starts, max_evaluations: spec.refine_evaluations })
+        Ok(RefineSettings { starts, max_evaluations })
     }
 }
 
@@ -449,9 +445,7 @@ mod tests {
     use crate::analysis::analyze;
     use crate::hand::ik::jacobian_conditioning;
     use crate::hand::kinematics::forward_kinematics;
-    use crate::planner::{
-        PlannedContact, object_pose, plan_and_refine, refine_settings_for, settings_for, with_contacts,
-    };
+    use crate::planner::{PlannedContact, object_pose, plan_and_refine, with_contacts};
     use crate::scenario::{self, BuiltScenario, LoadedScenario};
 
     fn load(name: &str, overrides: &[&str]) -> (LoadedScenario, BuiltScenario) {
@@ -463,8 +457,8 @@ mod tests {
 
     fn planned(name: &str, overrides: &[&str]) -> (LoadedScenario, BuiltScenario, PlanSettings, Plan) {
         let (loaded, built) = load(name, overrides);
-        let settings = settings_for(&loaded.scenario, &built.model).unwrap();
-        let r = refine_settings_for(&loaded.scenario).unwrap();
+        let settings = scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
+        let r = scenario::refine_settings(&loaded.scenario).unwrap();
         let p = plan_and_refine(&built.model, &settings, &r, &built.analysis_options(), None).unwrap();
         (loaded, built, settings, p)
     }
@@ -593,7 +587,7 @@ mod tests {
             ("plan.refine_evaluations=2000000", "plan.refine_evaluations"),
         ] {
             let (loaded, _) = load("peg", &[o]);
-            let e = refine_settings_for(&loaded.scenario).unwrap_err();
+            let e = scenario::refine_settings(&loaded.scenario).unwrap_err();
             assert!(e.to_string().contains(field), "{o}: {e}");
         }
     }

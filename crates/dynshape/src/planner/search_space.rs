@@ -1,6 +1,7 @@
 //! The search space of Section V: object poses on a grid and contact points along the allowed
-//! faces, validated from the scenario's `[plan]` section ([`crate::scenario::schema::PlanSpec`]),
-//! and the contact pairs that are force closure (decided once, in the object frame).
+//! faces ([`PlanSettings`], built from plain values: a scenario's `[plan]` section is converted to
+//! it in `scenario/`), the paper's values of every setting ([`paper`]), and the contact pairs that
+//! are force closure (decided once, in the object frame).
 
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
@@ -9,10 +10,39 @@ use crate::error::Error;
 use crate::grasp::force_closure::two_finger_planar;
 use crate::grasp::friction::ContactFrame;
 use crate::object::{ObjectModel, Shape};
-use crate::scenario::schema::PlanSpec;
 use crate::space::Restriction;
 
-/// A validated `[plan]` section.
+/// The paper's Section V search: the default of every planner setting (and so of a scenario's
+/// `[plan]` section). Ranges are `[lower, upper]`.
+pub mod paper {
+    /// Range of the object's centre-of-mass x in the hand frame, m.
+    pub const X_RANGE_M: [f64; 2] = [-0.05, 0.05];
+    /// Range of the centre-of-mass y, m.
+    pub const Y_RANGE_M: [f64; 2] = [0.05, 0.10];
+    /// Step of x and of y, m.
+    pub const XY_STEP_M: f64 = 0.01;
+    /// Range of the object's orientation phi, rad.
+    pub const PHI_RANGE_RAD: [f64; 2] = [-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2];
+    /// Step of phi, rad.
+    pub const PHI_STEP_RAD: f64 = 0.035;
+    /// Step of the contact points along a face, m.
+    pub const CONTACT_STEP_M: f64 = 0.0005;
+    /// Distance of every contact from both ends of its face, m.
+    pub const VERTEX_CLEARANCE_M: f64 = 0.005;
+    /// Largest angle between the min singular vector and the precision axis, degrees.
+    pub const ANGLE_TOLERANCE_DEG: f64 = 5.0;
+    /// Grasps reported.
+    pub const TOP_K: usize = 10;
+    /// Radius of the finger links in the collision checks, m: links 8 mm thick, below the vertex
+    /// clearance so that every allowed contact can be reached (not from the paper, which does not
+    /// check collisions).
+    pub const LINK_RADIUS_M: f64 = 0.004;
+    /// Smallest accepted `sigma_min / sigma_max` of a finger's tip Jacobian (not from the paper).
+    pub const MIN_JACOBIAN_RATIO: f64 = 0.05;
+}
+
+/// The planner's search space and criterion. Build it from plain values and check it with
+/// [`PlanSettings::validated`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PlanSettings {
     /// Object x positions of the centre of mass, hand frame, m.
@@ -92,93 +122,82 @@ pub fn grid_nodes(range: &[f64], step: f64, field: &str, step_field: &str, unit:
 }
 
 impl PlanSettings {
-    /// Validate `spec` for `object` (whose face count the face list is checked against). Errors
-    /// name the field, e.g. `plan.x_step`.
-    pub fn from_spec(spec: &PlanSpec, object: &ObjectModel) -> Result<Self, Error> {
-        let xs = grid_nodes(&spec.x, spec.x_step, "plan.x", "plan.x_step", "m")?;
-        let ys = grid_nodes(&spec.y, spec.y_step, "plan.y", "plan.y_step", "m")?;
-        let phis = grid_nodes(&spec.phi, spec.phi_step, "plan.phi", "plan.phi_step", "rad")?;
-        if !(spec.contact_step.is_finite() && spec.contact_step > 0.0) {
+    /// Check the physical meaning of the settings for `object` (whose face count the face list is
+    /// checked against) and put the faces in ascending order without repeats. The grids (`xs`,
+    /// `ys`, `phis`) come from [`grid_nodes`], which checks them. Errors name the field of this type
+    /// (e.g. `contact_step`), in the order of the fields.
+    pub fn validated(mut self, object: &ObjectModel) -> Result<Self, Error> {
+        for (nodes, field) in [(&self.xs, "xs"), (&self.ys, "ys"), (&self.phis, "phis")] {
+            if nodes.is_empty() || nodes.iter().any(|v| !v.is_finite()) {
+                return Err(Error::invalid(
+                    field,
+                    "needs at least one finite node",
+                    "build the grid with `grid_nodes`",
+                ));
+            }
+        }
+        if !(self.contact_step.is_finite() && self.contact_step > 0.0) {
             return Err(Error::invalid(
-                "plan.contact_step",
-                format!("must be positive, got {} m", spec.contact_step),
-                "give a step > 0 m (the paper: 0.0005)",
+                "contact_step",
+                format!("must be positive, got {} m", self.contact_step),
+                format!("give a step > 0 m (the paper: {})", paper::CONTACT_STEP_M),
             ));
         }
-        if !(spec.vertex_clearance.is_finite() && spec.vertex_clearance >= 0.0) {
+        if !(self.vertex_clearance.is_finite() && self.vertex_clearance >= 0.0) {
             return Err(Error::invalid(
-                "plan.vertex_clearance",
-                format!("must not be negative, got {} m", spec.vertex_clearance),
-                "give a clearance >= 0 m (the paper: 0.005)",
+                "vertex_clearance",
+                format!("must not be negative, got {} m", self.vertex_clearance),
+                format!("give a clearance >= 0 m (the paper: {})", paper::VERTEX_CLEARANCE_M),
             ));
         }
         let count = object.face_count();
-        let faces: Vec<usize> = match &spec.faces {
-            None => (0..count).collect(),
-            Some(list) => {
-                if list.is_empty() {
-                    return Err(Error::invalid(
-                        "plan.faces",
-                        "the list names no face",
-                        format!("name faces from 0 to {}, or drop the field for every face", count.saturating_sub(1)),
-                    ));
-                }
-                if let Some(bad) = list.iter().find(|&&f| f >= count) {
-                    return Err(Error::invalid(
-                        "plan.faces",
-                        format!("face {bad} does not exist: the object has {count} faces"),
-                        format!("use face indices from 0 to {}", count.saturating_sub(1)),
-                    ));
-                }
-                let mut v = list.clone();
-                v.sort_unstable();
-                v.dedup();
-                v
-            }
-        };
-        let tol = spec.angle_tolerance_deg;
+        if self.faces.is_empty() {
+            return Err(Error::invalid(
+                "faces",
+                "the list names no face",
+                format!("name faces from 0 to {}, or drop the field for every face", count.saturating_sub(1)),
+            ));
+        }
+        if let Some(bad) = self.faces.iter().find(|&&f| f >= count) {
+            return Err(Error::invalid(
+                "faces",
+                format!("face {bad} does not exist: the object has {count} faces"),
+                format!("use face indices from 0 to {}", count.saturating_sub(1)),
+            ));
+        }
+        self.faces.sort_unstable();
+        self.faces.dedup();
+        let tol = self.angle_tolerance_deg;
         if !(tol.is_finite() && tol > 0.0 && tol <= 90.0) {
             return Err(Error::invalid(
-                "plan.angle_tolerance_deg",
+                "angle_tolerance_deg",
                 format!("must lie in (0, 90] degrees, got {tol}"),
-                "give a tolerance in degrees (the default is 5)",
+                format!("give a tolerance in degrees (the default is {})", paper::ANGLE_TOLERANCE_DEG),
             ));
         }
-        if spec.top_k == 0 || spec.top_k > 100_000 {
+        if self.top_k == 0 || self.top_k > 100_000 {
             return Err(Error::invalid(
-                "plan.top_k",
-                format!("must lie in [1, 100000], got {}", spec.top_k),
-                "give the number of grasps to keep (the default is 10)",
+                "top_k",
+                format!("must lie in [1, 100000], got {}", self.top_k),
+                format!("give the number of grasps to keep (the default is {})", paper::TOP_K),
             ));
         }
-        if !(spec.link_radius.is_finite() && spec.link_radius >= 0.0) {
+        if !(self.link_radius.is_finite() && self.link_radius >= 0.0) {
             return Err(Error::invalid(
-                "plan.link_radius",
-                format!("must not be negative, got {} m", spec.link_radius),
+                "link_radius",
+                format!("must not be negative, got {} m", self.link_radius),
                 "give the links' radius in metres",
             ));
         }
-        let ratio = spec.min_jacobian_ratio;
+        let ratio = self.min_jacobian_ratio;
         if !(crate::system::configuration::SINGULAR_JACOBIAN_RATIO..1.0).contains(&ratio) {
             return Err(Error::invalid(
-                "plan.min_jacobian_ratio",
+                "min_jacobian_ratio",
                 format!("must lie in [{:e}, 1), got {ratio}", crate::system::configuration::SINGULAR_JACOBIAN_RATIO),
                 "give the smallest accepted sigma_min / sigma_max of a finger Jacobian",
             ));
         }
-        Ok(PlanSettings {
-            xs,
-            ys,
-            phis,
-            contact_step: spec.contact_step,
-            vertex_clearance: spec.vertex_clearance,
-            faces,
-            angle_tolerance_deg: tol,
-            top_k: spec.top_k,
-            link_radius: spec.link_radius,
-            paper_literal: spec.paper_literal,
-            min_jacobian_ratio: ratio,
-        })
+        Ok(self)
     }
 
     /// Number of object poses on the grid.
@@ -344,8 +363,7 @@ mod tests {
         for name in ["peg", "peg_offset", "l_shape_x", "hexagon"] {
             let loaded = crate::scenario::load(name, &["plan.contact_step=0.001".into()]).unwrap();
             let built = crate::scenario::build(&loaded.scenario).unwrap();
-            let s = PlanSettings::from_spec(&loaded.scenario.plan.clone().unwrap_or_default(), &built.model.object)
-                .unwrap();
+            let s = crate::scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
             let cands = contact_candidates(&built.model.object, &s);
             let mu = [0.5, 0.3];
             let pairs = closure_pairs(&cands, mu);

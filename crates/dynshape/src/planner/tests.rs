@@ -37,7 +37,7 @@ struct Fixture {
 impl Fixture {
     fn new(name: &str, overrides: &[&str]) -> Self {
         let (loaded, built) = load(name, overrides);
-        let settings = settings_for(&loaded.scenario, &built.model).unwrap();
+        let settings = scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
         let hand = PlanarHand::from_model(&built.model).unwrap();
         let candidates = candidates_for(&built.model, &settings);
         let mu = [built.model.contacts[0].mu, built.model.contacts[1].mu];
@@ -313,7 +313,7 @@ fn every_top_grasp_passes_dynshape_analyze() {
     for name in ["peg", "l_shape_x"] {
         let fast = ["plan.contact_step=0.001", "plan.phi_step=0.07"];
         let (loaded, built) = load(name, &fast);
-        let settings = settings_for(&loaded.scenario, &built.model).unwrap();
+        let settings = scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
         let p = plan(&built.model, &settings, &built.analysis_options(), None).unwrap();
         assert!(!p.top.is_empty() && !settings.paper_literal);
         let crate::object::Shape::Polygon(polygon) = &built.model.object.shape else { panic!("planar") };
@@ -350,7 +350,7 @@ fn every_top_grasp_passes_dynshape_analyze() {
 fn bad_input_is_an_error_naming_the_field_or_an_empty_result() {
     let try_settings = |o: &[&str]| {
         let (loaded, built) = load("peg", o);
-        settings_for(&loaded.scenario, &built.model)
+        scenario::plan_settings(&loaded.scenario, &built.model)
     };
     for (o, field) in [
         ("plan.faces=[]", "plan.faces"),
@@ -370,7 +370,7 @@ fn bad_input_is_an_error_naming_the_field_or_an_empty_result() {
     // A tolerance no grasp meets, or a range out of reach: an empty result with the counts.
     for o in [&["plan.faces=[0]"][..], &["plan.y=[0.5, 0.6]"][..]] {
         let (loaded, built) = load("peg", o);
-        let s = settings_for(&loaded.scenario, &built.model).unwrap();
+        let s = scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
         let p = plan(&built.model, &s, &built.analysis_options(), None).unwrap();
         assert!(p.top.is_empty() && p.best().is_none());
         assert_eq!(p.counts.finger_collision_free, 0);
@@ -381,7 +381,7 @@ fn bad_input_is_an_error_naming_the_field_or_an_empty_result() {
 #[test]
 fn unsupported_models_are_refused_with_the_field() {
     let (_, built) = load("peg", &["gravity=[0.0, -9.81]"]);
-    let s = PlanSettings::from_spec(&Default::default(), &built.model.object).unwrap();
+    let s = scenario::settings::plan_settings_of(&Default::default(), &built.model.object).unwrap();
     let e = plan(&built.model, &s, &built.analysis_options(), None).unwrap_err();
     assert!(e.to_string().contains("gravity"), "{e}");
     let (_, built) = load("three_finger_prism", &[]);

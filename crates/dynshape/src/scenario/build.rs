@@ -5,7 +5,7 @@ use std::f64::consts::PI;
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-use super::schema::{ContactSpec, DisturbanceSpec, FingerSpec, LinkSpec, Scenario, ShapeSpec};
+use super::schema::{ContactSpec, FingerSpec, LinkSpec, Scenario, ShapeSpec};
 use crate::accuracy::output_controllability::NConvention;
 use crate::error::Error;
 use crate::hand::{FingerModel, HandModel, LinkModel};
@@ -424,28 +424,6 @@ fn build_contact(
     Ok(ContactModel { surface, mu })
 }
 
-fn validate_disturbance(d: &DisturbanceSpec) -> Result<(), Error> {
-    non_negative(d.variance, "disturbance.variance", "N^2 m^2")?;
-    positive(d.horizon_s, "disturbance.horizon_s", "s")?;
-    positive(d.sample_period_s, "disturbance.sample_period_s", "s")?;
-    let steps = d.horizon_s / d.sample_period_s;
-    if steps < 1.0 - 1e-9 || (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) {
-        return Err(Error::invalid(
-            "disturbance.sample_period_s",
-            format!("the horizon {} s is not a whole number of sample periods of {} s", d.horizon_s, d.sample_period_s),
-            "choose a period that divides the horizon",
-        ));
-    }
-    if d.runs == 0 {
-        return Err(Error::invalid(
-            "disturbance.runs",
-            "must be at least 1",
-            "give the number of Monte Carlo runs, e.g. 50",
-        ));
-    }
-    Ok(())
-}
-
 /// Validate a (resolved) scenario and build its models.
 pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     let dim = s.dimension;
@@ -506,7 +484,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
             "object.pose.rotation",
         )?,
     };
-    validate_disturbance(&s.disturbance)?;
+    super::settings::validated_disturbance(&s.disturbance)?;
     positive(s.simulation.step_s, "simulation.step_s", "s")?;
     let periods = s.disturbance.sample_period_s / s.simulation.step_s;
     if (periods - periods.round()).abs() > 1e-6 * periods.max(1.0) || periods < 1.0 - 1e-9 {
@@ -547,26 +525,4 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         internal_force_n,
     };
     Ok(BuiltScenario { model, pose, com_in_shape: com, resolved })
-}
-
-impl BuiltScenario {
-    /// The analysis settings of the scenario.
-    pub fn analysis_options(&self) -> crate::analysis::AnalysisOptions {
-        let s = &self.resolved;
-        crate::analysis::AnalysisOptions {
-            convention: s.analysis.convention,
-            stiffness: s.analysis.stiffness,
-            variance: s.disturbance.variance,
-            horizon_s: s.disturbance.horizon_s,
-            sample_period_s: s.disturbance.sample_period_s,
-        }
-    }
-
-    /// The simulation settings of the scenario.
-    pub fn simulation_options(&self) -> crate::simulation::dynamics::SimulationOptions {
-        crate::simulation::dynamics::SimulationOptions {
-            convention: self.resolved.analysis.convention,
-            ..crate::simulation::dynamics::SimulationOptions::new(self.resolved.simulation.step_s, 0)
-        }
-    }
 }

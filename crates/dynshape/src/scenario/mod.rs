@@ -4,57 +4,223 @@
 pub mod build;
 pub mod builtin;
 pub mod schema;
+pub mod settings;
 
 use std::fmt;
 use std::path::Path;
 
 pub use build::{BuiltScenario, build};
 pub use schema::Scenario;
+pub use settings::{plan_settings, refine_settings};
 
 use crate::error::Error;
 
-/// A scenario that could not be read or built: where (file), which field, what, and the fix.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ScenarioError {
-    /// The file, or `built-in <name>`.
-    pub origin: String,
-    /// Dotted path of the field (empty for a syntax error).
-    pub field: String,
+/// A scenario that could not be read or built. Every variant says where (file, [`Self::origin`]),
+/// which field ([`Self::field`], empty when none), what ([`Self::message`]) and the fix
+/// ([`Self::fix`]); `Display` writes `<origin>: field <field>: <message>` and the fix on a second
+/// line, and [`std::error::Error::source`] gives the underlying error where there is one.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ScenarioError {
+    /// The source is neither a file nor the name of a built-in scenario.
+    NotFound {
+        /// The path or name as given.
+        origin: String,
+    },
+    /// The file exists but cannot be read.
+    Unreadable {
+        /// The path.
+        origin: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The text is not TOML.
+    MalformedToml {
+        /// The file, or `built-in <name>`.
+        origin: String,
+        /// The parser's error, with the position.
+        source: toml::de::Error,
+    },
+    /// A command-line override could not be applied.
+    BadOverride {
+        /// The file, or `built-in <name>`.
+        origin: String,
+        /// The override as given (`path=value`).
+        spec: String,
+        /// What is wrong with it.
+        source: OverrideError,
+    },
+    /// The TOML does not fit the schema (unknown field, wrong type, missing table).
+    Schema {
+        /// The file, or `built-in <name>`.
+        origin: String,
+        /// Dotted path of the field (empty when the error is at the top).
+        field: String,
+        /// The deserialiser's error.
+        source: toml::de::Error,
+    },
+    /// A field has a value the model cannot take.
+    Invalid {
+        /// The file, or `built-in <name>`.
+        origin: String,
+        /// The library's error, which names the field.
+        source: Error,
+    },
+}
+
+impl ScenarioError {
+    /// Attach an origin to a library error.
+    pub fn from_error(origin: &str, e: Error) -> Self {
+        ScenarioError::Invalid { origin: origin.into(), source: e }
+    }
+
+    /// The file, or `built-in <name>` (with the override, for a bad override).
+    pub fn origin(&self) -> String {
+        match self {
+            ScenarioError::NotFound { origin }
+            | ScenarioError::Unreadable { origin, .. }
+            | ScenarioError::MalformedToml { origin, .. }
+            | ScenarioError::Schema { origin, .. }
+            | ScenarioError::Invalid { origin, .. } => origin.clone(),
+            ScenarioError::BadOverride { origin, spec, .. } => format!("{origin} (override `{spec}`)"),
+        }
+    }
+
+    /// Dotted path of the field; empty when the error is not about one field (a syntax error).
+    pub fn field(&self) -> String {
+        match self {
+            ScenarioError::NotFound { .. } | ScenarioError::Unreadable { .. } | ScenarioError::MalformedToml { .. } => {
+                String::new()
+            }
+            ScenarioError::BadOverride { source, .. } => source.field(),
+            ScenarioError::Schema { field, .. } => field.clone(),
+            ScenarioError::Invalid { source, .. } => match source {
+                Error::InvalidField { field, .. } | Error::Geometry { field, .. } => field.clone(),
+            },
+        }
+    }
+
     /// What is wrong.
-    pub message: String,
-    /// What would fix it.
-    pub fix: String,
+    pub fn message(&self) -> String {
+        match self {
+            ScenarioError::NotFound { .. } => "no such file, and no built-in scenario of that name".into(),
+            ScenarioError::Unreadable { source, .. } => format!("cannot read the file: {source}"),
+            ScenarioError::MalformedToml { source, .. } => {
+                format!("malformed TOML: {}", source.to_string().trim_end())
+            }
+            ScenarioError::BadOverride { source, .. } => source.to_string(),
+            ScenarioError::Schema { source, .. } => source.to_string().trim_end().to_string(),
+            ScenarioError::Invalid { source, .. } => match source {
+                Error::InvalidField { reason, .. } | Error::Geometry { reason, .. } => reason.clone(),
+            },
+        }
+    }
+
+    /// What would fix it (empty when there is nothing to say).
+    pub fn fix(&self) -> String {
+        match self {
+            ScenarioError::NotFound { .. } => {
+                format!("give a TOML file path or one of the built-ins: {}", builtin::names().join(", "))
+            }
+            ScenarioError::Unreadable { .. } => "check the path and its permissions".into(),
+            ScenarioError::MalformedToml { .. } => "correct the TOML syntax at the position shown".into(),
+            ScenarioError::BadOverride { source, .. } => source.fix(),
+            ScenarioError::Schema { .. } => "see docs/scenario.md for every field, its unit and its default".into(),
+            ScenarioError::Invalid { source, .. } => match source {
+                Error::InvalidField { fix, .. } => fix.clone(),
+                Error::Geometry { .. } => "check the shape's vertices".into(),
+            },
+        }
+    }
 }
 
 impl fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: ", self.origin)?;
-        if !self.field.is_empty() {
-            write!(f, "field `{}`: ", self.field)?;
+        write!(f, "{}: ", self.origin())?;
+        let field = self.field();
+        if !field.is_empty() {
+            write!(f, "field `{field}`: ")?;
         }
-        write!(f, "{}", self.message)?;
-        if !self.fix.is_empty() {
-            write!(f, "\n  fix: {}", self.fix)?;
+        write!(f, "{}", self.message())?;
+        let fix = self.fix();
+        if !fix.is_empty() {
+            write!(f, "\n  fix: {fix}")?;
         }
         Ok(())
     }
 }
 
-impl std::error::Error for ScenarioError {}
+impl std::error::Error for ScenarioError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ScenarioError::NotFound { .. } => None,
+            ScenarioError::Unreadable { source, .. } => Some(source),
+            ScenarioError::MalformedToml { source, .. } | ScenarioError::Schema { source, .. } => Some(source),
+            ScenarioError::BadOverride { source, .. } => Some(source),
+            ScenarioError::Invalid { source, .. } => Some(source),
+        }
+    }
+}
 
-impl ScenarioError {
-    /// Attach an origin to a library error.
-    pub fn from_error(origin: &str, e: Error) -> Self {
-        match e {
-            Error::InvalidField { field, reason, fix } => {
-                ScenarioError { origin: origin.into(), field, message: reason, fix }
-            }
-            Error::Geometry { field, reason } => ScenarioError {
-                origin: origin.into(),
-                field,
-                message: reason,
-                fix: "check the shape's vertices".into(),
-            },
+/// An override (`path.to.field=value`) that cannot be applied. `Display` gives what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum OverrideError {
+    /// No `=` in the override.
+    #[error("an override must look like `path.to.field=value`")]
+    NoValue,
+    /// A path such as `a..b`.
+    #[error("empty component in the field path")]
+    EmptyComponent {
+        /// The path as given.
+        path: String,
+    },
+    /// A non-numeric key where the path meets an array.
+    #[error("`{key}` indexes an array and must be a number")]
+    NotAnIndex {
+        /// The path up to the key.
+        path: String,
+        /// The key.
+        key: String,
+    },
+    /// An array index past the end.
+    #[error("index {index} is out of range (the array has {len} elements)")]
+    IndexOutOfRange {
+        /// The path up to the index.
+        path: String,
+        /// The index.
+        index: usize,
+        /// Elements of the array.
+        len: usize,
+    },
+    /// The path goes on past a plain value.
+    #[error("this field holds a value, not a table or an array")]
+    NotAContainer {
+        /// The path up to the value.
+        path: String,
+    },
+}
+
+impl OverrideError {
+    /// Dotted path of the field (empty when the override has no path).
+    pub fn field(&self) -> String {
+        match self {
+            OverrideError::NoValue => String::new(),
+            OverrideError::EmptyComponent { path }
+            | OverrideError::NotAnIndex { path, .. }
+            | OverrideError::IndexOutOfRange { path, .. }
+            | OverrideError::NotAContainer { path } => path.clone(),
+        }
+    }
+
+    /// What would fix it.
+    pub fn fix(&self) -> String {
+        match self {
+            OverrideError::NoValue => "add `=value`".into(),
+            OverrideError::EmptyComponent { .. } => "write the path as `a.b.0.c`".into(),
+            OverrideError::NotAnIndex { .. } => "use an index such as `0`".into(),
+            OverrideError::IndexOutOfRange { len, .. } => format!("use an index below {len}"),
+            OverrideError::NotAContainer { .. } => "shorten the path to the field itself".into(),
         }
     }
 }
@@ -80,19 +246,10 @@ pub fn load(source: &str, overrides: &[String]) -> Result<LoadedScenario, Scenar
     } else {
         let path = Path::new(source);
         if !path.exists() {
-            return Err(ScenarioError {
-                origin: source.into(),
-                field: String::new(),
-                message: "no such file, and no built-in scenario of that name".into(),
-                fix: format!("give a TOML file path or one of the built-ins: {}", builtin::names().join(", ")),
-            });
+            return Err(ScenarioError::NotFound { origin: source.into() });
         }
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            origin: source.into(),
-            field: String::new(),
-            message: format!("cannot read the file: {e}"),
-            fix: "check the path and its permissions".into(),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScenarioError::Unreadable { origin: source.into(), source: e })?;
         (source.to_string(), text)
     };
     let scenario = parse(&origin, &text, overrides)?;
@@ -101,29 +258,22 @@ pub fn load(source: &str, overrides: &[String]) -> Result<LoadedScenario, Scenar
 
 /// Parse scenario text, apply overrides and resolve defaults.
 pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
-    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError {
-        origin: origin.into(),
-        field: String::new(),
-        message: format!("malformed TOML: {}", e.to_string().trim_end()),
-        fix: "correct the TOML syntax at the position shown".into(),
-    })?;
+    let table: toml::Table =
+        text.parse().map_err(|e| ScenarioError::MalformedToml { origin: origin.into(), source: e })?;
     let mut root = toml::Value::Table(table);
     for o in overrides {
-        apply_override(&mut root, o).map_err(|(field, message, fix)| ScenarioError {
-            origin: format!("{origin} (override `{o}`)"),
-            field,
-            message,
-            fix,
+        apply_override(&mut root, o).map_err(|e| ScenarioError::BadOverride {
+            origin: origin.into(),
+            spec: o.clone(),
+            source: e,
         })?;
     }
     let mut scenario: Scenario = serde_path_to_error::deserialize(root).map_err(|e| {
         let field = e.path().to_string();
-        let inner = e.into_inner().to_string();
-        ScenarioError {
+        ScenarioError::Schema {
             origin: origin.into(),
             field: if field == "." { String::new() } else { field },
-            message: inner.trim_end().to_string(),
-            fix: "see docs/scenario.md for every field, its unit and its default".into(),
+            source: e.into_inner(),
         }
     })?;
     scenario.resolve();
@@ -132,9 +282,9 @@ pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Scenario,
 
 /// Set `path=value` in a TOML table. The value is read as TOML (`0.018`, `[1, 2]`, `"negative"`),
 /// or taken as a string when it does not parse.
-fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), (String, String, String)> {
+fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), OverrideError> {
     let Some((path, raw)) = spec.split_once('=') else {
-        return Err((String::new(), "an override must look like `path.to.field=value`".into(), "add `=value`".into()));
+        return Err(OverrideError::NoValue);
     };
     let path = path.trim();
     let raw = raw.trim();
@@ -144,7 +294,7 @@ fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), (String, Str
     };
     let keys: Vec<&str> = path.split('.').collect();
     if keys.iter().any(|k| k.is_empty()) {
-        return Err((path.into(), "empty component in the field path".into(), "write the path as `a.b.0.c`".into()));
+        return Err(OverrideError::EmptyComponent { path: path.into() });
     }
     let mut cur: &mut toml::Value = root;
     for (depth, key) in keys.iter().enumerate() {
@@ -159,34 +309,18 @@ fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), (String, Str
                 t.entry((*key).to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
             }
             toml::Value::Array(a) => {
-                let idx: usize = key.parse().map_err(|_| {
-                    (
-                        here.clone(),
-                        format!("`{key}` indexes an array and must be a number"),
-                        "use an index such as `0`".into(),
-                    )
-                })?;
+                let index: usize = key
+                    .parse()
+                    .map_err(|_| OverrideError::NotAnIndex { path: here.clone(), key: (*key).to_string() })?;
                 let len = a.len();
-                let slot = a.get_mut(idx).ok_or_else(|| {
-                    (
-                        here.clone(),
-                        format!("index {idx} is out of range (the array has {len} elements)"),
-                        format!("use an index below {len}"),
-                    )
-                })?;
+                let slot = a.get_mut(index).ok_or(OverrideError::IndexOutOfRange { path: here, index, len })?;
                 if last {
                     *slot = value;
                     return Ok(());
                 }
                 slot
             }
-            _ => {
-                return Err((
-                    here,
-                    "this field holds a value, not a table or an array".into(),
-                    "shorten the path to the field itself".into(),
-                ));
-            }
+            _ => return Err(OverrideError::NotAContainer { path: here }),
         };
     }
     Ok(())

@@ -10,9 +10,17 @@
 use serde::{Deserialize, Serialize};
 
 use crate::accuracy::output_controllability::NConvention;
+use crate::analysis::{DEFAULT_SAMPLE_PERIOD_S, PAPER_DISTURBANCE_VARIANCE_N2M2, PAPER_HORIZON_S};
 use crate::hand::ElbowBranch;
+use crate::planner::refine::DEFAULT_REFINE_EVALUATIONS;
+use crate::planner::search_space::paper;
+use crate::simulation::disturbance::{DEFAULT_SEED, PAPER_RUNS};
+use crate::simulation::dynamics::DEFAULT_STEP_S;
 use crate::space::Dimension;
 use crate::system::StiffnessModel;
+
+/// How the disturbance is drawn: the simulation's own kind, which the file names in snake case.
+pub use crate::simulation::disturbance::DisturbanceKind;
 
 /// A whole scenario: hand, object, grasp, task, analysis and disturbance settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,7 +73,7 @@ pub struct SimulationSpec {
 }
 
 fn default_step() -> f64 {
-    1e-5
+    DEFAULT_STEP_S
 }
 
 impl Default for SimulationSpec {
@@ -281,17 +289,6 @@ pub struct AnalysisSpec {
     pub stiffness: StiffnessModel,
 }
 
-/// How the disturbance is drawn.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum DisturbanceKind {
-    /// Drawn afresh every `sample_period_s` and held over it.
-    #[default]
-    WhiteNoise,
-    /// One draw per run, held over the whole horizon.
-    Held,
-}
-
 /// The joint-torque disturbance `d` of eq. (3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -319,19 +316,19 @@ pub struct DisturbanceSpec {
 }
 
 fn default_variance() -> f64 {
-    0.02
+    PAPER_DISTURBANCE_VARIANCE_N2M2
 }
 fn default_horizon() -> f64 {
-    0.01
+    PAPER_HORIZON_S
 }
 fn default_period() -> f64 {
-    1e-5
+    DEFAULT_SAMPLE_PERIOD_S
 }
 fn default_runs() -> usize {
-    50
+    PAPER_RUNS
 }
 fn default_seed() -> u64 {
-    1
+    DEFAULT_SEED
 }
 
 impl Default for DisturbanceSpec {
@@ -416,41 +413,42 @@ pub struct PlanSpec {
     pub refine_evaluations: usize,
 }
 
+// The planner holds the paper's values; the file's defaults are those.
 fn default_plan_x() -> Vec<f64> {
-    vec![-0.05, 0.05]
+    paper::X_RANGE_M.to_vec()
 }
 fn default_plan_y() -> Vec<f64> {
-    vec![0.05, 0.10]
+    paper::Y_RANGE_M.to_vec()
 }
 fn default_plan_xy_step() -> f64 {
-    0.01
+    paper::XY_STEP_M
 }
 fn default_plan_phi() -> Vec<f64> {
-    vec![-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2]
+    paper::PHI_RANGE_RAD.to_vec()
 }
 fn default_plan_phi_step() -> f64 {
-    0.035
+    paper::PHI_STEP_RAD
 }
 fn default_plan_contact_step() -> f64 {
-    0.0005
+    paper::CONTACT_STEP_M
 }
 fn default_plan_clearance() -> f64 {
-    0.005
+    paper::VERTEX_CLEARANCE_M
 }
 fn default_plan_tolerance() -> f64 {
-    5.0
+    paper::ANGLE_TOLERANCE_DEG
 }
 fn default_plan_top_k() -> usize {
-    10
+    paper::TOP_K
 }
 fn default_plan_link_radius() -> f64 {
-    0.004
+    paper::LINK_RADIUS_M
 }
 fn default_plan_refine_evaluations() -> usize {
-    5000
+    DEFAULT_REFINE_EVALUATIONS
 }
 fn default_plan_min_ratio() -> f64 {
-    0.05
+    paper::MIN_JACOBIAN_RATIO
 }
 
 impl Default for PlanSpec {

@@ -156,3 +156,104 @@ fn planning_builtins_use_the_hexagons_hand() {
         assert_eq!(s.disturbance, hexagon.disturbance, "{name}: [disturbance] differs from hexagon.toml");
     }
 }
+
+/// The errors' text is part of the command line's interface: these are the exact messages of the
+/// program before `ScenarioError` became an enum.
+#[test]
+fn error_texts_are_unchanged() {
+    let load_err = |ov: &str| load("hexagon", &[ov.to_string()]).unwrap_err().to_string();
+    assert_eq!(
+        load_err("grasp.mu"),
+        "built-in `hexagon` (override `grasp.mu`): an override must look like `path.to.field=value`\n  fix: add `=value`"
+    );
+    assert_eq!(
+        load_err("grasp..mu=1"),
+        "built-in `hexagon` (override `grasp..mu=1`): field `grasp..mu`: empty component in the field path\n  fix: write the path as `a.b.0.c`"
+    );
+    assert_eq!(
+        load_err("hand.fingers.x.base=[0, 0]"),
+        "built-in `hexagon` (override `hand.fingers.x.base=[0, 0]`): field `hand.fingers.x`: `x` indexes an array and must be a number\n  fix: use an index such as `0`"
+    );
+    assert_eq!(
+        load_err("hand.fingers.5.base=[0, 0]"),
+        "built-in `hexagon` (override `hand.fingers.5.base=[0, 0]`): field `hand.fingers.5`: index 5 is out of range (the array has 2 elements)\n  fix: use an index below 2"
+    );
+    assert_eq!(
+        load_err("grasp.mu.x=1"),
+        "built-in `hexagon` (override `grasp.mu.x=1`): field `grasp.mu.x`: this field holds a value, not a table or an array\n  fix: shorten the path to the field itself"
+    );
+    assert_eq!(
+        err_of(hexagon(), &["object.mass=-1"]),
+        "test.toml: field `object.mass`: must be positive, got -1 kg\n  fix: give a value > 0 kg"
+    );
+    assert_eq!(
+        err_of(hexagon(), &["disturbance.runs=0"]),
+        "test.toml: field `disturbance.runs`: must be at least 1\n  fix: give the number of Monte Carlo runs, e.g. 50"
+    );
+    assert_eq!(
+        load("no_such_scenario", &[]).unwrap_err().to_string(),
+        format!(
+            "no_such_scenario: no such file, and no built-in scenario of that name\n  fix: give a TOML file path or one of the built-ins: {}",
+            builtin::names().join(", ")
+        )
+    );
+}
+
+#[test]
+fn errors_are_typed_and_keep_their_sources() {
+    use super::{OverrideError, ScenarioError};
+    use std::error::Error as _;
+    let e = load("hexagon", &["hand.fingers.5.base=[0, 0]".into()]).unwrap_err();
+    let ScenarioError::BadOverride { source, .. } = &e else { panic!("{e:?}") };
+    assert_eq!(*source, OverrideError::IndexOutOfRange { path: "hand.fingers.5".into(), index: 5, len: 2 });
+    assert_eq!((e.field(), e.fix()), ("hand.fingers.5".to_string(), "use an index below 2".to_string()));
+    assert_eq!(e.origin(), "built-in `hexagon` (override `hand.fingers.5.base=[0, 0]`)");
+    assert!(e.source().is_some_and(|s| s.downcast_ref::<OverrideError>().is_some()));
+
+    let e = parse("test.toml", "name = \"x\"\n[hand\n", &[]).unwrap_err();
+    assert!(matches!(e, ScenarioError::MalformedToml { .. }), "{e:?}");
+    let inner = e.source().and_then(|s| s.downcast_ref::<toml::de::Error>()).expect("toml source");
+    assert!(inner.span().is_some(), "the parser's error keeps its position");
+    assert!(e.message().contains("line") && e.field().is_empty());
+
+    let e = parse("test.toml", hexagon(), &["grasp.frction=0.3".into()]).unwrap_err();
+    assert!(matches!(e, ScenarioError::Schema { .. }) && e.field() == "grasp", "{e:?}");
+    assert!(e.source().is_some_and(|s| s.downcast_ref::<toml::de::Error>().is_some()));
+
+    let s = parse("test.toml", hexagon(), &["object.mass=-1".into()]).unwrap();
+    let e = ScenarioError::from_error("test.toml", build(&s).unwrap_err());
+    let lib = e.source().and_then(|s| s.downcast_ref::<crate::Error>()).expect("library source");
+    assert!(matches!(lib, crate::Error::InvalidField { field, .. } if field == "object.mass"));
+    assert_eq!((e.origin(), e.field()), ("test.toml".to_string(), "object.mass".to_string()));
+
+    let dir = std::env::temp_dir().join(format!("dynshape-unreadable-{}.toml", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let e = load(dir.to_str().unwrap(), &[]).unwrap_err();
+    std::fs::remove_dir(&dir).unwrap();
+    assert!(matches!(e, ScenarioError::Unreadable { .. }), "{e:?}");
+    assert!(e.source().is_some_and(|s| s.downcast_ref::<std::io::Error>().is_some()));
+    assert!(matches!(load("no_such_scenario", &[]), Err(ScenarioError::NotFound { .. })));
+}
+
+#[test]
+fn slipping_at_rest_is_a_typed_infeasibility_with_the_same_text() {
+    let s = load("hexagon", &["grasp.contacts.0.mu=0.05".into()]).expect("loads");
+    let b = build(&s.scenario).expect("builds");
+    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+    assert!(!a.feasible);
+    let slip = a.reasons.iter().find(|r| r.field == "grasp.contacts.0" && r.message.contains("slips")).expect("slips");
+    let margin = a.contacts[0].friction.expect("friction").margin_n;
+    assert!(margin < 0.0);
+    let e = crate::Infeasibility::SlipsAtRest { contact: 0, excess_n: -margin };
+    assert_eq!(
+        slip.message,
+        format!("contact 0 slips at rest: its force lies outside the friction cone by {:.3} N", -margin)
+    );
+    assert_eq!((slip.message.clone(), slip.field.clone(), slip.fix.clone()), (e.to_string(), e.field(), e.fix()));
+    let json = serde_json::to_value(&e).unwrap();
+    assert_eq!(json["kind"], "slips_at_rest");
+    let n = crate::Infeasibility::RankDeficientN { singular_values: vec![1.0, 0.0] };
+    assert_eq!(serde_json::to_value(&n).unwrap()["kind"], "rank_deficient_n");
+    assert_eq!(n.to_string(), "N is rank deficient: the task point is not output controllable");
+    assert_eq!((n.field(), n.fix()), ("grasp.contacts".to_string(), "move the contacts or the task point".to_string()));
+}

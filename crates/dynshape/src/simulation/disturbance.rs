@@ -1,7 +1,8 @@
 //! Joint-torque disturbances `d` of eq. (3): zero-mean Gaussian, independent per joint, with a
 //! given variance (N^2 m^2).
 //!
-//! Two models (`DisturbanceKind`), matching the two closed-form predictions of
+//! The settings are this layer's own [`DisturbanceModel`] (a scenario's `[disturbance]` section is
+//! converted to it in `scenario/`). Two kinds ([`DisturbanceKind`]), matching the two closed-form predictions of
 //! [`crate::accuracy::covariance`]:
 //! - white noise: a fresh draw every sample period, held over it (zero-order hold). The period is a
 //!   whole number of integration steps, so every Runge-Kutta step sees one constant torque and the
@@ -16,9 +17,105 @@ use nalgebra::DVector;
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
 
+use crate::analysis::{DEFAULT_SAMPLE_PERIOD_S, PAPER_DISTURBANCE_VARIANCE_N2M2, PAPER_HORIZON_S};
 use crate::error::Error;
-use crate::scenario::schema::{DisturbanceKind, DisturbanceSpec};
+
+/// The paper's number of Monte Carlo runs (Section III-C).
+pub const PAPER_RUNS: usize = 50;
+/// Default seed of the random draws.
+pub const DEFAULT_SEED: u64 = 1;
+
+/// How the disturbance is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DisturbanceKind {
+    /// Drawn afresh every `sample_period_s` and held over it.
+    #[default]
+    WhiteNoise,
+    /// One draw per run, held over the whole horizon.
+    Held,
+}
+
+/// The joint-torque disturbance `d` of eq. (3) and the Monte Carlo experiment around it. Errors of
+/// [`DisturbanceModel::validate`] and [`draw`] name the fields of this type (`variance`, ...).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DisturbanceModel {
+    /// White noise or one held draw.
+    pub kind: DisturbanceKind,
+    /// Variance per joint, N^2 m^2.
+    pub variance: f64,
+    /// Horizon, s.
+    pub horizon_s: f64,
+    /// Period over which a white-noise draw is held, s.
+    pub sample_period_s: f64,
+    /// Monte Carlo runs.
+    pub runs: usize,
+    /// Seed of the random draws.
+    pub seed: u64,
+}
+
+impl Default for DisturbanceModel {
+    /// The paper's experiment: white noise of variance 0.02 N^2 m^2 over 10 ms, 50 runs.
+    fn default() -> Self {
+        DisturbanceModel {
+            kind: DisturbanceKind::default(),
+            variance: PAPER_DISTURBANCE_VARIANCE_N2M2,
+            horizon_s: PAPER_HORIZON_S,
+            sample_period_s: DEFAULT_SAMPLE_PERIOD_S,
+            runs: PAPER_RUNS,
+            seed: DEFAULT_SEED,
+        }
+    }
+}
+
+impl DisturbanceModel {
+    /// Check the physical meaning of the settings, independent of the integration step: a
+    /// non-negative variance, a positive horizon and sample period, a horizon that is a whole
+    /// number of sample periods, at least one run. Errors name the field of this type.
+    pub fn validate(&self) -> Result<(), Error> {
+        fn finite(v: f64, field: &str) -> Result<f64, Error> {
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(Error::invalid(field, format!("{v} is not a finite number"), "give a finite number"))
+            }
+        }
+        let variance = finite(self.variance, "variance")?;
+        if variance < 0.0 {
+            return Err(Error::invalid(
+                "variance",
+                format!("must not be negative, got {variance} N^2 m^2"),
+                "give a value >= 0 N^2 m^2",
+            ));
+        }
+        for (v, field) in [(self.horizon_s, "horizon_s"), (self.sample_period_s, "sample_period_s")] {
+            if finite(v, field)? <= 0.0 {
+                return Err(Error::invalid(field, format!("must be positive, got {v} s"), "give a value > 0 s"));
+            }
+        }
+        let steps = self.horizon_s / self.sample_period_s;
+        if steps < 1.0 - 1e-9 || (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) {
+            return Err(Error::invalid(
+                "sample_period_s",
+                format!(
+                    "the horizon {} s is not a whole number of sample periods of {} s",
+                    self.horizon_s, self.sample_period_s
+                ),
+                "choose a period that divides the horizon",
+            ));
+        }
+        if self.runs == 0 {
+            return Err(Error::invalid(
+                "runs",
+                "must be at least 1",
+                format!("give the number of Monte Carlo runs, e.g. {PAPER_RUNS}"),
+            ));
+        }
+        Ok(())
+    }
+}
 
 /// Relative tolerance when checking that one duration is a whole multiple of another.
 const MULTIPLE_TOLERANCE: f64 = 1e-9;
@@ -99,28 +196,28 @@ pub fn run_rng(seed: u64, run: usize) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(key)
 }
 
-/// The disturbance of Monte Carlo run `run` (0-based) for `spec`, on the integration grid of
+/// The disturbance of Monte Carlo run `run` (0-based) for `model`, on the integration grid of
 /// `step_s` (s), for `n_joints` joints. Draws are taken joint by joint, period by period.
 ///
 /// # Errors
 /// A non-positive or non-finite variance; a horizon or (white noise) sample period that is not a
 /// whole multiple of the step; a horizon that is not a whole number of sample periods.
-pub fn draw(spec: &DisturbanceSpec, n_joints: usize, step_s: f64, run: usize) -> Result<DisturbanceSignal, Error> {
+pub fn draw(spec: &DisturbanceModel, n_joints: usize, step_s: f64, run: usize) -> Result<DisturbanceSignal, Error> {
     if !(spec.variance.is_finite() && spec.variance >= 0.0) {
         return Err(Error::invalid(
-            "disturbance.variance",
+            "variance",
             format!("must be a non-negative number of N^2 m^2, got {}", spec.variance),
-            "e.g. 0.02 (the paper)",
+            format!("e.g. {PAPER_DISTURBANCE_VARIANCE_N2M2} (the paper)"),
         ));
     }
-    let horizon_steps = whole_steps(spec.horizon_s, step_s, "disturbance.horizon_s")?;
+    let horizon_steps = whole_steps(spec.horizon_s, step_s, "horizon_s")?;
     let (period_steps, count) = match spec.kind {
         DisturbanceKind::Held => (horizon_steps, 1),
         DisturbanceKind::WhiteNoise => {
-            let p = whole_steps(spec.sample_period_s, step_s, "disturbance.sample_period_s")?;
+            let p = whole_steps(spec.sample_period_s, step_s, "sample_period_s")?;
             if horizon_steps % p != 0 {
                 return Err(Error::invalid(
-                    "disturbance.horizon_s",
+                    "horizon_s",
                     format!(
                         "{} s is not a whole number of sample periods of {} s",
                         spec.horizon_s, spec.sample_period_s
@@ -132,7 +229,11 @@ pub fn draw(spec: &DisturbanceSpec, n_joints: usize, step_s: f64, run: usize) ->
         }
     };
     let normal = Normal::new(0.0, spec.variance.sqrt()).map_err(|e| {
-        Error::invalid("disturbance.variance", format!("cannot form the normal distribution: {e}"), "e.g. 0.02")
+        Error::invalid(
+            "variance",
+            format!("cannot form the normal distribution: {e}"),
+            format!("e.g. {PAPER_DISTURBANCE_VARIANCE_N2M2}"),
+        )
     })?;
     let mut rng = run_rng(spec.seed, run);
     let draws = (0..count).map(|_| DVector::from_fn(n_joints, |_, _| normal.sample(&mut rng))).collect();
@@ -143,8 +244,26 @@ pub fn draw(spec: &DisturbanceSpec, n_joints: usize, step_s: f64, run: usize) ->
 mod tests {
     use super::*;
 
-    fn spec(kind: DisturbanceKind) -> DisturbanceSpec {
-        DisturbanceSpec { kind, ..DisturbanceSpec::default() }
+    fn spec(kind: DisturbanceKind) -> DisturbanceModel {
+        DisturbanceModel { kind, ..DisturbanceModel::default() }
+    }
+
+    #[test]
+    fn validation_names_the_fields_of_the_model() {
+        let field_of = |m: DisturbanceModel| match m.validate() {
+            Err(Error::InvalidField { field, .. }) => field,
+            other => panic!("expected an invalid field, got {other:?}"),
+        };
+        assert!(DisturbanceModel::default().validate().is_ok());
+        let d = DisturbanceModel::default;
+        assert_eq!(field_of(DisturbanceModel { variance: -1.0, ..d() }), "variance");
+        assert_eq!(field_of(DisturbanceModel { variance: f64::NAN, ..d() }), "variance");
+        assert_eq!(field_of(DisturbanceModel { horizon_s: 0.0, ..d() }), "horizon_s");
+        assert_eq!(field_of(DisturbanceModel { sample_period_s: -1e-5, ..d() }), "sample_period_s");
+        assert_eq!(field_of(DisturbanceModel { sample_period_s: 3e-3, ..d() }), "sample_period_s");
+        assert_eq!(field_of(DisturbanceModel { runs: 0, ..d() }), "runs");
+        // A zero variance is a valid (silent) disturbance.
+        assert!(DisturbanceModel { variance: 0.0, ..d() }.validate().is_ok());
     }
 
     #[test]

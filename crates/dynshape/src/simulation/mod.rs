@@ -14,6 +14,8 @@ pub mod disturbance;
 pub mod dynamics;
 pub mod monte_carlo;
 
+pub use disturbance::{DisturbanceKind, DisturbanceModel};
+
 use crate::error::{Error, Infeasibility};
 
 /// Why a simulation could not be started.

@@ -32,13 +32,12 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::SimulationError;
-use super::disturbance::draw;
+use super::disturbance::{DisturbanceKind, DisturbanceModel, PAPER_RUNS, draw};
 use super::dynamics::{ContactEvent, RunEnd, SimulationOptions, simulate, start_at_rest, task_displacement};
 use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, white_noise_covariance};
 use crate::accuracy::linearization::{LinearModel, linearize, task_point_and_map};
 use crate::analysis::{AnalysisOptions, analysis_data};
 use crate::error::{Error, Infeasibility};
-use crate::scenario::schema::{DisturbanceKind, DisturbanceSpec};
 use crate::system::{ObjectPose, StiffnessModel, SystemModel};
 
 /// Two-sided confidence of the reported intervals and tests.
@@ -139,7 +138,7 @@ pub struct RunEvents {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MonteCarlo {
     /// The disturbance model, horizon, run count and seed used.
-    pub disturbance: DisturbanceSpec,
+    pub disturbance: DisturbanceModel,
     /// Integration step, s.
     pub step_s: f64,
     /// Runs that reached the horizon (the samples).
@@ -255,7 +254,7 @@ fn check(
 }
 
 /// The covariance the linear model `lin` predicts for `spec` (m^2, restricted point coordinates).
-pub fn predicted_covariance(lin: &LinearModel, spec: &DisturbanceSpec) -> DMatrix<f64> {
+pub fn predicted_covariance(lin: &LinearModel, spec: &DisturbanceModel) -> DMatrix<f64> {
     match spec.kind {
         DisturbanceKind::WhiteNoise => white_noise_covariance(lin, spec.variance, spec.sample_period_s, spec.horizon_s),
         DisturbanceKind::Held => held_disturbance_covariance(lin, spec.variance, spec.horizon_s),
@@ -277,12 +276,12 @@ pub fn predicted_covariance(lin: &LinearModel, spec: &DisturbanceSpec) -> DMatri
 pub fn monte_carlo(
     model: &SystemModel,
     pose: &ObjectPose,
-    spec: &DisturbanceSpec,
+    spec: &DisturbanceModel,
     options: &SimulationOptions,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<MonteCarlo, SimulationError> {
     if spec.runs == 0 {
-        return Err(Error::invalid("disturbance.runs", "must be at least 1", "e.g. 50 (the paper)").into());
+        return Err(Error::invalid("runs", "must be at least 1", format!("e.g. {PAPER_RUNS} (the paper)")).into());
     }
     let nq = model.hand.dof();
     // Validate the disturbance settings once, before any work.
@@ -377,8 +376,8 @@ mod tests {
     }
 
     /// The paper's disturbance scaled down so the motion stays in the linear range.
-    fn small(kind: DisturbanceKind, runs: usize, sample_period_s: f64) -> DisturbanceSpec {
-        DisturbanceSpec { kind, variance: 0.02e-6, horizon_s: 0.01, sample_period_s, runs, seed: 11 }
+    fn small(kind: DisturbanceKind, runs: usize, sample_period_s: f64) -> DisturbanceModel {
+        DisturbanceModel { kind, variance: 0.02e-6, horizon_s: 0.01, sample_period_s, runs, seed: 11 }
     }
 
     /// The linear model's response to one run's draws: `[dx; dxdot] <- Phi [dx; dxdot] + Gamma d_k`.
@@ -478,7 +477,7 @@ mod tests {
     #[test]
     fn same_seed_gives_bit_identical_results_on_any_thread_count() {
         let (model, pose) = hexagon();
-        let spec = DisturbanceSpec { runs: 6, horizon_s: 0.002, sample_period_s: 1e-4, ..DisturbanceSpec::default() };
+        let spec = DisturbanceModel { runs: 6, horizon_s: 0.002, sample_period_s: 1e-4, ..DisturbanceModel::default() };
         let opts = SimulationOptions::new(1e-4, 0);
         let run_on = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -506,7 +505,7 @@ mod tests {
     fn bad_settings_are_errors_not_panics() {
         let (model, pose) = hexagon();
         let opts = SimulationOptions::new(1e-4, 0);
-        let mut spec = DisturbanceSpec { runs: 0, ..DisturbanceSpec::default() };
+        let mut spec = DisturbanceModel { runs: 0, ..DisturbanceModel::default() };
         assert!(matches!(monte_carlo(&model, &pose, &spec, &opts, &|_| {}), Err(SimulationError::Invalid(_))));
         spec.runs = 2;
         spec.sample_period_s = 1.5e-4;
