@@ -38,8 +38,8 @@ pub enum ScenarioError {
     MalformedToml {
         /// The file, or `built-in <name>`.
         origin: String,
-        /// The parser's error, with the position.
-        source: toml::de::Error,
+        /// The parser's error, with the position (boxed: it is large).
+        source: Box<toml::de::Error>,
     },
     /// A command-line override could not be applied.
     BadOverride {
@@ -56,8 +56,8 @@ pub enum ScenarioError {
         origin: String,
         /// Dotted path of the field (empty when the error is at the top).
         field: String,
-        /// The deserialiser's error.
-        source: toml::de::Error,
+        /// The deserialiser's error (boxed: it is large).
+        source: Box<toml::de::Error>,
     },
     /// A field has a value the model cannot take.
     Invalid {
@@ -155,7 +155,7 @@ impl std::error::Error for ScenarioError {
         match self {
             ScenarioError::NotFound { .. } => None,
             ScenarioError::Unreadable { source, .. } => Some(source),
-            ScenarioError::MalformedToml { source, .. } | ScenarioError::Schema { source, .. } => Some(source),
+            ScenarioError::MalformedToml { source, .. } | ScenarioError::Schema { source, .. } => Some(source.as_ref()),
             ScenarioError::BadOverride { source, .. } => Some(source),
             ScenarioError::Invalid { source, .. } => Some(source),
         }
@@ -259,7 +259,7 @@ pub fn load(source: &str, overrides: &[String]) -> Result<LoadedScenario, Scenar
 /// Parse scenario text, apply overrides and resolve defaults.
 pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
     let table: toml::Table =
-        text.parse().map_err(|e| ScenarioError::MalformedToml { origin: origin.into(), source: e })?;
+        text.parse().map_err(|e| ScenarioError::MalformedToml { origin: origin.into(), source: Box::new(e) })?;
     let mut root = toml::Value::Table(table);
     for o in overrides {
         apply_override(&mut root, o).map_err(|e| ScenarioError::BadOverride {
@@ -273,7 +273,7 @@ pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Scenario,
         ScenarioError::Schema {
             origin: origin.into(),
             field: if field == "." { String::new() } else { field },
-            source: e.into_inner(),
+            source: Box::new(e.into_inner()),
         }
     })?;
     scenario.resolve();

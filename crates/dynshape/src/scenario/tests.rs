@@ -217,7 +217,7 @@ fn errors_are_typed_and_keep_their_sources() {
     assert!(e.message().contains("line") && e.field().is_empty());
 
     let e = parse("test.toml", hexagon(), &["grasp.frction=0.3".into()]).unwrap_err();
-    assert!(matches!(e, ScenarioError::Schema { .. }) && e.field() == "grasp", "{e:?}");
+    assert!(matches!(e, ScenarioError::Schema { .. }) && e.field() == "grasp.frction", "{e:?}");
     assert!(e.source().is_some_and(|s| s.downcast_ref::<toml::de::Error>().is_some()));
 
     let s = parse("test.toml", hexagon(), &["object.mass=-1".into()]).unwrap();
