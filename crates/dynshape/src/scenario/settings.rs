@@ -129,7 +129,7 @@ impl BuiltScenario {
         }
     }
 
-    /// The disturbance model of the scenario (validated by [`super::build`]).
+    /// The disturbance model of the scenario (validated by [`super::build()`]).
     pub fn disturbance(&self) -> DisturbanceModel {
         disturbance_model(&self.resolved.disturbance)
     }
