@@ -6,13 +6,14 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use dynshape::analysis::analysis_data;
 use dynshape::analysis::{Analysis, analyze};
-use dynshape::figures::from_analysis::{grasp_scene, map_data, scatter_data};
-use dynshape::figures::{grasp_figure, map_figure, scatter_figure};
+use dynshape::figures::from_analysis::map_data;
+use dynshape::figures::map_figure;
+use dynshape::pipeline::{RefineRequest, disturbance_scatter};
 use dynshape::planner;
+use dynshape::progress::ProgressUpdate;
+use dynshape::report::{AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary};
 use dynshape::scenario::{self, ScenarioError, builtin};
-use dynshape::simulation::monte_carlo::monte_carlo;
 use dynshape::sweep::{SweepAxis, condition_map};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
@@ -141,9 +142,10 @@ struct PlanArgs {
     out: Option<PathBuf>,
     /// Refine the best grid grasps by a continuous local search over the pose and the contacts
     /// along their faces (sets `plan.refine_starts`; `--refine` alone refines the best 3, or
-    /// `plan.top_k` if fewer). The budget per start is `plan.refine_evaluations`.
-    #[arg(long, value_name = "STARTS", num_args = 0..=1, require_equals = true, default_missing_value = "3")]
-    refine: Option<usize>,
+    /// `plan.top_k` if fewer; `--refine=N` asks for N, at most `plan.top_k`). The budget per start
+    /// is `plan.refine_evaluations`.
+    #[arg(long, value_name = "STARTS", num_args = 0..=1, require_equals = true)]
+    refine: Option<Option<usize>>,
 }
 
 /// Exit status of a run that completed but found the grasp infeasible.
@@ -217,6 +219,15 @@ fn load_built(source: &str, set: &[String]) -> Result<(scenario::LoadedScenario,
     Ok((loaded, built))
 }
 
+/// The provenance of a result with the result's own `fields` added.
+fn with_provenance(provenance: &Provenance, fields: serde_json::Value) -> Result<serde_json::Value> {
+    let mut object = provenance.to_json()?;
+    if let serde_json::Value::Object(extra) = fields {
+        object.extend(extra);
+    }
+    Ok(serde_json::Value::Object(object))
+}
+
 fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<Outcome> {
     let start = Instant::now();
     let (loaded, built) = load_built(source, set)?;
@@ -226,15 +237,12 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<Outcome> {
     if as_json {
         let mut v = serde_json::to_value(&a)?;
         if let Some(obj) = v.as_object_mut() {
-            obj.insert("program".into(), json!({ "name": "dynshape", "version": env!("CARGO_PKG_VERSION") }));
-            obj.insert("scenario_origin".into(), json!(loaded.origin));
-            obj.insert("overrides".into(), json!(loaded.overrides));
-            obj.insert("scenario".into(), serde_json::to_value(&built.resolved)?);
+            obj.extend(Provenance::new(&loaded, &built).to_json()?);
             obj.insert("elapsed_s".into(), json!(elapsed));
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print_summary(&loaded.origin, &a, elapsed);
+        print!("{}", AnalysisSummary { origin: &loaded.origin, analysis: &a, elapsed_s: elapsed });
     }
     if a.feasible {
         Ok(Outcome::Done)
@@ -265,16 +273,13 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
     if paper_literal {
         overrides.push("plan.paper_literal=true".into());
     }
-    if let Some(n) = refine {
-        overrides.push(format!("plan.refine_starts={n}"));
+    if let Some(starts) = refine {
+        // `--refine` alone depends on `plan.top_k` after every other override.
+        let request = starts.map_or(RefineRequest::Default, RefineRequest::Starts);
+        let before = scenario::load(source, &overrides).map_err(anyhow::Error::new)?;
+        overrides.push(request.override_for(&before.scenario));
     }
-    let (mut loaded, built) = load_built(source, &overrides)?;
-    // `--refine` alone asks for 3 starts, never more than the grasps kept.
-    if refine == Some(3) {
-        if let Some(p) = loaded.scenario.plan.as_mut() {
-            p.refine_starts = p.refine_starts.min(p.top_k);
-        }
-    }
+    let (loaded, built) = load_built(source, &overrides)?;
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
     let settings = planner::settings_for(&loaded.scenario, &built.model).map_err(err)?;
     let refine_settings = planner::refine_settings_for(&loaded.scenario).map_err(err)?;
@@ -288,47 +293,41 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         );
         b
     };
-    let progress = |done: u64, _total: u64| bar.set_position(done);
+    let progress = |u: ProgressUpdate<'_>| bar.set_position(u.done);
     let result =
-        planner::plan_and_refine(&built.model, &settings, &refine_settings, &built.analysis_options(), Some(&progress))
+        planner::plan_and_refine(&built.model, &settings, &refine_settings, &built.analysis_options(), &progress)
             .map_err(err)?;
     bar.finish_and_clear();
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
     if let (Some(dir), Some(best)) = (out, result.best()) {
+        // The best grasp as the scenario with the grasp's overrides, simulated and drawn.
         let mut ov = overrides.clone();
         ov.extend(best.grasp.analyze_overrides.iter().cloned());
+        let s = scenario::parse(&loaded.origin, &loaded.text, &ov)?;
+        let b = scenario::build(&s).map_err(err)?;
+        let pair = disturbance_scatter(&b, dynshape::progress::SILENT)?;
         let name = &built.resolved.name;
-        let titles = (format!("{name}: best grasp"), format!("{name}: task point after the disturbance"));
-        let pair = dynshape::reproduce::grasp_and_scatter(
-            &loaded.origin,
-            &loaded.text,
-            &ov,
-            dir,
-            ("best_grasp", "best_scatter"),
-            (&titles.0, &titles.1),
-            "best grasp",
-            &|_, _, _| {},
-        )?;
-        figures = pair.figures;
+        let titles = (
+            format!("{name}: best grasp"),
+            format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
+        );
+        figures = pair.draw(&b.model, dir, ("best_grasp", "best_scatter"), (&titles.0, &titles.1))?;
     }
     if as_json || out.is_some() {
-        let mut resolved = built.resolved.clone();
-        resolved.plan = Some(loaded.scenario.plan.clone().unwrap_or_default());
-        let v = json!({
-            "program": { "name": "dynshape", "version": env!("CARGO_PKG_VERSION") },
-            "scenario_origin": loaded.origin,
-            "overrides": loaded.overrides,
-            "scenario": resolved,
-            "best": result.best(),
-            "top": result.top,
-            "refined": result.refined,
-            "counts": result.counts,
-            "settings": result.settings,
-            "timings": result.timings,
-            "elapsed_s": elapsed,
-            "figures": figures,
-        });
+        let v = with_provenance(
+            &Provenance::for_plan(&loaded, &built),
+            json!({
+                "best": result.best(),
+                "top": result.top,
+                "refined": result.refined,
+                "counts": result.counts,
+                "settings": result.settings,
+                "timings": result.timings,
+                "elapsed_s": elapsed,
+                "figures": figures,
+            }),
+        )?;
         if let Some(dir) = out {
             write_json(dir, "plan.json", &v)?;
         }
@@ -337,185 +336,9 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         }
     }
     if !as_json {
-        print_plan(&loaded.origin, &result, elapsed);
-        if !figures.is_empty() {
-            println!("  figures: {}", figures.join(", "));
-        }
+        print!("{}", PlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures });
     }
     Ok(Outcome::Done)
-}
-
-fn print_plan(origin: &str, p: &planner::Plan, elapsed: f64) {
-    let c = &p.counts;
-    println!("dynshape {} — grasp plan for {origin}", env!("CARGO_PKG_VERSION"));
-    println!(
-        "  search: {} poses x {} contact points ({} ordered pairs, {} force closure); collisions {}",
-        c.poses,
-        c.contact_points,
-        c.pairs,
-        c.pairs_force_closure,
-        if c.collisions_checked { "checked" } else { "not checked (paper-literal)" }
-    );
-    println!("  candidates surviving each stage:");
-    let rows: [(&str, u64); 10] = [
-        ("all (poses x pairs)", c.candidates),
-        ("1 force closure", c.force_closure),
-        ("2 reachable", c.reachable),
-        ("3 inverse kinematics", c.inverse_kinematics),
-        ("4 joint limits", c.joint_limits),
-        ("5 away from singularity", c.non_singular),
-        ("6 no finger through object", c.object_collision_free),
-        ("7 min vector along precision axis", c.precision_direction),
-        ("8 fingers clear of each other", c.finger_collision_free),
-        ("ranked by c", c.finger_collision_free),
-    ];
-    for (name, n) in rows {
-        println!("    {name:<36} {n:>12}");
-    }
-    match p.best() {
-        None => println!("  no grasp passes every stage: see the counts above for where the candidates fell out"),
-        Some(_) => {
-            println!("  rank        c  angle/deg   x/mm   y/mm  phi/rad  contact 0 (face, s/mm)  contact 1");
-            for g in &p.top {
-                println!(
-                    "  {:>4} {:>8.4} {:>10.3} {}{}",
-                    g.rank,
-                    g.grasp.condition_number,
-                    g.grasp.angle_deg,
-                    pose_and_contacts(&g.grasp, 1),
-                    if g.grasp.analysis.feasible { "" } else { "  [analysis: infeasible]" }
-                );
-            }
-            if let Some(b) = p.best() {
-                println!(
-                    "  best grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
-                    b.grasp.analyze_overrides.join("' --set '")
-                );
-                print_summary("the best grasp", &b.grasp.analysis, elapsed);
-            }
-            if let Some(r) = &p.refined {
-                print_refined(r);
-            }
-        }
-    }
-}
-
-/// The `x/mm y/mm phi/rad (face, s/mm) (face, s/mm)` columns of a grasp row: `d` decimals of a
-/// millimetre, `d + 2` of a radian.
-fn pose_and_contacts(g: &planner::GraspSolution, d: usize) -> String {
-    let (p, c) = (&g.object_pose, &g.contacts);
-    let (pd, w, gap) = (d + 2, 4 + d, " ".repeat(14 - d));
-    format!(
-        "{:>6.d$} {:>6.d$} {:>8.pd$}  ({}, {:>w$.d$}){gap}({}, {:>w$.d$})",
-        p.x * 1e3,
-        p.y * 1e3,
-        p.phi,
-        c[0].face,
-        c[0].s * 1e3,
-        c[1].face,
-        c[1].s * 1e3
-    )
-}
-
-fn print_refined(r: &planner::refine::Refinement) {
-    println!(
-        "  beyond the grid: {} starts refined (pattern search, at most {} evaluations each) in {:.3} s",
-        r.grasps.len(),
-        r.settings.max_evaluations,
-        r.time_s
-    );
-    println!(
-        "  start   grid c  refined c  gain/%  angle/deg   x/mm   y/mm  phi/rad  contact 0 (face, s/mm)  contact 1  evals"
-    );
-    for g in &r.grasps {
-        println!(
-            "  {:>5} {:>8.4} {:>10.4} {:>7.3} {:>10.3} {} {:>6}{}{}",
-            g.start_rank,
-            g.grid_condition_number,
-            g.grasp.condition_number,
-            100.0 * g.improvement,
-            g.grasp.angle_deg,
-            pose_and_contacts(&g.grasp, 2),
-            g.evaluations,
-            if g.converged { "" } else { "  [budget spent]" },
-            if g.verified { "" } else { "  [analysis disagrees]" }
-        );
-    }
-    if let Some(b) = r.best_grasp() {
-        println!(
-            "  best refined grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
-            b.grasp.analyze_overrides.join("' --set '")
-        );
-    }
-}
-
-fn fmt_vec(v: &[f64], scale: f64, prec: usize) -> String {
-    // Values that round to zero print as 0, not -0.
-    let tiny = 0.5 * 10f64.powi(-(prec as i32));
-    let parts: Vec<String> =
-        v.iter().map(|x| x * scale).map(|x| format!("{:.*}", prec, if x.abs() < tiny { 0.0 } else { x })).collect();
-    format!("[{}]", parts.join(", "))
-}
-
-fn print_summary(origin: &str, a: &Analysis, elapsed: f64) {
-    println!("dynshape {} — analysis of {origin} ({:?})", env!("CARGO_PKG_VERSION"), a.dimension);
-    println!("  feasible:            {}", a.feasible);
-    for r in &a.reasons {
-        println!("    - {} (field `{}`)", r.message, r.field);
-    }
-    println!(
-        "  force closure:       {} ({}, margin {:.4})",
-        a.force_closure.force_closure, a.force_closure.method, a.force_closure.margin
-    );
-    println!("  object position:     {} m", fmt_vec(&a.object_position, 1.0, 4));
-    println!("  task point:          {} m", fmt_vec(&a.task_point, 1.0, 4));
-    if let Some(q) = &a.joint_angles {
-        for (i, qi) in q.iter().enumerate() {
-            let deg: Vec<f64> = qi.iter().map(|x| x.to_degrees()).collect();
-            println!("  finger {i} angles:     {} rad  ({} deg)", fmt_vec(qi, 1.0, 4), fmt_vec(&deg, 1.0, 1));
-        }
-    }
-    if let Some(t) = &a.joint_torques {
-        for (i, ti) in t.iter().enumerate() {
-            println!("  finger {i} torques:    {} N m", fmt_vec(ti, 1.0, 4));
-        }
-    }
-    for (i, c) in a.contacts.iter().enumerate() {
-        let fr = c
-            .friction
-            .as_ref()
-            .map(|f| {
-                format!(
-                    "f_n {:.3} N, |f_t| {:.3} N, margin {:.3} N",
-                    f.normal_force_n, f.tangential_force_n, f.margin_n
-                )
-            })
-            .unwrap_or_default();
-        println!("  contact {i}:           at {} m, {fr}", fmt_vec(&c.position, 1.0, 4));
-    }
-    match a.condition_number {
-        Some(c) => println!("  condition number c:  {c:.4}   (eq. (13), N convention {:?})", a.n_convention),
-        None => println!("  condition number c:  undefined (N is rank deficient)"),
-    }
-    if !a.singular_values.is_empty() {
-        println!("  singular values:     {}", fmt_vec(&a.singular_values, 1.0, 6));
-        println!("  max singular vector: {}", fmt_vec(&a.max_singular_vector, 1.0, 4));
-        println!("  min singular vector: {}", fmt_vec(&a.min_singular_vector, 1.0, 4));
-    }
-    if let Some(ang) = a.min_vector_to_precision_axis_deg {
-        println!("  min vector vs precision axis: {ang:.2} deg");
-    }
-    if let Some(p) = &a.prediction {
-        println!(
-            "  predicted scatter after {} ms (variance {} N^2 m^2): white noise held {} ms: std {} mm; one held draw: std {} mm",
-            p.horizon_s * 1e3,
-            p.variance,
-            p.sample_period_s * 1e3,
-            fmt_vec(&p.white_noise.principal_std_m, 1e3, 4),
-            fmt_vec(&p.held.principal_std_m, 1e3, 3)
-        );
-    }
-    println!("  elapsed:             {elapsed:.3} s");
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal, so logs stay clean).
@@ -528,16 +351,6 @@ fn progress_bar(total: usize, what: &str) -> ProgressBar {
     );
     bar.set_message(what.to_string());
     bar
-}
-
-/// Program, origin, overrides and resolved scenario: what every JSON result records.
-fn provenance(loaded: &scenario::LoadedScenario, built: &scenario::BuiltScenario) -> Result<serde_json::Value> {
-    Ok(json!({
-        "program": { "name": "dynshape", "version": env!("CARGO_PKG_VERSION") },
-        "scenario_origin": loaded.origin,
-        "overrides": loaded.overrides,
-        "scenario": serde_json::to_value(&built.resolved)?,
-    }))
 }
 
 fn write_json(dir: &Path, name: &str, v: &serde_json::Value) -> Result<PathBuf> {
@@ -564,24 +377,22 @@ fn simulate_cmd(
         set.push(format!("disturbance.seed={s}"));
     }
     let (loaded, built) = load_built(source, &set)?;
-    let spec = &built.resolved.disturbance;
-    let bar = progress_bar(spec.runs, "runs");
-    let mc = monte_carlo(&built.model, &built.pose, spec, &built.simulation_options(), &|k| bar.set_position(k as u64))
+    let bar = progress_bar(built.resolved.disturbance.runs, "runs");
+    let pair = disturbance_scatter(&built, &|u| bar.set_position(u.done))
         .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.origin))?;
     bar.finish_and_clear();
-    let mut v = provenance(&loaded, &built)?;
-    v["monte_carlo"] = serde_json::to_value(&mc)?;
-    if let Some(dir) = out {
-        let data = analysis_data(&built.model, &built.pose, &built.analysis_options())
-            .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.origin))?;
-        let name = &built.resolved.name;
-        let g = grasp_figure(&grasp_scene(&built.model, &data, &format!("{name}: grasp")), dir, "grasp")?;
-        let s = scatter_figure(
-            &scatter_data(&built.model, &data, &mc, &format!("{name}: task-point scatter")),
-            dir,
-            "scatter",
-        )?;
-        v["figures"] = json!([g.svg, g.png, s.svg, s.png]);
+    let mc = &pair.monte_carlo;
+    let figures = match out {
+        Some(dir) => {
+            let name = &built.resolved.name;
+            let titles = (format!("{name}: grasp"), format!("{name}: task-point scatter"));
+            Some(pair.draw(&built.model, dir, ("grasp", "scatter"), (&titles.0, &titles.1))?)
+        }
+        None => None,
+    };
+    let mut v = with_provenance(&Provenance::new(&loaded, &built), json!({ "monte_carlo": mc }))?;
+    if let Some(f) = &figures {
+        v["figures"] = json!(f);
     }
     v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
     if let Some(dir) = out {
@@ -590,45 +401,10 @@ fn simulate_cmd(
     if as_json {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!(
-            "dynshape {} — Monte Carlo of {} ({} runs, seed {})",
-            env!("CARGO_PKG_VERSION"),
-            loaded.origin,
-            spec.runs,
-            spec.seed
-        );
-        println!(
-            "  disturbance: {:?}, variance {} N^2 m^2, horizon {} s, sample period {} s; step {} s",
-            spec.kind, spec.variance, spec.horizon_s, spec.sample_period_s, built.resolved.simulation.step_s
-        );
-        println!(
-            "  completed runs: {}, stopped: {}, with friction events: {}",
-            mc.completed_runs,
-            mc.failed_runs.len(),
-            mc.friction_events.len()
-        );
-        if let Some(s) = &mc.sampled {
-            println!("  sampled std along principal axes: {} mm", fmt_vec(&s.principal_std_m, 1e3, 4));
-            println!("  major axis vs max singular vector: {:.2} deg", s.major_axis_to_max_singular_vector_deg);
-            if let Some(r) = s.spread_ratio {
-                println!(
-                    "  spread ratio: {r:.3} (c = {})",
-                    mc.condition_number.map(|c| format!("{c:.3}")).unwrap_or_default()
-                );
-            }
-        }
-        for p in &mc.predictions {
-            println!(
-                "  linear prediction ({:?}): std {} mm, agrees within sampling error: {}",
-                p.stiffness_model,
-                fmt_vec(&p.predicted.principal_std_m, 1e3, 4),
-                p.agrees
-            );
-        }
-        if let Some(f) = v.get("figures") {
-            println!("  figures: {f}");
-        }
-        println!("  elapsed: {:.2} s", start.elapsed().as_secs_f64());
+        let step_s = built.resolved.simulation.step_s;
+        let elapsed_s = start.elapsed().as_secs_f64();
+        let origin = &loaded.origin;
+        print!("{}", MonteCarloSummary { origin, monte_carlo: mc, step_s, figures: figures.as_deref(), elapsed_s });
     }
     Ok(Outcome::Done)
 }
@@ -647,24 +423,28 @@ fn map_cmd(
     let xa = SweepAxis::parse(x.0, x.1, "--x-range").map_err(to_err)?;
     let ya = SweepAxis::parse(y.0, y.1, "--y-range").map_err(to_err)?;
     let bar = progress_bar(xa.values.len() * ya.values.len(), "nodes");
-    let nodes = condition_map(&loaded.origin, &loaded.text, set, &xa, &ya, &|k| bar.set_position(k as u64))
+    let nodes = condition_map(&loaded.origin, &loaded.text, set, &xa, &ya, &|u| bar.set_position(u.done))
         .map_err(anyhow::Error::new)?;
     bar.finish_and_clear();
-    let mut v = provenance(&loaded, &built)?;
-    v["x_axis"] = serde_json::to_value(&xa)?;
-    v["y_axis"] = serde_json::to_value(&ya)?;
-    v["nodes"] = serde_json::to_value(&nodes)?;
-    if let Some(dir) = out {
-        let md = map_data(
-            &nodes,
-            &xa,
-            &ya,
-            (&format!("{} [m]", xa.field), &format!("{} [m]", ya.field)),
-            1.0,
-            &format!("{}: max singular vector and c", built.resolved.name),
-        );
-        let p = map_figure(&md, dir, "map")?;
-        v["figures"] = json!([p.svg, p.png]);
+    let figures = match out {
+        Some(dir) => {
+            let md = map_data(
+                &nodes,
+                &xa,
+                &ya,
+                (&format!("{} [m]", xa.field), &format!("{} [m]", ya.field)),
+                1.0,
+                &format!("{}: max singular vector and c", built.resolved.name),
+            );
+            let p = map_figure(&md, dir, "map")?;
+            Some(vec![p.svg.display().to_string(), p.png.display().to_string()])
+        }
+        None => None,
+    };
+    let mut v =
+        with_provenance(&Provenance::new(&loaded, &built), json!({ "x_axis": xa, "y_axis": ya, "nodes": nodes }))?;
+    if let Some(f) = &figures {
+        v["figures"] = json!(f);
     }
     v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
     if let Some(dir) = out {
@@ -673,15 +453,14 @@ fn map_cmd(
     if as_json {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        let feasible: Vec<f64> = nodes.iter().filter(|n| n.feasible).filter_map(|n| n.condition_number).collect();
-        let (lo, hi) = feasible.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &c| (a.min(c), b.max(c)));
-        println!("dynshape {} — map of {}", env!("CARGO_PKG_VERSION"), loaded.origin);
-        println!("  x: {} ({} values), y: {} ({} values)", xa.field, xa.values.len(), ya.field, ya.values.len());
-        println!("  feasible nodes: {} of {}; c from {lo:.3} to {hi:.3}", feasible.len(), nodes.len());
-        if let Some(f) = v.get("figures") {
-            println!("  figures: {f}");
-        }
-        println!("  elapsed: {:.2} s", start.elapsed().as_secs_f64());
+        let summary = MapSummary {
+            origin: &loaded.origin,
+            axes: [&xa, &ya],
+            nodes: &nodes,
+            figures: figures.as_deref(),
+            elapsed_s: start.elapsed().as_secs_f64(),
+        };
+        print!("{summary}");
     }
     Ok(Outcome::Done)
 }
@@ -694,17 +473,12 @@ fn reproduce_cmd(out: &Path) -> Result<Outcome> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let report = dynshape::reproduce::reproduce(out, &|stage, done, total| {
-        bar.set_message(stage.to_string());
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
+    let report = dynshape::reproduce::reproduce(out, &|u| {
+        bar.set_message(u.stage.to_string());
+        bar.set_length(u.total);
+        bar.set_position(u.done);
     })?;
     bar.finish_and_clear();
-    println!("dynshape {} — reproduction of the paper's figures in {}", env!("CARGO_PKG_VERSION"), out.display());
-    for c in &report.comparison {
-        println!("  {:<7} {:<48} paper: {:<40} ours: {}", c.figure, c.quantity, c.paper, c.ours);
-    }
-    println!("  report: {}, {}", out.join("report.md").display(), out.join("report.json").display());
-    println!("  elapsed: {:.1} s", start.elapsed().as_secs_f64());
+    print!("{}", ReproduceSummary { out, report: &report, elapsed_s: start.elapsed().as_secs_f64() });
     Ok(Outcome::Done)
 }

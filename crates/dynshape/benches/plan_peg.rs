@@ -26,7 +26,7 @@ fn main() {
         let mut last = None;
         for _ in 0..runs {
             let t = Instant::now();
-            let p = planner::plan(&built.model, &settings, &options, None).expect("plan");
+            let p = planner::plan(&built.model, &settings, &options, dynshape::progress::SILENT).expect("plan");
             times.push((t.elapsed().as_secs_f64(), p.timings));
             last = Some(p);
         }

@@ -321,7 +321,7 @@ base spacing along the fit curve (c1 = 2.0, c2 = 1.3 exactly; elbows negative/po
         let loaded = scenario::load("peg", &o).ok()?;
         let built = scenario::build(&loaded.scenario).ok()?;
         let settings = planner::settings_for(&loaded.scenario, &built.model).ok()?;
-        let p = planner::plan(&built.model, &settings, &built.analysis_options(), None).ok()?;
+        let p = planner::plan(&built.model, &settings, &built.analysis_options(), dynshape::progress::SILENT).ok()?;
         p.best().map(|g| (g.grasp.condition_number, g.grasp.angle_deg, g.grasp.object_pose))
     };
     // Continuation outwards from the built-in geometry, both ways.

@@ -10,8 +10,14 @@
 //! accuracy measures ([`accuracy`]); an [`analysis`] bundles the results for reporting; the nonlinear
 //! [`simulation`] checks the linear predictions by Monte Carlo; [`sweep`] maps an analysis over two
 //! scenario fields; the [`planner`] searches object poses and contacts for the grasp that best
-//! shapes them (Section V); [`figures`] draws the results (SVG and PNG) and [`reproduce`]
-//! regenerates the paper's figures.
+//! shapes them (Section V); [`pipeline`] chains analysis, simulation and drawing as the command line
+//! does, [`report`] renders results as text and records their provenance, and [`progress`] is the
+//! one progress-callback type of every long computation; `figures` draws the results (SVG and
+//! PNG) and `reproduce` regenerates the paper's figures.
+//!
+//! Cargo features: `figures` (on by default) provides the `figures` and `reproduce` modules and
+//! the drawing half of the [`pipeline`]; it pulls in plotters and an embedded font. A physics-only
+//! user depends on `dynshape` with `default-features = false`.
 //!
 //! Units are SI throughout: metres, kilograms, seconds, newtons, radians. Every vector is expressed
 //! in the hand frame unless its doc comment says otherwise.
@@ -24,11 +30,16 @@
 pub mod accuracy;
 pub mod analysis;
 pub mod error;
+#[cfg(feature = "figures")]
 pub mod figures;
 pub mod grasp;
 pub mod hand;
 pub mod object;
+pub mod pipeline;
 pub mod planner;
+pub mod progress;
+pub mod report;
+#[cfg(feature = "figures")]
 pub mod reproduce;
 pub mod rotation;
 pub mod scenario;

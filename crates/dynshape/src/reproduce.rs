@@ -7,13 +7,15 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::analysis::{AnalysisData, analysis_data};
-use crate::figures::from_analysis::{grasp_scene, map_data, scatter_data};
-use crate::figures::{FigureError, grasp_figure, map_figure, scatter_figure};
+use crate::figures::FigureError;
+use crate::figures::from_analysis::map_data;
+use crate::figures::map_figure;
+use crate::pipeline::{DisturbanceScatter, disturbance_scatter};
 use crate::planner;
+use crate::progress::{Progress, relabel};
 use crate::scenario::{self, ScenarioError, builtin};
 use crate::simulation::SimulationError;
-use crate::simulation::monte_carlo::{MonteCarlo, monte_carlo};
+use crate::simulation::monte_carlo::MonteCarlo;
 use crate::sweep::{SweepAxis, condition_map};
 
 /// What can stop a reproduction.
@@ -132,8 +134,8 @@ pub struct ReproduceReport {
     pub configurations: Vec<ConfigurationResult>,
     /// Fig. 5: nodes of the map.
     pub map: Vec<crate::sweep::MapNode>,
-    /// Fig. 5: the two axes.
-    pub map_axes: [SweepAxis; 2],
+    /// Fig. 5: the two axes, x then y.
+    pub map_axes: Vec<SweepAxis>,
     /// Figs. 7-10: the planner's examples.
     pub planning: Vec<PlanningResult>,
     /// The comparison rows.
@@ -142,8 +144,81 @@ pub struct ReproduceReport {
     pub figures: Vec<String>,
 }
 
-/// Progress of a reproduction: `(stage, done, total)`.
-pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
+/// What one of the paper's figures shows, and what the paper reports for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FigureContent {
+    /// A grasp of the hexagon (a) and the disturbance scatter of its task point (b) (Figs. 3, 4),
+    /// at the paper's contact heights.
+    HexagonGrasp {
+        /// Contact heights `yc1`, `yc2` above the object's centre of mass, m.
+        contact_heights_m: [f64; 2],
+        /// The condition number the paper states.
+        paper_condition_number: f64,
+    },
+    /// The map of the max singular vector and `c` over two scenario fields (Fig. 5).
+    ConditionMap {
+        /// The field on the x axis and its range `start:stop:step`.
+        x: (&'static str, &'static str),
+        /// The field on the y axis and its range.
+        y: (&'static str, &'static str),
+        /// The paper's grid.
+        paper_grid: &'static str,
+    },
+    /// The planner's best grasp (a) and its disturbance scatter (b) (Figs. 7-10).
+    PlannedGrasp {
+        /// What the paper reports of the optimum.
+        paper: &'static str,
+    },
+}
+
+/// One of the paper's figures that the project regenerates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperFigure {
+    /// The figure's number in the paper.
+    pub number: u8,
+    /// The built-in scenario it is computed on.
+    pub scenario: &'static str,
+    /// What it draws.
+    pub content: FigureContent,
+}
+
+impl PaperFigure {
+    /// `"Fig. <number>"`, as the report names it.
+    pub fn id(&self) -> String {
+        format!("Fig. {}", self.number)
+    }
+}
+
+/// Every figure [`reproduce`] makes, in the order of the report.
+pub const PAPER_FIGURES: [PaperFigure; 7] = {
+    const fn hexagon(number: u8, contact_heights_m: [f64; 2], paper_condition_number: f64) -> PaperFigure {
+        PaperFigure {
+            number,
+            scenario: "hexagon",
+            content: FigureContent::HexagonGrasp { contact_heights_m, paper_condition_number },
+        }
+    }
+    const fn planned(number: u8, scenario: &'static str, paper: &'static str) -> PaperFigure {
+        PaperFigure { number, scenario, content: FigureContent::PlannedGrasp { paper } }
+    }
+    [
+        hexagon(3, [0.018, 0.023], 2.0),
+        hexagon(4, [0.015, -0.010], 1.3),
+        PaperFigure {
+            number: 5,
+            scenario: "hexagon",
+            content: FigureContent::ConditionMap {
+                x: ("grasp.contacts.0.point.1", "-0.015:0.015:0.0015"),
+                y: ("grasp.contacts.1.point.1", "-0.015:0.015:0.0015"),
+                paper_grid: "20 x 20 over +-1.5 cm in 0.15 cm steps",
+            },
+        },
+        planned(7, "peg", "symmetric optimum; the scatter along the task x axis is suppressed"),
+        planned(8, "peg_offset", "asymmetric optimum; the scatter along the task x axis is suppressed"),
+        planned(9, "l_shape_x", "min singular vector along the task x axis; scatter along it suppressed"),
+        planned(10, "l_shape_y", "the same object with the other task direction; scatter along task x suppressed"),
+    ]
+};
 
 fn fmt_vec(v: &[f64]) -> String {
     let parts: Vec<String> = v.iter().map(|x| format!("{:.3}", if x.abs() < 5e-4 { 0.0 } else { *x })).collect();
@@ -154,123 +229,86 @@ fn paths(p: &crate::figures::FigurePaths) -> Vec<String> {
     vec![p.svg.display().to_string(), p.png.display().to_string()]
 }
 
-/// A grasp drawn with its disturbance scatter: the scenario `text` with `overrides`, analysed,
-/// simulated (Monte Carlo with the scenario's disturbance) and drawn into `out` as
-/// `<stems.0>.{svg,png}` and `<stems.1>.{svg,png}`.
-pub struct GraspAndScatter {
-    /// The model the figures show.
-    pub model: crate::system::SystemModel,
-    /// The analysis at the scenario's pose.
-    pub data: AnalysisData,
-    /// The Monte Carlo scatter.
-    pub monte_carlo: MonteCarlo,
-    /// The figure files written.
-    pub figures: Vec<String>,
-}
-
-/// Analyse, simulate and draw one grasp (see [`GraspAndScatter`]). `label` names the stage in
-/// progress reports.
-#[allow(clippy::too_many_arguments)]
-pub fn grasp_and_scatter(
-    origin: &str,
-    text: &str,
-    overrides: &[String],
+/// Analyse, simulate and draw one grasp: the scenario `text` with `overrides`, its Monte Carlo
+/// scatter, drawn into `out` as `fig<n>a_grasp` and `fig<n>b_scatter` (the scatter's title gains
+/// the run count). `figure` names the stage in progress reports and errors.
+fn figure_pair(
+    figure: &str,
+    (origin, text, overrides): (&str, &str, &[String]),
     out: &Path,
-    stems: (&str, &str),
+    number: u8,
     titles: (&str, &str),
-    label: &str,
     progress: Progress<'_>,
-) -> Result<GraspAndScatter, ReproduceError> {
+) -> Result<(scenario::BuiltScenario, DisturbanceScatter, Vec<String>), ReproduceError> {
     let s = scenario::parse(origin, text, overrides)?;
     let b = scenario::build(&s).map_err(|e| ScenarioError::from_error(origin, e))?;
-    let data = analysis_data(&b.model, &b.pose, &b.analysis_options())
-        .map_err(|e| ReproduceError::Infeasible(label.into(), e))?;
-    let runs = b.resolved.disturbance.runs;
-    let stage = format!("{label} Monte Carlo");
-    let mc = monte_carlo(&b.model, &b.pose, &b.resolved.disturbance, &b.simulation_options(), &|k| {
-        progress(&stage, k, runs)
+    let stage = format!("{figure} Monte Carlo");
+    let ds = disturbance_scatter(&b, &relabel(progress, &stage)).map_err(|e| match e {
+        SimulationError::Infeasible(why) => ReproduceError::Infeasible(figure.into(), why),
+        e => ReproduceError::Simulation(e),
     })?;
-    let pa = grasp_figure(&grasp_scene(&b.model, &data, titles.0), out, stems.0)?;
-    let title_b = format!("{}, {} runs", titles.1, mc.completed_runs);
-    let pb = scatter_figure(&scatter_data(&b.model, &data, &mc, &title_b), out, stems.1)?;
-    let mut figures = paths(&pa);
-    figures.extend(paths(&pb));
-    Ok(GraspAndScatter { model: b.model, data, monte_carlo: mc, figures })
+    let title_b = format!("{}, {} runs", titles.1, ds.monte_carlo.completed_runs);
+    let stems = (format!("fig{number}a_grasp"), format!("fig{number}b_scatter"));
+    let figures = ds.draw(&b.model, out, (&stems.0, &stems.1), (titles.0, &title_b))?;
+    Ok((b, ds, figures))
 }
 
-/// Run the paper's Section III-C and IV examples and write figures and reports into `out`.
+/// The built-in scenario `name`: its origin and TOML text.
+fn builtin_scenario(name: &str) -> (String, &'static str) {
+    (format!("built-in `{name}`"), builtin::get(name).unwrap_or_default())
+}
+
+/// Run the paper's Section III-C and IV examples ([`PAPER_FIGURES`]) and write figures and
+/// reports into `out`.
 pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, ReproduceError> {
-    let text = builtin::get("hexagon").unwrap_or_default();
-    let origin = "built-in `hexagon`";
+    let (origin, text) = builtin_scenario("hexagon");
+    let base = scenario::parse(&origin, text, &[])?;
+    let resolved = scenario::build(&base).map_err(|e| ScenarioError::from_error(&origin, e))?.resolved;
     let mut figures = Vec::new();
     let mut configurations = Vec::new();
-    let base = scenario::parse(origin, text, &[])?;
-    let resolved = scenario::build(&base).map_err(|e| ScenarioError::from_error(origin, e))?.resolved;
-    let base = resolved.clone();
-    for (figure, yc, paper_c) in [("Fig. 3", [0.018, 0.023], 2.0), ("Fig. 4", [0.015, -0.010], 1.3)] {
-        let ov = vec![format!("grasp.contacts.0.point.1={}", yc[0]), format!("grasp.contacts.1.point.1={}", yc[1])];
-        let num = if figure == "Fig. 3" { 3 } else { 4 };
-        let titles = (
-            format!("{figure}(a): yc1 = {:.1} cm, yc2 = {:.1} cm", yc[0] * 100.0, yc[1] * 100.0),
-            format!("{figure}(b): task point after {} ms", base.disturbance.horizon_s * 1e3),
-        );
-        let stems = (format!("fig{num}a_grasp"), format!("fig{num}b_scatter"));
-        let pair =
-            grasp_and_scatter(origin, text, &ov, out, (&stems.0, &stems.1), (&titles.0, &titles.1), figure, progress)?;
-        figures.extend(pair.figures.clone());
-        let oc = &pair.data.controllability;
-        let vec_of = |k: usize| -> Vec<f64> {
-            let v = pair.model.restriction.embed_point(&oc.left_singular_vectors.column(k).into_owned());
-            vec![v.x, v.y]
-        };
-        configurations.push(ConfigurationResult {
-            figure: figure.into(),
-            yc_m: yc,
-            paper_condition_number: paper_c,
-            condition_number: oc.condition_number,
-            singular_values: oc.singular_values.clone(),
-            max_singular_vector: vec_of(0),
-            min_singular_vector: vec_of(oc.left_singular_vectors.ncols() - 1),
-            monte_carlo: pair.monte_carlo,
-            figures: pair.figures,
-        });
-    }
-
-    let x = SweepAxis::parse("grasp.contacts.0.point.1", "-0.015:0.015:0.0015", "map x axis")
-        .map_err(|e| ScenarioError::from_error(origin, e))?;
-    let y = SweepAxis::parse("grasp.contacts.1.point.1", "-0.015:0.015:0.0015", "map y axis")
-        .map_err(|e| ScenarioError::from_error(origin, e))?;
-    let total = x.values.len() * y.values.len();
-    let nodes = condition_map(origin, text, &[], &x, &y, &|k| progress("Fig. 5 map", k, total))?;
-    let md = map_data(
-        &nodes,
-        &x,
-        &y,
-        ("yc1 [cm]", "yc2 [cm]"),
-        100.0,
-        "Fig. 5: max singular vector over the contact heights",
-    );
-    let pm = map_figure(&md, out, "fig5_map")?;
-    figures.extend(paths(&pm));
-
+    let (mut map, mut map_axes, mut map_paper) = (Vec::new(), Vec::new(), None);
     let mut planning = Vec::new();
-    for (figure, name, paper) in [
-        ("Fig. 7", "peg", "symmetric optimum; the scatter along the task x axis is suppressed"),
-        ("Fig. 8", "peg_offset", "asymmetric optimum; the scatter along the task x axis is suppressed"),
-        ("Fig. 9", "l_shape_x", "min singular vector along the task x axis; scatter along it suppressed"),
-        ("Fig. 10", "l_shape_y", "the same object with the other task direction; scatter along task x suppressed"),
-    ] {
-        planning.push(plan_example(figure, name, paper, out, progress)?);
+    for figure in &PAPER_FIGURES {
+        match figure.content {
+            FigureContent::HexagonGrasp { contact_heights_m, paper_condition_number } => {
+                let c = hexagon_configuration(figure, contact_heights_m, paper_condition_number, out, progress)?;
+                figures.extend(c.figures.clone());
+                configurations.push(c);
+            }
+            FigureContent::ConditionMap { x, y, paper_grid } => {
+                let (origin, text) = builtin_scenario(figure.scenario);
+                let axis = |(field, range): (&str, &str), what: &str| {
+                    SweepAxis::parse(field, range, what).map_err(|e| ScenarioError::from_error(&origin, e))
+                };
+                let (x, y) = (axis(x, "map x axis")?, axis(y, "map y axis")?);
+                let stage = format!("{} map", figure.id());
+                let nodes = condition_map(&origin, text, &[], &x, &y, &relabel(progress, &stage))?;
+                let md = map_data(
+                    &nodes,
+                    &x,
+                    &y,
+                    ("yc1 [cm]", "yc2 [cm]"),
+                    100.0,
+                    &format!("{}: max singular vector over the contact heights", figure.id()),
+                );
+                figures.extend(paths(&map_figure(&md, out, &format!("fig{}_map", figure.number))?));
+                (map, map_axes, map_paper) = (nodes, vec![x, y], Some((figure.id(), paper_grid)));
+            }
+            FigureContent::PlannedGrasp { paper } => {
+                let p = plan_example(figure, paper, out, progress)?;
+                figures.extend(p.figures.clone());
+                planning.push(p);
+            }
+        }
     }
-    figures.extend(planning.iter().flat_map(|p| p.figures.clone()));
 
-    let comparison = compare(&configurations, &nodes, x.values.len(), &planning);
+    let comparison = compare(&configurations, (&map, &map_axes, map_paper), &planning);
     let report = ReproduceReport {
         program: format!("dynshape {}", env!("CARGO_PKG_VERSION")),
         scenario: resolved,
         configurations,
-        map: nodes,
-        map_axes: [x, y],
+        map,
+        map_axes,
         planning,
         comparison,
         figures,
@@ -279,30 +317,60 @@ pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, 
     Ok(report)
 }
 
+/// One of the hexagon's configurations (Figs. 3, 4): analysed, simulated and drawn.
+fn hexagon_configuration(
+    figure: &PaperFigure,
+    yc: [f64; 2],
+    paper_condition_number: f64,
+    out: &Path,
+    progress: Progress<'_>,
+) -> Result<ConfigurationResult, ReproduceError> {
+    let (origin, text) = builtin_scenario(figure.scenario);
+    let id = figure.id();
+    let ov = vec![format!("grasp.contacts.0.point.1={}", yc[0]), format!("grasp.contacts.1.point.1={}", yc[1])];
+    let horizon_s = scenario::parse(&origin, text, &ov)?.disturbance.horizon_s;
+    let titles = (
+        format!("{id}(a): yc1 = {:.1} cm, yc2 = {:.1} cm", yc[0] * 100.0, yc[1] * 100.0),
+        format!("{id}(b): task point after {} ms", horizon_s * 1e3),
+    );
+    let (b, pair, files) =
+        figure_pair(&id, (&origin, text, &ov), out, figure.number, (&titles.0, &titles.1), progress)?;
+    let oc = &pair.data.controllability;
+    let vec_of = |k: usize| -> Vec<f64> {
+        let v = b.model.restriction.embed_point(&oc.left_singular_vectors.column(k).into_owned());
+        vec![v.x, v.y]
+    };
+    Ok(ConfigurationResult {
+        figure: id.clone(),
+        yc_m: yc,
+        paper_condition_number,
+        condition_number: oc.condition_number,
+        singular_values: oc.singular_values.clone(),
+        max_singular_vector: vec_of(0),
+        min_singular_vector: vec_of(oc.left_singular_vectors.ncols() - 1),
+        monte_carlo: pair.monte_carlo,
+        figures: files,
+    })
+}
+
 /// Plan one built-in example, then draw and simulate its best grasp.
 fn plan_example(
-    figure: &str,
-    name: &str,
+    figure: &PaperFigure,
     paper: &str,
     out: &Path,
     progress: Progress<'_>,
 ) -> Result<PlanningResult, ReproduceError> {
-    let origin = format!("built-in `{name}`");
-    let text = builtin::get(name).unwrap_or_default();
+    let name = figure.scenario;
+    let id = figure.id();
+    let (origin, text) = builtin_scenario(name);
     let s = scenario::parse(&origin, text, &[])?;
     let b = scenario::build(&s).map_err(|e| ScenarioError::from_error(&origin, e))?;
     let settings = crate::planner::settings_for(&s, &b.model).map_err(|e| ScenarioError::from_error(&origin, e))?;
-    let stage = format!("{figure} planning");
-    let total = settings.pose_count();
-    let plan = crate::planner::plan(
-        &b.model,
-        &settings,
-        &b.analysis_options(),
-        Some(&|done: u64, _| progress(&stage, done as usize, total)),
-    )
-    .map_err(|e| ScenarioError::from_error(&origin, e))?;
+    let stage = format!("{id} planning");
+    let plan = crate::planner::plan(&b.model, &settings, &b.analysis_options(), &relabel(progress, &stage))
+        .map_err(|e| ScenarioError::from_error(&origin, e))?;
     let mut result = PlanningResult {
-        figure: figure.into(),
+        figure: id.clone(),
         scenario: name.into(),
         paper: paper.into(),
         counts: plan.counts,
@@ -320,20 +388,16 @@ fn plan_example(
             is_mirror_image(best, g)
                 && (g.condition_number - best.condition_number).abs() < 1e-9 * best.condition_number
         });
-    let num = &figure[5..];
     let titles = (
-        format!("{figure}(a): best grasp for `{name}`, angle {:.1} deg", best.angle_deg),
-        format!("{figure}(b): task point after the disturbance"),
+        format!("{id}(a): best grasp for `{name}`, angle {:.1} deg", best.angle_deg),
+        format!("{id}(b): task point after the disturbance"),
     );
-    let stems = (format!("fig{num}a_grasp"), format!("fig{num}b_scatter"));
-    let pair = grasp_and_scatter(
-        &origin,
-        text,
-        &best.analyze_overrides,
+    let (_, pair, files) = figure_pair(
+        &id,
+        (&origin, text, &best.analyze_overrides),
         out,
-        (&stems.0, &stems.1),
+        figure.number,
         (&titles.0, &titles.1),
-        figure,
         progress,
     )?;
     let axes = pair.data.config.pose.rotation * b.model.task.rotation;
@@ -352,14 +416,13 @@ fn plan_example(
         result.sampled_std_task_xy_m = Some([along(axes.column(0).into()), along(axes.column(1).into())]);
     }
     result.monte_carlo = Some(pair.monte_carlo);
-    result.figures = pair.figures;
+    result.figures = files;
     Ok(result)
 }
 
 fn compare(
     configs: &[ConfigurationResult],
-    nodes: &[crate::sweep::MapNode],
-    n_axis: usize,
+    (nodes, axes, map_paper): (&[crate::sweep::MapNode], &[SweepAxis], Option<(String, &str)>),
     planning: &[PlanningResult],
 ) -> Vec<Comparison> {
     let mut rows = Vec::new();
@@ -428,15 +491,18 @@ fn compare(
             });
         }
     }
-    let cs: Vec<f64> = nodes.iter().filter_map(|n| n.condition_number.filter(|_| n.feasible)).collect();
-    let (lo, hi) = cs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &c| (a.min(c), b.max(c)));
-    rows.push(Comparison {
-        figure: "Fig. 5".into(),
-        quantity: "map grid".into(),
-        paper: "20 x 20 over +-1.5 cm in 0.15 cm steps".into(),
-        ours: format!("{n_axis} x {n_axis} ({} feasible), c from {lo:.2} to {hi:.2}", cs.len()),
-        note: "+-1.5 cm in 0.15 cm steps is 21 nodes per axis; we draw all 21".into(),
-    });
+    if let (Some((figure, paper)), [x, y]) = (map_paper, axes) {
+        let cs: Vec<f64> = nodes.iter().filter_map(|n| n.condition_number.filter(|_| n.feasible)).collect();
+        let (lo, hi) = cs.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &c| (a.min(c), b.max(c)));
+        let (nx, ny) = (x.values.len(), y.values.len());
+        rows.push(Comparison {
+            figure,
+            quantity: "map grid".into(),
+            paper: paper.into(),
+            ours: format!("{nx} x {ny} ({} feasible), c from {lo:.2} to {hi:.2}", cs.len()),
+            note: format!("+-1.5 cm in 0.15 cm steps is {nx} nodes per axis; we draw all {nx}"),
+        });
+    }
     for p in planning {
         let Some(b) = p.best.as_ref().map(|g| &g.grasp) else {
             rows.push(Comparison {
@@ -555,7 +621,7 @@ mod tests {
         let loaded = scenario::load("peg", &o).unwrap();
         let built = scenario::build(&loaded.scenario).unwrap();
         let settings = planner::settings_for(&loaded.scenario, &built.model).unwrap();
-        let plan = planner::plan(&built.model, &settings, &built.analysis_options(), None).unwrap();
+        let plan = planner::plan(&built.model, &settings, &built.analysis_options(), crate::progress::SILENT).unwrap();
         let top: Vec<&planner::GraspSolution> = plan.top.iter().map(|g| &g.grasp).collect();
         let (mut symmetric, mut twins) = (0, 0);
         for g in &top {

@@ -5,6 +5,7 @@ use serde::Serialize;
 
 use crate::analysis::analyze;
 use crate::error::Error;
+use crate::progress::{Progress, ProgressUpdate};
 use crate::scenario::{ScenarioError, build, parse};
 
 /// One axis of a sweep: a scenario field and the values it takes.
@@ -72,17 +73,18 @@ pub struct MapNode {
 }
 
 /// The map of Fig. 5: the analysis at every node of the grid `x` by `y` (row-major: `y` outer).
-/// `overrides` apply to every node before the axis values. `progress` is called with the number of
-/// nodes done.
+/// `overrides` apply to every node before the axis values. `progress` is called after each node
+/// (stage `"map"`, counting nodes).
 pub fn condition_map(
     origin: &str,
     text: &str,
     overrides: &[String],
     x: &SweepAxis,
     y: &SweepAxis,
-    progress: &dyn Fn(usize),
+    progress: Progress<'_>,
 ) -> Result<Vec<MapNode>, ScenarioError> {
-    let mut nodes = Vec::with_capacity(x.values.len() * y.values.len());
+    let total = x.values.len() * y.values.len();
+    let mut nodes = Vec::with_capacity(total);
     for &yv in &y.values {
         for &xv in &x.values {
             let mut ov = overrides.to_vec();
@@ -115,7 +117,7 @@ pub fn condition_map(
                 },
             };
             nodes.push(node);
-            progress(nodes.len());
+            progress(ProgressUpdate { stage: "map", done: nodes.len() as u64, total: total as u64 });
         }
     }
     Ok(nodes)

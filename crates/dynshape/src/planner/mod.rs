@@ -66,6 +66,7 @@ pub use search_space::{ContactCandidate, PlanSettings};
 use crate::analysis::{Analysis, AnalysisOptions, analyze};
 use crate::error::Error;
 use crate::object::{Shape, SurfacePoint};
+use crate::progress::Progress;
 use crate::rotation::rot_z;
 use crate::scenario::schema::Scenario;
 use crate::system::{ContactModel, ObjectPose, StiffnessModel, SystemModel};
@@ -262,7 +263,7 @@ pub fn plan_and_refine(
     settings: &PlanSettings,
     refine_settings: &refine::RefineSettings,
     options: &AnalysisOptions,
-    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+    progress: Progress<'_>,
 ) -> Result<Plan, Error> {
     let mut p = plan(model, settings, options, progress)?;
     if refine_settings.starts > 0 {
@@ -302,8 +303,8 @@ pub fn object_pose(p: &PlanPose) -> ObjectPose {
 }
 
 /// Search `settings`' grid for the grasps of `model` (a planar two-fingered hand, no gravity)
-/// that best satisfy the criterion, re-analysing the top K with `options`. `progress(done, total)`
-/// is called after each pose, from any thread.
+/// that best satisfy the criterion, re-analysing the top K with `options`. `progress` is called
+/// after each pose (stage `"planning"`, counting poses), from any thread.
 ///
 /// # Errors
 /// A model the kernel does not handle (the field is named), or `analysis.stiffness` other than the
@@ -313,7 +314,7 @@ pub fn plan(
     model: &SystemModel,
     settings: &PlanSettings,
     options: &AnalysisOptions,
-    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+    progress: Progress<'_>,
 ) -> Result<Plan, Error> {
     let hand = PlanarHand::from_model(model)?;
     if options.stiffness != StiffnessModel::Paper {

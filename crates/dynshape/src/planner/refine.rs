@@ -465,7 +465,8 @@ mod tests {
         let (loaded, built) = load(name, overrides);
         let settings = settings_for(&loaded.scenario, &built.model).unwrap();
         let r = refine_settings_for(&loaded.scenario).unwrap();
-        let p = plan_and_refine(&built.model, &settings, &r, &built.analysis_options(), None).unwrap();
+        let p =
+            plan_and_refine(&built.model, &settings, &r, &built.analysis_options(), crate::progress::SILENT).unwrap();
         (loaded, built, settings, p)
     }
 

@@ -16,6 +16,7 @@ use super::kernel::{
 };
 use super::search_space::{ClosurePairs, ContactCandidate, PlanSettings};
 use super::top_k::{Ranked, TopK};
+use crate::progress::{Progress, ProgressUpdate};
 
 /// Everything the search reads, constant over the poses.
 pub(crate) struct SearchInput<'a> {
@@ -379,12 +380,8 @@ fn gram_chunks<const L: usize, const ACUTE: bool>(
     out.pass.iter().map(|w| w.count_ones() as usize).sum()
 }
 
-/// Run the search over every pose; `progress(done, total)` after each pose.
-pub(crate) fn search(
-    input: &SearchInput<'_>,
-    isa: Isa,
-    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
-) -> (RawCounts, Vec<Ranked>) {
+/// Run the search over every pose; `progress` (stage `"planning"`) after each pose.
+pub(crate) fn search(input: &SearchInput<'_>, isa: Isa, progress: Progress<'_>) -> (RawCounts, Vec<Ranked>) {
     let total = input.settings.pose_count();
     let done = AtomicU64::new(0);
     let k = input.settings.top_k;
@@ -395,9 +392,7 @@ pub(crate) fn search(
             |mut w, pose| {
                 w.pose(input, pose);
                 let d = done.fetch_add(1, AtomicOrdering::Relaxed) + 1;
-                if let Some(p) = progress {
-                    p(d, total as u64);
-                }
+                progress(ProgressUpdate { stage: "planning", done: d, total: total as u64 });
                 w
             },
         )

@@ -240,7 +240,7 @@ fn pruned_planner_equals_brute_force_on_a_reduced_grid() {
             o.push(limit);
         }
         let fx = Fixture::new("peg", &o);
-        let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), None).unwrap();
+        let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), crate::progress::SILENT).unwrap();
         if limits {
             let c = &p.counts;
             assert!(c.joint_limits < c.inverse_kinematics && c.joint_limits > 0, "the limit should cut some: {c:?}");
@@ -287,7 +287,7 @@ fn mirror_c(fx: &Fixture, g: &GraspSolution) -> f64 {
 fn symmetric_peg_has_mirror_twin_optima_and_the_moved_cone_breaks_them() {
     let fast = ["plan.contact_step=0.001", "plan.phi_step=0.07"];
     let fx = Fixture::new("peg", &fast);
-    let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), None).unwrap();
+    let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), crate::progress::SILENT).unwrap();
     let best = &p.best().unwrap().grasp;
     for PlannedGrasp { rank, grasp: g } in &p.top {
         let c = mirror_c(&fx, g);
@@ -299,7 +299,7 @@ fn symmetric_peg_has_mirror_twin_optima_and_the_moved_cone_breaks_them() {
     // The peg with its cone moved right: the optimum's mirror image is not an optimum (the object
     // has no mirror symmetry, so its "mirror" is another grasp with another c).
     let fo = Fixture::new("peg_offset", &fast);
-    let po = plan(&fo.built.model, &fo.settings, &fo.built.analysis_options(), None).unwrap();
+    let po = plan(&fo.built.model, &fo.settings, &fo.built.analysis_options(), crate::progress::SILENT).unwrap();
     let b = &po.best().unwrap().grasp;
     let symmetric_pose = b.object_pose.x == 0.0 && b.object_pose.phi == 0.0;
     let mirrored_contacts = (b.contacts[0].point_object[0] + b.contacts[1].point_object[0]).abs() < 1e-9
@@ -314,7 +314,7 @@ fn every_top_grasp_passes_dynshape_analyze() {
         let fast = ["plan.contact_step=0.001", "plan.phi_step=0.07"];
         let (loaded, built) = load(name, &fast);
         let settings = settings_for(&loaded.scenario, &built.model).unwrap();
-        let p = plan(&built.model, &settings, &built.analysis_options(), None).unwrap();
+        let p = plan(&built.model, &settings, &built.analysis_options(), crate::progress::SILENT).unwrap();
         assert!(!p.top.is_empty() && !settings.paper_literal);
         let crate::object::Shape::Polygon(polygon) = &built.model.object.shape else { panic!("planar") };
         let outline = ObjectOutline::new(polygon);
@@ -371,7 +371,7 @@ fn bad_input_is_an_error_naming_the_field_or_an_empty_result() {
     for o in [&["plan.faces=[0]"][..], &["plan.y=[0.5, 0.6]"][..]] {
         let (loaded, built) = load("peg", o);
         let s = settings_for(&loaded.scenario, &built.model).unwrap();
-        let p = plan(&built.model, &s, &built.analysis_options(), None).unwrap();
+        let p = plan(&built.model, &s, &built.analysis_options(), crate::progress::SILENT).unwrap();
         assert!(p.top.is_empty() && p.best().is_none());
         assert_eq!(p.counts.finger_collision_free, 0);
         assert!(p.counts.candidates > 0);
@@ -382,7 +382,7 @@ fn bad_input_is_an_error_naming_the_field_or_an_empty_result() {
 fn unsupported_models_are_refused_with_the_field() {
     let (_, built) = load("peg", &["gravity=[0.0, -9.81]"]);
     let s = PlanSettings::from_spec(&Default::default(), &built.model.object).unwrap();
-    let e = plan(&built.model, &s, &built.analysis_options(), None).unwrap_err();
+    let e = plan(&built.model, &s, &built.analysis_options(), crate::progress::SILENT).unwrap_err();
     assert!(e.to_string().contains("gravity"), "{e}");
     let (_, built) = load("three_finger_prism", &[]);
     assert!(PlanarHand::from_model(&built.model).is_err());
@@ -429,8 +429,8 @@ fn avx512_and_baseline_searches_are_bit_identical() {
             &["plan.contact_step=0.002", "plan.phi_step=0.14", "plan.angle_tolerance_deg=30.0", "plan.top_k=40", &lit],
         );
         let input = fx.input();
-        let (c_wide, t_wide) = search::search(&input, detected, None);
-        let (c_base, t_base) = search::search(&input, isa::Isa::baseline(), None);
+        let (c_wide, t_wide) = search::search(&input, detected, crate::progress::SILENT);
+        let (c_base, t_base) = search::search(&input, isa::Isa::baseline(), crate::progress::SILENT);
         assert!(c_base.ranked > 40, "the grid should rank candidates: {c_base:?}");
         assert_eq!(c_wide, c_base);
         assert_eq!(t_wide.len(), t_base.len());

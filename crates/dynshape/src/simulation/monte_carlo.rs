@@ -38,6 +38,7 @@ use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, w
 use crate::accuracy::linearization::{LinearModel, linearize, task_point_and_map};
 use crate::analysis::{AnalysisOptions, analysis_data};
 use crate::error::{Error, Infeasibility};
+use crate::progress::{Progress, ProgressUpdate};
 use crate::scenario::schema::{DisturbanceKind, DisturbanceSpec};
 use crate::system::{ObjectPose, StiffnessModel, SystemModel};
 
@@ -267,8 +268,8 @@ pub fn predicted_covariance(lin: &LinearModel, spec: &DisturbanceSpec) -> DMatri
 /// (its `record_every` is ignored: only the final states are kept), and compare the task point's
 /// scatter with the linear predictions.
 ///
-/// `progress(k)` is called (from any thread) each time a run finishes, with `k` the number of
-/// runs finished so far.
+/// `progress` is called (from any thread) each time a run finishes, with stage `"Monte Carlo"`
+/// and `done` the number of runs finished so far.
 ///
 /// # Errors
 /// Invalid settings ([`SimulationError::Invalid`]), or a grasp that cannot be realised or
@@ -279,7 +280,7 @@ pub fn monte_carlo(
     pose: &ObjectPose,
     spec: &DisturbanceSpec,
     options: &SimulationOptions,
-    progress: &(dyn Fn(usize) + Sync),
+    progress: Progress<'_>,
 ) -> Result<MonteCarlo, SimulationError> {
     if spec.runs == 0 {
         return Err(Error::invalid("disturbance.runs", "must be at least 1", "e.g. 50 (the paper)").into());
@@ -308,7 +309,8 @@ pub fn monte_carlo(
         .map(|r| {
             let out = draw(spec, nq, options.step_s, r)
                 .and_then(|d| simulate(model, &start, &d, spec.horizon_s, &run_options));
-            progress(finished.fetch_add(1, Ordering::Relaxed) + 1);
+            let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
+            progress(ProgressUpdate { stage: "Monte Carlo", done: done as u64, total: spec.runs as u64 });
             out
         })
         .collect();
@@ -486,9 +488,10 @@ mod tests {
             let most = AtomicUsize::new(0);
             let mc = pool
                 .install(|| {
-                    monte_carlo(&model, &pose, &spec, &opts, &|k| {
+                    monte_carlo(&model, &pose, &spec, &opts, &|u| {
+                        assert_eq!((u.stage, u.total), ("Monte Carlo", spec.runs as u64));
                         calls.fetch_add(1, Ordering::Relaxed);
-                        most.fetch_max(k, Ordering::Relaxed);
+                        most.fetch_max(u.done as usize, Ordering::Relaxed);
                     })
                 })
                 .unwrap();

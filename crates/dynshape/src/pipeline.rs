@@ -1,0 +1,163 @@
+//! The analyse-simulate-draw step shared by `dynshape simulate`, `dynshape plan --out` and the
+//! reproduction of the paper's figures: a grasp's analysis and the Monte Carlo scatter of its task
+//! point under the scenario's joint-torque disturbance (Section III-C), and, with the `figures`
+//! feature, the grasp scene and the scatter drawn side by side (as Figs. 3, 4 and 7-10).
+
+use crate::analysis::{AnalysisData, analysis_data};
+use crate::progress::Progress;
+use crate::scenario::{BuiltScenario, Scenario};
+use crate::simulation::SimulationError;
+use crate::simulation::monte_carlo::{MonteCarlo, monte_carlo};
+
+/// A grasp's analysis and the disturbance scatter of its task point.
+#[derive(Debug, Clone)]
+pub struct DisturbanceScatter {
+    /// The analysis at the scenario's pose, with the scenario's analysis options.
+    pub data: AnalysisData,
+    /// The Monte Carlo scatter under the scenario's disturbance, compared with the linear
+    /// predictions.
+    pub monte_carlo: MonteCarlo,
+}
+
+/// Simulate the scenario's disturbance on its grasp (`disturbance.runs` runs of eq. (7) from
+/// rest at `object.pose`), then analyse the grasp with the scenario's analysis options (the data
+/// the figures draw). `progress` counts the runs (stage `"Monte Carlo"`).
+///
+/// The simulation comes first so that bad disturbance settings are reported before any other work,
+/// as `dynshape simulate` always has.
+///
+/// # Errors
+/// Invalid disturbance or integration settings, or a grasp that cannot be realised at the pose.
+pub fn disturbance_scatter(
+    built: &BuiltScenario,
+    progress: Progress<'_>,
+) -> Result<DisturbanceScatter, SimulationError> {
+    let monte_carlo =
+        monte_carlo(&built.model, &built.pose, &built.resolved.disturbance, &built.simulation_options(), progress)?;
+    let data = analysis_data(&built.model, &built.pose, &built.analysis_options())?;
+    Ok(DisturbanceScatter { data, monte_carlo })
+}
+
+#[cfg(feature = "figures")]
+impl DisturbanceScatter {
+    /// Draw the grasp scene and the scatter of the grasp of `model` (the model this scatter was
+    /// computed on) into `out` as `<stems.0>.{svg,png}` and `<stems.1>.{svg,png}`, titled
+    /// `titles`; returns the four files written (SVG, PNG of the grasp, then of the scatter).
+    ///
+    /// # Errors
+    /// The directory or a file cannot be written.
+    pub fn draw(
+        &self,
+        model: &crate::system::SystemModel,
+        out: &std::path::Path,
+        stems: (&str, &str),
+        titles: (&str, &str),
+    ) -> Result<Vec<String>, crate::figures::FigureError> {
+        use crate::figures::from_analysis::{grasp_scene, scatter_data};
+        use crate::figures::{grasp_figure, scatter_figure};
+        let grasp = grasp_figure(&grasp_scene(model, &self.data, titles.0), out, stems.0)?;
+        let scatter = scatter_figure(&scatter_data(model, &self.data, &self.monte_carlo, titles.1), out, stems.1)?;
+        Ok([grasp.svg, grasp.png, scatter.svg, scatter.png].iter().map(|p| p.display().to_string()).collect())
+    }
+}
+
+/// How many grid grasps `--refine` asks the planner to refine when no number is given.
+pub const DEFAULT_REFINE_STARTS: usize = 3;
+
+/// A request to refine the best grid grasps (`dynshape plan --refine[=N]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefineRequest {
+    /// No number given: the best [`DEFAULT_REFINE_STARTS`], or every grasp kept if `plan.top_k`
+    /// is smaller.
+    Default,
+    /// Exactly this many starts. More than `plan.top_k` is an error of `plan.refine_starts` when
+    /// the refinement settings are validated: a number the user gave is never silently lowered.
+    Starts(usize),
+}
+
+impl RefineRequest {
+    /// The `plan.refine_starts` this request sets on `scenario` (its `[plan]` section after
+    /// every other override; the defaults when it has none).
+    pub fn starts(self, scenario: &Scenario) -> usize {
+        match self {
+            RefineRequest::Default => DEFAULT_REFINE_STARTS.min(scenario.plan.clone().unwrap_or_default().top_k),
+            RefineRequest::Starts(n) => n,
+        }
+    }
+
+    /// The request as a scenario override, `plan.refine_starts=<n>`, so that the resolved
+    /// scenario of the result records it.
+    pub fn override_for(self, scenario: &Scenario) -> String {
+        format!("plan.refine_starts={}", self.starts(scenario))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario;
+
+    #[test]
+    fn the_scatter_is_the_monte_carlo_of_the_scenario_and_its_analysis() {
+        let o: Vec<String> =
+            ["disturbance.runs=3", "disturbance.horizon_s=0.0005"].iter().map(|s| s.to_string()).collect();
+        let loaded = scenario::load("hexagon", &o).unwrap();
+        let built = scenario::build(&loaded.scenario).unwrap();
+        let seen = std::sync::atomic::AtomicU64::new(0);
+        let ds = disturbance_scatter(&built, &|u| {
+            assert_eq!(u.total, 3);
+            seen.fetch_max(u.done, std::sync::atomic::Ordering::Relaxed);
+        })
+        .unwrap();
+        assert_eq!(seen.into_inner(), 3);
+        // The same computation by hand gives the same bits.
+        let mc = monte_carlo(
+            &built.model,
+            &built.pose,
+            &built.resolved.disturbance,
+            &built.simulation_options(),
+            crate::progress::SILENT,
+        )
+        .unwrap();
+        assert_eq!(serde_json::to_string(&ds.monte_carlo).unwrap(), serde_json::to_string(&mc).unwrap());
+        let data = analysis_data(&built.model, &built.pose, &built.analysis_options()).unwrap();
+        assert_eq!(ds.data.controllability.condition_number, data.controllability.condition_number);
+        assert_eq!(ds.monte_carlo.completed_runs, 3);
+    }
+
+    #[test]
+    fn an_unreachable_grasp_is_an_error_not_a_panic() {
+        let loaded = scenario::load("hexagon", &["object.pose.position=[0.0, 0.5]".to_string()]).unwrap();
+        let built = scenario::build(&loaded.scenario).unwrap();
+        let e = disturbance_scatter(&built, crate::progress::SILENT).unwrap_err();
+        assert!(matches!(e, SimulationError::Infeasible(_)), "{e}");
+    }
+
+    fn refine_settings_with(request: RefineRequest, top_k: usize) -> Result<usize, crate::error::Error> {
+        let mut o = vec![format!("plan.top_k={top_k}")];
+        let first = scenario::load("peg", &o).unwrap();
+        o.push(request.override_for(&first.scenario));
+        let loaded = scenario::load("peg", &o).unwrap();
+        crate::planner::refine_settings_for(&loaded.scenario).map(|r| r.starts)
+    }
+
+    #[test]
+    fn refine_alone_asks_for_three_starts_or_every_grasp_kept() {
+        assert_eq!(refine_settings_with(RefineRequest::Default, 10).unwrap(), 3);
+        assert_eq!(refine_settings_with(RefineRequest::Default, 3).unwrap(), 3);
+        assert_eq!(refine_settings_with(RefineRequest::Default, 2).unwrap(), 2);
+        assert_eq!(refine_settings_with(RefineRequest::Default, 1).unwrap(), 1);
+    }
+
+    #[test]
+    fn an_explicit_number_of_starts_is_kept_or_rejected_never_lowered() {
+        assert_eq!(refine_settings_with(RefineRequest::Starts(3), 10).unwrap(), 3);
+        assert_eq!(refine_settings_with(RefineRequest::Starts(2), 2).unwrap(), 2);
+        // `--refine=3` with two grasps kept was silently lowered to 2 before; now it is an error
+        // that names the field and the fix.
+        for (n, top_k) in [(3, 2), (5, 4), (1, 0)] {
+            let e = refine_settings_with(RefineRequest::Starts(n), top_k).unwrap_err().to_string();
+            assert!(e.contains("plan.refine_starts") && e.contains("plan.top_k"), "{e}");
+        }
+    }
+}

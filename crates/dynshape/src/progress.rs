@@ -1,0 +1,48 @@
+//! One progress-callback type for every long computation: the planner's search over poses, the
+//! Monte Carlo runs, the map's nodes and the reproduction of the paper's figures.
+//!
+//! A [`Progress`] is a plain callback, so a front end can drive a progress bar, a log line or a
+//! notebook widget from it; [`SILENT`] ignores every update. Callbacks may be called from any
+//! thread (the planner and the Monte Carlo runs are parallel), hence the `Sync` bound, and they are
+//! called once per unit of work (a pose, a run, a node), never per candidate grasp, so that the
+//! planner's hot loop stays free of them.
+
+/// How far a computation has come.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ProgressUpdate<'s> {
+    /// What is running, e.g. `"planning"` or `"Fig. 3 Monte Carlo"`.
+    pub stage: &'s str,
+    /// Units of work finished so far (poses, runs, nodes). Updates from several threads can arrive
+    /// out of order, so a bar should treat `done` as a position, not as an increment.
+    pub done: u64,
+    /// Units of work in this stage.
+    pub total: u64,
+}
+
+/// A progress callback (see the module documentation).
+pub type Progress<'a> = &'a (dyn Fn(ProgressUpdate<'_>) + Sync);
+
+/// The callback that ignores every update.
+pub const SILENT: Progress<'static> = &|_: ProgressUpdate<'_>| {};
+
+/// `progress`, with every update's stage replaced by `stage` (a caller's name for a sub-task, e.g.
+/// the reproduction's `"Fig. 7 planning"` around the planner's `"planning"`).
+pub fn relabel<'a>(progress: Progress<'a>, stage: &'a str) -> impl Fn(ProgressUpdate<'_>) + Sync + 'a {
+    move |u: ProgressUpdate<'_>| progress(ProgressUpdate { stage, ..u })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    #[test]
+    fn relabel_keeps_the_counts_and_replaces_the_stage() {
+        let seen = Mutex::new(Vec::new());
+        let record = |u: ProgressUpdate<'_>| seen.lock().unwrap().push((u.stage.to_string(), u.done, u.total));
+        let outer = relabel(&record, "Fig. 7 planning");
+        outer(ProgressUpdate { stage: "planning", done: 4, total: 9 });
+        SILENT(ProgressUpdate { stage: "ignored", done: 1, total: 1 });
+        assert_eq!(*seen.lock().unwrap(), vec![("Fig. 7 planning".to_string(), 4, 9)]);
+    }
+}
