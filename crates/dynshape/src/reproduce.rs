@@ -615,6 +615,34 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_figure_table_names_built_ins_and_each_figure_once() {
+        let numbers: Vec<u8> = PAPER_FIGURES.iter().map(|f| f.number).collect();
+        assert_eq!(numbers, [3, 4, 5, 7, 8, 9, 10], "the report's order");
+        for f in &PAPER_FIGURES {
+            assert!(builtin::get(f.scenario).is_some(), "{} uses the unknown built-in {}", f.id(), f.scenario);
+            match f.content {
+                FigureContent::HexagonGrasp { contact_heights_m, paper_condition_number } => {
+                    assert_eq!(f.scenario, "hexagon");
+                    assert!(contact_heights_m.iter().all(|y| y.abs() <= 0.03) && paper_condition_number >= 1.0);
+                }
+                FigureContent::ConditionMap { x, y, .. } => {
+                    for (field, range) in [x, y] {
+                        let axis = SweepAxis::parse(field, range, "test").unwrap();
+                        assert_eq!(axis.values.len(), 21, "+-1.5 cm in 0.15 cm steps");
+                    }
+                }
+                FigureContent::PlannedGrasp { .. } => {
+                    let s = scenario::load(f.scenario, &[]).unwrap().scenario;
+                    assert!(s.plan.is_some(), "{} plans on a scenario without a [plan] section", f.id());
+                }
+            }
+        }
+        let maps = PAPER_FIGURES.iter().filter(|f| matches!(f.content, FigureContent::ConditionMap { .. })).count();
+        assert_eq!(maps, 1);
+        assert_eq!(PAPER_FIGURES[6].id(), "Fig. 10");
+    }
+
+    #[test]
     fn mirror_images_are_recognised_and_tilted_grasps_are_not_their_own() {
         let o: Vec<String> =
             ["plan.contact_step=0.001", "plan.phi_step=0.07", "plan.top_k=30"].iter().map(|s| s.to_string()).collect();
