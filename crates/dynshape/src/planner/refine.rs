@@ -457,9 +457,10 @@ mod tests {
 
     fn planned(name: &str, overrides: &[&str]) -> (LoadedScenario, BuiltScenario, PlanSettings, Plan) {
         let (loaded, built) = load(name, overrides);
-        let settings = scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
-        let r = scenario::refine_settings(&loaded.scenario).unwrap();
-        let p = plan_and_refine(&built.model, &settings, &r, &built.analysis_options(), None).unwrap();
+        let settings = crate::scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
+        let r = crate::scenario::refine_settings(&loaded.scenario).unwrap();
+        let p =
+            plan_and_refine(&built.model, &settings, &r, &built.analysis_options(), crate::progress::SILENT).unwrap();
         (loaded, built, settings, p)
     }
 

@@ -178,7 +178,7 @@ fn pruned_planner_equals_brute_force_with_random_links_on_the_peg() {
         let off_axis =
             fx.built.model.hand.fingers.iter().flat_map(|f| &f.links).all(|l| l.com.y.abs() > 1e-6 * l.length);
         assert!(off_axis, "the random links should have their centres of mass off the link axis");
-        let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), None).unwrap();
+        let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), crate::progress::SILENT).unwrap();
         let (ranked, all) = brute_force(&fx);
         assert!(ranked > 20, "the reduced grid should rank some candidates, got {ranked}");
         assert_eq!(p.counts.finger_collision_free, ranked, "ranked candidates (paper_literal = {literal})");
