@@ -334,7 +334,13 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         .map(|k| r.embed_point(&oc.left_singular_vectors.column(k).into_owned()))
         .collect();
     out.condition_number = oc.condition_number;
-    if oc.condition_number.is_none() {
+    if let Some(e) = &oc.decomposition_error {
+        reasons.push(Reason::new(
+            format!("N cannot be decomposed: {e}"),
+            "analysis.convention",
+            "use a smaller `time_unit_s` in `analysis.convention` (block k of N carries its power 2k)",
+        ));
+    } else if oc.condition_number.is_none() {
         reasons.push(Reason::new(
             "N is rank deficient: the task point is not output controllable",
             "grasp.contacts",

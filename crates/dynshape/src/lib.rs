@@ -27,6 +27,7 @@ pub mod error;
 pub mod figures;
 pub mod grasp;
 pub mod hand;
+pub mod linalg;
 pub mod object;
 pub mod planner;
 pub mod reproduce;

@@ -89,9 +89,7 @@ pub(crate) fn random_spatial_finger(rng: &mut impl Rng) -> FingerModel {
 /// Ratio of the smallest to the largest singular value of the tip Jacobian at `q`.
 pub(crate) fn conditioning(finger: &FingerModel, q: &[f64]) -> f64 {
     let jac = tip_jacobian(finger, &forward_kinematics(finger, q));
-    let sv = jac.singular_values();
-    let max = sv.max();
-    if max > 0.0 { sv.min() / max } else { 0.0 }
+    crate::linalg::inverse_condition(&jac).unwrap_or(0.0)
 }
 
 /// Random joint angles (rad) in `(-pi, pi)` with the last joint on the finger's elbow branch, at

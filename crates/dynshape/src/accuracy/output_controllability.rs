@@ -34,10 +34,10 @@ pub enum NConvention {
 pub struct OutputControllability {
     /// `N` without its zero blocks (d x n_blocks n_q).
     pub matrix: DMatrix<f64>,
-    /// Singular values, descending.
+    /// Singular values, descending (one-sided Jacobi, [`crate::linalg::svd`]).
     pub singular_values: Vec<f64>,
-    /// Left singular vectors as columns (d x d, restricted task coordinates), in the order of the
-    /// singular values; each has its largest-magnitude component positive.
+    /// Left singular vectors as columns (d x min(d, columns of N), restricted task coordinates), in
+    /// the order of the singular values; each has its largest-magnitude component positive.
     pub left_singular_vectors: DMatrix<f64>,
     /// `sigma_max / sigma_min`, or `None` when `sigma_min` vanishes (not output controllable).
     pub condition_number: Option<f64>,
@@ -45,6 +45,9 @@ pub struct OutputControllability {
     pub convention: NConvention,
     /// Whether `K = 0`, in which case every convention gives this `N`.
     pub stiffness_is_zero: bool,
+    /// Why `N` could not be decomposed (a non-finite entry), in which case the singular values and
+    /// vectors are empty and `condition_number` is `None`.
+    pub decomposition_error: Option<crate::linalg::LinalgError>,
 }
 
 /// Flip `v` so its largest-magnitude component (the first, on ties) is positive.
@@ -80,17 +83,22 @@ pub fn output_controllability(lin: &LinearModel, convention: NConvention) -> Out
         matrix.columns_mut(k * nq, nq).copy_from(&(&lin.output_map * &y));
         y = -(&lin.stiffness * y) * scale;
     }
-    let svd = matrix.clone().svd(true, false);
-    let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
-    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
-    let u = svd.u.unwrap_or_else(|| DMatrix::identity(d, d));
-    let singular_values: Vec<f64> = order.iter().map(|&k| svd.singular_values[k]).collect();
-    let mut left_singular_vectors = DMatrix::zeros(d, order.len());
-    for (c, &k) in order.iter().enumerate() {
-        let mut v = u.column(k).into_owned();
-        canonical_sign(&mut v);
-        left_singular_vectors.set_column(c, &v);
-    }
+    // Our Jacobi SVD, not nalgebra's (whose svd(true, _) returns wrong singular values on some
+    // of these matrices, see `crate::linalg`). N is d x (blocks n_q) with d <= 6, so Jacobi
+    // orthogonalises the d columns of N^T and U is its accumulated rotations. A non-finite N (an
+    // overflowing time unit) leaves the structure empty and is reported by the caller.
+    let (singular_values, left_singular_vectors, decomposition_error) = match crate::linalg::svd(&matrix) {
+        Ok(svd) => {
+            let mut u = svd.u;
+            for mut col in u.column_iter_mut() {
+                let mut v = col.clone_owned();
+                canonical_sign(&mut v);
+                col.copy_from(&v);
+            }
+            (svd.singular_values, u, None)
+        }
+        Err(e) => (Vec::new(), DMatrix::zeros(d, 0), Some(e)),
+    };
     let smax = singular_values.first().copied().unwrap_or(0.0);
     let smin = singular_values.last().copied().unwrap_or(0.0);
     let condition_number = if smin > 1e-14 * smax && smin > 0.0 { Some(smax / smin) } else { None };
@@ -101,5 +109,6 @@ pub fn output_controllability(lin: &LinearModel, convention: NConvention) -> Out
         condition_number,
         convention,
         stiffness_is_zero,
+        decomposition_error,
     }
 }

@@ -1,12 +1,14 @@
 //! Property tests of the accuracy analysis on seeded random hands and grasps: eq. (12) against
 //! explicit powers of `A`, invariance under moving the whole scene, planar scenes computed through
-//! a tilted plane of space, closed-form covariances, and the stiffness models.
+//! a tilted plane of space, closed-form covariances, and the stiffness models; and the regression
+//! of the spatial built-in against the SVD failure of nalgebra issue #1172 (values and a
+//! time-unit scan).
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use super::covariance::{held_disturbance_covariance, white_noise_covariance};
 use super::output_controllability::{NConvention, output_controllability};
-use crate::analysis::{AnalysisOptions, analysis_data};
+use crate::analysis::{AnalysisOptions, analysis_data, analyze};
 use crate::rotation::{from_rpy, rot_z};
 use crate::space::Restriction;
 use crate::system::{ObjectPose, StiffnessModel, SystemModel};
@@ -91,7 +93,7 @@ fn output_controllability_equals_explicit_powers_of_a() {
             ak_b = &a * ak_b;
         }
         let n_explicit = DMatrix::from_fn(c.nrows(), 2 * nq * nq, |i, j| blocks[j / nq][(i, j % nq)]);
-        let sv_explicit = n_explicit.singular_values();
+        let sv_explicit = crate::linalg::singular_values(&n_explicit).expect("finite");
         let ours = output_controllability(lin, NConvention::PaperSi);
         let mut e: Vec<f64> = sv_explicit.iter().copied().collect();
         e.sort_by(|x, y| y.total_cmp(x));
@@ -237,5 +239,109 @@ fn conventions_coincide_without_stiffness() {
     for o in [&b, &c] {
         assert_eq!(a.singular_values, o.singular_values);
         assert_eq!(a.condition_number, o.condition_number);
+    }
+}
+
+/// The built-in spatial scenario, built.
+fn prism(overrides: &[&str]) -> crate::scenario::BuiltScenario {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = crate::scenario::load("three_finger_prism", &o).expect("built-in scenario");
+    crate::scenario::build(&loaded.scenario).expect("builds")
+}
+
+/// `sqrt` of the eigenvalues of `N N^T` (nalgebra's `symmetric_eigen`, descending): an independent
+/// route to the singular values, accurate to `eps * sigma_max`.
+fn singular_values_by_gram(n: &DMatrix<f64>) -> Vec<f64> {
+    let mut l: Vec<f64> = (n * n.transpose()).symmetric_eigen().eigenvalues.iter().map(|x| x.max(0.0).sqrt()).collect();
+    l.sort_by(|x, y| y.total_cmp(x));
+    l
+}
+
+#[test]
+fn three_finger_prism_regression() {
+    // nalgebra 0.35's svd(true, false) gave 1139.317, 577.559, 234.830 and c = 4.851659 here
+    // (nalgebra issue #1172); N itself was right. Reference values: numpy, nalgebra's
+    // svd(false, false) and sqrt(eig(N N^T)) on the same N.
+    let built = prism(&[]);
+    assert_eq!(built.analysis_options().convention, NConvention::TimeScaled { time_unit_s: 0.01 });
+    let a = analyze(&built.model, &built.pose, &built.analysis_options());
+    assert!(a.feasible, "{:?}", a.reasons);
+    let c = a.condition_number.expect("output controllable");
+    assert!((c - 4.850572).abs() < 1e-6, "c = {c}");
+    for (s, e) in a.singular_values.iter().zip([1139.0616, 577.4297, 234.8304]) {
+        assert!((s - e).abs() < 6e-5, "{:?}", a.singular_values);
+    }
+    // u_max is the eigenvector of N N^T's largest eigenvalue, as lines.
+    let data = analysis_data(&built.model, &built.pose, &built.analysis_options()).expect("feasible");
+    let n = &data.controllability.matrix;
+    let eig = (n * n.transpose()).symmetric_eigen();
+    let top = eig.eigenvalues.imax();
+    let u_max = data.controllability.left_singular_vectors.column(0);
+    assert!((eig.eigenvectors.column(top).dot(&u_max).abs() - 1.0).abs() < 1e-12);
+    // The predicted scatter's major axis follows u_max (0.71 deg with the wrong u_max).
+    let p = a.prediction.as_ref().expect("prediction");
+    let angle = p.held.major_axis_to_max_singular_vector_deg.expect("angle");
+    assert!(angle < 0.05, "major axis to u_max: {angle} deg");
+
+    let flat = prism(&["gravity=[0.0, 0.0, 0.0]"]);
+    let a = analyze(&flat.model, &flat.pose, &flat.analysis_options());
+    let c = a.condition_number.expect("output controllable");
+    assert!((c - 4.850699).abs() < 1e-6, "without gravity: c = {c}");
+}
+
+#[test]
+fn three_finger_prism_time_unit_scan_is_smooth() {
+    // 200 time units from 1e-3 to 1e-1 s, log-spaced (ratio r = 100^(1/199), h = ln r). The
+    // wrong SVD jumped at 0.0100-0.0123, 0.022 and 0.028 s by up to 2e-4 in c.
+    let built = prism(&[]);
+    let data = analysis_data(&built.model, &built.pose, &built.analysis_options()).expect("feasible");
+    let nq = data.linear.input_map.ncols();
+    let points = 200;
+    let h = 100f64.ln() / (points - 1) as f64;
+    let time_unit = |i: usize| 1e-3 * (h * i as f64).exp();
+    // Block k of N carries time_unit^(2k), so dN/d(ln t) = N W with W = diag(2k) over the
+    // columns, and for a simple singular value d(ln sigma_i)/d(ln t) = v_i^T W v_i, which lies in
+    // [0, 2 k_max]. Hence f = ln c has f' = v_max^T W v_max - v_min^T W v_min.
+    let weights: Vec<f64> = (0..nq * nq).map(|j| 2.0 * (j / nq) as f64).collect();
+    let k_max = (nq - 1) as f64;
+    let mut samples = Vec::with_capacity(points);
+    for i in 0..points {
+        let t = time_unit(i);
+        let oc = output_controllability(&data.linear, NConvention::TimeScaled { time_unit_s: t });
+        assert_eq!(oc.matrix.ncols(), nq * nq);
+        let svd = crate::linalg::svd(&oc.matrix).expect("finite N");
+        assert_eq!(svd.singular_values, oc.singular_values);
+        // Against the independent route at every point (the wrong SVD was off by 2.6e-4 relative).
+        let by_gram = singular_values_by_gram(&oc.matrix);
+        let smax = oc.singular_values[0];
+        for (s, g) in oc.singular_values.iter().zip(&by_gram) {
+            assert!((s - g).abs() <= 1e-12 * smax, "t = {t}: {:?} vs {by_gram:?}", oc.singular_values);
+        }
+        let d = svd.v.ncols();
+        let slope = |col: usize| -> f64 { weights.iter().zip(svd.v.column(col).iter()).map(|(w, v)| w * v * v).sum() };
+        let c = oc.condition_number.expect("output controllable");
+        samples.push((t, c.ln(), slope(0) - slope(d - 1)));
+    }
+    for w in samples.windows(2) {
+        let ((t0, f0, d0), (t1, f1, d1)) = (w[0], w[1]);
+        let jump = f1 - f0;
+        // Rigorous: |f'| <= 2 k_max everywhere.
+        assert!(jump.abs() <= 2.0 * k_max * h, "{t0}..{t1}: ln c jumps by {jump}");
+        // Mean value theorem: jump = h f'(xi) between the neighbours, so within h [min, max] of
+        // the endpoint slopes when f' is monotone over the step; the slack, half the slope change
+        // over the step, covers a turning f' (smooth f' changes by O(h) per step) and is far
+        // below the wrong SVD's jumps (2e-4 where |f'| h is 2e-6).
+        let slack = 0.5 * h * (d1 - d0).abs() + 1e-12;
+        let (lo, hi) = (h * d0.min(d1) - slack, h * d0.max(d1) + slack);
+        assert!((lo..=hi).contains(&jump), "{t0}..{t1}: ln c changes by {jump:e}, slopes give [{lo:e}, {hi:e}]");
+    }
+    // The scan is the analysis of the scenario with the time unit overridden (the buggy units).
+    for t in [0.011, 0.022, 0.028] {
+        let o = format!("analysis.convention={{ kind = \"time_scaled\", time_unit_s = {t} }}");
+        let b = prism(&[o.as_str()]);
+        let a = analyze(&b.model, &b.pose, &b.analysis_options());
+        let direct = output_controllability(&data.linear, NConvention::TimeScaled { time_unit_s: t });
+        assert_eq!(a.condition_number, direct.condition_number, "t = {t}");
+        assert_eq!(a.singular_values, direct.singular_values, "t = {t}");
     }
 }

@@ -2,6 +2,7 @@
 
 use nalgebra::{DMatrix, Vector3};
 
+use crate::linalg;
 use crate::rotation::skew;
 use crate::space::Restriction;
 
@@ -25,25 +26,22 @@ pub fn grasp_matrix(rho: &[Vector3<f64>], restriction: &Restriction) -> DMatrix<
     restriction.twist_matrix().transpose() * spatial_grasp_matrix(rho) * restriction.contact_basis(rho.len())
 }
 
-/// The right pseudo-inverse `W+ = W^T (W W^T)^-1` of eq. (5), or `None` when `W` lacks full row
-/// rank (relative tolerance `1e-10` on its singular values).
+/// Relative tolerance of the rank test of `W`: singular values above `1e-10 * sigma_max` count.
+pub const GRASP_RANK_TOL: f64 = 1e-10;
+
+/// The right pseudo-inverse `W+ = W^T (W W^T)^-1` of eq. (5), computed as `V S^-1 U^T` from the
+/// SVD of `W` (the same matrix when `W` has full row rank, without squaring its condition number
+/// in `W W^T`), or `None` when `W` lacks full row rank by the rule of [`grasp_rank`] (or has a
+/// non-finite entry).
 pub fn grasp_pseudo_inverse(w: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    if grasp_rank(w) < w.nrows() {
-        return None;
-    }
-    let wwt = w * w.transpose();
-    let inv = wwt.cholesky()?.inverse();
-    Some(w.transpose() * inv)
+    let svd = linalg::svd(w).ok()?;
+    (svd.rank(GRASP_RANK_TOL) == w.nrows()).then(|| svd.pseudo_inverse(GRASP_RANK_TOL))
 }
 
-/// Numerical rank of `W` (singular values above `1e-10 * sigma_max`).
+/// Numerical rank of `W`: singular values above [`GRASP_RANK_TOL`]` * sigma_max`
+/// ([`linalg::rank`]); 0 when `W` has a non-finite entry.
 pub fn grasp_rank(w: &DMatrix<f64>) -> usize {
-    let sv = w.singular_values();
-    let smax = sv.max();
-    if smax <= 0.0 {
-        return 0;
-    }
-    sv.iter().filter(|&&s| s > 1e-10 * smax).count()
+    linalg::rank(w, GRASP_RANK_TOL).unwrap_or(0)
 }
 
 #[cfg(test)]
@@ -69,6 +67,9 @@ mod tests {
         let w = grasp_matrix(&rho, &Restriction::spatial());
         let wp = grasp_pseudo_inverse(&w).unwrap();
         assert!((&w * &wp - DMatrix::identity(6, 6)).norm() < 1e-12);
+        // The closed form of eq. (5).
+        let closed = w.transpose() * (&w * w.transpose()).try_inverse().unwrap();
+        assert!((&wp - closed).norm() < 1e-12 * wp.norm());
     }
 
     #[test]

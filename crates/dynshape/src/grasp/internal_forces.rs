@@ -3,6 +3,8 @@
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Serialize;
 
+use crate::grasp::grasp_matrix::GRASP_RANK_TOL;
+use crate::linalg;
 use crate::space::Restriction;
 
 /// How the columns of `E` are chosen, and so what the internal-force magnitudes `f_I` mean.
@@ -68,22 +70,11 @@ fn pairwise_squeeze(contacts: &[Vector3<f64>], restriction: &Restriction) -> (DM
     (s, pairs)
 }
 
-/// An orthonormal basis of the null space of `w` (columns), from the SVD of the projector
-/// `I - W+ W`, whose eigenvalues are exactly 0 or 1.
+/// An orthonormal basis of the null space of `w` (columns): the orthonormal complement of its
+/// right singular vectors ([`linalg::null_space`], rank by the rule of
+/// [`GRASP_RANK_TOL`](crate::grasp::grasp_matrix::GRASP_RANK_TOL)); empty for a non-finite `w`.
 pub fn null_space(w: &DMatrix<f64>) -> DMatrix<f64> {
-    let n = w.ncols();
-    let pinv = w.clone().pseudo_inverse(1e-12).unwrap_or_else(|_| DMatrix::zeros(n, w.nrows()));
-    let projector = DMatrix::identity(n, n) - pinv * w;
-    let svd = projector.svd(true, false);
-    let u = svd.u.unwrap_or_else(|| DMatrix::zeros(n, 0));
-    let cols: Vec<DVector<f64>> = svd
-        .singular_values
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| **s > 0.5)
-        .map(|(k, _)| u.column(k).into_owned())
-        .collect();
-    if cols.is_empty() { DMatrix::zeros(n, 0) } else { DMatrix::from_columns(&cols) }
+    linalg::null_space(w, GRASP_RANK_TOL).unwrap_or_else(|_| DMatrix::zeros(w.ncols(), 0))
 }
 
 /// The internal-force basis of a grasp with contacts at `contacts` (hand frame, m) and restricted
@@ -93,9 +84,7 @@ pub fn internal_force_basis(w: &DMatrix<f64>, contacts: &[Vector3<f64>], restric
     let null_dim = w.ncols().saturating_sub(w.nrows());
     let (s, pairs) = pairwise_squeeze(contacts, restriction);
     if s.ncols() == null_dim && null_dim > 0 {
-        let sv = s.singular_values();
-        let (smax, smin) = (sv.max(), sv.min());
-        if smin > 1e-8 * smax {
+        if linalg::inverse_condition(&s).is_ok_and(|r| r > 1e-8) {
             return InternalForces { basis: s, kind: InternalForceBasis::PairwiseSqueeze, pairs };
         }
     }
@@ -113,8 +102,11 @@ mod tests {
         assert_eq!(e.kind, kind);
         assert_eq!(e.dim(), dim);
         assert!((&w * &e.basis).norm() < 1e-13, "W E != 0");
-        let rank = e.basis.clone().svd(false, false).singular_values.iter().filter(|s| **s > 1e-9).count();
-        assert_eq!(rank, dim);
+        assert_eq!(linalg::rank(&e.basis, 1e-9).unwrap(), dim);
+        if kind == InternalForceBasis::Orthonormal {
+            let eye = DMatrix::<f64>::identity(dim, dim);
+            assert!((e.basis.transpose() * &e.basis - eye).amax() < 1e-14, "E^T E != I");
+        }
     }
 
     #[test]

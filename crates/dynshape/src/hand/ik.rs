@@ -7,7 +7,7 @@
 //! position, with the last joint kept on the elbow branch. Targets are in the hand frame (m);
 //! angles are returned wrapped to `(-pi, pi]`.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::Vector3;
 
 use crate::error::Infeasibility;
 use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
@@ -301,14 +301,12 @@ pub fn check_joint_limits(finger: &FingerModel, finger_index: usize, q: &[f64]) 
     Ok(())
 }
 
-/// `sigma_min / sigma_max` of the fingertip Jacobian at `q` (rad): 1 is isotropic, 0 singular.
-/// For a planar finger the 3 x 2 Jacobian has two singular values, both in the plane.
+/// `sigma_min / sigma_max` of the fingertip Jacobian at `q` (rad): 1 is isotropic, 0 singular
+/// (also for a non-finite Jacobian). For a planar finger the 3 x 2 Jacobian has two singular
+/// values, both in the plane.
 pub fn jacobian_conditioning(finger: &FingerModel, q: &[f64]) -> f64 {
     let jac = tip_jacobian(finger, &forward_kinematics(finger, q));
-    let jac = DMatrix::from_iterator(3, jac.ncols(), jac.iter().copied());
-    let sv: DVector<f64> = jac.singular_values();
-    let max = sv.max();
-    if sv.is_empty() || max <= 0.0 { 0.0 } else { sv.min() / max }
+    crate::linalg::inverse_condition(&jac).unwrap_or(0.0)
 }
 
 /// Checks that the fingertip Jacobian at `q` (rad) is well conditioned.

@@ -493,11 +493,12 @@ pub fn explicit_pbx(frame: &PoseFrame, p0: &FingerPoint, p1: &FingerPoint) -> Ma
     rt * bx
 }
 
-/// `c` of `P B_x` by an SVD (`None` when `sigma_min` vanishes), for ill-conditioned pairs.
+/// `c` of `P B_x` by an SVD (`None` when `sigma_min <= 1e-14 sigma_max`, or for a non-finite
+/// matrix), for ill-conditioned pairs: the crate's Jacobi SVD ([`crate::linalg::svd`]), the same
+/// algorithm and bits as the general analysis.
 pub fn condition_by_svd(pbx: &Matrix2x4<f64>) -> Option<f64> {
-    let sv = pbx.svd(false, false).singular_values;
-    let (smax, smin) = (sv.max(), sv.min());
-    (smin > 1e-14 * smax && smin > 0.0).then(|| smax / smin)
+    let a = nalgebra::DMatrix::from_column_slice(2, 4, pbx.as_slice());
+    crate::linalg::svd(&a).ok()?.condition_number(1e-14)
 }
 
 /// The kernel's whole-system constants, checked against what it handles.

@@ -71,8 +71,7 @@ pub fn configure(
         check_joint_limits(finger, i, &ik.q)?;
         let kin = forward_kinematics(finger, &ik.q);
         let ji = r.point_basis.transpose() * tip_jacobian(finger, &kin);
-        let sv = ji.singular_values();
-        let ratio = if sv.max() > 0.0 { sv.min() / sv.max() } else { 0.0 };
+        let ratio = crate::linalg::inverse_condition(&ji).unwrap_or(0.0);
         if ratio < SINGULAR_JACOBIAN_RATIO {
             return Err(Infeasibility::SingularJacobian { finger: i, ratio });
         }

@@ -127,9 +127,9 @@ pub fn mass_system_inverse(ws: &WholeSystem) -> Result<DMatrix<f64>, Infeasibili
     if m.nrows() != m.ncols() {
         return Err(Infeasibility::SingularSystem { rcond: 0.0 });
     }
-    let sv = m.singular_values();
-    let rcond = if sv.max() > 0.0 { sv.min() / sv.max() } else { 0.0 };
-    if rcond.is_nan() || rcond <= SINGULAR_SYSTEM_RCOND {
+    // A non-finite M_sys counts as singular (rcond 0).
+    let rcond = crate::linalg::inverse_condition(m).unwrap_or(0.0);
+    if rcond <= SINGULAR_SYSTEM_RCOND {
         return Err(Infeasibility::SingularSystem { rcond });
     }
     m.clone().try_inverse().ok_or(Infeasibility::SingularSystem { rcond })
