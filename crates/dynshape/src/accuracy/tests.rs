@@ -93,10 +93,8 @@ fn output_controllability_equals_explicit_powers_of_a() {
             ak_b = &a * ak_b;
         }
         let n_explicit = DMatrix::from_fn(c.nrows(), 2 * nq * nq, |i, j| blocks[j / nq][(i, j % nq)]);
-        let sv_explicit = crate::linalg::singular_values(&n_explicit).expect("finite");
+        let e = crate::linalg::singular_values(&n_explicit).expect("finite");
         let ours = output_controllability(lin, NConvention::PaperSi);
-        let mut e: Vec<f64> = sv_explicit.iter().copied().collect();
-        e.sort_by(|x, y| y.total_cmp(x));
         for (x, y) in ours.singular_values.iter().zip(&e) {
             assert!((x - y).abs() < 1e-8 * y, "scene {k}: {:?} vs {:?}", ours.singular_values, e);
         }

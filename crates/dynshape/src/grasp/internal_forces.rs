@@ -83,10 +83,8 @@ pub fn null_space(w: &DMatrix<f64>) -> DMatrix<f64> {
 pub fn internal_force_basis(w: &DMatrix<f64>, contacts: &[Vector3<f64>], restriction: &Restriction) -> InternalForces {
     let null_dim = w.ncols().saturating_sub(w.nrows());
     let (s, pairs) = pairwise_squeeze(contacts, restriction);
-    if s.ncols() == null_dim && null_dim > 0 {
-        if linalg::inverse_condition(&s).is_ok_and(|r| r > 1e-8) {
-            return InternalForces { basis: s, kind: InternalForceBasis::PairwiseSqueeze, pairs };
-        }
+    if s.ncols() == null_dim && null_dim > 0 && linalg::inverse_condition(&s).is_ok_and(|r| r > 1e-8) {
+        return InternalForces { basis: s, kind: InternalForceBasis::PairwiseSqueeze, pairs };
     }
     InternalForces { basis: null_space(w), kind: InternalForceBasis::Orthonormal, pairs: Vec::new() }
 }
