@@ -343,3 +343,19 @@ fn three_finger_prism_time_unit_scan_is_smooth() {
         assert_eq!(a.singular_values, direct.singular_values, "t = {t}");
     }
 }
+
+#[test]
+fn an_overflowing_time_unit_is_a_reason_not_a_panic_or_nan() {
+    // Block 8 of the prism's N carries time_unit^16: 1e40 s overflows it to infinity.
+    let built = prism(&[]);
+    let options =
+        AnalysisOptions { convention: NConvention::TimeScaled { time_unit_s: 1e40 }, ..built.analysis_options() };
+    let data = analysis_data(&built.model, &built.pose, &options).expect("feasible");
+    let oc = output_controllability(&data.linear, options.convention);
+    assert!(matches!(oc.decomposition_error, Some(crate::linalg::LinalgError::NonFinite { .. })));
+    assert!(oc.singular_values.is_empty() && oc.condition_number.is_none());
+    let a = analyze(&built.model, &built.pose, &options);
+    assert!(!a.feasible);
+    assert!(a.reasons.iter().any(|r| r.message.starts_with("N cannot be decomposed")), "{:?}", a.reasons);
+    assert!(a.singular_values.is_empty() && a.max_singular_vector.is_empty());
+}
