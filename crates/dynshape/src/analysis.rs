@@ -340,7 +340,9 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         .map(|k| r.embed_point(&oc.left_singular_vectors.column(k).into_owned()))
         .collect();
     out.condition_number = oc.condition_number;
-    if oc.condition_number.is_none() {
+    if let Some(e) = &oc.decomposition_error {
+        reasons.push(Reason::from(&Infeasibility::UndecomposableN { reason: e.to_string() }));
+    } else if oc.condition_number.is_none() {
         reasons.push(Reason::from(&Infeasibility::RankDeficientN { singular_values: oc.singular_values.clone() }));
     }
     out.singular_values = oc.singular_values.clone();

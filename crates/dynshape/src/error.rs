@@ -148,6 +148,13 @@ pub enum Infeasibility {
         /// Singular values of `N`, descending (units of the convention).
         singular_values: Vec<f64>,
     },
+    /// `N` of eq. (12) could not be decomposed (non-finite entries: its block k carries the
+    /// power 2k of the time unit, so a huge time unit overflows).
+    #[error("N cannot be decomposed: {reason}")]
+    UndecomposableN {
+        /// What the SVD reported.
+        reason: String,
+    },
 }
 
 impl Infeasibility {
@@ -165,6 +172,7 @@ impl Infeasibility {
             | Infeasibility::NotForceClosure { .. }
             | Infeasibility::SingularSystem { .. }
             | Infeasibility::RankDeficientN { .. } => "grasp.contacts".into(),
+            Infeasibility::UndecomposableN { .. } => "analysis.convention".into(),
         }
     }
 
@@ -197,6 +205,9 @@ impl Infeasibility {
                 "move the contact, raise its friction coefficient (mu) or change the internal force".into()
             }
             Infeasibility::RankDeficientN { .. } => "move the contacts or the task point".into(),
+            Infeasibility::UndecomposableN { .. } => {
+                "use a smaller `time_unit_s` in `analysis.convention` (block k of N carries its power 2k)".into()
+            }
         }
     }
 }

@@ -135,6 +135,8 @@ impl Display for AnalysisSummary<'_> {
         }
         match a.condition_number {
             Some(c) => writeln!(f, "  condition number c:  {c:.4}   (eq. (13), N convention {:?})", a.n_convention)?,
+            // An infeasible grasp never reaches N; otherwise the reasons say why N has no c.
+            None if a.singular_values.is_empty() => writeln!(f, "  condition number c:  undefined (see the reasons)")?,
             None => writeln!(f, "  condition number c:  undefined (N is rank deficient)")?,
         }
         if !a.singular_values.is_empty() {
