@@ -132,6 +132,29 @@ pub enum Infeasibility {
         /// Contact force components (2 planar, 3 spatial).
         force_dim: usize,
     },
+    /// A contact force at rest lies outside its friction cone (eq. (8)): the grasp slips before
+    /// any disturbance acts.
+    #[error("contact {contact} slips at rest: its force lies outside the friction cone by {excess_n:.3} N")]
+    SlipsAtRest {
+        /// Contact index.
+        contact: usize,
+        /// How far the force lies outside the cone, N (positive).
+        excess_n: f64,
+    },
+    /// The output controllability matrix `N` of eq. (12) is rank deficient, so the condition
+    /// number `c` of eq. (13) is undefined.
+    #[error("N is rank deficient: the task point is not output controllable")]
+    RankDeficientN {
+        /// Singular values of `N`, descending (units of the convention).
+        singular_values: Vec<f64>,
+    },
+    /// `N` of eq. (12) could not be decomposed (non-finite entries: its block k carries the
+    /// power 2k of the time unit, so a huge time unit overflows).
+    #[error("N cannot be decomposed: {reason}")]
+    UndecomposableN {
+        /// What the SVD reported.
+        reason: String,
+    },
 }
 
 impl Infeasibility {
@@ -144,9 +167,12 @@ impl Infeasibility {
             Infeasibility::JointLimit { finger, joint, .. } => format!("hand.fingers.{finger}.links.{joint}.limits"),
             Infeasibility::SingularJacobian { finger, .. } => format!("grasp.contacts.{finger}"),
             Infeasibility::NonSquareJacobian { finger, .. } => format!("hand.fingers.{finger}.links"),
+            Infeasibility::SlipsAtRest { contact, .. } => format!("grasp.contacts.{contact}"),
             Infeasibility::RankDeficientGrasp { .. }
             | Infeasibility::NotForceClosure { .. }
-            | Infeasibility::SingularSystem { .. } => "grasp.contacts".into(),
+            | Infeasibility::SingularSystem { .. }
+            | Infeasibility::RankDeficientN { .. } => "grasp.contacts".into(),
+            Infeasibility::UndecomposableN { .. } => "analysis.convention".into(),
         }
     }
 
@@ -175,6 +201,13 @@ impl Infeasibility {
                 "move the contacts so the line between them lies inside both friction cones, or raise grasp.mu".into()
             }
             Infeasibility::SingularSystem { .. } => "move the contacts away from a degenerate placement".into(),
+            Infeasibility::SlipsAtRest { .. } => {
+                "move the contact, raise its friction coefficient (mu) or change the internal force".into()
+            }
+            Infeasibility::RankDeficientN { .. } => "move the contacts or the task point".into(),
+            Infeasibility::UndecomposableN { .. } => {
+                "use a smaller `time_unit_s` in `analysis.convention` (block k of N carries its power 2k)".into()
+            }
         }
     }
 }

@@ -24,6 +24,8 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / a.abs().max(b.abs())
 }
 
+mod random_hands;
+
 /// Everything the search reads, for the tests.
 struct Fixture {
     built: BuiltScenario,
@@ -37,7 +39,7 @@ struct Fixture {
 impl Fixture {
     fn new(name: &str, overrides: &[&str]) -> Self {
         let (loaded, built) = load(name, overrides);
-        let settings = settings_for(&loaded.scenario, &built.model).unwrap();
+        let settings = scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
         let hand = PlanarHand::from_model(&built.model).unwrap();
         let candidates = candidates_for(&built.model, &settings);
         let mu = [built.model.contacts[0].mu, built.model.contacts[1].mu];
@@ -240,7 +242,7 @@ fn pruned_planner_equals_brute_force_on_a_reduced_grid() {
             o.push(limit);
         }
         let fx = Fixture::new("peg", &o);
-        let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), None).unwrap();
+        let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), crate::progress::SILENT).unwrap();
         if limits {
             let c = &p.counts;
             assert!(c.joint_limits < c.inverse_kinematics && c.joint_limits > 0, "the limit should cut some: {c:?}");
@@ -287,7 +289,7 @@ fn mirror_c(fx: &Fixture, g: &GraspSolution) -> f64 {
 fn symmetric_peg_has_mirror_twin_optima_and_the_moved_cone_breaks_them() {
     let fast = ["plan.contact_step=0.001", "plan.phi_step=0.07"];
     let fx = Fixture::new("peg", &fast);
-    let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), None).unwrap();
+    let p = plan(&fx.built.model, &fx.settings, &fx.built.analysis_options(), crate::progress::SILENT).unwrap();
     let best = &p.best().unwrap().grasp;
     for PlannedGrasp { rank, grasp: g } in &p.top {
         let c = mirror_c(&fx, g);
@@ -299,7 +301,7 @@ fn symmetric_peg_has_mirror_twin_optima_and_the_moved_cone_breaks_them() {
     // The peg with its cone moved right: the optimum's mirror image is not an optimum (the object
     // has no mirror symmetry, so its "mirror" is another grasp with another c).
     let fo = Fixture::new("peg_offset", &fast);
-    let po = plan(&fo.built.model, &fo.settings, &fo.built.analysis_options(), None).unwrap();
+    let po = plan(&fo.built.model, &fo.settings, &fo.built.analysis_options(), crate::progress::SILENT).unwrap();
     let b = &po.best().unwrap().grasp;
     let symmetric_pose = b.object_pose.x == 0.0 && b.object_pose.phi == 0.0;
     let mirrored_contacts = (b.contacts[0].point_object[0] + b.contacts[1].point_object[0]).abs() < 1e-9
@@ -313,8 +315,8 @@ fn every_top_grasp_passes_dynshape_analyze() {
     for name in ["peg", "l_shape_x"] {
         let fast = ["plan.contact_step=0.001", "plan.phi_step=0.07"];
         let (loaded, built) = load(name, &fast);
-        let settings = settings_for(&loaded.scenario, &built.model).unwrap();
-        let p = plan(&built.model, &settings, &built.analysis_options(), None).unwrap();
+        let settings = crate::scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
+        let p = plan(&built.model, &settings, &built.analysis_options(), crate::progress::SILENT).unwrap();
         assert!(!p.top.is_empty() && !settings.paper_literal);
         let crate::object::Shape::Polygon(polygon) = &built.model.object.shape else { panic!("planar") };
         let outline = ObjectOutline::new(polygon);
@@ -350,7 +352,7 @@ fn every_top_grasp_passes_dynshape_analyze() {
 fn bad_input_is_an_error_naming_the_field_or_an_empty_result() {
     let try_settings = |o: &[&str]| {
         let (loaded, built) = load("peg", o);
-        settings_for(&loaded.scenario, &built.model)
+        scenario::plan_settings(&loaded.scenario, &built.model)
     };
     for (o, field) in [
         ("plan.faces=[]", "plan.faces"),
@@ -370,8 +372,8 @@ fn bad_input_is_an_error_naming_the_field_or_an_empty_result() {
     // A tolerance no grasp meets, or a range out of reach: an empty result with the counts.
     for o in [&["plan.faces=[0]"][..], &["plan.y=[0.5, 0.6]"][..]] {
         let (loaded, built) = load("peg", o);
-        let s = settings_for(&loaded.scenario, &built.model).unwrap();
-        let p = plan(&built.model, &s, &built.analysis_options(), None).unwrap();
+        let s = crate::scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
+        let p = plan(&built.model, &s, &built.analysis_options(), crate::progress::SILENT).unwrap();
         assert!(p.top.is_empty() && p.best().is_none());
         assert_eq!(p.counts.finger_collision_free, 0);
         assert!(p.counts.candidates > 0);
@@ -381,8 +383,8 @@ fn bad_input_is_an_error_naming_the_field_or_an_empty_result() {
 #[test]
 fn unsupported_models_are_refused_with_the_field() {
     let (_, built) = load("peg", &["gravity=[0.0, -9.81]"]);
-    let s = PlanSettings::from_spec(&Default::default(), &built.model.object).unwrap();
-    let e = plan(&built.model, &s, &built.analysis_options(), None).unwrap_err();
+    let s = crate::scenario::settings::plan_settings_of(&Default::default(), &built.model.object).unwrap();
+    let e = plan(&built.model, &s, &built.analysis_options(), crate::progress::SILENT).unwrap_err();
     assert!(e.to_string().contains("gravity"), "{e}");
     let (_, built) = load("three_finger_prism", &[]);
     assert!(PlanarHand::from_model(&built.model).is_err());
@@ -442,12 +444,12 @@ fn every_available_isa_path_matches_the_baseline_bit_for_bit() {
             &["plan.contact_step=0.002", "plan.phi_step=0.14", "plan.angle_tolerance_deg=30.0", "plan.top_k=40", &lit],
         );
         let input = fx.input();
-        let (c_base, t_base) = search::search(&input, isa::Isa::baseline(), None);
+        let (c_base, t_base) = search::search(&input, isa::Isa::baseline(), crate::progress::SILENT);
         assert!(c_base.ranked > 40, "the grid should rank candidates: {c_base:?}");
         assert_eq!(t_base.len(), 40);
         for &path in &wider {
             assert_ne!(path, isa::Isa::baseline());
-            let (c_wide, t_wide) = search::search(&input, path, None);
+            let (c_wide, t_wide) = search::search(&input, path, crate::progress::SILENT);
             assert_eq!(c_wide, c_base, "{} counts", path.name());
             assert_eq!(t_wide.len(), t_base.len());
             for (w, b) in t_wide.iter().zip(&t_base) {
