@@ -222,6 +222,16 @@ fn brute_force(fx: &Fixture) -> (u64, Vec<top_k::Ranked>) {
     (ranked, all)
 }
 
+/// A reduced grid of the peg small enough for the brute force through the general analysis.
+const REDUCED_PEG_GRID: [&str; 6] = [
+    "plan.x=[-0.01, 0.01]",
+    "plan.y=[0.06, 0.08]",
+    "plan.phi=[-0.105, 0.105]",
+    "plan.contact_step=0.004",
+    "plan.angle_tolerance_deg=60.0",
+    "plan.top_k=15",
+];
+
 #[test]
 fn pruned_planner_equals_brute_force_on_a_reduced_grid() {
     // Without and with collisions, then with a joint limit that cuts some candidates (the finger
@@ -229,15 +239,7 @@ fn pruned_planner_equals_brute_force_on_a_reduced_grid() {
     let limit = "hand.fingers.0.links.0.limits=[-0.6, 0.6]";
     for (literal, limits) in [(true, false), (false, false), (false, true)] {
         let lit = format!("plan.paper_literal={literal}");
-        let mut o = vec![
-            "plan.x=[-0.01, 0.01]",
-            "plan.y=[0.06, 0.08]",
-            "plan.phi=[-0.105, 0.105]",
-            "plan.contact_step=0.004",
-            "plan.angle_tolerance_deg=60.0",
-            "plan.top_k=15",
-            &lit,
-        ];
+        let mut o: Vec<&str> = REDUCED_PEG_GRID.iter().copied().chain([lit.as_str()]).collect();
         if limits {
             o.push(limit);
         }

@@ -154,18 +154,8 @@ fn pruned_planner_equals_brute_force_with_random_links_on_the_peg() {
     let mut g = rng(81);
     for literal in [true, false] {
         let lit = format!("plan.paper_literal={literal}");
-        let mut fx = Fixture::new(
-            "peg",
-            &[
-                "plan.x=[-0.01, 0.01]",
-                "plan.y=[0.06, 0.08]",
-                "plan.phi=[-0.105, 0.105]",
-                "plan.contact_step=0.004",
-                "plan.angle_tolerance_deg=60.0",
-                "plan.top_k=15",
-                &lit,
-            ],
-        );
+        let o: Vec<&str> = REDUCED_PEG_GRID.iter().copied().chain([lit.as_str()]).collect();
+        let mut fx = Fixture::new("peg", &o);
         for f in fx.built.model.hand.fingers.iter_mut() {
             for l in f.links.iter_mut() {
                 let limits = l.limits;
