@@ -71,7 +71,7 @@ pub fn hexagon_in_code(yc1_m: f64, yc2_m: f64) -> Result<(SystemModel, ObjectPos
         contacts,
         object,
         // The task point is the top vertex; precision is needed along the task frame's x axis.
-        task: TaskFrame { point: in_object_frame(0.0, CIRCUMRADIUS_M), rotation: rot_z(0.0), precision_axis: 0 },
+        task: TaskFrame::with_axis(in_object_frame(0.0, CIRCUMRADIUS_M), rot_z(0.0), 0),
         restriction: Restriction::planar(),
         // A horizontal plane: no gravity in it.
         gravity: Vector3::zeros(),

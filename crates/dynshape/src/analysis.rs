@@ -9,15 +9,18 @@ use serde::Serialize;
 use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, white_noise_covariance};
 use crate::accuracy::linearization::{LinearModel, linearize};
 use crate::accuracy::output_controllability::{NConvention, OutputControllability, output_controllability};
+use crate::accuracy::precision::{precision_subspace, precision_subspace_angle_deg};
 use crate::error::Infeasibility;
 use crate::grasp::force_closure::{ForceClosure, force_closure};
 use crate::grasp::friction::{ContactFrame, FrictionState};
 use crate::grasp::internal_forces::InternalForceBasis;
+use crate::hand::dynamics::mass_matrix;
+use crate::hand::kinematics::tip_jacobian;
 use crate::space::{Dimension, Restriction};
 use crate::system::configuration::{GraspConfiguration, configure};
 use crate::system::equilibrium::{Equilibrium, equilibrium};
 use crate::system::whole_system::{WholeSystem, whole_system};
-use crate::system::{ObjectPose, StiffnessModel, SystemModel};
+use crate::system::{ObjectPose, StiffnessModel, SystemModel, TaskOutput};
 
 /// Variance per joint of the paper's joint-torque disturbance (Section III-C), N^2 m^2: the
 /// default of the analysis, the simulation and a scenario's `disturbance.variance`.
@@ -80,8 +83,43 @@ pub struct ScatterPrediction {
     pub principal_std_m: Vec<f64>,
     /// Major axis of the scatter, hand frame.
     pub major_axis: Vec<f64>,
-    /// Angle between the major axis and the max singular vector (as lines), degrees.
+    /// Angle between the major axis and the max singular vector (as lines, in the output
+    /// coordinates: with the pose output both are 6- or 3-vectors), degrees.
     pub major_axis_to_max_singular_vector_deg: Option<f64>,
+    /// Pose output only: the rotational part (`L dtheta`, hand frame, 3 in space, 1 in a plane) of
+    /// the major axis, whose translational part is `major_axis`.
+    pub major_axis_rotation: Option<Vec<f64>>,
+}
+
+/// A left singular vector of `N` (eq. (12)) split into its parts. For the position output (the
+/// paper) it is the translational part alone; for the pose output `[dp; L dtheta]` both parts
+/// together are a unit vector.
+#[derive(Debug, Clone, Serialize)]
+pub struct SingularVectorReport {
+    /// The singular value (units of the convention).
+    pub singular_value: f64,
+    /// Translational part: task-point displacement direction, hand frame (2 components in a
+    /// planar scene of the hand's x-y plane, else 3).
+    pub translation: Vec<f64>,
+    /// Rotational part (pose output only): the `L dtheta` components, hand frame, 3 in space, 1 in
+    /// a plane (along the plane's normal).
+    pub rotation: Option<Vec<f64>>,
+}
+
+/// One finger at the analysed grasp, for comparison with other tools (Pinocchio, Drake, MuJoCo).
+#[derive(Debug, Clone, Serialize)]
+pub struct FingerReport {
+    /// The finger's name.
+    pub name: String,
+    /// Its joints' names, base outwards.
+    pub joint_names: Vec<String>,
+    /// Joint angles, rad, in that order.
+    pub joint_angles: Vec<f64>,
+    /// Fingertip (contact) Jacobian `J_i` (3 x n_joints, m/rad, hand frame, full 3-D even in a
+    /// planar scene), row-major: `v_tip = J_i qdot`.
+    pub contact_jacobian: Vec<Vec<f64>>,
+    /// The finger's block of the hand's mass matrix `M_H` (eq. (3)), kg m^2, rows.
+    pub mass_matrix: Vec<Vec<f64>>,
 }
 
 /// The covariance predictions of the linear model.
@@ -162,7 +200,10 @@ pub struct Analysis {
     pub max_singular_vector: Vec<f64>,
     /// Left singular vector of the smallest singular value, hand frame (unit).
     pub min_singular_vector: Vec<f64>,
-    /// Angle between the min singular vector and the precision axis, as lines, degrees.
+    /// Angle between the min singular vector and the precision axis, as lines, degrees (the
+    /// paper's planner criterion); `None` with a precision plane (see
+    /// `precision_subspace_angle_deg`). With the pose output it is measured in the output
+    /// coordinates (the precision axis has no rotational part).
     pub min_vector_to_precision_axis_deg: Option<f64>,
     /// Convention of `N`.
     pub n_convention: NConvention,
@@ -172,6 +213,33 @@ pub struct Analysis {
     pub stiffness_model: StiffnessModel,
     /// Covariance predictions of the linear model.
     pub prediction: Option<Prediction>,
+    /// What the output of the linear model measures (position, or pose with its characteristic
+    /// length). With the pose output `max_singular_vector`, `min_singular_vector` and the
+    /// predictions' `major_axis` are the translational parts (not unit) and the covariances are
+    /// of `[dp; L dtheta]` (m^2).
+    pub task_output: crate::system::TaskOutput,
+    /// Pose output only: rotational part (`L dtheta`, hand frame) of the max singular vector.
+    pub max_singular_vector_rotation: Option<Vec<f64>>,
+    /// Pose output only: rotational part (`L dtheta`, hand frame) of the min singular vector.
+    pub min_singular_vector_rotation: Option<Vec<f64>>,
+    /// Every left singular vector of `N`, in the order of `singular_values`, split into its parts.
+    pub singular_vectors: Vec<SingularVectorReport>,
+    /// Unit hand-frame directions spanning the precision subspace: the precision axis, or the two
+    /// axes of the precision plane.
+    pub precision_subspace: Vec<Vec<f64>>,
+    /// The criterion: largest principal angle between the precision subspace and the span of as
+    /// many smallest left singular vectors of `N`, degrees (for an axis and the position output,
+    /// `min_vector_to_precision_axis_deg`).
+    pub precision_subspace_angle_deg: Option<f64>,
+    /// The tolerance on that angle, degrees (`task.angle_tolerance_deg`).
+    pub angle_tolerance_deg: f64,
+    /// Whether the angle is within the tolerance.
+    pub precision_within_tolerance: Option<bool>,
+    /// Per finger: names, joint angles, contact Jacobian and mass-matrix block (checkable output).
+    pub fingers: Option<Vec<FingerReport>>,
+    /// The hand's whole mass matrix `M_H` (n_q x n_q, kg m^2, block diagonal in the fingers' joint
+    /// order), rows.
+    pub hand_mass_matrix: Option<Vec<Vec<f64>>>,
 }
 
 /// The intermediate results, for callers (simulation, planner, tests) that need the matrices.
@@ -218,15 +286,92 @@ pub fn contact_frames_at(model: &SystemModel, pose: &ObjectPose) -> Vec<ContactF
         .collect()
 }
 
-fn scatter(model: &SystemModel, cov: &DMatrix<f64>, max_vec: Option<&Vector3<f64>>) -> ScatterPrediction {
+/// An output-coordinate vector (a column of `P`'s rows) split into its translational part
+/// (hand frame) and, for the pose output, its rotational part (`L dtheta` components: hand frame
+/// in space, the plane normal's component in a plane).
+fn split_output(model: &SystemModel, v: &DVector<f64>) -> (Vector3<f64>, Option<Vec<f64>>) {
+    let d = model.restriction.point_dim();
+    let translation = model.restriction.embed_point(&v.rows(0, d).into_owned());
+    let rotation = match model.task.output {
+        TaskOutput::Position => None,
+        TaskOutput::Pose { .. } => {
+            let w = v.rows(d, v.len() - d);
+            Some(match model.restriction.dimension {
+                Dimension::Planar => w.iter().copied().collect(),
+                Dimension::Spatial => {
+                    let basis = crate::accuracy::linearization::rotation_basis(model);
+                    (basis * w).iter().copied().collect()
+                }
+            })
+        }
+    };
+    (translation, rotation)
+}
+
+/// Angle between two output-coordinate directions as lines, degrees.
+fn output_line_angle_deg(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
+    // |a x b| generalised: sqrt(|a|^2 |b|^2 - (a.b)^2) is inaccurate near 0, so use the
+    // rejection of a from b, as `line_angle_deg` does in 3-D.
+    let (na, nb) = (a.norm(), b.norm());
+    if na == 0.0 || nb == 0.0 {
+        return 0.0;
+    }
+    let (ua, ub) = (a / na, b / nb);
+    let c = ua.dot(&ub);
+    (&ua - &ub * c).norm().atan2(c.abs()).to_degrees()
+}
+
+fn scatter(model: &SystemModel, cov: &DMatrix<f64>, max_vec: Option<&DVector<f64>>) -> ScatterPrediction {
     let (stds, axes) = principal_axes(cov);
-    let major = model.restriction.embed_point(&DVector::from_column_slice(axes.column(0).as_slice()));
+    let major_out = axes.column(0).into_owned();
+    let (major, major_axis_rotation) = split_output(model, &major_out);
+    let angle = match model.task.output {
+        // The paper's output: the angle in 3-D between the embedded lines, as before.
+        TaskOutput::Position => max_vec.map(|v| {
+            let d = model.restriction.point_dim();
+            line_angle_deg(&major, &model.restriction.embed_point(&v.rows(0, d).into_owned()))
+        }),
+        TaskOutput::Pose { .. } => max_vec.map(|v| output_line_angle_deg(&major_out, v)),
+    };
     ScatterPrediction {
         covariance_m2: (0..cov.nrows()).map(|i| cov.row(i).iter().copied().collect()).collect(),
         principal_std_m: stds,
         major_axis: report_vec(&model.restriction, &major),
-        major_axis_to_max_singular_vector_deg: max_vec.map(|v| line_angle_deg(&major, v)),
+        major_axis_to_max_singular_vector_deg: angle,
+        major_axis_rotation,
     }
+}
+
+/// The checkable output per finger at `config`: names, angles, the fingertip Jacobian and the
+/// finger's mass-matrix block; and the whole block-diagonal `M_H`.
+fn finger_reports(model: &SystemModel, config: &GraspConfiguration) -> (Vec<FingerReport>, Vec<Vec<f64>>) {
+    let rows =
+        |m: &DMatrix<f64>| -> Vec<Vec<f64>> { (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect() };
+    let nq = model.hand.dof();
+    let mut hand = DMatrix::zeros(nq, nq);
+    let mut off = 0;
+    let mut reports = Vec::with_capacity(model.hand.fingers.len());
+    for (i, finger) in model.hand.fingers.iter().enumerate() {
+        let q = &config.finger_angles[i];
+        let jac = tip_jacobian(finger, &config.finger_kinematics[i]);
+        let jac = DMatrix::from_fn(3, jac.ncols(), |r, c| jac[(r, c)]);
+        let m = mass_matrix(finger, q);
+        hand.view_mut((off, off), (m.nrows(), m.ncols())).copy_from(&m);
+        off += m.nrows();
+        reports.push(FingerReport {
+            name: finger.name.clone(),
+            joint_names: (0..finger.dof()).map(|j| joint_name(finger, j)).collect(),
+            joint_angles: q.clone(),
+            contact_jacobian: rows(&jac),
+            mass_matrix: rows(&m),
+        });
+    }
+    (reports, rows(&hand))
+}
+
+/// The name of joint `j` of `finger`.
+fn joint_name(finger: &crate::hand::FingerModel, j: usize) -> String {
+    format!("{}_joint{j}", finger.name)
 }
 
 /// Run the whole pipeline up to the accuracy measures; `Err` when a step cannot be done.
@@ -251,6 +396,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     let fc = force_closure(&frames, &pose.position, r);
     let task_point = pose.transform_point(&model.task.point);
     let precision_axis: Vector3<f64> = (pose.rotation * model.task.rotation).column(model.task.precision_axis).into();
+    let (precision_dirs, precision_basis) = precision_subspace(model, &pose.rotation);
     let mut reasons = Vec::new();
     if !fc.force_closure {
         let e = Infeasibility::NotForceClosure {
@@ -298,6 +444,16 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         stiffness_is_zero: None,
         stiffness_model: options.stiffness,
         prediction: None,
+        task_output: model.task.output,
+        max_singular_vector_rotation: None,
+        min_singular_vector_rotation: None,
+        singular_vectors: Vec::new(),
+        precision_subspace: precision_dirs.iter().map(|a| report_vec(r, a)).collect(),
+        precision_subspace_angle_deg: None,
+        angle_tolerance_deg: model.task.angle_tolerance_deg,
+        precision_within_tolerance: None,
+        fingers: None,
+        hand_mass_matrix: None,
     };
     let data = match analysis_data(model, pose, options) {
         Ok(d) => d,
@@ -335,9 +491,22 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     }
     out.internal_force_basis = Some(data.config.internal.kind);
     out.internal_force = Some(eq.internal_force.iter().copied().collect());
+    let (fingers, hand_mass) = finger_reports(model, &data.config);
+    out.fingers = Some(fingers);
+    out.hand_mass_matrix = Some(hand_mass);
     let oc = &data.controllability;
-    let vecs: Vec<Vector3<f64>> = (0..oc.left_singular_vectors.ncols())
-        .map(|k| r.embed_point(&oc.left_singular_vectors.column(k).into_owned()))
+    let columns: Vec<DVector<f64>> =
+        (0..oc.left_singular_vectors.ncols()).map(|k| oc.left_singular_vectors.column(k).into_owned()).collect();
+    let split: Vec<(Vector3<f64>, Option<Vec<f64>>)> = columns.iter().map(|u| split_output(model, u)).collect();
+    let vecs: Vec<Vector3<f64>> = split.iter().map(|(t, _)| *t).collect();
+    out.singular_vectors = split
+        .iter()
+        .zip(&oc.singular_values)
+        .map(|((t, w), s)| SingularVectorReport {
+            singular_value: *s,
+            translation: report_vec(r, t),
+            rotation: w.clone(),
+        })
         .collect();
     out.condition_number = oc.condition_number;
     if let Some(e) = &oc.decomposition_error {
@@ -350,7 +519,22 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     if let (Some(vmax), Some(vmin)) = (vecs.first(), vecs.last()) {
         out.max_singular_vector = report_vec(r, vmax);
         out.min_singular_vector = report_vec(r, vmin);
-        out.min_vector_to_precision_axis_deg = Some(line_angle_deg(vmin, &precision_axis));
+        out.max_singular_vector_rotation = split.first().and_then(|(_, w)| w.clone());
+        out.min_singular_vector_rotation = split.last().and_then(|(_, w)| w.clone());
+        out.min_vector_to_precision_axis_deg = match (model.task.output, model.task.precision_plane) {
+            // A plane's criterion is `precision_subspace_angle_deg` alone.
+            (_, Some(_)) => None,
+            // The paper's measure, unchanged.
+            (TaskOutput::Position, None) => Some(line_angle_deg(vmin, &precision_axis)),
+            // In the output coordinates: the k = 1 principal angle.
+            (TaskOutput::Pose { .. }, None) => {
+                precision_basis.as_ref().and_then(|b| precision_subspace_angle_deg(b, &oc.left_singular_vectors))
+            }
+        };
+    }
+    if let Some(basis) = &precision_basis {
+        out.precision_subspace_angle_deg = precision_subspace_angle_deg(basis, &oc.left_singular_vectors);
+        out.precision_within_tolerance = out.precision_subspace_angle_deg.map(|a| a <= model.task.angle_tolerance_deg);
     }
     let white = white_noise_covariance(&data.linear, options.variance, options.sample_period_s, options.horizon_s);
     let held = held_disturbance_covariance(&data.linear, options.variance, options.horizon_s);
@@ -358,8 +542,8 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         variance: options.variance,
         horizon_s: options.horizon_s,
         sample_period_s: options.sample_period_s,
-        white_noise: scatter(model, &white, vecs.first()),
-        held: scatter(model, &held, vecs.first()),
+        white_noise: scatter(model, &white, columns.first()),
+        held: scatter(model, &held, columns.first()),
     });
     out.feasible = reasons.is_empty();
     out.reasons = reasons;

@@ -139,13 +139,36 @@ impl Display for AnalysisSummary<'_> {
             None if a.singular_values.is_empty() => writeln!(f, "  condition number c:  undefined (see the reasons)")?,
             None => writeln!(f, "  condition number c:  undefined (N is rank deficient)")?,
         }
+        if let crate::system::TaskOutput::Pose { characteristic_length_m } = a.task_output {
+            writeln!(f, "  output:              pose [dp; L dtheta], L = {characteristic_length_m} m")?;
+        }
         if !a.singular_values.is_empty() {
             writeln!(f, "  singular values:     {}", fmt_vec(&a.singular_values, 1.0, 6))?;
             writeln!(f, "  max singular vector: {}", fmt_vec(&a.max_singular_vector, 1.0, 4))?;
+            if let Some(w) = &a.max_singular_vector_rotation {
+                writeln!(f, "    rotational part (L dtheta): {}", fmt_vec(w, 1.0, 4))?;
+            }
             writeln!(f, "  min singular vector: {}", fmt_vec(&a.min_singular_vector, 1.0, 4))?;
+            if let Some(w) = &a.min_singular_vector_rotation {
+                writeln!(f, "    rotational part (L dtheta): {}", fmt_vec(w, 1.0, 4))?;
+            }
         }
         if let Some(ang) = a.min_vector_to_precision_axis_deg {
             writeln!(f, "  min vector vs precision axis: {ang:.2} deg")?;
+        }
+        if let (Some(ang), Some(within), 2) =
+            (a.precision_subspace_angle_deg, a.precision_within_tolerance, a.precision_subspace.len())
+        {
+            let verdict = if within { "within" } else { "outside" };
+            writeln!(
+                f,
+                "  precision plane vs 2 smallest singular vectors: {ang:.2} deg ({verdict} the tolerance {} deg)",
+                a.angle_tolerance_deg
+            )?;
+        }
+        for fr in a.fingers.iter().flatten() {
+            let rows: Vec<String> = fr.contact_jacobian.iter().map(|r| fmt_vec(r, 1.0, 5)).collect();
+            writeln!(f, "  {} contact Jacobian (m/rad, hand frame): [{}]", fr.name, rows.join(", "))?;
         }
         if let Some(p) = &a.prediction {
             writeln!(

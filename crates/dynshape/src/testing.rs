@@ -168,11 +168,11 @@ pub(crate) fn random_planar_scene(rng: &mut impl Rng, with_gravity: bool) -> (Sy
         hand: HandModel { fingers },
         object,
         contacts,
-        task: TaskFrame {
-            point: Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), 0.0),
-            rotation: rot_z(rng.random_range(-pi..pi)),
-            precision_axis: 0,
-        },
+        task: TaskFrame::with_axis(
+            Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), 0.0),
+            rot_z(rng.random_range(-pi..pi)),
+            0,
+        ),
         restriction: Restriction::planar(),
         gravity,
         internal_force_n: rng.random_range(1.0..10.0),
@@ -219,15 +219,11 @@ pub(crate) fn random_spatial_scene(rng: &mut impl Rng, with_gravity: bool) -> (S
         hand: HandModel { fingers },
         object,
         contacts,
-        task: TaskFrame {
-            point: Vector3::new(
-                rng.random_range(-0.05..0.05),
-                rng.random_range(-0.05..0.05),
-                rng.random_range(-0.05..0.05),
-            ),
-            rotation: random_rotation(rng),
-            precision_axis: 0,
-        },
+        task: TaskFrame::with_axis(
+            Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05)),
+            random_rotation(rng),
+            0,
+        ),
         restriction: Restriction::spatial(),
         gravity,
         internal_force_n: rng.random_range(1.0..10.0),

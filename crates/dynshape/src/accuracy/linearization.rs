@@ -4,14 +4,14 @@
 //! reduced form: `ddx_O'' = -K dx_O + B_x dtau`, `dp = P dx_O`, where `B_x` are the object rows of
 //! `M_sys^-1` and, in the paper's linearisation, `K = B_x G` with `G = d g_sys / d x_O`.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Vector3};
 
 use crate::error::Infeasibility;
 use crate::rotation::skew;
 use crate::system::configuration::{GraspConfiguration, configure};
 use crate::system::equilibrium::Equilibrium;
 use crate::system::whole_system::{WholeSystem, mass_system_inverse, whole_system};
-use crate::system::{ObjectPose, StiffnessModel, SystemModel};
+use crate::system::{ObjectPose, StiffnessModel, SystemModel, TaskOutput};
 
 /// Step of the central finite differences over the object pose, m and rad.
 pub const POSE_STEP: f64 = 1e-6;
@@ -33,7 +33,13 @@ pub struct LinearModel {
     pub stiffness_model: StiffnessModel,
 }
 
-/// The task point in the hand frame and `P` (d x m) at `config`.
+/// The task point in the hand frame and `P` (d x m) at `config`: `dy = P dx_O` with `dx_O` the
+/// restricted object twist coordinates `[dp_O; dtheta]` (m, rad, hand frame).
+///
+/// Position output (the paper): `dp_T = dp_O + dtheta x rho_T = [I, -[rho_T]x] dx_O` restricted to
+/// the point subspace, `d` rows. Pose output ([`TaskOutput::Pose`]): those rows, then
+/// `L dtheta` restricted to the rotation subspace (the task frame turns with the object, so its
+/// small rotation is the object's `dtheta`): 6 rows in space, 3 in a plane.
 pub fn task_point_and_map(model: &SystemModel, config: &GraspConfiguration) -> (nalgebra::Vector3<f64>, DMatrix<f64>) {
     let res = &model.restriction;
     let rho_t = config.pose.rotation * model.task.point;
@@ -41,7 +47,45 @@ pub fn task_point_and_map(model: &SystemModel, config: &GraspConfiguration) -> (
     p6.view_mut((0, 0), (3, 3)).fill_with_identity();
     p6.view_mut((0, 3), (3, 3)).copy_from(&(-skew(&rho_t)));
     let p = res.point_matrix().transpose() * p6 * res.twist_matrix();
+    let p = match model.task.output {
+        TaskOutput::Position => p,
+        TaskOutput::Pose { characteristic_length_m } => {
+            // The rotational twist coordinates are the restricted angular velocity itself, so the
+            // extra rows are L times the identity on them.
+            let d = res.point_dim();
+            let m = res.twist_dim();
+            let mut pose = DMatrix::zeros(m, m);
+            pose.view_mut((0, 0), (d, m)).copy_from(&p);
+            for k in d..m {
+                pose[(k, k)] = characteristic_length_m;
+            }
+            pose
+        }
+    };
     (config.pose.position + rho_t, p)
+}
+
+/// The rotational part of the restricted twist basis (3 x (m - d), hand frame): the columns
+/// `d..m` of [`crate::space::Restriction::twist_basis`] are pure rotations (the plane's normal in a
+/// plane, the three axes in space), their rows 3..6 the rotation axes.
+pub fn rotation_basis(model: &SystemModel) -> DMatrix<f64> {
+    let res = &model.restriction;
+    let d = res.point_dim();
+    res.twist_matrix().view((3, d), (3, res.twist_dim() - d)).into_owned()
+}
+
+/// Restricted output coordinates (the rows of `P`) of a hand-frame task-point displacement `dp`
+/// (m) and task-frame rotation vector `dtheta` (rad): `dp` restricted, then for the pose output
+/// `L dtheta` restricted to the rotation subspace.
+pub fn restrict_output(model: &SystemModel, dp: &Vector3<f64>, dtheta: &Vector3<f64>) -> DVector<f64> {
+    let point = model.restriction.restrict_point(dp);
+    match model.task.output {
+        TaskOutput::Position => point,
+        TaskOutput::Pose { characteristic_length_m } => {
+            let rot = rotation_basis(model).transpose() * dtheta * characteristic_length_m;
+            DVector::from_iterator(point.len() + rot.len(), point.iter().chain(rot.iter()).copied())
+        }
+    }
 }
 
 /// The object pose displaced by `h` along restricted twist coordinate `k`.

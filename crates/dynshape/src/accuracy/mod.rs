@@ -1,10 +1,14 @@
 //! Task accuracy against joint-torque disturbances (Section III): the linearised model of
 //! eqs. (9)-(11), the output controllability matrix of eq. (12) with its singular values, vectors
-//! and condition number (13), and the task point's covariance predicted by the linear model.
+//! and condition number (13), the precision criterion (an axis or a plane within a tolerance of
+//! the smallest singular vectors), and the task point's covariance predicted by the linear model.
 
 pub mod covariance;
 pub mod linearization;
 pub mod output_controllability;
+pub mod precision;
 
+#[cfg(test)]
+mod task_tests;
 #[cfg(test)]
 mod tests;

@@ -24,8 +24,10 @@ fn singular_directions(model: &SystemModel, data: &AnalysisData) -> Option<Singu
     if u.ncols() < 2 {
         return None;
     }
-    let max = model.restriction.embed_point(&u.column(0).into_owned());
-    let min = model.restriction.embed_point(&u.column(u.ncols() - 1).into_owned());
+    // The translational rows only (a pose output appends `L dtheta` rows).
+    let d = model.restriction.point_dim();
+    let max = model.restriction.embed_point(&u.column(0).rows(0, d).into_owned());
+    let min = model.restriction.embed_point(&u.column(u.ncols() - 1).rows(0, d).into_owned());
     Some(SingularDirections { max: xy(&max), min: xy(&min) })
 }
 

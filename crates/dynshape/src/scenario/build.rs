@@ -5,7 +5,7 @@ use std::f64::consts::PI;
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-use super::schema::{ContactSpec, FingerSpec, LinkSpec, Scenario, ShapeSpec};
+use super::schema::{ContactSpec, FingerSpec, LinkSpec, Scenario, ShapeSpec, TaskSpec};
 use crate::accuracy::output_controllability::NConvention;
 use crate::error::Error;
 use crate::hand::{FingerModel, HandModel, LinkModel};
@@ -14,7 +14,7 @@ use crate::object::polyhedron::Polyhedron;
 use crate::object::{ObjectModel, SurfacePoint};
 use crate::rotation::{from_rpy, rot_z};
 use crate::space::{Dimension, Restriction};
-use crate::system::{ContactModel, ObjectPose, SystemModel, TaskFrame};
+use crate::system::{ContactModel, ObjectPose, SystemModel, TaskFrame, TaskOutput};
 
 /// How far a contact given as a point may lie from the surface, m.
 pub const CONTACT_SURFACE_TOLERANCE: f64 = 1e-6;
@@ -142,6 +142,9 @@ impl Scenario {
             c.mu.get_or_insert(mu);
         }
         self.task.rotation.get_or_insert_with(|| zero_rotation(dim));
+        if self.task.precision_plane.is_none() {
+            self.task.precision_axis.get_or_insert_with(|| "x".to_string());
+        }
     }
 }
 
@@ -461,21 +464,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     let internal_force_n = non_negative(s.grasp.internal_force, "grasp.internal_force", "N")?;
     let task_point = point(&s.task.point, dim, "task.point")? - com;
     let task_rotation = rotation(s.task.rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, "task.rotation")?;
-    let precision_axis = match (s.task.precision_axis.as_str(), dim) {
-        ("x", _) => 0,
-        ("y", _) => 1,
-        ("z", Dimension::Spatial) => 2,
-        (other, _) => {
-            return Err(Error::invalid(
-                "task.precision_axis",
-                format!("`{other}` is not an axis of the task frame here"),
-                match dim {
-                    Dimension::Planar => "use \"x\" or \"y\"",
-                    Dimension::Spatial => "use \"x\", \"y\" or \"z\"",
-                },
-            ));
-        }
-    };
+    let task = build_task(&s.task, dim, task_point, task_rotation)?;
     let pose = ObjectPose {
         position: point(&s.object.pose.position, dim, "object.pose.position")?,
         rotation: rotation(
@@ -515,14 +504,112 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         }
         Dimension::Spatial => s.object.inertia.clone(),
     };
-    let model = SystemModel {
-        hand: HandModel { fingers },
-        object,
-        contacts,
-        task: TaskFrame { point: task_point, rotation: task_rotation, precision_axis },
-        restriction,
-        gravity,
-        internal_force_n,
-    };
+    let model =
+        SystemModel { hand: HandModel { fingers }, object, contacts, task, restriction, gravity, internal_force_n };
     Ok(BuiltScenario { model, pose, com_in_shape: com, resolved })
+}
+
+/// The index of a task-frame axis name.
+fn axis_index(name: char) -> Option<usize> {
+    match name {
+        'x' => Some(0),
+        'y' => Some(1),
+        'z' => Some(2),
+        _ => None,
+    }
+}
+
+/// The `[task]` criterion and output: a precision axis or plane (mutually exclusive), the angle
+/// tolerance (degrees) and the output (position, or pose with its characteristic length in m).
+fn build_task(t: &TaskSpec, dim: Dimension, point: Vector3<f64>, rotation: Matrix3<f64>) -> Result<TaskFrame, Error> {
+    let mut task = TaskFrame::with_axis(point, rotation, 0);
+    match (&t.precision_axis, &t.precision_plane) {
+        (Some(_), Some(_)) => {
+            return Err(Error::invalid(
+                "task.precision_plane",
+                "both task.precision_axis and task.precision_plane are given; a task needs precision along one axis or in one plane",
+                "remove one of the two",
+            ));
+        }
+        (_, Some(plane)) => {
+            if dim == Dimension::Planar {
+                return Err(Error::invalid(
+                    "task.precision_plane",
+                    "a planar scenario's task point moves in its plane only, so a precision plane would be the whole plane and no criterion",
+                    "use task.precision_axis = \"x\" or \"y\" in a planar scenario",
+                ));
+            }
+            let axes: Vec<Option<usize>> = plane.chars().map(axis_index).collect();
+            match axes.as_slice() {
+                [Some(a), Some(b)] if a != b => {
+                    task.precision_plane = Some([*a.min(b), *a.max(b)]);
+                    task.precision_axis = *a.min(b);
+                }
+                _ => {
+                    return Err(Error::invalid(
+                        "task.precision_plane",
+                        format!("`{plane}` does not name two different axes of the task frame"),
+                        "use \"xy\", \"yz\" or \"xz\" (the plane normal to the insertion axis)",
+                    ));
+                }
+            }
+        }
+        (axis, None) => {
+            let name = axis.as_deref().unwrap_or("x");
+            task.precision_axis = match (name, dim) {
+                ("x", _) => 0,
+                ("y", _) => 1,
+                ("z", Dimension::Spatial) => 2,
+                (other, _) => {
+                    return Err(Error::invalid(
+                        "task.precision_axis",
+                        format!("`{other}` is not an axis of the task frame here"),
+                        match dim {
+                            Dimension::Planar => "use \"x\" or \"y\"",
+                            Dimension::Spatial => "use \"x\", \"y\" or \"z\"",
+                        },
+                    ));
+                }
+            };
+        }
+    }
+    if let Some(tol) = t.angle_tolerance_deg {
+        finite(tol, "task.angle_tolerance_deg")?;
+        if !(tol > 0.0 && tol <= 90.0) {
+            return Err(Error::invalid(
+                "task.angle_tolerance_deg",
+                format!("must lie in (0, 90] degrees, got {tol}"),
+                "give an angle in degrees, e.g. 5 (the paper's planner)",
+            ));
+        }
+        task.angle_tolerance_deg = tol;
+    }
+    task.output = match (t.output.as_deref().unwrap_or("position"), t.characteristic_length_m) {
+        ("position", None) => TaskOutput::Position,
+        ("position", Some(_)) => {
+            return Err(Error::invalid(
+                "task.characteristic_length_m",
+                "a characteristic length only weighs the rotation of the pose output, and the output is the position",
+                "set task.output = \"pose\" or remove task.characteristic_length_m",
+            ));
+        }
+        ("pose", Some(l)) => {
+            TaskOutput::Pose { characteristic_length_m: positive(l, "task.characteristic_length_m", "m")? }
+        }
+        ("pose", None) => {
+            return Err(Error::invalid(
+                "task.characteristic_length_m",
+                "the pose output needs a characteristic length L that turns the rotation into a length (L dtheta)",
+                "give task.characteristic_length_m in metres, e.g. the object's size",
+            ));
+        }
+        (other, _) => {
+            return Err(Error::invalid(
+                "task.output",
+                format!("`{other}` is not an output"),
+                "use \"position\" (the paper) or \"pose\"",
+            ));
+        }
+    };
+    Ok(task)
 }

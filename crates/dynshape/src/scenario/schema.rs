@@ -266,13 +266,26 @@ pub struct TaskSpec {
     /// roll, pitch, yaw. Default zero.
     #[serde(default)]
     pub rotation: Option<Vec<f64>>,
-    /// The task-frame axis that needs precision: `"x"` (default), `"y"` or `"z"`.
-    #[serde(default = "default_axis")]
-    pub precision_axis: String,
-}
-
-fn default_axis() -> String {
-    "x".to_string()
+    /// The task-frame axis that needs precision: `"x"` (default when no `precision_plane` is
+    /// given), `"y"` or `"z"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision_axis: Option<String>,
+    /// Spatial only, instead of `precision_axis`: the two task-frame axes spanning the plane that
+    /// needs precision, `"xy"`, `"yz"` or `"xz"` (a peg inserted along z needs `"xy"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision_plane: Option<String>,
+    /// Largest accepted angle between the precision axis or plane and the span of the
+    /// corresponding smallest singular vectors of `N`, degrees, in (0, 90]. Default 5.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_tolerance_deg: Option<f64>,
+    /// What the accuracy measures: `"position"` (default, the paper: the task point's
+    /// displacement) or `"pose"` (the displacement and the task frame's rotation times
+    /// `characteristic_length_m`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output: Option<String>,
+    /// The characteristic length `L` of the pose output, m (> 0); required with `output = "pose"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub characteristic_length_m: Option<f64>,
 }
 
 /// Analysis settings.

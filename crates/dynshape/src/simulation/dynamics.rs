@@ -26,7 +26,7 @@ use crate::rotation::skew;
 use crate::system::configuration::{GraspConfiguration, configure};
 use crate::system::equilibrium::{contact_frames, embed_contact_forces, equilibrium};
 use crate::system::whole_system::{WholeSystem, contact_forces, solve_accelerations, whole_system};
-use crate::system::{ObjectPose, SystemModel};
+use crate::system::{ObjectPose, SystemModel, TaskOutput};
 
 /// Default integration step, s: a tenth of the shortest white-noise sample period in use (1e-4 s)
 /// and a thousandth of the system's ~10 ms time constants, so RK4's error is far below sampling
@@ -458,8 +458,10 @@ pub fn simulate(
     Ok(Trajectory { step_s: h, samples, events, end })
 }
 
-/// The task-point displacement (restricted coordinates, m) of the last state of `trajectory` from
-/// `start_point` (hand frame, m).
+/// The output displacement of the last state of `trajectory` from the start, in the output
+/// coordinates of `P` ([`crate::accuracy::linearization::task_point_and_map`]): the task point's
+/// displacement from `start_point` (hand frame, m), restricted; with the pose output followed by
+/// `L` times the rotation vector of `R_task(t) R_task(0)^T` (rad, hand frame), restricted, m.
 pub fn task_displacement(model: &SystemModel, trajectory: &Trajectory, start_point: &[f64; 3]) -> Option<DVector<f64>> {
     let s = trajectory.last()?;
     let d = Vector3::new(
@@ -467,7 +469,19 @@ pub fn task_displacement(model: &SystemModel, trajectory: &Trajectory, start_poi
         s.task_point_m[1] - start_point[1],
         s.task_point_m[2] - start_point[2],
     );
-    Some(model.restriction.restrict_point(&d))
+    match model.task.output {
+        TaskOutput::Position => Some(model.restriction.restrict_point(&d)),
+        TaskOutput::Pose { .. } => {
+            // The task frame is fixed on the object: R_task(t) R_task(0)^T = R_O(t) R_O(0)^T, whose
+            // rotation vector (hand frame, rad) is the orientation error; the first sample is the
+            // start state.
+            let first = trajectory.samples.first()?;
+            let r_end = Matrix3::from_row_slice(&s.object_rotation);
+            let r_start = Matrix3::from_row_slice(&first.object_rotation);
+            let dtheta = crate::rotation::rotation_difference(&r_end, &r_start);
+            Some(crate::accuracy::linearization::restrict_output(model, &d, &dtheta))
+        }
+    }
 }
 
 #[cfg(test)]

@@ -150,11 +150,14 @@ pub struct MonteCarlo {
     pub friction_events: Vec<RunEvents>,
     /// Task point at rest, hand frame, m.
     pub start_task_point_m: [f64; 3],
-    /// Final task-point displacement of each completed run, in run order, m.
+    /// Final output displacement of each completed run, in run order, m: the task point's
+    /// (restricted), then with the pose output `L dtheta` (see
+    /// [`super::dynamics::task_displacement`]).
     pub displacements_m: Vec<Vec<f64>>,
     /// Condition number `c` of eq. (13) (the paper's `N`).
     pub condition_number: Option<f64>,
-    /// Max singular vector of `N`, restricted point coordinates.
+    /// Max singular vector of `N`, output coordinates (restricted point coordinates, then the
+    /// `L dtheta` rows for the pose output).
     pub max_singular_vector: Vec<f64>,
     /// The sampled scatter; `None` with fewer than two completed runs.
     pub sampled: Option<Scatter>,

@@ -32,8 +32,74 @@ pub struct TaskFrame {
     pub point: Vector3<f64>,
     /// Orientation of the task frame in the object frame.
     pub rotation: Matrix3<f64>,
-    /// Index (0 = x, 1 = y, 2 = z) of the task-frame axis that needs precision.
+    /// Index (0 = x, 1 = y, 2 = z) of the task-frame axis that needs precision. With a
+    /// [`TaskFrame::precision_plane`] it is the plane's first axis (so that single-axis users, the
+    /// planar planner and the 2-D figures, still see an axis of the plane); the criterion then uses
+    /// the plane.
     pub precision_axis: usize,
+    /// Two task-frame axes spanning a precision *plane* (a peg inserted along its axis needs
+    /// precision in the two lateral directions), or `None` for the single precision axis.
+    pub precision_plane: Option<[usize; 2]>,
+    /// Largest accepted principal angle between the precision subspace and the span of the
+    /// corresponding smallest left singular vectors of `N` (eq. (12)), degrees. The paper's
+    /// planner uses 5.
+    pub angle_tolerance_deg: f64,
+    /// What the output `y = C x` of eq. (10) measures.
+    pub output: TaskOutput,
+}
+
+/// Default of [`TaskFrame::angle_tolerance_deg`], degrees (the paper's planner, Section IV).
+pub const DEFAULT_ANGLE_TOLERANCE_DEG: f64 = 5.0;
+
+impl TaskFrame {
+    /// A task frame with the paper's criterion and output: precision along `precision_axis`,
+    /// tolerance [`DEFAULT_ANGLE_TOLERANCE_DEG`], position output.
+    pub fn with_axis(point: Vector3<f64>, rotation: Matrix3<f64>, precision_axis: usize) -> Self {
+        TaskFrame {
+            point,
+            rotation,
+            precision_axis,
+            precision_plane: None,
+            angle_tolerance_deg: DEFAULT_ANGLE_TOLERANCE_DEG,
+            output: TaskOutput::Position,
+        }
+    }
+
+    /// The task-frame axes (indices) spanning the precision subspace: one axis or two for a plane.
+    pub fn precision_axes(&self) -> Vec<usize> {
+        match self.precision_plane {
+            Some(p) => p.to_vec(),
+            None => vec![self.precision_axis],
+        }
+    }
+}
+
+/// The output of the linear model (eq. (10)): what "task accuracy" measures.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, Default)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum TaskOutput {
+    /// The task point's displacement, m (the paper): `d` rows (2 planar, 3 spatial).
+    #[default]
+    Position,
+    /// Beyond the paper (its future work): `[dp; L dtheta]`, the task point's displacement (m) and
+    /// the task frame's small rotation (rad, hand frame) times a characteristic length `L` (m), so
+    /// that both blocks are lengths and commensurable. 6 rows in space, 3 in a plane
+    /// (`[dx, dy, L dphi]`). A rotation `dtheta` weighs like a displacement `L dtheta` (the motion
+    /// it gives a point at distance `L`).
+    Pose {
+        /// `L`, m (> 0).
+        characteristic_length_m: f64,
+    },
+}
+
+impl TaskOutput {
+    /// The characteristic length `L` (m), `None` for the position output.
+    pub fn characteristic_length_m(&self) -> Option<f64> {
+        match self {
+            TaskOutput::Position => None,
+            TaskOutput::Pose { characteristic_length_m } => Some(*characteristic_length_m),
+        }
+    }
 }
 
 /// Pose of the object frame (at the centre of mass) in the hand frame.
