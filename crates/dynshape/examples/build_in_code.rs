@@ -34,13 +34,7 @@ pub const PAPER_GRASPS: [(f64, f64); 2] = [(0.018, 0.023), (0.015, -0.010)];
 /// the hand's z axis; at zero joint angles the links point along the hand's +y.
 fn table_one_finger(name: &str, base_x_m: f64, elbow: ElbowBranch) -> FingerModel {
     let link = |length| LinkModel::uniform_rod(length, 1.0, Vector3::z(), (-PI, PI));
-    FingerModel {
-        name: name.into(),
-        base_position: Vector3::new(base_x_m, 0.0, 0.0),
-        base_rotation: rot_z(FRAC_PI_2),
-        links: vec![link(0.065), link(0.035)],
-        elbow,
-    }
+    FingerModel::new(name, Vector3::new(base_x_m, 0.0, 0.0), rot_z(FRAC_PI_2), vec![link(0.065), link(0.035)], elbow)
 }
 
 /// The hexagon grasp with the left contact at height `yc1` and the right one at `yc2` above the

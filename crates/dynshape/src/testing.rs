@@ -35,7 +35,18 @@ pub(crate) fn random_link(rng: &mut impl Rng, length: f64, joint_axis: Vector3<f
     let r = random_rotation(rng);
     let inertia = r * Matrix3::from_diagonal(&principal) * r.transpose();
     let pi = std::f64::consts::PI;
-    LinkModel { joint_axis, length, mass, com, inertia: 0.5 * (inertia + inertia.transpose()), limits: (-pi, pi) }
+    LinkModel {
+        name: String::new(),
+        origin: Vector3::zeros(),
+        origin_rotation: nalgebra::Matrix3::identity(),
+        joint_axis,
+        length,
+        mass,
+        com,
+        inertia: 0.5 * (inertia + inertia.transpose()),
+        limits: (-pi, pi),
+        effort_limit: None,
+    }
 }
 
 fn random_elbow(rng: &mut impl Rng) -> ElbowBranch {
@@ -52,13 +63,9 @@ pub(crate) fn random_planar_finger(rng: &mut impl Rng) -> FingerModel {
             random_link(rng, length, Vector3::z())
         })
         .collect();
-    FingerModel {
-        name: "random planar".into(),
-        base_position: Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), 0.0),
-        base_rotation: rot_z(rng.random_range(-pi..pi)),
-        links,
-        elbow: random_elbow(rng),
-    }
+    let base_position = Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), 0.0);
+    let base_rotation = rot_z(rng.random_range(-pi..pi));
+    FingerModel::new("random planar", base_position, base_rotation, links, random_elbow(rng))
 }
 
 /// A 3-link spatial finger: an abduction joint about the base z axis driving a short link
@@ -73,17 +80,33 @@ pub(crate) fn random_spatial_finger(rng: &mut impl Rng) -> FingerModel {
         random_link(rng, l1, Vector3::y()),
         random_link(rng, l2, Vector3::y()),
     ];
-    FingerModel {
-        name: "random spatial".into(),
-        base_position: Vector3::new(
-            rng.random_range(-0.05..0.05),
-            rng.random_range(-0.05..0.05),
-            rng.random_range(-0.05..0.05),
-        ),
-        base_rotation: random_rotation(rng),
-        links,
-        elbow: random_elbow(rng),
+    let base_position =
+        Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
+    let base_rotation = random_rotation(rng);
+    FingerModel::new("random spatial", base_position, base_rotation, links, random_elbow(rng))
+}
+
+/// A finger written as a URDF writes one: 4 links of zero length, each joint at a random origin
+/// (1-5 cm, random orientation) in its parent's frame, random unit axes in the joint frames, and a
+/// tip offset in the last link's frame.
+pub(crate) fn random_urdf_finger(rng: &mut impl Rng) -> FingerModel {
+    let mut links = Vec::new();
+    for _ in 0..4 {
+        let axis = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        let mut link = random_link(rng, 0.03, axis.normalize());
+        link.length = 0.0;
+        link.origin =
+            Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(0.01..0.05));
+        link.origin_rotation = random_rotation(rng);
+        links.push(link);
     }
+    let base_position =
+        Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
+    let base_rotation = random_rotation(rng);
+    let mut finger = FingerModel::new("random urdf", base_position, base_rotation, links, random_elbow(rng));
+    finger.tip_offset =
+        Vector3::new(rng.random_range(-0.02..0.02), rng.random_range(-0.02..0.02), rng.random_range(0.01..0.03));
+    finger
 }
 
 /// Ratio of the smallest to the largest singular value of the tip Jacobian at `q`.

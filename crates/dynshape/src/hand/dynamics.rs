@@ -127,7 +127,7 @@ mod tests {
     use super::*;
     use crate::hand::kinematics::kinetic_energy;
     use crate::rotation::from_rpy;
-    use crate::testing::{random_configuration, random_planar_finger, random_spatial_finger};
+    use crate::testing::{random_configuration, random_planar_finger, random_spatial_finger, random_urdf_finger};
     use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 
     const H: f64 = 1e-6;
@@ -135,9 +135,11 @@ mod tests {
     fn fingers(seed: u64) -> Vec<(FingerModel, ChaCha8Rng)> {
         let mut planar_rng = ChaCha8Rng::seed_from_u64(100 + seed);
         let mut spatial_rng = ChaCha8Rng::seed_from_u64(10_000 + 100 + seed);
+        let mut urdf_rng = ChaCha8Rng::seed_from_u64(20_000 + 100 + seed);
         let planar = random_planar_finger(&mut planar_rng);
         let spatial = random_spatial_finger(&mut spatial_rng);
-        vec![(planar, planar_rng), (spatial, spatial_rng)]
+        let urdf = random_urdf_finger(&mut urdf_rng);
+        vec![(planar, planar_rng), (spatial, spatial_rng), (urdf, urdf_rng)]
     }
 
     fn random_vec(rng: &mut ChaCha8Rng, n: usize, a: f64) -> Vec<f64> {
@@ -329,13 +331,13 @@ mod tests {
     fn rnea_of_uniform_rod_at_rest_is_static_moment() {
         // One horizontal rod pinned at one end: g_H = m g l / 2.
         let link = crate::hand::LinkModel::uniform_rod(0.065, 1.0, Vector3::z(), (-3.0, 3.0));
-        let finger = FingerModel {
-            name: "rod".into(),
-            base_position: Vector3::zeros(),
-            base_rotation: Matrix3::identity(),
-            links: vec![link],
-            elbow: crate::hand::ElbowBranch::Positive,
-        };
+        let finger = FingerModel::new(
+            "rod",
+            Vector3::zeros(),
+            Matrix3::identity(),
+            vec![link],
+            crate::hand::ElbowBranch::Positive,
+        );
         let g = Vector3::new(0.0, -9.81, 0.0);
         let tau = gravity_torques(&finger, &[0.0], &g);
         let expected = 0.065 * 9.81 * 0.065 / 2.0;

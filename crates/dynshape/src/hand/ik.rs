@@ -75,6 +75,10 @@ fn planar_normal(finger: &FingerModel) -> Option<(Vector3<f64>, f64)> {
     let [l0, l1] = finger.links.as_slice() else {
         return None;
     };
+    // The closed form assumes links along their x axes from joint to joint to the tip.
+    if !finger.is_serial_along_x() {
+        return None;
+    }
     let (a0n, a1n) = (l0.joint_axis.norm(), l1.joint_axis.norm());
     if a0n == 0.0 || a1n == 0.0 {
         return None;

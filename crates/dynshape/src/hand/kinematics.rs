@@ -55,7 +55,15 @@ pub fn forward_kinematics(finger: &FingerModel, q: &[f64]) -> FingerKinematics {
     let mut rotation = finger.base_rotation;
     let mut origin = finger.base_position;
     for (j, link) in finger.links.iter().enumerate() {
-        // The axis is fixed in the parent frame, so it is the same vector before and after the
+        // The fixed joint origin first (URDF's <origin>); identity for the paper's links, where
+        // it is skipped so that their arithmetic is unchanged to the bit.
+        if link.origin != Vector3::zeros() {
+            origin += rotation * link.origin;
+        }
+        if link.origin_rotation != Matrix3::identity() {
+            rotation *= link.origin_rotation;
+        }
+        // The axis is fixed in the joint frame, so it is the same vector before and after the
         // joint's own rotation.
         joint_axes.push(unit_or_zero(&(rotation * link.joint_axis)));
         rotation *= axis_angle(&link.joint_axis, entry(q, j));
@@ -63,6 +71,9 @@ pub fn forward_kinematics(finger: &FingerModel, q: &[f64]) -> FingerKinematics {
         link_rotations.push(rotation);
         com_positions.push(origin + rotation * link.com);
         origin += rotation * Vector3::new(link.length, 0.0, 0.0);
+    }
+    if finger.tip_offset != Vector3::zeros() {
+        origin += rotation * finger.tip_offset;
     }
     FingerKinematics { joint_origins, joint_axes, link_rotations, com_positions, tip: origin }
 }
@@ -161,7 +172,7 @@ pub fn kinetic_energy(finger: &FingerModel, q: &[f64], qd: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::{random_configuration, random_planar_finger, random_spatial_finger};
+    use crate::testing::{random_configuration, random_planar_finger, random_spatial_finger, random_urdf_finger};
     use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 
     const H: f64 = 1e-6;
@@ -199,10 +210,46 @@ mod tests {
         }
     }
 
+    /// The fingers above and one with general joint origins and a tip offset (URDF-like).
+    fn all_fingers(seed: u64) -> Vec<(FingerModel, ChaCha8Rng)> {
+        let mut v = fingers(seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(20_000 + seed);
+        v.push((random_urdf_finger(&mut rng), rng));
+        v
+    }
+
+    #[test]
+    fn joint_origins_and_tip_offset_equal_link_lengths_along_x() {
+        // The same chain written twice: with link lengths, and (as a URDF would) with zero lengths,
+        // each next joint's origin at (length, 0, 0) and the tip as an offset.
+        for seed in 0..5 {
+            let mut rng = ChaCha8Rng::seed_from_u64(30_000 + seed);
+            let finger = random_spatial_finger(&mut rng);
+            let mut urdf = finger.clone();
+            for j in 0..urdf.links.len() {
+                if j > 0 {
+                    urdf.links[j].origin = Vector3::new(finger.links[j - 1].length, 0.0, 0.0);
+                }
+                urdf.links[j].length = 0.0;
+            }
+            urdf.tip_offset = Vector3::new(finger.links.last().unwrap().length, 0.0, 0.0);
+            assert!(finger.is_serial_along_x() && !urdf.is_serial_along_x());
+            let q = random_configuration(&mut rng, &finger);
+            let (a, b) = (forward_kinematics(&finger, &q), forward_kinematics(&urdf, &q));
+            assert!((a.tip - b.tip).norm() < 1e-15, "seed {seed}");
+            for j in 0..finger.dof() {
+                assert!((a.joint_origins[j] - b.joint_origins[j]).norm() < 1e-15);
+                assert!((a.com_positions[j] - b.com_positions[j]).norm() < 1e-15);
+            }
+            let d = crate::hand::dynamics::mass_matrix(&finger, &q) - crate::hand::dynamics::mass_matrix(&urdf, &q);
+            assert!(d.amax() < 1e-15, "seed {seed}: {d}");
+        }
+    }
+
     #[test]
     fn tip_jacobian_matches_finite_differences() {
         for seed in 0..8 {
-            for (finger, mut rng) in fingers(seed) {
+            for (finger, mut rng) in all_fingers(seed) {
                 let q = random_configuration(&mut rng, &finger);
                 let jac = tip_jacobian(&finger, &forward_kinematics(&finger, &q));
                 for i in 0..finger.dof() {
@@ -221,7 +268,7 @@ mod tests {
     #[test]
     fn tip_jacobian_dot_matches_finite_differences_along_qd() {
         for seed in 0..8 {
-            for (finger, mut rng) in fingers(seed) {
+            for (finger, mut rng) in all_fingers(seed) {
                 let q = random_configuration(&mut rng, &finger);
                 let qd = random_velocity(&mut rng, finger.dof());
                 let jdot = tip_jacobian_dot(&finger, &q, &qd);

@@ -5,11 +5,15 @@
 //! and [`ik`], after Pinocchio's model/data split.
 //!
 //! Frames: the finger's base frame sits at `base_position` with orientation `base_rotation` in the
-//! hand frame. Link `j`'s frame has its origin at joint `j` and the orientation
-//! `R_j = R_(j-1) * Rot(joint_axis_j, q_j)` (`R_(-1)` = the base rotation), where `joint_axis_j` is
-//! expressed in the frame of link `j-1` (the base frame for the first link). Link `j` extends along
-//! its own x axis: joint `j+1`, or the fingertip for the last link, sits at `(length_j, 0, 0)` in
-//! link `j`'s frame.
+//! hand frame. The *end frame* of link `j-1` is link `j-1`'s frame moved by `(length_(j-1), 0, 0)`
+//! along its x axis (the base frame itself for `j = 0`). Joint `j`'s frame is that end frame moved
+//! by the fixed joint origin (`origin_j`, `origin_rotation_j`, both in the end frame: URDF's
+//! `<origin xyz rpy>`), and link `j`'s frame is the joint frame turned by `q_j` about `joint_axis_j`
+//! (expressed in the joint frame): `R_j = R_end(j-1) * origin_rotation_j * Rot(joint_axis_j, q_j)`.
+//! The fingertip is the last link's end point plus `tip_offset` (last link's frame).
+//!
+//! The paper's links have identity origins and extend along their x axes (`length`); a URDF's links
+//! have `length = 0` and general origins. Both describe the same kind of chain.
 
 pub mod dynamics;
 pub mod ik;
@@ -21,9 +25,18 @@ use serde::{Deserialize, Serialize};
 /// One link of a finger and the revolute joint that drives it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkModel {
-    /// Unit joint axis, expressed in the parent link's frame (the base frame for the first link).
+    /// Name of the joint that drives the link (a URDF joint name, or `<finger>_joint<j>`).
+    pub name: String,
+    /// Position of the joint frame in the parent link's end frame (see the module doc), m. Zero for
+    /// the paper's links.
+    pub origin: Vector3<f64>,
+    /// Orientation of the joint frame in the parent link's end frame. Identity for the paper's links.
+    pub origin_rotation: Matrix3<f64>,
+    /// Unit joint axis, expressed in the joint frame (for an identity `origin_rotation`, the parent
+    /// link's frame; the base frame for the first link).
     pub joint_axis: Vector3<f64>,
-    /// Distance from this joint to the next joint (or the fingertip) along the link's x axis, m.
+    /// Distance from this joint to the link's end point (the next joint's parent end frame, or the
+    /// fingertip) along the link's x axis, m. Zero for URDF links, whose offsets are in `origin`.
     pub length: f64,
     /// Mass, kg.
     pub mass: f64,
@@ -33,6 +46,9 @@ pub struct LinkModel {
     pub inertia: Matrix3<f64>,
     /// Joint limits `(lower, upper)`, rad.
     pub limits: (f64, f64),
+    /// Largest joint torque the actuator can apply, N m (URDF `<limit effort>`); `None`: unlimited,
+    /// as the paper assumes.
+    pub effort_limit: Option<f64>,
 }
 
 impl LinkModel {
@@ -43,12 +59,16 @@ impl LinkModel {
         let mass = line_density * length;
         let i = mass * length * length / 12.0;
         LinkModel {
+            name: String::new(),
+            origin: Vector3::zeros(),
+            origin_rotation: Matrix3::identity(),
             joint_axis,
             length,
             mass,
             com: Vector3::new(0.5 * length, 0.0, 0.0),
             inertia: Matrix3::from_diagonal(&Vector3::new(0.0, i, i)),
             limits,
+            effort_limit: None,
         }
     }
 }
@@ -73,13 +93,46 @@ pub struct FingerModel {
     pub base_position: Vector3<f64>,
     /// Orientation of the base frame in the hand frame.
     pub base_rotation: Matrix3<f64>,
-    /// Links from the base outwards; the fingertip is the end of the last one.
+    /// Links from the base outwards; the fingertip is the end of the last one plus `tip_offset`.
     pub links: Vec<LinkModel>,
     /// Inverse-kinematics branch.
     pub elbow: ElbowBranch,
+    /// The fingertip point beyond the last link's end point, in the last link's frame, m. Zero for
+    /// the paper's fingers.
+    pub tip_offset: Vector3<f64>,
+    /// Radius of the fingertip sphere centred at the tip point, m; 0 for a point fingertip (the
+    /// paper's). With a radius the contact is where the sphere touches the object, a point fixed
+    /// in the fingertip (no rolling).
+    pub tip_radius: f64,
 }
 
 impl FingerModel {
+    /// A finger of the paper's kind: a point fingertip at the end of the last link. Unnamed joints
+    /// get the names `<name>_joint<j>`.
+    pub fn new(
+        name: impl Into<String>,
+        base_position: Vector3<f64>,
+        base_rotation: Matrix3<f64>,
+        mut links: Vec<LinkModel>,
+        elbow: ElbowBranch,
+    ) -> Self {
+        let name = name.into();
+        for (j, l) in links.iter_mut().enumerate() {
+            if l.name.is_empty() {
+                l.name = format!("{name}_joint{j}");
+            }
+        }
+        FingerModel { name, base_position, base_rotation, links, elbow, tip_offset: Vector3::zeros(), tip_radius: 0.0 }
+    }
+
+    /// Whether every joint origin is the identity and the tip has no offset: the chain of links
+    /// along their x axes that the paper's closed forms (planar inverse kinematics, the planner's
+    /// kernel) assume.
+    pub fn is_serial_along_x(&self) -> bool {
+        self.tip_offset == Vector3::zeros()
+            && self.links.iter().all(|l| l.origin == Vector3::zeros() && l.origin_rotation == Matrix3::identity())
+    }
+
     /// Number of joints.
     pub fn dof(&self) -> usize {
         self.links.len()

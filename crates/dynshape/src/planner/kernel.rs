@@ -89,6 +89,13 @@ impl PlanarFinger {
         let axes_z = [a, b].iter().all(|l| (l.joint_axis - nalgebra::Vector3::z()).norm() <= 1e-12);
         let r = f.base_rotation;
         let rot_about_z = (r[(2, 2)] - 1.0).abs() <= 1e-12;
+        if !f.is_serial_along_x() || f.tip_radius != 0.0 {
+            return Err(Error::invalid(
+                format!("{field}.links"),
+                "the planner's kernel handles the paper's fingers: links along their x axes, no joint origins, a point tip",
+                "describe the finger by link lengths (no URDF origins, no tip offset or radius)",
+            ));
+        }
         if !axes_z || !rot_about_z || f.base_position.z.abs() > 1e-12 {
             return Err(Error::invalid(
                 format!("{field}.links"),

@@ -49,6 +49,50 @@ fn positive(v: f64, field: &str, unit: &str) -> Result<f64, Error> {
     }
 }
 
+/// An inertia tensor written in a scenario (kg m^2, about the body's centre of mass, body frame):
+/// 3 values are the principal moments `[ixx, iyy, izz]` along the frame's axes, 6 values
+/// `[ixx, iyy, izz, ixy, ixz, iyz]` the tensor's entries (as URDF's `<inertia>` attributes, so
+/// `ixy = -∫ x y dm`). The tensor must be symmetric positive semi-definite and its principal moments
+/// must satisfy the triangle inequality (each at most the sum of the other two), as every rigid
+/// body's do; a thin rod's `[0, I, I]` is allowed.
+pub fn inertia_tensor(v: &[f64], field: &str) -> Result<Matrix3<f64>, Error> {
+    let t = match *v {
+        [ixx, iyy, izz] => Matrix3::from_diagonal(&Vector3::new(ixx, iyy, izz)),
+        [ixx, iyy, izz, ixy, ixz, iyz] => Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz),
+        _ => {
+            return Err(Error::invalid(
+                field,
+                format!("an inertia needs 3 or 6 values, got {}", v.len()),
+                "give [ixx, iyy, izz] (principal moments) or [ixx, iyy, izz, ixy, ixz, iyz], kg m^2",
+            ));
+        }
+    };
+    if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+        return Err(Error::invalid(field, format!("inertia entry {x} is not finite"), "give finite values in kg m^2"));
+    }
+    let moments = nalgebra::SymmetricEigen::new(t).eigenvalues;
+    let scale = moments.amax();
+    let tol = 1e-9 * scale;
+    let (lo, sum) = (moments.min(), moments.sum());
+    if lo < -tol {
+        return Err(Error::invalid(
+            field,
+            format!("the inertia tensor has a negative principal moment ({lo:e} kg m^2)"),
+            "give the tensor about the centre of mass with non-negative principal moments",
+        ));
+    }
+    if let Some(m) = moments.iter().find(|m| **m > sum - **m + tol) {
+        return Err(Error::invalid(
+            field,
+            format!(
+                "the principal moments {moments:?} violate the triangle inequality: {m:e} exceeds the sum of the other two"
+            ),
+            "check the values (a rigid body's moments satisfy I_a <= I_b + I_c), and that products of inertia are tensor entries",
+        ));
+    }
+    Ok(t)
+}
+
 fn non_negative(v: f64, field: &str, unit: &str) -> Result<f64, Error> {
     finite(v, field)?;
     if v >= 0.0 {
@@ -220,7 +264,18 @@ fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result
         }
         None => (-PI, PI),
     };
-    Ok(LinkModel { joint_axis: axis, length, mass, com, inertia: Matrix3::from_diagonal(&inertia), limits })
+    Ok(LinkModel {
+        name: String::new(),
+        origin: Vector3::zeros(),
+        origin_rotation: Matrix3::identity(),
+        joint_axis: axis,
+        length,
+        mass,
+        com,
+        inertia: Matrix3::from_diagonal(&inertia),
+        limits,
+        effort_limit: None,
+    })
 }
 
 fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f64) -> Result<FingerModel, Error> {
@@ -241,13 +296,8 @@ fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f64) -> Resul
         .enumerate()
         .map(|(k, l)| build_link(l, dim, density, &format!("{field}.links.{k}")))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(FingerModel {
-        name: f.name.clone().unwrap_or_else(|| format!("finger{i}")),
-        base_position,
-        base_rotation,
-        links,
-        elbow: f.elbow,
-    })
+    let name = f.name.clone().unwrap_or_else(|| format!("finger{i}"));
+    Ok(FingerModel::new(name, base_position, base_rotation, links, f.elbow))
 }
 
 fn vertices2(v: &[Vec<f64>], field: &str) -> Result<Vec<Vector2<f64>>, Error> {

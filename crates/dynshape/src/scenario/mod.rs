@@ -1,6 +1,7 @@
 //! Scenario files: the TOML description of a hand, an object, a grasp and a task, the built-in
 //! scenarios, command-line overrides (`path.to.field=value`), and the construction of the models.
 
+pub mod assets;
 pub mod build;
 pub mod builtin;
 pub mod schema;
@@ -242,7 +243,7 @@ pub struct LoadedScenario {
 /// array elements by index: `grasp.contacts.0.point.1=0.018`) and fill in the defaults.
 pub fn load(source: &str, overrides: &[String]) -> Result<LoadedScenario, ScenarioError> {
     let (origin, text) = if let Some(text) = builtin::get(source) {
-        (format!("built-in `{source}`"), text.to_string())
+        (format!("{BUILTIN_ORIGIN_PREFIX}`{source}`"), text.to_string())
     } else {
         let path = Path::new(source);
         if !path.exists() {
@@ -256,7 +257,9 @@ pub fn load(source: &str, overrides: &[String]) -> Result<LoadedScenario, Scenar
     Ok(LoadedScenario { origin, scenario, overrides: overrides.to_vec(), text })
 }
 
-/// Parse scenario text, apply overrides and resolve defaults.
+/// Parse scenario text, apply overrides and resolve defaults. The files the scenario names are read
+/// relative to the directory of `origin` (a path), or from the built-in files when `origin` is
+/// `built-in <name>` (as [`load`] writes it).
 pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
     let table: toml::Table =
         text.parse().map_err(|e| ScenarioError::MalformedToml { origin: origin.into(), source: Box::new(e) })?;
@@ -277,8 +280,16 @@ pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Scenario,
         }
     })?;
     scenario.resolve();
+    scenario.assets = if origin.starts_with(BUILTIN_ORIGIN_PREFIX) {
+        assets::AssetRoot::Builtin
+    } else {
+        assets::AssetRoot::of_scenario_file(Path::new(origin))
+    };
     Ok(scenario)
 }
+
+/// How [`load`] names a built-in scenario's origin: `built-in `name``.
+const BUILTIN_ORIGIN_PREFIX: &str = "built-in ";
 
 /// Set `path=value` in a TOML table. The value is read as TOML (`0.018`, `[1, 2]`, `"negative"`),
 /// or taken as a string when it does not parse.

@@ -60,6 +60,10 @@ pub struct Scenario {
     /// Nonlinear simulation settings.
     #[serde(default)]
     pub simulation: SimulationSpec,
+    /// Where the files the scenario names (URDF, meshes, time series) are read from: set by
+    /// [`super::load`] (the scenario file's directory, or the built-in files); not part of the file.
+    #[serde(skip)]
+    pub assets: super::assets::AssetRoot,
 }
 
 /// Settings of the nonlinear simulation of eq. (7).

@@ -36,7 +36,10 @@ fn resolved_scenario_round_trips_to_the_same_analysis() {
         let s = load(name, &[]).expect("loads");
         let b = build(&s.scenario).expect("builds");
         let text = toml::to_string(&b.resolved).expect("serialises");
-        let s2 = parse("resolved.toml", &text, &[]).expect("re-parses");
+        let mut s2 = parse("resolved.toml", &text, &[]).expect("re-parses");
+        // Where the files are read from is not part of the text: the re-read reads them where the
+        // original did.
+        s2.assets = b.resolved.assets.clone();
         let b2 = build(&s2).expect("re-builds");
         assert_eq!(b2.resolved, b.resolved, "{name}: resolving twice changes the scenario");
         let a = analyze(&b.model, &b.pose, &b.analysis_options());
@@ -256,4 +259,22 @@ fn slipping_at_rest_is_a_typed_infeasibility_with_the_same_text() {
     assert_eq!(serde_json::to_value(&n).unwrap()["kind"], "rank_deficient_n");
     assert_eq!(n.to_string(), "N is rank deficient: the task point is not output controllable");
     assert_eq!((n.field(), n.fix()), ("grasp.contacts".to_string(), "move the contacts or the task point".to_string()));
+}
+
+#[test]
+fn inertia_tensors_from_three_or_six_values() {
+    use super::build::inertia_tensor;
+    let d = inertia_tensor(&[1e-4, 2e-4, 2.5e-4], "x.inertia").unwrap();
+    assert_eq!(d, nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-4, 2e-4, 2.5e-4)));
+    let f = inertia_tensor(&[2e-4, 2e-4, 3e-4, 1e-5, -2e-5, 3e-5], "x.inertia").unwrap();
+    assert_eq!(
+        (f[(0, 1)], f[(1, 0)], f[(0, 2)], f[(2, 0)], f[(1, 2)], f[(2, 1)]),
+        (1e-5, 1e-5, -2e-5, -2e-5, 3e-5, 3e-5)
+    );
+    // A thin rod is allowed; a negative moment, a broken triangle inequality, NaN and a wrong count are not.
+    assert!(inertia_tensor(&[0.0, 1e-4, 1e-4], "x.inertia").is_ok());
+    for bad in [&[-1e-4, 1e-4, 1e-4][..], &[1e-4, 1e-4, 3e-4], &[f64::NAN, 1.0, 1.0], &[1.0, 1.0]] {
+        let e = inertia_tensor(bad, "hand.fingers.0.links.1.inertia").unwrap_err().to_string();
+        assert!(e.contains("hand.fingers.0.links.1.inertia"), "{e}");
+    }
 }

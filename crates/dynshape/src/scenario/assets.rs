@@ -1,0 +1,113 @@
+//! The files a scenario refers to (a hand's URDF, an object's mesh, a disturbance time series).
+//!
+//! A scenario file's relative paths are read from the scenario file's directory; a built-in
+//! scenario's from the table of files built into the library ([`BUILTIN_ASSETS`], the published
+//! hands and objects under `crates/dynshape/data/`, each with its licence there). Scenarios made in
+//! code read paths relative to the current directory unless they set [`Scenario::assets`].
+//!
+//! [`Scenario::assets`]: super::Scenario::assets
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+
+/// `(path, bytes)` of every file the built-in scenarios use, paths relative to
+/// `crates/dynshape/data/`.
+pub const BUILTIN_ASSETS: &[(&str, &[u8])] = &[];
+
+/// Where a scenario's files are read from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AssetRoot {
+    /// A directory on disk: relative paths are joined to it, absolute paths taken as they are.
+    Dir(PathBuf),
+    /// The library's built-in files ([`BUILTIN_ASSETS`]).
+    Builtin,
+}
+
+impl Default for AssetRoot {
+    /// The current directory.
+    fn default() -> Self {
+        AssetRoot::Dir(PathBuf::from("."))
+    }
+}
+
+impl AssetRoot {
+    /// The directory of a scenario file (the current directory for a bare file name).
+    pub fn of_scenario_file(path: &Path) -> Self {
+        match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => AssetRoot::Dir(p.to_path_buf()),
+            _ => AssetRoot::default(),
+        }
+    }
+
+    /// How a path given in the scenario is shown in messages: the file it resolves to.
+    pub fn display(&self, path: &str) -> String {
+        match self {
+            AssetRoot::Dir(dir) => dir.join(path).display().to_string(),
+            AssetRoot::Builtin => format!("built-in file `{path}`"),
+        }
+    }
+}
+
+/// The bytes of the file `path` named by the scenario field `field`. The error names the field,
+/// the file it resolved to and the reason.
+pub fn read_asset(root: &AssetRoot, path: &str, field: &str) -> Result<Vec<u8>, Error> {
+    if path.trim().is_empty() {
+        return Err(Error::invalid(field, "the file name is empty", "give the path of the file"));
+    }
+    match root {
+        AssetRoot::Dir(dir) => std::fs::read(dir.join(path)).map_err(|e| {
+            Error::invalid(
+                field,
+                format!("cannot read `{}`: {e}", root.display(path)),
+                "give a path relative to the scenario file's directory (or an absolute path)",
+            )
+        }),
+        AssetRoot::Builtin => builtin_asset(path).map(<[u8]>::to_vec).ok_or_else(|| {
+            let names: Vec<&str> = BUILTIN_ASSETS.iter().map(|(n, _)| *n).collect();
+            Error::invalid(
+                field,
+                format!("no built-in file `{path}`"),
+                if names.is_empty() {
+                    "built-in scenarios can only name built-in files, and there are none".to_string()
+                } else {
+                    format!("use one of: {}", names.join(", "))
+                },
+            )
+        }),
+    }
+}
+
+/// The bytes of a built-in file.
+pub fn builtin_asset(path: &str) -> Option<&'static [u8]> {
+    BUILTIN_ASSETS.iter().find(|(n, _)| *n == path).map(|(_, b)| *b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn files_are_read_relative_to_the_scenario_directory() {
+        let dir = std::env::temp_dir().join(format!("dynshape-assets-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("a.txt"), b"abc").unwrap();
+        let root = AssetRoot::of_scenario_file(&dir.join("scene.toml"));
+        assert_eq!(read_asset(&root, "a.txt", "hand.urdf").unwrap(), b"abc");
+        let e = read_asset(&root, "missing.txt", "hand.urdf").unwrap_err().to_string();
+        assert!(e.contains("hand.urdf") && e.contains("missing.txt"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_bare_file_name_reads_from_the_current_directory() {
+        assert_eq!(AssetRoot::of_scenario_file(Path::new("scene.toml")), AssetRoot::default());
+    }
+
+    #[test]
+    fn unknown_builtin_files_are_errors_naming_the_field() {
+        let e = read_asset(&AssetRoot::Builtin, "nope.urdf", "hand.urdf").unwrap_err().to_string();
+        assert!(e.contains("hand.urdf") && e.contains("nope.urdf"), "{e}");
+        assert!(read_asset(&AssetRoot::Builtin, " ", "object.shape.file").is_err());
+    }
+}
