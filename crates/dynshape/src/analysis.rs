@@ -115,8 +115,9 @@ pub struct FingerReport {
     pub joint_names: Vec<String>,
     /// Joint angles, rad, in that order.
     pub joint_angles: Vec<f64>,
-    /// Fingertip (contact) Jacobian `J_i` (3 x n_joints, m/rad, hand frame, full 3-D even in a
-    /// planar scene), row-major: `v_tip = J_i qdot`.
+    /// Contact Jacobian `J_i` (3 x n_joints, m/rad, hand frame, full 3-D even in a planar scene),
+    /// row-major: `v_contact = J_i qdot` for the contact point fixed in the fingertip (the
+    /// fingertip Jacobian for a point tip, see [`contact_point_jacobian`]).
     pub contact_jacobian: Vec<Vec<f64>>,
     /// The finger's block of the hand's mass matrix `M_H` (eq. (3)), kg m^2, rows.
     pub mass_matrix: Vec<Vec<f64>>,
@@ -342,6 +343,30 @@ fn scatter(model: &SystemModel, cov: &DMatrix<f64>, max_vec: Option<&DVector<f64
     }
 }
 
+/// Jacobian (3 x dof, m/rad, hand frame) of the point of the last link that is at `contact` (hand
+/// frame, m) now: `v = J qdot`. For a point fingertip (`tip_radius = 0`) it is the fingertip
+/// Jacobian itself; for a fingertip sphere the contact is a point fixed in the fingertip away from
+/// the tip point (the sphere's centre), so column `j` gains `z_j x (contact - tip)`, the velocity
+/// that the last link's rotation about joint `j` gives it.
+pub fn contact_point_jacobian(
+    finger: &crate::hand::FingerModel,
+    kin: &crate::hand::kinematics::FingerKinematics,
+    contact: &Vector3<f64>,
+) -> DMatrix<f64> {
+    let jac = tip_jacobian(finger, kin);
+    let mut out = DMatrix::from_fn(3, jac.ncols(), |r, c| jac[(r, c)]);
+    if finger.tip_radius != 0.0 {
+        let arm = contact - kin.tip;
+        for (j, z) in kin.joint_axes.iter().enumerate().take(out.ncols()) {
+            let extra = z.cross(&arm);
+            for r in 0..3 {
+                out[(r, j)] += extra[r];
+            }
+        }
+    }
+    out
+}
+
 /// The checkable output per finger at `config`: names, angles, the fingertip Jacobian and the
 /// finger's mass-matrix block; and the whole block-diagonal `M_H`.
 fn finger_reports(model: &SystemModel, config: &GraspConfiguration) -> (Vec<FingerReport>, Vec<Vec<f64>>) {
@@ -353,25 +378,19 @@ fn finger_reports(model: &SystemModel, config: &GraspConfiguration) -> (Vec<Fing
     let mut reports = Vec::with_capacity(model.hand.fingers.len());
     for (i, finger) in model.hand.fingers.iter().enumerate() {
         let q = &config.finger_angles[i];
-        let jac = tip_jacobian(finger, &config.finger_kinematics[i]);
-        let jac = DMatrix::from_fn(3, jac.ncols(), |r, c| jac[(r, c)]);
+        let jac = contact_point_jacobian(finger, &config.finger_kinematics[i], &config.contact_points[i]);
         let m = mass_matrix(finger, q);
         hand.view_mut((off, off), (m.nrows(), m.ncols())).copy_from(&m);
         off += m.nrows();
         reports.push(FingerReport {
             name: finger.name.clone(),
-            joint_names: (0..finger.dof()).map(|j| joint_name(finger, j)).collect(),
+            joint_names: finger.links.iter().map(|l| l.name.clone()).collect(),
             joint_angles: q.clone(),
             contact_jacobian: rows(&jac),
             mass_matrix: rows(&m),
         });
     }
     (reports, rows(&hand))
-}
-
-/// The name of joint `j` of `finger`.
-fn joint_name(finger: &crate::hand::FingerModel, j: usize) -> String {
-    format!("{}_joint{j}", finger.name)
 }
 
 /// Run the whole pipeline up to the accuracy measures; `Err` when a step cannot be done.

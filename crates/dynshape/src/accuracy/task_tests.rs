@@ -10,10 +10,10 @@ use super::covariance::discretize;
 use super::linearization::{LinearModel, restrict_output, task_point_and_map};
 use super::output_controllability::{NConvention, output_controllability};
 use super::precision::{largest_principal_angle_deg, orthonormalize};
-use crate::analysis::{AnalysisOptions, analysis_data, analyze, line_angle_deg};
+use crate::analysis::{AnalysisOptions, analysis_data, analyze, contact_point_jacobian, line_angle_deg};
 use crate::error::Error;
 use crate::hand::dynamics::mass_matrix;
-use crate::hand::kinematics::forward_kinematics;
+use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
 use crate::rotation::{axis_angle, from_rpy, rotation_difference};
 use crate::scenario::{self, BuiltScenario};
 use crate::simulation::disturbance::{DisturbanceKind, DisturbanceModel, draw};
@@ -21,7 +21,10 @@ use crate::simulation::dynamics::{SimulationOptions, simulate, start_at_rest, ta
 use crate::simulation::monte_carlo::monte_carlo;
 use crate::space::Restriction;
 use crate::system::{ObjectPose, StiffnessModel, SystemModel, TaskOutput};
-use crate::testing::{random_planar_scene, random_rotation, random_spatial_scene, rng};
+use crate::testing::{
+    random_configuration, random_planar_scene, random_rotation, random_spatial_finger, random_spatial_scene,
+    random_urdf_finger, rng,
+};
 
 /// A built-in scenario with overrides, loaded and built; `edit` changes the loaded scenario first
 /// (an override cannot remove a key such as the prism's explicit `precision_axis`).
@@ -441,7 +444,9 @@ fn reported_jacobians_and_mass_matrices_are_checkable() {
         for (i, (fr, finger)) in fingers.iter().zip(&b.model.hand.fingers).enumerate() {
             let n = finger.dof();
             assert_eq!(fr.name, finger.name);
-            assert_eq!(fr.joint_names.len(), n);
+            let names: Vec<&str> = finger.links.iter().map(|l| l.name.as_str()).collect();
+            assert_eq!(fr.joint_names, names);
+            assert_eq!(fr.joint_names[0], format!("{}_joint0", finger.name), "{name}: the paper's fingers' names");
             assert_eq!(fr.joint_angles, data.config.finger_angles[i]);
             assert_eq!(fr.contact_jacobian.len(), 3, "{name}: 3 rows even in a plane");
             // Central differences of the forward kinematics (error ~ h^2 |d^3 p / dq^3|).
@@ -481,6 +486,38 @@ fn reported_jacobians_and_mass_matrices_are_checkable() {
         let v = serde_json::to_value(&a).unwrap();
         assert_eq!(v["fingers"][0]["contact_jacobian"].as_array().map(Vec::len), Some(3));
         assert_eq!(v["hand_mass_matrix"].as_array().map(Vec::len), Some(nq));
+    }
+}
+
+#[test]
+fn contact_point_jacobian_of_a_fingertip_sphere_is_the_derivative_of_a_point_fixed_in_it() {
+    let mut g = rng(98);
+    for k in 0..6 {
+        let mut finger = if k % 2 == 0 { random_spatial_finger(&mut g) } else { random_urdf_finger(&mut g) };
+        finger.tip_radius = 0.008;
+        let q = random_configuration(&mut g, &finger);
+        let kin = forward_kinematics(&finger, &q);
+        let last = *kin.link_rotations.last().unwrap();
+        // A contact on the sphere: the tip point minus the radius along some direction.
+        let contact = kin.tip - random_rotation(&mut g).column(0) * finger.tip_radius;
+        let fixed = last.transpose() * (contact - kin.tip);
+        let jac = contact_point_jacobian(&finger, &kin, &contact);
+        let h = 1e-6;
+        for j in 0..finger.dof() {
+            let point = |s: f64| {
+                let mut qq = q.clone();
+                qq[j] += s * h;
+                let kk = forward_kinematics(&finger, &qq);
+                kk.tip + kk.link_rotations.last().unwrap() * fixed
+            };
+            let fd = (point(1.0) - point(-1.0)) / (2.0 * h);
+            assert!((jac.column(j) - fd).norm() < 1e-8, "finger {k} joint {j}");
+        }
+        // Without a radius it is the fingertip Jacobian, bit for bit.
+        finger.tip_radius = 0.0;
+        let tip = tip_jacobian(&finger, &kin);
+        let point_tip = contact_point_jacobian(&finger, &kin, &contact);
+        assert!(point_tip.iter().zip(tip.iter()).all(|(a, b)| a == b));
     }
 }
 
