@@ -578,7 +578,7 @@ fn build_task(t: &TaskSpec, dim: Dimension, point: Vector3<f64>, rotation: Matri
             return Err(Error::invalid(
                 "task.precision_plane",
                 "both task.precision_axis and task.precision_plane are given; a task needs precision along one axis or in one plane",
-                "remove one of the two",
+                "remove one of the two (an override cannot remove a key: write the scenario out with `dynshape scenarios --show <name>` and edit the copy)",
             ));
         }
         (_, Some(plane)) => {
