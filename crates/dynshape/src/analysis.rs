@@ -191,7 +191,8 @@ pub struct Analysis {
     pub internal_force: Option<Vec<f64>>,
     /// The task point, hand frame, m.
     pub task_point: Vec<f64>,
-    /// The task frame's precision axis, hand frame.
+    /// The task frame's precision axis, hand frame (with a precision plane, the plane's first
+    /// axis; the whole plane is `precision_subspace`).
     pub precision_axis: Vec<f64>,
     /// Condition number `c` of eq. (13); `None` if `N` is rank deficient.
     pub condition_number: Option<f64>,

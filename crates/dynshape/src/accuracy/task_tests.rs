@@ -533,3 +533,25 @@ fn the_pose_output_rotation_vector_is_the_rotation_of_the_task_frame() {
     let y = restrict_output(&b.model, &(p1 - p0), &rotation_difference(&r1, &r0));
     assert!((y.rows(3, 3) - axis * 0.02 * 0.1).norm() < 1e-15);
 }
+
+#[test]
+fn the_text_summary_prints_the_plane_criterion_the_pose_parts_and_the_jacobians() {
+    let b = prism_with(&["task.output=\"pose\"", "task.characteristic_length_m=0.05"], |s| {
+        s.task.precision_axis = None;
+        s.task.precision_plane = Some("xy".into());
+    });
+    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+    let text = crate::report::AnalysisSummary { origin: "test", analysis: &a, elapsed_s: 0.0 }.to_string();
+    let angle = a.precision_subspace_angle_deg.expect("an angle");
+    assert!(text.contains(&format!("precision plane vs 2 smallest singular vectors: {angle:.2} deg")), "{text}");
+    assert!(text.contains("pose [dp; L dtheta], L = 0.05 m"), "{text}");
+    assert_eq!(text.matches("rotational part (L dtheta)").count(), 2, "{text}");
+    for f in &b.model.hand.fingers {
+        assert!(text.contains(&format!("{} contact Jacobian", f.name)), "{text}");
+    }
+    // With the pose output both parts of each singular vector together are unit.
+    for v in &a.singular_vectors {
+        let n2: f64 = v.translation.iter().chain(v.rotation.as_ref().unwrap()).map(|x| x * x).sum();
+        assert!((n2 - 1.0).abs() < 1e-12);
+    }
+}
