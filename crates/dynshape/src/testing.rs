@@ -149,7 +149,7 @@ pub(crate) fn random_planar_scene(rng: &mut impl Rng, with_gravity: bool) -> (Sy
     for face in [f0, f1] {
         let len = match &object.shape {
             crate::object::Shape::Polygon(p) => p.face_length(face).unwrap_or(0.0),
-            crate::object::Shape::Polyhedron(_) => 0.0,
+            crate::object::Shape::Polyhedron(_) | crate::object::Shape::Mesh(_) => 0.0,
         };
         let surface = object.surface_point_on_face(face, &[len * rng.random_range(0.2..0.8)], "test").expect("on face");
         let mut finger = random_planar_finger(rng);

@@ -55,6 +55,7 @@ pub fn grasp_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> Gra
             p.vertices().iter().map(|v| xy(&pose.transform_point(&Vector3::new(v.x, v.y, 0.0)))).collect()
         }
         Shape::Polyhedron(p) => p.vertices().iter().map(|v| xy(&pose.transform_point(v))).collect(),
+        Shape::Mesh(m) => m.vertices().iter().map(|v| xy(&pose.transform_point(v))).collect(),
     };
     let contacts = data
         .config
@@ -69,6 +70,7 @@ pub fn grasp_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> Gra
     let size = match &model.object.shape {
         Shape::Polygon(p) => p.vertices().iter().map(|v| v.norm()).fold(0.0, f64::max),
         Shape::Polyhedron(p) => p.vertices().iter().map(|v| v.norm()).fold(0.0, f64::max),
+        Shape::Mesh(m) => m.vertices().iter().map(|v| v.norm()).fold(0.0, f64::max),
     };
     GraspScene {
         title: title.to_string(),

@@ -6,13 +6,15 @@
 //! COM is the uniform-density centroid; an explicit COM (in the shape frame) overrides it.
 //!
 //! Planar objects are plates in the object frame's x-y plane (z = 0); spatial objects are
-//! polyhedra. Grasps place contacts through one surface API, [`SurfacePoint`], for both.
+//! polyhedra or closed triangle meshes ([`mesh`], from OBJ and STL files). Grasps place contacts through one surface API, [`SurfacePoint`], for both.
 
+pub mod mesh;
 pub mod polygon;
 pub mod polyhedron;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector2, Vector3};
 
+pub use mesh::{MassProperties, MeshFormat, MeshPoint, MeshSource, SurfaceSample, TriMesh};
 pub use polygon::{AreaMoments, Polygon, SurfacePoint2, regular_polygon};
 pub use polyhedron::{Face, MAX_HULL_POINTS, Polyhedron, SurfacePoint3};
 
@@ -25,6 +27,8 @@ pub enum Shape {
     Polygon(Polygon),
     /// A closed solid.
     Polyhedron(Polyhedron),
+    /// A closed triangle mesh (faces are its triangles); boxed, it is large.
+    Mesh(Box<TriMesh>),
 }
 
 impl Shape {
@@ -33,6 +37,7 @@ impl Shape {
         match self {
             Shape::Polygon(p) => p.face_count(),
             Shape::Polyhedron(p) => p.face_count(),
+            Shape::Mesh(m) => m.triangle_count(),
         }
     }
 }
@@ -127,6 +132,31 @@ impl ObjectModel {
         Ok(Self { mass, inertia, shape: Shape::Polyhedron(shape) })
     }
 
+    /// A spatial object bounded by a closed triangle mesh (shape frame, m) of `mass` (kg).
+    ///
+    /// `com` is the COM in the shape frame (m), default the volume centroid. `inertia` is the
+    /// tensor about the COM in object-frame axes (kg m²), symmetric positive definite; by default
+    /// that of the uniform solid about the COM (exact for the faceted solid, products of inertia
+    /// included). Errors name `{field}.mass`, `{field}.com` or `{field}.inertia`.
+    pub fn from_mesh(
+        mesh: TriMesh,
+        mass: f64,
+        com: Option<Vector3<f64>>,
+        inertia: Option<Matrix3<f64>>,
+        field: &str,
+    ) -> Result<Self, Error> {
+        check_mass(mass, field)?;
+        let com = match com {
+            Some(c) => check_com(c, field)?,
+            None => mesh.centroid(),
+        };
+        let inertia = match inertia {
+            Some(i) => check_inertia(&i, &format!("{field}.inertia"))?,
+            None => mesh.inertia_about(mass, &com),
+        };
+        Ok(Self { mass, inertia, shape: Shape::Mesh(Box::new(mesh.translated(&-com))) })
+    }
+
     /// Whether the object is planar (a plate in the x-y plane).
     pub fn is_planar(&self) -> bool {
         matches!(self.shape, Shape::Polygon(_))
@@ -141,7 +171,8 @@ impl ObjectModel {
     ///
     /// Planar: `coords = [s]`, m along the edge from its start vertex, in `[0, length]`. Spatial:
     /// `coords = [u, v]`, m along the face's tangent axes from the face centroid, inside the face
-    /// polygon. Errors (naming `field`, the contact's dotted path) if the face does not exist, the
+    /// polygon; for a mesh, the face is a triangle and `(u, v)` are along
+    /// [`TriMesh::triangle_frame`]'s axes from the triangle's centroid. Errors (naming `field`, the contact's dotted path) if the face does not exist, the
     /// number of coordinates is wrong, or the point is off the face.
     pub fn surface_point_on_face(&self, face: usize, coords: &[f64], field: &str) -> Result<SurfacePoint, Error> {
         let count = self.face_count();
@@ -199,6 +230,23 @@ impl ObjectModel {
                     )),
                 }
             }
+            Shape::Mesh(m) => {
+                let [u, v] = coords else {
+                    return Err(Error::invalid(
+                        field,
+                        format!("a spatial contact takes two face coordinates [u, v], got {}", coords.len()),
+                        "give u and v, metres along the triangle's axes from its centroid",
+                    ));
+                };
+                match (m.point_on_triangle(face, &Vector2::new(*u, *v)), m.normal(face)) {
+                    (Some(point), Some(normal)) => Ok(SurfacePoint { face, point, normal }),
+                    _ => Err(Error::invalid(
+                        field,
+                        format!("(u, v) = ({u}, {v}) m is off triangle {face}"),
+                        "give a point inside the triangle (u, v from its centroid), or give the contact as a `point`",
+                    )),
+                }
+            }
         }
     }
 
@@ -246,6 +294,10 @@ impl ObjectModel {
                 let n = p.outward_normal(c.face).unwrap_or_else(Vector3::zeros);
                 (SurfacePoint { face: c.face, point: c.point, normal: n }, c.distance)
             }
+            Shape::Mesh(m) => {
+                let c = m.closest_point(point);
+                (SurfacePoint { face: c.triangle, point: c.point, normal: c.normal }, c.distance)
+            }
         };
         if distance > tolerance_m {
             return Err(Error::invalid(
@@ -264,6 +316,10 @@ impl ObjectModel {
     /// object, straight in the face plane for a polyhedron. The planner keeps contacts a minimum
     /// clearance (the paper: 5 mm) from vertices. Returns 0 if `sp.face` names no face, so such a
     /// point never passes a clearance test.
+    ///
+    /// A mesh's facet vertices are not corners of the object: for a mesh this is the distance
+    /// (straight, m) to the nearest *sharp* edge ([`TriMesh::sharp_edge_clearance`]), infinite if
+    /// the mesh has none.
     pub fn vertex_clearance(&self, sp: &SurfacePoint) -> f64 {
         let nearest = match &self.shape {
             Shape::Polygon(p) => p.face_ends(sp.face).map(|(a, b)| {
@@ -273,6 +329,7 @@ impl ObjectModel {
             Shape::Polyhedron(p) => p
                 .face_vertices(sp.face)
                 .map(|vs| vs.iter().map(|v| (sp.point - v).norm()).fold(f64::INFINITY, f64::min)),
+            Shape::Mesh(m) => (sp.face < m.triangle_count()).then(|| m.sharp_edge_clearance(&sp.point)),
         };
         nearest.unwrap_or(0.0)
     }
