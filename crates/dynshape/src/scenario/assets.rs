@@ -13,7 +13,19 @@ use crate::error::Error;
 
 /// `(path, bytes)` of every file the built-in scenarios use, paths relative to
 /// `crates/dynshape/data/`.
-pub const BUILTIN_ASSETS: &[(&str, &[u8])] = &[];
+pub const BUILTIN_ASSETS: &[(&str, &[u8])] = &[
+    // Factory round pegs (BSD-3-Clause, NVIDIA; objects/factory_pegs/LICENSE.txt, MANIFEST.md).
+    (
+        "objects/factory_pegs/factory_round_peg_16mm_loose.obj",
+        include_bytes!("../../data/objects/factory_pegs/factory_round_peg_16mm_loose.obj"),
+    ),
+    (
+        "objects/factory_pegs/factory_round_peg_8mm_loose.obj",
+        include_bytes!("../../data/objects/factory_pegs/factory_round_peg_8mm_loose.obj"),
+    ),
+    // YCB sugar box (CC-BY-4.0, Calli et al. 2015; objects/ycb/LICENSE.txt, MANIFEST.md).
+    ("objects/ycb/004_sugar_box_textured.obj", include_bytes!("../../data/objects/ycb/004_sugar_box_textured.obj")),
+];
 
 /// Where a scenario's files are read from.
 #[derive(Debug, Clone, PartialEq, Eq)]

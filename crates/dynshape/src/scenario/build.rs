@@ -9,9 +9,10 @@ use super::schema::{ContactSpec, FingerSpec, LinkSpec, Scenario, ShapeSpec};
 use crate::accuracy::output_controllability::NConvention;
 use crate::error::Error;
 use crate::hand::{FingerModel, HandModel, LinkModel};
+use crate::object::mesh::{self, MeshFormat, MeshSource, TriMesh};
 use crate::object::polygon::{Polygon, regular_polygon};
 use crate::object::polyhedron::Polyhedron;
-use crate::object::{ObjectModel, SurfacePoint};
+use crate::object::{ObjectModel, Shape, SurfacePoint};
 use crate::rotation::{from_rpy, rot_z};
 use crate::space::{Dimension, Restriction};
 use crate::system::{ContactModel, ObjectPose, SystemModel, TaskFrame};
@@ -30,6 +31,9 @@ pub struct BuiltScenario {
     pub com_in_shape: Vector3<f64>,
     /// The scenario with every derived default (centre of mass, inertia) written in.
     pub resolved: Scenario,
+    /// Per contact, the distance (m) from the contact's given `point` to the surface point it was
+    /// projected to (0 for contacts given by face).
+    pub contact_projection_m: Vec<f64>,
 }
 
 fn finite(v: f64, field: &str) -> Result<f64, Error> {
@@ -186,6 +190,16 @@ impl Scenario {
             c.mu.get_or_insert(mu);
         }
         self.task.rotation.get_or_insert_with(|| zero_rotation(dim));
+        if let ShapeSpec::Mesh { units, scale, sharp_edge_deg, edge_clearance_m, contact_tolerance_m, .. } =
+            &mut self.object.shape
+        {
+            if scale.is_none() {
+                units.get_or_insert_with(|| "m".to_string());
+            }
+            sharp_edge_deg.get_or_insert(mesh::DEFAULT_SHARP_EDGE_DEG);
+            edge_clearance_m.get_or_insert(mesh::DEFAULT_EDGE_CLEARANCE_M);
+            contact_tolerance_m.get_or_insert(mesh::DEFAULT_CONTACT_TOLERANCE_M);
+        }
     }
 }
 
@@ -313,7 +327,7 @@ fn wrong_dim(dim: Dimension, kind: &str) -> Error {
         format!("`{kind}` does not fit a {} scenario", dim_name(dim)),
         match dim {
             Dimension::Planar => "use `polygon` or `regular_polygon`, or set `dimension = \"spatial\"`",
-            Dimension::Spatial => "use `box`, `prism` or `convex_polyhedron`, or set `dimension = \"planar\"`",
+            Dimension::Spatial => "use `box`, `prism`, `convex_polyhedron` or `mesh`, or set `dimension = \"planar\"`",
         },
     )
 }
@@ -322,6 +336,16 @@ fn wrong_dim(dim: Dimension, kind: &str) -> Error {
 fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
     let dim = s.dimension;
     let o = &s.object;
+    if matches!(o.shape, ShapeSpec::Mesh { .. }) && dim == Dimension::Spatial {
+        return build_mesh_object(s);
+    }
+    if o.density.is_some() {
+        return Err(Error::invalid(
+            "object.density",
+            "a density is only taken by `mesh` objects",
+            "give the object's `mass` in kg instead",
+        ));
+    }
     let mass = match o.mass {
         Some(m) => positive(m, "object.mass", "kg")?,
         None => {
@@ -420,7 +444,113 @@ fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
         (ShapeSpec::Box { .. }, _) => Err(wrong_dim(dim, "box")),
         (ShapeSpec::Prism { .. }, _) => Err(wrong_dim(dim, "prism")),
         (ShapeSpec::ConvexPolyhedron { .. }, _) => Err(wrong_dim(dim, "convex_polyhedron")),
+        (ShapeSpec::Mesh { .. }, _) => Err(wrong_dim(dim, "mesh")),
     }
+}
+
+/// The validated settings of a `mesh` shape (defaults filled in).
+struct MeshSettings {
+    /// Metres per file unit.
+    scale: f64,
+    sharp_edge_rad: f64,
+    edge_clearance_m: f64,
+    contact_tolerance_m: f64,
+}
+
+/// The settings of the scenario's mesh shape, `None` for other shapes.
+fn mesh_settings(s: &Scenario) -> Result<Option<MeshSettings>, Error> {
+    let ShapeSpec::Mesh { units, scale, sharp_edge_deg, edge_clearance_m, contact_tolerance_m, .. } = &s.object.shape
+    else {
+        return Ok(None);
+    };
+    let f = "object.shape";
+    let scale = match (units.as_deref(), scale) {
+        (Some(_), Some(_)) => {
+            return Err(Error::invalid(
+                format!("{f}.scale"),
+                "gives both `units` and `scale`",
+                "keep one: `units = \"mm\"` or `scale = 0.001`",
+            ));
+        }
+        (None, Some(k)) => positive(*k, &format!("{f}.scale"), "m per file unit")?,
+        (None | Some("m"), None) => 1.0,
+        (Some("cm"), None) => 0.01,
+        (Some("mm"), None) => 0.001,
+        (Some(other), None) => {
+            return Err(Error::invalid(
+                format!("{f}.units"),
+                format!("unknown length unit `{other}`"),
+                "use \"m\", \"cm\" or \"mm\", or give `scale` (metres per file unit)",
+            ));
+        }
+    };
+    let deg = finite(sharp_edge_deg.unwrap_or(mesh::DEFAULT_SHARP_EDGE_DEG), &format!("{f}.sharp_edge_deg"))?;
+    if !(deg > 0.0 && deg < 180.0) {
+        return Err(Error::invalid(
+            format!("{f}.sharp_edge_deg"),
+            format!("must lie in (0, 180) degrees, got {deg}"),
+            "give the dihedral angle above which an edge is sharp, e.g. 20",
+        ));
+    }
+    Ok(Some(MeshSettings {
+        scale,
+        sharp_edge_rad: deg.to_radians(),
+        edge_clearance_m: non_negative(
+            edge_clearance_m.unwrap_or(mesh::DEFAULT_EDGE_CLEARANCE_M),
+            &format!("{f}.edge_clearance_m"),
+            "m",
+        )?,
+        contact_tolerance_m: non_negative(
+            contact_tolerance_m.unwrap_or(mesh::DEFAULT_CONTACT_TOLERANCE_M),
+            &format!("{f}.contact_tolerance_m"),
+            "m",
+        )?,
+    }))
+}
+
+/// A `mesh` object: the file read through the scenario's asset root, mass from `mass` or
+/// `density`, centre of mass and inertia from the closed mesh unless given.
+fn build_mesh_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
+    let o = &s.object;
+    let ShapeSpec::Mesh { file, .. } = &o.shape else { unreachable!("called for meshes") };
+    let Some(settings) = mesh_settings(s)? else { unreachable!("a mesh shape") };
+    let field = "object.shape.file";
+    let Some(format) = MeshFormat::from_path(file) else {
+        return Err(Error::invalid(
+            field,
+            format!("`{file}` is neither an .obj nor an .stl file"),
+            "give a Wavefront OBJ (.obj) or STL (.stl) file",
+        ));
+    };
+    let bytes = super::assets::read_asset(&s.assets, file, field)?;
+    let shown = s.assets.display(file);
+    let mut trimesh = TriMesh::from_bytes(&bytes, format, settings.scale, MeshSource { field, file: &shown })?;
+    trimesh.set_sharp_edge_angle(settings.sharp_edge_rad);
+    let mass = match (o.mass, o.density) {
+        (Some(m), None) => positive(m, "object.mass", "kg")?,
+        (None, Some(rho)) => positive(rho, "object.density", "kg/m^3")? * trimesh.volume(),
+        (Some(_), Some(_)) => {
+            return Err(Error::invalid("object.density", "gives both `mass` and `density`", "keep one of them"));
+        }
+        (None, None) => {
+            return Err(Error::invalid(
+                "object.mass",
+                "missing: a mesh object needs its `mass` (kg) or `density` (kg/m^3)",
+                "write e.g. `mass = 0.08` or `density = 8000`",
+            ));
+        }
+    };
+    let com = match &o.com {
+        Some(c) => Some(point(c, Dimension::Spatial, "object.com")?),
+        None => None,
+    };
+    let inertia = match &o.inertia {
+        Some(v) => Some(inertia_tensor(v, "object.inertia")?),
+        None => None,
+    };
+    let com_shape = com.unwrap_or_else(|| trimesh.centroid());
+    let obj = ObjectModel::from_mesh(trimesh, mass, com, inertia, "object")?;
+    Ok((obj, com_shape))
 }
 
 fn build_contact(
@@ -429,13 +559,18 @@ fn build_contact(
     s: &Scenario,
     object: &ObjectModel,
     com: &Vector3<f64>,
-) -> Result<ContactModel, Error> {
+) -> Result<(ContactModel, f64), Error> {
     let field = format!("grasp.contacts.{k}");
     let dim = s.dimension;
+    let settings = mesh_settings(s)?;
+    let tolerance = settings.as_ref().map_or(CONTACT_SURFACE_TOLERANCE, |m| m.contact_tolerance_m);
+    let mut projection_m = 0.0;
     let surface: SurfacePoint = match (&c.point, c.face) {
         (Some(p), None) => {
             let p = point(p, dim, &format!("{field}.point"))? - com;
-            object.surface_point_near(&p, CONTACT_SURFACE_TOLERANCE, &format!("{field}.point"))?
+            let sp = object.surface_point_near(&p, tolerance, &format!("{field}.point"))?;
+            projection_m = (sp.point - p).norm();
+            sp
         }
         (None, Some(face)) => match (dim, c.s, &c.uv) {
             (Dimension::Planar, Some(sv), None) => {
@@ -470,8 +605,26 @@ fn build_contact(
             ));
         }
     };
+    if let (Some(m), Shape::Mesh(_)) = (&settings, &object.shape) {
+        let clearance = object.vertex_clearance(&surface);
+        if clearance < m.edge_clearance_m {
+            let q = surface.point + com;
+            return Err(Error::invalid(
+                &field,
+                format!(
+                    "the contact at [{:.6}, {:.6}, {:.6}] m (shape frame) is {clearance:.6} m from a sharp edge of the mesh (dihedral angle above {:.1} deg), closer than object.shape.edge_clearance_m = {} m",
+                    q.x,
+                    q.y,
+                    q.z,
+                    m.sharp_edge_rad.to_degrees(),
+                    m.edge_clearance_m
+                ),
+                "move the contact farther from the edge, or lower `object.shape.edge_clearance_m`",
+            ));
+        }
+    }
     let mu = non_negative(c.mu.unwrap_or(s.grasp.mu), &format!("{field}.mu"), "")?;
-    Ok(ContactModel { surface, mu })
+    Ok((ContactModel { surface, mu }, projection_m))
 }
 
 /// Validate a (resolved) scenario and build its models.
@@ -501,13 +654,15 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
             "give exactly one contact per finger, in finger order",
         ));
     }
-    let contacts = s
+    let (contacts, contact_projection_m): (Vec<ContactModel>, Vec<f64>) = s
         .grasp
         .contacts
         .iter()
         .enumerate()
         .map(|(k, c)| build_contact(c, k, s, &object, &com))
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .unzip();
     let internal_force_n = non_negative(s.grasp.internal_force, "grasp.internal_force", "N")?;
     let task_point = point(&s.task.point, dim, "task.point")? - com;
     let task_rotation = rotation(s.task.rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, "task.rotation")?;
@@ -556,8 +711,13 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     let n = dim.point_dim();
     resolved.object.com = Some(com.as_slice()[..n].to_vec());
     let off_diagonal = object.inertia[(0, 1)].abs() + object.inertia[(0, 2)].abs() + object.inertia[(1, 2)].abs();
+    let i = &object.inertia;
     resolved.object.inertia = match dim {
         Dimension::Planar => Some(vec![object.inertia[(2, 2)]]),
+        // A mesh object's full tensor, `[ixx, iyy, izz, ixy, ixz, iyz]` (tensor entries).
+        Dimension::Spatial if matches!(object.shape, Shape::Mesh(_)) => {
+            Some(vec![i[(0, 0)], i[(1, 1)], i[(2, 2)], i[(0, 1)], i[(0, 2)], i[(1, 2)]])
+        }
         // Only principal moments along the shape axes can be written back; a tensor with products
         // of inertia stays implied by the shape (uniform density).
         Dimension::Spatial if off_diagonal <= 1e-12 * object.inertia.norm() => {
@@ -574,5 +734,5 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         gravity,
         internal_force_n,
     };
-    Ok(BuiltScenario { model, pose, com_in_shape: com, resolved })
+    Ok(BuiltScenario { model, pose, com_in_shape: com, resolved, contact_projection_m })
 }

@@ -150,7 +150,7 @@ pub struct LinkSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectSpec {
-    /// Mass, kg. Required, positive.
+    /// Mass, kg. Required, positive (a `mesh` object takes `mass` or `density`).
     pub mass: Option<f64>,
     /// The shape, in the shape frame.
     pub shape: ShapeSpec,
@@ -158,12 +158,17 @@ pub struct ObjectSpec {
     #[serde(default)]
     pub com: Option<Vec<f64>>,
     /// Planar: moment of inertia about the centre of mass, about z, kg m^2. Spatial: principal
-    /// moments `[ixx, iyy, izz]` about the centre of mass in the shape frame's axes. Default: uniform
-    /// density.
+    /// moments `[ixx, iyy, izz]` about the centre of mass in the shape frame's axes (a `mesh`
+    /// object also takes the full tensor `[ixx, iyy, izz, ixy, ixz, iyz]`, tensor entries with
+    /// `ixy = -∫ x y dm`). Default: uniform density.
     #[serde(default)]
     pub inertia: Option<Vec<f64>>,
     /// Pose of the object frame (origin at the centre of mass) in the hand frame.
     pub pose: PoseSpec,
+    /// Uniform density, kg/m^3, instead of `mass` (`mesh` objects only): mass = density x the
+    /// mesh's volume. Exactly one of `mass` and `density`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
 }
 
 /// A shape.
@@ -201,6 +206,30 @@ pub enum ShapeSpec {
     ConvexPolyhedron {
         /// Points, m.
         vertices: Vec<Vec<f64>>,
+    },
+    /// Spatial: a closed triangle mesh from an OBJ or STL file (the shape frame is the file's
+    /// frame). See `docs/scenario.md` for the checks (closed, manifold, outward).
+    Mesh {
+        /// The file, `.obj` or `.stl` (any case), relative to the scenario file's directory.
+        file: String,
+        /// Length unit of the file's coordinates: `"m"` (default), `"cm"` or `"mm"`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        units: Option<String>,
+        /// Instead of `units`: the factor that turns file coordinates into metres (e.g. 0.0254
+        /// for inches). At most one of `units` and `scale`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        scale: Option<f64>,
+        /// Dihedral angle above which a mesh edge is sharp, degrees, in (0, 180). Default 20.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        sharp_edge_deg: Option<f64>,
+        /// Smallest distance from a contact to a sharp edge, m. Default 0.005 (the paper's 5 mm
+        /// from vertices). 0 disables the check.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        edge_clearance_m: Option<f64>,
+        /// Largest distance from a contact given as a `point` to the mesh surface, m (the point
+        /// is projected onto the surface). Default 0.001.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        contact_tolerance_m: Option<f64>,
     },
 }
 

@@ -456,3 +456,174 @@ fn closest_point_timing_on_the_sugar_box() {
     eprintln!("1000 closest-point queries on the sugar box (16384 triangles): {elapsed:?}");
     assert!(total.is_finite() && total > 0.0);
 }
+
+/// A spatial test scenario (not a built-in): the three 3-joint fingers of `three_finger_prism`
+/// holding the Factory 16 mm peg upright, contacts on its side at mid-length, 120 degrees apart.
+const PEG_SCENARIO: &str = r#"
+name = "three_fingers_peg16_test"
+dimension = "spatial"
+gravity = [0.0, 0.0, -9.81]
+
+[hand]
+line_density = 1.0
+
+[[hand.fingers]]
+name = "f30"
+base = [0.04330127018922193, 0.025, 0.0]
+base_rotation = [0.0, -1.5707963267948966, 0.5235987755982988]
+elbow = "negative"
+links = [
+  { length = 0.01, axis = [0.0, 0.0, 1.0] },
+  { length = 0.065, axis = [0.0, 1.0, 0.0] },
+  { length = 0.035, axis = [0.0, 1.0, 0.0] },
+]
+
+[[hand.fingers]]
+name = "f150"
+base = [-0.04330127018922193, 0.025, 0.0]
+base_rotation = [0.0, -1.5707963267948966, 2.6179938779914944]
+elbow = "negative"
+links = [
+  { length = 0.01, axis = [0.0, 0.0, 1.0] },
+  { length = 0.065, axis = [0.0, 1.0, 0.0] },
+  { length = 0.035, axis = [0.0, 1.0, 0.0] },
+]
+
+[[hand.fingers]]
+name = "f270"
+base = [0.0, -0.05, 0.0]
+base_rotation = [0.0, -1.5707963267948966, 4.71238898038469]
+elbow = "negative"
+links = [
+  { length = 0.01, axis = [0.0, 0.0, 1.0] },
+  { length = 0.065, axis = [0.0, 1.0, 0.0] },
+  { length = 0.035, axis = [0.0, 1.0, 0.0] },
+]
+
+[object]
+density = 8000.0
+shape = { kind = "mesh", file = "objects/factory_pegs/factory_round_peg_16mm_loose.obj" }
+pose = { position = [0.0, 0.0, 0.07] }
+
+[grasp]
+internal_force = 5.0
+mu = 0.5
+contacts = [
+  { point = [0.006928203230275509, 0.004, 0.025] },
+  { point = [-0.006928203230275509, 0.004, 0.025] },
+  { point = [0.0, -0.008, 0.025] },
+]
+
+[task]
+point = [0.0, 0.0, 0.0]
+precision_axis = "x"
+
+[analysis]
+convention = { kind = "time_scaled", time_unit_s = 0.01 }
+"#;
+
+fn peg_scenario(overrides: &[&str]) -> Result<crate::scenario::BuiltScenario, String> {
+    let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let mut s = crate::scenario::parse("peg_test.toml", PEG_SCENARIO, &ov).map_err(|e| e.to_string())?;
+    s.assets = crate::scenario::assets::AssetRoot::Builtin;
+    crate::scenario::build(&s).map_err(|e| e.to_string())
+}
+
+#[test]
+fn peg_scenario_builds_and_analyses() {
+    use crate::analysis::analyze;
+    let b = peg_scenario(&[]).unwrap();
+    let o = &b.model.object;
+    let crate::object::Shape::Mesh(m) = &o.shape else { panic!("a mesh") };
+    // 8000 kg/m³ x 1.0016e-5 m³ = 0.0801 kg (MANIFEST.md); the object frame is at the centroid.
+    assert!(rel(o.mass, 0.0801) < 1e-3, "{}", o.mass);
+    assert!(m.centroid().norm() < 1e-15);
+    assert!((b.com_in_shape - TriMesh::from_obj_bytes(PEG16, 1.0, SRC).unwrap().centroid()).norm() < 1e-15);
+    for (k, c) in b.model.contacts.iter().enumerate() {
+        // Projected from the design radius 8 mm onto the facets (radius 7.99 mm): a few micrometres.
+        assert!(b.contact_projection_m[k] > 0.0 && b.contact_projection_m[k] < 2e-5, "{:?}", b.contact_projection_m);
+        let radial = Vector3::new(c.surface.point.x, c.surface.point.y, 0.0).normalize();
+        assert!(c.surface.normal.dot(&radial) > 0.99, "contact {k}: normal {}", c.surface.normal);
+    }
+    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+    assert!(a.feasible, "{:?}", a.reasons);
+    let c = a.condition_number.unwrap();
+    assert!(c.is_finite() && c >= 1.0, "{c}");
+    eprintln!("three fingers on the 16 mm peg: c = {c}");
+    // The resolved scenario (mass from density, full inertia tensor written back) rebuilds the
+    // same model.
+    let text = toml::to_string(&b.resolved).unwrap();
+    let mut s2 = crate::scenario::parse("resolved.toml", &text, &[]).unwrap();
+    s2.assets = crate::scenario::assets::AssetRoot::Builtin;
+    let b2 = crate::scenario::build(&s2).unwrap();
+    assert_eq!(b2.resolved, b.resolved);
+    assert_eq!(b2.model.object.inertia, b.model.object.inertia);
+    assert_eq!(b.resolved.object.inertia.as_ref().map(Vec::len), Some(6));
+    let a2 = analyze(&b2.model, &b2.pose, &b2.analysis_options());
+    assert_eq!(a2.condition_number, a.condition_number);
+}
+
+#[test]
+fn peg_scenario_options_and_errors() {
+    let by_density = peg_scenario(&[]).unwrap();
+    let text = PEG_SCENARIO.replace("density = 8000.0", "mass = 0.0801");
+    let mut s = crate::scenario::parse("t.toml", &text, &[]).unwrap();
+    s.assets = crate::scenario::assets::AssetRoot::Builtin;
+    let m = crate::scenario::build(&s).unwrap();
+    let ratio = m.model.object.mass / by_density.model.object.mass;
+    assert!(rel(ratio, 0.0801 / (8000.0 * 1.0016e-5)) < 1e-3);
+    let scaled = by_density.model.object.inertia * ratio;
+    assert!((m.model.object.inertia - scaled).amax() < 1e-12 * scaled.amax());
+    // Units: the file read as centimetres is 100 times smaller (volume 1e-6 times); the contacts
+    // scaled with it (the 5 mm edge clearance then does not fit: off).
+    let s = 0.01;
+    let cm = peg_scenario(&[
+        "object.shape.units=\"cm\"",
+        "object.shape.edge_clearance_m=0",
+        &format!("grasp.contacts.0.point=[{}, {}, {}]", 0.006928203230275509 * s, 0.004 * s, 0.025 * s),
+        &format!("grasp.contacts.1.point=[{}, {}, {}]", -0.006928203230275509 * s, 0.004 * s, 0.025 * s),
+        &format!("grasp.contacts.2.point=[0.0, {}, {}]", -0.008 * s, 0.025 * s),
+    ])
+    .unwrap();
+    assert!(rel(cm.model.object.mass, by_density.model.object.mass * 1e-6) < 1e-9);
+    assert!(rel(cm.model.object.inertia[(2, 2)], by_density.model.object.inertia[(2, 2)] * 1e-10) < 1e-9);
+    let cases: &[(&[&str], &[&str])] = &[
+        (
+            &["grasp.contacts.0.point=[0.0069282, 0.004, 0.003]"],
+            &["grasp.contacts.0", "sharp edge", "edge_clearance_m"],
+        ),
+        (
+            &["grasp.contacts.0.point=[0.0069282, 0.004, 0.02]", "object.shape.contact_tolerance_m=1e-7"],
+            &["grasp.contacts.0.point", "off the object's surface"],
+        ),
+        (&["object.shape.units=\"in\""], &["object.shape.units", "unknown length unit"]),
+        (&["object.shape.units=\"mm\"", "object.shape.scale=0.001"], &["object.shape.scale", "both"]),
+        (&["object.shape.scale=-1"], &["object.shape.scale"]),
+        (&["object.shape.sharp_edge_deg=0"], &["object.shape.sharp_edge_deg"]),
+        (&["object.shape.file=\"peg.ply\""], &["object.shape.file", ".stl"]),
+        (&["object.shape.file=\"nope.obj\""], &["object.shape.file", "nope.obj"]),
+        (&["object.mass=0.08"], &["object.density", "both"]),
+        (&["object.density=-1"], &["object.density"]),
+        (&["object.inertia=[1e-6, 1e-6, 3e-6]"], &["object.inertia", "triangle inequality"]),
+        (&["dimension=\"planar\""], &[]),
+    ];
+    for (ov, needles) in cases {
+        let e = peg_scenario(ov).map(|_| ()).unwrap_err();
+        for n in *needles {
+            assert!(e.contains(n), "{ov:?}: `{n}` not in: {e}");
+        }
+    }
+    // A density on a box is refused.
+    let three = crate::scenario::builtin::get("three_finger_prism").unwrap();
+    let s = crate::scenario::parse("t.toml", three, &["object.density=1000".to_string()]).unwrap();
+    let e = crate::scenario::build(&s).unwrap_err().to_string();
+    assert!(e.contains("object.density") && e.contains("mesh"), "{e}");
+    // A face contact on a triangle: the centroid of the triangle nearest the first contact.
+    let b = peg_scenario(&[]).unwrap();
+    let t = b.model.contacts[0].surface.face;
+    let face = peg_scenario(&[&format!("grasp.contacts.0={{ face = {t}, uv = [0.0, 0.0] }}")]).unwrap();
+    let crate::object::Shape::Mesh(m) = &b.model.object.shape else { panic!("mesh") };
+    assert!((face.model.contacts[0].surface.point - m.triangle_frame(t).unwrap().0).norm() < 1e-15);
+    assert_eq!(face.model.contacts[0].surface.normal, m.normal(t).unwrap());
+    assert_eq!(face.contact_projection_m[0], 0.0);
+}
