@@ -455,6 +455,19 @@ fn closest_point_timing_on_the_sugar_box() {
     let elapsed = start.elapsed();
     eprintln!("1000 closest-point queries on the sugar box (16384 triangles): {elapsed:?}");
     assert!(total.is_finite() && total > 0.0);
+    let start = std::time::Instant::now();
+    let samples = sugar.sample_surface(0.005, DEFAULT_EDGE_CLEARANCE_M).unwrap();
+    eprintln!(
+        "sugar box: {} sharp edges (> 20 deg), {} samples at 5 mm spacing and 5 mm clearance in {:?}",
+        sugar.sharp_edges().len(),
+        samples.len(),
+        start.elapsed()
+    );
+    assert!(!samples.is_empty());
+    for (i, a) in samples.iter().enumerate() {
+        assert!(a.edge_clearance >= DEFAULT_EDGE_CLEARANCE_M);
+        assert!(samples[i + 1..].iter().all(|b| (a.point - b.point).norm() >= 0.005));
+    }
 }
 
 /// A spatial test scenario (not a built-in): the three 3-joint fingers of `three_finger_prism`
