@@ -172,6 +172,32 @@ pub struct Analysis {
     pub stiffness_model: StiffnessModel,
     /// Covariance predictions of the linear model.
     pub prediction: Option<Prediction>,
+    /// Per finger: how its posture was chosen and the joint angles (empty when the fingers could
+    /// not be placed).
+    pub finger_postures: Vec<FingerPosture>,
+}
+
+/// How one finger's posture was chosen (it changes `c`: a redundant finger can reach its contact
+/// in a continuum of postures).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FingerPosture {
+    /// Finger name.
+    pub finger: String,
+    /// Joint names, in the order of the angles.
+    pub joint_names: Vec<String>,
+    /// Joint angles at the nominal grasp, rad.
+    pub joint_angles_rad: Vec<f64>,
+    /// `"inverse_kinematics"` (square finger), `"given"` (the scenario's `joint_angles`) or
+    /// `"nearest_to_rest"` (redundant finger, the posture rule).
+    pub method: String,
+    /// Self-motion dimension: joints minus contact-force components (0 for a square finger).
+    pub self_motion_dim: usize,
+    /// The posture rule, for redundant fingers.
+    pub posture_rule: Option<String>,
+    /// The rest posture of the rule, rad, for redundant fingers.
+    pub rest_posture_rad: Option<Vec<f64>>,
+    /// Radius of the fingertip sphere, m (0: a point fingertip).
+    pub tip_radius_m: f64,
 }
 
 /// The intermediate results, for callers (simulation, planner, tests) that need the matrices.
@@ -298,6 +324,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         stiffness_is_zero: None,
         stiffness_model: options.stiffness,
         prediction: None,
+        finger_postures: Vec::new(),
     };
     let data = match analysis_data(model, pose, options) {
         Ok(d) => d,
@@ -323,6 +350,32 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
             .collect()
     };
     out.joint_angles = Some(data.config.finger_angles.clone());
+    out.finger_postures = model
+        .hand
+        .fingers
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let ns = data.config.self_motion_bases.get(i).map_or(0, |z| z.ncols());
+            let method = if f.joint_angles.is_some() {
+                "given"
+            } else if ns > 0 {
+                "nearest_to_rest"
+            } else {
+                "inverse_kinematics"
+            };
+            FingerPosture {
+                finger: f.name.clone(),
+                joint_names: f.links.iter().map(|l| l.name.clone()).collect(),
+                joint_angles_rad: data.config.finger_angles[i].clone(),
+                method: method.into(),
+                self_motion_dim: ns,
+                posture_rule: (ns > 0).then(|| crate::hand::ik::POSTURE_RULE.to_string()),
+                rest_posture_rad: data.config.rest_postures.get(i).cloned().flatten(),
+                tip_radius_m: f.tip_radius,
+            }
+        })
+        .collect();
     out.joint_torques = Some(per_finger(&eq.joint_torques));
     for (k, c) in out.contacts.iter_mut().enumerate() {
         c.force_n = Some(report_vec(r, &eq.contact_forces[k]));

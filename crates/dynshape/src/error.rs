@@ -122,7 +122,7 @@ pub enum Infeasibility {
     },
     /// The number of joints does not match the contact-force dimension (redundant or deficient fingers).
     #[error(
-        "finger {finger} has {joints} joints but its contact force has {force_dim} components: the paper's model needs non-redundant fingers with a square Jacobian"
+        "finger {finger} has {joints} joints but its contact force has {force_dim} components: a finger needs at least as many joints as its contact force has components"
     )]
     NonSquareJacobian {
         /// Finger index.
@@ -155,6 +155,28 @@ pub enum Infeasibility {
         /// What the SVD reported.
         reason: String,
     },
+    /// The posture rule of a redundant finger did not converge (see `hand::ik::nearest_posture`).
+    #[error(
+        "the posture of redundant finger {finger} did not converge: contact residual {residual_m:.3e} m, self-motion distance to rest {stationarity_rad:.3e} rad"
+    )]
+    PostureNotConverged {
+        /// Finger index.
+        finger: usize,
+        /// Remaining distance between the contact point and the contact, m.
+        residual_m: f64,
+        /// Component of `q_rest - q` along the self-motion when it stopped, rad.
+        stationarity_rad: f64,
+    },
+    /// Given joint angles (`hand.fingers.<i>.joint_angles`) do not put the finger on its contact.
+    #[error(
+        "the given joint angles of finger {finger} put its contact point {distance_m:.3e} m from contact {finger} (at most 1e-6 m is accepted)"
+    )]
+    GivenAnglesOffContact {
+        /// Finger index.
+        finger: usize,
+        /// Distance between the fingertip's contact point (sphere: the centre minus r n) and the contact, m.
+        distance_m: f64,
+    },
 }
 
 impl Infeasibility {
@@ -173,6 +195,8 @@ impl Infeasibility {
             | Infeasibility::SingularSystem { .. }
             | Infeasibility::RankDeficientN { .. } => "grasp.contacts".into(),
             Infeasibility::UndecomposableN { .. } => "analysis.convention".into(),
+            Infeasibility::PostureNotConverged { finger, .. } => format!("hand.fingers.{finger}.joint_angles"),
+            Infeasibility::GivenAnglesOffContact { finger, .. } => format!("hand.fingers.{finger}.joint_angles"),
         }
     }
 
@@ -192,7 +216,8 @@ impl Infeasibility {
                 "move contact {finger} away from the posture where finger {finger} is fully stretched or folded"
             ),
             Infeasibility::NonSquareJacobian { .. } => {
-                "give each finger as many joints as its contact force has components (2 planar, 3 spatial)".into()
+                "give each finger at least as many joints as its contact force has components (2 planar, 3 spatial)"
+                    .into()
             }
             Infeasibility::RankDeficientGrasp { .. } => {
                 "use three or more non-collinear point contacts in space".into()
@@ -208,6 +233,12 @@ impl Infeasibility {
             Infeasibility::UndecomposableN { .. } => {
                 "use a smaller `time_unit_s` in `analysis.convention` (block k of N carries its power 2k)".into()
             }
+            Infeasibility::PostureNotConverged { finger, .. } => format!(
+                "give finger {finger} a rest posture near the contact (hand.fingers.{finger}.joint_angles) or move contact {finger}"
+            ),
+            Infeasibility::GivenAnglesOffContact { finger, .. } => format!(
+                "correct hand.fingers.{finger}.joint_angles, or remove them to place finger {finger} by inverse kinematics"
+            ),
         }
     }
 }

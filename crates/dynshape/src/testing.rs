@@ -263,3 +263,89 @@ pub(crate) fn rng(seed: u64) -> rand::rngs::ChaCha8Rng {
     use rand::SeedableRng;
     rand::rngs::ChaCha8Rng::seed_from_u64(seed)
 }
+
+/// A redundant 4-link spatial finger (as the Allegro's): an abduction joint about the base z axis
+/// driving a short link (0.5-1.5 cm), then three parallel flexion joints about the link y axes
+/// (links 2-6 cm), random base position and 3-D rotation. Its 3-D contact leaves one self-motion.
+pub(crate) fn random_redundant_finger(rng: &mut impl Rng) -> FingerModel {
+    let l0 = rng.random_range(0.005..0.015);
+    let mut links = vec![random_link(rng, l0, Vector3::z())];
+    for _ in 0..3 {
+        let l = rng.random_range(0.02..0.06);
+        links.push(random_link(rng, l, Vector3::y()));
+    }
+    let base_position =
+        Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
+    FingerModel::new("random redundant", base_position, random_rotation(rng), links, random_elbow(rng))
+}
+
+/// A redundant 3-link planar finger: three joints about z, links 2-6 cm (one self-motion in a plane).
+pub(crate) fn random_planar_redundant_finger(rng: &mut impl Rng) -> FingerModel {
+    let pi = std::f64::consts::PI;
+    let links = (0..3)
+        .map(|_| {
+            let length = rng.random_range(0.02..0.06);
+            random_link(rng, length, Vector3::z())
+        })
+        .collect();
+    let base_position = Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), 0.0);
+    FingerModel::new(
+        "random planar redundant",
+        base_position,
+        rot_z(rng.random_range(-pi..pi)),
+        links,
+        random_elbow(rng),
+    )
+}
+
+/// As [`random_configuration`], with the conditioning of the tip Jacobian restricted to the
+/// analysis' point basis (a planar finger with three joints has a rank-2 3-D Jacobian).
+pub(crate) fn random_restricted_configuration(rng: &mut impl Rng, finger: &FingerModel, r: &Restriction) -> Vec<f64> {
+    let pi = std::f64::consts::PI;
+    let n = finger.dof();
+    loop {
+        let mut q: Vec<f64> = (0..n).map(|_| rng.random_range(-pi..pi)).collect();
+        if let Some(last) = q.last_mut() {
+            let magnitude = rng.random_range(0.3..pi - 0.3);
+            *last = match finger.elbow {
+                ElbowBranch::Positive => magnitude,
+                ElbowBranch::Negative => -magnitude,
+            };
+        }
+        let jac = r.point_basis.transpose() * tip_jacobian(finger, &forward_kinematics(finger, &q));
+        if crate::linalg::inverse_condition(&jac).unwrap_or(0.0) > 0.1 {
+            return q;
+        }
+    }
+}
+
+/// `(model, pose)` with every finger replaced by a redundant one (planar: 3 joints, spatial: 4)
+/// mounted to reach its contact at a random well-conditioned posture `q`, with joint limits
+/// `q_k - a_k .. q_k + b_k` (`a_k, b_k` in 0.4-1.0 rad), so that the rest posture (mid-limits) lies
+/// near `q` and the posture rule lands on a well-conditioned posture.
+pub(crate) fn with_redundant_fingers(rng: &mut impl Rng, model: &SystemModel, pose: &ObjectPose) -> SystemModel {
+    let mut out = model.clone();
+    let planar = model.restriction.point_dim() == 2;
+    for (finger, contact) in out.hand.fingers.iter_mut().zip(&model.contacts) {
+        let mut f = if planar { random_planar_redundant_finger(rng) } else { random_redundant_finger(rng) };
+        let q = random_restricted_configuration(rng, &f, &model.restriction);
+        for (link, a) in f.links.iter_mut().zip(&q) {
+            link.limits = (a - rng.random_range(0.4..1.0), a + rng.random_range(0.4..1.0));
+        }
+        mount_at(&mut f, &q, &pose.transform_point(&contact.surface.point));
+        *finger = f;
+    }
+    out
+}
+
+/// `(model, pose)` with a fingertip sphere (radius 4-10 mm) on every finger, each finger's base moved
+/// by `r n` so that the sphere's centre sits at `c + r n` at the finger's current posture.
+pub(crate) fn with_fingertip_spheres(rng: &mut impl Rng, model: &SystemModel, pose: &ObjectPose) -> SystemModel {
+    let mut out = model.clone();
+    for (finger, contact) in out.hand.fingers.iter_mut().zip(&model.contacts) {
+        let r = rng.random_range(0.004..0.010);
+        finger.tip_radius = r;
+        finger.base_position += r * (pose.rotation * contact.surface.normal);
+    }
+    out
+}

@@ -8,8 +8,9 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::Infeasibility;
 use crate::rotation::skew;
-use crate::system::configuration::{GraspConfiguration, configure};
+use crate::system::configuration::{GraspConfiguration, configure_near};
 use crate::system::equilibrium::Equilibrium;
+use crate::system::whole_system::solve_accelerations_with_self_motion;
 use crate::system::whole_system::{WholeSystem, mass_system_inverse, whole_system};
 use crate::system::{ObjectPose, StiffnessModel, SystemModel};
 
@@ -19,15 +20,18 @@ pub const POSE_STEP: f64 = 1e-6;
 /// The reduced linear model about an equilibrium grasp.
 #[derive(Debug, Clone)]
 pub struct LinearModel {
-    /// `P = dp / dx_O` (d x m): task-point displacement per object displacement.
+    /// `P = dp / dx_O` (d x m): task-point displacement per object displacement; `[P, 0]`
+    /// (d x (m + n_s)) with redundant fingers.
     pub output_map: DMatrix<f64>,
-    /// `B_x` (m x n_q): object rows of `M_sys^-1`, object acceleration per joint torque.
+    /// `B_x` (m x n_q): object rows of `M_sys^-1`, object acceleration per joint torque; with
+    /// redundant fingers also the self-motion rows ((m + n_s) x n_q).
     pub input_map: DMatrix<f64>,
     /// `M_sys^-1` (n_q x n_q).
     pub mass_system_inverse: DMatrix<f64>,
-    /// `G = d g_sys / d x_O` (n_q x m), N m per m or rad.
+    /// `G = d g_sys / d x_O` (n_q x m), N m per m or rad; with redundant fingers
+    /// `d g_sys / d (x_O, s)` (n_q x (m + n_s)).
     pub gravity_stiffness: DMatrix<f64>,
-    /// `K` (m x m), 1/s^2: `ddx = -K dx + B_x dtau`.
+    /// `K` (m x m, or (m + n_s) square), 1/s^2: `ddx = -K dx + B_x dtau`.
     pub stiffness: DMatrix<f64>,
     /// Which terms `K` holds.
     pub stiffness_model: StiffnessModel,
@@ -52,7 +56,8 @@ fn displaced_pose(model: &SystemModel, pose: &ObjectPose, k: usize, h: f64) -> O
     pose.displaced(&t6.fixed_rows::<3>(0).into(), &t6.fixed_rows::<3>(3).into())
 }
 
-/// Central differences over the object pose of a function of the configuration.
+/// Central differences over the state `(x_O, s)` (object pose, then self-motion coordinates) of a
+/// function of the configuration.
 fn pose_derivative<F>(
     model: &SystemModel,
     config: &GraspConfiguration,
@@ -63,19 +68,39 @@ where
     F: Fn(&GraspConfiguration, &WholeSystem) -> Result<DVector<f64>, Infeasibility>,
 {
     let m = model.restriction.twist_dim();
+    let ns = config.self_motion_dim();
     let zero = DVector::zeros(m);
-    let mut out = DMatrix::zeros(rows, m);
-    for k in 0..m {
+    let mut out = DMatrix::zeros(rows, m + ns);
+    for k in 0..m + ns {
         let mut vals = Vec::with_capacity(2);
         for s in [1.0, -1.0] {
-            let pose = displaced_pose(model, &config.pose, k, s * POSE_STEP);
-            let c = configure(model, &pose, Some(&config.finger_angles))?;
+            let c = if k < m {
+                let pose = displaced_pose(model, &config.pose, k, s * POSE_STEP);
+                configure_near(model, &pose, config, None)?
+            } else {
+                let mut ds = DVector::zeros(ns);
+                ds[k - m] = s * POSE_STEP;
+                configure_near(model, &config.pose, config, Some(&ds))?
+            };
             let ws = whole_system(model, &c, &zero);
             vals.push(f(&c, &ws)?);
         }
         out.set_column(k, &((&vals[0] - &vals[1]) / (2.0 * POSE_STEP)));
     }
     Ok(out)
+}
+
+/// The rows of `M_sys^-1` that give the state accelerations `[xdd_O; sdd]` (object, then
+/// self-motion): `(m + n_s) x n_q`.
+fn state_rows(minv: &DMatrix<f64>, m: usize, ns: usize) -> DMatrix<f64> {
+    if ns == 0 {
+        return minv.rows(0, m).into_owned();
+    }
+    let nq = minv.nrows();
+    let mut out = DMatrix::zeros(m + ns, minv.ncols());
+    out.rows_mut(0, m).copy_from(&minv.rows(0, m));
+    out.rows_mut(m, ns).copy_from(&minv.rows(nq - ns, ns));
+    out
 }
 
 /// Linearise about the equilibrium `eq` of the grasp `config` (eqs. (9)-(11)).
@@ -88,24 +113,42 @@ pub fn linearize(
 ) -> Result<LinearModel, Infeasibility> {
     let m = model.restriction.twist_dim();
     let nq = model.hand.dof();
+    let ns = config.self_motion_dim();
     let minv = mass_system_inverse(ws)?;
-    let input_map = minv.rows(0, m).into_owned();
-    let (_, output_map) = task_point_and_map(model, config);
+    let input_map = state_rows(&minv, m, ns);
+    let (_, p) = task_point_and_map(model, config);
+    let output_map = if ns == 0 {
+        p
+    } else {
+        let mut padded = DMatrix::zeros(p.nrows(), m + ns);
+        padded.columns_mut(0, m).copy_from(&p);
+        padded
+    };
     let gravity_stiffness = if model.gravity.norm() == 0.0 {
         // Without gravity g_sys vanishes identically: G = 0 exactly.
-        DMatrix::zeros(nq, m)
+        DMatrix::zeros(nq, m + ns)
     } else {
         pose_derivative(model, config, nq, |_, ws| Ok(ws.gravity_system.clone()))?
     };
     let stiffness = match stiffness_model {
         StiffnessModel::Paper => &input_map * &gravity_stiffness,
         StiffnessModel::WithInternalForce => {
-            // With tau held at tau_0, the object acceleration at a displaced pose is
-            // B_x(x) (tau_0 - g_sys(x)); its derivative holds G and the turning of J^T E.
+            // With tau held at tau_0, the state acceleration at a displaced state is
+            // [xdd; sdd](x) = rows of M_sys^-1(x) (tau_0 - g_sys(x)); its derivative holds G and the
+            // turning of J^T E. (At the equilibrium sdd = 0, so the first-order result does not
+            // depend on how the displaced self-motion bases are chosen.)
             let tau0 = eq.joint_torques.clone();
-            -pose_derivative(model, config, m, |_, ws| {
-                let minv = mass_system_inverse(ws)?;
-                Ok(minv.rows(0, m) * (&tau0 - &ws.gravity_system))
+            -pose_derivative(model, config, m + ns, |_, ws| {
+                if ns == 0 {
+                    let minv = mass_system_inverse(ws)?;
+                    Ok(minv.rows(0, m) * (&tau0 - &ws.gravity_system))
+                } else {
+                    let (xdd, _, sdd) = solve_accelerations_with_self_motion(ws, m, &tau0)?;
+                    let mut v = DVector::zeros(m + ns);
+                    v.rows_mut(0, m).copy_from(&xdd);
+                    v.rows_mut(m, ns).copy_from(&sdd);
+                    Ok(v)
+                }
             })?
         }
     };

@@ -359,3 +359,87 @@ fn an_overflowing_time_unit_is_a_reason_not_a_panic_or_nan() {
     assert!(a.reasons.iter().any(|r| r.message.starts_with("N cannot be decomposed")), "{:?}", a.reasons);
     assert!(a.singular_values.is_empty() && a.max_singular_vector.is_empty());
 }
+
+/// Random scenes with redundant fingers (3 joints planar, 4 spatial), gravity on the odd ones.
+fn redundant_scenes(seed: u64, count: usize) -> Vec<(SystemModel, ObjectPose)> {
+    let mut r = rng(seed);
+    let mut out = Vec::new();
+    for k in 0..count {
+        let g = k % 2 == 1;
+        for (m, p) in [random_planar_scene(&mut r, g), random_spatial_scene(&mut r, g)] {
+            out.push((crate::testing::with_redundant_fingers(&mut r, &m, &p), p));
+        }
+    }
+    out
+}
+
+#[test]
+fn redundant_linear_model_has_the_self_motion_state() {
+    for (k, (model, pose)) in redundant_scenes(61, 2).into_iter().enumerate() {
+        let m = model.restriction.twist_dim();
+        let data = analysis_data(&model, &pose, &AnalysisOptions::default()).expect("feasible");
+        let ns = data.config.self_motion_dim();
+        assert!(ns > 0);
+        let lin = &data.linear;
+        assert_eq!((lin.input_map.nrows(), lin.input_map.ncols()), (m + ns, model.hand.dof()));
+        assert_eq!((lin.stiffness.nrows(), lin.stiffness.ncols()), (m + ns, m + ns));
+        // The task point moves with the object only.
+        assert!(lin.output_map.columns(m, ns).iter().all(|v| *v == 0.0), "scene {k}");
+        if model.gravity.norm() == 0.0 {
+            assert!(lin.stiffness.iter().all(|v| *v == 0.0), "scene {k}: K = 0 without gravity");
+            let pb = lin.output_map.columns(0, m) * lin.input_map.rows(0, m);
+            assert!((&data.controllability.matrix - pb).norm() == 0.0, "scene {k}: N = P B_x");
+        } else {
+            // G over s, by an independent route: the contacts stay, so W+ g_O is constant and
+            // d g_sys / ds = (d g_H / dq + d J^T / dq (W+ g_O)) Z, by differences in raw joint angles.
+            let z = data.config.self_motion_basis();
+            let wg = &data.config.grasp_pinv * &data.system.gravity_object;
+            let g_at = |dq: &nalgebra::DVector<f64>| -> nalgebra::DVector<f64> {
+                let mut off = 0;
+                let mut g = nalgebra::DVector::zeros(model.hand.dof());
+                let d = model.restriction.point_dim();
+                for (i, f) in model.hand.fingers.iter().enumerate() {
+                    let n = f.dof();
+                    let q: Vec<f64> = (0..n).map(|j| data.config.finger_angles[i][j] + dq[off + j]).collect();
+                    let gh = crate::hand::dynamics::gravity_torques(f, &q, &model.gravity);
+                    let jac = model.restriction.point_basis.transpose()
+                        * crate::hand::kinematics::tip_jacobian(f, &crate::hand::kinematics::forward_kinematics(f, &q));
+                    let jt_f = jac.transpose() * wg.rows(d * i, d);
+                    g.rows_mut(off, n).copy_from(&(gh + jt_f));
+                    off += n;
+                }
+                g
+            };
+            let h = 1e-6;
+            for c in 0..ns {
+                let dz = z.column(c).into_owned();
+                let fd = (g_at(&(&dz * h)) - g_at(&(&dz * -h))) / (2.0 * h);
+                let got = lin.gravity_stiffness.column(m + c);
+                assert!((&fd - got).norm() < 1e-6 * fd.norm().max(1e-3), "scene {k} column {c}: {fd} vs {got}");
+            }
+        }
+        assert!(data.controllability.condition_number.is_some_and(|c| c.is_finite()), "scene {k}");
+    }
+}
+
+#[test]
+fn redundant_grasp_c_is_invariant_under_moving_the_whole_scene() {
+    for (k, (model, pose)) in redundant_scenes(62, 2).into_iter().enumerate() {
+        if model.restriction.point_dim() == 2 {
+            continue;
+        }
+        let opts = AnalysisOptions::default();
+        let a = analyze(&model, &pose, &opts);
+        let mut r = rng(700 + k as u64);
+        let rot = random_rotation(&mut r);
+        let t = Vector3::new(0.1, -0.2, 0.05);
+        let (m2, p2) = moved(&model, &pose, &rot, &t, Restriction::spatial());
+        let b = analyze(&m2, &p2, &opts);
+        let (ca, cb) = (a.condition_number.expect("c"), b.condition_number.expect("c"));
+        assert!((ca - cb).abs() < 1e-6 * ca, "scene {k}: c {ca} vs {cb}");
+        let (qa, qb) = (a.joint_angles.expect("q"), b.joint_angles.expect("q"));
+        for (x, y) in qa.iter().flatten().zip(qb.iter().flatten()) {
+            assert!((x - y).abs() < 1e-8, "scene {k}: posture changed");
+        }
+    }
+}

@@ -7,7 +7,7 @@
 //! position, with the last joint kept on the elbow branch. Targets are in the hand frame (m);
 //! angles are returned wrapped to `(-pi, pi]`.
 
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
 
 use crate::error::Infeasibility;
 use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
@@ -249,7 +249,16 @@ fn numeric_ik(
     seed: Option<&[f64]>,
 ) -> Result<IkSolution, Infeasibility> {
     let distance = (target - finger.base_position).norm();
-    let lengths = finger.links.iter().map(|l| l.length.abs());
+    // Every rigid segment of the chain: the links along x, the joint origins and the tip offset
+    // (zero for the paper's fingers, where this is the sum of the link lengths).
+    let segments: Vec<f64> = finger
+        .links
+        .iter()
+        .map(|l| l.length.abs())
+        .chain(finger.links.iter().map(|l| l.origin.norm()).filter(|n| *n > 0.0))
+        .chain(std::iter::once(finger.tip_offset.norm()).filter(|n| *n > 0.0))
+        .collect();
+    let lengths = segments.iter().copied();
     let max_reach: f64 = lengths.clone().sum();
     let longest = lengths.fold(0.0, f64::max);
     // A necessary bound for any chain: the longest link cannot be folded back further than the
@@ -283,6 +292,259 @@ fn numeric_ik(
         Some(sol) => Err(Infeasibility::IkNotConverged { finger: finger_index, residual_m: sol.residual_m }),
         None => Err(Infeasibility::IkNotConverged { finger: finger_index, residual_m: distance }),
     }
+}
+
+/// Contact residual at which the posture rule and the projection onto a contact stop, m.
+pub const POSTURE_RESIDUAL_M: f64 = 1e-12;
+/// Stationarity at which the posture rule stops: the length of the component of `q_rest - q`
+/// along the self-motion (the null space of the contact Jacobian), rad. Zero at the nearest
+/// posture (first-order optimality of `min |q - q_rest|^2` subject to the contact).
+pub const POSTURE_STATIONARITY_RAD: f64 = 1e-9;
+/// Outer iterations of the posture rule.
+const POSTURE_MAX_ITERATIONS: usize = 2000;
+/// Newton iterations of one projection onto the contact.
+const PROJECTION_MAX_ITERATIONS: usize = 60;
+/// Largest joint step of one Newton iteration of the projection, rad (keeps far starts from
+/// jumping across branches).
+const PROJECTION_MAX_STEP_RAD: f64 = 0.5;
+/// Singular values of the contact Jacobian below this fraction of the largest count as zero in
+/// its pseudo-inverse (the configuration is rejected long before, see `SINGULAR_JACOBIAN_RATIO`).
+const PSEUDO_INVERSE_TOL: f64 = 1e-12;
+
+/// How a redundant finger's posture is chosen among the joint angles that put its contact point
+/// on the contact, reported by the analysis.
+pub const POSTURE_RULE: &str = "nearest to the rest posture: minimise |q - q_rest|^2 (rad^2) subject to the contact point on \
+     the contact, joints clamped at their limits (a joint that reaches a limit stays there); q_rest = the given joint \
+     angles, else the middle of the joint limits (0 for an unlimited side)";
+
+/// Whether `x <= tol`, false for NaN.
+pub(crate) fn within(x: f64, tol: f64) -> bool {
+    x <= tol
+}
+
+/// The rest posture of `finger` (rad): its given joint angles, else the middle of each joint's
+/// limits (0 where a limit is infinite).
+pub fn rest_posture(finger: &FingerModel, given: Option<&[f64]>) -> Vec<f64> {
+    match given {
+        Some(q) => q.to_vec(),
+        None => finger
+            .links
+            .iter()
+            .map(|l| {
+                let m = 0.5 * (l.limits.0 + l.limits.1);
+                if m.is_finite() { m } else { 0.0 }
+            })
+            .collect(),
+    }
+}
+
+/// The contact Jacobian restricted to `basis` (d x dof, m/rad) and the restricted contact error
+/// `basis^T (target - tip)` (m) at `q`.
+fn restricted_error_and_jacobian(
+    finger: &FingerModel,
+    basis: &Matrix3xX<f64>,
+    target: &Vector3<f64>,
+    q: &[f64],
+) -> (DVector<f64>, DMatrix<f64>, f64) {
+    let kin = forward_kinematics(finger, q);
+    let full = target - kin.tip;
+    let e = basis.transpose() * full;
+    let j = basis.transpose() * tip_jacobian(finger, &kin);
+    (
+        DVector::from_column_slice(e.as_slice()),
+        DMatrix::from_column_slice(j.nrows(), j.ncols(), j.as_slice()),
+        full.norm(),
+    )
+}
+
+/// The columns of `j` whose joints are free.
+fn free_columns(j: &DMatrix<f64>, free: &[bool]) -> DMatrix<f64> {
+    let cols: Vec<usize> = (0..j.ncols()).filter(|&k| free[k]).collect();
+    DMatrix::from_fn(j.nrows(), cols.len(), |r, c| j[(r, cols[c])])
+}
+
+/// Newton's method with minimum-norm steps (Gauss-Newton on the underdetermined contact equations)
+/// moving only the free joints: the projection of `q` onto `{q : tip(q) = target}` (to first order
+/// the nearest point, since every step lies in the row space of the Jacobian). Iterates until the
+/// residual stops decreasing (machine precision: finite differences over the pose divide it by a
+/// micrometre). Returns the 3-D residual, m (infinite when the Jacobian is not finite).
+pub fn project_onto_contact(
+    finger: &FingerModel,
+    basis: &Matrix3xX<f64>,
+    target: &Vector3<f64>,
+    q: &mut [f64],
+    free: &[bool],
+) -> f64 {
+    let (mut e, mut j, mut residual) = restricted_error_and_jacobian(finger, basis, target, q);
+    for _ in 0..PROJECTION_MAX_ITERATIONS {
+        if residual == 0.0 {
+            break;
+        }
+        let jf = free_columns(&j, free);
+        let Ok(pinv) = crate::linalg::pseudo_inverse(&jf, PSEUDO_INVERSE_TOL) else {
+            return f64::INFINITY;
+        };
+        let mut step = pinv * &e;
+        let norm = step.amax();
+        if norm > PROJECTION_MAX_STEP_RAD {
+            step *= PROJECTION_MAX_STEP_RAD / norm;
+        }
+        let mut candidate = q.to_vec();
+        let mut k = 0;
+        for (a, &f) in candidate.iter_mut().zip(free) {
+            if f {
+                *a += step[k];
+                k += 1;
+            }
+        }
+        let (ce, cj, cr) = restricted_error_and_jacobian(finger, basis, target, &candidate);
+        if cr.partial_cmp(&residual) != Some(std::cmp::Ordering::Less) {
+            break;
+        }
+        q.copy_from_slice(&candidate);
+        (e, j, residual) = (ce, cj, cr);
+    }
+    residual
+}
+
+/// The posture rule for a finger with more joints than its contact has force components: among
+/// the joint angles that put the contact point of `finger` (its tip point) on `target` (m, hand
+/// frame; restricted to the span of `basis`, the 3 x d point basis of the restriction), the one
+/// nearest to `rest` (rad) within the joint limits ([`POSTURE_RULE`]).
+///
+/// Method: from `rest` (clamped into the limits), alternate a projection onto the contact
+/// ([`project_onto_contact`]) and a step towards `rest` within the self-motion,
+/// `q <- q + Z Z^T (q_rest - q)` (Z an orthonormal basis of the null space of the free joints'
+/// Jacobian), halving the step when it does not bring `q` nearer to `rest` after the projection.
+/// A joint that leaves its limits is clamped there and removed from the free joints. Converged
+/// when the residual is at most [`POSTURE_RESIDUAL_M`] and the self-motion component of
+/// `q_rest - q` at most [`POSTURE_STATIONARITY_RAD`]: a local minimum of the distance to rest.
+/// Angles are not wrapped (the distance to rest is measured on the real line).
+///
+/// # Errors
+/// [`Infeasibility::PostureNotConverged`] when no start reaches the contact to
+/// [`IK_ACCEPT_RESIDUAL_M`] or the iteration does not become stationary;
+/// [`Infeasibility::Unreachable`] for a target beyond the sum of the link lengths (serial fingers).
+pub fn nearest_posture(
+    finger: &FingerModel,
+    finger_index: usize,
+    basis: &Matrix3xX<f64>,
+    target: &Vector3<f64>,
+    rest: &[f64],
+) -> Result<IkSolution, Infeasibility> {
+    let n = finger.dof();
+    let clamp = |q: &mut [f64]| {
+        for (a, l) in q.iter_mut().zip(&finger.links) {
+            *a = a.clamp(l.limits.0, l.limits.1);
+        }
+    };
+    let mut q: Vec<f64> = (0..n).map(|k| rest.get(k).copied().unwrap_or(0.0)).collect();
+    clamp(&mut q);
+    let mut free = vec![true; n];
+    let mut residual = project_onto_contact(finger, basis, target, &mut q, &free);
+    if !within(residual, IK_ACCEPT_RESIDUAL_M) {
+        // Far from rest the projection can stall; start from the best numeric solution instead.
+        if finger.is_serial_along_x() {
+            let reach: f64 = finger.links.iter().map(|l| l.length.abs()).sum();
+            let distance = (target - finger.base_position).norm();
+            if distance > reach + REACH_SLACK_M {
+                return Err(Infeasibility::Unreachable {
+                    finger: finger_index,
+                    distance_m: distance,
+                    min_reach_m: 0.0,
+                    max_reach_m: reach,
+                });
+            }
+        }
+        let best = default_seeds(finger)
+            .iter()
+            .map(|s| levenberg_marquardt(finger, target, s))
+            .min_by(|a, b| a.residual_m.total_cmp(&b.residual_m));
+        if let Some(sol) = best {
+            q = sol.q;
+            clamp(&mut q);
+            residual = project_onto_contact(finger, basis, target, &mut q, &free);
+        }
+    }
+    let distance = |q: &[f64]| q.iter().zip(rest).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    let mut stationarity = f64::INFINITY;
+    let mut alpha = 1.0;
+    for _ in 0..POSTURE_MAX_ITERATIONS {
+        if !within(residual, IK_ACCEPT_RESIDUAL_M) {
+            break;
+        }
+        let (_, j, _) = restricted_error_and_jacobian(finger, basis, target, &q);
+        let jf = free_columns(&j, &free);
+        let Ok(z) = crate::linalg::null_space(&jf, PSEUDO_INVERSE_TOL) else { break };
+        let pull: DVector<f64> = DVector::from_iterator(
+            jf.ncols(),
+            (0..n).filter(|&k| free[k]).map(|k| rest.get(k).copied().unwrap_or(0.0) - q[k]),
+        );
+        let along = z.transpose() * &pull;
+        stationarity = along.norm();
+        if residual <= POSTURE_RESIDUAL_M && stationarity <= POSTURE_STATIONARITY_RAD {
+            return Ok(IkSolution { q, residual_m: residual });
+        }
+        let step = &z * along;
+        let before = distance(&q);
+        let mut accepted = false;
+        while alpha > 1e-6 {
+            let mut candidate = q.clone();
+            let mut k = 0;
+            for (a, &f) in candidate.iter_mut().zip(&free) {
+                if f {
+                    *a += alpha * step[k];
+                    k += 1;
+                }
+            }
+            let r = project_onto_contact(finger, basis, target, &mut candidate, &free);
+            // A joint that left its limits is clamped and fixed (the active set grows).
+            let outside: Vec<usize> = (0..n)
+                .filter(|&k| free[k] && !(finger.links[k].limits.0..=finger.links[k].limits.1).contains(&candidate[k]))
+                .collect();
+            if !outside.is_empty() {
+                clamp(&mut candidate);
+                for k in outside {
+                    free[k] = false;
+                }
+                if free.iter().filter(|f| **f).count() < basis.ncols() {
+                    let (joint, angle) = (0..n).map(|k| (k, candidate[k])).find(|&(k, _)| !free[k]).unwrap_or((0, 0.0));
+                    let l = &finger.links[joint];
+                    return Err(Infeasibility::JointLimit {
+                        finger: finger_index,
+                        joint,
+                        angle_rad: angle,
+                        lower_rad: l.limits.0,
+                        upper_rad: l.limits.1,
+                    });
+                }
+                let r = project_onto_contact(finger, basis, target, &mut candidate, &free);
+                q = candidate;
+                residual = r;
+                accepted = true;
+                break;
+            }
+            // Near the optimum the change of the distance is below its rounding: small steps are
+            // taken as they come (the iteration then converges like a fixed point).
+            let small = alpha * step.amax() <= 1e-6;
+            if r <= IK_ACCEPT_RESIDUAL_M && (small || distance(&candidate) <= before) {
+                q = candidate;
+                residual = r;
+                accepted = true;
+                alpha = (alpha * 2.0).min(1.0);
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    Err(Infeasibility::PostureNotConverged {
+        finger: finger_index,
+        residual_m: residual,
+        stationarity_rad: stationarity,
+    })
 }
 
 /// Checks every joint angle `q` (rad, dim dof) against its limits.

@@ -104,6 +104,11 @@ pub struct FingerModel {
     /// paper's). With a radius the contact is where the sphere touches the object, a point fixed
     /// in the fingertip (no rolling).
     pub tip_radius: f64,
+    /// Given joint angles at the nominal grasp, rad (dim dof), instead of inverse kinematics: the
+    /// fingertip's contact point must then lie on the contact (within 1e-6 m), and for a redundant
+    /// finger they are the rest posture of the posture rule (`ik::nearest_posture`). `None`: by
+    /// inverse kinematics (the paper's).
+    pub joint_angles: Option<Vec<f64>>,
 }
 
 impl FingerModel {
@@ -122,7 +127,16 @@ impl FingerModel {
                 l.name = format!("{name}_joint{j}");
             }
         }
-        FingerModel { name, base_position, base_rotation, links, elbow, tip_offset: Vector3::zeros(), tip_radius: 0.0 }
+        FingerModel {
+            name,
+            base_position,
+            base_rotation,
+            links,
+            elbow,
+            tip_offset: Vector3::zeros(),
+            tip_radius: 0.0,
+            joint_angles: None,
+        }
     }
 
     /// Whether every joint origin is the identity and the tip has no offset: the chain of links

@@ -297,7 +297,26 @@ fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f64) -> Resul
         .map(|(k, l)| build_link(l, dim, density, &format!("{field}.links.{k}")))
         .collect::<Result<Vec<_>, _>>()?;
     let name = f.name.clone().unwrap_or_else(|| format!("finger{i}"));
-    Ok(FingerModel::new(name, base_position, base_rotation, links, f.elbow))
+    let mut finger = FingerModel::new(name, base_position, base_rotation, links, f.elbow);
+    finger.joint_angles =
+        given_joint_angles(f.joint_angles.as_deref(), finger.dof(), &format!("{field}.joint_angles"))?;
+    Ok(finger)
+}
+
+/// Given joint angles (rad): one finite value per joint.
+fn given_joint_angles(v: Option<&[f64]>, joints: usize, field: &str) -> Result<Option<Vec<f64>>, Error> {
+    let Some(v) = v else { return Ok(None) };
+    if v.len() != joints {
+        return Err(Error::invalid(
+            field,
+            format!("{} angles for a finger with {joints} joints", v.len()),
+            format!("give {joints} joint angles (rad), one per link, or remove the field"),
+        ));
+    }
+    for (k, a) in v.iter().enumerate() {
+        finite(*a, &format!("{field}.{k}"))?;
+    }
+    Ok(Some(v.to_vec()))
 }
 
 fn vertices2(v: &[Vec<f64>], field: &str) -> Result<Vec<Vector2<f64>>, Error> {

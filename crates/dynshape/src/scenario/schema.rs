@@ -119,6 +119,13 @@ pub struct FingerSpec {
     pub elbow: ElbowBranch,
     /// Links from the base outwards.
     pub links: Vec<LinkSpec>,
+    /// Given joint angles at the nominal grasp, rad, one per link, instead of inverse kinematics:
+    /// the fingertip must then touch its contact (within 1e-6 m, else the grasp is infeasible with
+    /// the distance reported). For a redundant finger (more joints than the contact force has
+    /// components) they are also the rest posture of the posture rule. Default: none (inverse
+    /// kinematics; redundant fingers rest at the middle of their joint limits).
+    #[serde(default)]
+    pub joint_angles: Option<Vec<f64>>,
 }
 
 /// One link and the revolute joint that drives it.

@@ -278,3 +278,44 @@ fn inertia_tensors_from_three_or_six_values() {
         assert!(e.contains("hand.fingers.0.links.1.inertia"), "{e}");
     }
 }
+
+#[test]
+fn given_joint_angles_place_the_fingers_and_are_checked() {
+    // The inverse-kinematics angles of the three-finger prism, given back: the same analysis.
+    let s = load("three_finger_prism", &[]).expect("loads");
+    let b = build(&s.scenario).expect("builds");
+    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+    let angles = a.joint_angles.clone().expect("feasible");
+    let ov: Vec<String> = angles
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let list: Vec<String> = q.iter().map(|v| format!("{v:?}")).collect();
+            format!("hand.fingers.{i}.joint_angles=[{}]", list.join(", "))
+        })
+        .collect();
+    let s2 = load("three_finger_prism", &ov).expect("loads");
+    let b2 = build(&s2.scenario).expect("builds");
+    assert_eq!(b2.model.hand.fingers[0].joint_angles.as_ref(), Some(&angles[0]));
+    let a2 = analyze(&b2.model, &b2.pose, &b2.analysis_options());
+    assert!(a2.feasible, "{:?}", a2.reasons);
+    assert_eq!(a2.joint_angles, a.joint_angles);
+    let (c, c2) = (a.condition_number.expect("c"), a2.condition_number.expect("c"));
+    assert!((c - c2).abs() < 1e-9 * c, "{c} vs {c2}");
+    // Angles that miss the contact: infeasible, naming the finger and the distance.
+    let mut bad = ov.clone();
+    let mut q = angles[2].clone();
+    q[1] += 0.1;
+    let list: Vec<String> = q.iter().map(|v| format!("{v:?}")).collect();
+    bad[2] = format!("hand.fingers.2.joint_angles=[{}]", list.join(", "));
+    let b3 = build(&load("three_finger_prism", &bad).expect("loads").scenario).expect("builds");
+    let a3 = analyze(&b3.model, &b3.pose, &b3.analysis_options());
+    assert!(!a3.feasible);
+    let text = format!("{:?}", a3.infeasibility);
+    assert!(text.contains("GivenAnglesOffContact") && text.contains("finger: 2"), "{text}");
+    // Bad input: the wrong number of angles, or a non-finite one, names the field.
+    let e = err_of(hexagon(), &["hand.fingers.1.joint_angles=[0.1]"]);
+    assert!(e.contains("hand.fingers.1.joint_angles") && e.contains("2 joint angles"), "{e}");
+    let e = err_of(hexagon(), &["hand.fingers.0.joint_angles=[0.1, nan]"]);
+    assert!(e.contains("hand.fingers.0.joint_angles.1"), "{e}");
+}

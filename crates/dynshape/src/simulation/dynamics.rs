@@ -5,7 +5,13 @@
 //! State: the object pose ([`ObjectPose`], hand frame) and its restricted twist `[v; w]` (velocity
 //! of the centre of mass, m/s; angular velocity, rad/s; both hand frame). The joints follow from
 //! the contacts (eq. (1)), so they are not part of the state: every evaluation places the fingers by
-//! inverse kinematics, seeded with the previous step's angles to stay on one branch.
+//! inverse kinematics near the previous step's configuration
+//! ([`crate::system::configuration::configure_near`]: seeded with its angles to stay on one
+//! branch, and keeping each fingertip sphere's contact point fixed in the fingertip, no rolling).
+//!
+//! Redundant fingers are not simulated yet: their self-motion would be part of the state
+//! (the joint angles and `sd` of the generalised eq. (7)); [`simulate`] refuses such a hand with
+//! an error naming the finger.
 //!
 //! Integration: the classical fourth-order Runge-Kutta tableau, written in the Munthe-Kaas form so
 //! that it keeps order four on the rotation group. Stage poses are the step's start pose displaced
@@ -23,7 +29,7 @@ use crate::error::{Error, Infeasibility};
 use crate::grasp::friction::{FrictionState, friction_state};
 use crate::hand::kinematics::kinetic_energy;
 use crate::rotation::skew;
-use crate::system::configuration::{GraspConfiguration, configure};
+use crate::system::configuration::{GraspConfiguration, configure, configure_near};
 use crate::system::equilibrium::{contact_frames, embed_contact_forces, equilibrium};
 use crate::system::whole_system::{WholeSystem, contact_forces, solve_accelerations, whole_system};
 use crate::system::{ObjectPose, SystemModel};
@@ -87,6 +93,9 @@ pub struct Start {
     pub internal_force: DVector<f64>,
     /// Joint angles per finger at rest, rad: the first inverse-kinematics seeds.
     pub seeds: Vec<Vec<f64>>,
+    /// The configuration at rest: the first reference of [`configure_near`] (its angles are
+    /// `seeds`; it also holds the fingertip spheres' contact points).
+    pub configuration: GraspConfiguration,
 }
 
 /// The grasp of `model` held at rest at `pose`, with the torques of eq. (7) at zero velocity.
@@ -99,7 +108,8 @@ pub fn start_at_rest(model: &SystemModel, pose: &ObjectPose) -> Result<Start, In
         state: SimState { pose: *pose, twist: zero },
         joint_torques: eq.joint_torques,
         internal_force: eq.internal_force,
-        seeds: config.finger_angles,
+        seeds: config.finger_angles.clone(),
+        configuration: config,
     })
 }
 
@@ -212,11 +222,11 @@ fn evaluate(
     model: &SystemModel,
     pose: &ObjectPose,
     twist: &DVector<f64>,
-    seeds: &[Vec<f64>],
+    reference: &GraspConfiguration,
     tau: &DVector<f64>,
     velocity_terms: bool,
 ) -> Result<Evaluation, Infeasibility> {
-    let config = configure(model, pose, Some(seeds))?;
+    let config = configure_near(model, pose, reference, None)?;
     let mut system = whole_system(model, &config, twist);
     if !velocity_terms {
         system.bias_system.fill(0.0);
@@ -349,12 +359,23 @@ pub fn simulate(
     if start.state.twist.len() != m {
         return Err(Error::invalid("twist", format!("needs {m} components"), "give a restricted twist"));
     }
+    let d = res.point_dim();
+    if let Some((i, f)) = model.hand.fingers.iter().enumerate().find(|(_, f)| f.dof() > d) {
+        return Err(Error::invalid(
+            format!("hand.fingers.{i}.links"),
+            format!(
+                "finger {i} has {} joints for a {d}-component contact force: simulating the self-motion of redundant fingers is not implemented (analyze handles them)",
+                f.dof()
+            ),
+            format!("use `analyze` for this hand, or give finger {i} {d} joints"),
+        ));
+    }
     let every = options.record_every;
     let mut samples = Vec::new();
     let mut events = Vec::new();
     let mut statuses: Vec<Status> = vec![Status::Inside; model.contacts.len()];
     let mut state = start.state.clone();
-    let mut seeds = start.seeds.clone();
+    let mut reference = start.configuration.clone();
     let mut work = 0.0;
     let zero_d = DVector::zeros(nq);
 
@@ -362,10 +383,10 @@ pub fn simulate(
     let rate = |pose: &ObjectPose,
                 twist: &DVector<f64>,
                 theta: &Vector3<f64>,
-                seeds: &[Vec<f64>],
+                reference: &GraspConfiguration,
                 tau: &DVector<f64>|
      -> Result<(Rate, Evaluation), Infeasibility> {
-        let ev = evaluate(model, pose, twist, seeds, tau, options.velocity_terms)?;
+        let ev = evaluate(model, pose, twist, reference, tau, options.velocity_terms)?;
         let t6 = res.embed_twist(twist);
         let v: Vector3<f64> = t6.fixed_rows::<3>(0).into();
         let w: Vector3<f64> = t6.fixed_rows::<3>(3).into();
@@ -384,11 +405,11 @@ pub fn simulate(
         let tau = &start.joint_torques + disturbance.at_step(n).unwrap_or(&zero_d);
         let zero3 = Vector3::zeros();
         // Stage 1 at the step's start: also the state's recorded sample and its friction check.
-        let (k1, ev1) = match rate(&state.pose, &state.twist, &zero3, &seeds, &tau) {
+        let (k1, ev1) = match rate(&state.pose, &state.twist, &zero3, &reference, &tau) {
             Ok(x) => x,
             Err(reason) => break RunEnd::Stopped { time_s: t, reason },
         };
-        seeds.clone_from(&ev1.config.finger_angles);
+        reference.clone_from(&ev1.config);
         let s = sample(model, t, &state, &ev1, work);
         for (i, f) in s.friction.iter().enumerate() {
             let st = status(f);
@@ -421,7 +442,7 @@ pub fn simulate(
             let theta = prev.rotation * (a * h);
             let pose = state.pose.displaced(&(prev.position * (a * h)), &theta);
             let twist = &state.twist + &prev.acceleration * (a * h);
-            match rate(&pose, &twist, &theta, &seeds, &tau) {
+            match rate(&pose, &twist, &theta, &reference, &tau) {
                 Ok((k, _)) => ks.push(k),
                 Err(reason) => {
                     failed = Some(reason);
@@ -432,7 +453,7 @@ pub fn simulate(
         if let Some(reason) = failed {
             // The sample of this step's start is the last valid state; make sure it is recorded.
             if samples.last().map(|s| s.time_s) != Some(t)
-                && let Ok((_, ev)) = rate(&state.pose, &state.twist, &zero3, &seeds, &tau)
+                && let Ok((_, ev)) = rate(&state.pose, &state.twist, &zero3, &reference, &tau)
             {
                 samples.push(sample(model, t, &state, &ev, work));
             }
@@ -522,6 +543,51 @@ mod tests {
         let (s0, s1) = (&tr.samples[0], tr.last().unwrap());
         let moved = (0..2).map(|k| (s1.task_point_m[k] - s0.task_point_m[k]).powi(2)).sum::<f64>().sqrt();
         (s1.kinetic_energy_j - s0.kinetic_energy_j, s1.joint_work_j, moved)
+    }
+
+    /// The hexagon with 5 mm fingertip spheres, each finger's base moved by `r n` so that the
+    /// sphere touches the contact at the paper's posture.
+    fn hexagon_with_spheres() -> (SystemModel, ObjectPose) {
+        let (mut model, pose) = hexagon();
+        for (f, c) in model.hand.fingers.iter_mut().zip(&model.contacts) {
+            f.tip_radius = 0.005;
+            f.base_position += 0.005 * (pose.rotation * c.surface.normal);
+        }
+        (model, pose)
+    }
+
+    #[test]
+    fn energy_balance_with_fingertip_spheres() {
+        // The contact point is fixed in the fingertip sphere: the contact Jacobian, its derivative
+        // and the kept point u must be those of that body point, or the energy balance fails.
+        let (model, pose) = hexagon_with_spheres();
+        let start = start_at_rest(&model, &pose).unwrap();
+        let tr = simulate(
+            &model,
+            &start,
+            &DisturbanceSignal::constant(large_push(&model), 400),
+            0.02,
+            &SimulationOptions::new(5e-5, 0),
+        )
+        .unwrap();
+        assert!(tr.completed(), "{:?}", tr.end);
+        let (s0, s1) = (&tr.samples[0], tr.last().unwrap());
+        let moved = (0..2).map(|k| (s1.task_point_m[k] - s0.task_point_m[k]).powi(2)).sum::<f64>().sqrt();
+        assert!(moved > 3e-3, "large motion wanted, moved {moved} m");
+        let (ke, work) = (s1.kinetic_energy_j - s0.kinetic_energy_j, s1.joint_work_j);
+        let rel = ((ke - work) / work).abs();
+        assert!(rel < 1e-7, "KE {ke} J vs work {work} J: rel {rel:e}");
+    }
+
+    #[test]
+    fn redundant_hands_are_refused_with_the_finger_named() {
+        let mut r = crate::testing::rng(5);
+        let (model, pose) = hexagon();
+        let redundant = crate::testing::with_redundant_fingers(&mut r, &model, &pose);
+        let start = start_at_rest(&redundant, &pose).expect("the redundant hand reaches the contacts");
+        let e = simulate(&redundant, &start, &DisturbanceSignal::none(), 1e-3, &SimulationOptions::new(1e-4, 0))
+            .expect_err("not simulated");
+        assert!(e.to_string().contains("hand.fingers.0.links"), "{e}");
     }
 
     #[test]
