@@ -640,3 +640,38 @@ fn peg_scenario_options_and_errors() {
     assert_eq!(face.model.contacts[0].surface.normal, m.normal(t).unwrap());
     assert_eq!(face.contact_projection_m[0], 0.0);
 }
+
+/// The same solid as a polyhedron and as a mesh gives the same model and the same analysis: the
+/// prism of `three_finger_prism`, its faces fanned into triangles.
+#[test]
+fn mesh_of_a_polyhedron_analyses_like_the_polyhedron() {
+    use crate::analysis::analyze;
+    let loaded = crate::scenario::load("three_finger_prism", &[]).unwrap();
+    let b = crate::scenario::build(&loaded.scenario).unwrap();
+    let crate::object::Shape::Polyhedron(p) = &b.model.object.shape else { panic!("a prism") };
+    let vertices: Vec<Vector3<f64>> = p.vertices().iter().map(|v| v + b.com_in_shape).collect();
+    let triangles: Vec<[usize; 3]> = p
+        .faces()
+        .iter()
+        .flat_map(|f| (1..f.vertices.len() - 1).map(|k| [f.vertices[0], f.vertices[k], f.vertices[k + 1]]))
+        .collect();
+    let m = TriMesh::new(vertices, triangles, SRC).unwrap();
+    assert!((m.centroid() - b.com_in_shape).norm() < 1e-15);
+    let object = crate::object::ObjectModel::from_mesh(m, b.model.object.mass, None, None, "object").unwrap();
+    assert!((object.inertia - b.model.object.inertia).amax() < 1e-12 * b.model.object.inertia.amax());
+    let mut model = b.model.clone();
+    for c in model.contacts.iter_mut() {
+        let sp = object.surface_point_near(&c.surface.point, 1e-12, "c").unwrap();
+        assert!((sp.point - c.surface.point).norm() < 1e-15 && (sp.normal - c.surface.normal).norm() < 1e-12);
+        c.surface = sp;
+    }
+    model.object = object;
+    let opts = b.analysis_options();
+    let (a, am) = (analyze(&b.model, &b.pose, &opts), analyze(&model, &b.pose, &opts));
+    assert!(am.feasible, "{:?}", am.reasons);
+    let (c, cm) = (a.condition_number.unwrap(), am.condition_number.unwrap());
+    assert!(rel(cm, c) < 1e-9, "{cm} vs {c}");
+    for (s, sm) in a.singular_values.iter().zip(&am.singular_values) {
+        assert!(rel(*sm, *s) < 1e-9);
+    }
+}
