@@ -675,3 +675,32 @@ fn mesh_of_a_polyhedron_analyses_like_the_polyhedron() {
         assert!(rel(*sm, *s) < 1e-9);
     }
 }
+
+/// A scenario file on disk naming a binary STL in millimetres next to it (the format, the unit and
+/// the scenario-directory asset root): the same peg as the OBJ in metres, to f32 precision.
+#[test]
+fn stl_in_millimetres_next_to_the_scenario_file() {
+    let dir = std::env::temp_dir().join(format!("dynshape-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let peg = TriMesh::from_obj_bytes(PEG16, 1.0, SRC).unwrap();
+    let mm: Vec<Vector3<f64>> = peg.vertices().iter().map(|v| v * 1000.0).collect();
+    std::fs::write(dir.join("peg.stl"), stl_binary(&mm, peg.triangles())).unwrap();
+    let text = PEG_SCENARIO.replace(
+        "file = \"objects/factory_pegs/factory_round_peg_16mm_loose.obj\"",
+        "file = \"peg.stl\", units = \"mm\"",
+    );
+    let path = dir.join("peg.toml");
+    std::fs::write(&path, text).unwrap();
+    // The mesh file is read when the scenario is built.
+    let built = crate::scenario::load(path.to_str().unwrap(), &[]).map(|l| crate::scenario::build(&l.scenario));
+    std::fs::remove_dir_all(&dir).unwrap();
+    let b = built.unwrap().unwrap();
+    let reference = peg_scenario(&[]).unwrap();
+    let crate::object::Shape::Mesh(m) = &b.model.object.shape else { panic!("mesh") };
+    assert_eq!(m.triangle_count(), 1152);
+    assert_eq!(m.vertices().len(), peg.vertices().len());
+    assert!(rel(b.model.object.mass, reference.model.object.mass) < 1e-6);
+    let (i, r) = (b.model.object.inertia, reference.model.object.inertia);
+    assert!((i - r).amax() < 1e-6 * r.amax());
+    assert!((b.com_in_shape - reference.com_in_shape).norm() < 1e-9);
+}
