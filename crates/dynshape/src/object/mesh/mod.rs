@@ -472,7 +472,12 @@ impl TriMesh {
         inside.then_some(p)
     }
 
-    /// Candidate contact points on the surface (see [`sample`](Self::sample_surface)).
+    /// Candidate contact points on the surface, deterministic: no two closer than `spacing_m` (m,
+    /// straight-line), each at least `clearance_m` (m) from every sharp edge, and every surface
+    /// point at least `clearance_m + spacing_m / 4` from the sharp edges within `1.25 spacing_m`
+    /// of a sample. Candidates on a barycentric grid of step `spacing_m / 4` on each triangle are
+    /// accepted greedily in triangle order (a Poisson-disk set). Errors for a non-positive
+    /// spacing, a negative clearance, or more than 2e7 candidates.
     pub fn sample_surface(&self, spacing_m: f64, clearance_m: f64) -> Result<Vec<SurfaceSample>, Error> {
         sample::sample_surface(self, spacing_m, clearance_m)
     }
