@@ -704,3 +704,34 @@ fn stl_in_millimetres_next_to_the_scenario_file() {
     assert!((i - r).amax() < 1e-6 * r.amax());
     assert!((b.com_in_shape - reference.com_in_shape).norm() < 1e-9);
 }
+
+/// Random topology and random file bytes: an error or a valid mesh, never a panic or a NaN.
+#[test]
+fn random_input_never_panics() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (v, _) = box_parts(Vector3::new(0.02, 0.03, 0.04), Vector3::zeros());
+    for _ in 0..300 {
+        let n = rng.random_range(1..30);
+        let t: Vec<[usize; 3]> = (0..n).map(|_| [0, 0, 0].map(|_: usize| rng.random_range(0..9))).collect();
+        if let Ok(m) = TriMesh::new(v.clone(), t, SRC) {
+            let p = m.mass_properties(1000.0);
+            assert!(p.volume > 0.0 && p.inertia.iter().all(|x| x.is_finite()));
+        }
+    }
+    let words = ["v", "f", "vt", "vn", "g", "o", "1", "-1", "2/3", "0.5", "nan", "1e400", "#", "//", "usemtl", "x"];
+    for _ in 0..300 {
+        let text: String = (0..rng.random_range(1..40))
+            .map(|_| {
+                let k = rng.random_range(0..words.len());
+                if rng.random_range(0..5) == 0 { format!("{}\n", words[k]) } else { format!("{} ", words[k]) }
+            })
+            .collect();
+        let _ = TriMesh::from_obj_bytes(text.as_bytes(), 1.0, SRC);
+        let bytes: Vec<u8> = (0..rng.random_range(0..300)).map(|_| rng.random_range(0..=255u8)).collect();
+        let _ = TriMesh::from_stl_bytes(&bytes, 1.0, SRC);
+        let mut header = vec![0u8; 80];
+        header.extend(u32::MAX.to_le_bytes());
+        header.extend(&bytes);
+        let _ = TriMesh::from_stl_bytes(&header, 1.0, SRC);
+    }
+}
