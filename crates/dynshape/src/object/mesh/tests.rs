@@ -640,3 +640,98 @@ fn peg_scenario_options_and_errors() {
     assert_eq!(face.model.contacts[0].surface.normal, m.normal(t).unwrap());
     assert_eq!(face.contact_projection_m[0], 0.0);
 }
+
+/// The same solid as a polyhedron and as a mesh gives the same model and the same analysis: the
+/// prism of `three_finger_prism`, its faces fanned into triangles.
+#[test]
+fn mesh_of_a_polyhedron_analyses_like_the_polyhedron() {
+    use crate::analysis::analyze;
+    let loaded = crate::scenario::load("three_finger_prism", &[]).unwrap();
+    let b = crate::scenario::build(&loaded.scenario).unwrap();
+    let crate::object::Shape::Polyhedron(p) = &b.model.object.shape else { panic!("a prism") };
+    let vertices: Vec<Vector3<f64>> = p.vertices().iter().map(|v| v + b.com_in_shape).collect();
+    let triangles: Vec<[usize; 3]> = p
+        .faces()
+        .iter()
+        .flat_map(|f| (1..f.vertices.len() - 1).map(|k| [f.vertices[0], f.vertices[k], f.vertices[k + 1]]))
+        .collect();
+    let m = TriMesh::new(vertices, triangles, SRC).unwrap();
+    assert!((m.centroid() - b.com_in_shape).norm() < 1e-15);
+    let object = crate::object::ObjectModel::from_mesh(m, b.model.object.mass, None, None, "object").unwrap();
+    assert!((object.inertia - b.model.object.inertia).amax() < 1e-12 * b.model.object.inertia.amax());
+    let mut model = b.model.clone();
+    for c in model.contacts.iter_mut() {
+        let sp = object.surface_point_near(&c.surface.point, 1e-12, "c").unwrap();
+        assert!((sp.point - c.surface.point).norm() < 1e-15 && (sp.normal - c.surface.normal).norm() < 1e-12);
+        c.surface = sp;
+    }
+    model.object = object;
+    let opts = b.analysis_options();
+    let (a, am) = (analyze(&b.model, &b.pose, &opts), analyze(&model, &b.pose, &opts));
+    assert!(am.feasible, "{:?}", am.reasons);
+    let (c, cm) = (a.condition_number.unwrap(), am.condition_number.unwrap());
+    assert!(rel(cm, c) < 1e-9, "{cm} vs {c}");
+    for (s, sm) in a.singular_values.iter().zip(&am.singular_values) {
+        assert!(rel(*sm, *s) < 1e-9);
+    }
+}
+
+/// A scenario file on disk naming a binary STL in millimetres next to it (the format, the unit and
+/// the scenario-directory asset root): the same peg as the OBJ in metres, to f32 precision.
+#[test]
+fn stl_in_millimetres_next_to_the_scenario_file() {
+    let dir = std::env::temp_dir().join(format!("dynshape-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let peg = TriMesh::from_obj_bytes(PEG16, 1.0, SRC).unwrap();
+    let mm: Vec<Vector3<f64>> = peg.vertices().iter().map(|v| v * 1000.0).collect();
+    std::fs::write(dir.join("peg.stl"), stl_binary(&mm, peg.triangles())).unwrap();
+    let text = PEG_SCENARIO.replace(
+        "file = \"objects/factory_pegs/factory_round_peg_16mm_loose.obj\"",
+        "file = \"peg.stl\", units = \"mm\"",
+    );
+    let path = dir.join("peg.toml");
+    std::fs::write(&path, text).unwrap();
+    // The mesh file is read when the scenario is built.
+    let built = crate::scenario::load(path.to_str().unwrap(), &[]).map(|l| crate::scenario::build(&l.scenario));
+    std::fs::remove_dir_all(&dir).unwrap();
+    let b = built.unwrap().unwrap();
+    let reference = peg_scenario(&[]).unwrap();
+    let crate::object::Shape::Mesh(m) = &b.model.object.shape else { panic!("mesh") };
+    assert_eq!(m.triangle_count(), 1152);
+    assert_eq!(m.vertices().len(), peg.vertices().len());
+    assert!(rel(b.model.object.mass, reference.model.object.mass) < 1e-6);
+    let (i, r) = (b.model.object.inertia, reference.model.object.inertia);
+    assert!((i - r).amax() < 1e-6 * r.amax());
+    assert!((b.com_in_shape - reference.com_in_shape).norm() < 1e-9);
+}
+
+/// Random topology and random file bytes: an error or a valid mesh, never a panic or a NaN.
+#[test]
+fn random_input_never_panics() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (v, _) = box_parts(Vector3::new(0.02, 0.03, 0.04), Vector3::zeros());
+    for _ in 0..300 {
+        let n = rng.random_range(1..30);
+        let t: Vec<[usize; 3]> = (0..n).map(|_| [0, 0, 0].map(|_: usize| rng.random_range(0..9))).collect();
+        if let Ok(m) = TriMesh::new(v.clone(), t, SRC) {
+            let p = m.mass_properties(1000.0);
+            assert!(p.volume > 0.0 && p.inertia.iter().all(|x| x.is_finite()));
+        }
+    }
+    let words = ["v", "f", "vt", "vn", "g", "o", "1", "-1", "2/3", "0.5", "nan", "1e400", "#", "//", "usemtl", "x"];
+    for _ in 0..300 {
+        let text: String = (0..rng.random_range(1..40))
+            .map(|_| {
+                let k = rng.random_range(0..words.len());
+                if rng.random_range(0..5) == 0 { format!("{}\n", words[k]) } else { format!("{} ", words[k]) }
+            })
+            .collect();
+        let _ = TriMesh::from_obj_bytes(text.as_bytes(), 1.0, SRC);
+        let bytes: Vec<u8> = (0..rng.random_range(0..300)).map(|_| rng.random_range(0..=255u8)).collect();
+        let _ = TriMesh::from_stl_bytes(&bytes, 1.0, SRC);
+        let mut header = vec![0u8; 80];
+        header.extend(u32::MAX.to_le_bytes());
+        header.extend(&bytes);
+        let _ = TriMesh::from_stl_bytes(&header, 1.0, SRC);
+    }
+}
