@@ -76,6 +76,7 @@ pub fn hexagon_in_code(yc1_m: f64, yc2_m: f64) -> Result<(SystemModel, ObjectPos
         // A horizontal plane: no gravity in it.
         gravity: Vector3::zeros(),
         internal_force_n: 10.0,
+        internal_force_rule: Default::default(),
     };
     let pose = ObjectPose { position: Vector3::new(0.0, OBJECT_HEIGHT_M, 0.0), rotation: rot_z(0.0) };
     Ok((model, pose))

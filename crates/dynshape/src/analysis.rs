@@ -172,6 +172,27 @@ pub struct Analysis {
     pub stiffness_model: StiffnessModel,
     /// Covariance predictions of the linear model.
     pub prediction: Option<Prediction>,
+    /// Under `grasp.internal_force_rule = "max_margin"`: the optimum of the grip-force program
+    /// ([`crate::grasp::grip`]).
+    pub grip: Option<GripReport>,
+}
+
+/// The optimum of the grip-force program in a report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GripReport {
+    /// Grip force: the sum of the contacts' normal forces, N.
+    pub grip_force_n: f64,
+    /// The smallest friction margin `mu f_n - |f_t|` over the contacts, maximised over the internal
+    /// forces, N; negative: no internal force with this grip force holds the object.
+    pub best_margin_n: f64,
+    /// The contact with the smallest margin.
+    pub worst_contact: usize,
+    /// Each contact's margin in its (restricted) friction cone, N.
+    pub margins_n: Vec<f64>,
+    /// Each contact's normal force, N.
+    pub normal_forces_n: Vec<f64>,
+    /// Whether the optimum holds the object at rest (`best_margin_n >= 0`).
+    pub holds: bool,
 }
 
 /// The intermediate results, for callers (simulation, planner, tests) that need the matrices.
@@ -298,6 +319,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         stiffness_is_zero: None,
         stiffness_model: options.stiffness,
         prediction: None,
+        grip: None,
     };
     let data = match analysis_data(model, pose, options) {
         Ok(d) => d,
@@ -328,6 +350,17 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         c.force_n = Some(report_vec(r, &eq.contact_forces[k]));
         c.friction = Some(eq.friction[k]);
     }
+    if let Some(e) = &eq.rule_infeasibility {
+        reasons.push(Reason::from(e));
+    }
+    out.grip = eq.grip.as_ref().map(|g| GripReport {
+        grip_force_n: g.grip_force_n,
+        best_margin_n: g.best_margin_n,
+        worst_contact: g.worst_contact,
+        margins_n: g.margins_n.clone(),
+        normal_forces_n: g.normal_forces_n.clone(),
+        holds: g.holds(),
+    });
     for (k, f) in eq.friction.iter().enumerate() {
         if !f.inside {
             reasons.push(Reason::from(&Infeasibility::SlipsAtRest { contact: k, excess_n: -f.margin_n }));

@@ -155,6 +155,43 @@ pub enum Infeasibility {
         /// What the SVD reported.
         reason: String,
     },
+    /// Under `grasp.internal_force_rule = "max_margin"`: even the best internal force with the
+    /// given grip force leaves a contact outside its friction cone at rest (the optimal smallest
+    /// margin of [`crate::grasp::grip`] is negative).
+    #[error(
+        "no internal force with a grip force of {grip_force_n} N holds the object at rest: the best smallest friction margin is {best_margin_n:.4} N, at contact {contact}"
+    )]
+    GripCannotHold {
+        /// Grip force (sum of the normal forces), N.
+        grip_force_n: f64,
+        /// The optimal smallest friction margin `mu f_n - |f_t|`, N (negative).
+        best_margin_n: f64,
+        /// The contact with that margin.
+        contact: usize,
+    },
+    /// The grip-force program of [`crate::grasp::grip`] could not be solved (no optimum, or a
+    /// grip force the internal forces cannot reach); the paper's pairwise squeeze was used instead.
+    #[error("the max-margin internal force could not be computed: {reason}")]
+    GripProgramFailed {
+        /// Why.
+        reason: String,
+    },
+    /// A joint torque at rest exceeds the joint's effort limit (the URDF's `<limit effort>`).
+    #[error(
+        "finger {finger} joint {joint} (`{joint_name}`) needs {torque_nm:.4} N m at rest, beyond its effort limit of {limit_nm:.4} N m"
+    )]
+    TorqueLimit {
+        /// Finger index.
+        finger: usize,
+        /// Joint index within the finger.
+        joint: usize,
+        /// The joint's name.
+        joint_name: String,
+        /// Torque at rest `tau_0`, N m (signed).
+        torque_nm: f64,
+        /// Effort limit, N m (positive).
+        limit_nm: f64,
+    },
 }
 
 impl Infeasibility {
@@ -173,6 +210,9 @@ impl Infeasibility {
             | Infeasibility::SingularSystem { .. }
             | Infeasibility::RankDeficientN { .. } => "grasp.contacts".into(),
             Infeasibility::UndecomposableN { .. } => "analysis.convention".into(),
+            Infeasibility::GripCannotHold { .. } => "grasp.grip_force".into(),
+            Infeasibility::GripProgramFailed { .. } => "grasp.internal_force_rule".into(),
+            Infeasibility::TorqueLimit { finger, joint, .. } => format!("hand.fingers.{finger}.links.{joint}"),
         }
     }
 
@@ -207,6 +247,15 @@ impl Infeasibility {
             Infeasibility::RankDeficientN { .. } => "move the contacts or the task point".into(),
             Infeasibility::UndecomposableN { .. } => {
                 "use a smaller `time_unit_s` in `analysis.convention` (block k of N carries its power 2k)".into()
+            }
+            Infeasibility::GripCannotHold { contact, .. } => format!(
+                "raise the friction coefficients (grasp.mu), move the contacts (grasp.contacts, contact {contact} first) so that the line between them lies inside the cones, or, when it is the object's weight that slips, raise grasp.grip_force (without a load every margin scales with the grip force, so raising it cannot help)"
+            ),
+            Infeasibility::GripProgramFailed { .. } => {
+                "check the contacts (each friction cone must hold a pushing direction), or use grasp.internal_force_rule = \"pairwise_squeeze\"".into()
+            }
+            Infeasibility::TorqueLimit { .. } => {
+                "lower the internal or grip force, move the contact so the finger holds it with shorter lever arms, or use a joint with a higher effort limit".into()
             }
         }
     }

@@ -133,6 +133,13 @@ impl Display for AnalysisSummary<'_> {
                 .unwrap_or_default();
             writeln!(f, "  contact {i}:           at {} m, {fr}", fmt_vec(&c.position, 1.0, 4))?;
         }
+        if let Some(g) = &a.grip {
+            writeln!(
+                f,
+                "  grip (max margin):   {:.3} N total normal force, best smallest margin {:.4} N at contact {}",
+                g.grip_force_n, g.best_margin_n, g.worst_contact
+            )?;
+        }
         match a.condition_number {
             Some(c) => writeln!(f, "  condition number c:  {c:.4}   (eq. (13), N convention {:?})", a.n_convention)?,
             // An infeasible grasp never reaches N; otherwise the reasons say why N has no c.

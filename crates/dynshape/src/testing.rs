@@ -176,6 +176,7 @@ pub(crate) fn random_planar_scene(rng: &mut impl Rng, with_gravity: bool) -> (Sy
         restriction: Restriction::planar(),
         gravity,
         internal_force_n: rng.random_range(1.0..10.0),
+        internal_force_rule: Default::default(),
     };
     (model, pose)
 }
@@ -231,6 +232,7 @@ pub(crate) fn random_spatial_scene(rng: &mut impl Rng, with_gravity: bool) -> (S
         restriction: Restriction::spatial(),
         gravity,
         internal_force_n: rng.random_range(1.0..10.0),
+        internal_force_rule: Default::default(),
     };
     (model, pose)
 }

@@ -260,7 +260,7 @@ fn solve_internal_force_socp(w: &DMatrix<f64>, cones: &[RestrictedCone]) -> Resu
 }
 
 /// A dense matrix in Clarabel's compressed-sparse-column form (exact zeros dropped).
-fn dense_to_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
+pub(crate) fn dense_to_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
     let mut colptr = Vec::with_capacity(a.ncols() + 1);
     let mut rowval = Vec::new();
     let mut nzval = Vec::new();

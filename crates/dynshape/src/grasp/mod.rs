@@ -4,4 +4,5 @@
 pub mod force_closure;
 pub mod friction;
 pub mod grasp_matrix;
+pub mod grip;
 pub mod internal_forces;

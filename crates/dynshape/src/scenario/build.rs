@@ -459,6 +459,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         .map(|(k, c)| build_contact(c, k, s, &object, &com))
         .collect::<Result<Vec<_>, _>>()?;
     let internal_force_n = non_negative(s.grasp.internal_force, "grasp.internal_force", "N")?;
+    let internal_force_rule = super::settings::internal_force_rule(&s.grasp)?;
     let task_point = point(&s.task.point, dim, "task.point")? - com;
     let task_rotation = rotation(s.task.rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, "task.rotation")?;
     let precision_axis = match (s.task.precision_axis.as_str(), dim) {
@@ -523,6 +524,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         restriction,
         gravity,
         internal_force_n,
+        internal_force_rule,
     };
     Ok(BuiltScenario { model, pose, com_in_shape: com, resolved })
 }

@@ -223,6 +223,26 @@ pub struct GraspSpec {
     pub mu: f64,
     /// One contact per finger, in finger order.
     pub contacts: Vec<ContactSpec>,
+    /// How the internal force at rest is chosen: `"pairwise_squeeze"` (default, the paper: the
+    /// squeeze `internal_force` between every contact pair) or `"max_margin"` (the internal force
+    /// with the largest smallest friction margin for the grip force `grip_force`).
+    #[serde(default)]
+    pub internal_force_rule: InternalForceRuleName,
+    /// Grip force for `"max_margin"`: the sum of the contacts' normal forces, N. Required by
+    /// `"max_margin"`, refused otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grip_force: Option<f64>,
+}
+
+/// The names of the internal-force rules in `grasp.internal_force_rule`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InternalForceRuleName {
+    /// The paper's squeeze between every contact pair.
+    #[default]
+    PairwiseSqueeze,
+    /// The largest smallest friction margin for a grip force.
+    MaxMargin,
 }
 
 fn default_internal_force() -> f64 {
@@ -313,6 +333,14 @@ pub struct DisturbanceSpec {
     /// Seed of the random draws.
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// `kind = "constant"`: the joint torque, N m, one entry per joint (all fingers stacked in
+    /// finger order), held over the horizon.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque: Option<Vec<f64>>,
+    /// `kind = "series"`: a CSV file (relative to the scenario file) with the header
+    /// `time_s,<joint 0>,...` and the torques (N m) held from each line's time to the next.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series_file: Option<String>,
 }
 
 fn default_variance() -> f64 {
@@ -340,6 +368,8 @@ impl Default for DisturbanceSpec {
             sample_period_s: default_period(),
             runs: default_runs(),
             seed: default_seed(),
+            torque: None,
+            series_file: None,
         }
     }
 }

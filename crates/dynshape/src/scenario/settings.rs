@@ -9,9 +9,10 @@
 //! in the layers (e.g. [`crate::planner::search_space::paper`]); the schema refers to them.
 
 use super::build::BuiltScenario;
-use super::schema::{DisturbanceSpec, PlanSpec, Scenario};
+use super::schema::{DisturbanceSpec, GraspSpec, InternalForceRuleName, PlanSpec, Scenario};
 use crate::analysis::AnalysisOptions;
 use crate::error::Error;
+use crate::grasp::grip::InternalForceRule;
 use crate::object::ObjectModel;
 use crate::planner::refine::RefineSettings;
 use crate::planner::search_space::{PlanSettings, grid_nodes};
@@ -50,6 +51,33 @@ pub fn disturbance_model(spec: &DisturbanceSpec) -> DisturbanceModel {
         sample_period_s: spec.sample_period_s,
         runs: spec.runs,
         seed: spec.seed,
+        torque_nm: spec.torque.clone().unwrap_or_default(),
+        series: None,
+    }
+}
+
+/// The internal-force rule of a `[grasp]` section; errors name the scenario field.
+pub fn internal_force_rule(spec: &GraspSpec) -> Result<InternalForceRule, Error> {
+    match (spec.internal_force_rule, spec.grip_force) {
+        (InternalForceRuleName::PairwiseSqueeze, None) => Ok(InternalForceRule::PairwiseSqueeze),
+        (InternalForceRuleName::PairwiseSqueeze, Some(g)) => Err(Error::invalid(
+            "grasp.grip_force",
+            format!("a grip force ({g} N) is only used by internal_force_rule = \"max_margin\""),
+            "set grasp.internal_force_rule = \"max_margin\", or remove grasp.grip_force",
+        )),
+        (InternalForceRuleName::MaxMargin, None) => Err(Error::invalid(
+            "grasp.grip_force",
+            "internal_force_rule = \"max_margin\" needs the grip force (the sum of the contacts' normal forces)",
+            "give grasp.grip_force in N, e.g. 20",
+        )),
+        (InternalForceRuleName::MaxMargin, Some(g)) if g.is_finite() && g > 0.0 => {
+            Ok(InternalForceRule::MaxMargin { grip_force_n: g })
+        }
+        (InternalForceRuleName::MaxMargin, Some(g)) => Err(Error::invalid(
+            "grasp.grip_force",
+            format!("must be a positive number of N, got {g}"),
+            "give a grip force > 0 N, e.g. 20",
+        )),
     }
 }
 
@@ -205,5 +233,82 @@ mod tests {
         assert_eq!((d.kind, d.variance, d.runs, d.seed), (spec.kind, spec.variance, spec.runs, spec.seed));
         // The defaults of the schema are the layers' defaults.
         assert_eq!(disturbance_model(&DisturbanceSpec::default()), DisturbanceModel::default());
+    }
+
+    fn analyzed(name: &str, overrides: &[&str]) -> (crate::analysis::Analysis, crate::analysis::AnalysisData) {
+        let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let built = build(&load(name, &ov).unwrap().scenario).unwrap();
+        let opts = built.analysis_options();
+        let a = crate::analysis::analyze(&built.model, &built.pose, &opts);
+        let d = crate::analysis::analysis_data(&built.model, &built.pose, &opts).unwrap();
+        (a, d)
+    }
+
+    #[test]
+    fn internal_force_rule_fields_are_checked() {
+        for (ov, field) in [
+            (vec!["grasp.grip_force=20"], "grasp.grip_force"),
+            (vec!["grasp.internal_force_rule=\"max_margin\""], "grasp.grip_force"),
+            (vec!["grasp.internal_force_rule=\"max_margin\"", "grasp.grip_force=-1"], "grasp.grip_force"),
+            (vec!["grasp.internal_force_rule=\"max_margin\"", "grasp.grip_force=0"], "grasp.grip_force"),
+        ] {
+            let ov: Vec<String> = ov.iter().map(|s| s.to_string()).collect();
+            assert_eq!(field_of(build(&load("hexagon", &ov).unwrap().scenario).map(|_| ())), field);
+        }
+        assert!(load("hexagon", &["grasp.internal_force_rule=\"most\"".into()]).is_err());
+    }
+
+    #[test]
+    fn two_planar_contacts_max_margin_at_the_pairwise_grip_is_the_paper() {
+        // With two planar contacts n_I = 1, so the grip force fixes f_I: at the pairwise squeeze's
+        // own total normal force the max-margin rule must give the paper's equilibrium and c.
+        let (paper, pd) = analyzed("hexagon", &[]);
+        let grip: f64 = paper.contacts.iter().map(|c| c.friction.unwrap().normal_force_n).sum();
+        let g = format!("grasp.grip_force={grip:.17e}");
+        let (mm, md) = analyzed("hexagon", &["grasp.internal_force_rule=\"max_margin\"", &g]);
+        assert!(mm.feasible, "{:?}", mm.reasons);
+        let report = mm.grip.as_ref().unwrap();
+        assert!(report.holds && (report.grip_force_n - grip).abs() < 1e-12);
+        let (fp, fm) = (&pd.equilibrium.internal_force, &md.equilibrium.internal_force);
+        assert!((fp - fm).amax() < 1e-7 * fp.amax(), "{fp} vs {fm}");
+        let (cp, cm) = (paper.condition_number.unwrap(), mm.condition_number.unwrap());
+        assert!((cp - cm).abs() < 1e-6 * cp, "c {cp} vs {cm}");
+        assert!(paper.grip.is_none());
+    }
+
+    #[test]
+    fn max_margin_is_at_least_the_pairwise_margin_in_space() {
+        // The pairwise squeeze is one internal force with its own grip force, so the optimum at
+        // that grip force can only be better (by the solver's tolerance).
+        let (paper, _) = analyzed("three_finger_prism", &[]);
+        let fr: Vec<_> = paper.contacts.iter().map(|c| c.friction.unwrap()).collect();
+        let grip: f64 = fr.iter().map(|f| f.normal_force_n).sum();
+        let worst = fr.iter().map(|f| f.margin_n).fold(f64::INFINITY, f64::min);
+        let g = format!("grasp.grip_force={grip}");
+        let (mm, md) = analyzed("three_finger_prism", &["grasp.internal_force_rule=\"max_margin\"", &g]);
+        let report = mm.grip.as_ref().unwrap();
+        eprintln!("pairwise smallest margin {worst:.6} N, max margin {:.6} N (grip {grip:.4} N)", report.best_margin_n);
+        assert!(report.best_margin_n >= worst - 1e-7, "{} < {worst}", report.best_margin_n);
+        assert!(mm.feasible, "{:?}", mm.reasons);
+        // The reported contact margins are the friction states of the forces that hold the torques.
+        for (c, m) in mm.contacts.iter().zip(&report.margins_n) {
+            assert!((c.friction.unwrap().margin_n - m).abs() < 1e-9);
+        }
+        let tau = &md.equilibrium.joint_torques;
+        assert!(tau.iter().all(|t| t.is_finite()));
+    }
+
+    #[test]
+    fn too_little_friction_for_any_internal_force_is_reported() {
+        let (mm, _) = analyzed(
+            "three_finger_prism",
+            &["grasp.internal_force_rule=\"max_margin\"", "grasp.grip_force=20", "grasp.mu=0.01"],
+        );
+        assert!(!mm.feasible);
+        let r = mm.reasons.iter().find(|r| r.field == "grasp.grip_force").expect("a grip reason");
+        assert!(r.message.contains("20 N") && r.message.contains("margin"), "{}", r.message);
+        assert!(!mm.grip.as_ref().unwrap().holds);
+        let json = serde_json::to_string(&mm).unwrap();
+        assert!(!json.contains("NaN") && json.contains("\"best_margin_n\""));
     }
 }

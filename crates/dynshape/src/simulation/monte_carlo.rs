@@ -22,6 +22,12 @@
 //! Chi-square quantiles use the Wilson-Hilferty cube-root approximation, within about 1 % of the
 //! exact values for the degrees of freedom met here (3 or more).
 //!
+//! A deterministic disturbance (a constant torque or a series, [`DisturbanceKind::is_deterministic`])
+//! gives one run, and instead of a covariance the result compares that run's final task-point
+//! displacement with the linear model's response to the same torque ([`linear_response`]:
+//! `ddx = -K dx + B_x d`, integrated exactly over each piece of the zero-order hold):
+//! [`MonteCarlo::deterministic`].
+//!
 //! Runs are computed in parallel (rayon) and collected in run order; each run's random stream
 //! depends only on `(seed, run)`, so the result is bit-identical for any thread count.
 
@@ -34,7 +40,7 @@ use serde::Serialize;
 use super::SimulationError;
 use super::disturbance::{DisturbanceKind, DisturbanceModel, PAPER_RUNS, draw};
 use super::dynamics::{ContactEvent, RunEnd, SimulationOptions, simulate, start_at_rest, task_displacement};
-use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, white_noise_covariance};
+use crate::accuracy::covariance::{discretize, held_disturbance_covariance, principal_axes, white_noise_covariance};
 use crate::accuracy::linearization::{LinearModel, linearize, task_point_and_map};
 use crate::analysis::{AnalysisOptions, analysis_data};
 use crate::error::{Error, Infeasibility};
@@ -159,8 +165,63 @@ pub struct MonteCarlo {
     /// The sampled scatter; `None` with fewer than two completed runs.
     pub sampled: Option<Scatter>,
     /// The linear predictions (paper's stiffness, then with the internal-force stiffness) and the
-    /// samples' agreement with each.
+    /// samples' agreement with each. Empty for a deterministic disturbance.
     pub predictions: Vec<PredictionCheck>,
+    /// For a deterministic disturbance: the run's final displacement against the linear model's
+    /// response to the same torque.
+    pub deterministic: Option<DeterministicCheck>,
+}
+
+/// The linear model's response to a given disturbance, against the nonlinear run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LinearResponse {
+    /// Which stiffness the linear model holds.
+    pub stiffness_model: StiffnessModel,
+    /// Final task-point displacement predicted, restricted point coordinates, m.
+    pub displacement_m: Vec<f64>,
+    /// `|nonlinear - linear|`, m.
+    pub difference_m: f64,
+    /// `|nonlinear - linear| / |nonlinear|` (`None` when the run did not move).
+    pub relative_difference: Option<f64>,
+}
+
+/// A deterministic run against the linear model.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeterministicCheck {
+    /// Final task-point displacement of the nonlinear run, m; `None` when it did not complete.
+    pub nonlinear_displacement_m: Option<Vec<f64>>,
+    /// The linear responses, paper's stiffness then with the internal-force stiffness.
+    pub linear: Vec<LinearResponse>,
+}
+
+/// The linear model's final task-point displacement (m, restricted point coordinates) under the
+/// piecewise-constant `signal` on the grid `step_s` (s) over `horizon_steps` steps:
+/// `[dx; dxdot] <- Phi [dx; dxdot] + Gamma d_k` with the exact zero-order-hold discretisation
+/// ([`crate::accuracy::covariance::discretize`]) of each draw's period, then free motion for the
+/// steps after the last draw.
+pub fn linear_response(
+    lin: &LinearModel,
+    signal: &super::disturbance::DisturbanceSignal,
+    step_s: f64,
+    horizon_steps: usize,
+) -> DVector<f64> {
+    let m = lin.stiffness.nrows();
+    let p = signal.period_steps.max(1);
+    let (phi, gamma) = discretize(lin, step_s * p as f64);
+    let mut z = DVector::zeros(2 * m);
+    let mut steps = 0;
+    for d in &signal.draws {
+        if steps + p > horizon_steps {
+            break;
+        }
+        z = &phi * z + &gamma * d;
+        steps += p;
+    }
+    if steps < horizon_steps {
+        let (phi_rest, _) = discretize(lin, step_s * (horizon_steps - steps) as f64);
+        z = phi_rest * z;
+    }
+    &lin.output_map * z.rows(0, m)
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
@@ -259,6 +320,11 @@ pub fn predicted_covariance(lin: &LinearModel, spec: &DisturbanceModel) -> DMatr
     match spec.kind {
         DisturbanceKind::WhiteNoise => white_noise_covariance(lin, spec.variance, spec.sample_period_s, spec.horizon_s),
         DisturbanceKind::Held => held_disturbance_covariance(lin, spec.variance, spec.horizon_s),
+        // A given torque has no covariance.
+        DisturbanceKind::Constant | DisturbanceKind::Series => {
+            let d = lin.output_map.nrows();
+            DMatrix::zeros(d, d)
+        }
     }
 }
 
@@ -303,13 +369,14 @@ pub fn monte_carlo(
     let run_options = SimulationOptions { record_every: 0, ..*options };
 
     let finished = AtomicUsize::new(0);
-    let runs: Vec<Result<super::dynamics::Trajectory, Error>> = (0..spec.runs)
+    let run_count = if spec.kind.is_deterministic() { 1 } else { spec.runs };
+    let runs: Vec<Result<super::dynamics::Trajectory, Error>> = (0..run_count)
         .into_par_iter()
         .map(|r| {
             let out = draw(spec, nq, options.step_s, r)
                 .and_then(|d| simulate(model, &start, &d, spec.horizon_s, &run_options));
             let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
-            progress(ProgressUpdate { stage: "Monte Carlo", done: done as u64, total: spec.runs as u64 });
+            progress(ProgressUpdate { stage: "Monte Carlo", done: done as u64, total: run_count as u64 });
             out
         })
         .collect();
@@ -344,12 +411,36 @@ pub fn monte_carlo(
         None
     };
     let sampled = sample.as_ref().map(|(m, c)| scatter(m, c, &max_vector));
-    let predictions = [(StiffnessModel::Paper, &data.linear), (StiffnessModel::WithInternalForce, &with_internal)]
-        .iter()
-        .map(|(s, lin)| {
-            check(*s, &predicted_covariance(lin, spec), sample.as_ref().map(|(m, c)| (m, c)), n, &max_vector)
-        })
-        .collect();
+    let linear_models = [(StiffnessModel::Paper, &data.linear), (StiffnessModel::WithInternalForce, &with_internal)];
+    let (predictions, deterministic) = if spec.kind.is_deterministic() {
+        let signal = draw(spec, nq, options.step_s, 0)?;
+        let horizon_steps = super::disturbance::whole_steps(spec.horizon_s, options.step_s, "horizon_s")?;
+        let nonlinear = displacements.first();
+        let linear = linear_models
+            .iter()
+            .map(|(s, lin)| {
+                let lr = linear_response(lin, &signal, options.step_s, horizon_steps);
+                let diff = nonlinear.map_or(f64::INFINITY, |nl| (nl - &lr).norm());
+                let scale = nonlinear.map_or(0.0, |nl| nl.norm());
+                LinearResponse {
+                    stiffness_model: *s,
+                    displacement_m: lr.iter().copied().collect(),
+                    difference_m: if diff.is_finite() { diff } else { f64::MAX },
+                    relative_difference: (scale > 0.0 && diff.is_finite()).then(|| diff / scale),
+                }
+            })
+            .collect();
+        let nonlinear_displacement_m = nonlinear.map(|d| d.iter().copied().collect());
+        (Vec::new(), Some(DeterministicCheck { nonlinear_displacement_m, linear }))
+    } else {
+        let predictions = linear_models
+            .iter()
+            .map(|(s, lin)| {
+                check(*s, &predicted_covariance(lin, spec), sample.as_ref().map(|(m, c)| (m, c)), n, &max_vector)
+            })
+            .collect();
+        (predictions, None)
+    };
     Ok(MonteCarlo {
         disturbance: spec.clone(),
         step_s: options.step_s,
@@ -362,6 +453,7 @@ pub fn monte_carlo(
         max_singular_vector: max_vector.iter().copied().collect(),
         sampled,
         predictions,
+        deterministic,
     })
 }
 
@@ -379,7 +471,15 @@ mod tests {
 
     /// The paper's disturbance scaled down so the motion stays in the linear range.
     fn small(kind: DisturbanceKind, runs: usize, sample_period_s: f64) -> DisturbanceModel {
-        DisturbanceModel { kind, variance: 0.02e-6, horizon_s: 0.01, sample_period_s, runs, seed: 11 }
+        DisturbanceModel {
+            kind,
+            variance: 0.02e-6,
+            horizon_s: 0.01,
+            sample_period_s,
+            runs,
+            seed: 11,
+            ..DisturbanceModel::default()
+        }
     }
 
     /// The linear model's response to one run's draws: `[dx; dxdot] <- Phi [dx; dxdot] + Gamma d_k`.

@@ -1,13 +1,19 @@
 //! The grasp at rest: the joint torques that hold the nominal internal force,
 //! `tau_0 = J^T (W+ g_O + E f_I0) + g_H` (eq. (7) with zero acceleration and velocity), and the
 //! friction state of every contact (eq. (8)).
+//!
+//! `f_I0` follows the model's [`InternalForceRule`]: the paper's equal squeeze of every contact
+//! pair, or the internal force of largest smallest friction margin for a grip force
+//! ([`crate::grasp::grip`]).
 
 use nalgebra::{DVector, Vector3};
 
 use super::SystemModel;
 use super::configuration::GraspConfiguration;
 use super::whole_system::WholeSystem;
-use crate::grasp::friction::{ContactFrame, FrictionState, friction_state};
+use crate::error::Infeasibility;
+use crate::grasp::friction::{ContactFrame, FrictionState, friction_state, restricted_cone};
+use crate::grasp::grip::{GripFailure, GripOptimum, InternalForceRule, max_margin_internal_force};
 
 /// The grasp held at rest.
 #[derive(Debug, Clone)]
@@ -20,6 +26,15 @@ pub struct Equilibrium {
     pub contact_forces: Vec<Vector3<f64>>,
     /// Friction state of each contact.
     pub friction: Vec<FrictionState>,
+    /// Under [`InternalForceRule::MaxMargin`]: the optimum of the grip-force program (each
+    /// contact's margin in its restricted cone, the smallest one, the grip force). `None` under the
+    /// pairwise squeeze or when the program failed.
+    pub grip: Option<GripOptimum>,
+    /// Why the internal-force rule cannot hold the object at rest
+    /// ([`Infeasibility::GripCannotHold`]) or could not be applied
+    /// ([`Infeasibility::GripProgramFailed`]; `f_I0` is then the paper's pairwise squeeze).
+    /// Reported by [`crate::analysis::analyze`].
+    pub rule_infeasibility: Option<Infeasibility>,
 }
 
 impl Equilibrium {
@@ -47,11 +62,50 @@ pub fn embed_contact_forces(model: &SystemModel, f: &DVector<f64>) -> Vec<Vector
 
 /// The torques that hold the nominal internal force at rest, and the resulting contact forces.
 pub fn equilibrium(model: &SystemModel, config: &GraspConfiguration, ws: &WholeSystem) -> Equilibrium {
-    let internal_force = config.internal.nominal(&config.contact_points, &model.restriction, model.internal_force_n);
-    let f = &config.grasp_pinv * &ws.gravity_object + &config.internal.basis * &internal_force;
+    let particular = &config.grasp_pinv * &ws.gravity_object;
+    let pairwise = || config.internal.nominal(&config.contact_points, &model.restriction, model.internal_force_n);
+    let (internal_force, grip, rule_infeasibility) = match model.internal_force_rule {
+        InternalForceRule::PairwiseSqueeze => (pairwise(), None, None),
+        InternalForceRule::MaxMargin { grip_force_n } => {
+            match max_margin_at_rest(model, config, &particular, grip_force_n) {
+                Ok(opt) => {
+                    let slips = (!opt.holds()).then_some(Infeasibility::GripCannotHold {
+                        grip_force_n,
+                        best_margin_n: opt.best_margin_n,
+                        contact: opt.worst_contact,
+                    });
+                    (opt.internal_force.clone(), Some(opt), slips)
+                }
+                Err(e) => (pairwise(), None, Some(Infeasibility::GripProgramFailed { reason: e.to_string() })),
+            }
+        }
+    };
+    let f = &particular + &config.internal.basis * &internal_force;
     let joint_torques = config.jacobian.transpose() * &f + &ws.gravity_hand;
     let contact_forces = embed_contact_forces(model, &f);
     let frames = contact_frames(model, config);
     let friction = frames.iter().zip(&contact_forces).map(|(c, f)| friction_state(c, f)).collect();
-    Equilibrium { internal_force, joint_torques, contact_forces, friction }
+    Equilibrium { internal_force, joint_torques, contact_forces, friction, grip, rule_infeasibility }
+}
+
+/// The grip-force program of [`crate::grasp::grip`] at `config`: `f_p = W+ g_O` (`particular`),
+/// the configuration's basis `E` and the contacts' restricted friction cones.
+fn max_margin_at_rest(
+    model: &SystemModel,
+    config: &GraspConfiguration,
+    particular: &DVector<f64>,
+    grip_force_n: f64,
+) -> Result<GripOptimum, GripFailure> {
+    let cones = contact_frames(model, config)
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            restricted_cone(c, &model.restriction).ok_or_else(|| {
+                GripFailure::BadInput(format!(
+                    "the friction cone of contact {k} holds no pushing direction in the plane of motion"
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    max_margin_internal_force(particular, &config.internal.basis, &cones, grip_force_n)
 }

@@ -11,6 +11,7 @@ pub mod whole_system;
 
 use nalgebra::{Matrix3, Vector3};
 
+use crate::grasp::grip::InternalForceRule;
 use crate::hand::HandModel;
 use crate::object::{ObjectModel, SurfacePoint};
 use crate::space::Restriction;
@@ -89,6 +90,10 @@ pub struct SystemModel {
     pub gravity: Vector3<f64>,
     /// Nominal squeeze between every contact pair, N (the paper's `f_I = 10 N`).
     pub internal_force_n: f64,
+    /// How the internal force at rest is chosen: the paper's pairwise squeeze of
+    /// `internal_force_n` (default), or the largest friction margin for a grip force
+    /// ([`crate::grasp::grip`]).
+    pub internal_force_rule: InternalForceRule,
 }
 
 #[cfg(test)]
