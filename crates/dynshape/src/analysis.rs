@@ -15,7 +15,7 @@ use crate::grasp::friction::{ContactFrame, FrictionState};
 use crate::grasp::internal_forces::InternalForceBasis;
 use crate::space::{Dimension, Restriction};
 use crate::system::configuration::{GraspConfiguration, configure};
-use crate::system::equilibrium::{Equilibrium, equilibrium};
+use crate::system::equilibrium::{Equilibrium, equilibrium, torque_limit_violations};
 use crate::system::whole_system::{WholeSystem, whole_system};
 use crate::system::{ObjectPose, StiffnessModel, SystemModel};
 
@@ -353,6 +353,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     if let Some(e) = &eq.rule_infeasibility {
         reasons.push(Reason::from(e));
     }
+    reasons.extend(torque_limit_violations(model, eq).iter().map(Reason::from));
     out.grip = eq.grip.as_ref().map(|g| GripReport {
         grip_force_n: g.grip_force_n,
         best_margin_n: g.best_margin_n,

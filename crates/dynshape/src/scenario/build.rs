@@ -30,6 +30,8 @@ pub struct BuiltScenario {
     pub com_in_shape: Vector3<f64>,
     /// The scenario with every derived default (centre of mass, inertia) written in.
     pub resolved: Scenario,
+    /// The torque series of `disturbance.series_file`, read and checked by [`build`].
+    pub disturbance_series: Option<crate::simulation::disturbance::TorqueSeries>,
 }
 
 fn finite(v: f64, field: &str) -> Result<f64, Error> {
@@ -535,7 +537,8 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
             "object.pose.rotation",
         )?,
     };
-    super::settings::validated_disturbance(&s.disturbance)?;
+    let n_joints: usize = fingers.iter().map(|f| f.dof()).sum();
+    let disturbance = super::settings::validated_disturbance_of(&s.disturbance, &s.assets, n_joints)?;
     positive(s.simulation.step_s, "simulation.step_s", "s")?;
     let periods = s.disturbance.sample_period_s / s.simulation.step_s;
     if (periods - periods.round()).abs() > 1e-6 * periods.max(1.0) || periods < 1.0 - 1e-9 {
@@ -576,5 +579,5 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         internal_force_n,
         internal_force_rule,
     };
-    Ok(BuiltScenario { model, pose, com_in_shape: com, resolved })
+    Ok(BuiltScenario { model, pose, com_in_shape: com, resolved, disturbance_series: disturbance.series })
 }

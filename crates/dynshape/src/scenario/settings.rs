@@ -8,6 +8,7 @@
 //! scenario file (one field bounded by another, grids given as range and step). The defaults live
 //! in the layers (e.g. [`crate::planner::search_space::paper`]); the schema refers to them.
 
+use super::assets::{AssetRoot, read_asset};
 use super::build::BuiltScenario;
 use super::schema::{DisturbanceSpec, GraspSpec, InternalForceRuleName, PlanSpec, Scenario};
 use crate::analysis::AnalysisOptions;
@@ -17,6 +18,7 @@ use crate::object::ObjectModel;
 use crate::planner::refine::RefineSettings;
 use crate::planner::search_space::{PlanSettings, grid_nodes};
 use crate::simulation::DisturbanceModel;
+use crate::simulation::disturbance::{DisturbanceKind, TorqueSeries};
 use crate::simulation::dynamics::SimulationOptions;
 use crate::system::SystemModel;
 
@@ -81,10 +83,46 @@ pub fn internal_force_rule(spec: &GraspSpec) -> Result<InternalForceRule, Error>
     }
 }
 
-/// Validate a `[disturbance]` section; errors name the scenario field.
+/// Validate a `[disturbance]` section whose files are read from the current directory; errors
+/// name the scenario field. See [`validated_disturbance_of`].
 pub fn validated_disturbance(spec: &DisturbanceSpec) -> Result<DisturbanceModel, Error> {
-    let model = disturbance_model(spec);
+    validated_disturbance_of(spec, &AssetRoot::default(), None)
+}
+
+/// Validate a `[disturbance]` section, reading `series_file` from `assets`, and (when
+/// `n_joints` is given) check that the torque vector or the series has one entry per joint of the
+/// hand. Errors name the scenario field; a series' errors also name the file, line and column.
+pub fn validated_disturbance_of(
+    spec: &DisturbanceSpec,
+    assets: &AssetRoot,
+    n_joints: impl Into<Option<usize>>,
+) -> Result<DisturbanceModel, Error> {
+    let mut model = disturbance_model(spec);
+    if let Some(path) = &spec.series_file {
+        let field = "disturbance.series_file";
+        let bytes = read_asset(assets, path, field)?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            Error::invalid(field, format!("`{}` is not UTF-8 text", assets.display(path)), "give a CSV text file")
+        })?;
+        let series =
+            TorqueSeries::parse_csv(&text, &assets.display(path)).map_err(|e| renamed(e, disturbance_field))?;
+        model.series = Some(series);
+    }
     model.validate().map_err(|e| renamed(e, disturbance_field))?;
+    if let Some(n) = n_joints.into() {
+        let (count, field) = match model.kind {
+            DisturbanceKind::Constant => (model.torque_nm.len(), "disturbance.torque"),
+            DisturbanceKind::Series => (model.series.as_ref().map_or(0, |s| s.joints), "disturbance.series_file"),
+            DisturbanceKind::WhiteNoise | DisturbanceKind::Held => (n, ""),
+        };
+        if count != n {
+            return Err(Error::invalid(
+                field,
+                format!("{count} joint torques, but the hand has {n} joints"),
+                "give one torque per joint, all fingers stacked in finger order",
+            ));
+        }
+    }
     Ok(model)
 }
 
@@ -157,9 +195,10 @@ impl BuiltScenario {
         }
     }
 
-    /// The disturbance model of the scenario (validated by [`super::build()`]).
+    /// The disturbance model of the scenario (validated by [`super::build()`], which also read
+    /// its torque series).
     pub fn disturbance(&self) -> DisturbanceModel {
-        disturbance_model(&self.resolved.disturbance)
+        DisturbanceModel { series: self.disturbance_series.clone(), ..disturbance_model(&self.resolved.disturbance) }
     }
 
     /// The validated planner settings of the scenario (see [`plan_settings`]).

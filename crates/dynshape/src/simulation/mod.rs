@@ -7,11 +7,13 @@
 //!   with the friction constraint of eq. (8) checked along the motion.
 //! - [`disturbance`]: seeded Gaussian joint-torque disturbances `d` of eq. (3), white noise held
 //!   over a sample period or one draw held over the horizon.
+//! - [`export`]: each run's disturbance and trajectory as CSV with a JSON index, for replay.
 //! - [`monte_carlo`]: many runs, the scatter of the task point and its agreement with the linear
 //!   model's prediction at the run count.
 
 pub mod disturbance;
 pub mod dynamics;
+pub mod export;
 pub mod monte_carlo;
 
 pub use disturbance::{DisturbanceKind, DisturbanceModel};

@@ -553,6 +553,45 @@ mod tests {
     }
 
     #[test]
+    fn a_small_constant_torque_follows_the_linear_response() {
+        // One deterministic run against the linear model's exact response to the same torque. The
+        // difference is the model's nonlinearity, of second order in the amplitude: the relative
+        // difference must halve when the torque halves (which also shows it is not an offset, a
+        // wrong sign or a wrong gain, which would not scale), and be small at this amplitude.
+        let (model, pose) = hexagon();
+        let opts = SimulationOptions::new(1e-4, 0);
+        let direction = [1.0, -0.5, 0.7, 0.3];
+        let relative = |amplitude: f64| {
+            let spec = DisturbanceModel {
+                kind: DisturbanceKind::Constant,
+                torque_nm: direction.iter().map(|d| d * amplitude).collect(),
+                horizon_s: 0.01,
+                ..DisturbanceModel::default()
+            };
+            let mc = monte_carlo(&model, &pose, &spec, &opts, &|_| {}).unwrap();
+            assert_eq!((mc.completed_runs, mc.predictions.len()), (1, 0));
+            let det = mc.deterministic.unwrap();
+            assert_eq!(det.linear[1].stiffness_model, StiffnessModel::WithInternalForce);
+            let nl = det.nonlinear_displacement_m.unwrap();
+            (det.linear[1].relative_difference.unwrap(), det.linear[0].relative_difference.unwrap(), nl)
+        };
+        let (r1, paper1, nl1) = relative(2e-4);
+        let (r2, _, nl2) = relative(1e-4);
+        eprintln!(
+            "relative difference (with internal force) {r1:.3e} at 2e-4 N m, {r2:.3e} at 1e-4 N m; paper {paper1:.3e}; |dx| {:.3e} m",
+            nl1.iter().map(|v| v * v).sum::<f64>().sqrt()
+        );
+        assert!((r2 / r1 - 0.5).abs() < 0.1, "not second order: {r1:e} -> {r2:e}");
+        // Its size: the nonlinear terms (J, E and W turning with the pose) are of relative order
+        // |dx| / L, L the grasp's length scale (the hexagon's 1-2 cm): below |dx| / 1 cm.
+        let dx = nl1.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(r1 < dx / 0.01, "{r1:e} vs {:e}", dx / 0.01);
+        // The response itself is linear to that order.
+        let ratio = nl1[0] / nl2[0];
+        assert!((ratio - 2.0).abs() < 2.0 * r1 + 1e-9, "{ratio}");
+    }
+
+    #[test]
     fn sample_covariance_agrees_with_the_prediction_within_sampling_error() {
         let (model, pose) = hexagon();
         let opts = SimulationOptions::new(1e-4, 0);

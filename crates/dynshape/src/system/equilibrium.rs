@@ -88,6 +88,33 @@ pub fn equilibrium(model: &SystemModel, config: &GraspConfiguration, ws: &WholeS
     Equilibrium { internal_force, joint_torques, contact_forces, friction, grip, rule_infeasibility }
 }
 
+/// The rest torques `tau_0` of `eq` that exceed their joints' effort limits
+/// (`LinkModel::effort_limit`, N m; the paper assumes unlimited torque): one
+/// [`Infeasibility::TorqueLimit`] per such joint, in finger and joint order. A torque equal to its
+/// limit is within it.
+pub fn torque_limit_violations(model: &SystemModel, eq: &Equilibrium) -> Vec<Infeasibility> {
+    let mut out = Vec::new();
+    let mut offset = 0;
+    for (finger, f) in model.hand.fingers.iter().enumerate() {
+        for (joint, link) in f.links.iter().enumerate() {
+            let torque_nm = eq.joint_torques[offset + joint];
+            if let Some(limit_nm) = link.effort_limit
+                && torque_nm.abs() > limit_nm
+            {
+                out.push(Infeasibility::TorqueLimit {
+                    finger,
+                    joint,
+                    joint_name: link.name.clone(),
+                    torque_nm,
+                    limit_nm,
+                });
+            }
+        }
+        offset += f.dof();
+    }
+    out
+}
+
 /// The grip-force program of [`crate::grasp::grip`] at `config`: `f_p = W+ g_O` (`particular`),
 /// the configuration's basis `E` and the contacts' restricted friction cones.
 fn max_margin_at_rest(
@@ -108,4 +135,46 @@ fn max_margin_at_rest(
         })
         .collect::<Result<Vec<_>, _>>()?;
     max_margin_internal_force(particular, &config.internal.basis, &cones, grip_force_n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::{AnalysisOptions, analyze};
+    use crate::scenario;
+
+    #[test]
+    fn rest_torques_beyond_effort_limits_are_reported() {
+        let loaded = scenario::load("hexagon", &[]).unwrap();
+        let built = scenario::build(&loaded.scenario).unwrap();
+        let (mut model, pose) = (built.model, built.pose);
+        let opts = AnalysisOptions::default();
+        let base = analyze(&model, &pose, &opts);
+        assert!(base.feasible);
+        let tau = base.joint_torques.clone().unwrap();
+        // Finger 1, joint 0 (the larger lever arm): a limit just above its torque holds, just
+        // below it does not.
+        let t = tau[1][0];
+        assert!(t.abs() > 1e-3, "torque {t}");
+        model.hand.fingers[1].links[0].effort_limit = Some(t.abs() * 1.001);
+        assert!(analyze(&model, &pose, &opts).feasible);
+        model.hand.fingers[1].links[0].effort_limit = Some(t.abs() * 0.999);
+        let a = analyze(&model, &pose, &opts);
+        assert!(!a.feasible);
+        assert_eq!(a.reasons.len(), 1, "{:?}", a.reasons);
+        assert_eq!(a.reasons[0].field, "hand.fingers.1.links.0");
+        let name = &model.hand.fingers[1].links[0].name;
+        assert!(a.reasons[0].message.contains(&format!("`{name}`")), "{}", a.reasons[0].message);
+        // The structured violation carries the numbers.
+        let config = crate::system::configuration::configure(&model, &pose, None).unwrap();
+        let ws = crate::system::whole_system::whole_system(&model, &config, &DVector::zeros(3));
+        let v = torque_limit_violations(&model, &equilibrium(&model, &config, &ws));
+        match v.as_slice() {
+            [Infeasibility::TorqueLimit { finger: 1, joint: 0, torque_nm, limit_nm, .. }] => {
+                assert_eq!(*torque_nm, t);
+                assert_eq!(*limit_nm, t.abs() * 0.999);
+            }
+            other => panic!("expected one torque-limit violation, got {other:?}"),
+        }
+    }
 }
