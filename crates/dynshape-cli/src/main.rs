@@ -58,6 +58,10 @@ enum Command {
         /// Write figures (SVG and PNG) and the JSON result into this directory.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// Write each run's disturbance and trajectory as CSV, with the index runs.json, into this
+        /// directory (a run's disturbance file replays it as `disturbance.kind = "series"`).
+        #[arg(long, value_name = "DIR")]
+        write_runs: Option<PathBuf>,
     },
     /// The map of Fig. 5: the max singular vector and the condition number over a grid of two
     /// scenario fields (by default the contact heights yc1, yc2 of a two-finger planar scenario
@@ -190,8 +194,8 @@ fn run() -> Result<Outcome> {
     let cli = Cli::parse();
     match cli.command {
         Command::Analyze { input: ScenarioArgs { scenario, set }, json } => analyze_cmd(&scenario, &set, json),
-        Command::Simulate { input: ScenarioArgs { scenario, set }, runs, seed, json, out } => {
-            simulate_cmd(&scenario, runs, seed, set, json, out.as_deref())
+        Command::Simulate { input: ScenarioArgs { scenario, set }, runs, seed, json, out, write_runs } => {
+            simulate_cmd(&scenario, runs, seed, set, json, out.as_deref(), write_runs.as_deref())
         }
         Command::Map { input: ScenarioArgs { scenario, set }, x, x_range, y, y_range, json, out } => {
             map_cmd(&scenario, (&x, &x_range), (&y, &y_range), &set, json, out.as_deref())
@@ -384,6 +388,7 @@ fn simulate_cmd(
     mut set: Vec<String>,
     as_json: bool,
     out: Option<&Path>,
+    write_runs: Option<&Path>,
 ) -> Result<Outcome> {
     let start = Instant::now();
     if let Some(r) = runs {
@@ -406,9 +411,32 @@ fn simulate_cmd(
         }
         None => None,
     };
+    let runs_index = match write_runs {
+        Some(dir) => {
+            let bar = progress_bar(mc.completed_runs + mc.failed_runs.len(), "runs written");
+            let index = dynshape::simulation::export::write_runs(
+                &built.model,
+                &built.pose,
+                &built.disturbance(),
+                &built.simulation_options(),
+                1,
+                dir,
+                &|u| bar.set_position(u.done),
+            )
+            .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.origin))?;
+            bar.finish_and_clear();
+            let path = dir.join(dynshape::simulation::export::INDEX_FILE);
+            eprintln!("wrote {} runs to {} (index {})", index.runs.len(), dir.display(), path.display());
+            Some(path.display().to_string())
+        }
+        None => None,
+    };
     let mut v = with_provenance(&Provenance::new(&loaded, &built), json!({ "monte_carlo": mc }))?;
     if let Some(f) = &figures {
         v["figures"] = json!(f);
+    }
+    if let Some(p) = &runs_index {
+        v["runs_index"] = json!(p);
     }
     v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
     if let Some(dir) = out {

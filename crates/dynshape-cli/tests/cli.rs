@@ -205,3 +205,59 @@ fn plan_refine_reports_refined_grasps_beside_the_grid() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("plan.refine_starts"), "{}", stderr(&o));
 }
+
+#[test]
+fn simulate_writes_replayable_runs() {
+    let dir = temp_dir("runs");
+    let runs = dir.join("runs");
+    let o = dynshape(&[
+        "simulate",
+        "hexagon",
+        "--runs",
+        "2",
+        "--set",
+        "disturbance.horizon_s=0.0005",
+        "--write-runs",
+        runs.to_str().expect("utf-8 path"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(runs.join("runs.json")).expect("index")).expect("json");
+    assert_eq!(index["runs"].as_array().map(Vec::len), Some(2));
+    let csv = std::fs::read_to_string(runs.join("run_0001_disturbance.csv")).expect("disturbance file");
+    assert!(csv.contains("run 1, seed 1") && csv.contains("\ntime_s,"), "{csv}");
+    assert!(runs.join("run_0001_trajectory.csv").exists());
+    // The written disturbance, replayed from a scenario file next to it, gives one deterministic
+    // run that ends where run 1 ended.
+    let text = dynshape(&["scenarios", "--show", "hexagon"]).stdout;
+    let scenario = runs.join("replay.toml");
+    std::fs::write(&scenario, text).expect("scenario file");
+    let o = dynshape(&[
+        "simulate",
+        scenario.to_str().expect("utf-8 path"),
+        "--json",
+        "--set",
+        "disturbance.horizon_s=0.0005",
+        "--set",
+        "disturbance.kind=\"series\"",
+        "--set",
+        "disturbance.series_file=\"run_0001_disturbance.csv\"",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let replayed = &v["monte_carlo"]["deterministic"]["nonlinear_displacement_m"];
+    let trajectory = std::fs::read_to_string(runs.join("run_0001_trajectory.csv")).expect("trajectory");
+    let rows: Vec<Vec<f64>> = trajectory
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').map(|c| c.parse().expect("number")).collect())
+        .collect();
+    let (first, last) = (&rows[0], &rows[rows.len() - 1]);
+    for k in 0..2 {
+        let written = last[1 + k] - first[1 + k];
+        let dx = replayed[k].as_f64().expect("displacement");
+        assert!((dx - written).abs() <= 1e-12 * written.abs().max(1e-9), "{dx} vs {written}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -343,8 +343,14 @@ impl Display for MonteCarloSummary<'_> {
         let spec = &mc.disturbance;
         writeln!(
             f,
-            "dynshape {} — Monte Carlo of {} ({} runs, seed {})",
-            PROGRAM.version, self.origin, spec.runs, spec.seed
+            "dynshape {} — Monte Carlo of {} ({})",
+            PROGRAM.version,
+            self.origin,
+            if spec.kind.is_deterministic() {
+                "one run of a given disturbance".to_string()
+            } else {
+                format!("{} runs, seed {}", spec.runs, spec.seed)
+            }
         )?;
         writeln!(
             f,
@@ -377,6 +383,20 @@ impl Display for MonteCarloSummary<'_> {
                 fmt_vec(&p.predicted.principal_std_m, 1e3, 4),
                 p.agrees
             )?;
+        }
+        if let Some(d) = &mc.deterministic {
+            if let Some(nl) = &d.nonlinear_displacement_m {
+                writeln!(f, "  final task displacement (nonlinear): {} mm", fmt_vec(nl, 1e3, 6))?;
+            }
+            for l in &d.linear {
+                let rel = l.relative_difference.map(|r| format!("{r:.3e}")).unwrap_or_else(|| "-".into());
+                writeln!(
+                    f,
+                    "  linear response ({:?}): {} mm, relative difference {rel}",
+                    l.stiffness_model,
+                    fmt_vec(&l.displacement_m, 1e3, 6)
+                )?;
+            }
         }
         figures_line(f, self.figures)?;
         writeln!(f, "  elapsed: {:.2} s", self.elapsed_s)

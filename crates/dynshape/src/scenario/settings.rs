@@ -350,4 +350,50 @@ mod tests {
         let json = serde_json::to_string(&mm).unwrap();
         assert!(!json.contains("NaN") && json.contains("\"best_margin_n\""));
     }
+
+    #[test]
+    fn a_series_file_is_read_next_to_the_scenario_and_checked() {
+        let dir = std::env::temp_dir().join(format!("dynshape-series-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let text = load("hexagon", &[]).unwrap().text;
+        let origin = dir.join("hexagon.toml");
+        let origin = origin.to_str().unwrap();
+        let series = |csv: &str| {
+            std::fs::write(dir.join("d.csv"), csv).unwrap();
+            let ov = ["disturbance.kind=\"series\"".to_string(), "disturbance.series_file=\"d.csv\"".to_string()];
+            crate::scenario::parse(origin, &text, &ov).map(|s| build(&s))
+        };
+        let built = series("time_s,a,b,c,d\n0,0.001,0,0,0\n0.005,0,0.002,0,0\n").unwrap().unwrap();
+        let d = built.disturbance();
+        assert_eq!(d.kind, DisturbanceKind::Series);
+        let s = d.series.as_ref().unwrap();
+        assert_eq!((s.rows, s.joints), (2, 4));
+        assert!(s.source.ends_with("d.csv"));
+        // The scenario's errors name the field, the file, the line and the column.
+        let e = series("time_s,a,b,c,d\n0,0.001,0,0,0\n0.005,0,zero,0,0\n").unwrap().unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("disturbance.series_file")
+                && msg.contains("d.csv")
+                && msg.contains("line 3")
+                && msg.contains("column 3"),
+            "{msg}"
+        );
+        // One column per joint of the hand.
+        let e = series("time_s,a,b\n0,0.001,0\n").unwrap().unwrap_err();
+        assert!(e.to_string().contains("4 joints"), "{e}");
+        // A constant torque of the wrong length.
+        let ov = ["disturbance.kind=\"constant\"".to_string(), "disturbance.torque=[0.001, 0.0]".to_string()];
+        let e = build(&crate::scenario::parse(origin, &text, &ov).unwrap()).unwrap_err();
+        assert_eq!(field_of(Err::<(), _>(e)), "disturbance.torque");
+        let ov = ["disturbance.kind=\"constant\"".to_string(), "disturbance.torque=[0.001, 0.0, 0.0, 0.0]".to_string()];
+        let built = build(&crate::scenario::parse(origin, &text, &ov).unwrap()).unwrap();
+        assert_eq!(built.disturbance().torque_nm, vec![0.001, 0.0, 0.0, 0.0]);
+        // A missing file names the field and the file.
+        std::fs::remove_file(dir.join("d.csv")).unwrap();
+        let ov = ["disturbance.kind=\"series\"".to_string(), "disturbance.series_file=\"d.csv\"".to_string()];
+        let e = build(&crate::scenario::parse(origin, &text, &ov).unwrap()).unwrap_err().to_string();
+        assert!(e.contains("disturbance.series_file") && e.contains("d.csv"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
