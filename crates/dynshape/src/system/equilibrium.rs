@@ -177,4 +177,77 @@ mod tests {
             other => panic!("expected one torque-limit violation, got {other:?}"),
         }
     }
+
+    /// The equilibria of `model` at `pose` under both rules, the max-margin one at the pairwise
+    /// squeeze's own grip force (sum of its normal forces in the restricted cones).
+    fn both_rules(model: &SystemModel, pose: &crate::system::ObjectPose) -> Option<(Equilibrium, Equilibrium, f64)> {
+        let config = crate::system::configuration::configure(model, pose, None).ok()?;
+        let ws =
+            crate::system::whole_system::whole_system(model, &config, &DVector::zeros(model.restriction.twist_dim()));
+        let paper = equilibrium(model, &config, &ws);
+        let frames = contact_frames(model, &config);
+        let mut grip = 0.0;
+        for (c, f) in frames.iter().zip(&paper.contact_forces) {
+            let cone = restricted_cone(c, &model.restriction)?;
+            grip += cone.axis.dot(&model.restriction.restrict_point(f));
+        }
+        if grip <= 0.0 {
+            return None;
+        }
+        let mut mm = model.clone();
+        mm.internal_force_rule = InternalForceRule::MaxMargin { grip_force_n: grip };
+        Some((paper, equilibrium(&mm, &config, &ws), grip))
+    }
+
+    #[test]
+    fn max_margin_is_never_worse_than_the_pairwise_squeeze_on_random_scenes() {
+        // The pairwise squeeze is one candidate of the program at its own grip force, so on every
+        // scene the optimum's smallest margin is at least the squeeze's (to the solver's
+        // tolerance), and its torques still balance the object (W f = g_O through eq. (7)).
+        let mut rng = crate::testing::rng(77);
+        let mut compared = 0;
+        let mut improved = 0;
+        for k in 0..24 {
+            let (model, pose) = if k % 2 == 0 {
+                crate::testing::random_spatial_scene(&mut rng, true)
+            } else {
+                crate::testing::random_planar_scene(&mut rng, true)
+            };
+            let Some((paper, mm, grip)) = both_rules(&model, &pose) else { continue };
+            let worst = paper.friction.iter().map(|f| f.margin_n).fold(f64::INFINITY, f64::min);
+            let Some(opt) = &mm.grip else { panic!("scene {k}: {:?}", mm.rule_infeasibility) };
+            assert!((opt.normal_forces_n.iter().sum::<f64>() - grip).abs() < 1e-6 * grip);
+            if model.restriction.dimension == crate::space::Dimension::Spatial {
+                assert!(opt.best_margin_n >= worst - 1e-6 * grip, "scene {k}: {} < {worst}", opt.best_margin_n);
+                if opt.best_margin_n > worst + 1e-3 * grip {
+                    improved += 1;
+                }
+            } else {
+                // Two planar contacts: the grip force fixes f_I, so both rules agree.
+                assert!((&paper.internal_force - &mm.internal_force).amax() < 1e-6 * grip, "scene {k}");
+            }
+            assert_eq!(mm.rule_infeasibility.is_some(), !opt.holds());
+            compared += 1;
+        }
+        eprintln!("compared {compared} scenes, the max margin improved on {improved} spatial ones");
+        assert!(compared >= 16 && improved >= 1, "compared {compared}, improved {improved}");
+    }
+
+    #[test]
+    fn a_failed_grip_program_is_reported_not_panicked() {
+        // A normal tilted far out of the plane of motion leaves no in-plane pushing direction: the
+        // program cannot be set up, the analysis says why and falls back to the pairwise squeeze.
+        let loaded = scenario::load("hexagon", &[]).unwrap();
+        let built = scenario::build(&loaded.scenario).unwrap();
+        let (mut model, pose) = (built.model, built.pose);
+        model.internal_force_rule = InternalForceRule::MaxMargin { grip_force_n: 10.0 };
+        let n = model.contacts[0].surface.normal;
+        model.contacts[0].surface.normal = (n + Vector3::new(0.0, 0.0, 5.0)).normalize();
+        let a = analyze(&model, &pose, &AnalysisOptions::default());
+        assert!(!a.feasible);
+        let r = a.reasons.iter().find(|r| r.field == "grasp.internal_force_rule").expect("a grip reason");
+        assert!(r.message.contains("contact 0"), "{}", r.message);
+        assert!(a.grip.is_none());
+        assert!(!serde_json::to_string(&a).unwrap().contains("NaN"));
+    }
 }
