@@ -173,7 +173,8 @@ pub struct Analysis {
     /// Covariance predictions of the linear model.
     pub prediction: Option<Prediction>,
     /// Under `grasp.internal_force_rule = "max_margin"`: the optimum of the grip-force program
-    /// ([`crate::grasp::grip`]).
+    /// ([`crate::grasp::grip`]). Not written when absent (the paper's rule).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub grip: Option<GripReport>,
 }
 

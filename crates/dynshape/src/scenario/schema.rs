@@ -230,7 +230,7 @@ pub struct GraspSpec {
     /// How the internal force at rest is chosen: `"pairwise_squeeze"` (default, the paper: the
     /// squeeze `internal_force` between every contact pair) or `"max_margin"` (the internal force
     /// with the largest smallest friction margin for the grip force `grip_force`).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "InternalForceRuleName::is_pairwise_squeeze")]
     pub internal_force_rule: InternalForceRuleName,
     /// Grip force for `"max_margin"`: the sum of the contacts' normal forces, N. Required by
     /// `"max_margin"`, refused otherwise.
@@ -247,6 +247,14 @@ pub enum InternalForceRuleName {
     PairwiseSqueeze,
     /// The largest smallest friction margin for a grip force.
     MaxMargin,
+}
+
+impl InternalForceRuleName {
+    /// Whether this is the default (then a resolved scenario does not write it, so the paper's
+    /// outputs stay as they were).
+    pub fn is_pairwise_squeeze(&self) -> bool {
+        *self == InternalForceRuleName::PairwiseSqueeze
+    }
 }
 
 fn default_internal_force() -> f64 {

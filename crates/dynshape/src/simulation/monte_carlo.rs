@@ -168,7 +168,8 @@ pub struct MonteCarlo {
     /// samples' agreement with each. Empty for a deterministic disturbance.
     pub predictions: Vec<PredictionCheck>,
     /// For a deterministic disturbance: the run's final displacement against the linear model's
-    /// response to the same torque.
+    /// response to the same torque. Not written for a random disturbance.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub deterministic: Option<DeterministicCheck>,
 }
 
