@@ -24,8 +24,10 @@ fn singular_directions(model: &SystemModel, data: &AnalysisData) -> Option<Singu
     if u.ncols() < 2 {
         return None;
     }
-    let max = model.restriction.embed_point(&u.column(0).into_owned());
-    let min = model.restriction.embed_point(&u.column(u.ncols() - 1).into_owned());
+    // The translational rows only (a pose output appends `L dtheta` rows).
+    let d = model.restriction.point_dim();
+    let max = model.restriction.embed_point(&u.column(0).rows(0, d).into_owned());
+    let min = model.restriction.embed_point(&u.column(u.ncols() - 1).rows(0, d).into_owned());
     Some(SingularDirections { max: xy(&max), min: xy(&min) })
 }
 
@@ -55,6 +57,7 @@ pub fn grasp_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> Gra
             p.vertices().iter().map(|v| xy(&pose.transform_point(&Vector3::new(v.x, v.y, 0.0)))).collect()
         }
         Shape::Polyhedron(p) => p.vertices().iter().map(|v| xy(&pose.transform_point(v))).collect(),
+        Shape::Mesh(m) => m.vertices().iter().map(|v| xy(&pose.transform_point(v))).collect(),
     };
     let contacts = data
         .config
@@ -69,6 +72,7 @@ pub fn grasp_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> Gra
     let size = match &model.object.shape {
         Shape::Polygon(p) => p.vertices().iter().map(|v| v.norm()).fold(0.0, f64::max),
         Shape::Polyhedron(p) => p.vertices().iter().map(|v| v.norm()).fold(0.0, f64::max),
+        Shape::Mesh(m) => m.vertices().iter().map(|v| v.norm()).fold(0.0, f64::max),
     };
     GraspScene {
         title: title.to_string(),
