@@ -18,7 +18,7 @@ use crate::hand::dynamics::mass_matrix;
 use crate::hand::kinematics::tip_jacobian;
 use crate::space::{Dimension, Restriction};
 use crate::system::configuration::{GraspConfiguration, configure};
-use crate::system::equilibrium::{Equilibrium, equilibrium};
+use crate::system::equilibrium::{Equilibrium, equilibrium, torque_limit_violations};
 use crate::system::whole_system::{WholeSystem, whole_system};
 use crate::system::{ObjectPose, StiffnessModel, SystemModel, TaskOutput};
 
@@ -245,6 +245,10 @@ pub struct Analysis {
     /// Per finger: how its posture was chosen and the joint angles (empty when the fingers could
     /// not be placed).
     pub finger_postures: Vec<FingerPosture>,
+    /// Under `grasp.internal_force_rule = "max_margin"`: the optimum of the grip-force program
+    /// ([`crate::grasp::grip`]). Not written when absent (the paper's rule).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grip: Option<GripReport>,
 }
 
 /// How one finger's posture was chosen (it changes `c`: a redundant finger can reach its contact
@@ -268,6 +272,24 @@ pub struct FingerPosture {
     pub rest_posture_rad: Option<Vec<f64>>,
     /// Radius of the fingertip sphere, m (0: a point fingertip).
     pub tip_radius_m: f64,
+}
+
+/// The optimum of the grip-force program in a report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GripReport {
+    /// Grip force: the sum of the contacts' normal forces, N.
+    pub grip_force_n: f64,
+    /// The smallest friction margin `mu f_n - |f_t|` over the contacts, maximised over the internal
+    /// forces, N; negative: no internal force with this grip force holds the object.
+    pub best_margin_n: f64,
+    /// The contact with the smallest margin.
+    pub worst_contact: usize,
+    /// Each contact's margin in its (restricted) friction cone, N.
+    pub margins_n: Vec<f64>,
+    /// Each contact's normal force, N.
+    pub normal_forces_n: Vec<f64>,
+    /// Whether the optimum holds the object at rest (`best_margin_n >= 0`).
+    pub holds: bool,
 }
 
 /// The intermediate results, for callers (simulation, planner, tests) that need the matrices.
@@ -501,6 +523,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         fingers: None,
         hand_mass_matrix: None,
         finger_postures: Vec::new(),
+        grip: None,
     };
     let data = match analysis_data(model, pose, options) {
         Ok(d) => d,
@@ -557,6 +580,18 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         c.force_n = Some(report_vec(r, &eq.contact_forces[k]));
         c.friction = Some(eq.friction[k]);
     }
+    if let Some(e) = &eq.rule_infeasibility {
+        reasons.push(Reason::from(e));
+    }
+    reasons.extend(torque_limit_violations(model, eq).iter().map(Reason::from));
+    out.grip = eq.grip.as_ref().map(|g| GripReport {
+        grip_force_n: g.grip_force_n,
+        best_margin_n: g.best_margin_n,
+        worst_contact: g.worst_contact,
+        margins_n: g.margins_n.clone(),
+        normal_forces_n: g.normal_forces_n.clone(),
+        holds: g.holds(),
+    });
     for (k, f) in eq.friction.iter().enumerate() {
         if !f.inside {
             reasons.push(Reason::from(&Infeasibility::SlipsAtRest { contact: k, excess_n: -f.margin_n }));

@@ -392,6 +392,7 @@ fn pose_output_monte_carlo_on_the_prism_follows_the_linear_model() {
         sample_period_s: 1e-3,
         runs: 80,
         seed: 12,
+        ..DisturbanceModel::default()
     };
     let h = 1e-4;
     // Run by run, without sampling error: the nonlinear output (rotation vector of

@@ -34,6 +34,8 @@ pub struct BuiltScenario {
     /// Per contact, the distance (m) from the contact's given `point` to the surface point it was
     /// projected to (0 for contacts given by face).
     pub contact_projection_m: Vec<f64>,
+    /// The torque series of `disturbance.series_file`, read and checked by [`build`].
+    pub disturbance_series: Option<crate::simulation::disturbance::TorqueSeries>,
 }
 
 fn finite(v: f64, field: &str) -> Result<f64, Error> {
@@ -686,6 +688,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         .into_iter()
         .unzip();
     let internal_force_n = non_negative(s.grasp.internal_force, "grasp.internal_force", "N")?;
+    let internal_force_rule = super::settings::internal_force_rule(&s.grasp)?;
     let task_point = point(&s.task.point, dim, "task.point")? - com;
     let task_rotation = rotation(s.task.rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, "task.rotation")?;
     let task = build_task(&s.task, dim, task_point, task_rotation)?;
@@ -697,7 +700,8 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
             "object.pose.rotation",
         )?,
     };
-    super::settings::validated_disturbance(&s.disturbance)?;
+    let n_joints: usize = fingers.iter().map(|f| f.dof()).sum();
+    let disturbance = super::settings::validated_disturbance_of(&s.disturbance, &s.assets, n_joints)?;
     positive(s.simulation.step_s, "simulation.step_s", "s")?;
     let periods = s.disturbance.sample_period_s / s.simulation.step_s;
     if (periods - periods.round()).abs() > 1e-6 * periods.max(1.0) || periods < 1.0 - 1e-9 {
@@ -733,9 +737,24 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         }
         Dimension::Spatial => s.object.inertia.clone(),
     };
-    let model =
-        SystemModel { hand: HandModel { fingers }, object, contacts, task, restriction, gravity, internal_force_n };
-    Ok(BuiltScenario { model, pose, com_in_shape: com, resolved, contact_projection_m })
+    let model = SystemModel {
+        hand: HandModel { fingers },
+        object,
+        contacts,
+        task,
+        restriction,
+        gravity,
+        internal_force_n,
+        internal_force_rule,
+    };
+    Ok(BuiltScenario {
+        model,
+        pose,
+        com_in_shape: com,
+        resolved,
+        contact_projection_m,
+        disturbance_series: disturbance.series,
+    })
 }
 
 /// The index of a task-frame axis name.

@@ -8,14 +8,17 @@
 //! scenario file (one field bounded by another, grids given as range and step). The defaults live
 //! in the layers (e.g. [`crate::planner::search_space::paper`]); the schema refers to them.
 
+use super::assets::{AssetRoot, read_asset};
 use super::build::BuiltScenario;
-use super::schema::{DisturbanceSpec, PlanSpec, Scenario};
+use super::schema::{DisturbanceSpec, GraspSpec, InternalForceRuleName, PlanSpec, Scenario};
 use crate::analysis::AnalysisOptions;
 use crate::error::Error;
+use crate::grasp::grip::InternalForceRule;
 use crate::object::ObjectModel;
 use crate::planner::refine::RefineSettings;
 use crate::planner::search_space::{PlanSettings, grid_nodes};
 use crate::simulation::DisturbanceModel;
+use crate::simulation::disturbance::{DisturbanceKind, TorqueSeries};
 use crate::simulation::dynamics::SimulationOptions;
 use crate::system::SystemModel;
 
@@ -50,13 +53,76 @@ pub fn disturbance_model(spec: &DisturbanceSpec) -> DisturbanceModel {
         sample_period_s: spec.sample_period_s,
         runs: spec.runs,
         seed: spec.seed,
+        torque_nm: spec.torque.clone().unwrap_or_default(),
+        series: None,
     }
 }
 
-/// Validate a `[disturbance]` section; errors name the scenario field.
+/// The internal-force rule of a `[grasp]` section; errors name the scenario field.
+pub fn internal_force_rule(spec: &GraspSpec) -> Result<InternalForceRule, Error> {
+    match (spec.internal_force_rule, spec.grip_force) {
+        (InternalForceRuleName::PairwiseSqueeze, None) => Ok(InternalForceRule::PairwiseSqueeze),
+        (InternalForceRuleName::PairwiseSqueeze, Some(g)) => Err(Error::invalid(
+            "grasp.grip_force",
+            format!("a grip force ({g} N) is only used by internal_force_rule = \"max_margin\""),
+            "set grasp.internal_force_rule = \"max_margin\", or remove grasp.grip_force",
+        )),
+        (InternalForceRuleName::MaxMargin, None) => Err(Error::invalid(
+            "grasp.grip_force",
+            "internal_force_rule = \"max_margin\" needs the grip force (the sum of the contacts' normal forces)",
+            "give grasp.grip_force in N, e.g. 20",
+        )),
+        (InternalForceRuleName::MaxMargin, Some(g)) if g.is_finite() && g > 0.0 => {
+            Ok(InternalForceRule::MaxMargin { grip_force_n: g })
+        }
+        (InternalForceRuleName::MaxMargin, Some(g)) => Err(Error::invalid(
+            "grasp.grip_force",
+            format!("must be a positive number of N, got {g}"),
+            "give a grip force > 0 N, e.g. 20",
+        )),
+    }
+}
+
+/// Validate a `[disturbance]` section whose files are read from the current directory; errors
+/// name the scenario field. See [`validated_disturbance_of`].
 pub fn validated_disturbance(spec: &DisturbanceSpec) -> Result<DisturbanceModel, Error> {
-    let model = disturbance_model(spec);
+    validated_disturbance_of(spec, &AssetRoot::default(), None)
+}
+
+/// Validate a `[disturbance]` section, reading `series_file` from `assets`, and (when
+/// `n_joints` is given) check that the torque vector or the series has one entry per joint of the
+/// hand. Errors name the scenario field; a series' errors also name the file, line and column.
+pub fn validated_disturbance_of(
+    spec: &DisturbanceSpec,
+    assets: &AssetRoot,
+    n_joints: impl Into<Option<usize>>,
+) -> Result<DisturbanceModel, Error> {
+    let mut model = disturbance_model(spec);
+    if let Some(path) = &spec.series_file {
+        let field = "disturbance.series_file";
+        let bytes = read_asset(assets, path, field)?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            Error::invalid(field, format!("`{}` is not UTF-8 text", assets.display(path)), "give a CSV text file")
+        })?;
+        let series =
+            TorqueSeries::parse_csv(&text, &assets.display(path)).map_err(|e| renamed(e, disturbance_field))?;
+        model.series = Some(series);
+    }
     model.validate().map_err(|e| renamed(e, disturbance_field))?;
+    if let Some(n) = n_joints.into() {
+        let (count, field) = match model.kind {
+            DisturbanceKind::Constant => (model.torque_nm.len(), "disturbance.torque"),
+            DisturbanceKind::Series => (model.series.as_ref().map_or(0, |s| s.joints), "disturbance.series_file"),
+            DisturbanceKind::WhiteNoise | DisturbanceKind::Held => (n, ""),
+        };
+        if count != n {
+            return Err(Error::invalid(
+                field,
+                format!("{count} joint torques, but the hand has {n} joints"),
+                "give one torque per joint, all fingers stacked in finger order",
+            ));
+        }
+    }
     Ok(model)
 }
 
@@ -129,9 +195,10 @@ impl BuiltScenario {
         }
     }
 
-    /// The disturbance model of the scenario (validated by [`super::build()`]).
+    /// The disturbance model of the scenario (validated by [`super::build()`], which also read
+    /// its torque series).
     pub fn disturbance(&self) -> DisturbanceModel {
-        disturbance_model(&self.resolved.disturbance)
+        DisturbanceModel { series: self.disturbance_series.clone(), ..disturbance_model(&self.resolved.disturbance) }
     }
 
     /// The validated planner settings of the scenario (see [`plan_settings`]).
@@ -205,5 +272,128 @@ mod tests {
         assert_eq!((d.kind, d.variance, d.runs, d.seed), (spec.kind, spec.variance, spec.runs, spec.seed));
         // The defaults of the schema are the layers' defaults.
         assert_eq!(disturbance_model(&DisturbanceSpec::default()), DisturbanceModel::default());
+    }
+
+    fn analyzed(name: &str, overrides: &[&str]) -> (crate::analysis::Analysis, crate::analysis::AnalysisData) {
+        let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let built = build(&load(name, &ov).unwrap().scenario).unwrap();
+        let opts = built.analysis_options();
+        let a = crate::analysis::analyze(&built.model, &built.pose, &opts);
+        let d = crate::analysis::analysis_data(&built.model, &built.pose, &opts).unwrap();
+        (a, d)
+    }
+
+    #[test]
+    fn internal_force_rule_fields_are_checked() {
+        for (ov, field) in [
+            (vec!["grasp.grip_force=20"], "grasp.grip_force"),
+            (vec!["grasp.internal_force_rule=\"max_margin\""], "grasp.grip_force"),
+            (vec!["grasp.internal_force_rule=\"max_margin\"", "grasp.grip_force=-1"], "grasp.grip_force"),
+            (vec!["grasp.internal_force_rule=\"max_margin\"", "grasp.grip_force=0"], "grasp.grip_force"),
+        ] {
+            let ov: Vec<String> = ov.iter().map(|s| s.to_string()).collect();
+            assert_eq!(field_of(build(&load("hexagon", &ov).unwrap().scenario).map(|_| ())), field);
+        }
+        assert!(load("hexagon", &["grasp.internal_force_rule=\"most\"".into()]).is_err());
+    }
+
+    #[test]
+    fn two_planar_contacts_max_margin_at_the_pairwise_grip_is_the_paper() {
+        // With two planar contacts n_I = 1, so the grip force fixes f_I: at the pairwise squeeze's
+        // own total normal force the max-margin rule must give the paper's equilibrium and c.
+        let (paper, pd) = analyzed("hexagon", &[]);
+        let grip: f64 = paper.contacts.iter().map(|c| c.friction.unwrap().normal_force_n).sum();
+        let g = format!("grasp.grip_force={grip:.17e}");
+        let (mm, md) = analyzed("hexagon", &["grasp.internal_force_rule=\"max_margin\"", &g]);
+        assert!(mm.feasible, "{:?}", mm.reasons);
+        let report = mm.grip.as_ref().unwrap();
+        assert!(report.holds && (report.grip_force_n - grip).abs() < 1e-12);
+        let (fp, fm) = (&pd.equilibrium.internal_force, &md.equilibrium.internal_force);
+        assert!((fp - fm).amax() < 1e-7 * fp.amax(), "{fp} vs {fm}");
+        let (cp, cm) = (paper.condition_number.unwrap(), mm.condition_number.unwrap());
+        assert!((cp - cm).abs() < 1e-6 * cp, "c {cp} vs {cm}");
+        assert!(paper.grip.is_none());
+    }
+
+    #[test]
+    fn max_margin_is_at_least_the_pairwise_margin_in_space() {
+        // The pairwise squeeze is one internal force with its own grip force, so the optimum at
+        // that grip force can only be better (by the solver's tolerance).
+        let (paper, _) = analyzed("three_finger_prism", &[]);
+        let fr: Vec<_> = paper.contacts.iter().map(|c| c.friction.unwrap()).collect();
+        let grip: f64 = fr.iter().map(|f| f.normal_force_n).sum();
+        let worst = fr.iter().map(|f| f.margin_n).fold(f64::INFINITY, f64::min);
+        let g = format!("grasp.grip_force={grip}");
+        let (mm, md) = analyzed("three_finger_prism", &["grasp.internal_force_rule=\"max_margin\"", &g]);
+        let report = mm.grip.as_ref().unwrap();
+        eprintln!("pairwise smallest margin {worst:.6} N, max margin {:.6} N (grip {grip:.4} N)", report.best_margin_n);
+        assert!(report.best_margin_n >= worst - 1e-7, "{} < {worst}", report.best_margin_n);
+        assert!(mm.feasible, "{:?}", mm.reasons);
+        // The reported contact margins are the friction states of the forces that hold the torques.
+        for (c, m) in mm.contacts.iter().zip(&report.margins_n) {
+            assert!((c.friction.unwrap().margin_n - m).abs() < 1e-9);
+        }
+        let tau = &md.equilibrium.joint_torques;
+        assert!(tau.iter().all(|t| t.is_finite()));
+    }
+
+    #[test]
+    fn too_little_friction_for_any_internal_force_is_reported() {
+        let (mm, _) = analyzed(
+            "three_finger_prism",
+            &["grasp.internal_force_rule=\"max_margin\"", "grasp.grip_force=20", "grasp.mu=0.01"],
+        );
+        assert!(!mm.feasible);
+        let r = mm.reasons.iter().find(|r| r.field == "grasp.grip_force").expect("a grip reason");
+        assert!(r.message.contains("20 N") && r.message.contains("margin"), "{}", r.message);
+        assert!(!mm.grip.as_ref().unwrap().holds);
+        let json = serde_json::to_string(&mm).unwrap();
+        assert!(!json.contains("NaN") && json.contains("\"best_margin_n\""));
+    }
+
+    #[test]
+    fn a_series_file_is_read_next_to_the_scenario_and_checked() {
+        let dir = std::env::temp_dir().join(format!("dynshape-series-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let text = load("hexagon", &[]).unwrap().text;
+        let origin = dir.join("hexagon.toml");
+        let origin = origin.to_str().unwrap();
+        let series = |csv: &str| {
+            std::fs::write(dir.join("d.csv"), csv).unwrap();
+            let ov = ["disturbance.kind=\"series\"".to_string(), "disturbance.series_file=\"d.csv\"".to_string()];
+            crate::scenario::parse(origin, &text, &ov).map(|s| build(&s))
+        };
+        let built = series("time_s,a,b,c,d\n0,0.001,0,0,0\n0.005,0,0.002,0,0\n").unwrap().unwrap();
+        let d = built.disturbance();
+        assert_eq!(d.kind, DisturbanceKind::Series);
+        let s = d.series.as_ref().unwrap();
+        assert_eq!((s.rows, s.joints), (2, 4));
+        assert!(s.source.ends_with("d.csv"));
+        // The scenario's errors name the field, the file, the line and the column.
+        let e = series("time_s,a,b,c,d\n0,0.001,0,0,0\n0.005,0,zero,0,0\n").unwrap().unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("disturbance.series_file")
+                && msg.contains("d.csv")
+                && msg.contains("line 3")
+                && msg.contains("column 3"),
+            "{msg}"
+        );
+        // One column per joint of the hand.
+        let e = series("time_s,a,b\n0,0.001,0\n").unwrap().unwrap_err();
+        assert!(e.to_string().contains("4 joints"), "{e}");
+        // A constant torque of the wrong length.
+        let ov = ["disturbance.kind=\"constant\"".to_string(), "disturbance.torque=[0.001, 0.0]".to_string()];
+        let e = build(&crate::scenario::parse(origin, &text, &ov).unwrap()).unwrap_err();
+        assert_eq!(field_of(Err::<(), _>(e)), "disturbance.torque");
+        let ov = ["disturbance.kind=\"constant\"".to_string(), "disturbance.torque=[0.001, 0.0, 0.0, 0.0]".to_string()];
+        let built = build(&crate::scenario::parse(origin, &text, &ov).unwrap()).unwrap();
+        assert_eq!(built.disturbance().torque_nm, vec![0.001, 0.0, 0.0, 0.0]);
+        // A missing file names the field and the file.
+        std::fs::remove_file(dir.join("d.csv")).unwrap();
+        let ov = ["disturbance.kind=\"series\"".to_string(), "disturbance.series_file=\"d.csv\"".to_string()];
+        let e = build(&crate::scenario::parse(origin, &text, &ov).unwrap()).unwrap_err().to_string();
+        assert!(e.contains("disturbance.series_file") && e.contains("d.csv"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
