@@ -6,10 +6,10 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use dynshape::analysis::{Analysis, analyze};
+use dynshape::analysis::{Analysis, analysis_data, analyze};
 use dynshape::figures::from_analysis::map_data;
 use dynshape::figures::map_figure;
-use dynshape::pipeline::{RefineRequest, disturbance_scatter};
+use dynshape::pipeline::{RefineRequest, disturbance_scatter, draw_grasp};
 use dynshape::planner;
 use dynshape::progress::ProgressUpdate;
 use dynshape::report::{AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary};
@@ -39,6 +39,10 @@ enum Command {
         /// Print one JSON object on stdout instead of the readable summary.
         #[arg(long)]
         json: bool,
+        /// Write the grasp figure (SVG and PNG; for a spatial scenario four views in 3-D and an
+        /// interactive HTML view) and the JSON result into this directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
     },
     /// Monte Carlo simulation of the nonlinear dynamics of eq. (7) under joint-torque disturbances:
     /// the scatter of the task point after the horizon, its principal axes, and their agreement
@@ -189,7 +193,9 @@ enum Outcome {
 fn run() -> Result<Outcome> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Analyze { input: ScenarioArgs { scenario, set }, json } => analyze_cmd(&scenario, &set, json),
+        Command::Analyze { input: ScenarioArgs { scenario, set }, json, out } => {
+            analyze_cmd(&scenario, &set, json, out.as_deref())
+        }
         Command::Simulate { input: ScenarioArgs { scenario, set }, runs, seed, json, out } => {
             simulate_cmd(&scenario, runs, seed, set, json, out.as_deref())
         }
@@ -244,21 +250,41 @@ fn with_provenance(provenance: &Provenance, fields: serde_json::Value) -> Result
     Ok(serde_json::Value::Object(object))
 }
 
-fn analyze_cmd(source: &str, set: &[String], as_json: bool) -> Result<Outcome> {
+fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) -> Result<Outcome> {
     let start = Instant::now();
     let (loaded, built) = load_built(source, set)?;
     let options = built.analysis_options();
     let a = analyze(&built.model, &built.pose, &options);
     let elapsed = start.elapsed().as_secs_f64();
-    if as_json {
+    let mut figures = Vec::new();
+    if let Some(dir) = out {
+        // Only a feasible grasp has a configuration to draw; an infeasible one is reported below.
+        if let Ok(data) = analysis_data(&built.model, &built.pose, &options) {
+            let title = format!("{}: grasp", built.resolved.name);
+            figures = draw_grasp(&built.model, &data, dir, "grasp", &title)?;
+        }
+    }
+    if as_json || out.is_some() {
         let mut v = serde_json::to_value(&a)?;
         if let Some(obj) = v.as_object_mut() {
             obj.extend(Provenance::new(&loaded, &built).to_json()?);
             obj.insert("elapsed_s".into(), json!(elapsed));
+            if out.is_some() {
+                obj.insert("figures".into(), json!(figures));
+            }
         }
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
+        if let Some(dir) = out {
+            write_json(dir, "analysis.json", &v)?;
+        }
+        if as_json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        }
+    }
+    if !as_json {
         print!("{}", AnalysisSummary { origin: &loaded.origin, analysis: &a, elapsed_s: elapsed });
+        for f in &figures {
+            println!("wrote {f}");
+        }
     }
     if a.feasible {
         Ok(Outcome::Done)

@@ -46,6 +46,11 @@ impl DisturbanceScatter {
     ///
     /// # Errors
     /// The directory or a file cannot be written.
+    ///
+    /// A spatial model gets the 3-D figures instead: the four-view grasp figure
+    /// (`<stems.0>.{svg,png}`), the scatter on the predicted covariance's principal planes
+    /// (`<stems.1>.{svg,png}`) and the interactive view `<stems.0>.html`, in that order. Planar
+    /// models get exactly the planar figures (the paper's Figs. 3, 4, 7-10).
     pub fn draw(
         &self,
         model: &crate::system::SystemModel,
@@ -53,11 +58,61 @@ impl DisturbanceScatter {
         stems: (&str, &str),
         titles: (&str, &str),
     ) -> Result<Vec<String>, crate::figures::FigureError> {
+        if model.restriction.dimension == crate::space::Dimension::Spatial {
+            return self.draw_spatial(model, out, stems, titles);
+        }
         use crate::figures::from_analysis::{grasp_scene, scatter_data};
         use crate::figures::{grasp_figure, scatter_figure};
         let grasp = grasp_figure(&grasp_scene(model, &self.data, titles.0), out, stems.0)?;
         let scatter = scatter_figure(&scatter_data(model, &self.data, &self.monte_carlo, titles.1), out, stems.1)?;
         Ok([grasp.svg, grasp.png, scatter.svg, scatter.png].iter().map(|p| p.display().to_string()).collect())
+    }
+
+    /// The 3-D figures of a spatial model (see [`DisturbanceScatter::draw`]).
+    fn draw_spatial(
+        &self,
+        model: &crate::system::SystemModel,
+        out: &std::path::Path,
+        stems: (&str, &str),
+        titles: (&str, &str),
+    ) -> Result<Vec<String>, crate::figures::FigureError> {
+        use crate::figures::from_analysis::scatter3_data;
+        let mut files = draw_grasp(model, &self.data, out, stems.0, titles.0)?;
+        let html = files.pop();
+        if let Some(data) = scatter3_data(model, &self.monte_carlo, titles.1) {
+            let scatter = crate::figures::scatter3d_figure(&data, out, stems.1)?;
+            files.extend([scatter.svg, scatter.png].iter().map(|p| p.display().to_string()));
+        }
+        files.extend(html);
+        Ok(files)
+    }
+}
+
+/// Draw the grasp of an analysis (`dynshape analyze --out`) into `out`, titled `title`: for a
+/// spatial model the four-view 3-D figure `<stem>.{svg,png}` and the interactive view
+/// `<stem>.html`; for a planar one the planar grasp figure `<stem>.{svg,png}` (as Fig. 3(a)).
+/// Returns the files written, in that order.
+///
+/// # Errors
+/// The directory or a file cannot be written.
+#[cfg(feature = "figures")]
+pub fn draw_grasp(
+    model: &crate::system::SystemModel,
+    data: &AnalysisData,
+    out: &std::path::Path,
+    stem: &str,
+    title: &str,
+) -> Result<Vec<String>, crate::figures::FigureError> {
+    use crate::figures::from_analysis::{grasp_scene, spatial_scene};
+    let show = |p: &std::path::Path| p.display().to_string();
+    if model.restriction.dimension == crate::space::Dimension::Spatial {
+        let scene = spatial_scene(model, data, title);
+        let grasp = crate::figures::spatial_grasp_figure(&scene, out, stem)?;
+        let html = crate::figures::html::html_view(&scene, out, stem)?;
+        Ok(vec![show(&grasp.svg), show(&grasp.png), show(&html)])
+    } else {
+        let grasp = crate::figures::grasp_figure(&grasp_scene(model, data, title), out, stem)?;
+        Ok(vec![show(&grasp.svg), show(&grasp.png)])
     }
 }
 
@@ -123,6 +178,34 @@ mod tests {
         let data = analysis_data(&built.model, &built.pose, &built.analysis_options()).unwrap();
         assert_eq!(ds.data.controllability.condition_number, data.controllability.condition_number);
         assert_eq!(ds.monte_carlo.completed_runs, 3);
+    }
+
+    #[cfg(feature = "figures")]
+    #[test]
+    fn a_spatial_scenario_gets_the_three_dimensional_figures() {
+        let o: Vec<String> =
+            ["disturbance.runs=4", "disturbance.horizon_s=0.0005"].iter().map(|s| s.to_string()).collect();
+        let loaded = scenario::load("three_finger_prism", &o).unwrap();
+        let built = scenario::build(&loaded.scenario).unwrap();
+        let ds = disturbance_scatter(&built, crate::progress::SILENT).unwrap();
+        let dir = std::env::temp_dir().join(format!("dynshape-pipeline-spatial-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let files = ds.draw(&built.model, &dir, ("grasp", "scatter"), ("prism grasp", "prism scatter")).unwrap();
+        let names: Vec<String> =
+            files.iter().map(|f| std::path::Path::new(f).file_name().unwrap().to_string_lossy().into_owned()).collect();
+        assert_eq!(names, ["grasp.svg", "grasp.png", "scatter.svg", "scatter.png", "grasp.html"]);
+        let size = |f: &str| {
+            let img = image::open(dir.join(f)).unwrap();
+            (img.width(), img.height())
+        };
+        assert_eq!(size("grasp.png"), crate::figures::SPATIAL_FIGURE_SIZE_PX);
+        assert_eq!(size("scatter.png"), crate::figures::SCATTER3_FIGURE_SIZE_PX);
+        for f in &files {
+            assert!(std::fs::metadata(f).unwrap().len() > 1000, "{f}");
+        }
+        let svg = std::fs::read_to_string(dir.join("scatter.svg")).unwrap();
+        assert!(svg.contains("principal plane (e1, e2)") && svg.contains("principal plane (e2, e3)"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

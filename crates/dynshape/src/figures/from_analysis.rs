@@ -1,12 +1,19 @@
 //! Figure inputs from analysis, simulation and sweep results: the one place where the figures
-//! meet the model. Spatial scenes are drawn in their projection on the hand frame's x-y plane.
+//! meet the model. The planar figures ([`grasp_scene`], [`scatter_data`]) draw a spatial scene in
+//! its projection on the hand frame's x-y plane; the spatial ones ([`spatial_scene`],
+//! [`scatter3_data`]) draw it in 3-D.
 
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 
-use super::{ContactMark, GraspScene, MapData, MapNode, ScatterData, SingularDirections, TaskFrame2, TaskFrameAxes};
+use super::{
+    ContactMark, ContactMark3, FingerDrawing, GraspScene, MapData, MapNode, Scatter3Data, ScatterData, SingularArrow,
+    SingularDirections, SpatialScene, TaskFrame2, TaskFrameAxes,
+};
+use crate::accuracy::output_controllability::NConvention;
 use crate::analysis::AnalysisData;
-use crate::object::Shape;
+use crate::object::{ObjectModel, Polyhedron, Shape};
 use crate::simulation::monte_carlo::MonteCarlo;
+use crate::space::Dimension;
 use crate::sweep::{MapNode as SweepNode, SweepAxis};
 use crate::system::{ObjectPose, SystemModel};
 
@@ -149,6 +156,180 @@ pub fn map_data(
     }
 }
 
+/// Twice the signed area of the triangle `a, b, c` (positive: counter-clockwise).
+fn cross2(a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> f64 {
+    (b - a).perp(&(c - a))
+}
+
+/// Triangles (index triples, counter-clockwise) covering a simple counter-clockwise polygon, by
+/// ear clipping; a polygon it cannot clip (collinear or self-touching vertices) is finished as a
+/// fan, which is exact for the convex faces that most shapes have.
+fn triangulate_polygon(p: &[Vector2<f64>]) -> Vec<[usize; 3]> {
+    let mut ring: Vec<usize> = (0..p.len()).collect();
+    let mut out = Vec::with_capacity(p.len().saturating_sub(2));
+    let scale = p.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1e-300);
+    let tol = 1e-12 * scale * scale;
+    while ring.len() > 3 {
+        let m = ring.len();
+        let ear = (0..m).find(|&i| {
+            let (a, b, c) = (ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]);
+            if cross2(&p[a], &p[b], &p[c]) <= tol {
+                return false;
+            }
+            // No other vertex inside or on the candidate ear.
+            ring.iter().all(|&k| {
+                k == a
+                    || k == b
+                    || k == c
+                    || cross2(&p[a], &p[b], &p[k]) < -tol
+                    || cross2(&p[b], &p[c], &p[k]) < -tol
+                    || cross2(&p[c], &p[a], &p[k]) < -tol
+            })
+        });
+        let Some(i) = ear else { break };
+        out.push([ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]]);
+        ring.remove(i);
+    }
+    for k in 1..ring.len().saturating_sub(1) {
+        out.push([ring[0], ring[k], ring[k + 1]]);
+    }
+    out
+}
+
+/// The faces of a polyhedron as triangles, object frame, m, counter-clockwise seen from outside.
+fn polyhedron_triangles(p: &Polyhedron) -> Vec<[Vector3<f64>; 3]> {
+    let v = p.vertices();
+    let mut out = Vec::new();
+    for f in p.faces() {
+        let corners: Vec<Vector3<f64>> = f.vertices.iter().filter_map(|&i| v.get(i).copied()).collect();
+        // In-face coordinates: (u, v, normal) is right-handed, so counter-clockwise from outside
+        // stays counter-clockwise in (u, v).
+        let flat: Vec<Vector2<f64>> =
+            corners.iter().map(|c| Vector2::new((c - f.centroid).dot(&f.u), (c - f.centroid).dot(&f.v))).collect();
+        out.extend(triangulate_polygon(&flat).into_iter().map(|[a, b, c]| [corners[a], corners[b], corners[c]]));
+    }
+    out
+}
+
+/// The object's surface in the hand frame at `pose`, as triangles counter-clockwise seen from
+/// outside (their normal `(b - a) x (c - a)` points out of the object), m. A polyhedron's planar
+/// faces are triangulated; a planar object is a plate of zero thickness, drawn from its outline's
+/// vertices as two sheets back to back (one faces the viewer from either side).
+pub fn object_triangles(object: &ObjectModel, pose: &ObjectPose) -> Vec<[Vector3<f64>; 3]> {
+    let local = match &object.shape {
+        Shape::Polyhedron(p) => polyhedron_triangles(p),
+        // Another shape (a mesh) adds its arm above; the outline-vertex plate is the fallback.
+        Shape::Polygon(p) => {
+            let corners: Vec<Vector3<f64>> = p.vertices().iter().map(|v| Vector3::new(v.x, v.y, 0.0)).collect();
+            let front: Vec<[Vector3<f64>; 3]> = triangulate_polygon(p.vertices())
+                .into_iter()
+                .map(|[a, b, c]| [corners[a], corners[b], corners[c]])
+                .collect();
+            let back = front.iter().map(|t| [t[0], t[2], t[1]]);
+            front.iter().copied().chain(back).collect()
+        }
+    };
+    local.into_iter().map(|t| t.map(|p| pose.transform_point(&p))).collect()
+}
+
+fn arr(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+/// The spatial grasp figure's scene: the fingers at the analysed configuration (joints and
+/// fingertip from `hand::kinematics::forward_kinematics`, as the configuration holds them), the
+/// object's triangles at the pose, the contacts with their friction cones, the left singular
+/// vectors of `N` at the task point and the precision axis.
+///
+/// Sizes: the cones' slant length is 0.35 and the σ1 arrow 0.8 of the object's radius (largest
+/// distance of a surface vertex from the centre of mass). Singular vectors are drawn when `N` has
+/// one row per point coordinate (its rows are the task point's position); otherwise they are
+/// left out and a note says so.
+pub fn spatial_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> SpatialScene {
+    let pose = &data.config.pose;
+    let fingers = data
+        .config
+        .finger_kinematics
+        .iter()
+        .map(|k| FingerDrawing {
+            points: k.joint_origins.iter().chain(std::iter::once(&k.tip)).map(arr).collect(),
+            tip_radius_m: 0.0,
+        })
+        .collect();
+    let triangles = object_triangles(&model.object, pose);
+    let radius =
+        triangles.iter().flatten().map(|p| (p - pose.position).norm()).filter(|r| r.is_finite()).fold(0.0, f64::max);
+    let radius = if radius > 0.0 { radius } else { 0.05 };
+    let contacts = data
+        .config
+        .contact_points
+        .iter()
+        .zip(&data.config.normals)
+        .zip(&model.contacts)
+        .map(|((p, n), c)| ContactMark3 { point: arr(p), inward_normal: arr(&(-n)), mu: c.mu })
+        .collect();
+    let oc = &data.controllability;
+    let u = &oc.left_singular_vectors;
+    let mut notes = match oc.convention {
+        NConvention::PaperSi => vec!["N: eq. (12), SI units".to_string()],
+        NConvention::TimeScaled { time_unit_s } => {
+            vec!["N: eq. (12), time".to_string(), format!("  unit {time_unit_s} s")]
+        }
+        NConvention::Acceleration => vec!["N = P B_x, m/s^2 per N m".to_string()],
+    };
+    let sigma1 = oc.singular_values.first().copied().unwrap_or(0.0);
+    let singular = if u.nrows() == model.restriction.point_dim() {
+        (0..u.ncols().min(oc.singular_values.len()))
+            .map(|k| {
+                let s = oc.singular_values[k];
+                SingularArrow {
+                    direction: arr(&model.restriction.embed_point(&u.column(k).into_owned())),
+                    relative_value: if sigma1 > 0.0 { s / sigma1 } else { 0.0 },
+                    value: s,
+                }
+            })
+            .collect()
+    } else {
+        notes.push(format!("N has {} rows: vectors not drawn", u.nrows()));
+        Vec::new()
+    };
+    let axes = pose.rotation * model.task.rotation;
+    let precision_axis = (model.task.precision_axis < 3).then(|| arr(&axes.column(model.task.precision_axis).into()));
+    SpatialScene {
+        title: title.to_string(),
+        condition_number: oc.condition_number,
+        fingers,
+        object_triangles: triangles.iter().map(|t| t.map(|p| arr(&p))).collect(),
+        contacts,
+        cone_length_m: 0.35 * radius,
+        task_point: arr(&pose.transform_point(&model.task.point)),
+        singular,
+        precision_axis,
+        arrow_length_m: 0.8 * radius,
+        notes,
+    }
+}
+
+/// The spatial scatter figure's data: each completed run's final task-point displacement and the
+/// covariance of the paper's linear model (the first prediction), hand frame. `None` for a planar
+/// model or without a prediction.
+pub fn scatter3_data(model: &SystemModel, mc: &MonteCarlo, title: &str) -> Option<Scatter3Data> {
+    if model.restriction.dimension != Dimension::Spatial || model.restriction.point_dim() != 3 {
+        return None;
+    }
+    let cov = &mc.predictions.first()?.predicted.covariance_m2;
+    let entry = |i: usize, j: usize| cov.get(i).and_then(|r| r.get(j)).copied().unwrap_or(f64::NAN);
+    let predicted_covariance_m2 = [0, 1, 2].map(|i| [0, 1, 2].map(|j| entry(i, j)));
+    let displacements_m =
+        mc.displacements_m.iter().map(|d| [0, 1, 2].map(|k| d.get(k).copied().unwrap_or(f64::NAN))).collect();
+    Some(Scatter3Data {
+        title: title.to_string(),
+        condition_number: mc.condition_number,
+        displacements_m,
+        predicted_covariance_m2,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use nalgebra::Matrix3;
@@ -157,6 +338,95 @@ mod tests {
     use crate::analysis::analysis_data;
     use crate::scenario;
     use crate::simulation::monte_carlo::monte_carlo;
+
+    /// Area, volume (divergence theorem: sum of `p . n A / 3`) and the area-weighted normal sum of a
+    /// closed triangle surface, from the triangles' own orientation.
+    fn surface_integrals(tris: &[[Vector3<f64>; 3]]) -> (f64, f64, Vector3<f64>) {
+        let (mut area, mut volume, mut normal_sum) = (0.0, 0.0, Vector3::zeros());
+        for t in tris {
+            let n2 = (t[1] - t[0]).cross(&(t[2] - t[0]));
+            area += 0.5 * n2.norm();
+            volume += t[0].dot(&n2) / 6.0;
+            normal_sum += 0.5 * n2;
+        }
+        (area, volume, normal_sum)
+    }
+
+    #[test]
+    fn a_polyhedron_is_triangulated_outward_with_its_area_and_volume() {
+        let size = Vector3::new(0.04, 0.03, 0.02);
+        let p = Polyhedron::cuboid(&size, "object.shape").unwrap();
+        let object = ObjectModel::spatial(p, 0.2, None, None, "object").unwrap();
+        // A turned and moved pose: the surface integrals are those of the box.
+        let pose = ObjectPose {
+            position: Vector3::new(0.01, -0.02, 0.1),
+            rotation: crate::rotation::from_rpy(&Vector3::new(0.3, -0.2, 0.9)),
+        };
+        let tris = object_triangles(&object, &pose);
+        assert_eq!(tris.len(), 12);
+        let (area, volume, normal_sum) = surface_integrals(&tris);
+        let (a, b, c) = (size.x, size.y, size.z);
+        assert!((area - 2.0 * (a * b + b * c + a * c)).abs() < 1e-15, "{area}");
+        // Positive volume: every face is counter-clockwise from outside.
+        assert!((volume - a * b * c).abs() < 1e-17, "{volume}");
+        assert!(normal_sum.norm() < 1e-15, "{normal_sum}");
+    }
+
+    #[test]
+    fn a_non_convex_outline_is_ear_clipped_and_a_plate_has_two_sides() {
+        // An L-shape (counter-clockwise): a fan from vertex 0 would cover the notch.
+        let l = [(0.0, 0.0), (0.04, 0.0), (0.04, 0.01), (0.01, 0.01), (0.01, 0.03), (0.0, 0.03)];
+        let pts: Vec<Vector2<f64>> = l.iter().map(|&(x, y)| Vector2::new(x, y)).collect();
+        let tris = triangulate_polygon(&pts);
+        assert_eq!(tris.len(), 4);
+        let areas: Vec<f64> = tris.iter().map(|[a, b, c]| 0.5 * cross2(&pts[*a], &pts[*b], &pts[*c])).collect();
+        assert!(areas.iter().all(|a| *a > 0.0), "{areas:?}");
+        assert!((areas.iter().sum::<f64>() - (0.04 * 0.01 + 0.01 * 0.02)).abs() < 1e-18);
+        // Every triangle's centroid lies inside the L (not in the notch x > 0.01, y > 0.01).
+        for [a, b, c] in &tris {
+            let m = (pts[*a] + pts[*b] + pts[*c]) / 3.0;
+            assert!(!(m.x > 0.01 && m.y > 0.01), "{m}");
+        }
+        let polygon = crate::object::Polygon::new(pts, "object.shape.vertices").unwrap();
+        let object = ObjectModel::planar(polygon, 0.1, None, None, "object").unwrap();
+        let pose = ObjectPose { position: Vector3::new(0.0, 0.07, 0.0), rotation: Matrix3::identity() };
+        let plate = object_triangles(&object, &pose);
+        assert_eq!(plate.len(), 8);
+        let (area, volume, _) = surface_integrals(&plate);
+        assert!((area - 2.0 * 6e-4).abs() < 1e-15 && volume.abs() < 1e-18, "{area} {volume}");
+    }
+
+    #[test]
+    fn the_spatial_scene_of_the_prism_is_its_configuration() {
+        let loaded = scenario::load("three_finger_prism", &[]).expect("built-in");
+        let b = scenario::build(&loaded.scenario).expect("builds");
+        let data = analysis_data(&b.model, &b.pose, &b.analysis_options()).expect("feasible");
+        let scene = spatial_scene(&b.model, &data, "prism");
+        assert_eq!(scene.fingers.len(), 3);
+        for ((f, k), c) in scene.fingers.iter().zip(&data.config.finger_kinematics).zip(&scene.contacts) {
+            // Joints then the tip; a point tip touches its contact.
+            assert_eq!(f.points.len(), k.joint_origins.len() + 1);
+            let tip = Vector3::from(*f.points.last().unwrap());
+            assert!((tip - Vector3::from(c.point)).norm() < 1e-9, "{tip} vs {:?}", c.point);
+            // The inward normal points into the object: toward its centre of mass.
+            assert!(Vector3::from(c.inward_normal).dot(&(b.pose.position - tip)) > 0.0);
+        }
+        // The prism's 2 triangles and 3 quads, triangulated.
+        assert_eq!(scene.object_triangles.len(), 8);
+        // One arrow per singular value, the largest full length, in descending order.
+        let sv = &data.controllability.singular_values;
+        assert_eq!(scene.singular.len(), sv.len());
+        assert_eq!(scene.singular[0].relative_value, 1.0);
+        for (s, v) in scene.singular.iter().zip(sv) {
+            assert!((s.relative_value - v / sv[0]).abs() < 1e-15 && s.value == *v);
+            assert!((Vector3::from(s.direction).norm() - 1.0).abs() < 1e-12);
+        }
+        assert_eq!(scene.condition_number, data.controllability.condition_number);
+        let axis = Vector3::from(scene.precision_axis.unwrap());
+        let expected: Vector3<f64> =
+            (b.pose.rotation * b.model.task.rotation).column(b.model.task.precision_axis).into();
+        assert_eq!(axis, expected);
+    }
 
     fn close(a: [f64; 2], b: [f64; 2]) -> bool {
         (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12

@@ -14,8 +14,11 @@
 
 pub mod from_analysis;
 mod grasp;
+pub mod html;
 mod map;
 mod scatter;
+mod scatter3d;
+mod spatial;
 mod util;
 
 use std::path::{Path, PathBuf};
@@ -27,6 +30,10 @@ use plotters::prelude::*;
 pub use grasp::{ContactMark, GraspScene, SingularDirections, TaskFrame2, grasp_figure};
 pub use map::{MapData, MapNode, map_figure};
 pub use scatter::{ScatterData, TaskFrameAxes, scatter_figure};
+pub use scatter3d::{PRINCIPAL_PLANES, PrincipalFrame, SCATTER3_FIGURE_SIZE_PX, Scatter3Data, scatter3d_figure};
+pub use spatial::{
+    ContactMark3, FingerDrawing, SPATIAL_FIGURE_SIZE_PX, SingularArrow, SpatialScene, View, spatial_grasp_figure,
+};
 
 /// Size of every figure, pixels (width, height). The SVG uses the same user units.
 pub const FIGURE_SIZE_PX: (u32, u32) = (1200, 900);
@@ -101,20 +108,32 @@ trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), FigureError>;
 }
 
-/// Draws `fig` into `<dir>/<stem>.svg` and `<dir>/<stem>.png`.
+/// Draws `fig` into `<dir>/<stem>.svg` and `<dir>/<stem>.png`, [`FIGURE_SIZE_PX`] in size.
 fn write_figure(fig: &impl Figure, dir: &Path, stem: &str) -> Result<FigurePaths, FigureError> {
+    write_figure_sized(fig, dir, stem, FIGURE_SIZE_PX)
+}
+
+/// Checks that `stem` is a plain file name (no path separators, not `.` or `..`).
+fn check_stem(stem: &str) -> Result<(), FigureError> {
     if stem.is_empty() || stem.contains(['/', '\\']) || stem == "." || stem == ".." {
         return Err(FigureError::InvalidInput {
             reason: format!("file stem {stem:?} must be a non-empty name without path separators"),
         });
     }
+    Ok(())
+}
+
+/// Draws `fig` into `<dir>/<stem>.svg` and `<dir>/<stem>.png`, `size` pixels (width, height); the
+/// multi-panel 3-D figures need more room than [`FIGURE_SIZE_PX`].
+fn write_figure_sized(fig: &impl Figure, dir: &Path, stem: &str, size: (u32, u32)) -> Result<FigurePaths, FigureError> {
+    check_stem(stem)?;
     ensure_font()?;
     std::fs::create_dir_all(dir).map_err(|source| FigureError::CreateDir { dir: dir.to_path_buf(), source })?;
 
     let svg_path = dir.join(format!("{stem}.svg"));
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, FIGURE_SIZE_PX).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE)?;
         fig.draw(&root)?;
         root.present()?;
@@ -123,7 +142,7 @@ fn write_figure(fig: &impl Figure, dir: &Path, stem: &str) -> Result<FigurePaths
 
     let png_path = dir.join(format!("{stem}.png"));
     {
-        let root = BitMapBackend::new(&png_path, FIGURE_SIZE_PX).into_drawing_area();
+        let root = BitMapBackend::new(&png_path, size).into_drawing_area();
         root.fill(&WHITE)?;
         fig.draw(&root)?;
         root.present().map_err(|e| FigureError::Write { path: png_path.clone(), reason: e.to_string() })?;
