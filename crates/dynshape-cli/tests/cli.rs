@@ -205,3 +205,49 @@ fn plan_refine_reports_refined_grasps_beside_the_grid() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("plan.refine_starts"), "{}", stderr(&o));
 }
+
+#[test]
+fn analyze_and_simulate_write_the_three_dimensional_figures_of_a_spatial_scenario() {
+    let dir = temp_dir("spatial");
+    let d = dir.to_str().expect("utf-8");
+    let o = dynshape(&["analyze", "three_finger_prism", "--out", d]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["grasp.svg", "grasp.png", "grasp.html", "analysis.json"] {
+        assert!(std::fs::metadata(dir.join(f)).map(|m| m.len() > 1000).unwrap_or(false), "{f} written");
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("analysis.json")).expect("json")).expect("JSON");
+    assert_eq!(v["figures"].as_array().map(Vec::len), Some(3));
+    assert!(v["condition_number"].as_f64().is_some());
+    let html = std::fs::read_to_string(dir.join("grasp.html")).expect("html");
+    assert!(!html.contains("http://") && !html.contains("https://"));
+
+    let o = dynshape(&[
+        "simulate",
+        "three_finger_prism",
+        "--runs",
+        "4",
+        "--set",
+        "disturbance.horizon_s=0.0005",
+        "--out",
+        d,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("simulate.json")).expect("json")).expect("JSON");
+    let names: Vec<&str> = v["figures"].as_array().expect("figures").iter().filter_map(|f| f.as_str()).collect();
+    for f in ["grasp.svg", "grasp.png", "scatter.svg", "scatter.png", "grasp.html"] {
+        assert!(names.iter().any(|n| n.ends_with(f)), "{f} in {names:?}");
+    }
+    let svg = std::fs::read_to_string(dir.join("scatter.svg")).expect("svg");
+    assert!(svg.contains("principal plane (e1, e2)"));
+
+    // A planar scenario: `analyze --out` draws the planar grasp figure (no HTML).
+    let planar = temp_dir("planar-analyze");
+    let o = dynshape(&["analyze", "hexagon", "--out", planar.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(planar.join("grasp.svg").exists() && planar.join("grasp.png").exists());
+    assert!(!planar.join("grasp.html").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&planar);
+}

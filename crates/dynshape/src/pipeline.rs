@@ -184,7 +184,7 @@ mod tests {
     #[test]
     fn a_spatial_scenario_gets_the_three_dimensional_figures() {
         let o: Vec<String> =
-            ["disturbance.runs=4", "disturbance.horizon_s=0.0005"].iter().map(|s| s.to_string()).collect();
+            ["disturbance.runs=40", "disturbance.horizon_s=0.002"].iter().map(|s| s.to_string()).collect();
         let loaded = scenario::load("three_finger_prism", &o).unwrap();
         let built = scenario::build(&loaded.scenario).unwrap();
         let ds = disturbance_scatter(&built, crate::progress::SILENT).unwrap();
@@ -205,7 +205,10 @@ mod tests {
         }
         let svg = std::fs::read_to_string(dir.join("scatter.svg")).unwrap();
         assert!(svg.contains("principal plane (e1, e2)") && svg.contains("principal plane (e2, e3)"));
-        let _ = std::fs::remove_dir_all(&dir);
+        // DYNSHAPE_KEEP_FIGURES keeps the files to look at.
+        if std::env::var_os("DYNSHAPE_KEEP_FIGURES").is_none() {
+            let _ = std::fs::remove_dir_all(&dir);
+        }
     }
 
     #[test]

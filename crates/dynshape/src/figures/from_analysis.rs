@@ -251,9 +251,10 @@ pub fn spatial_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> S
         .config
         .finger_kinematics
         .iter()
-        .map(|k| FingerDrawing {
+        .zip(&model.hand.fingers)
+        .map(|(k, f)| FingerDrawing {
             points: k.joint_origins.iter().chain(std::iter::once(&k.tip)).map(arr).collect(),
-            tip_radius_m: 0.0,
+            tip_radius_m: f.tip_radius,
         })
         .collect();
     let triangles = object_triangles(&model.object, pose);
@@ -403,11 +404,13 @@ mod tests {
         let data = analysis_data(&b.model, &b.pose, &b.analysis_options()).expect("feasible");
         let scene = spatial_scene(&b.model, &data, "prism");
         assert_eq!(scene.fingers.len(), 3);
+        let radii: Vec<f64> = b.model.hand.fingers.iter().map(|f| f.tip_radius).collect();
+        assert_eq!(scene.fingers.iter().map(|f| f.tip_radius_m).collect::<Vec<_>>(), radii);
         for ((f, k), c) in scene.fingers.iter().zip(&data.config.finger_kinematics).zip(&scene.contacts) {
-            // Joints then the tip; a point tip touches its contact.
+            // Joints then the tip (a sphere's centre): the sphere touches its contact.
             assert_eq!(f.points.len(), k.joint_origins.len() + 1);
             let tip = Vector3::from(*f.points.last().unwrap());
-            assert!((tip - Vector3::from(c.point)).norm() < 1e-9, "{tip} vs {:?}", c.point);
+            assert!(((tip - Vector3::from(c.point)).norm() - f.tip_radius_m).abs() < 1e-9, "{tip} vs {:?}", c.point);
             // The inward normal points into the object: toward its centre of mass.
             assert!(Vector3::from(c.inward_normal).dot(&(b.pose.position - tip)) > 0.0);
         }

@@ -32,13 +32,14 @@ pub const SPATIAL_FIGURE_SIZE_PX: (u32, u32) = (1800, 1400);
 /// Metres to millimetres.
 const MM: f64 = 1000.0;
 /// Front-facing triangles drawn per view at most; a larger surface is simplified by vertex
-/// clustering before drawing. 6000 keeps a view's SVG below about 1 MB and its drawing well below
-/// a second, and is far more than a 600-pixel panel can resolve.
+/// clustering before drawing. Measured on the YCB sugar box scan (16384 triangles, drawn as
+/// 10240): 0.35 s for the SVG and the PNG, SVG 4.3 MB, PNG 0.3 MB; a 600-pixel panel cannot
+/// resolve more.
 pub const MAX_DRAWN_TRIANGLES: usize = 6000;
 /// Two neighbouring triangles whose normals differ by more than this are separated by a drawn
 /// edge (a crease of the object); flatter neighbours (a polygon face's triangulation, a scanned
 /// mesh's smooth patches) are not, rad.
-const CREASE_ANGLE_RAD: f64 = 0.35;
+const CREASE_ANGLE_RAD: f64 = 0.6;
 /// Panel caption font size, px.
 const CAPTION_FONT: f64 = 28.0;
 /// Azimuth and elevation of the oblique view's viewer, rad: in front (-y), to the right (+x)
