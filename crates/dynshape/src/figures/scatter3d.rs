@@ -305,4 +305,25 @@ mod tests {
         bad.predicted_covariance_m2[0][1] = f64::NAN;
         assert!(PrincipalFrame::of(&bad.predicted_covariance_m2).is_none());
     }
+
+    #[test]
+    fn the_figure_is_written_for_data_and_for_degenerate_data() {
+        let dir = std::env::temp_dir().join(format!("dynshape-scatter3d-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut data = synthetic([4e-8, 9e-8, 1e-8], &from_rpy(&Vector3::new(0.1, 0.2, 0.3)));
+        data.displacements_m.push([f64::NAN, 0.0, 0.0]);
+        let degenerate =
+            Scatter3Data { predicted_covariance_m2: [[0.0; 3]; 3], displacements_m: vec![], ..data.clone() };
+        for (k, d) in [data, degenerate].iter().enumerate() {
+            let paths = scatter3d_figure(d, &dir, &format!("s{k}")).unwrap();
+            let bytes = std::fs::read(&paths.png).unwrap();
+            let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).unwrap();
+            assert_eq!((img.width(), img.height()), SCATTER3_FIGURE_SIZE_PX);
+            let svg = std::fs::read_to_string(&paths.svg).unwrap();
+            assert!(svg.contains("principal plane (e1, e3)") && !svg.contains("NaN"), "{k}");
+        }
+        let bad = Scatter3Data { predicted_covariance_m2: [[f64::NAN; 3]; 3], ..Scatter3Data::default() };
+        assert!(matches!(scatter3d_figure(&bad, &dir, "bad"), Err(FigureError::InvalidInput { .. })));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

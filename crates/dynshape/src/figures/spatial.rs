@@ -761,7 +761,9 @@ fn draw_triad<DB: DrawingBackend>(chart: &Chart2<'_, DB>, view: &View) -> Result
 /// Four significant digits, in scientific notation outside [1e-3, 1e5).
 fn significant(v: f64) -> String {
     let a = v.abs();
-    if !v.is_finite() || (a > 0.0 && !(1e-3..1e5).contains(&a)) {
+    if !v.is_finite() {
+        "not finite".to_string()
+    } else if a > 0.0 && !(1e-3..1e5).contains(&a) {
         format!("{v:.3e}")
     } else {
         let decimals = if a == 0.0 { 0 } else { (3 - a.log10().floor() as i32).max(0) as usize };
@@ -806,7 +808,8 @@ impl Figure for SpatialScene {
             }
         }
         if let Some(mu) = self.contacts.first().map(|c| c.mu).filter(|m| m.is_finite()) {
-            notes.push(format!("mu = {mu}, cone half-angle atan(mu)"));
+            notes.push(format!("mu = {mu}; cone half-angle"));
+            notes.push(format!("  atan(mu) = {:.1} deg", mu.atan().to_degrees()));
         }
         let drawn = surface.triangles.len();
         if drawn == surface.given {
@@ -1078,6 +1081,41 @@ mod tests {
         // Shaded object pixels: the sphere covers a large part of every panel.
         let shaded = img.pixels().filter(|p| i32::from(p.0[2]) > i32::from(p.0[0]) + 40).count();
         assert!(shaded > 50_000, "{shaded}");
+    }
+
+    #[test]
+    fn empty_and_non_finite_scenes_are_drawn_without_panicking() {
+        let dir = temp_dir("degenerate");
+        let nan = [f64::NAN; 3];
+        let scenes = [
+            SpatialScene::default(),
+            SpatialScene {
+                title: "non-finite".into(),
+                condition_number: Some(f64::INFINITY),
+                fingers: vec![
+                    FingerDrawing { points: vec![nan, [0.0, 0.0, 0.0], [0.0, 0.0, 0.05]], tip_radius_m: f64::NAN },
+                    FingerDrawing { points: vec![[0.01, 0.0, 0.0], [0.01, 0.0, 0.02]], tip_radius_m: 1e12 },
+                ],
+                object_triangles: vec![[nan, [0.0; 3], [0.01, 0.0, 0.0]], [[0.0; 3], [0.0; 3], [0.0; 3]]],
+                contacts: vec![ContactMark3 { point: nan, inward_normal: nan, mu: -1.0 }],
+                cone_length_m: f64::NAN,
+                task_point: [0.0, 0.0, 0.03],
+                singular: vec![SingularArrow { direction: nan, relative_value: f64::NAN, value: f64::NAN }],
+                precision_axis: Some([0.0; 3]),
+                arrow_length_m: -1.0,
+                notes: vec!["a note".into()],
+            },
+        ];
+        for (k, scene) in scenes.iter().enumerate() {
+            let paths = spatial_grasp_figure(scene, &dir, &format!("s{k}")).unwrap();
+            decode(&paths.png, SPATIAL_FIGURE_SIZE_PX);
+            let svg = std::fs::read_to_string(&paths.svg).unwrap();
+            if let Some(at) = svg.find("NaN") {
+                eprintln!("{}", &svg[at.saturating_sub(200)..(at + 50).min(svg.len())]);
+            }
+            assert!(!svg.contains("NaN") && svg.trim_end().ends_with("</svg>"), "scene {k}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
