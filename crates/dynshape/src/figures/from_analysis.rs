@@ -217,12 +217,16 @@ fn polyhedron_triangles(p: &Polyhedron) -> Vec<[Vector3<f64>; 3]> {
 
 /// The object's surface in the hand frame at `pose`, as triangles counter-clockwise seen from
 /// outside (their normal `(b - a) x (c - a)` points out of the object), m. A polyhedron's planar
-/// faces are triangulated; a planar object is a plate of zero thickness, drawn from its outline's
+/// faces are triangulated, a mesh's triangles are taken as they are; a planar object is a plate of zero thickness, drawn from its outline's
 /// vertices as two sheets back to back (one faces the viewer from either side).
 pub fn object_triangles(object: &ObjectModel, pose: &ObjectPose) -> Vec<[Vector3<f64>; 3]> {
     let local = match &object.shape {
         Shape::Polyhedron(p) => polyhedron_triangles(p),
-        // Another shape (a mesh) adds its arm above; the outline-vertex plate is the fallback.
+        // Outward-oriented already (the mesh's own check); drawn as given, simplified when drawn.
+        Shape::Mesh(m) => {
+            let v = m.vertices();
+            m.triangles().iter().map(|t| t.map(|i| v.get(i).copied().unwrap_or_default())).collect()
+        }
         Shape::Polygon(p) => {
             let corners: Vec<Vector3<f64>> = p.vertices().iter().map(|v| Vector3::new(v.x, v.y, 0.0)).collect();
             let front: Vec<[Vector3<f64>; 3]> = triangulate_polygon(p.vertices())
@@ -375,6 +379,32 @@ mod tests {
         // Positive volume: every face is counter-clockwise from outside.
         assert!((volume - a * b * c).abs() < 1e-17, "{volume}");
         assert!(normal_sum.norm() < 1e-15, "{normal_sum}");
+    }
+
+    #[test]
+    fn a_mesh_is_drawn_from_its_own_outward_triangles() {
+        // A 2 x 3 x 4 cm box as a triangle mesh (quads counter-clockwise from outside).
+        let s = Vector3::new(0.02, 0.03, 0.04);
+        let v: Vec<Vector3<f64>> = (0..8)
+            .map(|i| Vector3::new(s.x * f64::from(i & 1), s.y * f64::from((i >> 1) & 1), s.z * f64::from(i >> 2)))
+            .collect();
+        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        let t = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        let src = crate::object::mesh::MeshSource { field: "object.shape", file: "box" };
+        let mesh = crate::object::mesh::TriMesh::new(v, t, src).unwrap();
+        let object = ObjectModel::from_mesh(mesh, 0.3, None, None, "object").unwrap();
+        let pose = ObjectPose {
+            position: Vector3::new(0.0, 0.0, 0.1),
+            rotation: crate::rotation::from_rpy(&Vector3::new(-0.5, 0.1, 0.4)),
+        };
+        let tris = object_triangles(&object, &pose);
+        assert_eq!(tris.len(), 12);
+        let (area, volume, _) = surface_integrals(&tris);
+        assert!((area - 2.0 * (s.x * s.y + s.y * s.z + s.x * s.z)).abs() < 1e-15, "{area}");
+        assert!((volume - s.x * s.y * s.z).abs() < 1e-17, "{volume}");
+        // Centred on the pose: the vertices' mean is the position (the mesh is about its COM).
+        let mean = tris.iter().flatten().sum::<Vector3<f64>>() / 36.0;
+        assert!((mean - pose.position).norm() < 1e-15, "{mean}");
     }
 
     #[test]
