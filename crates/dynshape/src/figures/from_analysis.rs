@@ -287,13 +287,23 @@ pub fn spatial_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> S
         NConvention::Acceleration => vec!["N = P B_x, m/s^2 per N m".to_string()],
     };
     let sigma1 = oc.singular_values.first().copied().unwrap_or(0.0);
-    let singular = if u.nrows() == model.restriction.point_dim() {
+    // Position output: N's rows are the task point's coordinates. Pose output ([dp; L dtheta]):
+    // the arrows are the singular vectors' position parts, as long as those parts are.
+    let pd = model.restriction.point_dim();
+    if u.nrows() > pd {
+        notes.push("pose output: arrows are".to_string());
+        notes.push("  the position parts".to_string());
+    }
+    let singular = if u.nrows() >= pd {
         (0..u.ncols().min(oc.singular_values.len()))
             .map(|k| {
                 let s = oc.singular_values[k];
+                let position = u.column(k).rows(0, pd).into_owned();
+                // A position singular vector is a unit vector: its arrow is exactly s / sigma1.
+                let part_length = if u.nrows() > pd { position.norm() } else { 1.0 };
                 SingularArrow {
-                    direction: arr(&model.restriction.embed_point(&u.column(k).into_owned())),
-                    relative_value: if sigma1 > 0.0 { s / sigma1 } else { 0.0 },
+                    direction: arr(&model.restriction.embed_point(&position)),
+                    relative_value: if sigma1 > 0.0 { s / sigma1 * part_length } else { 0.0 },
                     value: s,
                 }
             })
@@ -303,7 +313,8 @@ pub fn spatial_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> S
         Vec::new()
     };
     let axes = pose.rotation * model.task.rotation;
-    let precision_axis = (model.task.precision_axis < 3).then(|| arr(&axes.column(model.task.precision_axis).into()));
+    let precision_axes =
+        model.task.precision_axes().into_iter().filter(|&k| k < 3).map(|k| arr(&axes.column(k).into())).collect();
     SpatialScene {
         title: title.to_string(),
         condition_number: oc.condition_number,
@@ -313,7 +324,7 @@ pub fn spatial_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> S
         cone_length_m: 0.35 * radius,
         task_point: arr(&pose.transform_point(&model.task.point)),
         singular,
-        precision_axis,
+        precision_axes,
         arrow_length_m: 0.8 * radius,
         notes,
     }
@@ -459,10 +470,37 @@ mod tests {
             assert!((Vector3::from(s.direction).norm() - 1.0).abs() < 1e-12);
         }
         assert_eq!(scene.condition_number, data.controllability.condition_number);
-        let axis = Vector3::from(scene.precision_axis.unwrap());
+        let axes: Vec<Vector3<f64>> = scene.precision_axes.iter().map(|a| Vector3::from(*a)).collect();
         let expected: Vector3<f64> =
             (b.pose.rotation * b.model.task.rotation).column(b.model.task.precision_axis).into();
-        assert_eq!(axis, expected);
+        assert_eq!(axes, [expected]);
+    }
+
+    #[test]
+    fn a_precision_plane_and_the_pose_output_are_drawn() {
+        let loaded = scenario::load("three_finger_prism", &[]).expect("built-in");
+        let mut b = scenario::build(&loaded.scenario).expect("builds");
+        b.model.task.precision_plane = Some([0, 1]);
+        b.model.task.output = crate::system::TaskOutput::Pose { characteristic_length_m: 0.05 };
+        let data = analysis_data(&b.model, &b.pose, &b.analysis_options()).expect("feasible");
+        let scene = spatial_scene(&b.model, &data, "prism, pose output");
+        let axes = b.pose.rotation * b.model.task.rotation;
+        let expected: Vec<[f64; 3]> = (0..2).map(|k| arr(&axes.column(k).into())).collect();
+        assert_eq!(scene.precision_axes, expected);
+        // Six rows: each arrow is its singular vector's position part (first three rows), as long
+        // as that part relative to the sigma_1 arrow.
+        let u = &data.controllability.left_singular_vectors;
+        let sv = &data.controllability.singular_values;
+        assert_eq!(u.nrows(), 6);
+        assert_eq!(scene.singular.len(), u.ncols());
+        for (k, s) in scene.singular.iter().enumerate() {
+            let part = u.column(k).rows(0, 3).into_owned();
+            let d = Vector3::from(s.direction);
+            assert!((d - Vector3::new(part[0], part[1], part[2])).norm() < 1e-15, "{k}");
+            assert!((s.relative_value - sv[k] / sv[0] * part.norm()).abs() < 1e-15, "{k}");
+            assert!(s.relative_value <= 1.0 + 1e-15);
+        }
+        assert!(scene.notes.iter().any(|n| n.contains("pose output")));
     }
 
     fn close(a: [f64; 2], b: [f64; 2]) -> bool {

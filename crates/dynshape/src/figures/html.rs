@@ -71,7 +71,7 @@ pub fn scene_json(scene: &SpatialScene) -> Value {
         "cone_length_m": or0(scene.cone_length_m),
         "task_point": if finite(&scene.task_point) { point(&scene.task_point) } else { Value::Null },
         "singular": singular,
-        "precision_axis": scene.precision_axis.filter(finite),
+        "precision_axes": scene.precision_axes.iter().filter(|a| finite(a)).collect::<Vec<_>>(),
         "arrow_length_m": or0(scene.arrow_length_m),
         "notes": scene.notes,
     })
@@ -224,7 +224,7 @@ function draw() {
     ctx.arc(q[0], q[1], 6, 0, 2 * Math.PI); ctx.fill(); });
   if (S.task_point) {
     const tp = S.task_point, L = S.arrow_length_m;
-    if (S.precision_axis) { const a = unit(S.precision_axis); if (a) line([add(tp, mul(a, 1.15 * L)), add(tp, mul(a, -1.15 * L))], "#8c5014", 3, [12, 8]); }
+    S.precision_axes.forEach((pa) => { const a = unit(pa); if (a) line([add(tp, mul(a, 1.15 * L)), add(tp, mul(a, -1.15 * L))], "#8c5014", 3, [12, 8]); });
     const d = S.singular.length;
     S.singular.forEach((v, k) => {
       const dir = unit(v.direction); if (!dir) return;
@@ -300,7 +300,7 @@ mod tests {
                 SingularArrow { direction: [1.0, 0.0, 0.0], relative_value: 1.0, value: 3.0 },
                 SingularArrow { direction: [0.0, 1.0, 0.0], relative_value: 0.5, value: 1.5 },
             ],
-            precision_axis: Some([0.0, 0.0, 1.0]),
+            precision_axes: vec![[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]],
             arrow_length_m: 0.02,
             notes: vec![],
         }
@@ -341,6 +341,7 @@ mod tests {
         assert_eq!(v["singular"].as_array().unwrap().len(), 2);
         assert_eq!(v["condition_number"].as_f64(), Some(2.5));
         assert_eq!(v["task_point"], json!([0.0, 0.0, 0.12]));
+        assert_eq!(v["precision_axes"].as_array().unwrap().len(), 2);
     }
 
     #[test]

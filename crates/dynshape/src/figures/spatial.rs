@@ -102,9 +102,9 @@ pub struct SpatialScene {
     pub task_point: [f64; 3],
     /// The singular vectors, largest singular value first (labelled σ1, σ2, ...).
     pub singular: Vec<SingularArrow>,
-    /// The task frame's precision axis, hand frame (any length), drawn as a dashed line through
-    /// the task point.
-    pub precision_axis: Option<[f64; 3]>,
+    /// The task frame's precision axis (one) or the two axes spanning its precision plane, hand
+    /// frame (any length), each drawn as a dashed line through the task point.
+    pub precision_axes: Vec<[f64; 3]>,
     /// Length of the σ1 arrow, m.
     pub arrow_length_m: f64,
     /// Extra lines for the notes under the legend (e.g. the unit of `N`).
@@ -410,7 +410,7 @@ fn extent_points(scene: &SpatialScene, surface: &Surface) -> Vec<Vector3<f64>> {
                 pts.push(task + len * relative(s) * d);
             }
         }
-        if let Some(a) = scene.precision_axis.as_ref().and_then(|a| unit3(&v3(a))) {
+        for a in scene.precision_axes.iter().filter_map(|a| unit3(&v3(a))) {
             pts.push(task + PRECISION_AXIS_FRACTION * len * a);
             pts.push(task - PRECISION_AXIS_FRACTION * len * a);
         }
@@ -689,7 +689,7 @@ fn draw_view<DB: DrawingBackend>(
     if finite3(&task) {
         let len = MM * util::positive_or(scene.arrow_length_m, 0.0);
         let t2 = to2(&task);
-        if let Some(a) = scene.precision_axis.as_ref().and_then(|a| unit3(&v3(a))) {
+        for a in scene.precision_axes.iter().filter_map(|a| unit3(&v3(a))) {
             let ends = [
                 to2(&(task + PRECISION_AXIS_FRACTION * len / MM * a)),
                 to2(&(task - PRECISION_AXIS_FRACTION * len / MM * a)),
@@ -791,8 +791,10 @@ impl Figure for SpatialScene {
             let (width, dashed) = if k == 0 { (6, false) } else { (4, k + 1 == d) };
             legend.push((Mark::Line { color: singular_color(k, d), width, dashed }, label.as_str()));
         }
-        if self.precision_axis.is_some() {
-            legend.push((Mark::Line { color: util::TASK_FRAME, width: 3, dashed: true }, "precision axis"));
+        match self.precision_axes.len() {
+            0 => {}
+            1 => legend.push((Mark::Line { color: util::TASK_FRAME, width: 3, dashed: true }, "precision axis")),
+            _ => legend.push((Mark::Line { color: util::TASK_FRAME, width: 3, dashed: true }, "precision plane axes")),
         }
         legend.push((Mark::Dot { color: util::INK }, "task point"));
         let y = util::draw_legend(&legend_area, 24, &legend)?;
@@ -1051,7 +1053,7 @@ mod tests {
                     SingularArrow { direction, relative_value: 1.0 / (k + 1) as f64, value: 1.0 }
                 })
                 .collect(),
-            precision_axis: Some([0.0, 0.0, 1.0]),
+            precision_axes: vec![[0.0, 0.0, 1.0]],
             arrow_length_m: 0.03,
             notes: vec![],
         };
@@ -1101,7 +1103,7 @@ mod tests {
                 cone_length_m: f64::NAN,
                 task_point: [0.0, 0.0, 0.03],
                 singular: vec![SingularArrow { direction: nan, relative_value: f64::NAN, value: f64::NAN }],
-                precision_axis: Some([0.0; 3]),
+                precision_axes: vec![[0.0; 3], [f64::NAN; 3]],
                 arrow_length_m: -1.0,
                 notes: vec!["a note".into()],
             },
