@@ -123,8 +123,9 @@ pub struct FingerSpec {
     /// the fingertip must then touch its contact (within 1e-6 m, else the grasp is infeasible with
     /// the distance reported). For a redundant finger (more joints than the contact force has
     /// components) they are also the rest posture of the posture rule. Default: none (inverse
-    /// kinematics; redundant fingers rest at the middle of their joint limits).
-    #[serde(default)]
+    /// kinematics; redundant fingers rest at the middle of their joint limits). Not written out
+    /// when absent, so that scenarios without it print as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub joint_angles: Option<Vec<f64>>,
 }
 
