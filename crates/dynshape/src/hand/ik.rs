@@ -201,7 +201,7 @@ fn levenberg_marquardt(finger: &FingerModel, target: &Vector3<f64>, seed: &[f64]
     let mut kin = forward_kinematics(finger, &q);
     let mut err = target - kin.tip;
     // Damping in m^2 (the units of J J^T), started at a fraction of the link lengths squared.
-    let scale: f64 = finger.links.iter().map(|l| l.length * l.length).sum();
+    let scale: f64 = segment_lengths(finger).iter().map(|l| l * l).sum();
     let mut lambda = 1e-3 * scale.max(f64::MIN_POSITIVE);
     for _ in 0..MAX_ITERATIONS {
         // Polish past the target residual: finite differences over the object pose (the
@@ -240,6 +240,29 @@ fn levenberg_marquardt(finger: &FingerModel, target: &Vector3<f64>, seed: &[f64]
     IkSolution { q, residual_m: err.norm() }
 }
 
+/// The fixed distances along the chain base -> joint 0 -> joint 1 -> ... -> fingertip, m: each
+/// link's `(length, 0, 0)` plus the next joint's origin (or the tip offset), which no joint angle
+/// changes; the first joint's origin adds its distance from the base. For the paper's links (no
+/// origins, no tip offset) these are the link lengths, to the bit.
+fn segment_lengths(finger: &FingerModel) -> Vec<f64> {
+    let n = finger.dof();
+    let mut segments = Vec::with_capacity(n + 1);
+    if let Some(first) = finger.links.first()
+        && first.origin != Vector3::zeros()
+    {
+        segments.push(first.origin.norm());
+    }
+    for (j, link) in finger.links.iter().enumerate() {
+        let next = finger.links.get(j + 1).map_or(finger.tip_offset, |l| l.origin);
+        segments.push(if next == Vector3::zeros() {
+            link.length.abs()
+        } else {
+            (Vector3::new(link.length, 0.0, 0.0) + next).norm()
+        });
+    }
+    segments
+}
+
 /// Numeric inverse kinematics: Levenberg-Marquardt from `seed` or from the default seeds, keeping
 /// the best result.
 fn numeric_ik(
@@ -249,7 +272,7 @@ fn numeric_ik(
     seed: Option<&[f64]>,
 ) -> Result<IkSolution, Infeasibility> {
     let distance = (target - finger.base_position).norm();
-    let lengths = finger.links.iter().map(|l| l.length.abs());
+    let lengths = segment_lengths(finger).into_iter();
     let max_reach: f64 = lengths.clone().sum();
     let longest = lengths.fold(0.0, f64::max);
     // A necessary bound for any chain: the longest link cannot be folded back further than the

@@ -18,6 +18,7 @@
 pub mod dynamics;
 pub mod ik;
 pub mod kinematics;
+pub mod urdf;
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};

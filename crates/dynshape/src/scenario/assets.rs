@@ -13,7 +13,16 @@ use crate::error::Error;
 
 /// `(path, bytes)` of every file the built-in scenarios use, paths relative to
 /// `crates/dynshape/data/`.
-pub const BUILTIN_ASSETS: &[(&str, &[u8])] = &[];
+pub const BUILTIN_ASSETS: &[(&str, &[u8])] = &[
+    // The TriFingerPro (BSD-3-Clause, data/hands/trifingerpro/LICENSE and MANIFEST.md).
+    ("hands/trifingerpro/trifingerpro.urdf", include_bytes!("../../data/hands/trifingerpro/trifingerpro.urdf")),
+    ("hands/trifingerpro/fingerpro.urdf", include_bytes!("../../data/hands/trifingerpro/fingerpro.urdf")),
+    // The Allegro right hand, Drake's corrected inertias (BSD, data/hands/allegro_right/LICENSE*.TXT).
+    (
+        "hands/allegro_right/allegro_hand_description_right.urdf",
+        include_bytes!("../../data/hands/allegro_right/allegro_hand_description_right.urdf"),
+    ),
+];
 
 /// Where a scenario's files are read from.
 #[derive(Debug, Clone, PartialEq, Eq)]

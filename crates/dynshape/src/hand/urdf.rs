@@ -1,0 +1,607 @@
+//! Hands from URDF files: the kinematic tree of a robot description folded into finger chains.
+//!
+//! [`UrdfTree::parse`] reads the XML (with `urdf-rs`) into a validated tree: every number finite,
+//! every joint's parent and child an existing link, at most one parent per link and no cycle.
+//! [`UrdfTree::hand`] then builds a [`HandModel`] from a root link (the hand frame, placed by a
+//! given pose) and, per finger, a tip link:
+//!
+//! - the chain root -> tip is found by walking up from the tip; only `revolute`, `continuous` and
+//!   `fixed` joints may lie on it (prismatic, floating, planar and spherical joints are refused, and
+//!   so are `<mimic>` joints: a coupling is not a finger joint of its own);
+//! - fixed joints are folded: the transforms before the first moving joint into the finger's base
+//!   frame, those between two moving joints into the next one's `origin`/`origin_rotation`, those
+//!   after the last one (and the fingertip's point offset in the tip link) into `tip_offset`;
+//! - every link rigidly attached to a moving link (its fixed descendants, on the chain or off it:
+//!   the tip link, visual helper frames) is folded into that moving link's mass, centre of mass and
+//!   full inertia tensor (parallel-axis theorem, rotated into the moving link's frame);
+//! - links rigidly attached to the root (through fixed joints only) are the palm: fixed, their
+//!   inertia plays no part, and they are ignored. Moving joints hanging off the palm that no finger
+//!   uses (an unused finger) are ignored too; a moving joint branching off a finger link is refused.
+//!
+//! Frames (URDF's): joint `j`'s frame is the parent link's frame moved by `<origin xyz rpy>` (rpy:
+//! `Rz(yaw) Ry(pitch) Rx(roll)`, rad; xyz, m); the child link's frame is the joint frame turned by
+//! `q` about `<axis>` (unit, joint frame). Inertia: `<inertial><origin>` places the centre of mass
+//! and the axes of `<inertia>` (kg m^2, about the centre of mass; `ixy = -∫ x y dm`) in the link
+//! frame. These match the frame convention of [`crate::hand`] with every link's `length = 0`.
+//!
+//! Joint limits: a revolute joint's `<limit lower upper>` (rad, lower < upper); a continuous joint
+//! gets `[-pi, pi]`, which admits every angle the inverse kinematics returns (wrapped to
+//! `(-pi, pi]`). `<limit effort>` (N m) becomes [`LinkModel::effort_limit`]; an effort of 0 (what a
+//! missing attribute reads as) or infinity is "not given" (`None`).
+//!
+//! A link on a finger without `<inertial>` is an error naming it, unless the caller opts into
+//! [`MissingInertia::Zero`] (massless, documented in the scenario). Inertias of the links used are
+//! checked as every scenario inertia is ([`crate::scenario::build::inertia_tensor`]: symmetric
+//! positive semi-definite, triangle inequality).
+
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::hand::{ElbowBranch, FingerModel, HandModel, LinkModel};
+use crate::rotation::from_rpy;
+
+/// What to do with a finger link that has no `<inertial>` element.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissingInertia {
+    /// Refuse the URDF, naming the link (default): a silent zero mass would change `M_H`.
+    #[default]
+    Error,
+    /// Take the link as massless (mass 0, zero inertia): for helper frames written without one.
+    Zero,
+}
+
+/// The kind of a URDF joint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// Rotation about the axis within position limits.
+    Revolute,
+    /// Rotation about the axis without position limits.
+    Continuous,
+    /// No motion: the child is rigidly attached to the parent.
+    Fixed,
+    /// Translation along the axis (not supported on a finger).
+    Prismatic,
+    /// Six free degrees of freedom (not supported on a finger).
+    Floating,
+    /// Planar motion (not supported on a finger).
+    Planar,
+    /// Ball joint (not supported on a finger).
+    Spherical,
+}
+
+impl JointKind {
+    fn urdf_name(self) -> &'static str {
+        match self {
+            JointKind::Revolute => "revolute",
+            JointKind::Continuous => "continuous",
+            JointKind::Fixed => "fixed",
+            JointKind::Prismatic => "prismatic",
+            JointKind::Floating => "floating",
+            JointKind::Planar => "planar",
+            JointKind::Spherical => "spherical",
+        }
+    }
+}
+
+/// The mass properties of one URDF link, in its own frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfInertial {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Centre of mass in the link frame, m.
+    pub com: Vector3<f64>,
+    /// Inertia tensor about the centre of mass in the link frame's axes (the `<inertia>` entries
+    /// rotated by `<inertial><origin rpy>`), kg m^2.
+    pub inertia: Matrix3<f64>,
+}
+
+/// One link of the tree.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfLink {
+    /// The link's name.
+    pub name: String,
+    /// Its `<inertial>`; `None` when the file has none.
+    pub inertial: Option<UrdfInertial>,
+}
+
+/// One joint of the tree (links by index into [`UrdfTree::links`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfJoint {
+    /// The joint's name.
+    pub name: String,
+    /// Its type.
+    pub kind: JointKind,
+    /// Parent link index.
+    pub parent: usize,
+    /// Child link index.
+    pub child: usize,
+    /// `<origin xyz>`: the joint frame's position in the parent link frame, m.
+    pub origin: Vector3<f64>,
+    /// `<origin rpy>` as a rotation: the joint frame's orientation in the parent link frame.
+    pub origin_rotation: Matrix3<f64>,
+    /// `<axis xyz>` as given (joint frame; URDF's default `1 0 0`).
+    pub axis: Vector3<f64>,
+    /// `<limit lower upper>`, rad (m for prismatic).
+    pub limits: (f64, f64),
+    /// `<limit effort>`, N m; `None` when 0, missing or infinite.
+    pub effort: Option<f64>,
+    /// The joint named by `<mimic joint>`, if any.
+    pub mimic: Option<String>,
+}
+
+/// A parsed, validated URDF kinematic tree.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfTree {
+    /// How the file is named in messages.
+    pub file: String,
+    /// The links, in file order.
+    pub links: Vec<UrdfLink>,
+    /// The joints, in file order.
+    pub joints: Vec<UrdfJoint>,
+    /// Per link: the joint whose child it is (`None` for a tree root).
+    pub parent_joint: Vec<Option<usize>>,
+    /// Per link: the joints whose parent it is, in file order.
+    pub child_joints: Vec<Vec<usize>>,
+}
+
+/// One finger to cut out of a URDF.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfFingerSpec {
+    /// A name for reports.
+    pub name: String,
+    /// The link that carries the fingertip.
+    pub tip_link: String,
+    /// The fingertip point in the tip link's frame, m (the sphere centre for a round tip).
+    pub tip_offset: Vector3<f64>,
+    /// Fingertip sphere radius, m (0: a point tip).
+    pub tip_radius: f64,
+    /// Inverse-kinematics branch (the sign of the last joint's angle).
+    pub elbow: ElbowBranch,
+}
+
+/// How to make a hand of a URDF.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfHandSpec {
+    /// The link whose frame is placed at `root_position`/`root_rotation` in the hand frame.
+    pub root_link: String,
+    /// Position of the root link's frame in the hand frame, m.
+    pub root_position: Vector3<f64>,
+    /// Orientation of the root link's frame in the hand frame.
+    pub root_rotation: Matrix3<f64>,
+    /// The fingers, in contact order.
+    pub fingers: Vec<UrdfFingerSpec>,
+    /// What a finger link without `<inertial>` means.
+    pub missing_inertia: MissingInertia,
+}
+
+/// A rigid transform `(rotation, translation)`: `x_parent = R x_child + p`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pose {
+    rotation: Matrix3<f64>,
+    position: Vector3<f64>,
+}
+
+impl Pose {
+    fn identity() -> Self {
+        Pose { rotation: Matrix3::identity(), position: Vector3::zeros() }
+    }
+
+    /// `self * other`: `other` expressed in `self`'s child frame.
+    fn then(&self, rotation: &Matrix3<f64>, position: &Vector3<f64>) -> Self {
+        Pose { rotation: self.rotation * rotation, position: self.position + self.rotation * position }
+    }
+}
+
+fn finite3(v: &[f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl UrdfTree {
+    /// Parses URDF text; `file` names it in messages and `field` is the scenario field that named
+    /// it (e.g. `hand.urdf`).
+    ///
+    /// # Errors
+    /// Malformed XML or URDF, a non-finite number, a duplicate link or joint name, a joint naming
+    /// an unknown link, a link with two parents, a cycle, a moving joint with a zero axis: each an
+    /// [`Error::InvalidField`] naming `field`, the file and the element.
+    pub fn parse(text: &str, file: &str, field: &str) -> Result<UrdfTree, Error> {
+        let bad = |reason: String, fix: &str| Error::invalid(field, format!("{file}: {reason}"), fix);
+        let robot = urdf_rs::read_from_string(text).map_err(|e| {
+            bad(format!("not a readable URDF ({e})"), "give a well-formed URDF file (XML, <robot> root)")
+        })?;
+        // urdf-rs fills a missing <inertial> with zeros; which links really have one is read from
+        // the XML itself, so that a missing one is never a silent zero mass.
+        let xml_root: xml::Element =
+            text.parse().map_err(|e| bad(format!("not well-formed XML ({e})"), "give a well-formed URDF file"))?;
+        let with_inertial: Vec<String> = xml_root
+            .get_children("link", None)
+            .filter(|l| l.get_child("inertial", None).is_some())
+            .filter_map(|l| l.get_attribute("name", None).map(str::to_string))
+            .collect();
+
+        let mut index = BTreeMap::new();
+        let mut links = Vec::with_capacity(robot.links.len());
+        for l in &robot.links {
+            if index.insert(l.name.clone(), links.len()).is_some() {
+                return Err(bad(format!("link `{}` is defined twice", l.name), "give every link a unique name"));
+            }
+            let inertial = if with_inertial.contains(&l.name) {
+                let i = &l.inertial;
+                let t = &i.inertia;
+                let numbers = [i.mass.value, t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz];
+                if !numbers.iter().all(|x| x.is_finite()) || !finite3(&i.origin.xyz) || !finite3(&i.origin.rpy) {
+                    return Err(bad(
+                        format!("link `{}`: <inertial> has a non-finite number", l.name),
+                        "give finite mass (kg), origin (m, rad) and inertia (kg m^2)",
+                    ));
+                }
+                if i.mass.value < 0.0 {
+                    return Err(bad(
+                        format!("link `{}`: negative mass {} kg", l.name, i.mass.value),
+                        "give a mass >= 0 kg",
+                    ));
+                }
+                let r = from_rpy(&Vector3::from(*i.origin.rpy));
+                let tensor = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
+                Some(UrdfInertial {
+                    mass: i.mass.value,
+                    com: Vector3::from(*i.origin.xyz),
+                    inertia: r * tensor * r.transpose(),
+                })
+            } else {
+                None
+            };
+            links.push(UrdfLink { name: l.name.clone(), inertial });
+        }
+
+        let mut joints = Vec::with_capacity(robot.joints.len());
+        let mut joint_names = BTreeMap::new();
+        let mut parent_joint = vec![None; links.len()];
+        let mut child_joints = vec![Vec::new(); links.len()];
+        for j in &robot.joints {
+            let name = &j.name;
+            if joint_names.insert(name.clone(), joints.len()).is_some() {
+                return Err(bad(format!("joint `{name}` is defined twice"), "give every joint a unique name"));
+            }
+            let link = |l: &str, role: &str| {
+                index.get(l).copied().ok_or_else(|| {
+                    bad(
+                        format!("joint `{name}` names {role} link `{l}`, which is not defined"),
+                        "add the link or fix the name",
+                    )
+                })
+            };
+            let parent = link(&j.parent.link, "parent")?;
+            let child = link(&j.child.link, "child")?;
+            let kind = match j.joint_type {
+                urdf_rs::JointType::Revolute => JointKind::Revolute,
+                urdf_rs::JointType::Continuous => JointKind::Continuous,
+                urdf_rs::JointType::Fixed => JointKind::Fixed,
+                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                urdf_rs::JointType::Floating => JointKind::Floating,
+                urdf_rs::JointType::Planar => JointKind::Planar,
+                urdf_rs::JointType::Spherical => JointKind::Spherical,
+            };
+            let (xyz, rpy, axis) = (*j.origin.xyz, *j.origin.rpy, *j.axis.xyz);
+            if !finite3(&xyz) || !finite3(&rpy) || !finite3(&axis) {
+                return Err(bad(
+                    format!("joint `{name}`: <origin> or <axis> has a non-finite number"),
+                    "give finite xyz (m), rpy (rad) and axis values",
+                ));
+            }
+            let lim = &j.limit;
+            if lim.lower.is_nan() || lim.upper.is_nan() || lim.effort.is_nan() {
+                return Err(bad(
+                    format!("joint `{name}`: <limit> has a NaN"),
+                    "give numbers for lower, upper and effort",
+                ));
+            }
+            if lim.effort < 0.0 {
+                return Err(bad(
+                    format!("joint `{name}`: negative effort limit {} N m", lim.effort),
+                    "give effort >= 0",
+                ));
+            }
+            let moving = matches!(kind, JointKind::Revolute | JointKind::Continuous | JointKind::Prismatic);
+            let axis = Vector3::from(axis);
+            if moving && axis.norm() == 0.0 {
+                return Err(bad(format!("joint `{name}` has a zero <axis>"), "give a non-zero axis, e.g. `0 0 1`"));
+            }
+            if child == parent {
+                return Err(bad(
+                    format!("joint `{name}` connects link `{}` to itself", j.child.link),
+                    "fix parent or child",
+                ));
+            }
+            if let Some(other) = parent_joint[child] {
+                let other: &UrdfJoint = &joints[other];
+                return Err(bad(
+                    format!("link `{}` is the child of two joints, `{}` and `{name}`", j.child.link, other.name),
+                    "a URDF is a tree: give every link at most one parent joint",
+                ));
+            }
+            parent_joint[child] = Some(joints.len());
+            child_joints[parent].push(joints.len());
+            joints.push(UrdfJoint {
+                name: name.clone(),
+                kind,
+                parent,
+                child,
+                origin: Vector3::from(xyz),
+                origin_rotation: from_rpy(&Vector3::from(rpy)),
+                axis,
+                limits: (lim.lower, lim.upper),
+                effort: (lim.effort > 0.0 && lim.effort.is_finite()).then_some(lim.effort),
+                mimic: j.mimic.as_ref().map(|m| m.joint.clone()),
+            });
+        }
+        let tree = UrdfTree { file: file.to_string(), links, joints, parent_joint, child_joints };
+        // A cycle: walking up from some link never reaches a link without a parent.
+        for start in 0..tree.links.len() {
+            let mut link = start;
+            for _ in 0..=tree.links.len() {
+                match tree.parent_joint[link] {
+                    Some(j) => link = tree.joints[j].parent,
+                    None => break,
+                }
+            }
+            if tree.parent_joint[link].is_some() {
+                return Err(bad(
+                    format!("the joints form a cycle through link `{}`", tree.links[start].name),
+                    "a URDF is a tree: remove the joint that closes the loop",
+                ));
+            }
+        }
+        Ok(tree)
+    }
+
+    /// The index of the link named `name`.
+    pub fn link_index(&self, name: &str) -> Option<usize> {
+        self.links.iter().position(|l| l.name == name)
+    }
+
+    /// The joints from `root` down to `tip` (root side first), or `None` when `tip` does not
+    /// descend from `root`.
+    pub fn chain(&self, root: usize, tip: usize) -> Option<Vec<usize>> {
+        let mut joints = Vec::new();
+        let mut link = tip;
+        while link != root {
+            let j = self.parent_joint[link]?;
+            joints.push(j);
+            link = self.joints[j].parent;
+        }
+        joints.reverse();
+        Some(joints)
+    }
+
+    /// The hand described by `spec`. `field` is the scenario field that named the file, for
+    /// messages.
+    ///
+    /// # Errors
+    /// An unknown root or tip link, a tip link that does not descend from the root, a chain without
+    /// a moving joint or with an unsupported or mimic joint, two fingers sharing a moving joint, a
+    /// moving joint branching off a finger link, a finger link without `<inertial>` (unless
+    /// [`MissingInertia::Zero`]), an inertia that is not a rigid body's, a revolute joint without
+    /// proper limits: each an [`Error::InvalidField`] naming `field`, the file and the element.
+    pub fn hand(&self, spec: &UrdfHandSpec, field: &str) -> Result<HandModel, Error> {
+        let bad = |reason: String, fix: &str| Error::invalid(field, format!("{}: {reason}", self.file), fix);
+        let link_named = |name: &str, what: &str| {
+            self.link_index(name).ok_or_else(|| {
+                let names: Vec<&str> = self.links.iter().map(|l| l.name.as_str()).collect();
+                bad(format!("{what} `{name}` is not a link of the file"), &format!("use one of: {}", names.join(", ")))
+            })
+        };
+        let root = link_named(&spec.root_link, "root link")?;
+        let root_pose = Pose { rotation: spec.root_rotation, position: spec.root_position };
+        let mut owner: BTreeMap<usize, &str> = BTreeMap::new();
+        let mut fingers = Vec::with_capacity(spec.fingers.len());
+        for f in &spec.fingers {
+            let tip = link_named(&f.tip_link, &format!("finger `{}`: tip link", f.name))?;
+            let chain = self.chain(root, tip).ok_or_else(|| {
+                bad(
+                    format!(
+                        "finger `{}`: tip link `{}` does not hang below root link `{}`",
+                        f.name, f.tip_link, spec.root_link
+                    ),
+                    "choose a tip link in the subtree of the root link (or another root link)",
+                )
+            })?;
+            let mut moving = Vec::new();
+            for &j in &chain {
+                let joint = &self.joints[j];
+                match joint.kind {
+                    JointKind::Fixed => {}
+                    JointKind::Revolute | JointKind::Continuous => {
+                        if let Some(m) = &joint.mimic {
+                            return Err(bad(
+                                format!(
+                                    "finger `{}`: joint `{}` mimics joint `{m}`; coupled (mimic) joints are not supported",
+                                    f.name, joint.name
+                                ),
+                                "remove the <mimic> element (the joint becomes independent) or choose another tip link",
+                            ));
+                        }
+                        if let Some(other) = owner.insert(j, &f.name) {
+                            return Err(bad(
+                                format!("fingers `{other}` and `{}` share the moving joint `{}`", f.name, joint.name),
+                                "give each finger its own chain of moving joints (fingers may share fixed palm links only)",
+                            ));
+                        }
+                        moving.push(j);
+                    }
+                    other => {
+                        return Err(bad(
+                            format!(
+                                "finger `{}`: joint `{}` is {}; a finger's joints must be revolute, continuous or fixed",
+                                f.name,
+                                joint.name,
+                                other.urdf_name()
+                            ),
+                            "make the joint fixed or revolute in the URDF, or choose another tip link",
+                        ));
+                    }
+                }
+            }
+            if moving.is_empty() {
+                return Err(bad(
+                    format!(
+                        "finger `{}`: no revolute or continuous joint between `{}` and `{}`",
+                        f.name, spec.root_link, f.tip_link
+                    ),
+                    "choose a tip link below the finger's joints",
+                ));
+            }
+            fingers.push(self.finger(f, &chain, &moving, &root_pose, spec.missing_inertia, &bad)?);
+        }
+        Ok(HandModel { fingers })
+    }
+
+    fn finger(
+        &self,
+        f: &UrdfFingerSpec,
+        chain: &[usize],
+        moving: &[usize],
+        root_pose: &Pose,
+        missing: MissingInertia,
+        bad: &dyn Fn(String, &str) -> Error,
+    ) -> Result<FingerModel, Error> {
+        // The transform accumulated since the last moving link's frame (the root's at first).
+        let mut acc = Pose::identity();
+        let mut base = None;
+        let mut links = Vec::with_capacity(moving.len());
+        for &j in chain {
+            let joint = &self.joints[j];
+            acc = acc.then(&joint.origin_rotation, &joint.origin);
+            if joint.kind == JointKind::Fixed {
+                continue;
+            }
+            let (origin, origin_rotation) = if base.is_none() {
+                // Everything up to the first joint frame is the finger's base frame.
+                base = Some(root_pose.then(&acc.rotation, &acc.position));
+                (Vector3::zeros(), Matrix3::identity())
+            } else {
+                (acc.position, acc.rotation)
+            };
+            acc = Pose::identity();
+            let limits = match joint.kind {
+                JointKind::Continuous => (-PI, PI),
+                _ => {
+                    let (lo, hi) = joint.limits;
+                    if lo >= hi || !lo.is_finite() || !hi.is_finite() {
+                        return Err(bad(
+                            format!("revolute joint `{}` has limits [{lo}, {hi}] rad", joint.name),
+                            "give <limit lower=\"...\" upper=\"...\"> with lower < upper (rad), or make it continuous",
+                        ));
+                    }
+                    (lo, hi)
+                }
+            };
+            let (mass, com, inertia) = self.rigid_body(joint.child, chain, missing, bad)?;
+            links.push(LinkModel {
+                name: joint.name.clone(),
+                origin,
+                origin_rotation,
+                joint_axis: joint.axis.normalize(),
+                length: 0.0,
+                mass,
+                com,
+                inertia,
+                limits,
+                effort_limit: joint.effort,
+            });
+        }
+        let base = base.unwrap_or(*root_pose);
+        let mut finger = FingerModel::new(f.name.clone(), base.position, base.rotation, links, f.elbow);
+        finger.tip_offset = acc.position + acc.rotation * f.tip_offset;
+        finger.tip_radius = f.tip_radius;
+        Ok(finger)
+    }
+
+    /// Mass (kg), centre of mass (m) and inertia about it (kg m^2), in link `link`'s frame, of the
+    /// link and every link rigidly attached below it (fixed joints). A moving joint below it must
+    /// be the next one of `chain`.
+    fn rigid_body(
+        &self,
+        link: usize,
+        chain: &[usize],
+        missing: MissingInertia,
+        bad: &dyn Fn(String, &str) -> Error,
+    ) -> Result<(f64, Vector3<f64>, Matrix3<f64>), Error> {
+        // Members with their poses in `link`'s frame, depth first.
+        let mut members = Vec::new();
+        let mut stack = vec![(link, Pose::identity())];
+        while let Some((l, pose)) = stack.pop() {
+            members.push((l, pose));
+            for &j in self.child_joints[l].iter().rev() {
+                let joint = &self.joints[j];
+                if joint.kind == JointKind::Fixed {
+                    stack.push((joint.child, pose.then(&joint.origin_rotation, &joint.origin)));
+                } else if !chain.contains(&j) {
+                    return Err(bad(
+                        format!(
+                            "moving joint `{}` branches off finger link `{}`; branching fingers are not supported",
+                            joint.name, self.links[l].name
+                        ),
+                        "make the joint fixed in the URDF, or choose the branch's end as the tip link",
+                    ));
+                }
+            }
+        }
+        let mut parts = Vec::with_capacity(members.len());
+        for (l, pose) in members {
+            let name = &self.links[l].name;
+            let Some(i) = &self.links[l].inertial else {
+                match missing {
+                    MissingInertia::Error => {
+                        return Err(bad(
+                            format!("link `{name}` moves with a finger but has no <inertial>"),
+                            "add <inertial> (mass, origin, inertia) to the link, or set `hand.missing_inertia = \"zero\"` to take it as massless",
+                        ));
+                    }
+                    MissingInertia::Zero => continue,
+                }
+            };
+            let t = &i.inertia;
+            crate::scenario::build::inertia_tensor(
+                &[t[(0, 0)], t[(1, 1)], t[(2, 2)], t[(0, 1)], t[(0, 2)], t[(1, 2)]],
+                "",
+            )
+            .map_err(|e| {
+                let reason = match e {
+                    Error::InvalidField { reason, .. } | Error::Geometry { reason, .. } => reason,
+                };
+                bad(format!("link `{name}`: <inertia> is not a rigid body's: {reason}"), "fix the link's <inertia>")
+            })?;
+            parts.push((i.mass, pose.position + pose.rotation * i.com, pose.rotation * t * pose.rotation.transpose()));
+        }
+        Ok(combine_rigid_bodies(&parts))
+    }
+}
+
+/// Mass (kg), centre of mass (m) and inertia about it (kg m^2) of rigidly joined parts, each given
+/// as `(mass, centre of mass, inertia about its centre of mass)` in one common frame: the
+/// parallel-axis theorem `I = sum_k I_k + m_k (|d_k|^2 1 - d_k d_k^T)`, `d_k` from the common
+/// centre of mass to part `k`'s. A massless whole has its centre of mass at the frame origin.
+pub fn combine_rigid_bodies(parts: &[(f64, Vector3<f64>, Matrix3<f64>)]) -> (f64, Vector3<f64>, Matrix3<f64>) {
+    let mass: f64 = parts.iter().map(|p| p.0).sum();
+    let com = if mass > 0.0 {
+        parts.iter().fold(Vector3::zeros(), |acc, (m, c, _)| acc + c * *m) / mass
+    } else {
+        Vector3::zeros()
+    };
+    let mut inertia = Matrix3::zeros();
+    for (m, c, i) in parts {
+        let d = c - com;
+        inertia += i + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * *m;
+    }
+    (mass, com, 0.5 * (inertia + inertia.transpose()))
+}
+
+#[cfg(test)]
+#[path = "urdf_tests.rs"]
+pub(crate) mod tests;
