@@ -168,7 +168,9 @@ impl Scenario {
         let density = self.hand.line_density;
         for (i, f) in self.hand.fingers.iter_mut().enumerate() {
             f.name.get_or_insert_with(|| format!("finger{i}"));
-            f.base_rotation.get_or_insert_with(|| zero_rotation(dim));
+            if f.tip_link.is_none() {
+                f.base_rotation.get_or_insert_with(|| zero_rotation(dim));
+            }
             for l in f.links.iter_mut() {
                 if dim == Dimension::Planar {
                     l.axis.get_or_insert_with(|| vec![0.0, 0.0, 1.0]);
@@ -191,7 +193,9 @@ impl Scenario {
 
 fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result<LinkModel, Error> {
     let length = finite(l.length, &format!("{field}.length"))?;
-    if length <= 0.0 {
+    // A link with its own joint origin may put its offsets there (URDF style) and have no length.
+    let has_origin = l.origin_xyz.is_some() || l.origin_rpy.is_some();
+    if length < 0.0 || (length == 0.0 && !has_origin) {
         return Err(Error::invalid(
             format!("{field}.length"),
             format!(
@@ -233,14 +237,34 @@ fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result
     };
     let i_rod = mass * length * length / 12.0;
     let inertia = match &l.inertia {
-        Some(i) => {
+        Some(i) if i.len() == 3 => {
             let v = vec3(i, &format!("{field}.inertia"))?;
             for k in 0..3 {
                 non_negative(v[k], &format!("{field}.inertia.{k}"), "kg m^2")?;
             }
-            v
+            Matrix3::from_diagonal(&v)
         }
-        None => Vector3::new(0.0, i_rod, i_rod),
+        Some(i) => inertia_tensor(i, &format!("{field}.inertia"))?,
+        None => Matrix3::from_diagonal(&Vector3::new(0.0, i_rod, i_rod)),
+    };
+    let origin = match &l.origin_xyz {
+        Some(v) => vec3(v, &format!("{field}.origin_xyz"))?,
+        None => Vector3::zeros(),
+    };
+    let origin_rpy = match &l.origin_rpy {
+        Some(v) => vec3(v, &format!("{field}.origin_rpy"))?,
+        None => Vector3::zeros(),
+    };
+    if dim == Dimension::Planar && (origin.z != 0.0 || origin_rpy.x != 0.0 || origin_rpy.y != 0.0) {
+        return Err(Error::invalid(
+            field,
+            "in a planar scenario a joint origin stays in the plane: origin_xyz's z and origin_rpy's roll and pitch must be 0",
+            "write `origin_xyz = [x, y, 0]` and `origin_rpy = [0, 0, yaw]`",
+        ));
+    }
+    let effort_limit = match l.effort {
+        Some(e) => Some(positive(e, &format!("{field}.effort"), "N m")?),
+        None => None,
     };
     let limits = match &l.limits {
         Some(v) if v.len() == 2 => {
@@ -265,16 +289,17 @@ fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result
         None => (-PI, PI),
     };
     Ok(LinkModel {
-        name: String::new(),
-        origin: Vector3::zeros(),
-        origin_rotation: Matrix3::identity(),
+        name: l.name.clone().unwrap_or_default(),
+        origin,
+        // Only a given rotation is computed: the paper's links keep the exact identity.
+        origin_rotation: if l.origin_rpy.is_some() { from_rpy(&origin_rpy) } else { Matrix3::identity() },
         joint_axis: axis,
         length,
         mass,
         com,
-        inertia: Matrix3::from_diagonal(&inertia),
+        inertia,
         limits,
-        effort_limit: None,
+        effort_limit,
     })
 }
 
@@ -297,7 +322,109 @@ fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f64) -> Resul
         .map(|(k, l)| build_link(l, dim, density, &format!("{field}.links.{k}")))
         .collect::<Result<Vec<_>, _>>()?;
     let name = f.name.clone().unwrap_or_else(|| format!("finger{i}"));
-    Ok(FingerModel::new(name, base_position, base_rotation, links, f.elbow))
+    if f.tip_link.is_some() {
+        return Err(Error::invalid(
+            format!("{field}.tip_link"),
+            "a tip link needs a URDF hand",
+            "set `hand.urdf` (and `hand.root_link`), or drop `tip_link`",
+        ));
+    }
+    let mut finger = FingerModel::new(name, base_position, base_rotation, links, f.elbow);
+    finger.tip_offset = tip_offset(f, dim, &field)?;
+    finger.tip_radius = tip_radius(f, &field)?;
+    Ok(finger)
+}
+
+fn tip_offset(f: &FingerSpec, dim: Dimension, field: &str) -> Result<Vector3<f64>, Error> {
+    let Some(v) = &f.tip_offset else {
+        return Ok(Vector3::zeros());
+    };
+    let offset = vec3(v, &format!("{field}.tip_offset"))?;
+    if dim == Dimension::Planar && f.tip_link.is_none() && offset.z != 0.0 {
+        return Err(Error::invalid(
+            format!("{field}.tip_offset"),
+            "in a planar scenario the fingertip stays in the plane",
+            "write `tip_offset = [x, y, 0]`",
+        ));
+    }
+    Ok(offset)
+}
+
+fn tip_radius(f: &FingerSpec, field: &str) -> Result<f64, Error> {
+    non_negative(f.tip_radius.unwrap_or(0.0), &format!("{field}.tip_radius"), "m")
+}
+
+/// The fingers of a URDF hand (`hand.urdf`): read the file through the scenario's assets, cut
+/// each finger out by its tip link ([`crate::hand::urdf`]). In a planar scenario every joint
+/// axis must be along the hand's z and every joint and fingertip in the z = 0 plane.
+fn build_urdf_fingers(s: &Scenario, path: &str) -> Result<Vec<FingerModel>, Error> {
+    use crate::hand::urdf::{UrdfFingerSpec, UrdfHandSpec, UrdfTree};
+    let dim = s.dimension;
+    let bytes = super::assets::read_asset(&s.assets, path, "hand.urdf")?;
+    let file = s.assets.display(path);
+    let text = String::from_utf8(bytes)
+        .map_err(|_| Error::invalid("hand.urdf", format!("{file} is not UTF-8 text"), "give a URDF (XML) file"))?;
+    let tree = UrdfTree::parse(&text, &file, "hand.urdf")?;
+    let root_link = s.hand.root_link.clone().ok_or_else(|| {
+        Error::invalid(
+            "hand.root_link",
+            "missing: a URDF hand needs its root link",
+            "write `root_link = \"<link name>\"`",
+        )
+    })?;
+    let (root_position, root_rotation) = match &s.hand.root_pose {
+        Some(p) => (
+            vec3(&p.position, "hand.root_pose.position")?,
+            rotation(p.rotation.as_deref().unwrap_or(&[0.0; 3]), Dimension::Spatial, "hand.root_pose.rotation")?,
+        ),
+        None => (Vector3::zeros(), Matrix3::identity()),
+    };
+    let mut fingers = Vec::with_capacity(s.hand.fingers.len());
+    for (i, f) in s.hand.fingers.iter().enumerate() {
+        let field = format!("hand.fingers.{i}");
+        if !f.links.is_empty() || !f.base.is_empty() || f.base_rotation.is_some() {
+            return Err(Error::invalid(
+                &field,
+                "a finger of a URDF hand takes its base and links from the file",
+                "drop `base`, `base_rotation` and `links` (give `tip_link`)",
+            ));
+        }
+        let tip_link = f.tip_link.clone().ok_or_else(|| {
+            Error::invalid(format!("{field}.tip_link"), "missing", "name the URDF link that carries the fingertip")
+        })?;
+        fingers.push(UrdfFingerSpec {
+            name: f.name.clone().unwrap_or_else(|| format!("finger{i}")),
+            tip_link,
+            tip_offset: tip_offset(f, dim, &field)?,
+            tip_radius: tip_radius(f, &field)?,
+            elbow: f.elbow,
+        });
+    }
+    let spec = UrdfHandSpec {
+        root_link,
+        root_position,
+        root_rotation,
+        fingers,
+        missing_inertia: s.hand.missing_inertia.unwrap_or_default(),
+    };
+    let hand = tree.hand(&spec, "hand.urdf")?;
+    if dim == Dimension::Planar {
+        for (i, f) in hand.fingers.iter().enumerate() {
+            let kin = crate::hand::kinematics::forward_kinematics(f, &vec![0.0; f.dof()]);
+            let off_axis = kin.joint_axes.iter().any(|a| a.x.abs() > 1e-12 || a.y.abs() > 1e-12);
+            let off_plane = kin.joint_origins.iter().chain([&kin.tip]).any(|p| p.z.abs() > 1e-12);
+            if off_axis || off_plane {
+                return Err(Error::invalid(
+                    format!("hand.fingers.{i}"),
+                    format!(
+                        "{file}: in a planar scenario the finger's joint axes must be along z and its joints and tip in the z = 0 plane of the hand frame"
+                    ),
+                    "use a spatial scenario, or a root_pose that puts the finger's plane of motion on z = 0",
+                ));
+            }
+        }
+    }
+    Ok(hand.fingers)
 }
 
 fn vertices2(v: &[Vec<f64>], field: &str) -> Result<Vec<Vector2<f64>>, Error> {
@@ -486,13 +613,23 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     if s.hand.fingers.is_empty() {
         return Err(Error::invalid("hand.fingers", "the hand has no fingers", "add `[[hand.fingers]]` tables"));
     }
-    let fingers = s
-        .hand
-        .fingers
-        .iter()
-        .enumerate()
-        .map(|(i, f)| build_finger(f, i, dim, density))
-        .collect::<Result<Vec<_>, _>>()?;
+    let fingers = match &s.hand.urdf {
+        Some(path) => build_urdf_fingers(s, path)?,
+        None => s
+            .hand
+            .fingers
+            .iter()
+            .enumerate()
+            .map(|(i, f)| build_finger(f, i, dim, density))
+            .collect::<Result<Vec<_>, _>>()?,
+    };
+    if s.hand.urdf.is_none() && (s.hand.root_link.is_some() || s.hand.root_pose.is_some()) {
+        return Err(Error::invalid(
+            "hand.root_link",
+            "`root_link` and `root_pose` place a URDF hand, and there is no `hand.urdf`",
+            "add `urdf = \"<file>\"` or drop them",
+        ));
+    }
     let (object, com) = build_object(s)?;
     if s.grasp.contacts.len() != fingers.len() {
         return Err(Error::invalid(

@@ -96,6 +96,23 @@ pub struct HandSpec {
     pub line_density: f64,
     /// The fingers; finger `i` touches contact `i`.
     pub fingers: Vec<FingerSpec>,
+    /// A URDF file describing the hand (path relative to the scenario file's directory; built-in
+    /// scenarios name built-in files such as `hands/trifingerpro/trifingerpro.urdf`). With it,
+    /// every finger is cut out of the file by its `tip_link` and has no `base` or `links`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<String>,
+    /// The URDF link whose frame is the hand frame's reference (required with `urdf`); links
+    /// rigidly attached to it are the palm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_link: Option<String>,
+    /// Pose of `root_link`'s frame in the hand frame: `position` (m) and `rotation` (roll, pitch,
+    /// yaw, rad). Default: the identity (the hand frame is the root link's frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_pose: Option<PoseSpec>,
+    /// What a finger link of the URDF without `<inertial>` means: `"error"` (default: the URDF is
+    /// refused, naming the link) or `"zero"` (the link is massless).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub missing_inertia: Option<crate::hand::urdf::MissingInertia>,
 }
 
 fn default_line_density() -> f64 {
@@ -109,7 +126,9 @@ pub struct FingerSpec {
     /// A name for reports. Default: `finger<i>`.
     #[serde(default)]
     pub name: Option<String>,
-    /// Position of the first joint in the hand frame, m.
+    /// Position of the base frame (the first joint, unless the first link has an `origin_xyz`) in
+    /// the hand frame, m. Required without `hand.urdf`, absent with it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub base: Vec<f64>,
     /// Planar: rotation of the base frame about z, rad (default 0: the links point along x at zero
     /// joint angles). Spatial: roll, pitch, yaw of the base frame, rad (default 0, 0, 0).
@@ -117,15 +136,29 @@ pub struct FingerSpec {
     pub base_rotation: Option<Vec<f64>>,
     /// Inverse-kinematics branch: the sign of the last joint's angle, `"positive"` or `"negative"`.
     pub elbow: ElbowBranch,
-    /// Links from the base outwards.
+    /// Links from the base outwards. Required without `hand.urdf`, absent with it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub links: Vec<LinkSpec>,
+    /// With `hand.urdf`: the URDF link that carries the fingertip (required); the finger is the
+    /// chain of joints from `hand.root_link` down to it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tip_link: Option<String>,
+    /// The fingertip point, m, in the tip link's frame (URDF) or the last link's frame beyond its
+    /// end point `(length, 0, 0)` (hand-written). Default `[0, 0, 0]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tip_offset: Option<Vec<f64>>,
+    /// Radius of the fingertip sphere centred at the tip point, m; 0 (default) for a point tip.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tip_radius: Option<f64>,
 }
 
 /// One link and the revolute joint that drives it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LinkSpec {
-    /// Length to the next joint (or the fingertip), m. Must be positive.
+    /// Length to the next joint (or the fingertip) along the link's x axis, m. Must be positive,
+    /// or zero for a link that gives `origin_xyz`/`origin_rpy` (URDF style: offsets in the next
+    /// link's origin).
     pub length: f64,
     /// Joint axis in the parent link's frame (unit after normalisation). Planar: must be z
     /// (the default); spatial: required.
@@ -137,13 +170,28 @@ pub struct LinkSpec {
     /// Centre of mass along the link (link frame, m). Default `[length / 2, 0, 0]`.
     #[serde(default)]
     pub com: Option<Vec<f64>>,
-    /// Principal moments of inertia about the centre of mass in the link frame, kg m^2
-    /// (`[ixx, iyy, izz]`). Default: a uniform thin rod, `[0, m l^2/12, m l^2/12]`.
+    /// Inertia about the centre of mass in the link frame, kg m^2: principal moments
+    /// `[ixx, iyy, izz]` or the full tensor `[ixx, iyy, izz, ixy, ixz, iyz]` (URDF's entries).
+    /// Default: a uniform thin rod, `[0, m l^2/12, m l^2/12]`.
     #[serde(default)]
     pub inertia: Option<Vec<f64>>,
     /// Joint limits `[lower, upper]`, rad. Default `[-pi, pi]`.
     #[serde(default)]
     pub limits: Option<Vec<f64>>,
+    /// The joint's name (for reports). Default `<finger>_joint<j>`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// Position of the joint frame in the parent link's end frame (the base frame for the first
+    /// link), m, as URDF's `<origin xyz>`. Default zero. Planar: the z component must be 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin_xyz: Option<Vec<f64>>,
+    /// Orientation of the joint frame in the parent link's end frame, roll, pitch, yaw (rad), as
+    /// URDF's `<origin rpy>`; `axis` is then in the joint frame. Default zero. Planar: only yaw.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin_rpy: Option<Vec<f64>>,
+    /// Largest joint torque, N m (URDF's `<limit effort>`). Default: unlimited.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effort: Option<f64>,
 }
 
 /// The object.

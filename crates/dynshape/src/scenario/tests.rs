@@ -278,3 +278,229 @@ fn inertia_tensors_from_three_or_six_values() {
         assert!(e.contains("hand.fingers.0.links.1.inertia"), "{e}");
     }
 }
+
+/// URDF hands in scenarios (issue 9): a hand-written finger and the same finger as a URDF, the
+/// paper's hexagon written as a URDF, and the TriFingerPro holding a box under gravity.
+mod urdf_hands {
+    use nalgebra::Vector3;
+    use rand::RngExt;
+
+    use super::{analyze, build, hexagon, parse};
+    use crate::hand::dynamics::mass_matrix;
+    use crate::hand::kinematics::forward_kinematics;
+
+    /// A scenario in a fresh temporary directory holding `files`; returns the parsed scenario.
+    fn scenario_with_files(tag: &str, toml: &str, files: &[(&str, &str)]) -> super::super::Scenario {
+        let dir = std::env::temp_dir().join(format!("dynshape-urdf-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (name, text) in files {
+            std::fs::write(dir.join(name), text).unwrap();
+        }
+        parse(&dir.join("scene.toml").to_string_lossy(), toml, &[]).unwrap()
+    }
+
+    const SPATIAL_TAIL: &str = r#"
+[object]
+mass = 0.1
+shape = { kind = "box", size = [0.04, 0.04, 0.04] }
+pose = { position = [0.0, 0.0, 0.2] }
+
+[grasp]
+contacts = [{ face = 0, uv = [0.0, 0.0] }]
+
+[task]
+point = [0.0, 0.0, 0.02]
+"#;
+
+    #[test]
+    fn hand_written_finger_with_origins_and_full_inertia_equals_the_same_urdf() {
+        let written = format!(
+            r#"dimension = "spatial"
+[hand]
+[[hand.fingers]]
+name = "f"
+base = [0.01, 0.02, 0.03]
+base_rotation = [0.1, 0.2, 0.3]
+elbow = "positive"
+tip_offset = [0.03, 0.0, 0.005]
+links = [
+  {{ length = 0.03, axis = [0, 0, 1], mass = 0.05, com = [0.015, 0.001, 0.0], inertia = [2e-6, 5e-6, 6e-6, 1e-7, -2e-7, 3e-7], name = "j0", effort = 2.0, limits = [-1.0, 1.0] }},
+  {{ length = 0.0, origin_xyz = [0.01, 0.005, 0.0], origin_rpy = [0.2, -0.1, 0.4], axis = [0, 1, 0], mass = 0.03, com = [0.02, 0.0, 0.003], inertia = [1e-6, 3e-6, 3.5e-6, -1e-7, 0.0, 2e-7], limits = [-1.5, 1.5] }},
+  {{ length = 0.0, origin_xyz = [0.04, 0.0, 0.01], origin_rpy = [0.0, 0.3, 0.0], axis = [1, 0, 0], mass = 0.02, com = [0.01, 0.002, 0.001], inertia = [5e-7, 1e-6, 1.2e-6, 0.0, 1e-8, 0.0], limits = [-2.0, 2.0] }},
+]
+{SPATIAL_TAIL}"#
+        );
+        let urdf = r#"<robot name="one">
+  <link name="palm"/>
+  <link name="a"><inertial><origin xyz="0.015 0.001 0.0"/><mass value="0.05"/><inertia ixx="2e-6" iyy="5e-6" izz="6e-6" ixy="1e-7" ixz="-2e-7" iyz="3e-7"/></inertial></link>
+  <link name="b"><inertial><origin xyz="0.02 0.0 0.003"/><mass value="0.03"/><inertia ixx="1e-6" iyy="3e-6" izz="3.5e-6" ixy="-1e-7" ixz="0" iyz="2e-7"/></inertial></link>
+  <link name="c"><inertial><origin xyz="0.01 0.002 0.001"/><mass value="0.02"/><inertia ixx="5e-7" iyy="1e-6" izz="1.2e-6" ixy="0" ixz="1e-8" iyz="0"/></inertial></link>
+  <link name="nail"><inertial><mass value="0"/><inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j0" type="revolute"><parent link="palm"/><child link="a"/><origin xyz="0.01 0.02 0.03" rpy="0.1 0.2 0.3"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="2" velocity="1"/></joint>
+  <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0.04 0.005 0" rpy="0.2 -0.1 0.4"/><axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><origin xyz="0.04 0 0.01" rpy="0 0.3 0"/><axis xyz="1 0 0"/><limit lower="-2" upper="2" velocity="1"/></joint>
+  <joint name="nail_joint" type="fixed"><parent link="c"/><child link="nail"/><origin xyz="0.03 0 0.005"/></joint>
+</robot>"#;
+        let from_urdf = format!(
+            "dimension = \"spatial\"\n[hand]\nurdf = \"one.urdf\"\nroot_link = \"palm\"\n[[hand.fingers]]\nname = \"f\"\ntip_link = \"nail\"\nelbow = \"positive\"\n{SPATIAL_TAIL}"
+        );
+        let a = build(&parse("written.toml", &written, &[]).unwrap()).unwrap();
+        let b = build(&scenario_with_files("one", &from_urdf, &[("one.urdf", urdf)])).unwrap();
+        let (fa, fb) = (&a.model.hand.fingers[0], &b.model.hand.fingers[0]);
+        assert_eq!(fa.links[0].name, fb.links[0].name);
+        assert_eq!(fa.links[0].effort_limit, fb.links[0].effort_limit);
+        assert_eq!(
+            fa.links.iter().map(|l| l.limits).collect::<Vec<_>>(),
+            fb.links.iter().map(|l| l.limits).collect::<Vec<_>>()
+        );
+        let mut rng = crate::testing::rng(11);
+        for _ in 0..20 {
+            let q: Vec<f64> = (0..3).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let (ka, kb) = (forward_kinematics(fa, &q), forward_kinematics(fb, &q));
+            assert!((ka.tip - kb.tip).norm() < 1e-15, "{:e}", (ka.tip - kb.tip).norm());
+            for (oa, ob) in ka.com_positions.iter().zip(&kb.com_positions) {
+                assert!((oa - ob).norm() < 1e-15);
+            }
+            let (ma, mb) = (mass_matrix(fa, &q), mass_matrix(fb, &q));
+            assert!((&ma - &mb).amax() < 1e-14 * ma.amax(), "{:e}", (&ma - &mb).amax() / ma.amax());
+        }
+        // Changing one product of inertia of the second link (which turns about two axes) changes
+        // M_H: the comparison can fail.
+        let changed =
+            build(&parse("w2.toml", &written.replace("-1e-7, 0.0, 2e-7", "-1e-7, 0.0, -2e-7"), &[]).unwrap()).unwrap();
+        let q = [0.3, -0.4, 0.5];
+        let d = (mass_matrix(&changed.model.hand.fingers[0], &q) - mass_matrix(fb, &q)).amax();
+        assert!(d > 1e-8 * mass_matrix(fb, &q).amax(), "{d:e}");
+    }
+
+    /// The hexagon's two 2-link fingers as URDF text, from the built-in scenario's values.
+    fn hexagon_urdf() -> String {
+        let s = parse("built-in hexagon", hexagon(), &[]).unwrap();
+        let density = s.hand.line_density;
+        let mut links = String::from("  <link name=\"palm\"/>\n");
+        let mut joints = String::new();
+        for f in &s.hand.fingers {
+            let n = f.name.clone().unwrap();
+            let yaw = f.base_rotation.as_ref().unwrap()[0];
+            let (l0, l1) = (f.links[0].length, f.links[1].length);
+            for (k, l) in [l0, l1].iter().enumerate() {
+                let m = density * l;
+                let i = m * l * l / 12.0;
+                links += &format!(
+                    "  <link name=\"{n}_{k}\"><inertial><origin xyz=\"{} 0 0\"/><mass value=\"{m}\"/><inertia ixx=\"0\" iyy=\"{i}\" izz=\"{i}\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial></link>\n",
+                    0.5 * l
+                );
+            }
+            links += &format!("  <link name=\"{n}_tip\"/>\n");
+            joints += &format!(
+                "  <joint name=\"{n}_q0\" type=\"continuous\"><parent link=\"palm\"/><child link=\"{n}_0\"/><origin xyz=\"{} {} 0\" rpy=\"0 0 {yaw}\"/><axis xyz=\"0 0 1\"/></joint>\n",
+                f.base[0], f.base[1]
+            );
+            joints += &format!(
+                "  <joint name=\"{n}_q1\" type=\"revolute\"><parent link=\"{n}_0\"/><child link=\"{n}_1\"/><origin xyz=\"{l0} 0 0\"/><axis xyz=\"0 0 1\"/><limit lower=\"-3.141592653589793\" upper=\"3.141592653589793\" velocity=\"1\"/></joint>\n"
+            );
+            joints += &format!(
+                "  <joint name=\"{n}_tip\" type=\"fixed\"><parent link=\"{n}_1\"/><child link=\"{n}_tip\"/><origin xyz=\"{l1} 0 0\"/></joint>\n"
+            );
+        }
+        format!("<robot name=\"hexagon_hand\">\n{links}{joints}</robot>\n")
+    }
+
+    #[test]
+    fn hexagon_written_as_a_urdf_gives_the_planar_condition_number() {
+        let text = hexagon();
+        let start = text.find("[hand]").unwrap();
+        let end = text.find("[object]").unwrap();
+        // The tip links carry no <inertial>: massless helper frames, by the documented opt-in.
+        let hand = "[hand]\nurdf = \"hexagon_hand.urdf\"\nroot_link = \"palm\"\nmissing_inertia = \"zero\"\n\
+                    [[hand.fingers]]\nname = \"left\"\ntip_link = \"left_tip\"\nelbow = \"negative\"\n\
+                    [[hand.fingers]]\nname = \"right\"\ntip_link = \"right_tip\"\nelbow = \"positive\"\n\n";
+        let urdf_text = format!("{}{hand}{}", &text[..start], &text[end..]);
+        let urdf = hexagon_urdf();
+        let s = scenario_with_files("hexagon", &urdf_text, &[("hexagon_hand.urdf", &urdf)]);
+        let b = build(&s).unwrap();
+        assert!(b.model.hand.fingers.iter().all(|f| !f.is_serial_along_x()), "the numeric IK path is tested");
+        let a = analyze(&b.model, &b.pose, &b.analysis_options());
+        let reference = build(&parse("built-in hexagon", text, &[]).unwrap()).unwrap();
+        let r = analyze(&reference.model, &reference.pose, &reference.analysis_options());
+        assert!(a.feasible && r.feasible, "{:?}", a.reasons);
+        let (c, c_ref) = (a.condition_number.unwrap(), r.condition_number.unwrap());
+        assert!(((c - c_ref) / c_ref).abs() < 1e-9, "c = {c} vs planar {c_ref}");
+        assert!((c_ref - 2.0).abs() < 5e-3, "the paper's 2.0: {c_ref}");
+        // The numeric IK lands on the same elbow branches as the closed form.
+        let (qa, qr) = (a.joint_angles.unwrap(), r.joint_angles.unwrap());
+        for (fa, fr) in qa.iter().zip(&qr) {
+            for (x, y) in fa.iter().zip(fr) {
+                assert!((x - y).abs() < 1e-9, "{qa:?} vs {qr:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn trifingerpro_holds_a_box_under_gravity() {
+        // A comfortable posture (every joint well inside its limits), the same on the three
+        // fingers: their tips are the 0/120/240-degree rotations of one point about the z axis,
+        // so in a frame whose x axis points (horizontally) at finger 0's tip, fingers 120 and 240
+        // lie at x = -r/2, y = +-(sqrt 3 / 2) r. A box with faces at x = r and y = +-(sqrt 3 / 2) r
+        // holds finger 0 on its +x face and the other two on the opposite +-y faces. The pairwise
+        // squeeze then loads contact 0 along its normal and contacts 1, 2 at atan(1/sqrt 3) = 30
+        // degrees from theirs: mu = 0.8 > tan 30 deg holds them, with the weight.
+        let s0 = "dimension = \"spatial\"\ngravity = [0.0, 0.0, -9.81]\n[hand]\nurdf = \"hands/trifingerpro/trifingerpro.urdf\"\nroot_link = \"base_link\"\n";
+        let fingers: String = ["0", "120", "240"]
+            .iter()
+            .map(|k| format!("[[hand.fingers]]\nname = \"finger_{k}\"\ntip_link = \"finger_tip_link_{k}\"\nelbow = \"negative\"\n"))
+            .collect();
+        let q_rest = [0.3, 0.8, -1.4];
+        // Load once without the object to place it from the fingers' FK.
+        let probe = format!("{s0}{fingers}{SPATIAL_TAIL}").replace(
+            "contacts = [{ face = 0, uv = [0.0, 0.0] }]",
+            "contacts = [{ face = 0, uv = [0.0, 0.0] }, { face = 1, uv = [0.0, 0.0] }, { face = 2, uv = [0.0, 0.0] }]",
+        );
+        let probe = parse("built-in probe", &probe, &[]).unwrap();
+        let b = build(&probe).unwrap();
+        let tips: Vec<Vector3<f64>> = b.model.hand.fingers.iter().map(|f| forward_kinematics(f, &q_rest).tip).collect();
+        let r = tips[0].xy().norm();
+        let yaw = tips[0].y.atan2(tips[0].x);
+        let (ex, ey) = (Vector3::new(yaw.cos(), yaw.sin(), 0.0), Vector3::new(-yaw.sin(), yaw.cos(), 0.0));
+        // 1.5 cm of the +-y faces beyond fingers 120 and 240, away from the edge.
+        let margin = 0.015;
+        let centre = ex * (0.5 * (0.5 * r - margin)) + Vector3::new(0.0, 0.0, tips[0].z);
+        let size = [1.5 * r + margin, 3f64.sqrt() * r, 0.04];
+        let local: Vec<[f64; 3]> = tips
+            .iter()
+            .map(|p| {
+                let d = p - centre;
+                [d.dot(&ex), d.dot(&ey), d.z]
+            })
+            .collect();
+        assert!((local[0][0] - 0.5 * size[0]).abs() < 1e-12 && local[0][1].abs() < 1e-12, "{local:?}");
+        assert!((local[1][1].abs() - 0.5 * size[1]).abs() < 1e-12, "{local:?}");
+        assert!((local[2][1].abs() - 0.5 * size[1]).abs() < 1e-12 && local[1][1] * local[2][1] < 0.0, "{local:?}");
+        let contacts: Vec<String> =
+            local.iter().map(|p| format!("{{ point = [{}, {}, {}] }}", p[0], p[1], p[2])).collect();
+        let text = format!(
+            "{s0}{fingers}[object]\nmass = 0.05\nshape = {{ kind = \"box\", size = [{}, {}, {}] }}\npose = {{ position = [{}, {}, {}], rotation = [0.0, 0.0, {yaw}] }}\n\
+             [grasp]\nmu = 0.8\ncontacts = [{}]\n[task]\npoint = [0.0, 0.0, 0.02]\nprecision_axis = \"z\"\n",
+            size[0],
+            size[1],
+            size[2],
+            centre.x,
+            centre.y,
+            centre.z,
+            contacts.join(", ")
+        );
+        let s = parse("built-in trifinger_box", &text, &[]).unwrap();
+        let b = build(&s).unwrap();
+        let a = analyze(&b.model, &b.pose, &b.analysis_options());
+        assert!(a.feasible, "{:?} {:?}", a.reasons, a.infeasibility);
+        let c = a.condition_number.unwrap();
+        assert!(c.is_finite() && c >= 1.0, "{c}");
+        // The IK found the posture the box was placed from.
+        for q in a.joint_angles.unwrap() {
+            for (x, y) in q.iter().zip(q_rest) {
+                assert!((x - y).abs() < 1e-6, "{q:?}");
+            }
+        }
+        eprintln!("trifingerpro box: c = {c}, r = {r} m");
+    }
+}
