@@ -322,6 +322,13 @@ fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result
 
 fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f64) -> Result<FingerModel, Error> {
     let field = format!("hand.fingers.{i}");
+    if f.tip_link.is_some() {
+        return Err(Error::invalid(
+            format!("{field}.tip_link"),
+            "a tip link needs a URDF hand",
+            "set `hand.urdf` (and `hand.root_link`), or drop `tip_link`",
+        ));
+    }
     if f.links.is_empty() {
         return Err(Error::invalid(
             format!("{field}.links"),
@@ -339,13 +346,6 @@ fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f64) -> Resul
         .map(|(k, l)| build_link(l, dim, density, &format!("{field}.links.{k}")))
         .collect::<Result<Vec<_>, _>>()?;
     let name = f.name.clone().unwrap_or_else(|| format!("finger{i}"));
-    if f.tip_link.is_some() {
-        return Err(Error::invalid(
-            format!("{field}.tip_link"),
-            "a tip link needs a URDF hand",
-            "set `hand.urdf` (and `hand.root_link`), or drop `tip_link`",
-        ));
-    }
     let mut finger = FingerModel::new(name, base_position, base_rotation, links, f.elbow);
     finger.tip_offset = tip_offset(f, dim, &field)?;
     finger.tip_radius = tip_radius(f, &field)?;

@@ -436,6 +436,85 @@ links = [
         }
     }
 
+    /// A TriFingerPro scenario (built-in URDF) with `hand_extra` in `[hand]` and `finger_extra`
+    /// in finger 0, holding nothing in particular (build only).
+    fn trifinger_text(hand_extra: &str, finger_extra: &str) -> String {
+        let fingers: String = ["0", "120", "240"]
+            .iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let extra = if i == 0 { finger_extra } else { "" };
+                format!("[[hand.fingers]]\ntip_link = \"finger_tip_link_{k}\"\nelbow = \"negative\"\n{extra}\n")
+            })
+            .collect();
+        format!(
+            "dimension = \"spatial\"\n[hand]\nurdf = \"hands/trifingerpro/trifingerpro.urdf\"\nroot_link = \"base_link\"\n{hand_extra}\n{fingers}{}",
+            SPATIAL_TAIL.replace(
+                "contacts = [{ face = 0, uv = [0.0, 0.0] }]",
+                "contacts = [{ face = 0, uv = [0.0, 0.0] }, { face = 1, uv = [0.0, 0.0] }, { face = 2, uv = [0.0, 0.0] }]"
+            )
+        )
+    }
+
+    fn build_error(text: &str) -> String {
+        match parse("built-in test", text, &[]) {
+            Err(e) => e.to_string(),
+            Ok(s) => build(&s).map(|_| ()).unwrap_err().to_string(),
+        }
+    }
+
+    #[test]
+    fn urdf_hand_fields_are_checked_with_their_field_names() {
+        assert!(build(&parse("built-in test", &trifinger_text("", ""), &[]).unwrap()).is_ok());
+        let cases = [
+            (trifinger_text("", "links = [{ length = 0.1 }]"), vec!["hand.fingers.0", "base", "links"]),
+            (trifinger_text("", "tip_radius = -0.01"), vec!["hand.fingers.0.tip_radius"]),
+            (trifinger_text("", "tip_offset = [0.0, 0.0]"), vec!["hand.fingers.0.tip_offset"]),
+            (trifinger_text("root_pose = { position = [0.0, 0.0] }", ""), vec!["hand.root_pose.position"]),
+            (
+                trifinger_text("", "").replace("finger_tip_link_120", "finger_tip_link_7"),
+                vec!["hand.urdf", "finger_tip_link_7"],
+            ),
+            (trifinger_text("", "").replace("trifingerpro.urdf", "nope.urdf"), vec!["hand.urdf", "nope.urdf"]),
+            (trifinger_text("", "").replace("root_link = \"base_link\"\n", ""), vec!["hand.root_link", "missing"]),
+            (
+                trifinger_text("", "").replace("urdf = \"hands/trifingerpro/trifingerpro.urdf\"\n", ""),
+                vec!["hand.fingers.0.tip_link", "hand.urdf"],
+            ),
+        ];
+        for (text, needles) in cases {
+            let e = build_error(&text);
+            for n in needles {
+                assert!(e.contains(n), "`{n}` not in: {e}");
+            }
+        }
+        // A planar scenario refuses a hand whose joints do not turn about z.
+        let planar = hexagon().replace(
+            "[hand]\n",
+            "[hand]\nurdf = \"hands/trifingerpro/trifingerpro.urdf\"\nroot_link = \"base_link\"\n",
+        );
+        let e = build_error(&planar);
+        assert!(e.contains("hand.fingers.0"), "{e}");
+    }
+
+    #[test]
+    fn urdf_scenario_round_trips_through_its_resolved_form() {
+        let s = parse(
+            "built-in test",
+            &trifinger_text("root_pose = { position = [0.0, 0.0, 0.01] }", "tip_radius = 0.01"),
+            &[],
+        )
+        .unwrap();
+        let b = build(&s).unwrap();
+        let text = toml::to_string(&b.resolved).unwrap();
+        assert!(!text.contains("base_rotation"), "{text}");
+        let b2 = build(&parse("built-in test", &text, &[]).unwrap()).unwrap();
+        assert_eq!(b2.resolved, b.resolved);
+        assert_eq!(b2.model.hand, b.model.hand);
+        assert_eq!(b.model.hand.fingers[0].tip_radius, 0.01);
+        assert!((b.model.hand.fingers[0].base_position.z - 0.3).abs() < 1e-12);
+    }
+
     #[test]
     fn trifingerpro_holds_a_box_under_gravity() {
         // A comfortable posture (every joint well inside its limits), the same on the three
