@@ -580,6 +580,6 @@ links = [
                 assert!((x - y).abs() < 1e-6, "{q:?}");
             }
         }
-        eprintln!("trifingerpro box: c = {c}, r = {r} m");
+        eprintln!("trifingerpro box: c = {c}, r = {r} m\n--- scenario ---\n{text}--- end ---");
     }
 }
