@@ -8,6 +8,8 @@ const BUILTINS: &[(&str, &str)] = &[
     ("peg_offset", include_str!("../../scenarios/peg_offset.toml")),
     ("l_shape_x", include_str!("../../scenarios/l_shape_x.toml")),
     ("l_shape_y", include_str!("../../scenarios/l_shape_y.toml")),
+    ("trifinger_peg", include_str!("../../scenarios/trifinger_peg.toml")),
+    ("allegro_sugar_box", include_str!("../../scenarios/allegro_sugar_box.toml")),
 ];
 
 /// The TOML text of a built-in scenario.
