@@ -115,3 +115,36 @@ fn moving_the_whole_scene_rigidly_keeps_c() {
         assert!((c - c0).abs() <= 1e-6 * c0, "{name}: c {c} vs {c0}");
     }
 }
+
+#[test]
+fn trifinger_peg_simulation_follows_the_linear_model_under_a_small_constant_torque() {
+    // One deterministic run of the nonlinear dynamics (URDF hand, sphere contacts fixed in the
+    // fingertips, mesh object, gravity) against the linear model's exact response to the same
+    // torque: the difference is second order in the amplitude, so it halves with the torque.
+    use dynshape::simulation::disturbance::{DisturbanceKind, DisturbanceModel};
+    use dynshape::simulation::dynamics::SimulationOptions;
+    use dynshape::simulation::monte_carlo::monte_carlo;
+    let b = built("trifinger_peg", &[]);
+    let direction = [1.0, -0.5, 0.7, 0.3, 0.2, -0.8, -0.4, 0.6, 0.1];
+    let run = |amplitude: f64| {
+        let spec = DisturbanceModel {
+            kind: DisturbanceKind::Constant,
+            torque_nm: direction.iter().map(|d| d * amplitude).collect(),
+            horizon_s: 0.005,
+            ..DisturbanceModel::default()
+        };
+        let mc = monte_carlo(&b.model, &b.pose, &spec, &SimulationOptions::new(1e-4, 0), &|_| {}).expect("runs");
+        let det = mc.deterministic.expect("a deterministic run");
+        let nl = det.nonlinear_displacement_m.clone().expect("completed");
+        let with_internal = det.linear.last().expect("linear responses").relative_difference.expect("moved");
+        (with_internal, nl)
+    };
+    let (r1, nl1) = run(2e-3);
+    let (r2, nl2) = run(1e-3);
+    let dx = nl1.iter().map(|v| v * v).sum::<f64>().sqrt();
+    eprintln!("trifinger_peg: |dx| {dx:.3e} m, relative difference {r1:.3e} at 2e-3 N m, {r2:.3e} at 1e-3 N m");
+    assert!(dx > 1e-7, "the torque moves the peg: {dx:e} m");
+    assert!(r1 < 0.02, "nonlinear vs linear: {r1:e}");
+    assert!((r2 / r1 - 0.5).abs() < 0.15, "not second order: {r1:e} -> {r2:e}");
+    assert!((nl1[0] / nl2[0] - 2.0).abs() < 4.0 * r1 + 1e-9);
+}
