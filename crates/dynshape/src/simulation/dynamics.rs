@@ -9,16 +9,31 @@
 //! ([`crate::system::configuration::configure_near`]: seeded with its angles to stay on one
 //! branch, and keeping each fingertip sphere's contact point fixed in the fingertip, no rolling).
 //!
-//! Redundant fingers are not simulated yet: their self-motion would be part of the state
-//! (the joint angles and `sd` of the generalised eq. (7)); [`simulate`] refuses such a hand with
-//! an error naming the finger.
+//! Redundant fingers (more joints than contact-force components; beyond the paper): the object
+//! pose no longer fixes the joints, so the state also holds all joint angles `q` (rad) and all
+//! joint velocities `qd` (rad/s). At every evaluation the redundant fingers are placed from the
+//! state's `q` by projecting it onto the contacts (nearest point,
+//! [`crate::hand::ik::project_onto_contact`]; square fingers by inverse kinematics seeded with
+//! `q`), the self-motion velocity is `sd = Z^T qd`, the generalised eq. (7)
+//! ([`crate::system::whole_system`] module doc) gives `(xdd_O, f_I, sdd)` and the joint
+//! accelerations are `qdd = J# (W^T xdd_O + Wdot^T xd_O - Jdot qd) + Z sdd`. Integrating `qd`
+//! rather than `sd` needs no derivative of the basis `Z` (`d(Z^T qd)/dt = Z^T qdd + Zdot^T qd`):
+//! `sdd` is the null-space component of `qdd` and `qd` carries the self-motion in joint space,
+//! independent of the basis chosen. The joint angles move with the constrained velocity
+//! `J# W^T xd_O + Z sd`.
 //!
 //! Integration: the classical fourth-order Runge-Kutta tableau, written in the Munthe-Kaas form so
 //! that it keeps order four on the rotation group. Stage poses are the step's start pose displaced
 //! by `h * sum(a_ij k_j)` through the exponential map ([`ObjectPose::displaced`]); the rotation
 //! increments `k` are `dexp^-1(theta) w` (the angular velocity mapped into exponential coordinates
 //! around the start pose). In a plane the rotations commute, `dexp^-1` is the identity and this is
-//! plain RK4.
+//! plain RK4. With redundant fingers `q` and `qd` are plain vectors in the same tableau, and the
+//! constraints are restored at the start of every step (the first stage's evaluation): `q` is
+//! projected onto the contacts (residual at machine precision, far below 1e-12 m) and `qd` onto
+//! `J qd = W^T xd_O` (`qd <- J# W^T xd_O + Z Z^T qd`). The exact flow keeps both constraints (its
+//! acceleration satisfies the differentiated constraint), so RK4 leaves them by O(h^5) per step and
+//! the projection moves the state by that much: the scheme stays of order four. Hands with
+//! square fingers only keep the code path above (joints not in the state), bit for bit.
 
 use nalgebra::{DVector, Matrix3, Vector3};
 use serde::Serialize;
@@ -31,7 +46,10 @@ use crate::hand::kinematics::kinetic_energy;
 use crate::rotation::skew;
 use crate::system::configuration::{GraspConfiguration, configure, configure_near};
 use crate::system::equilibrium::{contact_frames, embed_contact_forces, equilibrium};
-use crate::system::whole_system::{WholeSystem, contact_forces, solve_accelerations, whole_system};
+use crate::system::whole_system::{
+    WholeSystem, contact_forces, solve_accelerations, solve_accelerations_with_self_motion, whole_system,
+    whole_system_with_self_motion,
+};
 use crate::system::{ObjectPose, SystemModel, TaskOutput};
 
 /// Default integration step, s: a tenth of the shortest white-noise sample period in use (1e-4 s)
@@ -80,6 +98,21 @@ pub struct SimState {
     pub pose: ObjectPose,
     /// Restricted twist `[v; w]`, m/s and rad/s (3 planar, 6 spatial).
     pub twist: DVector<f64>,
+    /// Hands with redundant fingers only (empty otherwise): the joint angles per finger, rad. The
+    /// redundant fingers' angles are integrated (their self-motion is not fixed by the object
+    /// pose); the square fingers' entries are the inverse-kinematics seeds.
+    pub joint_angles: Vec<Vec<f64>>,
+    /// Hands with redundant fingers only (empty otherwise): all joint velocities `qd`, rad/s,
+    /// stacked (n_q). The self-motion velocities are `sd = Z^T qd`; after every step `qd` is
+    /// projected onto the contact constraint, `qd = J# W^T xd_O + Z sd`.
+    pub joint_velocities: DVector<f64>,
+}
+
+impl SimState {
+    /// Whether the state carries the joints (a hand with redundant fingers).
+    fn has_joints(&self) -> bool {
+        !self.joint_angles.is_empty()
+    }
 }
 
 /// Where a simulation starts: the grasp at rest and the torques that hold it.
@@ -104,8 +137,14 @@ pub fn start_at_rest(model: &SystemModel, pose: &ObjectPose) -> Result<Start, In
     let zero = DVector::zeros(model.restriction.twist_dim());
     let ws = whole_system(model, &config, &zero);
     let eq = equilibrium(model, &config, &ws);
+    let redundant = config.self_motion_dim() > 0;
+    let (joint_angles, joint_velocities) = if redundant {
+        (config.finger_angles.clone(), DVector::zeros(model.hand.dof()))
+    } else {
+        (Vec::new(), DVector::zeros(0))
+    };
     Ok(Start {
-        state: SimState { pose: *pose, twist: zero },
+        state: SimState { pose: *pose, twist: zero, joint_angles, joint_velocities },
         joint_torques: eq.joint_torques,
         internal_force: eq.internal_force,
         seeds: config.finger_angles.clone(),
@@ -163,6 +202,18 @@ pub struct Sample {
     pub kinetic_energy_j: f64,
     /// Work done on the hand by the joint torques `tau_0 + d` since the start, J.
     pub joint_work_j: f64,
+    /// Hands with redundant fingers only (absent otherwise): the simulated joint angles per finger
+    /// after the projection onto the contacts, rad.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub joint_angles_rad: Vec<Vec<f64>>,
+    /// Hands with redundant fingers only (absent otherwise): all joint velocities after the
+    /// projection onto the contact constraint, rad/s (n_q, fingers in order).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub joint_velocities_rad_s: Vec<f64>,
+    /// Hands with redundant fingers only (absent otherwise): the self-motion velocities
+    /// `sd = Z^T qd`, rad/s (n_s), in the basis `Z` of the configuration.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub self_motion_velocity_rad_s: Vec<f64>,
 }
 
 /// How a run ended.
@@ -215,6 +266,10 @@ struct Evaluation {
     system: WholeSystem,
     acceleration: DVector<f64>,
     internal_force: DVector<f64>,
+    /// `sd = Z^T qd`, rad/s (empty for square fingers).
+    self_motion_velocity: DVector<f64>,
+    /// `qdd`, rad/s^2 (empty for square fingers).
+    joint_acceleration: DVector<f64>,
 }
 
 /// Solve eq. (7) at `(pose, twist)` under the total joint torque `tau` (N m).
@@ -237,7 +292,49 @@ fn evaluate(
     if acceleration.iter().chain(internal_force.iter()).any(|v| !v.is_finite()) {
         return Err(Infeasibility::SingularSystem { rcond: 0.0 });
     }
-    Ok(Evaluation { config, system, acceleration, internal_force })
+    let empty = DVector::zeros(0);
+    Ok(Evaluation {
+        config,
+        system,
+        acceleration,
+        internal_force,
+        self_motion_velocity: empty.clone(),
+        joint_acceleration: empty,
+    })
+}
+
+/// The generalised eq. (7) (redundant fingers, [`crate::system::whole_system`] module doc) at
+/// `(pose, twist, q, qd)` under the total joint torque `tau` (N m). The fingers are placed from
+/// `q` (per finger, rad): the redundant ones projected onto the contacts (nearest point,
+/// [`crate::hand::ik::project_onto_contact`]), the square ones by inverse kinematics seeded with
+/// `q`. The self-motion velocity is `sd = Z^T qd`, and the joint accelerations are
+/// `qdd = J# (W^T xdd_O + Wdot^T xd_O - Jdot qd) + Z sdd`.
+fn evaluate_with_joints(
+    model: &SystemModel,
+    state: (&ObjectPose, &DVector<f64>, &[Vec<f64>], &DVector<f64>),
+    reference: &GraspConfiguration,
+    tau: &DVector<f64>,
+    velocity_terms: bool,
+) -> Result<Evaluation, Infeasibility> {
+    let (pose, twist, q, qd) = state;
+    let mut seeded = reference.clone();
+    seeded.finger_angles = q.to_vec();
+    let config = configure_near(model, pose, &seeded, None)?;
+    let z = config.self_motion_basis();
+    let sd = z.transpose() * qd;
+    let mut system = whole_system_with_self_motion(model, &config, twist, &sd);
+    if !velocity_terms {
+        system.bias_system.fill(0.0);
+        system.joint_acceleration_bias.fill(0.0);
+    }
+    let m = model.restriction.twist_dim();
+    let (acceleration, internal_force, sdd) = solve_accelerations_with_self_motion(&system, m, tau)?;
+    let joint_acceleration =
+        &system.object_to_joint_velocity * &acceleration + &z * &sdd + &system.joint_acceleration_bias;
+    if acceleration.iter().chain(internal_force.iter()).chain(joint_acceleration.iter()).any(|v| !v.is_finite()) {
+        return Err(Infeasibility::SingularSystem { rcond: 0.0 });
+    }
+    Ok(Evaluation { config, system, acceleration, internal_force, self_motion_velocity: sd, joint_acceleration })
 }
 
 /// `dexp^-1(theta)` on SO(3) for rotations `R = exp([theta]x) R_0` in the hand frame: the
@@ -303,6 +400,13 @@ fn sample(model: &SystemModel, time_s: f64, state: &SimState, ev: &Evaluation, w
         friction,
         kinetic_energy_j: system_kinetic_energy(model, &ev.config, &ev.system, &state.twist),
         joint_work_j: work,
+        joint_angles_rad: if state.has_joints() { ev.config.finger_angles.clone() } else { Vec::new() },
+        joint_velocities_rad_s: if state.has_joints() {
+            ev.system.joint_velocities.iter().copied().collect()
+        } else {
+            Vec::new()
+        },
+        self_motion_velocity_rad_s: ev.self_motion_velocity.iter().copied().collect(),
     }
 }
 
@@ -359,16 +463,18 @@ pub fn simulate(
     if start.state.twist.len() != m {
         return Err(Error::invalid("twist", format!("needs {m} components"), "give a restricted twist"));
     }
-    let d = res.point_dim();
-    if let Some((i, f)) = model.hand.fingers.iter().enumerate().find(|(_, f)| f.dof() > d) {
-        return Err(Error::invalid(
-            format!("hand.fingers.{i}.links"),
-            format!(
-                "finger {i} has {} joints for a {d}-component contact force: simulating the self-motion of redundant fingers is not implemented (analyze handles them)",
-                f.dof()
-            ),
-            format!("use `analyze` for this hand, or give finger {i} {d} joints"),
-        ));
+    if start.state.has_joints() {
+        let nf = model.hand.fingers.len();
+        let angles_ok = start.state.joint_angles.len() == nf
+            && start.state.joint_angles.iter().zip(&model.hand.fingers).all(|(q, f)| q.len() == f.dof());
+        if !angles_ok || start.state.joint_velocities.len() != nq {
+            return Err(Error::invalid(
+                "start.state.joint_angles",
+                format!("needs joint angles for {nf} fingers and {nq} joint velocities"),
+                "start from `start_at_rest` for this hand",
+            ));
+        }
+        return Ok(simulate_with_joints(model, start, disturbance, steps, options));
     }
     let every = options.record_every;
     let mut samples = Vec::new();
@@ -477,6 +583,173 @@ pub fn simulate(
         n += 1;
     };
     Ok(Trajectory { step_s: h, samples, events, end })
+}
+
+/// Runge-Kutta stage derivative with the joints in the state: the object's as in [`Rate`], and
+/// `(qd, qdd)` of all joints.
+struct JointRate {
+    object: Rate,
+    joint_velocity: DVector<f64>,
+    joint_acceleration: DVector<f64>,
+}
+
+/// `q + a` finger by finger (`a` stacked, rad).
+fn displaced_angles(q: &[Vec<f64>], a: &DVector<f64>) -> Vec<Vec<f64>> {
+    let mut offset = 0;
+    q.iter()
+        .map(|qi| {
+            let out = qi.iter().enumerate().map(|(k, v)| v + a[offset + k]).collect();
+            offset += qi.len();
+            out
+        })
+        .collect()
+}
+
+/// [`simulate`] for a hand with redundant fingers: the joint angles and velocities are part of
+/// the state (module doc), the contact constraint is restored at the start of every step.
+fn simulate_with_joints(
+    model: &SystemModel,
+    start: &Start,
+    disturbance: &DisturbanceSignal,
+    steps: usize,
+    options: &SimulationOptions,
+) -> Trajectory {
+    let h = options.step_s;
+    let nq = model.hand.dof();
+    let res = &model.restriction;
+    let m = res.twist_dim();
+    let every = options.record_every;
+    let mut samples = Vec::new();
+    let mut events = Vec::new();
+    let mut statuses: Vec<Status> = vec![Status::Inside; model.contacts.len()];
+    let mut state = start.state.clone();
+    let mut reference = start.configuration.clone();
+    let mut work = 0.0;
+    let zero_d = DVector::zeros(nq);
+
+    let rate = |pose: &ObjectPose,
+                twist: &DVector<f64>,
+                q: &[Vec<f64>],
+                qd: &DVector<f64>,
+                theta: &Vector3<f64>,
+                reference: &GraspConfiguration,
+                tau: &DVector<f64>|
+     -> Result<(JointRate, Evaluation), Infeasibility> {
+        let ev = evaluate_with_joints(model, (pose, twist, q, qd), reference, tau, options.velocity_terms)?;
+        let t6 = res.embed_twist(twist);
+        let v: Vector3<f64> = t6.fixed_rows::<3>(0).into();
+        let w: Vector3<f64> = t6.fixed_rows::<3>(3).into();
+        let r = JointRate {
+            object: Rate {
+                position: v,
+                rotation: dexp_inv(theta) * w,
+                acceleration: ev.acceleration.clone(),
+                power: tau.dot(&ev.system.joint_velocities),
+            },
+            // The constrained joint velocity `J# W^T xd_O + Z Z^T qd`, equal to `qd` on the
+            // constraint: the angles move along the contact to first order at every stage.
+            joint_velocity: ev.system.joint_velocities.clone(),
+            joint_acceleration: ev.joint_acceleration.clone(),
+        };
+        Ok((r, ev))
+    };
+
+    let mut n = 0;
+    let end = loop {
+        let t = n as f64 * h;
+        let tau = &start.joint_torques + disturbance.at_step(n).unwrap_or(&zero_d);
+        let zero3 = Vector3::zeros();
+        // Stage 1 at the step's start. Its configuration is the projection of the integrated angles
+        // onto the contacts, its joint velocities the projection of `qd` onto the contact
+        // constraint: both become the state, which is then recorded.
+        let (k1, ev1) = match rate(
+            &state.pose,
+            &state.twist,
+            &state.joint_angles,
+            &state.joint_velocities,
+            &zero3,
+            &reference,
+            &tau,
+        ) {
+            Ok(x) => x,
+            Err(reason) => break RunEnd::Stopped { time_s: t, reason },
+        };
+        state.joint_angles.clone_from(&ev1.config.finger_angles);
+        state.joint_velocities.clone_from(&ev1.system.joint_velocities);
+        reference.clone_from(&ev1.config);
+        let s = sample(model, t, &state, &ev1, work);
+        for (i, f) in s.friction.iter().enumerate() {
+            let st = status(f);
+            if let Status::Violated(kind) = st
+                && statuses[i] != st
+            {
+                events.push(ContactEvent {
+                    time_s: t,
+                    contact: i,
+                    kind,
+                    normal_force_n: f.normal_force_n,
+                    margin_n: f.margin_n,
+                });
+            }
+            statuses[i] = st;
+        }
+        let last = n == steps;
+        if n == 0 || last || (every > 0 && n % every == 0) {
+            samples.push(s);
+        }
+        if last {
+            break RunEnd::Completed { time_s: t };
+        }
+
+        let mut ks = vec![k1];
+        let mut failed = None;
+        for a in [0.5, 0.5, 1.0] {
+            let prev = &ks[ks.len() - 1];
+            let theta = prev.object.rotation * (a * h);
+            let pose = state.pose.displaced(&(prev.object.position * (a * h)), &theta);
+            let twist = &state.twist + &prev.object.acceleration * (a * h);
+            let q = displaced_angles(&state.joint_angles, &(&prev.joint_velocity * (a * h)));
+            let qd = &state.joint_velocities + &prev.joint_acceleration * (a * h);
+            match rate(&pose, &twist, &q, &qd, &theta, &reference, &tau) {
+                Ok((k, _)) => ks.push(k),
+                Err(reason) => {
+                    failed = Some(reason);
+                    break;
+                }
+            }
+        }
+        if let Some(reason) = failed {
+            // The sample of this step's start (recorded from ev1, the projected state) is the last
+            // valid state; make sure it is recorded.
+            if samples.last().map(|s| s.time_s) != Some(t) {
+                samples.push(sample(model, t, &state, &ev1, work));
+            }
+            break RunEnd::Stopped { time_s: t, reason };
+        }
+        let wts = [1.0, 2.0, 2.0, 1.0];
+        let mut dp = Vector3::zeros();
+        let mut dth = Vector3::zeros();
+        let mut dv = DVector::zeros(m);
+        let mut dq = DVector::zeros(nq);
+        let mut dqd = DVector::zeros(nq);
+        let mut dw = 0.0;
+        for (k, wt) in ks.iter().zip(wts) {
+            dp += k.object.position * wt;
+            dth += k.object.rotation * wt;
+            dv += &k.object.acceleration * wt;
+            dq += &k.joint_velocity * wt;
+            dqd += &k.joint_acceleration * wt;
+            dw += k.object.power * wt;
+        }
+        let c = h / 6.0;
+        state.pose = state.pose.displaced(&(dp * c), &(dth * c));
+        state.twist += dv * c;
+        state.joint_angles = displaced_angles(&state.joint_angles, &(dq * c));
+        state.joint_velocities += dqd * c;
+        work += dw * c;
+        n += 1;
+    };
+    Trajectory { step_s: h, samples, events, end }
 }
 
 /// The output displacement of the last state of `trajectory` from the start, in the output
@@ -593,15 +866,134 @@ mod tests {
         assert!(rel < 1e-7, "KE {ke} J vs work {work} J: rel {rel:e}");
     }
 
-    #[test]
-    fn redundant_hands_are_refused_with_the_finger_named() {
-        let mut r = crate::testing::rng(5);
+    /// The hexagon with every finger replaced by a random redundant one (3 joints, planar).
+    fn redundant_hexagon(seed: u64) -> (SystemModel, ObjectPose) {
+        let mut r = crate::testing::rng(seed);
         let (model, pose) = hexagon();
-        let redundant = crate::testing::with_redundant_fingers(&mut r, &model, &pose);
-        let start = start_at_rest(&redundant, &pose).expect("the redundant hand reaches the contacts");
-        let e = simulate(&redundant, &start, &DisturbanceSignal::none(), 1e-3, &SimulationOptions::new(1e-4, 0))
-            .expect_err("not simulated");
-        assert!(e.to_string().contains("hand.fingers.0.links"), "{e}");
+        (crate::testing::with_redundant_fingers(&mut r, &model, &pose), pose)
+    }
+
+    /// A random spatial scene under gravity with redundant fingers (4 joints).
+    fn redundant_spatial(seed: u64) -> (SystemModel, ObjectPose) {
+        let mut r = crate::testing::rng(seed);
+        let (model, pose) = crate::testing::random_spatial_scene(&mut r, true);
+        (crate::testing::with_redundant_fingers(&mut r, &model, &pose), pose)
+    }
+
+    /// Largest distance (m) between each finger's contact point at the recorded joint angles and
+    /// its contact on the object, and largest `|J qd - W^T xd_O|` (m/s), over the samples.
+    fn constraint_residuals(model: &SystemModel, tr: &Trajectory, start: &Start) -> (f64, f64) {
+        let (mut position, mut velocity) = (0.0f64, 0.0f64);
+        let mut reference = start.configuration.clone();
+        for s in &tr.samples {
+            let pose =
+                ObjectPose { position: Vector3::from_column_slice(&s.object_position_m), rotation: rotation_of(s) };
+            reference.finger_angles.clone_from(&s.joint_angles_rad);
+            for (i, finger) in model.hand.fingers.iter().enumerate() {
+                let u = start.configuration.tip_contact_offsets[i];
+                let contact = crate::system::configuration::contact_finger(finger, &u);
+                let tip = crate::hand::kinematics::forward_kinematics(&contact, &s.joint_angles_rad[i]).tip;
+                position = position.max((tip - pose.transform_point(&model.contacts[i].surface.point)).norm());
+            }
+            // J and W at the recorded angles: configure_near from exactly these angles (on the
+            // contact already, so the projection leaves them).
+            let config = configure_near(model, &pose, &reference, None).unwrap();
+            let qd = DVector::from_vec(s.joint_velocities_rad_s.clone());
+            let twist = DVector::from_vec(s.twist.clone());
+            let v = &config.jacobian * qd - config.grasp_matrix.transpose() * twist;
+            velocity = velocity.max(v.amax());
+        }
+        (position, velocity)
+    }
+
+    #[test]
+    fn redundant_grasp_stays_at_rest_without_disturbance() {
+        for (model, pose) in [redundant_hexagon(5), redundant_spatial(8)] {
+            let start = start_at_rest(&model, &pose).unwrap();
+            assert!(start.configuration.self_motion_dim() > 0);
+            let tr =
+                simulate(&model, &start, &DisturbanceSignal::none(), 0.01, &SimulationOptions::new(1e-4, 10)).unwrap();
+            assert!(tr.completed(), "{:?}", tr.end);
+            // A random scene may slip at rest already (reported at t = 0); nothing changes later.
+            assert!(tr.events.iter().all(|e| e.time_s == 0.0), "{:?}", tr.events);
+            let first = &tr.samples[0];
+            for s in &tr.samples {
+                let moved: f64 = (0..3).map(|k| (s.task_point_m[k] - first.task_point_m[k]).abs()).sum();
+                assert!(moved < 1e-12, "t = {} moved {moved:e}", s.time_s);
+                let sd = s.self_motion_velocity_rad_s.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                assert!(sd < 1e-9, "t = {}: self-motion velocity {sd:e} rad/s", s.time_s);
+                for (q, q0) in s.joint_angles_rad.iter().flatten().zip(start.seeds.iter().flatten()) {
+                    assert!((q - q0).abs() < 1e-10, "joint moved: {q} vs {q0}");
+                }
+            }
+            assert_eq!(tr.samples.len(), 11);
+        }
+    }
+
+    #[test]
+    fn redundant_energy_balance_and_constraints() {
+        // Planar (no gravity): the torques' work is all kinetic energy. The joint angles and the
+        // self-motion are in the state; a wrong qdd (a missing velocity term) breaks the balance.
+        let (model, pose) = redundant_hexagon(5);
+        let start = start_at_rest(&model, &pose).unwrap();
+        let push = large_push(&model) * 0.3;
+        let tr =
+            simulate(&model, &start, &DisturbanceSignal::constant(push, 300), 0.015, &SimulationOptions::new(5e-5, 40))
+                .unwrap();
+        assert!(tr.completed(), "{:?}", tr.end);
+        let (s0, s1) = (&tr.samples[0], tr.last().unwrap());
+        let moved = (0..2).map(|k| (s1.task_point_m[k] - s0.task_point_m[k]).powi(2)).sum::<f64>().sqrt();
+        let sd = s1.self_motion_velocity_rad_s.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let (ke, work) = (s1.kinetic_energy_j - s0.kinetic_energy_j, s1.joint_work_j);
+        let rel = ((ke - work) / work).abs();
+        let (position, velocity) = constraint_residuals(&model, &tr, &start);
+        eprintln!(
+            "redundant energy: moved {moved:.3e} m, |sd| {sd:.3e} rad/s, rel error {rel:.3e}; residuals {position:.2e} m, {velocity:.2e} m/s"
+        );
+        assert!(moved > 5e-4, "large motion wanted, moved {moved} m");
+        assert!(sd > 1e-2, "the self-motion should be excited, |sd| = {sd} rad/s");
+        assert!(rel < 1e-6, "KE {ke} J vs work {work} J: rel {rel:e}");
+        assert!(position < 1e-12, "contact residual {position:e} m");
+        assert!(velocity < 1e-12, "velocity constraint residual {velocity:e} m/s");
+
+        // Without the velocity terms the same run violates the balance: the test can fail.
+        let mut opts = SimulationOptions::new(5e-5, 0);
+        opts.velocity_terms = false;
+        let push = large_push(&model) * 0.3;
+        let tr = simulate(&model, &start, &DisturbanceSignal::constant(push, 300), 0.015, &opts).unwrap();
+        let s1 = tr.last().unwrap();
+        let rel_dropped =
+            ((s1.kinetic_energy_j - tr.samples[0].kinetic_energy_j - s1.joint_work_j) / s1.joint_work_j).abs();
+        assert!(rel_dropped > 1e3 * rel, "without velocity terms: rel {rel_dropped:e}");
+    }
+
+    #[test]
+    fn redundant_spatial_energy_balance_under_gravity() {
+        // Gravity does work too: KE change = work of tau + d + work of gravity on links and object
+        // (minus the potential energy change, from the recorded poses and angles).
+        let (model, pose) = redundant_spatial(8);
+        let start = start_at_rest(&model, &pose).unwrap();
+        let push = DVector::from_fn(model.hand.dof(), |i, _| [0.02, -0.015, 0.01, 0.012][i % 4]);
+        let tr =
+            simulate(&model, &start, &DisturbanceSignal::constant(push, 200), 0.01, &SimulationOptions::new(5e-5, 0))
+                .unwrap();
+        assert!(tr.completed(), "{:?}", tr.end);
+        let (s0, s1) = (&tr.samples[0], tr.last().unwrap());
+        let potential = |s: &Sample| -> f64 {
+            let p = Vector3::from_column_slice(&s.object_position_m);
+            let mut u = -model.object.mass * model.gravity.dot(&p);
+            for (f, q) in model.hand.fingers.iter().zip(&s.joint_angles_rad) {
+                u += crate::hand::dynamics::potential_energy(f, q, &model.gravity);
+            }
+            u
+        };
+        let de = s1.kinetic_energy_j - s0.kinetic_energy_j + potential(s1) - potential(s0);
+        let work = s1.joint_work_j;
+        let rel = ((de - work) / work).abs();
+        let (position, velocity) = constraint_residuals(&model, &tr, &start);
+        eprintln!("redundant spatial energy: rel error {rel:.3e}; residuals {position:.2e} m, {velocity:.2e} m/s");
+        assert!(rel < 1e-6, "energy {de} J vs work {work} J: rel {rel:e}");
+        assert!(position < 1e-12 && velocity < 1e-12, "residuals {position:e} m, {velocity:e} m/s");
     }
 
     #[test]

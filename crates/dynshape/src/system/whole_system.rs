@@ -64,6 +64,13 @@ pub struct WholeSystem {
     pub gravity_system: DVector<f64>,
     /// Number of self-motion coordinates `n_s` (the last columns of `M_sys`); 0 for square fingers.
     pub self_motion_dim: usize,
+    /// `J# (Wdot^T xd_O - Jdot qd)`, rad/s^2 (n_q): the part of the joint accelerations that the
+    /// velocities alone fix, so that `qdd = J# W^T xdd_O + Z sdd + joint_acceleration_bias`
+    /// (module doc; `J# = J^-1` for square fingers).
+    pub joint_acceleration_bias: DVector<f64>,
+    /// `J# W^T` (n_q x m), rad/m and rad/rad: the joint velocities that follow the object twist
+    /// without self-motion (eq. (1); `J^-1 W^T` for square fingers).
+    pub object_to_joint_velocity: DMatrix<f64>,
 }
 
 /// The object's inertia about its centre of mass in the hand frame, and its mass.
@@ -192,7 +199,7 @@ pub(crate) fn general_whole_system(
     mass_system.columns_mut(m, ni).copy_from(&(&jt * &config.internal.basis));
     mass_system.columns_mut(m + ni, ns).copy_from(&(&mass_hand * &z));
     let accel_term = &jpinv * (wdot_xd - jdot_qd);
-    let bias_system = &bias_hand + &mass_hand * accel_term + &jt_wp * &bias_object;
+    let bias_system = &bias_hand + &mass_hand * &accel_term + &jt_wp * &bias_object;
     let gravity_system = &gravity_hand + &jt_wp * &gravity_object;
     WholeSystem {
         joint_velocities,
@@ -206,6 +213,8 @@ pub(crate) fn general_whole_system(
         bias_system,
         gravity_system,
         self_motion_dim: ns,
+        joint_acceleration_bias: accel_term,
+        object_to_joint_velocity: jpinv_wt,
     }
 }
 
@@ -271,7 +280,7 @@ fn square_whole_system(model: &SystemModel, config: &GraspConfiguration, twist: 
     mass_system.columns_mut(0, m).copy_from(&(&mass_hand * &jinv_wt + &jt_wp * &mass_object));
     mass_system.columns_mut(m, ni).copy_from(&(&jt * &config.internal.basis));
     let accel_term = jlu.solve(&(wdot_xd - jdot_qd)).unwrap_or_else(|| DVector::zeros(nq));
-    let bias_system = &bias_hand + &mass_hand * accel_term + &jt_wp * &bias_object;
+    let bias_system = &bias_hand + &mass_hand * &accel_term + &jt_wp * &bias_object;
     let gravity_system = &gravity_hand + &jt_wp * &gravity_object;
     WholeSystem {
         joint_velocities,
@@ -285,6 +294,8 @@ fn square_whole_system(model: &SystemModel, config: &GraspConfiguration, twist: 
         bias_system,
         gravity_system,
         self_motion_dim: 0,
+        joint_acceleration_bias: accel_term,
+        object_to_joint_velocity: jinv_wt,
     }
 }
 
