@@ -997,6 +997,29 @@ mod tests {
     }
 
     #[test]
+    fn redundant_fourth_order_convergence() {
+        // The projection onto the contacts at every step must not cost the scheme its order.
+        let (model, pose) = redundant_hexagon(5);
+        let start = start_at_rest(&model, &pose).unwrap();
+        let horizon = 0.01;
+        let run = |h: f64| {
+            let d = DisturbanceSignal::constant(large_push(&model) * 0.3, whole_steps(horizon, h, "h").unwrap());
+            let tr = simulate(&model, &start, &d, horizon, &SimulationOptions::new(h, 0)).unwrap();
+            assert!(tr.completed(), "{:?}", tr.end);
+            let s = tr.last().unwrap().clone();
+            (DVector::from_column_slice(&s.object_position_m), DVector::from_vec(s.joint_angles_rad.concat()))
+        };
+        let (p_ref, q_ref) = run(2.5e-5);
+        let (p1, q1) = run(1e-3);
+        let (p2, q2) = run(5e-4);
+        let ratio = (&p1 - &p_ref).norm() / (&p2 - &p_ref).norm();
+        let ratio_q = (&q1 - &q_ref).norm() / (&q2 - &q_ref).norm();
+        eprintln!("redundant convergence: ratios {ratio:.2} (position), {ratio_q:.2} (joint angles)");
+        assert!((12.0..20.0).contains(&ratio), "position error ratio {ratio}");
+        assert!((12.0..20.0).contains(&ratio_q), "joint-angle error ratio {ratio_q}");
+    }
+
+    #[test]
     fn energy_balance_needs_the_velocity_terms() {
         // No gravity and no dissipation: the joint torques' work is all kinetic energy (the rigid,
         // non-sliding contacts do no net work on hand plus object).

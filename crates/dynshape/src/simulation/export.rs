@@ -18,7 +18,8 @@
 //!
 //! The simulation state is the object pose (the joints follow from the contacts, eq. (1)), so the
 //! joint angles of a row are the inverse kinematics of that row's pose, seeded with the previous
-//! row's angles as the simulation itself does.
+//! row's angles as the simulation itself does. With redundant fingers the joint angles are part of
+//! the simulated state (the pose leaves the self-motion free), and a row holds the state's angles.
 
 use std::path::Path;
 
@@ -147,7 +148,9 @@ pub fn trajectory_columns(model: &SystemModel) -> Vec<String> {
 }
 
 /// The trajectory of one run as CSV text (see the module documentation). `seeds` are the joint
-/// angles at rest, the first inverse-kinematics seeds.
+/// angles at rest, the first inverse-kinematics seeds. For a hand with redundant fingers the joint
+/// angles (rad) are the simulated ones of each sample ([`super::dynamics::Sample::joint_angles_rad`]), not
+/// recomputed: the object pose does not fix the self-motion.
 ///
 /// # Errors
 /// A recorded pose whose inverse kinematics fails (the simulation evaluated every one of them, so
@@ -171,7 +174,13 @@ pub fn trajectory_csv(
         let r = &s.object_rotation;
         let rotation = nalgebra::Matrix3::from_row_slice(r);
         let pose = ObjectPose { position: nalgebra::Vector3::from_row_slice(&s.object_position_m), rotation };
-        let config = configure(model, &pose, Some(&seeds))?;
+        // Redundant fingers: their angles are part of the simulated state (the pose does not fix
+        // the self-motion), so the recorded ones are written; square hands recompute them by IK.
+        let angles = if s.joint_angles_rad.is_empty() {
+            configure(model, &pose, Some(&seeds))?.finger_angles
+        } else {
+            s.joint_angles_rad.clone()
+        };
         let mut row: Vec<f64> = vec![s.time_s];
         row.extend(&s.task_point_m[..k]);
         row.extend(&s.object_position_m[..k]);
@@ -180,10 +189,10 @@ pub fn trajectory_csv(
         } else {
             row.extend(r.iter());
         }
-        for q in &config.finger_angles {
+        for q in &angles {
             row.extend(q.iter());
         }
-        seeds = config.finger_angles;
+        seeds = angles;
         let cells: Vec<String> = row.iter().map(|v| format!("{v:?}")).collect();
         out.push_str(&cells.join(","));
         out.push('\n');
@@ -294,7 +303,8 @@ fn trajectory_csv_text(
 mod tests {
     use super::*;
     use crate::scenario;
-    use crate::simulation::disturbance::DisturbanceKind;
+    use crate::simulation::disturbance::{DisturbanceKind, DisturbanceSignal};
+    use nalgebra::DVector;
 
     fn hexagon() -> (SystemModel, ObjectPose) {
         let loaded = scenario::load("hexagon", &[]).unwrap();
@@ -352,6 +362,29 @@ mod tests {
         assert!(first.iter().zip(&rest).all(|(a, b)| (a - b).abs() < 1e-9), "{first:?} vs {rest:?}");
         let _ = std::fs::remove_dir_all(&dir);
         let _ = std::fs::remove_dir_all(&dir2);
+    }
+
+    #[test]
+    fn redundant_fingers_write_the_simulated_joint_angles() {
+        let (model, pose) = hexagon();
+        let mut r = crate::testing::rng(5);
+        let model = crate::testing::with_redundant_fingers(&mut r, &model, &pose);
+        let start = start_at_rest(&model, &pose).unwrap();
+        let push = DVector::from_fn(model.hand.dof(), |i, _| [0.075, -0.045, 0.06][i % 3]);
+        let signal = DisturbanceSignal::constant(push, 50);
+        let tr = simulate(&model, &start, &signal, 0.005, &SimulationOptions::new(1e-4, 10)).unwrap();
+        assert!(tr.completed(), "{:?}", tr.end);
+        let text = trajectory_csv(&model, &tr, &start.seeds, &[]).unwrap();
+        let rows: Vec<Vec<f64>> =
+            body(&text).lines().skip(1).map(|l| l.split(',').map(|c| c.parse().unwrap()).collect()).collect();
+        assert_eq!(rows.len(), tr.samples.len());
+        for (row, s) in rows.iter().zip(&tr.samples) {
+            let written = &row[6..];
+            assert_eq!(written, s.joint_angles_rad.concat().as_slice(), "t = {}", s.time_s);
+        }
+        // The fingers moved (the columns are not the rest angles).
+        let moved = rows.last().unwrap()[6..].iter().zip(start.seeds.concat()).any(|(a, b)| (a - b).abs() > 1e-4);
+        assert!(moved);
     }
 
     #[test]

@@ -619,6 +619,61 @@ mod tests {
         }
     }
 
+    /// The hexagon with every finger replaced by a random redundant one (3 joints, planar).
+    fn redundant_hexagon() -> (SystemModel, ObjectPose) {
+        let (model, pose) = hexagon();
+        let mut r = crate::testing::rng(5);
+        (crate::testing::with_redundant_fingers(&mut r, &model, &pose), pose)
+    }
+
+    #[test]
+    fn redundant_runs_follow_the_linear_model_in_the_small_motion_limit() {
+        // Same draws through the nonlinear simulation (joint angles and self-motion in the state)
+        // and the linear model with state (x_O, s): no sampling error, run by run.
+        let (model, pose) = redundant_hexagon();
+        let data = analysis_data(&model, &pose, &AnalysisOptions::default()).unwrap();
+        assert!(data.config.self_motion_dim() > 0);
+        let lin_k = linearize(&model, &data.config, &data.system, &data.equilibrium, StiffnessModel::WithInternalForce)
+            .unwrap();
+        let start = start_at_rest(&model, &pose).unwrap();
+        let (p0, _) = task_point_and_map(&model, &data.config);
+        let h = 1e-4;
+        let spec = small(DisturbanceKind::WhiteNoise, 4, 1e-3);
+        let mut worst = 0.0f64;
+        for r in 0..spec.runs {
+            let signal = draw(&spec, model.hand.dof(), h, r).unwrap();
+            let tr = simulate(&model, &start, &signal, spec.horizon_s, &SimulationOptions::new(h, 0)).unwrap();
+            assert!(tr.completed(), "{:?}", tr.end);
+            let nl = task_displacement(&model, &tr, &[p0.x, p0.y, p0.z]).unwrap();
+            let lk = linear_response(&lin_k, &signal, h);
+            worst = worst.max((&nl - &lk).norm() / nl.norm());
+        }
+        eprintln!("redundant: worst relative difference to the linear model {worst:.2e}");
+        assert!(worst < 2e-3, "nonlinear vs linear (with internal force) {worst:e}");
+    }
+
+    #[test]
+    fn redundant_sample_covariance_agrees_with_the_prediction_within_sampling_error() {
+        let (model, pose) = redundant_hexagon();
+        let opts = SimulationOptions::new(1e-4, 0);
+        // Seed 12: with `small`'s seed 11 the 120 draws are a sampling outlier for this scene: the
+        // linear model's own responses to them (no simulation) fail the likelihood-ratio test
+        // too (10.1 > 7.78), while seeds 12 and 13 and 3000 runs of seed 11 pass it.
+        let spec = DisturbanceModel { seed: 12, ..small(DisturbanceKind::WhiteNoise, 120, 1e-3) };
+        let mc = monte_carlo(&model, &pose, &spec, &opts, &|_| {}).unwrap();
+        assert_eq!(mc.completed_runs, 120, "{:?}", mc.failed_runs);
+        let with_k = &mc.predictions[1];
+        assert_eq!(with_k.stiffness_model, StiffnessModel::WithInternalForce);
+        eprintln!(
+            "redundant: variance ratios (sampled/predicted) {:?}; LR {:?} / {:.2}",
+            with_k.axes.iter().map(|a| a.variance_ratio).collect::<Vec<_>>(),
+            with_k.likelihood_ratio,
+            with_k.likelihood_ratio_critical
+        );
+        assert!(with_k.agrees, "{with_k:?}");
+        assert!(with_k.axes.iter().all(|a| a.within), "{:?}", with_k.axes);
+    }
+
     #[test]
     fn same_seed_gives_bit_identical_results_on_any_thread_count() {
         let (model, pose) = hexagon();

@@ -381,6 +381,10 @@ fn generalised_eq7_matches_constrained_lagrange() {
         assert!((&f - &f_kkt).norm() < 1e-5 * f_kkt.norm().max(1.0), "scene {k}: contact forces differ");
         let sdd_kkt = config.self_motion_basis().transpose() * &qdd_kkt;
         assert!((&sdd - &sdd_kkt).norm() < 1e-5 * sdd_kkt.norm().max(1.0), "scene {k}: sdd {sdd} vs {sdd_kkt}");
+        // The joint accelerations the simulation integrates,
+        // qdd = J# W^T xdd + Z sdd + J# (Wdot^T xd - Jdot qd), are the KKT route's qdd.
+        let qdd = &ws.object_to_joint_velocity * &xdd + config.self_motion_basis() * &sdd + &ws.joint_acceleration_bias;
+        assert!((&qdd - &qdd_kkt).norm() < 1e-5 * qdd_kkt.norm().max(1.0), "scene {k}: qdd {qdd} vs {qdd_kkt}");
     }
 }
 
