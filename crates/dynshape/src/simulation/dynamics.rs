@@ -417,6 +417,26 @@ enum Status {
     Violated(ContactEventKind),
 }
 
+/// Append an event for each contact whose friction state at `time_s` (s) newly became violated,
+/// and remember every contact's state for the next step.
+fn record_friction_onsets(s: &Sample, time_s: f64, statuses: &mut [Status], events: &mut Vec<ContactEvent>) {
+    for (i, f) in s.friction.iter().enumerate() {
+        let st = status(f);
+        if let Status::Violated(kind) = st
+            && statuses[i] != st
+        {
+            events.push(ContactEvent {
+                time_s,
+                contact: i,
+                kind,
+                normal_force_n: f.normal_force_n,
+                margin_n: f.margin_n,
+            });
+        }
+        statuses[i] = st;
+    }
+}
+
 fn status(f: &FrictionState) -> Status {
     if f.normal_force_n < 0.0 {
         Status::Violated(ContactEventKind::Separation)
@@ -517,21 +537,7 @@ pub fn simulate(
         };
         reference.clone_from(&ev1.config);
         let s = sample(model, t, &state, &ev1, work);
-        for (i, f) in s.friction.iter().enumerate() {
-            let st = status(f);
-            if let Status::Violated(kind) = st
-                && statuses[i] != st
-            {
-                events.push(ContactEvent {
-                    time_s: t,
-                    contact: i,
-                    kind,
-                    normal_force_n: f.normal_force_n,
-                    margin_n: f.margin_n,
-                });
-            }
-            statuses[i] = st;
-        }
+        record_friction_onsets(&s, t, &mut statuses, &mut events);
         let last = n == steps;
         if n == 0 || last || (every > 0 && n % every == 0) {
             samples.push(s);
@@ -678,21 +684,7 @@ fn simulate_with_joints(
         state.joint_velocities.clone_from(&ev1.system.joint_velocities);
         reference.clone_from(&ev1.config);
         let s = sample(model, t, &state, &ev1, work);
-        for (i, f) in s.friction.iter().enumerate() {
-            let st = status(f);
-            if let Status::Violated(kind) = st
-                && statuses[i] != st
-            {
-                events.push(ContactEvent {
-                    time_s: t,
-                    contact: i,
-                    kind,
-                    normal_force_n: f.normal_force_n,
-                    margin_n: f.margin_n,
-                });
-            }
-            statuses[i] = st;
-        }
+        record_friction_onsets(&s, t, &mut statuses, &mut events);
         let last = n == steps;
         if n == 0 || last || (every > 0 && n % every == 0) {
             samples.push(s);

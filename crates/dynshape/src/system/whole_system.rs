@@ -229,26 +229,7 @@ fn square_whole_system(model: &SystemModel, config: &GraspConfiguration, twist: 
     let jlu = j.clone().lu();
     let contact_velocity = w.transpose() * twist;
     let joint_velocities = jlu.solve(&contact_velocity).unwrap_or_else(|| DVector::zeros(nq));
-
-    let mut mass_hand = DMatrix::zeros(nq, nq);
-    let mut bias_hand = DVector::zeros(nq);
-    let mut gravity_hand = DVector::zeros(nq);
-    let mut jdot_qd = DVector::zeros(d * model.contacts.len());
-    let mut offset = 0;
-    for (i, finger) in model.hand.fingers.iter().enumerate() {
-        let n = finger.dof();
-        let qi = &config.finger_angles[i];
-        let qdi: Vec<f64> = joint_velocities.rows(offset, n).iter().copied().collect();
-        mass_hand.view_mut((offset, offset), (n, n)).copy_from(&mass_matrix(finger, qi));
-        bias_hand.rows_mut(offset, n).copy_from(&bias_torques(finger, qi, &qdi));
-        gravity_hand.rows_mut(offset, n).copy_from(&gravity_torques(finger, qi, &model.gravity));
-        let u = config.tip_contact_offsets.get(i).copied().unwrap_or_else(Vector3::zeros);
-        let contact = contact_finger(finger, &u);
-        let jd = res.point_basis.transpose() * tip_jacobian_dot(&contact, qi, &qdi);
-        let qdv = DVector::from_column_slice(&qdi);
-        jdot_qd.rows_mut(d * i, d).copy_from(&(jd * qdv));
-        offset += n;
-    }
+    let (mass_hand, bias_hand, gravity_hand, jdot_qd) = hand_terms(model, config, &joint_velocities);
 
     let (mass, inertia) = object_inertia_world(model, config);
     let mut mo6 = DMatrix::<f64>::zeros(6, 6);
