@@ -159,26 +159,72 @@ struct PlanArgs {
 /// Exit status of a run that completed but found the grasp infeasible.
 const EXIT_INFEASIBLE: u8 = 3;
 
+/// Exit status when stdout was closed before the output was written (`dynshape ... | head -1`):
+/// 128 + SIGPIPE, the status a shell reports for a program the signal stopped; no message.
+const EXIT_STDOUT_CLOSED: u8 = 141;
+
 fn main() -> ExitCode {
     match run() {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::Infeasible) => ExitCode::from(EXIT_INFEASIBLE),
+        Err(e) if e.is::<StdoutClosed>() => ExitCode::from(EXIT_STDOUT_CLOSED),
         Err(e) => {
-            eprintln!("error: {}", error_text(&e));
+            note(&format!("error: {}", error_text(&e)));
             ExitCode::from(2)
         }
     }
 }
 
+/// The reader of stdout went away (a closed pipe): the run stops quietly.
+#[derive(Debug)]
+struct StdoutClosed;
+
+impl std::fmt::Display for StdoutClosed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("stdout was closed")
+    }
+}
+
+impl std::error::Error for StdoutClosed {}
+
+/// Write `text` to stdout. A closed pipe gives [`StdoutClosed`] (a quiet exit), any other failure
+/// an error that says so; never the panic of `print!`.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(StdoutClosed.into()),
+        Err(e) => Err(anyhow::Error::new(e).context("cannot write to stdout")),
+    }
+}
+
+/// [`emit`] with a newline.
+fn emitln(text: &str) -> Result<()> {
+    emit(&format!("{text}\n"))
+}
+
+/// A line on stderr; a closed stderr is ignored (there is nowhere left to say anything).
+fn note(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "{text}");
+}
+
 /// The error and its causes, `outer: inner: ...`, up to the first [`ScenarioError`]: its text
-/// already holds what its sources say (origin, field, message and fix).
+/// already holds what its sources say (origin, field, message and fix). A cause whose text the
+/// message already ends with (an error that prints its source, as `cannot create DIR: <os error>`)
+/// is not repeated.
 fn error_text(e: &anyhow::Error) -> String {
     let mut text = String::new();
     for (k, cause) in e.chain().enumerate() {
+        let said = cause.to_string();
         if k > 0 {
+            if text.ends_with(&said) {
+                continue;
+            }
             text.push_str(": ");
         }
-        text.push_str(&cause.to_string());
+        text.push_str(&said);
         if cause.is::<ScenarioError>() {
             break;
         }
@@ -214,9 +260,11 @@ fn run() -> Result<Outcome> {
 
 /// Tell the user on stderr why the grasp is infeasible: what, which field, and the fix.
 fn report_infeasible(origin: &str, a: &Analysis) {
-    eprintln!("{origin}: the grasp is infeasible (reported with `feasible: false`, exit status {EXIT_INFEASIBLE}):");
+    note(&format!(
+        "{origin}: the grasp is infeasible (reported with `feasible: false`, exit status {EXIT_INFEASIBLE}):"
+    ));
     for r in &a.reasons {
-        eprintln!("  field `{}`: {}\n    fix: {}", r.field, r.message, r.fix);
+        note(&format!("  field `{}`: {}\n    fix: {}", r.field, r.message, r.fix));
     }
 }
 
@@ -226,12 +274,12 @@ fn scenarios_cmd(show: Option<&str>) -> Result<()> {
             let text = builtin::get(name).with_context(|| {
                 format!("no built-in scenario `{name}`; the built-ins are: {}", builtin::names().join(", "))
             })?;
-            print!("{text}");
+            emit(text)?;
         }
         None => {
             for name in builtin::names() {
                 let s = scenario::load(name, &[]).map_err(anyhow::Error::new)?;
-                println!("{name:<22} {}", s.scenario.description);
+                emitln(&format!("{name:<22} {}", s.scenario.description))?;
             }
         }
     }
@@ -281,14 +329,15 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) 
             write_json(dir, "analysis.json", &v)?;
         }
         if as_json {
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            emitln(&serde_json::to_string_pretty(&v)?)?;
         }
     }
     if !as_json {
-        print!("{}", AnalysisSummary { origin: &loaded.origin, analysis: &a, elapsed_s: elapsed });
+        let mut text = AnalysisSummary { origin: &loaded.origin, analysis: &a, elapsed_s: elapsed }.to_string();
         for f in &figures {
-            println!("wrote {f}");
+            text.push_str(&format!("wrote {f}\n"));
         }
+        emit(&text)?;
     }
     if a.feasible {
         Ok(Outcome::Done)
@@ -378,11 +427,13 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
             write_json(dir, "plan.json", &v)?;
         }
         if as_json {
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            emitln(&serde_json::to_string_pretty(&v)?)?;
         }
     }
     if !as_json {
-        print!("{}", PlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures });
+        emit(
+            &PlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures }.to_string(),
+        )?;
     }
     Ok(Outcome::Done)
 }
@@ -402,7 +453,7 @@ fn progress_bar(total: usize, what: &str) -> ProgressBar {
 fn write_json(dir: &Path, name: &str, v: &serde_json::Value) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output directory {}", dir.display()))?;
     let path = dir.join(name);
-    std::fs::write(&path, serde_json::to_string_pretty(v)?)
+    dynshape::output::write(&path, serde_json::to_string_pretty(v)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(path)
 }
@@ -452,7 +503,7 @@ fn simulate_cmd(
             .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.origin))?;
             bar.finish_and_clear();
             let path = dir.join(dynshape::simulation::export::INDEX_FILE);
-            eprintln!("wrote {} runs to {} (index {})", index.runs.len(), dir.display(), path.display());
+            note(&format!("wrote {} runs to {} (index {})", index.runs.len(), dir.display(), path.display()));
             Some(path.display().to_string())
         }
         None => None,
@@ -469,12 +520,14 @@ fn simulate_cmd(
         write_json(dir, "simulate.json", &v)?;
     }
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        emitln(&serde_json::to_string_pretty(&v)?)?;
     } else {
         let step_s = built.resolved.simulation.step_s;
         let elapsed_s = start.elapsed().as_secs_f64();
         let origin = &loaded.origin;
-        print!("{}", MonteCarloSummary { origin, monte_carlo: mc, step_s, figures: figures.as_deref(), elapsed_s });
+        emit(
+            &MonteCarloSummary { origin, monte_carlo: mc, step_s, figures: figures.as_deref(), elapsed_s }.to_string(),
+        )?;
     }
     Ok(Outcome::Done)
 }
@@ -521,7 +574,7 @@ fn map_cmd(
         write_json(dir, "map.json", &v)?;
     }
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        emitln(&serde_json::to_string_pretty(&v)?)?;
     } else {
         let summary = MapSummary {
             origin: &loaded.origin,
@@ -530,7 +583,7 @@ fn map_cmd(
             figures: figures.as_deref(),
             elapsed_s: start.elapsed().as_secs_f64(),
         };
-        print!("{summary}");
+        emit(&summary.to_string())?;
     }
     Ok(Outcome::Done)
 }
@@ -549,6 +602,6 @@ fn reproduce_cmd(out: &Path) -> Result<Outcome> {
         bar.set_position(u.done);
     })?;
     bar.finish_and_clear();
-    print!("{}", ReproduceSummary { out, report: &report, elapsed_s: start.elapsed().as_secs_f64() });
+    emit(&ReproduceSummary { out, report: &report, elapsed_s: start.elapsed().as_secs_f64() }.to_string())?;
     Ok(Outcome::Done)
 }

@@ -128,6 +128,7 @@ fn map_writes_its_figure_and_nodes() {
     for f in ["map.svg", "map.png", "map.json"] {
         assert!(dir.join(f).exists(), "{f} written");
     }
+    assert_no_temporaries(&dir);
     let o = dynshape(&["map", "hexagon", "--x-range", "0:1:0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--x-range"));
@@ -158,6 +159,16 @@ fn reproduce_writes_every_figure_and_the_report() {
     assert!((c3 - 2.0).abs() < 0.01);
     let md = std::fs::read_to_string(dir.join("report.md")).expect("read");
     assert!(md.contains("| Fig. 5 |"));
+    assert!(!dir.join("INCOMPLETE").exists(), "a finished run removes its marker");
+    assert_no_temporaries(&dir);
+}
+
+/// Every output file is written to a temporary name and renamed: none is left after a run.
+fn assert_no_temporaries(dir: &std::path::Path) {
+    for entry in std::fs::read_dir(dir).expect("the output directory") {
+        let name = entry.expect("entry").file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp-"), "temporary file {name} left in {}", dir.display());
+    }
 }
 
 #[test]
@@ -306,4 +317,55 @@ fn analyze_and_simulate_write_the_three_dimensional_figures_of_a_spatial_scenari
     assert!(!planar.join("grasp.html").exists());
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&planar);
+}
+
+#[test]
+fn a_closed_stdout_ends_the_run_quietly_with_status_141() {
+    use std::process::Stdio;
+    for args in [&["analyze", "hexagon", "--json"][..], &["analyze", "three_finger_prism"][..]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_dynshape"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the binary runs");
+        // The reader goes away before anything is written, as `| head -0` would.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().expect("the binary ends");
+        assert_eq!(o.status.code(), Some(141), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).is_empty(), "{args:?}: nothing on stderr, no panic: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn deep_override_paths_and_deeply_nested_files_are_input_errors() {
+    let path = vec!["a"; 60_000].join(".");
+    let o = dynshape(&["analyze", "hexagon", "--set", &format!("{path}=1")]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("`--set` paths are limited to 64") && e.len() < 1000, "{e}");
+
+    let dir = temp_dir("deep");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let file = dir.join("deep.toml");
+    std::fs::write(&file, format!("a = {}{}\n", "[".repeat(100_000), "]".repeat(100_000))).expect("write");
+    let o = dynshape(&["analyze", file.to_str().expect("utf-8 path")]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("deep.toml") && !stderr(&o).contains("panicked"));
+    std::fs::remove_dir_all(&dir).expect("clean up");
+}
+
+#[test]
+fn an_os_error_is_said_once() {
+    // The output directory under a plain file: cannot be created.
+    let dir = temp_dir("oserror");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let file = dir.join("a_file");
+    std::fs::write(&file, "not a directory").expect("write");
+    let out = file.join("out");
+    let o = dynshape(&["analyze", "hexagon", "--out", out.to_str().expect("utf-8 path")]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert_eq!(e.matches("os error").count(), 1, "{e}");
+    std::fs::remove_dir_all(&dir).expect("clean up");
 }

@@ -57,10 +57,13 @@ pub mod analysis;
 pub mod error;
 #[cfg(feature = "figures")]
 pub mod figures;
+#[cfg(any(test, feature = "fuzzing"))]
+pub mod fuzzing;
 pub mod grasp;
 pub mod hand;
 pub mod linalg;
 pub mod object;
+pub mod output;
 pub mod pipeline;
 pub mod planner;
 pub mod progress;

@@ -261,6 +261,7 @@ fn builtin_scenario(name: &str) -> (String, &'static str) {
 /// Run the paper's Section III-C and IV examples ([`PAPER_FIGURES`]) and write figures and
 /// reports into `out`.
 pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, ReproduceError> {
+    mark_incomplete(out)?;
     let (origin, text) = builtin_scenario("hexagon");
     let base = scenario::parse(&origin, text, &[])?;
     let resolved = scenario::build(&base).map_err(|e| ScenarioError::from_error(&origin, e))?.resolved;
@@ -556,15 +557,44 @@ fn compare(
     rows
 }
 
+/// The file [`reproduce`] keeps in its output directory while it runs: present, the directory
+/// holds a mix of this run's files and older ones, and no report.
+pub const INCOMPLETE_MARKER: &str = "INCOMPLETE";
+
+/// The reports, written last: their presence (and the marker's absence) says the run finished.
+const REPORT_FILES: [&str; 2] = ["report.json", "report.md"];
+
+/// Start a run in `out`: remove an older run's reports and write [`INCOMPLETE_MARKER`], so that an
+/// interrupted run never leaves the old report beside new figures.
+fn mark_incomplete(out: &Path) -> Result<(), ReproduceError> {
+    let io = |path: PathBuf| move |source| ReproduceError::Io { path: path.clone(), source };
+    std::fs::create_dir_all(out).map_err(io(out.to_path_buf()))?;
+    for name in REPORT_FILES {
+        let path = out.join(name);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(path)(e)),
+            _ => {}
+        }
+    }
+    let marker = out.join(INCOMPLETE_MARKER);
+    let text = format!(
+        "dynshape reproduce (process {}) is writing this directory, or was interrupted: the figures here may mix \
+         this run's and an older run's; report.json and report.md are written when it finishes, and this file is removed.\n",
+        std::process::id()
+    );
+    crate::output::write(&marker, text).map_err(io(marker.clone()))
+}
+
 fn write_reports(out: &Path, report: &ReproduceReport) -> Result<(), ReproduceError> {
     let io = |path: PathBuf| move |source| ReproduceError::Io { path: path.clone(), source };
     std::fs::create_dir_all(out).map_err(io(out.to_path_buf()))?;
-    let json_path = out.join("report.json");
+    let md_path = out.join(REPORT_FILES[1]);
+    crate::output::write(&md_path, markdown(report)).map_err(io(md_path.clone()))?;
+    let json_path = out.join(REPORT_FILES[0]);
     let json = serde_json::to_string_pretty(report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
-    std::fs::write(&json_path, json).map_err(io(json_path.clone()))?;
-    let md_path = out.join("report.md");
-    std::fs::write(&md_path, markdown(report)).map_err(io(md_path.clone()))?;
-    Ok(())
+    crate::output::write(&json_path, json).map_err(io(json_path.clone()))?;
+    let marker = out.join(INCOMPLETE_MARKER);
+    std::fs::remove_file(&marker).map_err(io(marker.clone()))
 }
 
 fn markdown(r: &ReproduceReport) -> String {
@@ -673,5 +703,28 @@ mod tests {
             symmetric > 0 && twins > 0,
             "the peg's top list should hold symmetric grasps and mirror twins: {symmetric}, {twins}"
         );
+    }
+
+    #[test]
+    fn a_new_run_removes_the_old_reports_and_is_marked_incomplete_until_the_end() {
+        let dir = std::env::temp_dir().join(format!("dynshape-reproduce-marker-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for name in REPORT_FILES {
+            std::fs::write(dir.join(name), "an older run's report").unwrap();
+        }
+        std::fs::write(dir.join("fig3_grasp.svg"), "an older run's figure").unwrap();
+        mark_incomplete(&dir).unwrap();
+        // Interrupted here: no report, the marker says why, the old figure is still there.
+        for name in REPORT_FILES {
+            assert!(!dir.join(name).exists(), "{name} of the older run survived the start of a new one");
+        }
+        let marker = std::fs::read_to_string(dir.join(INCOMPLETE_MARKER)).unwrap();
+        assert!(marker.contains("interrupted") && marker.contains("report.json"), "{marker}");
+        assert!(dir.join("fig3_grasp.svg").exists());
+        // A second start (the first was interrupted) works on the marked directory as well.
+        mark_incomplete(&dir).unwrap();
+        assert!(dir.join(INCOMPLETE_MARKER).exists());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

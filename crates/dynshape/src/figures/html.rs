@@ -106,7 +106,7 @@ pub fn html_view(scene: &SpatialScene, dir: &Path, stem: &str) -> Result<PathBuf
     super::check_stem(stem)?;
     std::fs::create_dir_all(dir).map_err(|source| FigureError::CreateDir { dir: dir.to_path_buf(), source })?;
     let path = dir.join(format!("{stem}.html"));
-    std::fs::write(&path, html_document(scene))
+    crate::output::write(&path, html_document(scene))
         .map_err(|e| FigureError::Write { path: path.clone(), reason: e.to_string() })?;
     Ok(path)
 }

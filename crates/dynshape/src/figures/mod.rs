@@ -138,15 +138,21 @@ fn write_figure_sized(fig: &impl Figure, dir: &Path, stem: &str, size: (u32, u32
         fig.draw(&root)?;
         root.present()?;
     }
-    std::fs::write(&svg_path, svg).map_err(|e| FigureError::Write { path: svg_path.clone(), reason: e.to_string() })?;
+    crate::output::write(&svg_path, svg)
+        .map_err(|e| FigureError::Write { path: svg_path.clone(), reason: e.to_string() })?;
 
     let png_path = dir.join(format!("{stem}.png"));
-    {
-        let root = BitMapBackend::new(&png_path, size).into_drawing_area();
-        root.fill(&WHITE)?;
-        fig.draw(&root)?;
-        root.present().map_err(|e| FigureError::Write { path: png_path.clone(), reason: e.to_string() })?;
-    }
+    // Encoded to a temporary name with the `.png` extension, renamed when complete.
+    crate::output::persist_with(
+        &png_path,
+        |tmp| {
+            let root = BitMapBackend::new(tmp, size).into_drawing_area();
+            root.fill(&WHITE)?;
+            fig.draw(&root)?;
+            root.present().map_err(|e| FigureError::Write { path: png_path.clone(), reason: e.to_string() })
+        },
+        |e| FigureError::Write { path: png_path.clone(), reason: e.to_string() },
+    )?;
     Ok(FigurePaths { svg: svg_path, png: png_path })
 }
 

@@ -83,7 +83,7 @@ impl ScenarioError {
             | ScenarioError::MalformedToml { origin, .. }
             | ScenarioError::Schema { origin, .. }
             | ScenarioError::Invalid { origin, .. } => origin.clone(),
-            ScenarioError::BadOverride { origin, spec, .. } => format!("{origin} (override `{spec}`)"),
+            ScenarioError::BadOverride { origin, spec, .. } => format!("{origin} (override `{}`)", shortened(spec)),
         }
     }
 
@@ -194,6 +194,15 @@ pub enum OverrideError {
         /// Elements of the array.
         len: usize,
     },
+    /// A path longer than [`MAX_OVERRIDE_PATH_COMPONENTS`] (no scenario field is that deep; a
+    /// bound keeps a runaway path from building a table nested beyond what the stack can hold).
+    #[error("the field path has {components} components; `--set` paths are limited to {limit}")]
+    PathTooLong {
+        /// Components in the path as given.
+        components: usize,
+        /// [`MAX_OVERRIDE_PATH_COMPONENTS`].
+        limit: usize,
+    },
     /// The path goes on past a plain value.
     #[error("this field holds a value, not a table or an array")]
     NotAContainer {
@@ -206,7 +215,7 @@ impl OverrideError {
     /// Dotted path of the field (empty when the override has no path).
     pub fn field(&self) -> String {
         match self {
-            OverrideError::NoValue => String::new(),
+            OverrideError::NoValue | OverrideError::PathTooLong { .. } => String::new(),
             OverrideError::EmptyComponent { path }
             | OverrideError::NotAnIndex { path, .. }
             | OverrideError::IndexOutOfRange { path, .. }
@@ -222,7 +231,23 @@ impl OverrideError {
             OverrideError::NotAnIndex { .. } => "use an index such as `0`".into(),
             OverrideError::IndexOutOfRange { len, .. } => format!("use an index below {len}"),
             OverrideError::NotAContainer { .. } => "shorten the path to the field itself".into(),
+            OverrideError::PathTooLong { .. } => {
+                "give the dotted path of one scenario field (see docs/scenario.md; the deepest has 6 components)".into()
+            }
         }
+    }
+}
+
+/// The most components an override's field path may have (`--set a.b.0.c=...` has 4). The
+/// deepest scenario fields (`hand.fingers.0.links.1.inertia.0`) have 6.
+pub const MAX_OVERRIDE_PATH_COMPONENTS: usize = 64;
+
+/// `text` cut to its first 120 characters with `...` when longer, for quoting input in a message.
+fn shortened(text: &str) -> String {
+    const KEEP: usize = 120;
+    match text.char_indices().nth(KEEP) {
+        Some((at, _)) => format!("{}... ({} characters)", &text[..at], text.chars().count()),
+        None => text.to_string(),
     }
 }
 
@@ -299,6 +324,10 @@ fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), OverrideErro
     };
     let path = path.trim();
     let raw = raw.trim();
+    let components = path.split('.').count();
+    if components > MAX_OVERRIDE_PATH_COMPONENTS {
+        return Err(OverrideError::PathTooLong { components, limit: MAX_OVERRIDE_PATH_COMPONENTS });
+    }
     let value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
         Err(_) => toml::Value::String(raw.into()),

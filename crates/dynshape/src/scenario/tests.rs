@@ -624,3 +624,26 @@ links = [
         eprintln!("trifingerpro box: c = {c}, r = {r} m\n--- scenario ---\n{text}--- end ---");
     }
 }
+
+#[test]
+fn override_paths_are_bounded_and_deep_toml_is_an_error_not_a_crash() {
+    use super::{MAX_OVERRIDE_PATH_COMPONENTS, OverrideError, ScenarioError};
+    // At the limit the path is applied (and fails as an unknown field); one more is refused.
+    let at_limit = vec!["a"; MAX_OVERRIDE_PATH_COMPONENTS].join(".");
+    let e = load("hexagon", &[format!("{at_limit}=1")]).unwrap_err();
+    assert!(matches!(e, ScenarioError::Schema { .. }), "{e:?}");
+    for components in [MAX_OVERRIDE_PATH_COMPONENTS + 1, 60_000] {
+        let path = vec!["a"; components].join(".");
+        let e = load("hexagon", &[format!("{path}=1")]).unwrap_err();
+        let ScenarioError::BadOverride { source, .. } = &e else { panic!("{e:?}") };
+        assert_eq!(*source, OverrideError::PathTooLong { components, limit: MAX_OVERRIDE_PATH_COMPONENTS });
+        let text = e.to_string();
+        assert!(text.contains("`--set` paths are limited to 64") && text.len() < 600, "{text}");
+    }
+    // Nesting in a file or in an override's value: the TOML parser's own depth limit answers.
+    let deep = format!("a = {}{}\n", "[".repeat(100_000), "]".repeat(100_000));
+    let e = parse("deep.toml", &deep, &[]).unwrap_err();
+    assert!(matches!(e, ScenarioError::MalformedToml { .. }), "{e:?}");
+    let e = parse("test.toml", hexagon(), &[format!("a={}{}", "[".repeat(100_000), "]".repeat(100_000))]);
+    assert!(e.is_err(), "a 100000-deep value is kept as a string and then refused by the schema");
+}

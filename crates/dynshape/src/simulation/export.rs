@@ -202,7 +202,7 @@ pub fn trajectory_csv(
 
 fn write(dir: &Path, name: &str, text: &str) -> Result<(), ExportError> {
     let path = dir.join(name);
-    std::fs::write(&path, text)
+    crate::output::write(&path, text)
         .map_err(|e| ExportError::Io { path: path.display().to_string(), message: e.to_string() })
 }
 
