@@ -12,7 +12,9 @@ use dynshape::figures::map_figure;
 use dynshape::pipeline::{RefineRequest, disturbance_scatter, draw_grasp};
 use dynshape::planner;
 use dynshape::progress::ProgressUpdate;
-use dynshape::report::{AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary};
+use dynshape::report::{
+    AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary, SpatialPlanSummary,
+};
 use dynshape::scenario::{self, ScenarioError, builtin};
 use dynshape::sweep::{SweepAxis, condition_map};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -154,6 +156,25 @@ struct PlanArgs {
     /// is `plan.refine_evaluations`.
     #[arg(long, value_name = "STARTS", num_args = 0..=1, require_equals = true)]
     refine: Option<Option<usize>>,
+    /// Spatial scenarios: the search's budget, seconds (`5s`, sets `plan.budget_s`) or candidate
+    /// evaluations (`20000`, sets `plan.budget_evaluations`).
+    #[arg(long, value_name = "BUDGET")]
+    budget: Option<String>,
+}
+
+/// The `[plan]` override of a `--budget` value: `5s` (seconds) or `20000` (evaluations).
+fn budget_override(b: &str) -> Result<String> {
+    let bad = || anyhow::anyhow!("--budget {b}: give seconds as `5s` or a number of candidate evaluations as `20000`");
+    match b.strip_suffix('s') {
+        Some(secs) => {
+            let v: f64 = secs.trim().parse().map_err(|_| bad())?;
+            Ok(format!("plan.budget_s={v:?}"))
+        }
+        None => {
+            let n: u64 = b.trim().parse().map_err(|_| bad())?;
+            Ok(format!("plan.budget_evaluations={n}"))
+        }
+    }
 }
 
 /// Exit status of a run that completed but found the grasp infeasible.
@@ -307,6 +328,7 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         quiet,
         out,
         refine,
+        budget,
     } = args;
     let (top, as_json, paper_literal, quiet, refine, out) =
         (*top, *as_json, *paper_literal, *quiet, *refine, out.as_deref());
@@ -325,7 +347,16 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         let before = scenario::load(source, &overrides).map_err(anyhow::Error::new)?;
         overrides.push(request.override_for(&before.scenario));
     }
+    if let Some(b) = budget {
+        overrides.push(budget_override(b)?);
+    }
     let (loaded, built) = load_built(source, &overrides)?;
+    if built.model.restriction.dimension == dynshape::space::Dimension::Spatial {
+        return spatial_plan_cmd(&loaded, &built, &overrides, (as_json, quiet, out), start);
+    }
+    if budget.is_some() {
+        anyhow::bail!("--budget applies to spatial scenarios; the planar planner enumerates its whole grid");
+    }
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
     let settings = scenario::plan_settings(&loaded.scenario, &built.model).map_err(err)?;
     let refine_settings = scenario::refine_settings(&loaded.scenario).map_err(err)?;
@@ -383,6 +414,79 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
     }
     if !as_json {
         print!("{}", PlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures });
+    }
+    Ok(Outcome::Done)
+}
+
+/// `dynshape plan` on a spatial scenario: the 3-D planner.
+fn spatial_plan_cmd(
+    loaded: &scenario::LoadedScenario,
+    built: &scenario::BuiltScenario,
+    overrides: &[String],
+    (as_json, quiet, out): (bool, bool, Option<&Path>),
+    start: Instant,
+) -> Result<Outcome> {
+    let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
+    let settings = scenario::spatial_plan_settings(built).map_err(err)?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+        b.set_style(
+            ProgressStyle::with_template("{spinner} planning {pos}/{len} poses [{elapsed_precise}] {wide_bar}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let progress = |u: ProgressUpdate<'_>| {
+        bar.set_length(u.total);
+        bar.set_position(u.done);
+    };
+    let result =
+        planner::spatial::plan_spatial(&built.model, &settings, &built.analysis_options(), &progress).map_err(err)?;
+    bar.finish_and_clear();
+    let elapsed = start.elapsed().as_secs_f64();
+    let mut figures = Vec::new();
+    if let (Some(dir), Some(best)) = (out, result.best()) {
+        // The best grasp as the scenario with the grasp's overrides, simulated and drawn in 3-D.
+        let mut ov = overrides.to_vec();
+        ov.extend(best.analyze_overrides.iter().cloned());
+        let s = scenario::parse(&loaded.origin, &loaded.text, &ov)?;
+        let b = scenario::build(&s).map_err(err)?;
+        let pair = disturbance_scatter(&b, dynshape::progress::SILENT)?;
+        let name = &built.resolved.name;
+        let titles = (
+            format!("{name}: best grasp"),
+            format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
+        );
+        figures = pair.draw(&b.model, dir, ("best_grasp", "best_scatter"), (&titles.0, &titles.1))?;
+    }
+    if as_json || out.is_some() {
+        let v = with_provenance(
+            &Provenance::for_plan(loaded, built),
+            json!({
+                "best": result.best(),
+                "top": result.top,
+                "counts": result.counts,
+                "stopped_by_time": result.stopped_by_time,
+                "settings": result.settings,
+                "timings": result.timings,
+                "elapsed_s": elapsed,
+                "figures": figures,
+            }),
+        )?;
+        if let Some(dir) = out {
+            write_json(dir, "plan.json", &v)?;
+        }
+        if as_json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        }
+    }
+    if !as_json {
+        print!(
+            "{}",
+            SpatialPlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures }
+        );
     }
     Ok(Outcome::Done)
 }

@@ -10,6 +10,7 @@ use serde::Serialize;
 
 use crate::analysis::Analysis;
 use crate::planner::refine::Refinement;
+use crate::planner::spatial::SpatialPlan;
 use crate::planner::{GraspSolution, Plan};
 use crate::scenario::{BuiltScenario, LoadedScenario, Scenario};
 use crate::simulation::monte_carlo::MonteCarlo;
@@ -284,6 +285,106 @@ impl Display for PlanSummary<'_> {
                 if let Some(r) = &p.refined {
                     write!(f, "{}", RefinementSummary(r))?;
                 }
+            }
+        }
+        if !self.figures.is_empty() {
+            writeln!(f, "  figures: {}", self.figures.join(", "))?;
+        }
+        Ok(())
+    }
+}
+
+/// The human summary of a 3-D plan (`dynshape plan` on a spatial scenario).
+#[derive(Debug, Clone, Copy)]
+pub struct SpatialPlanSummary<'a> {
+    /// The scenario origin.
+    pub origin: &'a str,
+    /// The plan.
+    pub plan: &'a SpatialPlan,
+    /// Wall-clock time of the command, s.
+    pub elapsed_s: f64,
+    /// Figure files written for the best grasp (none: no line).
+    pub figures: &'a [String],
+}
+
+impl Display for SpatialPlanSummary<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let (origin, p) = (self.origin, self.plan);
+        let c = &p.counts;
+        writeln!(f, "dynshape {} — 3-D grasp plan for {origin}", PROGRAM.version)?;
+        writeln!(
+            f,
+            "  search: {} poses x {} finger subset(s); {} contact candidates ({} per finger region); {} contact sets, {} force closure",
+            c.poses,
+            c.finger_subsets,
+            c.contact_candidates,
+            c.finger_region_candidates.iter().map(u64::to_string).collect::<Vec<_>>().join("/"),
+            c.contact_sets,
+            c.force_closure_sets
+        )?;
+        writeln!(
+            f,
+            "  space: {} candidates, {}{}; collisions {}",
+            c.space,
+            if c.exhaustive { "enumerated" } else { "sampled" },
+            if p.stopped_by_time { ", stopped by the time budget" } else { "" },
+            if c.collisions_checked { "checked" } else { "not checked" }
+        )?;
+        writeln!(f, "  contact sets (pose-independent):")?;
+        for (name, n) in [
+            ("all", c.contact_sets),
+            ("distinct contacts", c.distinct_sets),
+            ("pass the cheap force-closure test", c.necessary_force_closure),
+            ("force closure (cone program)", c.force_closure_sets),
+        ] {
+            writeln!(f, "    {name:<40} {n:>12}")?;
+        }
+        writeln!(f, "  candidates surviving each stage:")?;
+        for (name, n) in [
+            ("evaluated", c.evaluated),
+            ("1 every finger within reach", c.reachable),
+            ("2 inverse kinematics", c.inverse_kinematics),
+            ("3 joint limits", c.joint_limits),
+            ("4 away from singularity", c.non_singular),
+            ("5 grasp configured, N of full rank", c.full_rank),
+            ("6 precision within tolerance", c.precision_direction),
+            ("7 grip holds (tested in rank order)", c.grip_holds),
+            ("8 collision free", c.collision_free),
+            ("reported", c.reported),
+        ] {
+            writeln!(f, "    {name:<40} {n:>12}")?;
+        }
+        writeln!(
+            f,
+            "  time: setup {:.3} s, search {:.3} s ({:.0} candidates/s), report {:.3} s",
+            p.timings.setup_s, p.timings.search_s, p.timings.candidates_per_s, p.timings.report_s
+        )?;
+        match p.best() {
+            None => {
+                writeln!(f, "  no grasp passes every stage: see the counts above for where the candidates fell out")?
+            }
+            Some(b) => {
+                writeln!(f, "  rank        c  angle/deg  position/mm               fingers: contact (triangle)")?;
+                for g in &p.top {
+                    let pos = g.position.map(|v| format!("{:.1}", 1e3 * v)).join(", ");
+                    let cs: Vec<String> = g.contacts.iter().map(|k| format!("{} ({})", k.finger, k.face)).collect();
+                    writeln!(
+                        f,
+                        "  {:>4} {:>8.4} {:>10.3}  [{pos}]  {}",
+                        g.rank,
+                        g.condition_number,
+                        g.angle_deg,
+                        cs.join(", ")
+                    )?;
+                }
+                writeln!(
+                    f,
+                    "  best grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
+                    b.analyze_overrides.join("' --set '")
+                )?;
+                let best =
+                    AnalysisSummary { origin: "the best grasp", analysis: &b.analysis, elapsed_s: self.elapsed_s };
+                write!(f, "{best}")?;
             }
         }
         if !self.figures.is_empty() {

@@ -662,6 +662,12 @@ fn mesh_settings(s: &Scenario) -> Result<Option<MeshSettings>, Error> {
     }))
 }
 
+/// The smallest distance from a sharp edge that a contact on the scenario's mesh object keeps
+/// (`object.shape.edge_clearance_m`, m); `None` for other shapes.
+pub fn mesh_edge_clearance_m(s: &Scenario) -> Result<Option<f64>, Error> {
+    Ok(mesh_settings(s)?.map(|m| m.edge_clearance_m))
+}
+
 /// A `mesh` object: the file read through the scenario's asset root, mass from `mass` or
 /// `density`, centre of mass and inertia from the closed mesh unless given.
 fn build_mesh_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
@@ -781,6 +787,39 @@ fn build_contact(
     Ok((ContactModel { surface, mu }, projection_m))
 }
 
+/// The fingers named by `grasp.fingers`, in that order (each once, each a finger of the hand).
+fn touching_fingers(fingers: Vec<FingerModel>, names: &[String]) -> Result<Vec<FingerModel>, Error> {
+    let known = || fingers.iter().map(|f| f.name.as_str()).collect::<Vec<_>>().join(", ");
+    if names.is_empty() {
+        return Err(Error::invalid(
+            "grasp.fingers",
+            "names no finger",
+            format!("name the touching fingers among {}", known()),
+        ));
+    }
+    let mut out = Vec::with_capacity(names.len());
+    for (k, name) in names.iter().enumerate() {
+        if names[..k].contains(name) {
+            return Err(Error::invalid(
+                format!("grasp.fingers.{k}"),
+                format!("finger `{name}` is named twice"),
+                "name each touching finger once",
+            ));
+        }
+        match fingers.iter().find(|f| &f.name == name) {
+            Some(f) => out.push(f.clone()),
+            None => {
+                return Err(Error::invalid(
+                    format!("grasp.fingers.{k}"),
+                    format!("the hand has no finger `{name}`"),
+                    format!("use one of {}", known()),
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// Validate a (resolved) scenario and build its models.
 pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     let dim = s.dimension;
@@ -810,6 +849,10 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
             "add `urdf = \"<file>\"` or drop them",
         ));
     }
+    let fingers = match &s.grasp.fingers {
+        Some(names) => touching_fingers(fingers, names)?,
+        None => fingers,
+    };
     let (object, com) = build_object(s)?;
     if s.grasp.contacts.len() != fingers.len() {
         return Err(Error::invalid(

@@ -12,7 +12,7 @@ use std::path::Path;
 
 pub use build::{BuiltScenario, build};
 pub use schema::Scenario;
-pub use settings::{plan_settings, refine_settings};
+pub use settings::{plan_settings, refine_settings, spatial_plan_settings};
 
 use crate::error::Error;
 

@@ -321,6 +321,11 @@ pub struct GraspSpec {
     /// `"max_margin"`, refused otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grip_force: Option<f64>,
+    /// The fingers that touch the object, by name (`hand.fingers.*.name`), in the order of
+    /// `contacts`; the others are left out of the model (held at rest, away from the object).
+    /// Default: every finger, in hand order. The 3-D planner writes it for a finger subset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingers: Option<Vec<String>>,
 }
 
 /// The names of the internal-force rules in `grasp.internal_force_rule`.
@@ -551,6 +556,119 @@ pub struct PlanSpec {
     /// Default 5000.
     #[serde(default = "default_plan_refine_evaluations")]
     pub refine_evaluations: usize,
+    /// Spatial only: the object's centre-of-mass positions, hand frame (see [`PositionSpec`]).
+    /// Default: the scenario's `object.pose.position` alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<PositionSpec>,
+    /// Spatial only: the object's orientations (see [`OrientationSpec`]). Default: the scenario's
+    /// `object.pose.rotation` alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<OrientationSpec>,
+    /// Spatial only: the fingers that take part, by name (`hand.fingers.*.name`), in hand order.
+    /// Default: every finger. Exclusive with `finger_subsets`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingers: Option<Vec<String>>,
+    /// Spatial only: search each subset of this many fingers in turn (e.g. 3 of the Allegro's 4),
+    /// at least 2 and at most the hand's fingers. Exclusive with `fingers`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finger_subsets: Option<usize>,
+    /// Spatial only: the contact candidates on the object's surface (see [`ContactRegionSpec`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contacts: Option<ContactRegionSpec>,
+    /// Spatial only: wall-clock budget of the search, s (> 0). The search stops between batches of
+    /// poses once it is spent (the result then depends on the machine's speed). Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget_s: Option<f64>,
+    /// Spatial only: budget of candidates (pose, finger subset, contact set) to evaluate, >= 1.
+    /// The whole space is enumerated when it fits, else this many candidates are drawn from it with
+    /// `seed`. Default 20000.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget_evaluations: Option<u64>,
+    /// Spatial only: seed of the sampling of orientations and candidates. Default 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// Spatial only: largest accepted size of the search space (poses x contact sets), a guard
+    /// against a typo in a step. Default 1e12.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_candidates: Option<u64>,
+}
+
+/// The object's centre-of-mass positions of a spatial search, hand frame, m: either `box` (three
+/// `[lower, upper]` ranges, anchored at zero as the planar grids: the nodes are the multiples of
+/// `step` inside each range) with `step`, or `list`, explicit positions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PositionSpec {
+    /// `[[x0, x1], [y0, y1], [z0, z1]]`, m.
+    #[serde(rename = "box", default, skip_serializing_if = "Option::is_none")]
+    pub range_box: Option<Vec<Vec<f64>>>,
+    /// Step of the box grid along each axis, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step: Option<f64>,
+    /// Explicit positions `[[x, y, z], ...]`, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub list: Option<Vec<Vec<f64>>>,
+}
+
+/// The object's orientations of a spatial search, each composed with the nominal orientation
+/// `R0` (`object.pose.rotation`).
+///
+/// - `kind = "fixed"`: `R0` alone.
+/// - `kind = "axis"`: `Rot(axis, a) R0` for the angles `a` of `range_deg` on a grid of `step_deg`
+///   anchored at zero; `axis` in the hand frame.
+/// - `kind = "cone"`: every orientation that keeps the object's `axis` (shape frame) within
+///   `cone_deg` of its nominal direction `R0 axis`, turned about itself by `spin_deg` (default
+///   `[0, 0]`): `sampling = "grid"` (default) takes tilts every `resolution_deg` and as many
+///   azimuths as keep neighbours about `resolution_deg` apart (and spins every `resolution_deg`);
+///   `sampling = "seeded"` draws `samples` orientations uniformly in the cone with `plan.seed`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OrientationSpec {
+    /// `"fixed"`, `"axis"` or `"cone"`.
+    pub kind: String,
+    /// `"axis"`: the rotation axis, hand frame. `"cone"`: the object's axis, shape frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<Vec<f64>>,
+    /// `"axis"`: `[lower, upper]` angle about the axis, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range_deg: Option<Vec<f64>>,
+    /// `"axis"`: angle step, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step_deg: Option<f64>,
+    /// `"cone"`: half-angle of the cone, degrees, in [0, 180].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cone_deg: Option<f64>,
+    /// `"cone"`, grid: angular resolution, degrees (> 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resolution_deg: Option<f64>,
+    /// `"cone"`: `[lower, upper]` turn of the object about its own axis, degrees. Default `[0, 0]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spin_deg: Option<Vec<f64>>,
+    /// `"cone"`: `"grid"` (default) or `"seeded"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<String>,
+    /// `"cone"`, seeded: number of orientations drawn (>= 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples: Option<usize>,
+}
+
+/// The contact candidates of a spatial search on a mesh object: a Poisson-disk set of surface
+/// points (`TriMesh::sample_surface`), kept away from the sharp edges, and per finger only those
+/// whose outward normal faces that finger's base.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactRegionSpec {
+    /// Smallest distance between two candidates, m (> 0).
+    pub spacing: f64,
+    /// Smallest distance from a sharp edge of the mesh, m (>= 0; raised to
+    /// `object.shape.edge_clearance_m`, which `analyze` enforces).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_clearance: Option<f64>,
+    /// A finger's candidates have their outward normal within this angle, degrees, of the
+    /// direction from the object's centre of mass towards the finger's base, at the nominal pose
+    /// (`object.pose`). Default 90; in (0, 180].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal_cone_deg: Option<f64>,
 }
 
 // The planner holds the paper's values; the file's defaults are those.
@@ -610,6 +728,15 @@ impl Default for PlanSpec {
             min_jacobian_ratio: default_plan_min_ratio(),
             refine_starts: 0,
             refine_evaluations: default_plan_refine_evaluations(),
+            position: None,
+            orientation: None,
+            fingers: None,
+            finger_subsets: None,
+            contacts: None,
+            budget_s: None,
+            budget_evaluations: None,
+            seed: None,
+            max_candidates: None,
         }
     }
 }

@@ -17,6 +17,7 @@ use crate::grasp::grip::InternalForceRule;
 use crate::object::ObjectModel;
 use crate::planner::refine::RefineSettings;
 use crate::planner::search_space::{PlanSettings, grid_nodes};
+use crate::planner::spatial::SpatialPlanSettings;
 use crate::simulation::DisturbanceModel;
 use crate::simulation::disturbance::{DisturbanceKind, TorqueSeries};
 use crate::simulation::dynamics::SimulationOptions;
@@ -129,6 +130,24 @@ pub fn validated_disturbance_of(
 /// The validated planner settings of a `[plan]` section for `object`; errors name the scenario
 /// field (e.g. `plan.x_step`).
 pub fn plan_settings_of(spec: &PlanSpec, object: &ObjectModel) -> Result<PlanSettings, Error> {
+    let spatial_only = [
+        ("position", spec.position.is_some()),
+        ("orientation", spec.orientation.is_some()),
+        ("fingers", spec.fingers.is_some()),
+        ("finger_subsets", spec.finger_subsets.is_some()),
+        ("contacts", spec.contacts.is_some()),
+        ("budget_s", spec.budget_s.is_some()),
+        ("budget_evaluations", spec.budget_evaluations.is_some()),
+        ("seed", spec.seed.is_some()),
+        ("max_candidates", spec.max_candidates.is_some()),
+    ];
+    if let Some((name, _)) = spatial_only.iter().find(|(_, set)| *set) {
+        return Err(Error::invalid(
+            format!("plan.{name}"),
+            "is a field of the 3-D planner (spatial scenarios); the planar planner searches x, y, phi and the faces",
+            "drop it, or use `dimension = \"spatial\"`",
+        ));
+    }
     let xs = grid_nodes(&spec.x, spec.x_step, "plan.x", "plan.x_step", "m")?;
     let ys = grid_nodes(&spec.y, spec.y_step, "plan.y", "plan.y_step", "m")?;
     let phis = grid_nodes(&spec.phi, spec.phi_step, "plan.phi", "plan.phi_step", "rad")?;
@@ -167,6 +186,22 @@ pub fn refine_settings_of(spec: &PlanSpec) -> Result<RefineSettings, Error> {
 /// the object of `model`.
 pub fn plan_settings(scenario: &Scenario, model: &SystemModel) -> Result<PlanSettings, Error> {
     plan_settings_of(&scenario.plan.clone().unwrap_or_default(), &model.object)
+}
+
+/// The validated settings of the 3-D planner for a spatial scenario (see
+/// [`crate::planner::spatial::spatial_plan_settings`]); a spatial scenario without a `[plan]`
+/// section is refused, naming the section.
+pub fn spatial_plan_settings(built: &BuiltScenario) -> Result<SpatialPlanSettings, Error> {
+    let s = &built.resolved;
+    let Some(spec) = &s.plan else {
+        return Err(Error::invalid(
+            "plan",
+            "a spatial scenario needs a `[plan]` section to plan (its contact candidates at least)",
+            "add `[plan]` with `contacts = { spacing = 0.004 }` (m), see docs/scenario.md",
+        ));
+    };
+    let clearance = super::build::mesh_edge_clearance_m(s)?.unwrap_or(0.0);
+    crate::planner::spatial::spatial_plan_settings(spec, &built.model, &built.pose, s.grasp.mu, clearance)
 }
 
 /// The validated refinement settings of `scenario` (the defaults when it has no `[plan]` section).

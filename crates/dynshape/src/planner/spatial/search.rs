@@ -1,0 +1,601 @@
+//! The staged search of the 3-D planner (see the module documentation of [`super`]).
+
+use std::collections::BTreeSet;
+use std::time::Instant;
+
+use nalgebra::{DVector, Vector3};
+use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+use rayon::prelude::*;
+
+use super::space::{MAX_CONTACT_SETS, SpatialPlanSettings};
+use crate::accuracy::linearization::linearize;
+use crate::accuracy::output_controllability::output_controllability;
+use crate::accuracy::precision::{precision_subspace, precision_subspace_angle_deg};
+use crate::analysis::AnalysisOptions;
+use crate::error::{Error, Infeasibility};
+use crate::grasp::force_closure::force_closure;
+use crate::grasp::friction::ContactFrame;
+use crate::grasp::grip::InternalForceRule;
+use crate::hand::FingerModel;
+use crate::hand::ik::{check_joint_limits, inverse_kinematics, nearest_posture, rest_posture};
+use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
+use crate::object::{ObjectModel, Shape, SurfacePoint};
+use crate::progress::{Progress, ProgressUpdate};
+use crate::system::configuration::{configure, contact_finger};
+use crate::system::equilibrium::equilibrium;
+use crate::system::whole_system::whole_system;
+use crate::system::{ContactModel, ObjectPose, StiffnessModel, SystemModel};
+
+/// A contact candidate on the mesh, object frame (origin at the centre of mass).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// The surface point (face = triangle), exactly as `analyze` builds it from `face` and `uv`.
+    pub surface: SurfacePoint,
+    /// Face coordinates along the triangle's frame from its centroid, m.
+    pub uv: [f64; 2],
+    /// Distance to the nearest sharp edge, m.
+    pub edge_clearance_m: f64,
+}
+
+/// The contact candidates of `settings` on the mesh of `object`, in the order of
+/// `TriMesh::sample_surface`; each point is rebuilt from its triangle and face coordinates, so
+/// that `grasp.contacts = [{ face, uv }]` gives `analyze` the same bits.
+pub fn contact_candidates(object: &ObjectModel, settings: &SpatialPlanSettings) -> Result<Vec<Candidate>, Error> {
+    let Shape::Mesh(mesh) = &object.shape else {
+        return Err(Error::invalid("object.shape", "the 3-D planner needs a mesh", "give a mesh object"));
+    };
+    let samples = mesh.sample_surface(settings.contact_spacing_m, settings.edge_clearance_m).map_err(|e| {
+        crate::error::Error::invalid("plan.contacts", e.to_string(), "give a larger spacing or a smaller clearance")
+    })?;
+    let mut out = Vec::with_capacity(samples.len());
+    for s in samples {
+        let Some((o, u, v)) = mesh.triangle_frame(s.triangle) else { continue };
+        let d = s.point - o;
+        let uv = [d.dot(&u), d.dot(&v)];
+        let Ok(surface) = object.surface_point_on_face(s.triangle, &uv, "plan.contacts") else { continue };
+        let clearance = object.vertex_clearance(&surface);
+        if clearance >= settings.edge_clearance_m {
+            out.push(Candidate { surface, uv, edge_clearance_m: clearance });
+        }
+    }
+    Ok(out)
+}
+
+/// Per finger (model order), the candidates (indices) whose outward normal lies within the normal
+/// cone about the direction from the nominal centre of mass towards the finger's base.
+pub fn finger_regions(model: &SystemModel, settings: &SpatialPlanSettings, candidates: &[Candidate]) -> Vec<Vec<u32>> {
+    let r0 = settings.nominal_orientation.rotation();
+    let p0 = Vector3::from(settings.nominal_position);
+    let cos = settings.normal_cone_deg.to_radians().cos();
+    model
+        .hand
+        .fingers
+        .iter()
+        .map(|f| {
+            let dir = (r0.transpose() * (f.base_position - p0)).normalize();
+            (0..candidates.len() as u32)
+                .filter(|&k| candidates[k as usize].surface.normal.dot(&dir) >= cos - 1e-12)
+                .collect()
+        })
+        .collect()
+}
+
+/// A cheap necessary test of force closure (forces alone): if one direction `d` has
+/// `d . f >= 0` for every force `f` in every friction cone, the forces cannot cancel with each
+/// strictly inside its cone (Gordan's alternative), so the set is not force closure. The trial
+/// directions are the inward normals and their sum.
+pub fn surely_not_force_closure(inward: &[Vector3<f64>], mu: f64) -> bool {
+    // d . f >= 0 on the cone of axis a and half-angle atan(mu) iff angle(d, a) <= 90 deg - atan(mu).
+    let sin_half = mu / (1.0 + mu * mu).sqrt();
+    let sum: Vector3<f64> = inward.iter().sum();
+    let trials = inward.iter().copied().chain((sum.norm() > 1e-12).then(|| sum.normalize()));
+    for d in trials {
+        if inward.iter().all(|a| a.dot(&d) >= sin_half) {
+            return true;
+        }
+    }
+    false
+}
+
+/// The contact sets of one finger subset: the product of the fingers' regions, mixed radix (the
+/// first finger's index varies slowest), and which of them are force closure.
+#[derive(Debug, Clone)]
+pub struct SubsetSets {
+    /// Finger indices (model order).
+    pub fingers: Vec<usize>,
+    /// Per finger of the subset, its candidate indices.
+    pub regions: Vec<Vec<u32>>,
+    /// Sets with distinct contacts that are force closure, by set index, ascending.
+    pub closed: Vec<u64>,
+    /// Sets in the product.
+    pub sets: u64,
+    /// Sets with distinct contacts.
+    pub distinct: u64,
+    /// Sets that pass the cheap necessary test.
+    pub necessary: u64,
+}
+
+impl SubsetSets {
+    /// The candidate indices of set `index`, one per finger of the subset.
+    pub fn decode(&self, mut index: u64) -> Vec<u32> {
+        let mut out = vec![0; self.regions.len()];
+        for (slot, r) in out.iter_mut().zip(&self.regions).rev() {
+            let n = r.len() as u64;
+            *slot = r[(index % n) as usize];
+            index /= n;
+        }
+        out
+    }
+}
+
+/// Force closure of every contact set of `fingers`, decided once, in the object frame (force
+/// closure does not depend on the pose): the cheap test first, the exact cone program
+/// ([`force_closure`]) for the sets that pass it.
+pub fn subset_sets(
+    model: &SystemModel,
+    fingers: &[usize],
+    regions: &[Vec<u32>],
+    candidates: &[Candidate],
+    mu: f64,
+) -> Result<SubsetSets, Error> {
+    let regions: Vec<Vec<u32>> = fingers.iter().map(|&f| regions[f].clone()).collect();
+    let sets = regions.iter().try_fold(1u64, |acc, r| acc.checked_mul(r.len() as u64));
+    let sets = match sets {
+        Some(s) if s <= MAX_CONTACT_SETS => s,
+        _ => {
+            return Err(Error::invalid(
+                "plan.contacts.spacing",
+                format!(
+                    "the finger regions hold {} candidates: more than {MAX_CONTACT_SETS} contact sets",
+                    regions.iter().map(|r| r.len().to_string()).collect::<Vec<_>>().join(" x ")
+                ),
+                "give a larger spacing or a narrower normal_cone_deg",
+            ));
+        }
+    };
+    let mut out =
+        SubsetSets { fingers: fingers.to_vec(), regions, closed: Vec::new(), sets, distinct: 0, necessary: 0 };
+    let decided: Vec<(bool, bool, bool)> = (0..sets)
+        .into_par_iter()
+        .map(|i| {
+            let idx = out.decode(i);
+            let distinct = idx.iter().enumerate().all(|(k, a)| !idx[..k].contains(a));
+            if !distinct {
+                return (false, false, false);
+            }
+            let inward: Vec<Vector3<f64>> = idx.iter().map(|&k| -candidates[k as usize].surface.normal).collect();
+            if surely_not_force_closure(&inward, mu) {
+                return (true, false, false);
+            }
+            let frames: Vec<ContactFrame> = idx
+                .iter()
+                .map(|&k| {
+                    let c = &candidates[k as usize].surface;
+                    ContactFrame { position: c.point, normal: c.normal, mu }
+                })
+                .collect();
+            (true, true, force_closure(&frames, &Vector3::zeros(), &model.restriction).force_closure)
+        })
+        .collect();
+    for (i, (d, n, fc)) in decided.into_iter().enumerate() {
+        out.distinct += u64::from(d);
+        out.necessary += u64::from(n);
+        if fc {
+            out.closed.push(i as u64);
+        }
+    }
+    Ok(out)
+}
+
+/// Where a finger on a contact at a pose fell out, in stage order (`Pass` passed every one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum FingerStage {
+    /// The fingertip sphere's centre lies beyond the finger's reach (the sum of its link lengths).
+    Unreachable = 0,
+    /// Inverse kinematics found no solution.
+    InverseKinematics = 1,
+    /// A joint outside its limits.
+    JointLimit = 2,
+    /// The contact Jacobian's `sigma_min / sigma_max` below `plan.min_jacobian_ratio`.
+    Singular = 3,
+    /// Every finger test passed.
+    Pass = 4,
+}
+
+/// Stages of [`FingerStage`] before `Pass`.
+pub const FINGER_STAGES: usize = 4;
+
+/// Upper bound of the distance from the first joint to the tip over every posture, m.
+pub fn reach_m(finger: &FingerModel) -> f64 {
+    let kin = forward_kinematics(finger, &vec![0.0; finger.dof()]);
+    (0..finger.dof()).map(|j| kin.link_vector(j).norm()).sum()
+}
+
+/// The finger tests of `finger` (index `i` in the model) on `c` with the object at `pose`, as
+/// [`crate::system::configuration::configure`] places a finger (sphere centre at `c + r n`,
+/// square fingers by inverse kinematics, redundant ones by the posture rule).
+pub fn finger_stage(
+    model: &SystemModel,
+    i: usize,
+    reach: f64,
+    c: &Candidate,
+    pose: &ObjectPose,
+    min_ratio: f64,
+) -> FingerStage {
+    let finger = &model.hand.fingers[i];
+    let r = &model.restriction;
+    let point = pose.transform_point(&c.surface.point);
+    let normal = pose.rotation * c.surface.normal;
+    let centre = if finger.tip_radius > 0.0 { point + finger.tip_radius * normal } else { point };
+    let first = forward_kinematics(finger, &vec![0.0; finger.dof()]).joint_origins.first().copied();
+    if first.is_some_and(|o| (centre - o).norm() > reach * (1.0 + 1e-9)) {
+        return FingerStage::Unreachable;
+    }
+    let solved = if finger.dof() == r.point_dim() {
+        inverse_kinematics(finger, i, &centre, None)
+    } else {
+        nearest_posture(finger, i, &r.point_basis, &centre, &rest_posture(finger, None))
+    };
+    let angles = match solved {
+        Ok(s) => s.q,
+        Err(Infeasibility::Unreachable { .. }) => return FingerStage::Unreachable,
+        Err(_) => return FingerStage::InverseKinematics,
+    };
+    if check_joint_limits(finger, i, &angles).is_err() {
+        return FingerStage::JointLimit;
+    }
+    let kin = forward_kinematics(finger, &angles);
+    let u = if finger.tip_radius > 0.0 {
+        let last = kin.link_rotations.last().copied().unwrap_or(finger.base_rotation);
+        last.transpose() * (point - kin.tip)
+    } else {
+        Vector3::zeros()
+    };
+    let eff = contact_finger(finger, &u);
+    let jac = r.point_basis.transpose() * tip_jacobian(&eff, &forward_kinematics(&eff, &angles));
+    let ratio = crate::linalg::inverse_condition(&jac).unwrap_or(0.0);
+    if ratio.is_nan() || ratio < min_ratio { FingerStage::Singular } else { FingerStage::Pass }
+}
+
+/// The criterion of one grasp: `c` (eq. (13)) and the angle between the precision axis or plane
+/// and the span of the smallest singular vectors, degrees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Criterion {
+    /// Condition number `c` of `N`.
+    pub condition_number: f64,
+    /// The precision angle, degrees.
+    pub angle_deg: f64,
+}
+
+/// The criterion through the general path (configure, eq. (7), equilibrium, linearisation,
+/// eq. (12)), equal to [`crate::analysis::analyze`]'s `condition_number` and
+/// `precision_subspace_angle_deg`. THE swap point for the fast kernel
+/// (`planner::spatial::kernel`): a candidate reaches it once every finger test passed.
+///
+/// With the paper's stiffness (`G` only) the linearisation does not depend on the internal
+/// force, so `model` may carry the cheap pairwise rule whatever the scenario's.
+pub fn criterion_general(
+    model: &SystemModel,
+    pose: &ObjectPose,
+    options: &AnalysisOptions,
+) -> Result<Criterion, Infeasibility> {
+    let config = configure(model, pose, None)?;
+    let zero = DVector::zeros(model.restriction.twist_dim());
+    let system = whole_system(model, &config, &zero);
+    let eq = equilibrium(model, &config, &system);
+    let linear = linearize(model, &config, &system, &eq, options.stiffness)?;
+    let oc = output_controllability(&linear, options.convention);
+    let Some(c) = oc.condition_number.filter(|c| c.is_finite()) else {
+        return Err(Infeasibility::RankDeficientN { singular_values: oc.singular_values });
+    };
+    let (_, basis) = precision_subspace(model, &pose.rotation);
+    let angle = basis
+        .as_ref()
+        .and_then(|b| precision_subspace_angle_deg(b, &oc.left_singular_vectors))
+        .filter(|a| a.is_finite())
+        .ok_or(Infeasibility::RankDeficientN { singular_values: oc.singular_values.clone() })?;
+    Ok(Criterion { condition_number: c, angle_deg: angle })
+}
+
+/// `model` with the fingers of `subset` on `contacts` (candidates, object frame) with friction
+/// `mu`: the system that `analyze` builds from the grasp's overrides.
+pub fn grasp_model(model: &SystemModel, subset: &[usize], contacts: &[&Candidate], mu: f64) -> SystemModel {
+    let mut m = model.clone();
+    m.hand.fingers = subset.iter().map(|&f| model.hand.fingers[f].clone()).collect();
+    m.contacts = contacts.iter().map(|c| ContactModel { surface: c.surface, mu }).collect();
+    m
+}
+
+/// The light model the criterion runs on: the grasp model without the mesh (the criterion needs
+/// the mass and inertia only) and, under the paper's stiffness, the pairwise internal-force rule.
+pub fn criterion_template(model: &SystemModel, subset: &[usize], options: &AnalysisOptions) -> SystemModel {
+    let light = SystemModel {
+        hand: crate::hand::HandModel { fingers: subset.iter().map(|&f| model.hand.fingers[f].clone()).collect() },
+        object: ObjectModel {
+            mass: model.object.mass,
+            inertia: model.object.inertia,
+            shape: Shape::Polyhedron(tiny_cube()),
+        },
+        contacts: Vec::new(),
+        task: model.task.clone(),
+        restriction: model.restriction.clone(),
+        gravity: model.gravity,
+        internal_force_n: model.internal_force_n,
+        internal_force_rule: model.internal_force_rule,
+    };
+    if options.stiffness == StiffnessModel::Paper {
+        SystemModel { internal_force_rule: InternalForceRule::PairwiseSqueeze, ..light }
+    } else {
+        light
+    }
+}
+
+fn tiny_cube() -> crate::object::Polyhedron {
+    // A placeholder shape: never read on the criterion's path.
+    crate::object::Polyhedron::cuboid(&Vector3::repeat(1e-3), "plan").unwrap_or_else(|_| unreachable!("a valid cube"))
+}
+
+/// A candidate that passed the criterion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Survivor {
+    /// `c`.
+    pub condition_number: f64,
+    /// Precision angle, degrees.
+    pub angle_deg: f64,
+    /// Pose index.
+    pub pose: u32,
+    /// Finger subset index.
+    pub subset: u32,
+    /// Contact set index within the subset.
+    pub set: u64,
+}
+
+impl Survivor {
+    /// The ranking: larger `c` first, ties by pose, subset and set index (a total order, so the
+    /// result does not depend on the order of evaluation).
+    pub fn rank_cmp(&self, other: &Self) -> std::cmp::Ordering {
+        other
+            .condition_number
+            .total_cmp(&self.condition_number)
+            .then(self.pose.cmp(&other.pose))
+            .then(self.subset.cmp(&other.subset))
+            .then(self.set.cmp(&other.set))
+    }
+}
+
+/// Counts of one pose (or a sum of poses) through the per-candidate stages.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PoseCounts {
+    /// Candidates evaluated (force-closure sets at the pose).
+    pub evaluated: u64,
+    /// Candidates whose fingers all passed stage `k` of [`FingerStage`].
+    pub finger_pass: [u64; FINGER_STAGES],
+    /// Candidates placed as a whole (grasp matrix of full rank, configuration found).
+    pub configured: u64,
+    /// Candidates with a full-rank `N`.
+    pub full_rank: u64,
+    /// Candidates with the precision angle within tolerance.
+    pub precision_direction: u64,
+    /// (pose, finger, contact) entries of the finger tables computed.
+    pub finger_entries: u64,
+}
+
+impl PoseCounts {
+    fn add(&mut self, o: &PoseCounts) {
+        self.evaluated += o.evaluated;
+        for (a, b) in self.finger_pass.iter_mut().zip(&o.finger_pass) {
+            *a += b;
+        }
+        self.configured += o.configured;
+        self.full_rank += o.full_rank;
+        self.precision_direction += o.precision_direction;
+        self.finger_entries += o.finger_entries;
+    }
+}
+
+/// Everything the search needs, pose-independent.
+pub struct SearchInput<'a> {
+    /// The model (full hand).
+    pub model: &'a SystemModel,
+    /// The settings.
+    pub settings: &'a SpatialPlanSettings,
+    /// Analysis options.
+    pub options: &'a AnalysisOptions,
+    /// Contact candidates.
+    pub candidates: &'a [Candidate],
+    /// Per subset, its contact sets.
+    pub subsets: &'a [SubsetSets],
+    /// Per finger, its reach, m.
+    pub reach: &'a [f64],
+}
+
+/// The candidates to evaluate at one pose: per subset, the indices into its `closed` list;
+/// `None` means every one.
+pub type PoseWork = Vec<Option<Vec<u32>>>;
+
+/// Evaluate one pose: the finger table (lazily, once per finger and contact), then each
+/// candidate's criterion; returns the survivors and the counts.
+pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork) -> (Vec<Survivor>, PoseCounts) {
+    let s = input.settings;
+    let pose = s.pose(pose_index);
+    let nf = input.model.hand.fingers.len();
+    let mut table: Vec<Vec<Option<FingerStage>>> = vec![vec![None; input.candidates.len()]; nf];
+    let mut counts = PoseCounts::default();
+    let mut out = Vec::new();
+    for (si, sub) in input.subsets.iter().enumerate() {
+        let Some(selection) = work.get(si) else { continue };
+        let mut template = criterion_template(input.model, &sub.fingers, input.options);
+        let all: Vec<u32>;
+        let chosen: &[u32] = match selection {
+            Some(v) => v,
+            None => {
+                all = (0..sub.closed.len() as u32).collect();
+                &all
+            }
+        };
+        for &ci in chosen {
+            let set = sub.closed[ci as usize];
+            let idx = sub.decode(set);
+            counts.evaluated += 1;
+            let mut worst = FingerStage::Pass;
+            for (k, &f) in sub.fingers.iter().enumerate() {
+                let cand = idx[k] as usize;
+                let st = *table[f][cand].get_or_insert_with(|| {
+                    counts.finger_entries += 1;
+                    finger_stage(input.model, f, input.reach[f], &input.candidates[cand], &pose, s.min_jacobian_ratio)
+                });
+                worst = worst.min(st);
+                if worst != FingerStage::Pass {
+                    break;
+                }
+            }
+            for (k, slot) in counts.finger_pass.iter_mut().enumerate() {
+                if worst as usize > k {
+                    *slot += 1;
+                }
+            }
+            if worst != FingerStage::Pass {
+                continue;
+            }
+            template.contacts =
+                idx.iter().map(|&k| ContactModel { surface: input.candidates[k as usize].surface, mu: s.mu }).collect();
+            match criterion_general(&template, &pose, input.options) {
+                Ok(c) => {
+                    counts.configured += 1;
+                    counts.full_rank += 1;
+                    if c.angle_deg <= s.angle_tolerance_deg {
+                        counts.precision_direction += 1;
+                        out.push(Survivor {
+                            condition_number: c.condition_number,
+                            angle_deg: c.angle_deg,
+                            pose: pose_index as u32,
+                            subset: si as u32,
+                            set,
+                        });
+                    }
+                }
+                Err(Infeasibility::RankDeficientN { .. } | Infeasibility::UndecomposableN { .. }) => {
+                    counts.configured += 1;
+                }
+                Err(_) => {}
+            }
+        }
+    }
+    (out, counts)
+}
+
+/// The result of the search over the poses.
+pub struct SearchOutcome {
+    /// Every survivor of the criterion, ranked ([`Survivor::rank_cmp`]).
+    pub survivors: Vec<Survivor>,
+    /// Summed counts.
+    pub counts: PoseCounts,
+    /// Poses visited.
+    pub poses_visited: u64,
+    /// Whether the whole space was enumerated.
+    pub exhaustive: bool,
+    /// Whether the time budget stopped the search early.
+    pub stopped_by_time: bool,
+    /// Candidates in the space (poses x force-closure sets).
+    pub space: u64,
+}
+
+/// Poses per batch between two looks at the clock (fixed, so the batches do not depend on the
+/// thread count).
+const POSE_BATCH: usize = 8;
+
+/// Search the poses: every candidate when the space fits `budget_evaluations`, else that many
+/// drawn without replacement with `seed`; rayon over the poses of a batch, the batches in order.
+pub fn search(input: &SearchInput<'_>, progress: Progress<'_>, start: Instant) -> Result<SearchOutcome, Error> {
+    let s = input.settings;
+    let poses = s.pose_count();
+    let per_pose: u64 = input.subsets.iter().map(|x| x.closed.len() as u64).sum();
+    let space = (poses as u64).checked_mul(per_pose).filter(|&n| n <= s.max_candidates).ok_or_else(|| {
+        Error::invalid(
+            "plan.max_candidates",
+            format!(
+                "the space of {poses} poses x {per_pose} force-closure contact sets exceeds plan.max_candidates = {}",
+                s.max_candidates
+            ),
+            "give a coarser grid, or raise plan.max_candidates",
+        )
+    })?;
+    let exhaustive = space <= s.budget_evaluations;
+    // The work per pose: all, or the sampled candidates grouped by pose.
+    let mut work: Vec<PoseWork> = Vec::new();
+    let mut pose_list: Vec<usize> = Vec::new();
+    if exhaustive {
+        pose_list = (0..poses).collect();
+    } else {
+        let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+        let mut drawn = BTreeSet::new();
+        // Floyd's algorithm: `budget` distinct indices of [0, space), uniformly.
+        let budget = s.budget_evaluations;
+        for j in space - budget..space {
+            let t = rng.random_range(0..=j);
+            if !drawn.insert(t) {
+                drawn.insert(j);
+            }
+        }
+        let mut current: Option<(usize, PoseWork)> = None;
+        for t in drawn {
+            let p = (t / per_pose) as usize;
+            let mut r = t % per_pose;
+            if current.as_ref().is_none_or(|(q, _)| *q != p) {
+                if let Some((q, w)) = current.take() {
+                    pose_list.push(q);
+                    work.push(w);
+                }
+                current = Some((p, vec![Some(Vec::new()); input.subsets.len()]));
+            }
+            let Some((_, w)) = current.as_mut() else { continue };
+            for (si, sub) in input.subsets.iter().enumerate() {
+                let n = sub.closed.len() as u64;
+                if r < n {
+                    if let Some(Some(v)) = w.get_mut(si) {
+                        v.push(r as u32);
+                    }
+                    break;
+                }
+                r -= n;
+            }
+        }
+        if let Some((q, w)) = current {
+            pose_list.push(q);
+            work.push(w);
+        }
+    }
+    let every: PoseWork = vec![None; input.subsets.len()];
+    let total = pose_list.len() as u64;
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let mut survivors = Vec::new();
+    let mut counts = PoseCounts::default();
+    let mut visited = 0u64;
+    let mut stopped_by_time = false;
+    for (b, chunk) in pose_list.chunks(POSE_BATCH).enumerate() {
+        if let Some(limit) = s.budget_s
+            && start.elapsed().as_secs_f64() >= limit
+        {
+            stopped_by_time = true;
+            break;
+        }
+        let results: Vec<(Vec<Survivor>, PoseCounts)> = chunk
+            .par_iter()
+            .enumerate()
+            .map(|(k, &p)| {
+                let w = if exhaustive { &every } else { &work[b * POSE_BATCH + k] };
+                let r = evaluate_pose(input, p, w);
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                progress(ProgressUpdate { stage: "planning", done: d, total });
+                r
+            })
+            .collect();
+        for (sv, c) in results {
+            survivors.extend(sv);
+            counts.add(&c);
+            visited += 1;
+        }
+    }
+    survivors.sort_by(Survivor::rank_cmp);
+    Ok(SearchOutcome { survivors, counts, poses_visited: visited, exhaustive, stopped_by_time, space })
+}

@@ -1,0 +1,630 @@
+//! The search space of the 3-D planner, validated from a scenario's `[plan]` section: object
+//! poses (positions x orientations), finger subsets and contact candidates on the mesh.
+
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+use serde::Serialize;
+
+use crate::error::Error;
+use crate::object::Shape;
+use crate::planner::search_space::grid_nodes;
+use crate::rotation::{axis_angle, from_rpy};
+use crate::scenario::schema::{ContactRegionSpec, OrientationSpec, PlanSpec, PositionSpec};
+use crate::system::{ObjectPose, SystemModel};
+
+/// Default budget of candidate evaluations (`plan.budget_evaluations`).
+pub const DEFAULT_BUDGET_EVALUATIONS: u64 = 20_000;
+/// Default seed of the sampling (`plan.seed`).
+pub const DEFAULT_SEED: u64 = 1;
+/// Default guard on the size of the space (`plan.max_candidates`).
+pub const DEFAULT_MAX_CANDIDATES: u64 = 1_000_000_000_000;
+/// Default half-angle of each finger's normal cone (`plan.contacts.normal_cone_deg`), degrees.
+pub const DEFAULT_NORMAL_CONE_DEG: f64 = 90.0;
+/// Largest number of contact sets per finger subset: force closure is decided for each, once.
+pub const MAX_CONTACT_SETS: u64 = 2_000_000;
+/// Largest number of object poses.
+pub const MAX_POSES: usize = 1_000_000;
+
+/// One object orientation of the search: roll, pitch, yaw (rad, as `object.pose.rotation`); the
+/// rotation the search uses is `from_rpy(rpy)`, bit for bit the one `analyze` builds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Orientation {
+    /// Roll, pitch, yaw, rad.
+    pub rpy: [f64; 3],
+}
+
+impl Orientation {
+    /// The orientation nearest `r` with exact roll-pitch-yaw angles.
+    pub fn of_matrix(r: &Matrix3<f64>) -> Self {
+        let (roll, pitch, yaw) = Rotation3::from_matrix_unchecked(*r).euler_angles();
+        Orientation { rpy: [roll, pitch, yaw] }
+    }
+
+    /// The rotation matrix (object frame to hand frame).
+    pub fn rotation(&self) -> Matrix3<f64> {
+        from_rpy(&Vector3::from(self.rpy))
+    }
+}
+
+/// The validated search space and settings of the 3-D planner.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SpatialPlanSettings {
+    /// Centre-of-mass positions, hand frame, m.
+    pub positions: Vec<[f64; 3]>,
+    /// Orientations.
+    pub orientations: Vec<Orientation>,
+    /// The finger subsets searched, as indices into the model's fingers (hand order).
+    pub finger_subsets: Vec<Vec<usize>>,
+    /// The model's finger names (for the subsets' indices).
+    pub finger_names: Vec<String>,
+    /// Spacing of the contact candidates, m.
+    pub contact_spacing_m: f64,
+    /// Clearance of the candidates from sharp edges, m.
+    pub edge_clearance_m: f64,
+    /// Half-angle of each finger's normal cone, degrees.
+    pub normal_cone_deg: f64,
+    /// Friction coefficient of every contact (`grasp.mu`).
+    pub mu: f64,
+    /// Grasps reported.
+    pub top_k: usize,
+    /// Smallest accepted `sigma_min / sigma_max` of each finger's contact Jacobian.
+    pub min_jacobian_ratio: f64,
+    /// The criterion's tolerance (`task.angle_tolerance_deg`), degrees.
+    pub angle_tolerance_deg: f64,
+    /// Wall-clock budget, s.
+    pub budget_s: Option<f64>,
+    /// Budget of candidate evaluations.
+    pub budget_evaluations: u64,
+    /// Seed of the sampling.
+    pub seed: u64,
+    /// Guard on the size of the space.
+    pub max_candidates: u64,
+    /// The nominal pose's position (`object.pose.position`), m: the normal cones point from it.
+    pub nominal_position: [f64; 3],
+    /// The nominal orientation (`object.pose.rotation`).
+    pub nominal_orientation: Orientation,
+}
+
+impl SpatialPlanSettings {
+    /// Object poses: positions (outer) x orientations (inner).
+    pub fn pose_count(&self) -> usize {
+        self.positions.len() * self.orientations.len()
+    }
+
+    /// Pose `i` (positions outer, orientations inner).
+    pub fn pose(&self, i: usize) -> ObjectPose {
+        let n = self.orientations.len();
+        ObjectPose { position: Vector3::from(self.positions[i / n]), rotation: self.orientations[i % n].rotation() }
+    }
+
+    /// The position and orientation of pose `i`.
+    pub fn pose_parts(&self, i: usize) -> ([f64; 3], Orientation) {
+        let n = self.orientations.len();
+        (self.positions[i / n], self.orientations[i % n])
+    }
+}
+
+fn finite_positive(v: f64, field: &str, unit: &str) -> Result<f64, Error> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(
+            field,
+            format!("must be finite and positive, got {v} {unit}"),
+            format!("give a value > 0 {unit}"),
+        ))
+    }
+}
+
+fn vec3(v: &[f64], field: &str, unit: &str) -> Result<[f64; 3], Error> {
+    match v {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(Error::invalid(field, "needs three finite numbers", format!("write `[x, y, z]` in {unit}"))),
+    }
+}
+
+fn unit_axis(v: &[f64], field: &str) -> Result<Vector3<f64>, Error> {
+    let a = Vector3::from(vec3(v, field, "(a direction)")?);
+    let n = a.norm();
+    if n > 0.0 {
+        Ok(a / n)
+    } else {
+        Err(Error::invalid(field, "is the zero vector", "give a non-zero direction, e.g. `[0, 0, 1]`"))
+    }
+}
+
+fn positions(spec: Option<&PositionSpec>, nominal: [f64; 3]) -> Result<Vec<[f64; 3]>, Error> {
+    let Some(p) = spec else { return Ok(vec![nominal]) };
+    match (&p.range_box, p.step, &p.list) {
+        (Some(b), step, None) => {
+            let [bx, by, bz] = b.as_slice() else {
+                return Err(Error::invalid(
+                    "plan.position.box",
+                    format!("needs three ranges, got {}", b.len()),
+                    "write `box = [[x0, x1], [y0, y1], [z0, z1]]` in m",
+                ));
+            };
+            let step = step.unwrap_or(0.0);
+            let axes = [("x", bx), ("y", by), ("z", bz)]
+                .iter()
+                .map(|(a, r)| grid_nodes(r, step, &format!("plan.position.box.{a}"), "plan.position.step", "m"))
+                .collect::<Result<Vec<_>, _>>()?;
+            let count = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.len()));
+            if count.is_none_or(|c| c > MAX_POSES) {
+                return Err(Error::invalid(
+                    "plan.position.step",
+                    format!("the box has more than {MAX_POSES} positions"),
+                    "give a larger step or a smaller box",
+                ));
+            }
+            let mut out = Vec::new();
+            for &x in &axes[0] {
+                for &y in &axes[1] {
+                    for &z in &axes[2] {
+                        out.push([x, y, z]);
+                    }
+                }
+            }
+            Ok(out)
+        }
+        (None, None, Some(list)) if !list.is_empty() => {
+            list.iter().enumerate().map(|(k, v)| vec3(v, &format!("plan.position.list.{k}"), "m")).collect()
+        }
+        (None, _, Some(_)) => Err(Error::invalid(
+            "plan.position.list",
+            "is empty, or comes with a `step`",
+            "give at least one `[x, y, z]` (m) and no step",
+        )),
+        (Some(_), _, Some(_)) => {
+            Err(Error::invalid("plan.position", "gives both `box` and `list`", "keep one of them"))
+        }
+        (None, _, None) => Err(Error::invalid(
+            "plan.position",
+            "gives neither `box` nor `list`",
+            "write `position = { box = [[x0, x1], [y0, y1], [z0, z1]], step = 0.005 }` or `{ list = [[x, y, z]] }`",
+        )),
+    }
+}
+
+fn range_deg(v: &Option<Vec<f64>>, field: &str, default: [f64; 2]) -> Result<[f64; 2], Error> {
+    match v.as_deref() {
+        None => Ok(default),
+        Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo <= hi => Ok([*lo, *hi]),
+        Some(_) => Err(Error::invalid(
+            field,
+            "is not a finite `[lower, upper]` with lower <= upper",
+            "write e.g. `[-30, 30]` in degrees",
+        )),
+    }
+}
+
+fn orientations(spec: Option<&OrientationSpec>, nominal: &Matrix3<f64>, seed: u64) -> Result<Vec<Orientation>, Error> {
+    let Some(o) = spec else { return Ok(vec![Orientation::of_matrix(nominal)]) };
+    let only = |allowed: &[&str]| -> Result<(), Error> {
+        let given = [
+            ("axis", o.axis.is_some()),
+            ("range_deg", o.range_deg.is_some()),
+            ("step_deg", o.step_deg.is_some()),
+            ("cone_deg", o.cone_deg.is_some()),
+            ("resolution_deg", o.resolution_deg.is_some()),
+            ("spin_deg", o.spin_deg.is_some()),
+            ("sampling", o.sampling.is_some()),
+            ("samples", o.samples.is_some()),
+        ];
+        match given.iter().find(|(name, set)| *set && !allowed.contains(name)) {
+            Some((name, _)) => Err(Error::invalid(
+                format!("plan.orientation.{name}"),
+                format!("does not apply to kind = \"{}\"", o.kind),
+                format!(
+                    "drop it; kind \"{}\" takes {}",
+                    o.kind,
+                    if allowed.is_empty() { "no other field".into() } else { allowed.join(", ") }
+                ),
+            )),
+            None => Ok(()),
+        }
+    };
+    let out: Vec<Matrix3<f64>> = match o.kind.as_str() {
+        "fixed" => {
+            only(&[])?;
+            vec![*nominal]
+        }
+        "axis" => {
+            only(&["axis", "range_deg", "step_deg"])?;
+            let axis = unit_axis(o.axis.as_deref().unwrap_or(&[0.0, 0.0, 1.0]), "plan.orientation.axis")?;
+            let range = range_deg(&o.range_deg, "plan.orientation.range_deg", [0.0, 0.0])?;
+            let angles = grid_nodes(
+                &range,
+                o.step_deg.unwrap_or(0.0),
+                "plan.orientation.range_deg",
+                "plan.orientation.step_deg",
+                "deg",
+            )?;
+            angles.iter().map(|a| axis_angle(&axis, a.to_radians()) * nominal).collect()
+        }
+        "cone" => {
+            only(&["axis", "cone_deg", "resolution_deg", "spin_deg", "sampling", "samples"])?;
+            let axis = unit_axis(o.axis.as_deref().unwrap_or(&[0.0, 0.0, 1.0]), "plan.orientation.axis")?;
+            let cone = o.cone_deg.unwrap_or(0.0);
+            if !(cone.is_finite() && (0.0..=180.0).contains(&cone)) {
+                return Err(Error::invalid(
+                    "plan.orientation.cone_deg",
+                    format!("must lie in [0, 180] degrees, got {cone}"),
+                    "give the cone's half-angle, e.g. 20",
+                ));
+            }
+            let spin = range_deg(&o.spin_deg, "plan.orientation.spin_deg", [0.0, 0.0])?;
+            cone_orientations(o, nominal, &axis, cone, spin, seed)?
+        }
+        other => {
+            return Err(Error::invalid(
+                "plan.orientation.kind",
+                format!("unknown kind \"{other}\""),
+                "use \"fixed\", \"axis\" or \"cone\"",
+            ));
+        }
+    };
+    Ok(out.iter().map(Orientation::of_matrix).collect())
+}
+
+/// Orientations keeping the object's `axis` (object frame) within `cone` degrees of `nominal axis`.
+fn cone_orientations(
+    o: &OrientationSpec,
+    nominal: &Matrix3<f64>,
+    axis: &Vector3<f64>,
+    cone: f64,
+    spin: [f64; 2],
+    seed: u64,
+) -> Result<Vec<Matrix3<f64>>, Error> {
+    let d0 = nominal * axis;
+    // Two unit vectors normal to d0: the tilt axes at azimuth 0 and 90 degrees.
+    let helper = if d0.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let e1 = d0.cross(&helper).normalize();
+    let e2 = d0.cross(&e1);
+    let at = |tilt_deg: f64, azimuth_deg: f64, spin_deg: f64| {
+        let (s, c) = azimuth_deg.to_radians().sin_cos();
+        let tilt_axis = e1 * c + e2 * s;
+        axis_angle(&tilt_axis, tilt_deg.to_radians()) * nominal * axis_angle(axis, spin_deg.to_radians())
+    };
+    match o.sampling.as_deref().unwrap_or("grid") {
+        "grid" => {
+            if o.samples.is_some() {
+                return Err(Error::invalid(
+                    "plan.orientation.samples",
+                    "applies to sampling = \"seeded\"",
+                    "drop it, or set sampling = \"seeded\"",
+                ));
+            }
+            let res = finite_positive(o.resolution_deg.unwrap_or(f64::NAN), "plan.orientation.resolution_deg", "deg")?;
+            let spins = grid_nodes(&spin, res, "plan.orientation.spin_deg", "plan.orientation.resolution_deg", "deg")?;
+            let tilts = (cone / res + 1e-9).floor() as usize;
+            if tilts > 10_000 {
+                return Err(Error::invalid(
+                    "plan.orientation.resolution_deg",
+                    "gives more than 10000 tilts",
+                    "give a coarser resolution",
+                ));
+            }
+            let mut out = Vec::new();
+            for k in 0..=tilts {
+                let tilt = k as f64 * res;
+                // Neighbouring azimuths about `res` apart on the circle of radius sin(tilt).
+                let azimuths =
+                    if k == 0 { 1 } else { ((360.0 * tilt.to_radians().sin() / res).round() as usize).max(1) };
+                for a in 0..azimuths {
+                    for &s in &spins {
+                        out.push(at(tilt, 360.0 * a as f64 / azimuths as f64, s));
+                    }
+                }
+                if out.len() > MAX_POSES {
+                    return Err(Error::invalid(
+                        "plan.orientation.resolution_deg",
+                        format!("gives more than {MAX_POSES} orientations"),
+                        "give a coarser resolution",
+                    ));
+                }
+            }
+            Ok(out)
+        }
+        "seeded" => {
+            if o.resolution_deg.is_some() {
+                return Err(Error::invalid(
+                    "plan.orientation.resolution_deg",
+                    "applies to sampling = \"grid\"",
+                    "drop it, or set sampling = \"grid\"",
+                ));
+            }
+            let n = o.samples.unwrap_or(0);
+            if n == 0 || n > MAX_POSES {
+                return Err(Error::invalid(
+                    "plan.orientation.samples",
+                    format!("must lie in [1, {MAX_POSES}], got {n}"),
+                    "give the number of orientations to draw",
+                ));
+            }
+            // Uniform on the spherical cap: cos(tilt) uniform in [cos(cone), 1].
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let cos_cone = cone.to_radians().cos();
+            Ok((0..n)
+                .map(|_| {
+                    let ct: f64 = 1.0 - rng.random::<f64>() * (1.0 - cos_cone);
+                    let az: f64 = 360.0 * rng.random::<f64>();
+                    let sp: f64 = spin[0] + (spin[1] - spin[0]) * rng.random::<f64>();
+                    at(ct.clamp(-1.0, 1.0).acos().to_degrees(), az, sp)
+                })
+                .collect())
+        }
+        other => Err(Error::invalid(
+            "plan.orientation.sampling",
+            format!("unknown sampling \"{other}\""),
+            "use \"grid\" or \"seeded\"",
+        )),
+    }
+}
+
+fn finger_subsets(spec: &PlanSpec, names: &[String]) -> Result<Vec<Vec<usize>>, Error> {
+    let nf = names.len();
+    match (&spec.fingers, spec.finger_subsets) {
+        (Some(_), Some(_)) => {
+            Err(Error::invalid("plan.fingers", "is given with plan.finger_subsets", "keep one of them"))
+        }
+        (None, None) => Ok(vec![(0..nf).collect()]),
+        (Some(list), None) => {
+            let mut idx = Vec::with_capacity(list.len());
+            for (k, n) in list.iter().enumerate() {
+                let Some(i) = names.iter().position(|m| m == n) else {
+                    return Err(Error::invalid(
+                        format!("plan.fingers.{k}"),
+                        format!("the hand has no finger `{n}`"),
+                        format!("use one of {}", names.join(", ")),
+                    ));
+                };
+                if idx.contains(&i) {
+                    return Err(Error::invalid(
+                        format!("plan.fingers.{k}"),
+                        format!("finger `{n}` is named twice"),
+                        "name each finger once",
+                    ));
+                }
+                idx.push(i);
+            }
+            if idx.len() < 2 {
+                return Err(Error::invalid(
+                    "plan.fingers",
+                    "names fewer than two fingers",
+                    "name at least two fingers",
+                ));
+            }
+            idx.sort_unstable();
+            Ok(vec![idx])
+        }
+        (None, Some(k)) => {
+            if !(2..=nf).contains(&k) {
+                return Err(Error::invalid(
+                    "plan.finger_subsets",
+                    format!("must lie in [2, {nf}], got {k}"),
+                    "give the number of fingers per subset",
+                ));
+            }
+            // Every k-subset, in lexicographic order.
+            let mut out = Vec::new();
+            let mut s: Vec<usize> = (0..k).collect();
+            loop {
+                out.push(s.clone());
+                let Some(i) = (0..k).rev().find(|&i| s[i] < nf - k + i) else { break };
+                s[i] += 1;
+                for j in i + 1..k {
+                    s[j] = s[j - 1] + 1;
+                }
+            }
+            Ok(out)
+        }
+    }
+}
+
+fn contact_region(spec: Option<&ContactRegionSpec>, mesh_edge_clearance_m: f64) -> Result<(f64, f64, f64), Error> {
+    let Some(c) = spec else {
+        return Err(Error::invalid(
+            "plan.contacts",
+            "is missing: a spatial plan needs its contact candidates",
+            "write `contacts = { spacing = 0.004 }` (m) in `[plan]`",
+        ));
+    };
+    let spacing = finite_positive(c.spacing, "plan.contacts.spacing", "m")?;
+    let clearance = c.edge_clearance.unwrap_or(0.0);
+    if !(clearance.is_finite() && clearance >= 0.0) {
+        return Err(Error::invalid(
+            "plan.contacts.edge_clearance",
+            format!("must be finite and non-negative, got {clearance} m"),
+            "give a clearance >= 0 m",
+        ));
+    }
+    let cone = c.normal_cone_deg.unwrap_or(DEFAULT_NORMAL_CONE_DEG);
+    if !(cone.is_finite() && cone > 0.0 && cone <= 180.0) {
+        return Err(Error::invalid(
+            "plan.contacts.normal_cone_deg",
+            format!("must lie in (0, 180] degrees, got {cone}"),
+            "give e.g. 40",
+        ));
+    }
+    Ok((spacing, clearance.max(mesh_edge_clearance_m), cone))
+}
+
+/// The validated spatial search of `spec` for `model` (whose nominal pose is `nominal`), with
+/// the friction coefficient `mu` (`grasp.mu`) and the mesh's edge clearance that `analyze`
+/// enforces (`object.shape.edge_clearance_m`, m). Errors name the scenario field.
+pub fn spatial_plan_settings(
+    spec: &PlanSpec,
+    model: &SystemModel,
+    nominal: &ObjectPose,
+    mu: f64,
+    mesh_edge_clearance_m: f64,
+) -> Result<SpatialPlanSettings, Error> {
+    if !matches!(model.object.shape, Shape::Mesh(_)) {
+        return Err(Error::invalid(
+            "object.shape",
+            "the 3-D planner places contacts on a triangle mesh",
+            "give the object as `shape = { kind = \"mesh\", file = \"...\" }`",
+        ));
+    }
+    let planar = PlanSpec::default();
+    let planar_only = [
+        ("x", spec.x != planar.x || spec.x_step != planar.x_step),
+        ("y", spec.y != planar.y || spec.y_step != planar.y_step),
+        ("phi", spec.phi != planar.phi || spec.phi_step != planar.phi_step),
+        ("contact_step", spec.contact_step != planar.contact_step),
+        ("vertex_clearance", spec.vertex_clearance != planar.vertex_clearance),
+        ("faces", spec.faces.is_some()),
+        ("angle_tolerance_deg", spec.angle_tolerance_deg != planar.angle_tolerance_deg),
+        ("link_radius", spec.link_radius != planar.link_radius),
+        ("paper_literal", spec.paper_literal),
+        ("refine_starts", spec.refine_starts != 0),
+    ];
+    if let Some((name, _)) = planar_only.iter().find(|(_, set)| *set) {
+        return Err(Error::invalid(
+            format!("plan.{name}"),
+            "is a field of the planar planner; a spatial scenario's search is set by position, orientation, fingers, contacts",
+            "drop it (the spatial criterion's tolerance is task.angle_tolerance_deg)",
+        ));
+    }
+    if model.hand.fingers.iter().any(|f| f.joint_angles.is_some()) {
+        return Err(Error::invalid(
+            "hand.fingers.joint_angles",
+            "a finger with given joint angles cannot move to a planned contact",
+            "drop `joint_angles` to plan",
+        ));
+    }
+    if spec.top_k == 0 {
+        return Err(Error::invalid("plan.top_k", "must be at least 1", "give the number of grasps to report"));
+    }
+    let ratio = spec.min_jacobian_ratio;
+    if !(ratio.is_finite() && (1e-6..1.0).contains(&ratio)) {
+        return Err(Error::invalid(
+            "plan.min_jacobian_ratio",
+            format!("must lie in [1e-6, 1), got {ratio}"),
+            "give e.g. 0.05",
+        ));
+    }
+    if let Some(b) = spec.budget_s {
+        finite_positive(b, "plan.budget_s", "s")?;
+    }
+    let budget_evaluations = spec.budget_evaluations.unwrap_or(DEFAULT_BUDGET_EVALUATIONS);
+    if budget_evaluations == 0 {
+        return Err(Error::invalid(
+            "plan.budget_evaluations",
+            "must be at least 1",
+            "give the number of candidates to evaluate",
+        ));
+    }
+    let max_candidates = spec.max_candidates.unwrap_or(DEFAULT_MAX_CANDIDATES);
+    if max_candidates == 0 {
+        return Err(Error::invalid(
+            "plan.max_candidates",
+            "must be at least 1",
+            "give the largest accepted space size",
+        ));
+    }
+    let seed = spec.seed.unwrap_or(DEFAULT_SEED);
+    let names: Vec<String> = model.hand.fingers.iter().map(|f| f.name.clone()).collect();
+    let nominal_position = [nominal.position.x, nominal.position.y, nominal.position.z];
+    let (contact_spacing_m, edge_clearance_m, normal_cone_deg) =
+        contact_region(spec.contacts.as_ref(), mesh_edge_clearance_m)?;
+    let settings = SpatialPlanSettings {
+        positions: positions(spec.position.as_ref(), nominal_position)?,
+        orientations: orientations(spec.orientation.as_ref(), &nominal.rotation, seed)?,
+        finger_subsets: finger_subsets(spec, &names)?,
+        finger_names: names,
+        contact_spacing_m,
+        edge_clearance_m,
+        normal_cone_deg,
+        mu,
+        top_k: spec.top_k,
+        min_jacobian_ratio: ratio,
+        angle_tolerance_deg: model.task.angle_tolerance_deg,
+        budget_s: spec.budget_s,
+        budget_evaluations,
+        seed,
+        max_candidates,
+        nominal_position,
+        nominal_orientation: Orientation::of_matrix(&nominal.rotation),
+    };
+    if settings.pose_count() > MAX_POSES {
+        return Err(Error::invalid(
+            "plan.position",
+            format!(
+                "{} positions x {} orientations exceed {MAX_POSES} poses",
+                settings.positions.len(),
+                settings.orientations.len()
+            ),
+            "give a coarser position or orientation grid",
+        ));
+    }
+    Ok(settings)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orientations_round_trip_through_roll_pitch_yaw() {
+        // Including the gimbal lock of the Allegro's nominal pitch of -90 degrees.
+        for rpy in
+            [[0.3, -0.2, 1.1], [0.0, -std::f64::consts::FRAC_PI_2, 0.0], [0.2, std::f64::consts::FRAC_PI_2, -0.4]]
+        {
+            let r = from_rpy(&Vector3::from(rpy));
+            let o = Orientation::of_matrix(&r);
+            assert!((o.rotation() - r).amax() < 1e-12, "{rpy:?}: {:?}", o.rpy);
+        }
+    }
+
+    #[test]
+    fn a_cone_grid_keeps_the_axis_within_the_cone_and_covers_it() {
+        let spec = OrientationSpec {
+            kind: "cone".into(),
+            axis: Some(vec![0.0, 0.0, 1.0]),
+            range_deg: None,
+            step_deg: None,
+            cone_deg: Some(20.0),
+            resolution_deg: Some(10.0),
+            spin_deg: None,
+            sampling: None,
+            samples: None,
+        };
+        let nominal = from_rpy(&Vector3::new(0.1, 0.2, 0.3));
+        let d0 = nominal * Vector3::z();
+        let all = orientations(Some(&spec), &nominal, 1).unwrap();
+        // 1 + round(360 sin 10 / 10) + round(360 sin 20 / 10) = 1 + 6 + 12.
+        assert_eq!(all.len(), 19);
+        let mut widest: f64 = 0.0;
+        for o in &all {
+            let d = o.rotation() * Vector3::z();
+            let a = d.cross(&d0).norm().atan2(d.dot(&d0)).to_degrees();
+            assert!(a <= 20.0 + 1e-9, "{a}");
+            widest = widest.max(a);
+        }
+        assert!((widest - 20.0).abs() < 1e-9);
+        let seeded =
+            OrientationSpec { sampling: Some("seeded".into()), samples: Some(50), resolution_deg: None, ..spec };
+        let a = orientations(Some(&seeded), &nominal, 7).unwrap();
+        assert_eq!(a, orientations(Some(&seeded), &nominal, 7).unwrap());
+        assert_ne!(a, orientations(Some(&seeded), &nominal, 8).unwrap());
+        assert!(a.iter().all(|o| (o.rotation() * Vector3::z()).dot(&d0) >= 20f64.to_radians().cos() - 1e-12));
+    }
+
+    #[test]
+    fn finger_subsets_are_every_k_subset_in_order() {
+        let names: Vec<String> = ["a", "b", "c", "d"].iter().map(|s| s.to_string()).collect();
+        let spec = PlanSpec { finger_subsets: Some(3), ..PlanSpec::default() };
+        assert_eq!(
+            finger_subsets(&spec, &names).unwrap(),
+            vec![vec![0, 1, 2], vec![0, 1, 3], vec![0, 2, 3], vec![1, 2, 3]]
+        );
+        let spec = PlanSpec { fingers: Some(vec!["d".into(), "a".into()]), ..PlanSpec::default() };
+        assert_eq!(finger_subsets(&spec, &names).unwrap(), vec![vec![0, 3]]);
+        let spec = PlanSpec { fingers: Some(vec!["e".into(), "a".into()]), ..PlanSpec::default() };
+        assert!(
+            matches!(finger_subsets(&spec, &names), Err(Error::InvalidField { field, .. }) if field == "plan.fingers.0")
+        );
+    }
+}

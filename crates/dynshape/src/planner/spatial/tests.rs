@@ -1,0 +1,216 @@
+//! Tests of the 3-D planner: brute force through the general analysis, re-analysis through the
+//! scenario overrides, determinism over thread counts, sampling, and the schema's errors.
+
+use super::search::{contact_candidates, finger_regions, grasp_model};
+use super::*;
+use crate::error::Error;
+use crate::scenario::{self, build, load};
+
+/// The reduced trifinger_peg space: one position, two orientations (upright and tilted by 10 deg
+/// about x), coarse candidates in narrow cones, so that a brute force through `analyze` is quick.
+fn reduced(extra: &[&str]) -> (scenario::LoadedScenario, scenario::BuiltScenario, SpatialPlanSettings) {
+    let mut set: Vec<String> = vec![
+        "plan.position={ list = [[0.0, 0.0, 0.097]] }".into(),
+        "plan.orientation={ kind = \"axis\", axis = [1.0, 0.0, 0.0], range_deg = [0.0, 10.0], step_deg = 10.0 }".into(),
+        "plan.contacts={ spacing = 0.008, normal_cone_deg = 30.0 }".into(),
+        "plan.top_k=3".into(),
+    ];
+    set.extend(extra.iter().map(|s| s.to_string()));
+    let loaded = load("trifinger_peg", &set).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    let settings = scenario::spatial_plan_settings(&built).unwrap();
+    (loaded, built, settings)
+}
+
+fn plan_of(built: &scenario::BuiltScenario, settings: &SpatialPlanSettings) -> SpatialPlan {
+    plan_spatial(&built.model, settings, &built.analysis_options(), crate::progress::SILENT).unwrap()
+}
+
+#[test]
+fn the_best_grasp_equals_a_brute_force_through_the_general_analysis() {
+    let (_, built, settings) = reduced(&[]);
+    let plan = plan_of(&built, &settings);
+    assert!(plan.counts.exhaustive);
+    let best = plan.best().expect("the reduced space holds a grasp that meets the criterion");
+    // Brute force: every pose and every set of distinct contacts from the fingers' regions,
+    // analysed in full; the feasible ones within the tolerance, ranked by c (ties: first found).
+    let model = &built.model;
+    let candidates = contact_candidates(&model.object, &settings).unwrap();
+    let regions = finger_regions(model, &settings, &candidates);
+    let options = built.analysis_options();
+    let subset: Vec<usize> = (0..model.hand.fingers.len()).collect();
+    let mut found: Option<(f64, usize, [u32; 3])> = None;
+    let mut feasible = 0;
+    for p in 0..settings.pose_count() {
+        let pose = settings.pose(p);
+        for &a in &regions[0] {
+            for &b in &regions[1] {
+                for &c in &regions[2] {
+                    if a == b || b == c || a == c {
+                        continue;
+                    }
+                    let cs = [&candidates[a as usize], &candidates[b as usize], &candidates[c as usize]];
+                    let an = analyze(&grasp_model(model, &subset, &cs, settings.mu), &pose, &options);
+                    if an.feasible && an.precision_within_tolerance == Some(true) {
+                        feasible += 1;
+                        let cn = an.condition_number.unwrap();
+                        if found.is_none_or(|(best_c, _, _)| cn > best_c) {
+                            found = Some((cn, p, [a, b, c]));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let (c, p, set) = found.unwrap();
+    assert!(feasible >= plan.top.len());
+    assert!((best.condition_number - c).abs() <= 1e-12 * c, "planner {} vs brute force {c}", best.condition_number);
+    assert_eq!(best.position, settings.pose_parts(p).0);
+    assert_eq!(best.rotation_rpy, settings.pose_parts(p).1.rpy);
+    let faces: Vec<usize> = set.iter().map(|&k| candidates[k as usize].surface.face).collect();
+    assert_eq!(best.contacts.iter().map(|k| k.face).collect::<Vec<_>>(), faces);
+}
+
+#[test]
+fn every_reported_grasp_reanalysed_through_its_overrides_is_feasible_with_the_same_c() {
+    let (loaded, built, settings) = reduced(&[]);
+    let plan = plan_of(&built, &settings);
+    assert!(!plan.top.is_empty());
+    let mut previous = f64::INFINITY;
+    for g in &plan.top {
+        assert!(g.condition_number <= previous, "ranked by c");
+        previous = g.condition_number;
+        let mut ov = loaded.overrides.clone();
+        ov.extend(g.analyze_overrides.iter().cloned());
+        let s = scenario::parse(&loaded.origin, &loaded.text, &ov).unwrap();
+        let b = build(&s).unwrap();
+        let a = analyze(&b.model, &b.pose, &b.analysis_options());
+        assert!(a.feasible, "{:?}", a.reasons);
+        assert_eq!(a.precision_within_tolerance, Some(true));
+        let c = a.condition_number.unwrap();
+        assert!((c - g.condition_number).abs() <= 1e-12 * c, "{c} vs {}", g.condition_number);
+        assert!((a.precision_subspace_angle_deg.unwrap() - g.angle_deg).abs() <= 1e-9);
+        assert_eq!(g.analysis.condition_number, Some(c));
+    }
+}
+
+#[test]
+fn the_result_does_not_depend_on_the_thread_count() {
+    let (_, built, settings) = reduced(&["plan.budget_evaluations=150"]);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let p = pool.install(|| plan_of(&built, &settings));
+        serde_json::to_string(&(&p.top, &p.counts)).unwrap()
+    };
+    assert_eq!(run(1), run(2));
+}
+
+#[test]
+fn a_sampled_search_is_seeded_and_finds_only_grasps_of_the_whole_space() {
+    let (_, built, settings) = reduced(&[]);
+    let all = plan_of(&built, &settings);
+    let budget = all.counts.space / 3;
+    let (_, built, sampled) = reduced(&[&format!("plan.budget_evaluations={budget}"), "plan.seed=5"]);
+    let a = plan_of(&built, &sampled);
+    assert!(!a.counts.exhaustive);
+    assert_eq!(a.counts.evaluated, budget);
+    let b = plan_of(&built, &sampled);
+    assert_eq!(serde_json::to_string(&a.top).unwrap(), serde_json::to_string(&b.top).unwrap());
+    // A sampled grasp is one of the exhaustive search's survivors, so it cannot beat its best.
+    for g in &a.top {
+        assert!(g.condition_number <= all.best().unwrap().condition_number);
+    }
+    let (_, built, other) = reduced(&[&format!("plan.budget_evaluations={budget}"), "plan.seed=6"]);
+    assert_eq!(plan_of(&built, &other).counts.evaluated, budget);
+}
+
+#[test]
+fn the_finger_table_places_fingers_as_the_analysis_does() {
+    // A candidate that passes every finger test is placed by `configure` with the same angles.
+    let (_, built, settings) = reduced(&[]);
+    let plan = plan_of(&built, &settings);
+    let g = plan.best().unwrap();
+    let angles = g.analysis.joint_angles.as_ref().unwrap();
+    for (i, f) in g.fingers.iter().enumerate() {
+        let k = built.model.hand.fingers.iter().position(|m| &m.name == f).unwrap();
+        let finger = &built.model.hand.fingers[k];
+        crate::hand::ik::check_joint_limits(finger, k, &angles[i]).unwrap();
+    }
+    assert!(plan.counts.finger_table_entries > 0);
+    assert!(plan.counts.reachable >= plan.counts.inverse_kinematics);
+    assert!(plan.counts.inverse_kinematics >= plan.counts.joint_limits);
+    assert!(plan.counts.joint_limits >= plan.counts.non_singular);
+    assert!(plan.counts.non_singular >= plan.counts.full_rank);
+    assert!(plan.counts.full_rank >= plan.counts.precision_direction);
+    assert!(plan.counts.grip_tested >= plan.counts.grip_holds);
+    assert!(!plan.counts.collisions_checked);
+}
+
+#[test]
+fn the_cheap_force_closure_test_only_rejects_sets_that_are_not_force_closure() {
+    use crate::grasp::force_closure::force_closure;
+    use crate::grasp::friction::ContactFrame;
+    use nalgebra::Vector3;
+    use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut rejected = 0;
+    for _ in 0..300 {
+        let frames: Vec<ContactFrame> = (0..3)
+            .map(|_| {
+                let n = Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5)
+                    .normalize();
+                ContactFrame { position: 0.01 * n, normal: n, mu: 0.5 }
+            })
+            .collect();
+        let inward: Vec<Vector3<f64>> = frames.iter().map(|f| -f.normal).collect();
+        if search::surely_not_force_closure(&inward, 0.5) {
+            rejected += 1;
+            let r = crate::space::Restriction::spatial();
+            assert!(!force_closure(&frames, &Vector3::zeros(), &r).force_closure);
+        }
+    }
+    assert!(rejected > 30, "{rejected}");
+}
+
+#[test]
+fn a_finger_subset_is_analysed_through_grasp_fingers() {
+    let loaded = load(
+        "allegro_sugar_box",
+        &[
+            "grasp.fingers=[\"index\", \"middle\", \"thumb\"]".into(),
+            "grasp.contacts=[{ point = [0.013373, 0.0183, 0.088] }, { point = [0.014219, -0.0167, 0.088] }, { point = [-0.029268, -0.0167, 0.088] }]".into(),
+        ],
+    )
+    .unwrap();
+    let b = build(&loaded.scenario).unwrap();
+    assert_eq!(b.model.hand.fingers.iter().map(|f| f.name.as_str()).collect::<Vec<_>>(), ["index", "middle", "thumb"]);
+    assert_eq!(b.model.contacts.len(), 3);
+    let bad = load("allegro_sugar_box", &["grasp.fingers=[\"index\", \"pinky\", \"thumb\", \"ring\"]".into()]).unwrap();
+    assert!(matches!(build(&bad.scenario), Err(Error::InvalidField { field, .. }) if field == "grasp.fingers.1"));
+}
+
+#[test]
+fn bad_spatial_plan_fields_are_named() {
+    let field = |set: &[&str]| {
+        let loaded = load("trifinger_peg", &set.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap();
+        let built = build(&loaded.scenario).unwrap();
+        match scenario::spatial_plan_settings(&built) {
+            Err(Error::InvalidField { field, .. }) => field,
+            other => panic!("expected an invalid field, got {other:?}"),
+        }
+    };
+    assert_eq!(field(&["plan.position.step=0.0"]), "plan.position.step");
+    assert_eq!(field(&["plan.orientation.kind=\"spiral\""]), "plan.orientation.kind");
+    assert_eq!(field(&["plan.orientation={ kind = \"fixed\", cone_deg = 3.0 }"]), "plan.orientation.cone_deg");
+    assert_eq!(field(&["plan.contacts.spacing=-1.0"]), "plan.contacts.spacing");
+    assert_eq!(field(&["plan.fingers=[\"finger_0\", \"thumb\"]"]), "plan.fingers.1");
+    assert_eq!(field(&["plan.finger_subsets=4"]), "plan.finger_subsets");
+    assert_eq!(field(&["plan.budget_s=0.0"]), "plan.budget_s");
+    assert_eq!(field(&["plan.budget_evaluations=0"]), "plan.budget_evaluations");
+    assert_eq!(field(&["plan.x_step=0.02"]), "plan.x");
+    assert_eq!(field(&["plan.top_k=0"]), "plan.top_k");
+    // The planar planner refuses the spatial fields.
+    let loaded = load("peg", &["plan.seed=3".into()]).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    assert!(matches!(built.plan_settings(), Err(Error::InvalidField { field, .. }) if field == "plan.seed"));
+}
