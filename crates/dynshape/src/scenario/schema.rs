@@ -665,10 +665,15 @@ pub struct ContactRegionSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_clearance: Option<f64>,
     /// A finger's candidates have their outward normal within this angle, degrees, of the
-    /// direction from the object's centre of mass towards the finger's base, at the nominal pose
-    /// (`object.pose`). Default 90; in (0, 180].
+    /// finger's direction (`towards`), at the nominal pose (`object.pose`). Default 90; in
+    /// (0, 180].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub normal_cone_deg: Option<f64>,
+    /// The axis of each finger's normal cone: `"base"` (default: the direction from the centre of
+    /// mass towards the finger's base) or `"nominal_contact"` (the outward normal at the finger's
+    /// contact of `grasp.contacts`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub towards: Option<String>,
 }
 
 // The planner holds the paper's values; the file's defaults are those.

@@ -7,7 +7,7 @@ use nalgebra::{DVector, Vector3};
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use rayon::prelude::*;
 
-use super::space::{MAX_CONTACT_SETS, SpatialPlanSettings};
+use super::space::{ConeAxis, MAX_CONTACT_SETS, SpatialPlanSettings};
 use crate::accuracy::linearization::linearize;
 use crate::accuracy::output_controllability::output_controllability;
 use crate::accuracy::precision::{precision_subspace, precision_subspace_angle_deg};
@@ -62,7 +62,8 @@ pub fn contact_candidates(object: &ObjectModel, settings: &SpatialPlanSettings) 
 }
 
 /// Per finger (model order), the candidates (indices) whose outward normal lies within the normal
-/// cone about the direction from the nominal centre of mass towards the finger's base.
+/// cone about the finger's direction: from the nominal centre of mass towards the finger's base,
+/// or the normal at its nominal contact.
 pub fn finger_regions(model: &SystemModel, settings: &SpatialPlanSettings, candidates: &[Candidate]) -> Vec<Vec<u32>> {
     let r0 = settings.nominal_orientation.rotation();
     let p0 = Vector3::from(settings.nominal_position);
@@ -71,8 +72,12 @@ pub fn finger_regions(model: &SystemModel, settings: &SpatialPlanSettings, candi
         .hand
         .fingers
         .iter()
-        .map(|f| {
-            let dir = (r0.transpose() * (f.base_position - p0)).normalize();
+        .enumerate()
+        .map(|(i, f)| {
+            let dir = match (settings.towards, model.contacts.get(i)) {
+                (ConeAxis::NominalContact, Some(c)) => c.surface.normal,
+                _ => (r0.transpose() * (f.base_position - p0)).normalize(),
+            };
             (0..candidates.len() as u32)
                 .filter(|&k| candidates[k as usize].surface.normal.dot(&dir) >= cos - 1e-12)
                 .collect()

@@ -46,6 +46,16 @@ impl Orientation {
     }
 }
 
+/// The axis of a finger's normal cone (`plan.contacts.towards`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConeAxis {
+    /// From the nominal centre of mass towards the finger's base.
+    Base,
+    /// The outward normal at the finger's nominal contact.
+    NominalContact,
+}
+
 /// The validated search space and settings of the 3-D planner.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SpatialPlanSettings {
@@ -63,6 +73,8 @@ pub struct SpatialPlanSettings {
     pub edge_clearance_m: f64,
     /// Half-angle of each finger's normal cone, degrees.
     pub normal_cone_deg: f64,
+    /// The axis of each finger's normal cone.
+    pub towards: ConeAxis,
     /// Friction coefficient of every contact (`grasp.mu`).
     pub mu: f64,
     /// Grasps reported.
@@ -422,7 +434,10 @@ fn finger_subsets(spec: &PlanSpec, names: &[String]) -> Result<Vec<Vec<usize>>, 
     }
 }
 
-fn contact_region(spec: Option<&ContactRegionSpec>, mesh_edge_clearance_m: f64) -> Result<(f64, f64, f64), Error> {
+fn contact_region(
+    spec: Option<&ContactRegionSpec>,
+    mesh_edge_clearance_m: f64,
+) -> Result<(f64, f64, f64, ConeAxis), Error> {
     let Some(c) = spec else {
         return Err(Error::invalid(
             "plan.contacts",
@@ -447,7 +462,18 @@ fn contact_region(spec: Option<&ContactRegionSpec>, mesh_edge_clearance_m: f64) 
             "give e.g. 40",
         ));
     }
-    Ok((spacing, clearance.max(mesh_edge_clearance_m), cone))
+    let towards = match c.towards.as_deref().unwrap_or("base") {
+        "base" => ConeAxis::Base,
+        "nominal_contact" => ConeAxis::NominalContact,
+        other => {
+            return Err(Error::invalid(
+                "plan.contacts.towards",
+                format!("unknown axis \"{other}\""),
+                "use \"base\" or \"nominal_contact\"",
+            ));
+        }
+    };
+    Ok((spacing, clearance.max(mesh_edge_clearance_m), cone, towards))
 }
 
 /// The validated spatial search of `spec` for `model` (whose nominal pose is `nominal`), with
@@ -527,7 +553,7 @@ pub fn spatial_plan_settings(
     let seed = spec.seed.unwrap_or(DEFAULT_SEED);
     let names: Vec<String> = model.hand.fingers.iter().map(|f| f.name.clone()).collect();
     let nominal_position = [nominal.position.x, nominal.position.y, nominal.position.z];
-    let (contact_spacing_m, edge_clearance_m, normal_cone_deg) =
+    let (contact_spacing_m, edge_clearance_m, normal_cone_deg, towards) =
         contact_region(spec.contacts.as_ref(), mesh_edge_clearance_m)?;
     let settings = SpatialPlanSettings {
         positions: positions(spec.position.as_ref(), nominal_position)?,
@@ -537,6 +563,7 @@ pub fn spatial_plan_settings(
         contact_spacing_m,
         edge_clearance_m,
         normal_cone_deg,
+        towards,
         mu,
         top_k: spec.top_k,
         min_jacobian_ratio: ratio,

@@ -12,7 +12,7 @@ fn reduced(extra: &[&str]) -> (scenario::LoadedScenario, scenario::BuiltScenario
     let mut set: Vec<String> = vec![
         "plan.position={ list = [[0.0, 0.0, 0.097]] }".into(),
         "plan.orientation={ kind = \"axis\", axis = [1.0, 0.0, 0.0], range_deg = [0.0, 10.0], step_deg = 10.0 }".into(),
-        "plan.contacts={ spacing = 0.008, normal_cone_deg = 30.0 }".into(),
+        "plan.contacts={ spacing = 0.008, normal_cone_deg = 30.0, towards = \"nominal_contact\" }".into(),
         "plan.top_k=3".into(),
     ];
     set.extend(extra.iter().map(|s| s.to_string()));
@@ -51,7 +51,17 @@ fn the_best_grasp_equals_a_brute_force_through_the_general_analysis() {
                     }
                     let cs = [&candidates[a as usize], &candidates[b as usize], &candidates[c as usize]];
                     let an = analyze(&grasp_model(model, &subset, &cs, settings.mu), &pose, &options);
-                    if an.feasible && an.precision_within_tolerance == Some(true) {
+                    // The planner's distance from singular configurations (the analysis' own
+                    // limit is looser).
+                    let conditioned = an.fingers.as_ref().is_some_and(|fs| {
+                        fs.iter().all(|f| {
+                            let j = nalgebra::DMatrix::from_fn(3, f.contact_jacobian[0].len(), |r, c| {
+                                f.contact_jacobian[r][c]
+                            });
+                            crate::linalg::inverse_condition(&j).unwrap_or(0.0) >= settings.min_jacobian_ratio
+                        })
+                    });
+                    if an.feasible && an.precision_within_tolerance == Some(true) && conditioned {
                         feasible += 1;
                         let cn = an.condition_number.unwrap();
                         if found.is_none_or(|(best_c, _, _)| cn > best_c) {
