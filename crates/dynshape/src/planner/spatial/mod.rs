@@ -1,0 +1,3 @@
+//! The spatial (3-D) planner (issue 10).
+
+pub mod kernel;
