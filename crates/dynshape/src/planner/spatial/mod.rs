@@ -37,6 +37,7 @@
 //! pose being evaluated (one byte per finger and candidate), and the survivors of the criterion
 //! (40 bytes each).
 
+pub mod kernel;
 pub mod search;
 pub mod space;
 
