@@ -14,6 +14,7 @@ use dynshape::planner;
 use dynshape::progress::ProgressUpdate;
 use dynshape::report::{AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary};
 use dynshape::scenario::{self, ScenarioError, builtin};
+use dynshape::simulation::SimulationError;
 use dynshape::sweep::{SweepAxis, condition_map};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
@@ -53,8 +54,9 @@ enum Command {
         /// Number of runs (overrides `disturbance.runs`).
         #[arg(long)]
         runs: Option<usize>,
-        /// Seed of the random draws (overrides `disturbance.seed`).
-        #[arg(long)]
+        /// Seed of the random draws (overrides `disturbance.seed`), in [0, 2^63 - 1] (a scenario
+        /// holds integers of TOML's range).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(..=TOML_INTEGER_MAX))]
         seed: Option<u64>,
         /// Print one JSON object on stdout instead of the readable summary.
         #[arg(long)]
@@ -122,6 +124,31 @@ struct ScenarioArgs {
     /// applies it at every node). Repeatable.
     #[arg(long = "set", value_name = "PATH=VALUE")]
     set: Vec<String>,
+    /// Largest accepted work estimate, in work units of about a nanosecond of one core (sets
+    /// `limits.max_work`; default 1e12). Grids, runs and polygons past it are refused before any
+    /// work.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=TOML_INTEGER_MAX))]
+    max_work: Option<u64>,
+    /// Largest accepted memory estimate, bytes (sets `limits.max_memory_bytes`; default 4 GiB).
+    #[arg(long, value_name = "BYTES", value_parser = clap::value_parser!(u64).range(1..=TOML_INTEGER_MAX))]
+    max_memory: Option<u64>,
+}
+
+/// The largest integer a scenario (TOML) holds, 2^63 - 1.
+const TOML_INTEGER_MAX: u64 = i64::MAX as u64;
+
+impl ScenarioArgs {
+    /// The overrides: `--set` and the limits' flags.
+    fn overrides(&self) -> Vec<String> {
+        let mut set = self.set.clone();
+        if let Some(n) = self.max_work {
+            set.push(format!("limits.max_work={n}"));
+        }
+        if let Some(n) = self.max_memory {
+            set.push(format!("limits.max_memory_bytes={n}"));
+        }
+        set
+    }
 }
 
 /// Arguments of `dynshape plan`.
@@ -197,14 +224,12 @@ enum Outcome {
 fn run() -> Result<Outcome> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Analyze { input: ScenarioArgs { scenario, set }, json, out } => {
-            analyze_cmd(&scenario, &set, json, out.as_deref())
+        Command::Analyze { input, json, out } => analyze_cmd(&input.scenario, &input.overrides(), json, out.as_deref()),
+        Command::Simulate { input, runs, seed, json, out, write_runs } => {
+            simulate_cmd(&input.scenario, runs, seed, input.overrides(), json, out.as_deref(), write_runs.as_deref())
         }
-        Command::Simulate { input: ScenarioArgs { scenario, set }, runs, seed, json, out, write_runs } => {
-            simulate_cmd(&scenario, runs, seed, set, json, out.as_deref(), write_runs.as_deref())
-        }
-        Command::Map { input: ScenarioArgs { scenario, set }, x, x_range, y, y_range, json, out } => {
-            map_cmd(&scenario, (&x, &x_range), (&y, &y_range), &set, json, out.as_deref())
+        Command::Map { input, x, x_range, y, y_range, json, out } => {
+            map_cmd(&input.scenario, (&x, &x_range), (&y, &y_range), &input.overrides(), json, out.as_deref())
         }
         Command::Reproduce { out } => reproduce_cmd(&out),
         Command::Plan(args) => plan_cmd(&args),
@@ -299,20 +324,13 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) 
 }
 
 fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
-    let PlanArgs {
-        input: ScenarioArgs { scenario: source, set },
-        top,
-        json: as_json,
-        paper_literal,
-        quiet,
-        out,
-        refine,
-    } = args;
+    let PlanArgs { input, top, json: as_json, paper_literal, quiet, out, refine } = args;
     let (top, as_json, paper_literal, quiet, refine, out) =
         (*top, *as_json, *paper_literal, *quiet, *refine, out.as_deref());
     let start = Instant::now();
+    let source = &input.scenario;
     // The flags are overrides of the `[plan]` section, so the resolved scenario records them.
-    let mut overrides = set.to_vec();
+    let mut overrides = input.overrides();
     if let Some(k) = top {
         overrides.push(format!("plan.top_k={k}"));
     }
@@ -424,9 +442,43 @@ fn simulate_cmd(
         set.push(format!("disturbance.seed={s}"));
     }
     let (loaded, built) = load_built(source, &set)?;
+    // The same grasp gets the same exit status from every command: an infeasible grasp is a
+    // reported outcome (exit 3), found before any run.
+    let a = analyze(&built.model, &built.pose, &built.analysis_options());
+    if !a.feasible {
+        if as_json {
+            let v = with_provenance(&Provenance::new(&loaded, &built), serde_json::to_value(&a)?)?;
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        }
+        report_infeasible(&loaded.origin, &a);
+        return Ok(Outcome::Infeasible);
+    }
+    dynshape::pipeline::check_simulation_budget(&built)
+        .map_err(|e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e)))?;
     let bar = progress_bar(built.resolved.disturbance.runs, "runs");
-    let pair = disturbance_scatter(&built, &|u| bar.set_position(u.done))
-        .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.origin))?;
+    let pair = match disturbance_scatter(&built, &|u| bar.set_position(u.done)) {
+        Ok(pair) => pair,
+        // Infeasible (e.g. a linear prediction that diverges over the horizon): exit 3, as analyze.
+        Err(SimulationError::Infeasible(why)) => {
+            bar.finish_and_clear();
+            if as_json {
+                let reasons = json!([{ "message": why.to_string(), "field": why.field(), "fix": why.fix() }]);
+                let v = with_provenance(
+                    &Provenance::new(&loaded, &built),
+                    json!({ "feasible": false, "reasons": reasons }),
+                )?;
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            }
+            eprintln!(
+                "{}: the grasp is infeasible (exit status {EXIT_INFEASIBLE}):\n  field `{}`: {why}\n    fix: {}",
+                loaded.origin,
+                why.field(),
+                why.fix()
+            );
+            return Ok(Outcome::Infeasible);
+        }
+        Err(e) => return Err(anyhow::anyhow!("{}: {e}", loaded.origin)),
+    };
     bar.finish_and_clear();
     let mc = &pair.monte_carlo;
     let figures = match out {
@@ -492,6 +544,7 @@ fn map_cmd(
     let to_err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
     let xa = SweepAxis::parse(x.0, x.1, "--x-range").map_err(to_err)?;
     let ya = SweepAxis::parse(y.0, y.1, "--y-range").map_err(to_err)?;
+    dynshape::sweep::check_map_budget(&built.resolved.limits.budget(), &xa, &ya).map_err(to_err)?;
     let bar = progress_bar(xa.values.len() * ya.values.len(), "nodes");
     let nodes = condition_map(&loaded.origin, &loaded.text, set, &xa, &ya, &|u| bar.set_position(u.done))
         .map_err(anyhow::Error::new)?;

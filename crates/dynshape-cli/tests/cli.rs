@@ -307,3 +307,111 @@ fn analyze_and_simulate_write_the_three_dimensional_figures_of_a_spatial_scenari
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&planar);
 }
+
+/// Issue 12 (part A): every case exits 2 (bad input, naming the field) or 3 (infeasible), fast:
+/// each is refused before any heavy work, so none of these allocates or runs for long.
+#[test]
+fn oversized_and_overflowing_inputs_exit_2_naming_the_field() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["analyze", "hexagon", "--set", "gravity.0=1e300"], "`gravity`"),
+        (&["analyze", "three_finger_prism", "--set", "gravity.1=-1e300"], "`gravity`"),
+        (&["analyze", "hexagon", "--set", "object.shape.sides=4611686018427387904"], "`object.shape.sides`"),
+        (&["analyze", "hexagon", "--set", "object.shape.sides=1000000000"], "`object.shape.sides`"),
+        (&["analyze", "hexagon", "--set", "object.shape.sides=1000000"], "`object.shape.sides`"),
+        (&["simulate", "hexagon", "--set", "disturbance.runs=4611686018427387904"], "`disturbance.runs`"),
+        (&["simulate", "hexagon", "--runs", "1000000000"], "`disturbance.runs`"),
+        (&["simulate", "hexagon", "--set", "disturbance.runs=2147483648"], "`disturbance.runs`"),
+        (&["plan", "peg", "--quiet", "--set", "plan.x.0=-1e300"], "`plan.x_step`"),
+        (&["plan", "peg", "--quiet", "--set", "plan.phi.1=1e300"], "`plan.phi_step`"),
+        (&["plan", "peg", "--quiet", "--set", "plan.x_step=1e-300"], "`plan.x_step`"),
+        (&["plan", "peg", "--quiet", "--set", "plan.x_step=1e-8"], "`plan.x_step`"),
+        (&["plan", "peg", "--quiet", "--set", "plan.contact_step=1e-9"], "`plan.contact_step`"),
+        (&["plan", "peg", "--quiet", "--json", "--set", "plan.y_step=1e-300"], "`plan.y_step`"),
+        (&["plan", "peg", "--quiet", "--json", "--set", "plan.contact_step=1e-300"], "`plan.contact_step`"),
+        (
+            &["map", "hexagon", "--x-range", "-0.015:0.015:3e-6", "--y-range", "-0.015:0.015:3e-6"],
+            "`--x-range, --y-range`",
+        ),
+        (&["map", "hexagon", "--json", "--x-range", "-0.015:0.015:1e-300"], "`--x-range`"),
+        (
+            &[
+                "analyze",
+                "three_finger_prism",
+                "--set",
+                r#"analysis.convention={kind="time_scaled",time_unit_s=1e300}"#,
+            ],
+            "`analysis.convention.time_unit_s`",
+        ),
+        (
+            &[
+                "analyze",
+                "three_finger_prism",
+                "--set",
+                r#"analysis.convention={kind="time_scaled",time_unit_s=0.01,bogus_field=1}"#,
+            ],
+            "bogus_field",
+        ),
+        (
+            &["simulate", "hexagon", "--runs", "2", "--set", "disturbance.seed=18446744073709551615"],
+            "9223372036854775807",
+        ),
+        (&["plan", "peg", "--quiet", "--refine=18446744073709551615"], "9223372036854775807"),
+    ];
+    for (args, needle) in cases {
+        let o = dynshape(args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains(needle), "{args:?} should name {needle}: {e}");
+        assert!(!e.contains("panicked") && !e.contains("0000000000000000"), "{args:?}: {e}");
+    }
+    // A refused budget says how to raise it; the flag raises it.
+    let o = dynshape(&["analyze", "hexagon", "--set", "object.shape.sides=1000000"]);
+    assert!(stderr(&o).contains("--max-work"), "{}", stderr(&o));
+    let o = dynshape(&["analyze", "hexagon", "--max-work", "100", "--json"]);
+    assert_eq!(o.status.code(), Some(2), "6 sides are 360 units: {}", stderr(&o));
+    // A seed past 2^63 - 1 is refused by the flag itself, with the range.
+    let o = dynshape(&["simulate", "hexagon", "--runs", "2", "--seed", "18446744073709551615"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("9223372036854775807"), "{}", stderr(&o));
+    // A huge horizon prints as 1e300, not 301 digits.
+    let o = dynshape(&["simulate", "hexagon", "--runs", "2", "--set", "disturbance.horizon_s=1e300"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("1e300") && !stderr(&o).contains("00000000000"), "{}", stderr(&o));
+    // The OS error is said once.
+    let o = dynshape(&["analyze", "hexagon", "--out", "/proc/dynshape-no-such-dir"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(stderr(&o).matches("os error").count(), 1, "{}", stderr(&o));
+}
+
+#[test]
+fn an_infeasible_grasp_exits_3_from_analyze_and_simulate_alike() {
+    for set in ["object.pose.position.1=0.5", "grasp.mu=0.0"] {
+        for cmd in ["analyze", "simulate"] {
+            let o = match cmd {
+                "analyze" => dynshape(&[cmd, "hexagon", "--set", set]),
+                _ => dynshape(&[cmd, "hexagon", "--runs", "2", "--set", set]),
+            };
+            assert_eq!(o.status.code(), Some(3), "{cmd} {set}: {}", stderr(&o));
+            assert!(stderr(&o).contains("infeasible"), "{}", stderr(&o));
+        }
+    }
+    // An overflowing linear prediction (1000 s) is reported, never null in the JSON.
+    let o = dynshape(&[
+        "simulate",
+        "hexagon",
+        "--json",
+        "--runs",
+        "1",
+        "--set",
+        "disturbance.horizon_s=1000.0",
+        "--set",
+        "disturbance.sample_period_s=0.01",
+        "--set",
+        "simulation.step_s=0.01",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("disturbance.horizon_s"), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["feasible"], false);
+    assert!(v.get("prediction").is_none_or(|p| p.is_null()), "no prediction with NaN in it");
+}

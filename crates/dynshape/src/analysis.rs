@@ -646,6 +646,13 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     }
     let white = white_noise_covariance(&data.linear, options.variance, options.sample_period_s, options.horizon_s);
     let held = held_disturbance_covariance(&data.linear, options.variance, options.horizon_s);
+    if !(white.iter().chain(held.iter()).all(|v| v.is_finite())) {
+        // An overflowing prediction is a reported outcome, never a null in the output.
+        reasons.push(Reason::from(&Infeasibility::PredictionOverflow { horizon_s: options.horizon_s }));
+        out.feasible = false;
+        out.reasons = reasons;
+        return out;
+    }
     out.prediction = Some(Prediction {
         variance: options.variance,
         horizon_s: options.horizon_s,

@@ -39,6 +39,13 @@ impl Error {
     }
 }
 
+/// A number for a message: as written (`0.01`, `50`) when of ordinary size, else in scientific
+/// notation (`1e300`, `3e-9`), so that a huge value never prints as hundreds of digits.
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || (1e-4..1e7).contains(&a) || !v.is_finite() { format!("{v}") } else { format!("{v:e}") }
+}
+
 /// Why a grasp configuration cannot be realised. Reported as `feasible: false` with this reason.
 #[derive(Debug, Clone, PartialEq, Serialize, thiserror::Error)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -198,6 +205,16 @@ pub enum Infeasibility {
         /// Why.
         reason: String,
     },
+    /// The linear model's predicted covariance of the task point overflows over the horizon (an
+    /// unstable linearised grasp grows like `e^(sqrt(-k) t)`, or the horizon is far too long).
+    #[error(
+        "the linear model's predicted scatter of the task point over the horizon {} s is not finite (the linearised grasp diverges)",
+        num(*horizon_s)
+    )]
+    PredictionOverflow {
+        /// The horizon, s.
+        horizon_s: f64,
+    },
     /// A joint torque at rest exceeds the joint's effort limit (the URDF's `<limit effort>`).
     #[error(
         "finger {finger} joint {joint} (`{joint_name}`) needs {torque_nm:.4} N m at rest, beyond its effort limit of {limit_nm:.4} N m"
@@ -237,6 +254,7 @@ impl Infeasibility {
             Infeasibility::GripCannotHold { .. } => "grasp.grip_force".into(),
             Infeasibility::GripProgramFailed { .. } => "grasp.internal_force_rule".into(),
             Infeasibility::TorqueLimit { finger, joint, .. } => format!("hand.fingers.{finger}.links.{joint}"),
+            Infeasibility::PredictionOverflow { .. } => "disturbance.horizon_s".into(),
         }
     }
 
@@ -287,6 +305,9 @@ impl Infeasibility {
             }
             Infeasibility::TorqueLimit { .. } => {
                 "lower the internal or grip force, move the contact so the finger holds it with shorter lever arms, or use a joint with a higher effort limit".into()
+            }
+            Infeasibility::PredictionOverflow { .. } => {
+                "give a shorter disturbance.horizon_s (the paper's is 0.01 s), or a stable grasp".into()
             }
         }
     }

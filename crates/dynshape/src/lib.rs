@@ -54,6 +54,7 @@
 
 pub mod accuracy;
 pub mod analysis;
+pub mod budget;
 pub mod error;
 #[cfg(feature = "figures")]
 pub mod figures;

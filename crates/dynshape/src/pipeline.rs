@@ -32,10 +32,36 @@ pub fn disturbance_scatter(
     built: &BuiltScenario,
     progress: Progress<'_>,
 ) -> Result<DisturbanceScatter, SimulationError> {
+    check_simulation_budget(built)?;
     let monte_carlo =
         monte_carlo(&built.model, &built.pose, &built.disturbance(), &built.simulation_options(), progress)?;
     let data = analysis_data(&built.model, &built.pose, &built.analysis_options())?;
     Ok(DisturbanceScatter { data, monte_carlo })
+}
+
+/// Check the Monte Carlo run of `built` (runs x integration steps) against the scenario's
+/// [`crate::budget::WorkBudget`] before anything is allocated. Settings the simulation itself
+/// refuses (a horizon that is not a whole number of steps) are left to it, with its message.
+///
+/// # Errors
+/// The estimate is past a limit; the error names `disturbance.runs`.
+pub fn check_simulation_budget(built: &BuiltScenario) -> Result<(), crate::Error> {
+    use crate::budget::{Estimate, cost, product};
+    let d = &built.resolved.disturbance;
+    let Ok(steps) = crate::simulation::disturbance::whole_steps(d.horizon_s, built.resolved.simulation.step_s, "")
+    else {
+        return Ok(());
+    };
+    let runs = if d.kind.is_deterministic() { 1 } else { d.runs as u64 };
+    let joints = built.model.hand.dof() as u64;
+    let run_bytes = cost::RUN_BYTES + cost::RUN_BYTES_PER_JOINT * joints;
+    let estimate =
+        Estimate { work: product(&[runs, steps as u64, cost::SIMULATION_STEP]), bytes: runs.checked_mul(run_bytes) };
+    built.resolved.limits.budget().check(
+        "disturbance.runs",
+        estimate,
+        "give fewer runs (`--runs`, disturbance.runs), a shorter disturbance.horizon_s or a longer simulation.step_s",
+    )
 }
 
 #[cfg(feature = "figures")]

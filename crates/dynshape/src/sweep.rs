@@ -9,7 +9,8 @@
 use serde::Serialize;
 
 use crate::analysis::analyze;
-use crate::error::Error;
+use crate::budget::{Estimate, WorkBudget, cost, product};
+use crate::error::{self, Error};
 use crate::progress::{Progress, ProgressUpdate};
 use crate::scenario::{ScenarioError, build, parse};
 
@@ -50,12 +51,46 @@ impl SweepAxis {
                 "use a smaller step",
             ));
         }
-        let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
-        if n > 1_000_000 {
-            return Err(Error::invalid(flag, format!("{n} values on one axis"), "use a coarser step"));
+        if stop > start && (start + step == start || stop + step == stop) {
+            return Err(Error::invalid(
+                flag,
+                format!(
+                    "the step {} is below the resolution of numbers near {}",
+                    error::num(step),
+                    error::num(start.abs().max(stop.abs()))
+                ),
+                "use a larger step",
+            ));
         }
+        // Counted in floating point first, so that nothing saturates.
+        let count = ((stop - start) / step + 1e-9).floor() + 1.0;
+        if !(count.is_finite() && count <= MAX_AXIS_VALUES as f64) {
+            return Err(Error::invalid(
+                flag,
+                format!("{} values on one axis (at most {MAX_AXIS_VALUES})", error::num(count)),
+                "use a coarser step",
+            ));
+        }
+        let n = count as usize;
         Ok(SweepAxis { field: field.to_string(), values: (0..n).map(|k| start + k as f64 * step).collect() })
     }
+}
+
+/// Most values of one axis of a map; the product of the two axes is checked against the run's
+/// [`WorkBudget`] by [`check_map_budget`].
+pub const MAX_AXIS_VALUES: u64 = 1_000_000;
+
+/// Check the map `x` by `y` against `budget` (every node is a full analysis) before it is made.
+///
+/// # Errors
+/// The node count (the product of the axes) is past a limit; the error names both flags.
+pub fn check_map_budget(budget: &WorkBudget, x: &SweepAxis, y: &SweepAxis) -> Result<(), Error> {
+    let nodes = product(&[x.values.len() as u64, y.values.len() as u64]);
+    budget.check(
+        "--x-range, --y-range",
+        Estimate::items(nodes, cost::MAP_NODE, cost::MAP_NODE_BYTES),
+        "use coarser steps or narrower ranges",
+    )
 }
 
 /// One node of a map.

@@ -15,7 +15,7 @@ use super::linearization::LinearModel;
 /// when `K != 0` the result depends on the time unit; when `K = 0` (the paper's planar examples in
 /// a horizontal plane) every convention gives the same `N`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum NConvention {
     /// The paper's eq. (12) literally, in SI units (time in seconds).
     #[default]

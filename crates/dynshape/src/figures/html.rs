@@ -104,7 +104,7 @@ pub fn html_document(scene: &SpatialScene) -> String {
 /// A bad stem, or the directory or file cannot be written.
 pub fn html_view(scene: &SpatialScene, dir: &Path, stem: &str) -> Result<PathBuf, FigureError> {
     super::check_stem(stem)?;
-    std::fs::create_dir_all(dir).map_err(|source| FigureError::CreateDir { dir: dir.to_path_buf(), source })?;
+    std::fs::create_dir_all(dir).map_err(|io| FigureError::CreateDir { dir: dir.to_path_buf(), io })?;
     let path = dir.join(format!("{stem}.html"));
     std::fs::write(&path, html_document(scene))
         .map_err(|e| FigureError::Write { path: path.clone(), reason: e.to_string() })?;

@@ -63,12 +63,13 @@ pub enum FigureError {
         reason: String,
     },
     /// The output directory could not be created.
-    #[error("cannot create figure directory {}: {source}", dir.display())]
+    #[error("cannot create figure directory {}: {io}", dir.display())]
     CreateDir {
         /// The directory.
         dir: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error, in the message (not a `source`, so a chain of causes prints it
+        /// once).
+        io: std::io::Error,
     },
     /// An output file could not be written (or the PNG could not be encoded).
     #[error("cannot write figure file {}: {reason}", path.display())]
@@ -128,7 +129,7 @@ fn check_stem(stem: &str) -> Result<(), FigureError> {
 fn write_figure_sized(fig: &impl Figure, dir: &Path, stem: &str, size: (u32, u32)) -> Result<FigurePaths, FigureError> {
     check_stem(stem)?;
     ensure_font()?;
-    std::fs::create_dir_all(dir).map_err(|source| FigureError::CreateDir { dir: dir.to_path_buf(), source })?;
+    std::fs::create_dir_all(dir).map_err(|io| FigureError::CreateDir { dir: dir.to_path_buf(), io })?;
 
     let svg_path = dir.join(format!("{stem}.svg"));
     let mut svg = String::new();

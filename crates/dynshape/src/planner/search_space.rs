@@ -6,7 +6,7 @@
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
 
-use crate::error::Error;
+use crate::error::{Error, num};
 use crate::grasp::force_closure::two_finger_planar;
 use crate::grasp::friction::ContactFrame;
 use crate::object::{ObjectModel, Shape};
@@ -69,6 +69,10 @@ pub struct PlanSettings {
     pub min_jacobian_ratio: f64,
 }
 
+/// Most nodes of one axis of the pose grid; the product of the axes is checked against the
+/// [`crate::budget::WorkBudget`] of the run.
+pub const MAX_GRID_NODES: u64 = 10_000_000;
+
 /// Nodes `k step` (integer `k`) within `[lo, hi]`: the grid is anchored at zero, so zero is a node
 /// whenever the range holds it. A range with `lo == hi` is the single node `lo`.
 pub fn grid_nodes(range: &[f64], step: f64, field: &str, step_field: &str, unit: &str) -> Result<Vec<f64>, Error> {
@@ -104,12 +108,36 @@ pub fn grid_nodes(range: &[f64], step: f64, field: &str, step_field: &str, unit:
             format!("give a step <= {} {unit}, or a range with lower = upper for a single value", hi - lo),
         ));
     }
-    let eps = 1e-9 * step;
-    let k0 = ((lo - eps) / step).ceil() as i64;
-    let k1 = ((hi + eps) / step).floor() as i64;
-    if k1 - k0 > 10_000_000 {
-        return Err(Error::invalid(step_field, format!("{} nodes are too many", k1 - k0 + 1), "give a larger step"));
+    // A step below the spacing of floats at the range: lo + step == lo (or hi + step == hi)
+    // would collapse the grid.
+    if lo + step == lo || hi + step == hi {
+        return Err(Error::invalid(
+            step_field,
+            format!("the step {} {unit} is below the resolution of numbers near [{}, {}]", num(step), num(lo), num(hi)),
+            format!(
+                "give a step of at least {} {unit}, or a narrower `{field}`",
+                num(1e-12 * lo.abs().max(hi.abs()).max(1e-300))
+            ),
+        ));
     }
+    // The node indices in floating point first, so that nothing saturates or wraps: every
+    // accepted index is below 2^53, where floats are exact integers.
+    let eps = 1e-9 * step;
+    let (k0, k1) = (((lo - eps) / step).ceil(), ((hi + eps) / step).floor());
+    let count = k1 - k0 + 1.0;
+    if !(count.is_finite() && k0.abs() < 9.0e15 && k1.abs() < 9.0e15) || count > MAX_GRID_NODES as f64 {
+        return Err(Error::invalid(
+            step_field,
+            format!(
+                "{} nodes on [{}, {}] {unit} are too many (at most {MAX_GRID_NODES} per axis)",
+                num(count),
+                num(lo),
+                num(hi)
+            ),
+            format!("give a larger step or a narrower `{field}`"),
+        ));
+    }
+    let (k0, k1) = (k0 as i64, k1 as i64);
     let nodes: Vec<f64> = (k0..=k1).map(|k| k as f64 * step).collect();
     if nodes.is_empty() {
         return Err(Error::invalid(
@@ -167,6 +195,20 @@ impl PlanSettings {
         }
         self.faces.sort_unstable();
         self.faces.dedup();
+        if let Shape::Polygon(poly) = &object.shape {
+            let longest = self.faces.iter().filter_map(|&f| poly.face_length(f)).fold(0.0, f64::max);
+            if longest + self.contact_step == longest {
+                return Err(Error::invalid(
+                    "contact_step",
+                    format!(
+                        "the step {} m is below the resolution of distances along a face of {} m",
+                        num(self.contact_step),
+                        num(longest)
+                    ),
+                    format!("give a step > 0 m (the paper: {})", paper::CONTACT_STEP_M),
+                ));
+            }
+        }
         let tol = self.angle_tolerance_deg;
         if !(tol.is_finite() && tol > 0.0 && tol <= 90.0) {
             return Err(Error::invalid(
@@ -225,6 +267,27 @@ pub struct ContactCandidate {
     pub point: Vector2<f64>,
     /// Outward normal of the face, object frame.
     pub normal: Vector2<f64>,
+}
+
+/// The number of [`contact_candidates`], counted without making them (`None` past `u64`), so that
+/// a step too fine for the budget is refused before anything is allocated.
+pub fn contact_candidate_count(object: &ObjectModel, settings: &PlanSettings) -> Option<u64> {
+    let Shape::Polygon(poly) = &object.shape else {
+        return Some(0);
+    };
+    let step = settings.contact_step;
+    let eps = 1e-9 * step;
+    let mut total = 0u64;
+    for &face in &settings.faces {
+        let Some(len) = poly.face_length(face) else { continue };
+        let (lo, hi) = (settings.vertex_clearance, len - settings.vertex_clearance);
+        if hi < lo - eps {
+            continue;
+        }
+        let (k0, k1) = (((lo - eps) / step).ceil().max(0.0), ((hi + eps) / step).floor());
+        total = total.checked_add(crate::budget::count_of(k1 - k0 + 1.0)?)?;
+    }
+    Some(total)
 }
 
 /// Contact points at `s = k step` from each allowed face's start vertex, at least `clearance`

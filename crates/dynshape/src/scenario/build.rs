@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 
 use super::schema::{ContactSpec, FingerSpec, LinkSpec, Scenario, ShapeSpec, TaskSpec};
 use crate::accuracy::output_controllability::NConvention;
-use crate::error::Error;
+use crate::error::{Error, num};
 use crate::hand::{FingerModel, HandModel, LinkModel};
 use crate::object::mesh::{self, MeshFormat, MeshSource, TriMesh};
 use crate::object::polygon::{Polygon, regular_polygon};
@@ -38,6 +38,14 @@ pub struct BuiltScenario {
     pub disturbance_series: Option<crate::simulation::disturbance::TorqueSeries>,
 }
 
+/// Largest accepted `|gravity|`, m/s^2 (about 100 g): a plausibility bound that also keeps the
+/// gravity torques far from overflow.
+pub const MAX_GRAVITY_M_S2: f64 = 1e3;
+
+/// Accepted range of `analysis.convention.time_unit_s`, s: block `k` of N (eq. (12)) carries
+/// `time_unit^(2k)`, so a unit far from the grasp's time scales overflows or vanishes.
+pub const TIME_UNIT_RANGE_S: [f64; 2] = [1e-6, 1e3];
+
 fn finite(v: f64, field: &str) -> Result<f64, Error> {
     if v.is_finite() {
         Ok(v)
@@ -51,7 +59,11 @@ fn positive(v: f64, field: &str, unit: &str) -> Result<f64, Error> {
     if v > 0.0 {
         Ok(v)
     } else {
-        Err(Error::invalid(field, format!("must be positive, got {v} {unit}"), format!("give a value > 0 {unit}")))
+        Err(Error::invalid(
+            field,
+            format!("must be positive, got {} {unit}", num(v)),
+            format!("give a value > 0 {unit}"),
+        ))
     }
 }
 
@@ -104,7 +116,11 @@ fn non_negative(v: f64, field: &str, unit: &str) -> Result<f64, Error> {
     if v >= 0.0 {
         Ok(v)
     } else {
-        Err(Error::invalid(field, format!("must not be negative, got {v} {unit}"), format!("give a value >= 0 {unit}")))
+        Err(Error::invalid(
+            field,
+            format!("must not be negative, got {} {unit}", num(v)),
+            format!("give a value >= 0 {unit}"),
+        ))
     }
 }
 
@@ -487,9 +503,30 @@ fn wrong_dim(dim: Dimension, kind: &str) -> Error {
 }
 
 /// Build the object; returns it and its centre of mass in the shape frame.
+/// Check a polygon or point set of `n` vertices against the scenario's budget before it is made:
+/// the simplicity and hull tests compare every pair of vertices.
+fn check_vertex_count(s: &Scenario, field: &str, n: usize) -> Result<(), Error> {
+    use crate::budget::{Estimate, cost, product};
+    let n = n as u64;
+    let estimate = Estimate {
+        work: product(&[n, n, cost::POLYGON_VERTEX_PAIR]),
+        bytes: n.checked_mul(cost::POLYGON_VERTEX_BYTES),
+    };
+    s.limits.budget().check(field, estimate, "give fewer vertices (a smooth outline needs a few hundred at most)")
+}
+
 fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
     let dim = s.dimension;
     let o = &s.object;
+    match &o.shape {
+        ShapeSpec::Polygon { vertices }
+        | ShapeSpec::Prism { vertices, .. }
+        | ShapeSpec::ConvexPolyhedron { vertices } => {
+            check_vertex_count(s, "object.shape.vertices", vertices.len())?;
+        }
+        ShapeSpec::RegularPolygon { sides, .. } => check_vertex_count(s, "object.shape.sides", *sides)?,
+        ShapeSpec::Box { .. } | ShapeSpec::Mesh { .. } => {}
+    }
     if matches!(o.shape, ShapeSpec::Mesh { .. }) && dim == Dimension::Spatial {
         return build_mesh_object(s);
     }
@@ -789,6 +826,19 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         Dimension::Spatial => Restriction::spatial(),
     };
     let gravity = point(s.gravity.as_deref().unwrap_or(&[0.0, 0.0, 0.0][..dim.point_dim()]), dim, "gravity")?;
+    // The largest component when the norm itself overflows.
+    let magnitude = if gravity.norm().is_finite() { gravity.norm() } else { gravity.amax() };
+    if magnitude > MAX_GRAVITY_M_S2 {
+        return Err(Error::invalid(
+            "gravity",
+            format!(
+                "|gravity| = {} m/s^2 is past {} m/s^2 (about 100 g): no hand holds an object there, and the torques overflow",
+                num(magnitude),
+                num(MAX_GRAVITY_M_S2)
+            ),
+            "give the gravitational acceleration in m/s^2, e.g. [0.0, 0.0, -9.81]",
+        ));
+    }
     let density = non_negative(s.hand.line_density, "hand.line_density", "kg/m")?;
     if s.hand.fingers.is_empty() {
         return Err(Error::invalid("hand.fingers", "the hand has no fingers", "add `[[hand.fingers]]` tables"));
@@ -856,6 +906,19 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     }
     if let NConvention::TimeScaled { time_unit_s } = s.analysis.convention {
         positive(time_unit_s, "analysis.convention.time_unit_s", "s")?;
+        let [lo, hi] = TIME_UNIT_RANGE_S;
+        if !(lo..=hi).contains(&time_unit_s) {
+            return Err(Error::invalid(
+                "analysis.convention.time_unit_s",
+                format!(
+                    "{} s lies outside [{}, {}] s: block k of N carries time_unit^(2k), which then overflows or vanishes",
+                    num(time_unit_s),
+                    num(lo),
+                    num(hi)
+                ),
+                "give the time scale of the grasp's motion, e.g. 0.01 s",
+            ));
+        }
     }
 
     let mut resolved = s.clone();

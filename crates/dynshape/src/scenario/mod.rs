@@ -170,6 +170,16 @@ pub enum OverrideError {
     /// No `=` in the override.
     #[error("an override must look like `path.to.field=value`")]
     NoValue,
+    /// An integer past TOML's range (a scenario holds 64-bit signed integers).
+    #[error(
+        "the integer {value} lies outside the range a scenario holds, [-2^63, 2^63 - 1] = [-9223372036854775808, 9223372036854775807]"
+    )]
+    IntegerOutOfRange {
+        /// The field's path.
+        path: String,
+        /// The value as given.
+        value: String,
+    },
     /// A path such as `a..b`.
     #[error("empty component in the field path")]
     EmptyComponent {
@@ -210,7 +220,8 @@ impl OverrideError {
             OverrideError::EmptyComponent { path }
             | OverrideError::NotAnIndex { path, .. }
             | OverrideError::IndexOutOfRange { path, .. }
-            | OverrideError::NotAContainer { path } => path.clone(),
+            | OverrideError::NotAContainer { path }
+            | OverrideError::IntegerOutOfRange { path, .. } => path.clone(),
         }
     }
 
@@ -222,6 +233,7 @@ impl OverrideError {
             OverrideError::NotAnIndex { .. } => "use an index such as `0`".into(),
             OverrideError::IndexOutOfRange { len, .. } => format!("use an index below {len}"),
             OverrideError::NotAContainer { .. } => "shorten the path to the field itself".into(),
+            OverrideError::IntegerOutOfRange { .. } => "give an integer in [0, 9223372036854775807]".into(),
         }
     }
 }
@@ -291,6 +303,12 @@ pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Scenario,
 /// How [`load`] names a built-in scenario's origin: `built-in `name``.
 const BUILTIN_ORIGIN_PREFIX: &str = "built-in ";
 
+/// Whether `raw` is a decimal integer (optional sign, digits and `_` separators).
+fn is_integer_literal(raw: &str) -> bool {
+    let digits = raw.strip_prefix(['+', '-']).unwrap_or(raw);
+    digits.starts_with(|c: char| c.is_ascii_digit()) && digits.chars().all(|c| c.is_ascii_digit() || c == '_')
+}
+
 /// Set `path=value` in a TOML table. The value is read as TOML (`0.018`, `[1, 2]`, `"negative"`),
 /// or taken as a string when it does not parse.
 fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), OverrideError> {
@@ -301,6 +319,10 @@ fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), OverrideErro
     let raw = raw.trim();
     let value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        // An integer TOML cannot hold would otherwise become a string ("expected u64").
+        Err(_) if is_integer_literal(raw) => {
+            return Err(OverrideError::IntegerOutOfRange { path: path.into(), value: raw.into() });
+        }
         Err(_) => toml::Value::String(raw.into()),
     };
     let keys: Vec<&str> = path.split('.').collect();
@@ -337,5 +359,7 @@ fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), OverrideErro
     Ok(())
 }
 
+#[cfg(test)]
+mod budget_tests;
 #[cfg(test)]
 mod tests;

@@ -60,10 +60,45 @@ pub struct Scenario {
     /// Nonlinear simulation settings.
     #[serde(default)]
     pub simulation: SimulationSpec,
+    /// Limits of the work and memory a run may take (see [`crate::budget`]); absent: the
+    /// defaults. Not written out when absent, so scenarios without it print as before.
+    #[serde(default, skip_serializing_if = "LimitsSpec::is_default")]
+    pub limits: LimitsSpec,
     /// Where the files the scenario names (URDF, meshes, time series) are read from: set by
     /// [`super::load`] (the scenario file's directory, or the built-in files); not part of the file.
     #[serde(skip)]
     pub assets: super::assets::AssetRoot,
+}
+
+/// Limits of a run's work and memory, checked before anything is allocated (see
+/// [`crate::budget`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsSpec {
+    /// Largest accepted work estimate, work units (about nanoseconds of one core). Default
+    /// [`crate::budget::DEFAULT_MAX_WORK`] (1e12).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_work: Option<u64>,
+    /// Largest accepted memory estimate, bytes. Default
+    /// [`crate::budget::DEFAULT_MAX_MEMORY_BYTES`] (4 GiB).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_memory_bytes: Option<u64>,
+}
+
+impl LimitsSpec {
+    /// Whether no limit is given (then a resolved scenario does not write the section).
+    pub fn is_default(&self) -> bool {
+        *self == LimitsSpec::default()
+    }
+
+    /// The budget these limits set.
+    pub fn budget(&self) -> crate::budget::WorkBudget {
+        let d = crate::budget::WorkBudget::default();
+        crate::budget::WorkBudget {
+            max_work: self.max_work.unwrap_or(d.max_work),
+            max_memory_bytes: self.max_memory_bytes.unwrap_or(d.max_memory_bytes),
+        }
+    }
 }
 
 /// Settings of the nonlinear simulation of eq. (7).

@@ -12,11 +12,12 @@ use super::assets::{AssetRoot, read_asset};
 use super::build::BuiltScenario;
 use super::schema::{DisturbanceSpec, GraspSpec, InternalForceRuleName, PlanSpec, Scenario};
 use crate::analysis::AnalysisOptions;
+use crate::budget::{self, Estimate, WorkBudget, cost};
 use crate::error::Error;
 use crate::grasp::grip::InternalForceRule;
 use crate::object::ObjectModel;
 use crate::planner::refine::RefineSettings;
-use crate::planner::search_space::{PlanSettings, grid_nodes};
+use crate::planner::search_space::{PlanSettings, contact_candidate_count, grid_nodes};
 use crate::simulation::DisturbanceModel;
 use crate::simulation::disturbance::{DisturbanceKind, TorqueSeries};
 use crate::simulation::dynamics::SimulationOptions;
@@ -129,6 +130,31 @@ pub fn validated_disturbance_of(
 /// The validated planner settings of a `[plan]` section for `object`; errors name the scenario
 /// field (e.g. `plan.x_step`).
 pub fn plan_settings_of(spec: &PlanSpec, object: &ObjectModel) -> Result<PlanSettings, Error> {
+    plan_settings_within(spec, object, &WorkBudget::default())
+}
+
+/// [`plan_settings_of`] under `budget`: the pose grid (the product of its axes) and the contact
+/// candidates (the planner evaluates every pose with every ordered candidate pair) are counted
+/// and checked before the search allocates them.
+pub fn plan_settings_within(spec: &PlanSpec, object: &ObjectModel, budget: &WorkBudget) -> Result<PlanSettings, Error> {
+    let settings = plan_grid(spec, object)?;
+    let axes = [settings.xs.len(), settings.ys.len(), settings.phis.len()].map(|n| n as u64);
+    let poses = budget::product(&axes);
+    let fix_poses = "give larger steps (plan.x_step, plan.y_step, plan.phi_step) or narrower ranges";
+    budget.check("plan.x_step, plan.y_step, plan.phi_step", Estimate { work: poses, bytes: Some(0) }, fix_poses)?;
+    let contacts = contact_candidate_count(object, &settings);
+    budget.check(
+        "plan.contact_step",
+        Estimate {
+            work: contacts.and_then(|n| budget::product(&[n, n])).and_then(|p| poses?.checked_mul(p)),
+            bytes: contacts.and_then(|n| n.checked_mul(cost::PLAN_CONTACT_BYTES)),
+        },
+        "give a larger plan.contact_step, fewer plan.faces or a coarser pose grid",
+    )?;
+    Ok(settings)
+}
+
+fn plan_grid(spec: &PlanSpec, object: &ObjectModel) -> Result<PlanSettings, Error> {
     let xs = grid_nodes(&spec.x, spec.x_step, "plan.x", "plan.x_step", "m")?;
     let ys = grid_nodes(&spec.y, spec.y_step, "plan.y", "plan.y_step", "m")?;
     let phis = grid_nodes(&spec.phi, spec.phi_step, "plan.phi", "plan.phi_step", "rad")?;
@@ -166,12 +192,20 @@ pub fn refine_settings_of(spec: &PlanSpec) -> Result<RefineSettings, Error> {
 /// The validated planner settings of `scenario` (the defaults when it has no `[plan]` section) for
 /// the object of `model`.
 pub fn plan_settings(scenario: &Scenario, model: &SystemModel) -> Result<PlanSettings, Error> {
-    plan_settings_of(&scenario.plan.clone().unwrap_or_default(), &model.object)
+    plan_settings_within(&scenario.plan.clone().unwrap_or_default(), &model.object, &scenario.limits.budget())
 }
 
 /// The validated refinement settings of `scenario` (the defaults when it has no `[plan]` section).
 pub fn refine_settings(scenario: &Scenario) -> Result<RefineSettings, Error> {
-    refine_settings_of(&scenario.plan.clone().unwrap_or_default())
+    let spec = scenario.plan.clone().unwrap_or_default();
+    let settings = refine_settings_of(&spec)?;
+    let evaluations = budget::product(&[spec.refine_starts as u64, spec.refine_evaluations as u64]);
+    scenario.limits.budget().check(
+        "plan.refine_evaluations",
+        Estimate::items(evaluations, cost::REFINE_EVALUATION, 0),
+        "give fewer plan.refine_evaluations or plan.refine_starts",
+    )?;
+    Ok(settings)
 }
 
 impl BuiltScenario {

@@ -30,7 +30,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{DEFAULT_SAMPLE_PERIOD_S, PAPER_DISTURBANCE_VARIANCE_N2M2, PAPER_HORIZON_S};
-use crate::error::Error;
+use crate::error::{Error, num};
 
 /// The paper's number of Monte Carlo runs (Section III-C).
 pub const PAPER_RUNS: usize = 50;
@@ -289,7 +289,7 @@ impl DisturbanceModel {
         }
         for (v, field) in [(self.horizon_s, "horizon_s"), (self.sample_period_s, "sample_period_s")] {
             if finite(v, field)? <= 0.0 {
-                return Err(Error::invalid(field, format!("must be positive, got {v} s"), "give a value > 0 s"));
+                return Err(Error::invalid(field, format!("must be positive, got {} s", num(v)), "give a value > 0 s"));
             }
         }
         let steps = self.horizon_s / self.sample_period_s;
@@ -298,7 +298,8 @@ impl DisturbanceModel {
                 "sample_period_s",
                 format!(
                     "the horizon {} s is not a whole number of sample periods of {} s",
-                    self.horizon_s, self.sample_period_s
+                    num(self.horizon_s),
+                    num(self.sample_period_s)
                 ),
                 "choose a period that divides the horizon",
             ));
@@ -396,10 +397,17 @@ pub fn whole_steps(duration_s: f64, step_s: f64, field: &str) -> Result<usize, E
     }
     let ratio = duration_s / step_s;
     let n = ratio.round();
-    if n < 1.0 || (ratio - n).abs() > MULTIPLE_TOLERANCE * n || n > u32::MAX as f64 {
+    if n > u32::MAX as f64 {
         return Err(Error::invalid(
             field,
-            format!("{duration_s} s is not a whole multiple of the integration step {step_s} s"),
+            format!("{} s is {} integration steps of {} s, past {}", num(duration_s), num(n), num(step_s), u32::MAX),
+            "give a shorter duration or a longer step (simulation.step_s)",
+        ));
+    }
+    if n < 1.0 || (ratio - n).abs() > MULTIPLE_TOLERANCE * n {
+        return Err(Error::invalid(
+            field,
+            format!("{} s is not a whole multiple of the integration step {} s", num(duration_s), num(step_s)),
             "choose the step so that it divides the duration exactly",
         ));
     }

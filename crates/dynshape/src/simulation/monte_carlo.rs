@@ -367,6 +367,16 @@ pub fn monte_carlo(
     let data = analysis_data(model, pose, &analysis_options)?;
     let with_internal =
         linearize(model, &data.config, &data.system, &data.equilibrium, StiffnessModel::WithInternalForce)?;
+    // The linear predictions first: one that overflows (a linearised grasp that diverges over the
+    // horizon) is reported before any run, never written as NaN.
+    let predicted: Vec<DMatrix<f64>> = if spec.kind.is_deterministic() {
+        Vec::new()
+    } else {
+        [&data.linear, &with_internal].iter().map(|lin| predicted_covariance(lin, spec)).collect()
+    };
+    if predicted.iter().any(|c| !c.iter().all(|v| v.is_finite())) {
+        return Err(Infeasibility::PredictionOverflow { horizon_s: spec.horizon_s }.into());
+    }
     let start = start_at_rest(model, pose)?;
     let (task0, _) = task_point_and_map(model, &data.config);
     let start_point = [task0.x, task0.y, task0.z];
@@ -439,9 +449,8 @@ pub fn monte_carlo(
     } else {
         let predictions = linear_models
             .iter()
-            .map(|(s, lin)| {
-                check(*s, &predicted_covariance(lin, spec), sample.as_ref().map(|(m, c)| (m, c)), n, &max_vector)
-            })
+            .zip(&predicted)
+            .map(|((s, _), cov)| check(*s, cov, sample.as_ref().map(|(m, c)| (m, c)), n, &max_vector))
             .collect();
         (predictions, None)
     };
