@@ -510,7 +510,8 @@ pub struct SearchOutcome {
 const POSE_BATCH: usize = 8;
 
 /// Search the poses: every candidate when the space fits `budget_evaluations`, else that many
-/// drawn without replacement with `seed`; rayon over the poses of a batch, the batches in order.
+/// drawn without replacement with `seed`; the poses in a seeded order, rayon over the poses of a
+/// batch, the batches in order.
 pub fn search(input: &SearchInput<'_>, progress: Progress<'_>, start: Instant) -> Result<SearchOutcome, Error> {
     let s = input.settings;
     let poses = s.pose_count();
@@ -569,6 +570,19 @@ pub fn search(input: &SearchInput<'_>, progress: Progress<'_>, start: Instant) -
             pose_list.push(q);
             work.push(w);
         }
+    }
+    // Visit the poses in a seeded random order (Fisher-Yates), so that a search stopped by its
+    // time budget has seen poses from the whole space, not its first corner. Without a stop the
+    // order does not matter: the survivors are ranked by a total order.
+    let mut order: Vec<usize> = (0..pose_list.len()).collect();
+    let mut shuffle = ChaCha8Rng::seed_from_u64(s.seed.wrapping_add(1));
+    for i in (1..order.len()).rev() {
+        let j = shuffle.random_range(0..=i);
+        order.swap(i, j);
+    }
+    let pose_list: Vec<usize> = order.iter().map(|&i| pose_list[i]).collect();
+    if !exhaustive {
+        work = order.iter().map(|&i| work[i].clone()).collect();
     }
     let every: PoseWork = vec![None; input.subsets.len()];
     let total = pose_list.len() as u64;
