@@ -59,6 +59,23 @@
 //! 3. [`evaluate`], per candidate: the 6 x 6 sums, two 6 x 6 Cholesky factorisations, `K`, the
 //!    block recursion, a d x d Jacobi eigenproblem and the angle: fixed-size matrices on the stack.
 //!
+//! # What the caller precomputes
+//!
+//! Per (pose, finger, contact), after its staged tests (reachability, inverse kinematics, joint
+//! limits, the finger Jacobian's ratio against
+//! [`crate::system::configuration::SINGULAR_JACOBIAN_RATIO`], collisions): the joint angles (for
+//! a fingertip sphere, with the sphere's centre at `c + r n`, as `configure` places it), then
+//! [`FingerContactTable::new`]. Per pose: [`PoseTerms::new`]. Per candidate (force-closed, so `W`
+//! has rank 6): [`evaluate`] with the fingers' tables in the model's finger order.
+//!
+//! # Speed
+//!
+//! `cargo bench -p dynshape --bench plan_spatial_kernel` on trifinger_peg (3 fingers, gravity,
+//! 9 blocks of `N`): about 8.7 kflop per candidate (counted in the bench), 2.8e5 candidates per
+//! CPU-second on this project's shared 2-core machine (5.7e5/s for two idle cores); without
+//! gravity (one block) 3.1 kflop and 1.05e6/s for two cores. The block recursion is half the
+//! flops with gravity.
+//!
 //! # Scope and the general path
 //!
 //! The fast path covers spatial scenes (no planar restriction), square fingers (3 joints) and
@@ -222,8 +239,8 @@ impl FingerContactTable {
         if gravity != Vector3::zeros() {
             for k in 0..3 {
                 let col = central_difference6(&g_of, joint_angles, k, GRAVITY_TORQUE_STEP_RAD);
-                for r in 0..3 {
-                    dg[(r, k)] = col[r];
+                for (r, v) in col.iter().enumerate() {
+                    dg[(r, k)] = *v;
                 }
             }
         }
@@ -673,8 +690,7 @@ fn precision_angle<const D: usize>(pose: &PoseTerms, left: &Matrix6<f64>) -> f64
     let u1 = col(left, D - 1);
     // Cosines: singular values of the 2 x 2 Q1^T Q2; the smallest is |det| / sigma_max.
     let m = nalgebra::Matrix2::new(b0.dot(&u0), b0.dot(&u1), b1.dot(&u0), b1.dot(&u1));
-    let (s_max_c, s_min_c) = singular_values_2x2(&m);
-    let _ = s_max_c;
+    let (_, s_min_c) = singular_values_2x2(&m);
     // Sines: the largest singular value of (I - Q2 Q2^T) Q1 (D x 2) from its 2 x 2 Gram matrix.
     let r0 = b0 - u0 * u0.dot(&b0) - u1 * u1.dot(&b0);
     let r1 = b1 - u0 * u0.dot(&b1) - u1 * u1.dot(&b1);
