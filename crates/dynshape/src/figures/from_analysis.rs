@@ -3,7 +3,7 @@
 //! its projection on the hand frame's x-y plane; the spatial ones ([`spatial_scene`],
 //! [`scatter3_data`]) draw it in 3-D.
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 
 use super::{
     ContactMark, ContactMark3, FingerDrawing, GraspScene, MapData, MapNode, Scatter3Data, ScatterData, SingularArrow,
@@ -11,6 +11,7 @@ use super::{
 };
 use crate::accuracy::output_controllability::NConvention;
 use crate::analysis::AnalysisData;
+use crate::object::polygon::triangulate_polygon;
 use crate::object::{ObjectModel, Polyhedron, Shape};
 use crate::simulation::monte_carlo::MonteCarlo;
 use crate::space::Dimension;
@@ -161,58 +162,15 @@ pub fn map_data(
 }
 
 /// Twice the signed area of the triangle `a, b, c` (positive: counter-clockwise).
-fn cross2(a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> f64 {
+#[cfg(test)]
+fn cross2(a: &nalgebra::Vector2<f64>, b: &nalgebra::Vector2<f64>, c: &nalgebra::Vector2<f64>) -> f64 {
     (b - a).perp(&(c - a))
-}
-
-/// Triangles (index triples, counter-clockwise) covering a simple counter-clockwise polygon, by
-/// ear clipping; a polygon it cannot clip (collinear or self-touching vertices) is finished as a
-/// fan, which is exact for the convex faces that most shapes have.
-fn triangulate_polygon(p: &[Vector2<f64>]) -> Vec<[usize; 3]> {
-    let mut ring: Vec<usize> = (0..p.len()).collect();
-    let mut out = Vec::with_capacity(p.len().saturating_sub(2));
-    let scale = p.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1e-300);
-    let tol = 1e-12 * scale * scale;
-    while ring.len() > 3 {
-        let m = ring.len();
-        let ear = (0..m).find(|&i| {
-            let (a, b, c) = (ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]);
-            if cross2(&p[a], &p[b], &p[c]) <= tol {
-                return false;
-            }
-            // No other vertex inside or on the candidate ear.
-            ring.iter().all(|&k| {
-                k == a
-                    || k == b
-                    || k == c
-                    || cross2(&p[a], &p[b], &p[k]) < -tol
-                    || cross2(&p[b], &p[c], &p[k]) < -tol
-                    || cross2(&p[c], &p[a], &p[k]) < -tol
-            })
-        });
-        let Some(i) = ear else { break };
-        out.push([ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]]);
-        ring.remove(i);
-    }
-    for k in 1..ring.len().saturating_sub(1) {
-        out.push([ring[0], ring[k], ring[k + 1]]);
-    }
-    out
 }
 
 /// The faces of a polyhedron as triangles, object frame, m, counter-clockwise seen from outside.
 fn polyhedron_triangles(p: &Polyhedron) -> Vec<[Vector3<f64>; 3]> {
     let v = p.vertices();
-    let mut out = Vec::new();
-    for f in p.faces() {
-        let corners: Vec<Vector3<f64>> = f.vertices.iter().filter_map(|&i| v.get(i).copied()).collect();
-        // In-face coordinates: (u, v, normal) is right-handed, so counter-clockwise from outside
-        // stays counter-clockwise in (u, v).
-        let flat: Vec<Vector2<f64>> =
-            corners.iter().map(|c| Vector2::new((c - f.centroid).dot(&f.u), (c - f.centroid).dot(&f.v))).collect();
-        out.extend(triangulate_polygon(&flat).into_iter().map(|[a, b, c]| [corners[a], corners[b], corners[c]]));
-    }
-    out
+    p.triangulated_faces().into_iter().map(|t| t.map(|i| v[i])).collect()
 }
 
 /// The object's surface in the hand frame at `pose`, as triangles counter-clockwise seen from
@@ -422,7 +380,7 @@ mod tests {
     fn a_non_convex_outline_is_ear_clipped_and_a_plate_has_two_sides() {
         // An L-shape (counter-clockwise): a fan from vertex 0 would cover the notch.
         let l = [(0.0, 0.0), (0.04, 0.0), (0.04, 0.01), (0.01, 0.01), (0.01, 0.03), (0.0, 0.03)];
-        let pts: Vec<Vector2<f64>> = l.iter().map(|&(x, y)| Vector2::new(x, y)).collect();
+        let pts: Vec<nalgebra::Vector2<f64>> = l.iter().map(|&(x, y)| nalgebra::Vector2::new(x, y)).collect();
         let tris = triangulate_polygon(&pts);
         assert_eq!(tris.len(), 4);
         let areas: Vec<f64> = tris.iter().map(|[a, b, c]| 0.5 * cross2(&pts[*a], &pts[*b], &pts[*c])).collect();

@@ -15,6 +15,7 @@
 //! The paper's links have identity origins and extend along their x axes (`length`); a URDF's links
 //! have `length = 0` and general origins. Both describe the same kind of chain.
 
+pub mod collision;
 pub mod dynamics;
 pub mod ik;
 pub mod kinematics;

@@ -41,6 +41,10 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
+use crate::hand::collision::{
+    CollisionOptions, CollisionPrimitive, FingerCollision, HandCollisionGeometry, LinkCollision, LinkGeometrySource,
+    segment_capsule,
+};
 use crate::hand::{ElbowBranch, FingerModel, HandModel, LinkModel};
 use crate::rotation::from_rpy;
 
@@ -107,6 +111,44 @@ pub struct UrdfLink {
     pub name: String,
     /// Its `<inertial>`; `None` when the file has none.
     pub inertial: Option<UrdfInertial>,
+    /// Its `<collision>` elements, in file order.
+    pub collisions: Vec<UrdfCollision>,
+}
+
+/// The geometry of a URDF `<collision>` element, in its own frame, m.
+#[derive(Debug, Clone, PartialEq)]
+pub enum UrdfGeometry {
+    /// `<box size>` as half edge lengths.
+    Box(Vector3<f64>),
+    /// `<cylinder radius length>` along the element's z axis.
+    Cylinder {
+        /// Radius, m.
+        radius: f64,
+        /// Length along z, m.
+        length: f64,
+    },
+    /// `<capsule radius length>`: a cylinder of `length` along z with hemispherical caps.
+    Capsule {
+        /// Radius, m.
+        radius: f64,
+        /// Length of the cylindrical part along z, m.
+        length: f64,
+    },
+    /// `<sphere radius>`.
+    Sphere(f64),
+    /// `<mesh filename>` (not read: the mesh files are not among the assets).
+    Mesh(String),
+}
+
+/// One `<collision>` element of a link.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfCollision {
+    /// `<origin xyz>`: the element's frame in the link frame, m.
+    pub origin: Vector3<f64>,
+    /// `<origin rpy>` as a rotation.
+    pub rotation: Matrix3<f64>,
+    /// The geometry.
+    pub geometry: UrdfGeometry,
 }
 
 /// One joint of the tree (links by index into [`UrdfTree::links`]).
@@ -256,7 +298,9 @@ impl UrdfTree {
             } else {
                 None
             };
-            links.push(UrdfLink { name: l.name.clone(), inertial });
+            let collisions =
+                l.collision.iter().map(|c| urdf_collision(c, &l.name, &bad)).collect::<Result<Vec<_>, Error>>()?;
+            links.push(UrdfLink { name: l.name.clone(), inertial, collisions });
         }
 
         let mut joints = Vec::with_capacity(robot.joints.len());
@@ -581,6 +625,176 @@ impl UrdfTree {
         }
         Ok(combine_rigid_bodies(&parts))
     }
+}
+
+impl UrdfTree {
+    /// `link` and every link rigidly attached below it (through fixed joints only), with their
+    /// poses in `link`'s frame, depth first.
+    fn rigid_members(&self, link: usize) -> Vec<(usize, Pose)> {
+        let mut members = Vec::new();
+        let mut stack = vec![(link, Pose::identity())];
+        while let Some((l, pose)) = stack.pop() {
+            members.push((l, pose));
+            for &j in self.child_joints[l].iter().rev() {
+                let joint = &self.joints[j];
+                if joint.kind == JointKind::Fixed {
+                    stack.push((joint.child, pose.then(&joint.origin_rotation, &joint.origin)));
+                }
+            }
+        }
+        members
+    }
+
+    /// The collision geometry of `hand`, the hand [`UrdfTree::hand`] built from `spec`:
+    ///
+    /// - finger link `j` (a moving joint's child link) gets the `<collision>` primitives of that
+    ///   link and of every link rigidly attached to it (the tip link, helper frames), in its frame:
+    ///   boxes and spheres as they are, capsules as capsules, a cylinder as the capsule of its
+    ///   radius along its axis (conservative: it reaches one radius beyond each end face);
+    /// - a `<collision><mesh>` among them adds a capsule along the link's segment of radius
+    ///   [`CollisionOptions::mesh_radius_for`] (the mesh files are not read);
+    /// - a link without any collision element gets a capsule along its segment of radius
+    ///   `options.link_radius_m`;
+    /// - a primitive that lies inside the fingertip sphere (the URDF's own tip sphere, say) is
+    ///   dropped: the fingertip sphere stands for it;
+    /// - the palm: the primitives of the root link and of the links fixed to it, in the hand frame
+    ///   (its meshes are not approximated: a palm of meshes has no geometry).
+    pub fn collision_geometry(
+        &self,
+        spec: &UrdfHandSpec,
+        hand: &HandModel,
+        options: &CollisionOptions,
+    ) -> HandCollisionGeometry {
+        let root = self.link_index(&spec.root_link);
+        let root_pose = Pose { rotation: spec.root_rotation, position: spec.root_position };
+        let mut fingers = Vec::with_capacity(hand.fingers.len());
+        for (f, finger) in spec.fingers.iter().zip(&hand.fingers) {
+            let chain = match (root, self.link_index(&f.tip_link)) {
+                (Some(r), Some(t)) => self.chain(r, t).unwrap_or_default(),
+                _ => Vec::new(),
+            };
+            let moving: Vec<usize> =
+                chain.iter().copied().filter(|&j| self.joints[j].kind != JointKind::Fixed).collect();
+            let tip = crate::hand::collision::tip_sphere(finger);
+            let mut links = Vec::with_capacity(finger.dof());
+            for j in 0..finger.dof() {
+                let mut primitives = Vec::new();
+                let mut meshes = false;
+                if let Some(&joint) = moving.get(j) {
+                    for (l, pose) in self.rigid_members(self.joints[joint].child) {
+                        for c in &self.links[l].collisions {
+                            let at = pose.then(&c.rotation, &c.origin);
+                            let p = match &c.geometry {
+                                UrdfGeometry::Box(half) => CollisionPrimitive::Box {
+                                    center: at.position,
+                                    rotation: at.rotation,
+                                    half_extents: *half,
+                                },
+                                UrdfGeometry::Sphere(radius) => {
+                                    CollisionPrimitive::Sphere { center: at.position, radius: *radius }
+                                }
+                                UrdfGeometry::Cylinder { radius, length }
+                                | UrdfGeometry::Capsule { radius, length } => {
+                                    let half = at.rotation * Vector3::new(0.0, 0.0, 0.5 * length);
+                                    CollisionPrimitive::Capsule {
+                                        a: at.position - half,
+                                        b: at.position + half,
+                                        radius: *radius,
+                                    }
+                                }
+                                UrdfGeometry::Mesh(_) => {
+                                    meshes = true;
+                                    continue;
+                                }
+                            };
+                            let redundant = j + 1 == finger.dof()
+                                && tip.as_ref().is_some_and(|t| crate::hand::collision::inside_sphere(&p, t));
+                            if !redundant {
+                                primitives.push(p);
+                            }
+                        }
+                    }
+                }
+                let source = if meshes {
+                    primitives.push(segment_capsule(finger, j, options.mesh_radius_for(finger)));
+                    LinkGeometrySource::MeshAsSegmentCapsule
+                } else if primitives.is_empty() {
+                    primitives.push(segment_capsule(finger, j, options.link_radius_m));
+                    LinkGeometrySource::SegmentCapsule
+                } else {
+                    LinkGeometrySource::UrdfPrimitives
+                };
+                links.push(LinkCollision { primitives, source });
+            }
+            fingers.push(FingerCollision { links, tip_sphere: tip });
+        }
+        let mut palm = Vec::new();
+        if let Some(r) = root {
+            for (l, pose) in self.rigid_members(r) {
+                let to_hand = root_pose.then(&pose.rotation, &pose.position);
+                for c in &self.links[l].collisions {
+                    let at = to_hand.then(&c.rotation, &c.origin);
+                    match &c.geometry {
+                        UrdfGeometry::Box(half) => palm.push(CollisionPrimitive::Box {
+                            center: at.position,
+                            rotation: at.rotation,
+                            half_extents: *half,
+                        }),
+                        UrdfGeometry::Sphere(radius) => {
+                            palm.push(CollisionPrimitive::Sphere { center: at.position, radius: *radius })
+                        }
+                        UrdfGeometry::Cylinder { radius, length } | UrdfGeometry::Capsule { radius, length } => {
+                            let half = at.rotation * Vector3::new(0.0, 0.0, 0.5 * length);
+                            palm.push(CollisionPrimitive::Capsule {
+                                a: at.position - half,
+                                b: at.position + half,
+                                radius: *radius,
+                            })
+                        }
+                        UrdfGeometry::Mesh(_) => {}
+                    }
+                }
+            }
+        }
+        HandCollisionGeometry { fingers, palm }
+    }
+}
+
+/// A `<collision>` element read and checked: finite origin, finite positive sizes.
+fn urdf_collision(
+    c: &urdf_rs::Collision,
+    link: &str,
+    bad: &dyn Fn(String, &str) -> Error,
+) -> Result<UrdfCollision, Error> {
+    let (xyz, rpy) = (*c.origin.xyz, *c.origin.rpy);
+    if !finite3(&xyz) || !finite3(&rpy) {
+        return Err(bad(
+            format!("link `{link}`: <collision><origin> has a non-finite number"),
+            "give finite xyz (m) and rpy (rad)",
+        ));
+    }
+    let size = |v: f64, what: &str| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(format!("link `{link}`: <collision> {what} is {v}"), "give a finite size >= 0 (m)"))
+        }
+    };
+    let geometry = match &c.geometry {
+        urdf_rs::Geometry::Box { size: s } => UrdfGeometry::Box(
+            Vector3::new(size(s[0], "box size")?, size(s[1], "box size")?, size(s[2], "box size")?) * 0.5,
+        ),
+        urdf_rs::Geometry::Cylinder { radius, length } => UrdfGeometry::Cylinder {
+            radius: size(*radius, "cylinder radius")?,
+            length: size(*length, "cylinder length")?,
+        },
+        urdf_rs::Geometry::Capsule { radius, length } => {
+            UrdfGeometry::Capsule { radius: size(*radius, "capsule radius")?, length: size(*length, "capsule length")? }
+        }
+        urdf_rs::Geometry::Sphere { radius } => UrdfGeometry::Sphere(size(*radius, "sphere radius")?),
+        urdf_rs::Geometry::Mesh { filename, .. } => UrdfGeometry::Mesh(filename.clone()),
+    };
+    Ok(UrdfCollision { origin: Vector3::from(xyz), rotation: from_rpy(&Vector3::from(rpy)), geometry })
 }
 
 /// Mass (kg), centre of mass (m) and inertia about it (kg m^2) of rigidly joined parts, each given

@@ -354,6 +354,46 @@ fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) 
     (p - (a + d * t)).norm()
 }
 
+/// Twice the signed area of the triangle `a, b, c` (positive: counter-clockwise).
+fn cross2(a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> f64 {
+    (b - a).perp(&(c - a))
+}
+
+/// Triangles (index triples, counter-clockwise) covering a simple counter-clockwise polygon, by
+/// ear clipping; a polygon it cannot clip (collinear or self-touching vertices) is finished as a
+/// fan, which is exact for the convex faces that most shapes have.
+pub fn triangulate_polygon(p: &[Vector2<f64>]) -> Vec<[usize; 3]> {
+    let mut ring: Vec<usize> = (0..p.len()).collect();
+    let mut out = Vec::with_capacity(p.len().saturating_sub(2));
+    let scale = p.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1e-300);
+    let tol = 1e-12 * scale * scale;
+    while ring.len() > 3 {
+        let m = ring.len();
+        let ear = (0..m).find(|&i| {
+            let (a, b, c) = (ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]);
+            if cross2(&p[a], &p[b], &p[c]) <= tol {
+                return false;
+            }
+            // No other vertex inside or on the candidate ear.
+            ring.iter().all(|&k| {
+                k == a
+                    || k == b
+                    || k == c
+                    || cross2(&p[a], &p[b], &p[k]) < -tol
+                    || cross2(&p[b], &p[c], &p[k]) < -tol
+                    || cross2(&p[c], &p[a], &p[k]) < -tol
+            })
+        });
+        let Some(i) = ear else { break };
+        out.push([ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]]);
+        ring.remove(i);
+    }
+    for k in 1..ring.len().saturating_sub(1) {
+        out.push([ring[0], ring[k], ring[k + 1]]);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

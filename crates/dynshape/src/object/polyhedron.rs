@@ -294,6 +294,28 @@ impl Polyhedron {
             .then(|| f.centroid + f.u * uv.x + f.v * uv.y)
     }
 
+    /// Every face cut into triangles (vertex indices, counter-clockwise seen from outside) by ear
+    /// clipping in the face's plane ([`crate::object::polygon::triangulate_polygon`]).
+    pub fn triangulated_faces(&self) -> Vec<[usize; 3]> {
+        let mut out = Vec::new();
+        for f in &self.faces {
+            // In-face coordinates: (u, v, normal) is right-handed, so counter-clockwise from
+            // outside stays counter-clockwise in (u, v).
+            let flat: Vec<Vector2<f64>> = f
+                .vertices
+                .iter()
+                .map(|&i| {
+                    let d = self.vertices[i] - f.centroid;
+                    Vector2::new(d.dot(&f.u), d.dot(&f.v))
+                })
+                .collect();
+            out.extend(
+                crate::object::polygon::triangulate_polygon(&flat).into_iter().map(|t| t.map(|k| f.vertices[k])),
+            );
+        }
+        out
+    }
+
     /// The corners of face `k` in order (counter-clockwise from outside), m: for drawing.
     pub fn face_vertices(&self, k: usize) -> Option<Vec<Vector3<f64>>> {
         self.faces.get(k).map(|f| f.vertices.iter().map(|&i| self.vertices[i]).collect())

@@ -53,6 +53,7 @@ pub mod kernel;
 pub mod refine;
 mod search;
 pub mod search_space;
+pub mod spatial;
 pub mod top_k;
 
 #[cfg(test)]

@@ -391,10 +391,11 @@ fn tip_radius(f: &FingerSpec, field: &str) -> Result<f64, Error> {
     non_negative(f.tip_radius.unwrap_or(0.0), &format!("{field}.tip_radius"), "m")
 }
 
-/// The fingers of a URDF hand (`hand.urdf`): read the file through the scenario's assets, cut
-/// each finger out by its tip link ([`crate::hand::urdf`]). In a planar scenario every joint
-/// axis must be along the hand's z and every joint and fingertip in the z = 0 plane.
-fn build_urdf_fingers(s: &Scenario, path: &str) -> Result<Vec<FingerModel>, Error> {
+/// The parsed URDF of `hand.urdf` (at `path`) and the hand specification the scenario gives.
+fn urdf_tree_and_spec(
+    s: &Scenario,
+    path: &str,
+) -> Result<(crate::hand::urdf::UrdfTree, crate::hand::urdf::UrdfHandSpec), Error> {
     use crate::hand::urdf::{UrdfFingerSpec, UrdfHandSpec, UrdfTree};
     let dim = s.dimension;
     let bytes = super::assets::read_asset(&s.assets, path, "hand.urdf")?;
@@ -444,6 +445,35 @@ fn build_urdf_fingers(s: &Scenario, path: &str) -> Result<Vec<FingerModel>, Erro
         fingers,
         missing_inertia: s.hand.missing_inertia.unwrap_or_default(),
     };
+    Ok((tree, spec))
+}
+
+/// The collision geometry of the scenario's hand `hand` (built from `s` by [`build`]): a URDF
+/// hand's `<collision>` elements ([`crate::hand::urdf::UrdfTree::collision_geometry`]), or
+/// capsules along the links of a chain-built hand.
+///
+/// # Errors
+/// The URDF cannot be read (as in [`build`]).
+pub fn hand_collision_geometry(
+    s: &Scenario,
+    hand: &crate::hand::HandModel,
+    options: &crate::hand::collision::CollisionOptions,
+) -> Result<crate::hand::collision::HandCollisionGeometry, Error> {
+    match &s.hand.urdf {
+        Some(path) => {
+            let (tree, spec) = urdf_tree_and_spec(s, path)?;
+            Ok(tree.collision_geometry(&spec, hand, options))
+        }
+        None => Ok(crate::hand::collision::HandCollisionGeometry::segment_capsules(hand, options)),
+    }
+}
+
+/// The fingers of a URDF hand (`hand.urdf`): read the file through the scenario's assets, cut
+/// each finger out by its tip link ([`crate::hand::urdf`]). In a planar scenario every joint
+/// axis must be along the hand's z and every joint and fingertip in the z = 0 plane.
+fn build_urdf_fingers(s: &Scenario, path: &str) -> Result<Vec<FingerModel>, Error> {
+    let dim = s.dimension;
+    let (tree, spec) = urdf_tree_and_spec(s, path)?;
     let mut hand = tree.hand(&spec, "hand.urdf")?;
     for (i, (finger, f)) in hand.fingers.iter_mut().zip(&s.hand.fingers).enumerate() {
         finger.joint_angles =
@@ -458,7 +488,8 @@ fn build_urdf_fingers(s: &Scenario, path: &str) -> Result<Vec<FingerModel>, Erro
                 return Err(Error::invalid(
                     format!("hand.fingers.{i}"),
                     format!(
-                        "{file}: in a planar scenario the finger's joint axes must be along z and its joints and tip in the z = 0 plane of the hand frame"
+                        "{}: in a planar scenario the finger's joint axes must be along z and its joints and tip in the z = 0 plane of the hand frame",
+                        tree.file
                     ),
                     "use a spatial scenario, or a root_pose that puts the finger's plane of motion on z = 0",
                 ));

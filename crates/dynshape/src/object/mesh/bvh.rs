@@ -117,6 +117,59 @@ impl Bvh {
     }
 }
 
+impl Bvh {
+    /// The smallest `triangle_distance2(t)` (m²) over the triangles `t` whose leaf box comes
+    /// within `sqrt(limit2)` of the query box `[lo, hi]`, or `limit2` when none is smaller: a box
+    /// is skipped when its distance to the query box (a lower bound of any distance from the query
+    /// to its triangles, when the query lies inside `[lo, hi]`) is at least the best so far.
+    pub(super) fn min_near_box(
+        &self,
+        lo: &Vector3<f64>,
+        hi: &Vector3<f64>,
+        limit2: f64,
+        triangle_distance2: &mut dyn FnMut(usize) -> f64,
+    ) -> f64 {
+        let mut best = limit2;
+        let mut stack = vec![0usize];
+        while let Some(k) = stack.pop() {
+            let node = &self.nodes[k];
+            if box_box_distance2(lo, hi, &node.lo, &node.hi) >= best {
+                continue;
+            }
+            if node.count > 0 {
+                for &t in &self.order[node.start..node.start + node.count] {
+                    best = best.min(triangle_distance2(t));
+                }
+                if best == 0.0 {
+                    return 0.0;
+                }
+            } else {
+                let (l, r) = (node.start, node.start + 1);
+                let dl = box_box_distance2(lo, hi, &self.nodes[l].lo, &self.nodes[l].hi);
+                let dr = box_box_distance2(lo, hi, &self.nodes[r].lo, &self.nodes[r].hi);
+                if dl <= dr {
+                    stack.push(r);
+                    stack.push(l);
+                } else {
+                    stack.push(l);
+                    stack.push(r);
+                }
+            }
+        }
+        best
+    }
+}
+
+/// Squared distance between the boxes `[alo, ahi]` and `[blo, bhi]`, m² (0 when they overlap).
+fn box_box_distance2(alo: &Vector3<f64>, ahi: &Vector3<f64>, blo: &Vector3<f64>, bhi: &Vector3<f64>) -> f64 {
+    (0..3)
+        .map(|k| {
+            let d = (blo[k] - ahi[k]).max(0.0).max(alo[k] - bhi[k]);
+            d * d
+        })
+        .sum()
+}
+
 /// Squared distance from `p` to the box `[lo, hi]`, m² (0 inside).
 fn box_distance2(p: &Vector3<f64>, lo: &Vector3<f64>, hi: &Vector3<f64>) -> f64 {
     (0..3)

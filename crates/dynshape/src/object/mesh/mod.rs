@@ -449,6 +449,56 @@ impl TriMesh {
         MeshPoint { triangle: best.0, point: best.1, normal: self.normals[best.0], distance: best.2.sqrt() }
     }
 
+    /// The smallest `triangle_distance2(corners)` (m²) over the triangles near the query box
+    /// `[lo, hi]` (mesh frame, m), or `limit2` (m²) when none is smaller: a bounding-volume
+    /// descent for any query held in that box (a segment, a rectangle), where
+    /// `triangle_distance2` is the squared distance from the query to a triangle.
+    pub fn min_distance2_near(
+        &self,
+        lo: &Vector3<f64>,
+        hi: &Vector3<f64>,
+        limit2: f64,
+        triangle_distance2: &mut dyn FnMut(&[Vector3<f64>; 3]) -> f64,
+    ) -> f64 {
+        let (vertices, triangles) = (&self.vertices, &self.triangles);
+        self.bvh.min_near_box(lo, hi, limit2, &mut |t| triangle_distance2(&triangles[t].map(|i| vertices[i])))
+    }
+
+    /// Whether `p` (mesh frame, m) lies inside the closed mesh or on its surface (within 1 nm, as
+    /// [`crate::object::Polyhedron::contains`]). When the closest surface point lies inside its triangle the side follows from that
+    /// triangle's normal (exact: the segment to a nearest point cannot cross the surface); on an
+    /// edge or a vertex, from the winding number (the solid angle the surface subtends at `p`).
+    pub fn contains(&self, p: &Vector3<f64>) -> bool {
+        let (lo, hi) = self.bounds();
+        if (0..3).any(|k| p[k] < lo[k] - 1e-9 || p[k] > hi[k] + 1e-9) {
+            return false;
+        }
+        let c = self.closest_point(p);
+        if c.distance <= 1e-9 {
+            return true;
+        }
+        let [a, b, t] = self.triangles[c.triangle].map(|i| self.vertices[i]);
+        let n = (b - a).cross(&(t - a));
+        let w = [
+            (b - c.point).cross(&(t - c.point)),
+            (t - c.point).cross(&(a - c.point)),
+            (a - c.point).cross(&(b - c.point)),
+        ];
+        let interior = w.iter().all(|wi| wi.dot(&n) > 1e-9 * n.norm_squared());
+        if interior {
+            return (p - c.point).dot(&c.normal) < 0.0;
+        }
+        let mut solid_angle = 0.0;
+        for tri in &self.triangles {
+            let [a, b, t] = tri.map(|i| self.vertices[i] - p);
+            let (la, lb, lc) = (a.norm(), b.norm(), t.norm());
+            let num = a.dot(&b.cross(&t));
+            let den = la * lb * lc + a.dot(&b) * lc + a.dot(&t) * lb + b.dot(&t) * la;
+            solid_angle += 2.0 * num.atan2(den);
+        }
+        solid_angle / (4.0 * std::f64::consts::PI) > 0.5
+    }
+
     /// In-plane frame of triangle `t` for face coordinates: origin at its centroid, `u` along its
     /// first edge, `v = normal × u` (so `u × v` is the outward normal).
     pub fn triangle_frame(&self, t: usize) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {

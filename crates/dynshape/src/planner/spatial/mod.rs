@@ -1,0 +1,3 @@
+//! The spatial planner (issue 10).
+
+pub mod collision;
