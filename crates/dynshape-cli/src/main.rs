@@ -9,14 +9,15 @@ use clap::{Parser, Subcommand};
 use dynshape::analysis::{Analysis, analysis_data, analyze};
 use dynshape::figures::from_analysis::map_data;
 use dynshape::figures::map_figure;
-use dynshape::pipeline::{RefineRequest, disturbance_scatter, draw_grasp};
+use dynshape::pipeline::{PlanRequest, RefineRequest, disturbance_scatter, draw_grasp};
 use dynshape::planner;
 use dynshape::progress::ProgressUpdate;
-use dynshape::report::{AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary};
+use dynshape::report::{
+    self, AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary,
+};
 use dynshape::scenario::{self, ScenarioError, builtin};
 use dynshape::sweep::{SweepAxis, condition_map};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde_json::json;
 
 /// Grasp planning by dynamics shaping: how accurately does a grasped object's task point (a peg
 /// tip, a tool tip) hold against unknown joint-torque disturbances? SI units throughout (m, kg, s,
@@ -245,15 +246,6 @@ fn load_built(source: &str, set: &[String]) -> Result<(scenario::LoadedScenario,
     Ok((loaded, built))
 }
 
-/// The provenance of a result with the result's own `fields` added.
-fn with_provenance(provenance: &Provenance, fields: serde_json::Value) -> Result<serde_json::Value> {
-    let mut object = provenance.to_json()?;
-    if let serde_json::Value::Object(extra) = fields {
-        object.extend(extra);
-    }
-    Ok(serde_json::Value::Object(object))
-}
-
 fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) -> Result<Outcome> {
     let start = Instant::now();
     let (loaded, built) = load_built(source, set)?;
@@ -269,14 +261,8 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) 
         }
     }
     if as_json || out.is_some() {
-        let mut v = serde_json::to_value(&a)?;
-        if let Some(obj) = v.as_object_mut() {
-            obj.extend(Provenance::new(&loaded, &built).to_json()?);
-            obj.insert("elapsed_s".into(), json!(elapsed));
-            if out.is_some() {
-                obj.insert("figures".into(), json!(figures));
-            }
-        }
+        let written = out.map(|_| figures.as_slice());
+        let v = report::json::analysis(&Provenance::new(&loaded, &built), &a, elapsed, written)?;
         if let Some(dir) = out {
             write_json(dir, "analysis.json", &v)?;
         }
@@ -312,19 +298,10 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         (*top, *as_json, *paper_literal, *quiet, *refine, out.as_deref());
     let start = Instant::now();
     // The flags are overrides of the `[plan]` section, so the resolved scenario records them.
-    let mut overrides = set.to_vec();
-    if let Some(k) = top {
-        overrides.push(format!("plan.top_k={k}"));
-    }
-    if paper_literal {
-        overrides.push("plan.paper_literal=true".into());
-    }
-    if let Some(starts) = refine {
-        // `--refine` alone depends on `plan.top_k` after every other override.
-        let request = starts.map_or(RefineRequest::Default, RefineRequest::Starts);
-        let before = scenario::load(source, &overrides).map_err(anyhow::Error::new)?;
-        overrides.push(request.override_for(&before.scenario));
-    }
+    let refine = refine.map(|starts| starts.map_or(RefineRequest::Default, RefineRequest::Starts));
+    let request = PlanRequest { top, paper_literal, refine };
+    let (origin, text) = scenario::read(source).map_err(anyhow::Error::new)?;
+    let overrides = request.overrides(&origin, &text, set).map_err(anyhow::Error::new)?;
     let (loaded, built) = load_built(source, &overrides)?;
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
     let settings = scenario::plan_settings(&loaded.scenario, &built.model).map_err(err)?;
@@ -361,19 +338,7 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         figures = pair.draw(&b.model, dir, ("best_grasp", "best_scatter"), (&titles.0, &titles.1))?;
     }
     if as_json || out.is_some() {
-        let v = with_provenance(
-            &Provenance::for_plan(&loaded, &built),
-            json!({
-                "best": result.best(),
-                "top": result.top,
-                "refined": result.refined,
-                "counts": result.counts,
-                "settings": result.settings,
-                "timings": result.timings,
-                "elapsed_s": elapsed,
-                "figures": figures,
-            }),
-        )?;
+        let v = report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures)?;
         if let Some(dir) = out {
             write_json(dir, "plan.json", &v)?;
         }
@@ -457,14 +422,9 @@ fn simulate_cmd(
         }
         None => None,
     };
-    let mut v = with_provenance(&Provenance::new(&loaded, &built), json!({ "monte_carlo": mc }))?;
-    if let Some(f) = &figures {
-        v["figures"] = json!(f);
-    }
-    if let Some(p) = &runs_index {
-        v["runs_index"] = json!(p);
-    }
-    v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
+    let provenance = Provenance::new(&loaded, &built);
+    let elapsed = start.elapsed().as_secs_f64();
+    let v = report::json::simulation(&provenance, mc, figures.as_deref(), runs_index.as_deref(), elapsed)?;
     if let Some(dir) = out {
         write_json(dir, "simulate.json", &v)?;
     }
@@ -511,12 +471,8 @@ fn map_cmd(
         }
         None => None,
     };
-    let mut v =
-        with_provenance(&Provenance::new(&loaded, &built), json!({ "x_axis": xa, "y_axis": ya, "nodes": nodes }))?;
-    if let Some(f) = &figures {
-        v["figures"] = json!(f);
-    }
-    v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
+    let provenance = Provenance::new(&loaded, &built);
+    let v = report::json::map(&provenance, [&xa, &ya], &nodes, figures.as_deref(), start.elapsed().as_secs_f64())?;
     if let Some(dir) = out {
         write_json(dir, "map.json", &v)?;
     }

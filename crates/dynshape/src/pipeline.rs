@@ -4,10 +4,10 @@
 //! feature, the grasp scene and the scatter drawn side by side (as Figs. 3, 4 and 7-10).
 
 use crate::analysis::{AnalysisData, analysis_data};
-use crate::progress::Progress;
-use crate::scenario::{BuiltScenario, Scenario};
+use crate::progress::{Cancel, NEVER, Progress};
+use crate::scenario::{BuiltScenario, Scenario, ScenarioError};
 use crate::simulation::SimulationError;
-use crate::simulation::monte_carlo::{MonteCarlo, monte_carlo};
+use crate::simulation::monte_carlo::{MonteCarlo, monte_carlo_cancellable};
 
 /// A grasp's analysis and the disturbance scatter of its task point.
 #[derive(Debug, Clone)]
@@ -32,10 +32,30 @@ pub fn disturbance_scatter(
     built: &BuiltScenario,
     progress: Progress<'_>,
 ) -> Result<DisturbanceScatter, SimulationError> {
-    let monte_carlo =
-        monte_carlo(&built.model, &built.pose, &built.disturbance(), &built.simulation_options(), progress)?;
+    let Some(scatter) = disturbance_scatter_cancellable(built, progress, &NEVER)? else {
+        unreachable!("the request NEVER is never made")
+    };
+    Ok(scatter)
+}
+
+/// [`disturbance_scatter`] that stops early when `cancel` is set (between Monte Carlo runs):
+/// `Ok(None)` then.
+///
+/// # Errors
+/// As [`disturbance_scatter`].
+pub fn disturbance_scatter_cancellable(
+    built: &BuiltScenario,
+    progress: Progress<'_>,
+    cancel: &Cancel,
+) -> Result<Option<DisturbanceScatter>, SimulationError> {
+    let (model, pose) = (&built.model, &built.pose);
+    let Some(monte_carlo) =
+        monte_carlo_cancellable(model, pose, &built.disturbance(), &built.simulation_options(), progress, cancel)?
+    else {
+        return Ok(None);
+    };
     let data = analysis_data(&built.model, &built.pose, &built.analysis_options())?;
-    Ok(DisturbanceScatter { data, monte_carlo })
+    Ok(Some(DisturbanceScatter { data, monte_carlo }))
 }
 
 #[cfg(feature = "figures")]
@@ -147,10 +167,48 @@ impl RefineRequest {
     }
 }
 
+/// The flags of `dynshape plan` that set fields of the `[plan]` section (`--top`,
+/// `--paper-literal`, `--refine[=N]`), shared by every front end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PlanRequest {
+    /// `plan.top_k`, when given.
+    pub top: Option<usize>,
+    /// `plan.paper_literal = true` (no collision checks), when set.
+    pub paper_literal: bool,
+    /// The refinement asked for, if any.
+    pub refine: Option<RefineRequest>,
+}
+
+impl PlanRequest {
+    /// `overrides` followed by the request's own, so that the resolved scenario of the result
+    /// records them: `plan.top_k`, `plan.paper_literal`, then `plan.refine_starts` (which, for
+    /// [`RefineRequest::Default`], depends on `plan.top_k` after every other override of the
+    /// scenario `text` read from `origin`).
+    ///
+    /// # Errors
+    /// The scenario with the overrides cannot be read (only when a refinement is asked for; the
+    /// caller reads it anyway).
+    pub fn overrides(&self, origin: &str, text: &str, overrides: &[String]) -> Result<Vec<String>, ScenarioError> {
+        let mut all = overrides.to_vec();
+        if let Some(k) = self.top {
+            all.push(format!("plan.top_k={k}"));
+        }
+        if self.paper_literal {
+            all.push("plan.paper_literal=true".into());
+        }
+        if let Some(request) = self.refine {
+            let before = crate::scenario::parse(origin, text, &all)?;
+            all.push(request.override_for(&before));
+        }
+        Ok(all)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::scenario;
+    use crate::simulation::monte_carlo::monte_carlo;
 
     #[test]
     fn the_scatter_is_the_monte_carlo_of_the_scenario_and_its_analysis() {

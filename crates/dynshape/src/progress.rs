@@ -7,6 +7,8 @@
 //! called once per unit of work (a pose, a run, a node), never per candidate grasp, so that the
 //! planner's hot loop stays free of them.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 /// How far a computation has come.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ProgressUpdate<'s> {
@@ -24,6 +26,36 @@ pub type Progress<'a> = &'a (dyn Fn(ProgressUpdate<'_>) + Sync);
 
 /// The callback that ignores every update.
 pub const SILENT: Progress<'static> = &|_: ProgressUpdate<'_>| {};
+
+/// A request to stop a long computation early, made from another thread (a front end's Ctrl-C).
+///
+/// The cancellable entry points ([`crate::planner::plan_and_refine_cancellable`],
+/// [`crate::simulation::monte_carlo::monte_carlo_cancellable`],
+/// [`crate::sweep::condition_map_cancellable`], [`crate::pipeline::disturbance_scatter_cancellable`])
+/// check it once per unit of work (a pose, a run, a node), skip the units left once it is set, and
+/// then return `None` instead of a result: a cancelled computation has no partial result.
+#[derive(Debug, Default)]
+pub struct Cancel(AtomicBool);
+
+impl Cancel {
+    /// A request not (yet) made.
+    pub const fn new() -> Self {
+        Cancel(AtomicBool::new(false))
+    }
+
+    /// Ask the computation to stop (from any thread).
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether [`Cancel::cancel`] was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// The request that is never made: what the non-cancellable entry points pass.
+pub static NEVER: Cancel = Cancel::new();
 
 /// `progress`, with every update's stage replaced by `stage` (a caller's name for a sub-task, e.g.
 /// the reproduction's `"Fig. 7 planning"` around the planner's `"planning"`).
@@ -44,5 +76,16 @@ mod tests {
         outer(ProgressUpdate { stage: "planning", done: 4, total: 9 });
         SILENT(ProgressUpdate { stage: "ignored", done: 1, total: 1 });
         assert_eq!(*seen.lock().unwrap(), vec![("Fig. 7 planning".to_string(), 4, 9)]);
+    }
+
+    #[test]
+    fn a_cancel_request_is_seen_from_another_thread() {
+        let c = Cancel::new();
+        assert!(!c.is_cancelled());
+        std::thread::scope(|s| {
+            s.spawn(|| c.cancel());
+        });
+        assert!(c.is_cancelled());
+        assert!(!NEVER.is_cancelled());
     }
 }

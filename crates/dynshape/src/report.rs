@@ -74,6 +74,123 @@ impl Provenance {
     }
 }
 
+/// The JSON results of the front ends (`dynshape analyze/simulate/map/plan --json`, and the Python
+/// package's `to_dict()`): the provenance's fields and the result's own, in one object. Both front
+/// ends call these, so their JSON is the same by construction.
+pub mod json {
+    use serde_json::{Value, json};
+
+    use super::Provenance;
+    use crate::analysis::Analysis;
+    use crate::planner::Plan;
+    use crate::simulation::monte_carlo::MonteCarlo;
+    use crate::sweep::{MapNode, SweepAxis};
+
+    /// The provenance's fields with `fields` (a JSON object) added.
+    ///
+    /// # Errors
+    /// A value that cannot be represented in JSON (not possible for the library's results).
+    pub fn with_provenance(provenance: &Provenance, fields: Value) -> Result<Value, serde_json::Error> {
+        let mut object = provenance.to_json()?;
+        if let Value::Object(extra) = fields {
+            object.extend(extra);
+        }
+        Ok(Value::Object(object))
+    }
+
+    /// `dynshape analyze --json`: the analysis's fields, the provenance's, `elapsed_s` (wall-clock
+    /// time, s) and, when figures were asked for, `figures` (the files written).
+    ///
+    /// # Errors
+    /// As [`with_provenance`].
+    pub fn analysis(
+        provenance: &Provenance,
+        analysis: &Analysis,
+        elapsed_s: f64,
+        figures: Option<&[String]>,
+    ) -> Result<Value, serde_json::Error> {
+        let mut v = serde_json::to_value(analysis)?;
+        if let Some(obj) = v.as_object_mut() {
+            obj.extend(provenance.to_json()?);
+            obj.insert("elapsed_s".into(), json!(elapsed_s));
+            if let Some(f) = figures {
+                obj.insert("figures".into(), json!(f));
+            }
+        }
+        Ok(v)
+    }
+
+    /// `dynshape simulate --json`: the provenance, `monte_carlo`, `figures` and `runs_index` when
+    /// written, and `elapsed_s` (s).
+    ///
+    /// # Errors
+    /// As [`with_provenance`].
+    pub fn simulation(
+        provenance: &Provenance,
+        monte_carlo: &MonteCarlo,
+        figures: Option<&[String]>,
+        runs_index: Option<&str>,
+        elapsed_s: f64,
+    ) -> Result<Value, serde_json::Error> {
+        let mut v = with_provenance(provenance, json!({ "monte_carlo": monte_carlo }))?;
+        if let Some(f) = figures {
+            v["figures"] = json!(f);
+        }
+        if let Some(p) = runs_index {
+            v["runs_index"] = json!(p);
+        }
+        v["elapsed_s"] = json!(elapsed_s);
+        Ok(v)
+    }
+
+    /// `dynshape map --json`: the provenance, the two axes, the nodes (row-major, `y` outer),
+    /// `figures` when written, and `elapsed_s` (s).
+    ///
+    /// # Errors
+    /// As [`with_provenance`].
+    pub fn map(
+        provenance: &Provenance,
+        axes: [&SweepAxis; 2],
+        nodes: &[MapNode],
+        figures: Option<&[String]>,
+        elapsed_s: f64,
+    ) -> Result<Value, serde_json::Error> {
+        let mut v = with_provenance(provenance, json!({ "x_axis": axes[0], "y_axis": axes[1], "nodes": nodes }))?;
+        if let Some(f) = figures {
+            v["figures"] = json!(f);
+        }
+        v["elapsed_s"] = json!(elapsed_s);
+        Ok(v)
+    }
+
+    /// `dynshape plan --json`: the provenance ([`super::Provenance::for_plan`]), the best grasp, the top
+    /// grasps, the refinement, the stage counts, the settings, the timings, `elapsed_s` (s) and the
+    /// figures written (empty when none).
+    ///
+    /// # Errors
+    /// As [`with_provenance`].
+    pub fn plan(
+        provenance: &Provenance,
+        plan: &Plan,
+        elapsed_s: f64,
+        figures: &[String],
+    ) -> Result<Value, serde_json::Error> {
+        with_provenance(
+            provenance,
+            json!({
+                "best": plan.best(),
+                "top": plan.top,
+                "refined": plan.refined,
+                "counts": plan.counts,
+                "settings": plan.settings,
+                "timings": plan.timings,
+                "elapsed_s": elapsed_s,
+                "figures": figures,
+            }),
+        )
+    }
+}
+
 /// `v` scaled by `scale`, `prec` decimals, as `[a, b, c]`; values that round to zero print as 0,
 /// not -0.
 pub fn fmt_vec(v: &[f64], scale: f64, prec: usize) -> String {

@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::analysis::analyze;
 use crate::error::Error;
-use crate::progress::{Progress, ProgressUpdate};
+use crate::progress::{Cancel, NEVER, Progress, ProgressUpdate};
 use crate::scenario::{ScenarioError, build, parse};
 
 /// One axis of a sweep: a scenario field and the values it takes.
@@ -88,10 +88,33 @@ pub fn condition_map(
     y: &SweepAxis,
     progress: Progress<'_>,
 ) -> Result<Vec<MapNode>, ScenarioError> {
+    let Some(nodes) = condition_map_cancellable(origin, text, overrides, x, y, progress, &NEVER)? else {
+        unreachable!("the request NEVER is never made")
+    };
+    Ok(nodes)
+}
+
+/// [`condition_map`] that stops before the next node once `cancel` is set, and then returns
+/// `Ok(None)`.
+///
+/// # Errors
+/// As [`condition_map`].
+pub fn condition_map_cancellable(
+    origin: &str,
+    text: &str,
+    overrides: &[String],
+    x: &SweepAxis,
+    y: &SweepAxis,
+    progress: Progress<'_>,
+    cancel: &Cancel,
+) -> Result<Option<Vec<MapNode>>, ScenarioError> {
     let total = x.values.len() * y.values.len();
     let mut nodes = Vec::with_capacity(total);
     for &yv in &y.values {
         for &xv in &x.values {
+            if cancel.is_cancelled() {
+                return Ok(None);
+            }
             let mut ov = overrides.to_vec();
             ov.push(format!("{}={xv:e}", x.field));
             ov.push(format!("{}={yv:e}", y.field));
@@ -125,7 +148,7 @@ pub fn condition_map(
             progress(ProgressUpdate { stage: "map", done: nodes.len() as u64, total: total as u64 });
         }
     }
-    Ok(nodes)
+    Ok(Some(nodes))
 }
 
 #[cfg(test)]

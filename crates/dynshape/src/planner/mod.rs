@@ -66,7 +66,7 @@ pub use search_space::{ContactCandidate, PlanSettings};
 use crate::analysis::{Analysis, AnalysisOptions, analyze};
 use crate::error::Error;
 use crate::object::{Shape, SurfacePoint};
-use crate::progress::Progress;
+use crate::progress::{Cancel, NEVER, Progress};
 use crate::rotation::rot_z;
 use crate::system::{ContactModel, ObjectPose, StiffnessModel, SystemModel};
 use collision::ObjectOutline;
@@ -254,11 +254,35 @@ pub fn plan_and_refine(
     options: &AnalysisOptions,
     progress: Progress<'_>,
 ) -> Result<Plan, Error> {
-    let mut p = plan(model, settings, options, progress)?;
+    let Some(p) = plan_and_refine_cancellable(model, settings, refine_settings, options, progress, &NEVER)? else {
+        unreachable!("the request NEVER is never made")
+    };
+    Ok(p)
+}
+
+/// [`plan_and_refine`] that stops early when `cancel` is set (checked after every pose of the
+/// grid search, and before the refinement): `Ok(None)` then, as there is no partial plan.
+///
+/// # Errors
+/// As [`plan`].
+pub fn plan_and_refine_cancellable(
+    model: &SystemModel,
+    settings: &PlanSettings,
+    refine_settings: &refine::RefineSettings,
+    options: &AnalysisOptions,
+    progress: Progress<'_>,
+    cancel: &Cancel,
+) -> Result<Option<Plan>, Error> {
+    let Some(mut p) = plan_cancellable(model, settings, options, progress, cancel)? else {
+        return Ok(None);
+    };
     if refine_settings.starts > 0 {
+        if cancel.is_cancelled() {
+            return Ok(None);
+        }
         p.refined = Some(refine::refine(model, &p, settings, refine_settings, options)?);
     }
-    Ok(p)
+    Ok(Some(p))
 }
 
 /// The contact candidates of `settings` on the object of `model`.
@@ -305,6 +329,20 @@ pub fn plan(
     options: &AnalysisOptions,
     progress: Progress<'_>,
 ) -> Result<Plan, Error> {
+    let Some(p) = plan_cancellable(model, settings, options, progress, &NEVER)? else {
+        unreachable!("the request NEVER is never made")
+    };
+    Ok(p)
+}
+
+/// [`plan`] that skips the poses left once `cancel` is set and then returns `Ok(None)`.
+fn plan_cancellable(
+    model: &SystemModel,
+    settings: &PlanSettings,
+    options: &AnalysisOptions,
+    progress: Progress<'_>,
+    cancel: &Cancel,
+) -> Result<Option<Plan>, Error> {
     let hand = PlanarHand::from_model(model)?;
     if options.stiffness != StiffnessModel::Paper {
         return Err(Error::invalid(
@@ -337,7 +375,10 @@ pub fn plan(
     };
     let t1 = std::time::Instant::now();
     let isa = isa::Isa::detect()?;
-    let (raw, ranked) = search::search(&input, isa, progress);
+    let (raw, ranked) = search::search(&input, isa, progress, cancel);
+    if cancel.is_cancelled() {
+        return Ok(None);
+    }
     let t2 = std::time::Instant::now();
     let poses = settings.pose_count() as u64;
     let n = candidates.len() as u64;
@@ -388,5 +429,5 @@ pub fn plan(
         report_s: t2.elapsed().as_secs_f64(),
         instruction_set: isa.name(),
     };
-    Ok(Plan { settings: settings.clone(), timings, counts, top, refined: None })
+    Ok(Some(Plan { settings: settings.clone(), timings, counts, top, refined: None }))
 }

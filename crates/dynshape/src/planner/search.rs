@@ -16,7 +16,7 @@ use super::kernel::{
 };
 use super::search_space::{ClosurePairs, ContactCandidate, PlanSettings};
 use super::top_k::{Ranked, TopK};
-use crate::progress::{Progress, ProgressUpdate};
+use crate::progress::{Cancel, Progress, ProgressUpdate};
 
 /// Everything the search reads, constant over the poses.
 pub(crate) struct SearchInput<'a> {
@@ -380,8 +380,14 @@ fn gram_chunks<const L: usize, const ACUTE: bool>(
     out.pass.iter().map(|w| w.count_ones() as usize).sum()
 }
 
-/// Run the search over every pose; `progress` (stage `"planning"`) after each pose.
-pub(crate) fn search(input: &SearchInput<'_>, isa: Isa, progress: Progress<'_>) -> (RawCounts, Vec<Ranked>) {
+/// Run the search over every pose; `progress` (stage `"planning"`) after each pose. Once `cancel`
+/// is set the poses left are skipped (the caller then discards the incomplete result).
+pub(crate) fn search(
+    input: &SearchInput<'_>,
+    isa: Isa,
+    progress: Progress<'_>,
+    cancel: &Cancel,
+) -> (RawCounts, Vec<Ranked>) {
     let total = input.settings.pose_count();
     let done = AtomicU64::new(0);
     let k = input.settings.top_k;
@@ -390,6 +396,9 @@ pub(crate) fn search(input: &SearchInput<'_>, isa: Isa, progress: Progress<'_>) 
         .fold(
             || Worker::new(k, input.candidates, isa),
             |mut w, pose| {
+                if cancel.is_cancelled() {
+                    return w;
+                }
                 w.pose(input, pose);
                 let d = done.fetch_add(1, AtomicOrdering::Relaxed) + 1;
                 progress(ProgressUpdate { stage: "planning", done: d, total: total as u64 });

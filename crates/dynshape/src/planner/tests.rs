@@ -446,12 +446,13 @@ fn every_available_isa_path_matches_the_baseline_bit_for_bit() {
             &["plan.contact_step=0.002", "plan.phi_step=0.14", "plan.angle_tolerance_deg=30.0", "plan.top_k=40", &lit],
         );
         let input = fx.input();
-        let (c_base, t_base) = search::search(&input, isa::Isa::baseline(), crate::progress::SILENT);
+        let (c_base, t_base) =
+            search::search(&input, isa::Isa::baseline(), crate::progress::SILENT, &crate::progress::NEVER);
         assert!(c_base.ranked > 40, "the grid should rank candidates: {c_base:?}");
         assert_eq!(t_base.len(), 40);
         for &path in &wider {
             assert_ne!(path, isa::Isa::baseline());
-            let (c_wide, t_wide) = search::search(&input, path, crate::progress::SILENT);
+            let (c_wide, t_wide) = search::search(&input, path, crate::progress::SILENT, &crate::progress::NEVER);
             assert_eq!(c_wide, c_base, "{} counts", path.name());
             assert_eq!(t_wide.len(), t_base.len());
             for (w, b) in t_wide.iter().zip(&t_base) {
@@ -460,4 +461,49 @@ fn every_available_isa_path_matches_the_baseline_bit_for_bit() {
             eprintln!("{} path compared with baseline (paper_literal = {literal}): bit-identical", path.name());
         }
     }
+}
+
+#[test]
+fn a_cancelled_plan_skips_the_poses_left_and_returns_no_plan() {
+    let fast = ["plan.contact_step=0.002", "plan.phi_step=0.07"];
+    let fx = Fixture::new("peg", &fast);
+    let (loaded, _) = load("peg", &fast);
+    let refine = scenario::refine_settings(&loaded.scenario).unwrap();
+    let options = fx.built.analysis_options();
+    let total = fx.settings.pose_count() as u64;
+    assert!(total > 50, "{total} poses");
+    // Cancelled at the first pose finished: the workers finish the pose they hold and skip the rest.
+    let cancel = crate::progress::Cancel::new();
+    let seen = std::sync::atomic::AtomicU64::new(0);
+    let progress = |u: crate::progress::ProgressUpdate<'_>| {
+        seen.fetch_max(u.done, std::sync::atomic::Ordering::Relaxed);
+        cancel.cancel();
+    };
+    let p = crate::planner::plan_and_refine_cancellable(
+        &fx.built.model,
+        &fx.settings,
+        &refine,
+        &options,
+        &progress,
+        &cancel,
+    );
+    assert!(p.unwrap().is_none());
+    let done = seen.into_inner();
+    assert!((1..=rayon::current_num_threads() as u64).contains(&done), "{done} of {total} poses ran");
+    // Not cancelled: the same plan as `plan_and_refine`, bit for bit.
+    let never = crate::progress::Cancel::new();
+    let a = crate::planner::plan_and_refine_cancellable(
+        &fx.built.model,
+        &fx.settings,
+        &refine,
+        &options,
+        crate::progress::SILENT,
+        &never,
+    )
+    .unwrap()
+    .unwrap();
+    let b = crate::planner::plan_and_refine(&fx.built.model, &fx.settings, &refine, &options, crate::progress::SILENT)
+        .unwrap();
+    assert_eq!(serde_json::to_string(&a.top).unwrap(), serde_json::to_string(&b.top).unwrap());
+    assert_eq!(a.counts.finger_collision_free, b.counts.finger_collision_free);
 }

@@ -242,19 +242,24 @@ pub struct LoadedScenario {
 /// Read a scenario from a file path or a built-in name, apply `overrides` (`path.to.field=value`,
 /// array elements by index: `grasp.contacts.0.point.1=0.018`) and fill in the defaults.
 pub fn load(source: &str, overrides: &[String]) -> Result<LoadedScenario, ScenarioError> {
-    let (origin, text) = if let Some(text) = builtin::get(source) {
-        (format!("{BUILTIN_ORIGIN_PREFIX}`{source}`"), text.to_string())
-    } else {
-        let path = Path::new(source);
-        if !path.exists() {
-            return Err(ScenarioError::NotFound { origin: source.into() });
-        }
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScenarioError::Unreadable { origin: source.into(), source: e })?;
-        (source.to_string(), text)
-    };
+    let (origin, text) = read(source)?;
     let scenario = parse(&origin, &text, overrides)?;
     Ok(LoadedScenario { origin, scenario, overrides: overrides.to_vec(), text })
+}
+
+/// The origin (`built-in `name`` or the path) and the text of a built-in name or a file path, as
+/// [`load`] reads them, without parsing.
+pub fn read(source: &str) -> Result<(String, String), ScenarioError> {
+    if let Some(text) = builtin::get(source) {
+        return Ok((format!("{BUILTIN_ORIGIN_PREFIX}`{source}`"), text.to_string()));
+    }
+    let path = Path::new(source);
+    if !path.exists() {
+        return Err(ScenarioError::NotFound { origin: source.into() });
+    }
+    let text =
+        std::fs::read_to_string(path).map_err(|e| ScenarioError::Unreadable { origin: source.into(), source: e })?;
+    Ok((source.to_string(), text))
 }
 
 /// Parse scenario text, apply overrides and resolve defaults. The files the scenario names are read

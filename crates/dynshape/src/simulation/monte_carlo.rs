@@ -44,7 +44,7 @@ use crate::accuracy::covariance::{discretize, held_disturbance_covariance, princ
 use crate::accuracy::linearization::{LinearModel, linearize, task_point_and_map};
 use crate::analysis::{AnalysisOptions, analysis_data};
 use crate::error::{Error, Infeasibility};
-use crate::progress::{Progress, ProgressUpdate};
+use crate::progress::{Cancel, NEVER, Progress, ProgressUpdate};
 use crate::system::{ObjectPose, StiffnessModel, SystemModel};
 
 /// Two-sided confidence of the reported intervals and tests.
@@ -351,6 +351,25 @@ pub fn monte_carlo(
     options: &SimulationOptions,
     progress: Progress<'_>,
 ) -> Result<MonteCarlo, SimulationError> {
+    let Some(mc) = monte_carlo_cancellable(model, pose, spec, options, progress, &NEVER)? else {
+        unreachable!("the request NEVER is never made")
+    };
+    Ok(mc)
+}
+
+/// [`monte_carlo`] that skips the runs left once `cancel` is set and then returns `Ok(None)`
+/// (no statistics of an incomplete sample).
+///
+/// # Errors
+/// As [`monte_carlo`].
+pub fn monte_carlo_cancellable(
+    model: &SystemModel,
+    pose: &ObjectPose,
+    spec: &DisturbanceModel,
+    options: &SimulationOptions,
+    progress: Progress<'_>,
+    cancel: &Cancel,
+) -> Result<Option<MonteCarlo>, SimulationError> {
     if spec.runs == 0 {
         return Err(Error::invalid("runs", "must be at least 1", format!("e.g. {PAPER_RUNS} (the paper)")).into());
     }
@@ -374,16 +393,22 @@ pub fn monte_carlo(
 
     let finished = AtomicUsize::new(0);
     let run_count = if spec.kind.is_deterministic() { 1 } else { spec.runs };
-    let runs: Vec<Result<super::dynamics::Trajectory, Error>> = (0..run_count)
+    let runs: Vec<Option<Result<super::dynamics::Trajectory, Error>>> = (0..run_count)
         .into_par_iter()
         .map(|r| {
+            if cancel.is_cancelled() {
+                return None;
+            }
             let out = draw(spec, nq, options.step_s, r)
                 .and_then(|d| simulate(model, &start, &d, spec.horizon_s, &run_options));
             let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
             progress(ProgressUpdate { stage: "Monte Carlo", done: done as u64, total: run_count as u64 });
-            out
+            Some(out)
         })
         .collect();
+    let Some(runs) = runs.into_iter().collect::<Option<Vec<_>>>() else {
+        return Ok(None);
+    };
 
     let mut failed_runs = Vec::new();
     let mut friction_events = Vec::new();
@@ -445,7 +470,7 @@ pub fn monte_carlo(
             .collect();
         (predictions, None)
     };
-    Ok(MonteCarlo {
+    Ok(Some(MonteCarlo {
         disturbance: spec.clone(),
         step_s: options.step_s,
         completed_runs: n,
@@ -458,7 +483,7 @@ pub fn monte_carlo(
         sampled,
         predictions,
         deterministic,
-    })
+    }))
 }
 
 #[cfg(test)]
@@ -700,6 +725,38 @@ mod tests {
         assert_eq!(one, run_on(3));
         assert_eq!(one, run_on(1));
         assert!(one.contains("\"seed\":1") && !one.contains("NaN") && !one.contains("null,\"predictions\""));
+    }
+
+    #[test]
+    fn a_cancelled_simulation_skips_the_runs_left_and_returns_no_statistics() {
+        let (model, pose) = hexagon();
+        let spec =
+            DisturbanceModel { runs: 40, horizon_s: 0.002, sample_period_s: 1e-4, ..DisturbanceModel::default() };
+        let opts = SimulationOptions::new(1e-4, 0);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let cancel = Cancel::new();
+        let most = AtomicUsize::new(0);
+        let mc = pool.install(|| {
+            monte_carlo_cancellable(
+                &model,
+                &pose,
+                &spec,
+                &opts,
+                &|u| {
+                    most.fetch_max(u.done as usize, Ordering::Relaxed);
+                    cancel.cancel();
+                },
+                &cancel,
+            )
+        });
+        assert!(mc.unwrap().is_none());
+        // The two workers finish the runs they hold, then skip the rest.
+        assert!((1..=2).contains(&most.into_inner()));
+        // Never cancelled: the result of `monte_carlo`, bit for bit.
+        let spec = DisturbanceModel { runs: 4, ..spec };
+        let a = monte_carlo_cancellable(&model, &pose, &spec, &opts, &|_| {}, &Cancel::new()).unwrap().unwrap();
+        let b = monte_carlo(&model, &pose, &spec, &opts, &|_| {}).unwrap();
+        assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap());
     }
 
     #[test]

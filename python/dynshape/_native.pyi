@@ -1,0 +1,43 @@
+"""Type stubs of the extension module `dynshape._native` (crates/dynshape-py). Use the `dynshape`
+package instead: these functions take a scenario as (origin, TOML text, overrides) and return the
+JSON text of the matching `dynshape <command> --json`."""
+
+from typing import Any, Callable, List, Optional, Tuple
+
+ProgressCallback = Optional[Callable[[str, int, int], Any]]
+
+def builtins() -> List[str]: ...
+def read_source(source: str, builtin_only: bool) -> Tuple[str, str]: ...
+def resolve(origin: str, text: str, overrides: List[str]) -> str: ...
+def json_to_toml(origin: str, json: str) -> str: ...
+def analyze(origin: str, text: str, overrides: List[str], out: Optional[str] = None) -> str: ...
+def simulate(
+    origin: str,
+    text: str,
+    overrides: List[str],
+    out: Optional[str] = None,
+    progress: ProgressCallback = None,
+) -> Tuple[Optional[str], Optional[str]]: ...
+def condition_map(
+    origin: str,
+    text: str,
+    overrides: List[str],
+    x: str,
+    x_range: str,
+    y: str,
+    y_range: str,
+    out: Optional[str] = None,
+    progress: ProgressCallback = None,
+) -> str: ...
+def plan(
+    origin: str,
+    text: str,
+    overrides: List[str],
+    top: Optional[int] = None,
+    paper_literal: bool = False,
+    refine: Tuple[bool, Optional[int]] = (False, None),
+    out: Optional[str] = None,
+    progress: ProgressCallback = None,
+) -> str: ...
+def _sleep_steps(seconds: float, progress: ProgressCallback = None) -> int: ...
+def version() -> str: ...
