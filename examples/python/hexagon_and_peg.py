@@ -5,6 +5,7 @@ installed), and plan a grasp of the peg.
     python examples/python/hexagon_and_peg.py [output folder]
 """
 
+import shlex
 import sys
 from pathlib import Path
 
@@ -41,5 +42,6 @@ except ImportError:
 plan = dynshape.Scenario.builtin("peg").plan(top=5, progress=True)
 best = plan.best
 print(f"peg: best grasp c = {best.condition_number:.4f}, pose (x, y, phi) = {best.object_pose.round(4)}")
-print(f"  analyse it: dynshape analyze peg {' '.join(f'--set {k}={v}' for k, v in best.overrides.items())}")
+sets = " ".join("--set " + shlex.quote(f"{k}={v}") for k, v in best.overrides.items())
+print(f"  analyse it: dynshape analyze peg {sets}")
 print(f"  re-analysed from Python: c = {plan.scenario_of(best).analyze().condition_number:.4f}")
