@@ -1,5 +1,9 @@
 //! `dynshape`: the command-line tool. Glue only: parse arguments, call the library, print.
 
+// Every stdout write goes through `emit` (a closed pipe is a quiet exit, not the panic of
+// `print!`) and every stderr line through `note`.
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -9,15 +13,16 @@ use clap::{Parser, Subcommand};
 use dynshape::analysis::{Analysis, analysis_data, analyze};
 use dynshape::figures::from_analysis::map_data;
 use dynshape::figures::map_figure;
-use dynshape::pipeline::{RefineRequest, disturbance_scatter, draw_grasp};
+use dynshape::pipeline::{PlanRequest, RefineRequest, disturbance_scatter, draw_grasp};
 use dynshape::planner;
 use dynshape::progress::ProgressUpdate;
 use dynshape::report::{
-    AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary, SpatialPlanSummary,
+    self, AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary, SpatialPlanSummary,
 };
 use dynshape::scenario::{self, ScenarioError, builtin};
 use dynshape::simulation::SimulationError;
 use dynshape::sweep::{SweepAxis, condition_map};
+use dynshape::report::json::with_provenance;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
 
@@ -339,15 +344,6 @@ fn load_built(source: &str, set: &[String]) -> Result<(scenario::LoadedScenario,
     Ok((loaded, built))
 }
 
-/// The provenance of a result with the result's own `fields` added.
-fn with_provenance(provenance: &Provenance, fields: serde_json::Value) -> Result<serde_json::Value> {
-    let mut object = provenance.to_json()?;
-    if let serde_json::Value::Object(extra) = fields {
-        object.extend(extra);
-    }
-    Ok(serde_json::Value::Object(object))
-}
-
 fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) -> Result<Outcome> {
     let start = Instant::now();
     let (loaded, built) = load_built(source, set)?;
@@ -363,14 +359,8 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) 
         }
     }
     if as_json || out.is_some() {
-        let mut v = serde_json::to_value(&a)?;
-        if let Some(obj) = v.as_object_mut() {
-            obj.extend(Provenance::new(&loaded, &built).to_json()?);
-            obj.insert("elapsed_s".into(), json!(elapsed));
-            if out.is_some() {
-                obj.insert("figures".into(), json!(figures));
-            }
-        }
+        let written = out.map(|_| figures.as_slice());
+        let v = report::json::analysis(&Provenance::new(&loaded, &built), &a, elapsed, written)?;
         if let Some(dir) = out {
             write_json(dir, "analysis.json", &v)?;
         }
@@ -400,19 +390,10 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
     let start = Instant::now();
     let source = &input.scenario;
     // The flags are overrides of the `[plan]` section, so the resolved scenario records them.
-    let mut overrides = input.overrides();
-    if let Some(k) = top {
-        overrides.push(format!("plan.top_k={k}"));
-    }
-    if paper_literal {
-        overrides.push("plan.paper_literal=true".into());
-    }
-    if let Some(starts) = refine {
-        // `--refine` alone depends on `plan.top_k` after every other override.
-        let request = starts.map_or(RefineRequest::Default, RefineRequest::Starts);
-        let before = scenario::load(source, &overrides).map_err(anyhow::Error::new)?;
-        overrides.push(request.override_for(&before.scenario));
-    }
+    let refine = refine.map(|starts| starts.map_or(RefineRequest::Default, RefineRequest::Starts));
+    let request = PlanRequest { top, paper_literal, refine };
+    let (origin, text) = scenario::read(source).map_err(anyhow::Error::new)?;
+    let mut overrides = request.overrides(&origin, &text, &input.overrides()).map_err(anyhow::Error::new)?;
     if let Some(b) = budget {
         overrides.push(budget_override(b)?);
     }
@@ -458,19 +439,7 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         figures = pair.draw(&b.model, dir, ("best_grasp", "best_scatter"), (&titles.0, &titles.1))?;
     }
     if as_json || out.is_some() {
-        let v = with_provenance(
-            &Provenance::for_plan(&loaded, &built),
-            json!({
-                "best": result.best(),
-                "top": result.top,
-                "refined": result.refined,
-                "counts": result.counts,
-                "settings": result.settings,
-                "timings": result.timings,
-                "elapsed_s": elapsed,
-                "figures": figures,
-            }),
-        )?;
+        let v = report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures)?;
         if let Some(dir) = out {
             write_json(dir, "plan.json", &v)?;
         }
@@ -547,14 +516,14 @@ fn spatial_plan_cmd(
             write_json(dir, "plan.json", &v)?;
         }
         if as_json {
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            emitln(&serde_json::to_string_pretty(&v)?)?;
         }
     }
     if !as_json {
-        print!(
-            "{}",
-            SpatialPlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures }
-        );
+        emit(
+            &SpatialPlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures }
+                .to_string(),
+        )?;
     }
     Ok(Outcome::Done)
 }
@@ -602,7 +571,7 @@ fn simulate_cmd(
     if !a.feasible {
         if as_json {
             let v = with_provenance(&Provenance::new(&loaded, &built), serde_json::to_value(&a)?)?;
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            emitln(&serde_json::to_string_pretty(&v)?)?;
         }
         report_infeasible(&loaded.origin, &a);
         return Ok(Outcome::Infeasible);
@@ -621,14 +590,14 @@ fn simulate_cmd(
                     &Provenance::new(&loaded, &built),
                     json!({ "feasible": false, "reasons": reasons }),
                 )?;
-                println!("{}", serde_json::to_string_pretty(&v)?);
+                emitln(&serde_json::to_string_pretty(&v)?)?;
             }
-            eprintln!(
+            note(&format!(
                 "{}: the grasp is infeasible (exit status {EXIT_INFEASIBLE}):\n  field `{}`: {why}\n    fix: {}",
                 loaded.origin,
                 why.field(),
                 why.fix()
-            );
+            ));
             return Ok(Outcome::Infeasible);
         }
         Err(e) => return Err(anyhow::anyhow!("{}: {e}", loaded.origin)),
@@ -663,14 +632,9 @@ fn simulate_cmd(
         }
         None => None,
     };
-    let mut v = with_provenance(&Provenance::new(&loaded, &built), json!({ "monte_carlo": mc }))?;
-    if let Some(f) = &figures {
-        v["figures"] = json!(f);
-    }
-    if let Some(p) = &runs_index {
-        v["runs_index"] = json!(p);
-    }
-    v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
+    let provenance = Provenance::new(&loaded, &built);
+    let elapsed = start.elapsed().as_secs_f64();
+    let v = report::json::simulation(&provenance, mc, figures.as_deref(), runs_index.as_deref(), elapsed)?;
     if let Some(dir) = out {
         write_json(dir, "simulate.json", &v)?;
     }
@@ -720,12 +684,8 @@ fn map_cmd(
         }
         None => None,
     };
-    let mut v =
-        with_provenance(&Provenance::new(&loaded, &built), json!({ "x_axis": xa, "y_axis": ya, "nodes": nodes }))?;
-    if let Some(f) = &figures {
-        v["figures"] = json!(f);
-    }
-    v["elapsed_s"] = json!(start.elapsed().as_secs_f64());
+    let provenance = Provenance::new(&loaded, &built);
+    let v = report::json::map(&provenance, [&xa, &ya], &nodes, figures.as_deref(), start.elapsed().as_secs_f64())?;
     if let Some(dir) = out {
         write_json(dir, "map.json", &v)?;
     }
