@@ -36,6 +36,9 @@ pub mod cost {
     /// One fixed integration step of one Monte Carlo run of the nonlinear dynamics (about 80 us
     /// for the hexagon, with the projection onto the contacts).
     pub const SIMULATION_STEP: u64 = 100_000;
+    /// One sample period of the linear white-noise prediction (a covariance update of the
+    /// reduced state, for each of the analysis' and the simulation's linear models).
+    pub const PREDICTION_PERIOD: u64 = 1_000;
     /// One pair of polygon vertices (the simplicity test of a polygon compares every edge pair).
     pub const POLYGON_VERTEX_PAIR: u64 = 10;
     /// Bytes per polygon vertex (the vertex, its edge, normal and the derived tables).
@@ -82,7 +85,7 @@ pub fn product(counts: &[u64]) -> Option<u64> {
 /// in a `u64`, so that no `as` cast saturates.
 pub fn count_of(value: f64) -> Option<u64> {
     // 2^64 is exact in f64; every float below it converts exactly after `floor`.
-    (value.is_finite() && value >= 0.0 && value < 18_446_744_073_709_551_616.0).then(|| value.floor() as u64)
+    (0.0..18_446_744_073_709_551_616.0).contains(&value).then(|| value.floor() as u64)
 }
 
 /// The limits of one run.

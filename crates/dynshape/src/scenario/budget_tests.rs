@@ -60,14 +60,15 @@ fn huge_polygons_are_refused_before_they_are_made() {
         assert_eq!(field, "object.shape.sides", "{text}");
         assert!(text.contains("--max-work") || text.contains("--max-memory"), "{text}");
     }
-    // The limit is the scenario's: 20 sides (4000 units) pass 1e4 units, 40 (16000) do not.
-    let ok = load("hexagon", &["object.shape.sides=20".into(), "limits.max_work=10000".into()]).expect("loads");
+    // The limit is the scenario's (the default prediction takes 1e6 units): 20 sides (4000 units)
+    // pass 2e6 units, 500 (2.5e6) do not.
+    let ok = load("hexagon", &["object.shape.sides=20".into(), "limits.max_work=2000000".into()]).expect("loads");
     assert!(
         !matches!(build(&ok.scenario), Err(Error::InvalidField { ref field, .. }) if field == "object.shape.sides")
     );
-    let (field, text) = build_error("hexagon", &["object.shape.sides=40", "limits.max_work=10000"]);
+    let (field, text) = build_error("hexagon", &["object.shape.sides=500", "limits.max_work=2000000"]);
     assert_eq!(field, "object.shape.sides", "{text}");
-    assert!(text.contains("16000") && text.contains("10000"), "{text}");
+    assert!(text.contains("2500000") && text.contains("2000000"), "{text}");
 }
 
 #[test]

@@ -515,6 +515,28 @@ fn check_vertex_count(s: &Scenario, field: &str, n: usize) -> Result<(), Error> 
     s.limits.budget().check(field, estimate, "give fewer vertices (a smooth outline needs a few hundred at most)")
 }
 
+/// The linear prediction of the white-noise scatter steps once per sample period over the
+/// horizon: check that count against the scenario's budget (a huge horizon or a tiny period would
+/// otherwise loop for ever, or saturate the count).
+fn check_prediction_periods(s: &Scenario) -> Result<(), Error> {
+    use crate::budget::{Estimate, cost};
+    let d = &s.disturbance;
+    if !(d.horizon_s.is_finite() && d.sample_period_s.is_finite() && d.sample_period_s > 0.0) {
+        // Refused with its own message by the disturbance model's validation.
+        return Ok(());
+    }
+    let periods = crate::budget::count_of((d.horizon_s / d.sample_period_s).round());
+    s.limits.budget().check(
+        "disturbance.horizon_s",
+        Estimate::items(periods, cost::PREDICTION_PERIOD, 0),
+        &format!(
+            "give a shorter disturbance.horizon_s (now {} s) or a longer disturbance.sample_period_s (now {} s)",
+            num(d.horizon_s),
+            num(d.sample_period_s)
+        ),
+    )
+}
+
 fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
     let dim = s.dimension;
     let o = &s.object;
@@ -860,6 +882,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
             "add `urdf = \"<file>\"` or drop them",
         ));
     }
+    check_prediction_periods(s)?;
     let (object, com) = build_object(s)?;
     if s.grasp.contacts.len() != fingers.len() {
         return Err(Error::invalid(
