@@ -370,7 +370,8 @@ fn round_trip_differs(loaded: &LoadedScenario, a: &crate::analysis::Analysis) ->
         Ok(s) => s,
         Err(e) => return Some(Verdict::new(Class::RoundTrip, format!("the written scenario does not read back: {e}"))),
     };
-    if again != loaded.scenario {
+    // Compared as written text: a NaN field is not equal to itself.
+    if toml::to_string(&again).ok().as_deref() != Some(text.as_str()) {
         return Some(Verdict::new(Class::RoundTrip, "the scenario read back differs from the one written"));
     }
     let built = match scenario::build(&again) {

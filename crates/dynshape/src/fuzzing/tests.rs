@@ -9,8 +9,12 @@ use proptest::test_runner::{Config, RngAlgorithm, RngSeed};
 use super::*;
 
 fn config() -> Config {
+    config_of(64)
+}
+
+fn config_of(cases: u32) -> Config {
     Config {
-        cases: 64,
+        cases,
         rng_algorithm: RngAlgorithm::ChaCha,
         rng_seed: RngSeed::Fixed(12),
         failure_persistence: None,
@@ -43,6 +47,12 @@ proptest! {
         assert_good(&case, &run_case(&case, true));
     }
 
+}
+
+proptest! {
+    // Four commands per case: half the cases.
+    #![proptest_config(config_of(32))]
+
     #[test]
     fn every_command_agrees_on_the_input_and_none_misbehaves(seed in any::<u64>()) {
         let base = case_of(seed, Command::Analyze);
@@ -60,6 +70,10 @@ proptest! {
         prop_assert!(built[..3].iter().all(|(_, b)| *b == analyze), "{}: {built:?}", base.command_line());
         prop_assert!(analyze || !plan, "{}: {built:?}", base.command_line());
     }
+}
+
+proptest! {
+    #![proptest_config(config())]
 
     #[test]
     fn mutated_urdf_and_mesh_files_are_errors_not_panics(seed in any::<u64>()) {
