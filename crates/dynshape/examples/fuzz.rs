@@ -202,8 +202,15 @@ impl Runner {
         let (jobs, job_rx) = mpsc::channel::<Arc<Job>>();
         let (verdict_tx, verdicts) = mpsc::channel();
         std::thread::spawn(move || {
+            // A rayon pool of the runner's own: a hung case's parallel work must not hold up the
+            // cases after it (they would time out behind it in the global pool).
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build();
             for job in job_rx {
-                if verdict_tx.send(job.run()).is_err() {
+                let v = match &pool {
+                    Ok(p) => p.install(|| job.run()),
+                    Err(_) => job.run(),
+                };
+                if verdict_tx.send(v).is_err() {
                     break;
                 }
             }
