@@ -16,13 +16,13 @@ use dynshape::figures::map_figure;
 use dynshape::pipeline::{PlanRequest, RefineRequest, disturbance_scatter, draw_grasp};
 use dynshape::planner;
 use dynshape::progress::ProgressUpdate;
+use dynshape::report::json::with_provenance;
 use dynshape::report::{
     self, AnalysisSummary, MapSummary, MonteCarloSummary, PlanSummary, Provenance, ReproduceSummary, SpatialPlanSummary,
 };
 use dynshape::scenario::{self, ScenarioError, builtin};
 use dynshape::simulation::SimulationError;
 use dynshape::sweep::{SweepAxis, condition_map};
-use dynshape::report::json::with_provenance;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
 
