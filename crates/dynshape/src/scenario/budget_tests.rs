@@ -211,3 +211,22 @@ fn huge_horizons_print_short_numbers() {
     };
     assert!(text.contains("1e300") && !text.contains("0000000000"), "{text}");
 }
+
+#[test]
+fn absurd_friction_and_fingertips_are_refused_by_field() {
+    // Fuzzer findings: mu = 1.8e308 printed an infinite friction margin (null in the JSON), a
+    // fingertip radius of 1.8e308 m an infinite distance. Both are input errors naming the field.
+    for (set, field) in [
+        ("grasp.mu=1.7976931348623157e308", "mu`"),
+        ("grasp.mu=10.5", "mu`"),
+        ("hand.fingers.0.tip_radius=1.7976931348623157e308", "hand.fingers.0.tip_radius"),
+    ] {
+        let scenario = if set.starts_with("hand") { "trifinger_peg" } else { "hexagon" };
+        let s = load(scenario, &[set.into()]).expect("loads");
+        let e = build(&s.scenario).map(|_| ()).expect_err(set);
+        assert!(e.to_string().contains(field), "{set}: {e}");
+    }
+    // The bounds themselves are accepted.
+    let s = load("hexagon", &["grasp.mu=10".into()]).expect("loads");
+    assert!(build(&s.scenario).is_ok());
+}

@@ -124,6 +124,28 @@ fn non_negative(v: f64, field: &str, unit: &str) -> Result<f64, Error> {
     }
 }
 
+/// Largest accepted friction coefficient (issue 12): rubber on dry surfaces reaches about 2; past
+/// 10 the cone is a half-space for every purpose, and absurd values overflow the friction margins.
+const MAX_FRICTION_COEFFICIENT: f64 = 10.0;
+
+/// Largest accepted fingertip radius, m (issue 12): no hand has a fingertip a metre wide, and
+/// absurd radii overflow the placement's distances.
+const MAX_TIP_RADIUS_M: f64 = 1.0;
+
+/// `v` when it is at most `max` (a plausibility bound), else an error naming `field`.
+fn at_most(v: f64, max: f64, field: &str, unit: &str) -> Result<f64, Error> {
+    if v <= max {
+        Ok(v)
+    } else {
+        let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+        Err(Error::invalid(
+            field,
+            format!("{:e}{unit} is past the plausible bound {}{unit}", v, num(max)),
+            format!("give a value <= {}{unit}", num(max)),
+        ))
+    }
+}
+
 /// A point of `dim` components (2 planar: z = 0) as a 3-vector.
 fn point(v: &[f64], dim: Dimension, field: &str) -> Result<Vector3<f64>, Error> {
     let n = dim.point_dim();
@@ -404,7 +426,8 @@ fn tip_offset(f: &FingerSpec, dim: Dimension, field: &str) -> Result<Vector3<f64
 }
 
 fn tip_radius(f: &FingerSpec, field: &str) -> Result<f64, Error> {
-    non_negative(f.tip_radius.unwrap_or(0.0), &format!("{field}.tip_radius"), "m")
+    let field = format!("{field}.tip_radius");
+    at_most(non_negative(f.tip_radius.unwrap_or(0.0), &field, "m")?, MAX_TIP_RADIUS_M, &field, "m")
 }
 
 /// The parsed URDF of `hand.urdf` (at `path`) and the hand specification the scenario gives.
@@ -873,7 +896,9 @@ fn build_contact(
             ));
         }
     }
-    let mu = non_negative(c.mu.unwrap_or(s.grasp.mu), &format!("{field}.mu"), "")?;
+    let mu_field = if c.mu.is_some() { format!("{field}.mu") } else { "grasp.mu".to_string() };
+    let mu =
+        at_most(non_negative(c.mu.unwrap_or(s.grasp.mu), &mu_field, "")?, MAX_FRICTION_COEFFICIENT, &mu_field, "")?;
     Ok((ContactModel { surface, mu }, projection_m))
 }
 
