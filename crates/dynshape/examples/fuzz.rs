@@ -6,14 +6,26 @@
 //! ```text
 //! cargo run --release -p dynshape --features fuzzing --example fuzz -- \
 //!     --cases 1000000 --seed 1 --threads 2 [--timeout-ms 10000] [--summary fuzz.json] \
-//!     [--known-open FRAGMENT,...] [--skip-known-open] [--only INDEX]
+//!     [--known-open FRAGMENT,...] [--skip-known-open] [--focus FRAGMENT,...] [--only INDEX]
 //! ```
+//!
+//! Speed (about 3 ms of one core per case on average, most cases are input errors):
+//! - Every case runs under a small work budget, `dynshape::fuzzing::FUZZ_LIMITS`
+//!   (`limits.max_work` = 1e9 units, about one second of one core, set before the case's own
+//!   overrides and shown in its reproducer): a case that legitimately asks for a large job (a
+//!   `disturbance` table replaced whole so that the tiny run's values are lost, a fine grid) ends
+//!   as the budget's input error instead of as a hang.
+//! - The parsed built-in URDFs and meshes are kept across cases by the library itself
+//!   (`dynshape::scenario::assets::ParsedBuiltins`: a built-in file's bytes never change, so the
+//!   parse is the same); the mutated-file cases parse their own mutated bytes every time.
 //!
 //! Case `i` is a function of `(seed, i)` alone, so the counts do not depend on the thread count
 //! (except for hangs, which depend on the time limit and the machine's load). A case whose
 //! override contains a known-open fragment (`dynshape::fuzzing::KNOWN_OPEN` and `--known-open`)
 //! and ends badly is counted under `known_open`, not under its class; `--skip-known-open` does not
 //! run such cases at all (they may hang: a hung case's thread cannot be stopped and keeps a core).
+//! `--focus` runs only the scenario cases with an override containing one of the fragments (to
+//! check one class of fix; the others are counted as `skipped_unfocused`).
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -38,6 +50,7 @@ struct Options {
     summary: Option<String>,
     known_open: Vec<String>,
     skip_known_open: bool,
+    focus: Vec<String>,
     only: Option<u64>,
     max_hangs: u64,
 }
@@ -51,6 +64,7 @@ fn options() -> Result<Options, String> {
         summary: None,
         known_open: Vec::new(),
         skip_known_open: false,
+        focus: Vec::new(),
         only: None,
         max_hangs: 8,
     };
@@ -68,6 +82,7 @@ fn options() -> Result<Options, String> {
                 o.known_open = value("--known-open")?.split(',').filter(|s| !s.is_empty()).map(String::from).collect()
             }
             "--skip-known-open" => o.skip_known_open = true,
+            "--focus" => o.focus = value("--focus")?.split(',').filter(|s| !s.is_empty()).map(String::from).collect(),
             "--only" => o.only = Some(num(value("--only")?, "--only")?),
             "--max-hangs" => o.max_hangs = num(value("--max-hangs")?, "--max-hangs")?,
             other => return Err(format!("unknown argument `{other}` (see the example's documentation)")),
@@ -121,6 +136,14 @@ impl Job {
         }
     }
 
+    /// A scenario case with an override containing one of `fragments`.
+    fn in_focus(&self, fragments: &[String]) -> bool {
+        match self {
+            Job::Scenario(case, _) => case.overrides.iter().any(|o| fragments.iter().any(|f| o.contains(f.as_str()))),
+            Job::Asset(_) => false,
+        }
+    }
+
     fn known_open(&self, extra: &[String]) -> Option<String> {
         match self {
             Job::Scenario(case, _) => known_open_in(case, extra),
@@ -138,6 +161,7 @@ struct Tally {
     counts: BTreeMap<Class, u64>,
     known_open: BTreeMap<Class, u64>,
     skipped_known_open: u64,
+    skipped_unfocused: u64,
     first: BTreeMap<Class, BTreeMap<u64, serde_json::Value>>,
     first_known_open: BTreeMap<Class, BTreeMap<u64, serde_json::Value>>,
 }
@@ -179,6 +203,7 @@ impl Tally {
             *self.known_open.entry(c).or_default() += n;
         }
         self.skipped_known_open += other.skipped_known_open;
+        self.skipped_unfocused += other.skipped_unfocused;
         for (dst, src) in [(&mut self.first, other.first), (&mut self.first_known_open, other.first_known_open)] {
             for (c, m) in src {
                 let list = dst.entry(c).or_default();
@@ -260,8 +285,8 @@ fn main() {
     for _ in 0..o.threads {
         let (next, hangs, stop, done, tally, targets) =
             (next.clone(), hangs.clone(), stop.clone(), done.clone(), tally.clone(), targets.clone());
-        let (seed, cases, timeout, extra, skip, max_hangs) =
-            (o.seed, o.cases, o.timeout, o.known_open.clone(), o.skip_known_open, o.max_hangs);
+        let (seed, cases, timeout, extra, skip, max_hangs, focus) =
+            (o.seed, o.cases, o.timeout, o.known_open.clone(), o.skip_known_open, o.max_hangs, o.focus.clone());
         workers.push(std::thread::spawn(move || {
             let mut local = Tally::default();
             let mut runner = Runner::new();
@@ -274,6 +299,11 @@ fn main() {
                     break;
                 }
                 let job = Arc::new(Job::of(seed, index, &targets));
+                if !focus.is_empty() && !job.in_focus(&focus) {
+                    local.skipped_unfocused += 1;
+                    done.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
                 if skip && job.known_open(&extra).is_some() {
                     local.skipped_known_open += 1;
                     done.fetch_add(1, Ordering::Relaxed);
@@ -337,6 +367,8 @@ fn main() {
         "known_open_fragments": fuzzing::KNOWN_OPEN.iter().map(|s| s.to_string()).chain(o.known_open.iter().cloned()).collect::<Vec<_>>(),
         "known_open": by_class(&t.known_open),
         "skipped_known_open": t.skipped_known_open,
+        "focus": o.focus,
+        "skipped_unfocused": t.skipped_unfocused,
         "first": firsts(&t.first),
         "first_known_open": firsts(&t.first_known_open),
     });

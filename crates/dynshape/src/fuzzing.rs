@@ -63,6 +63,12 @@ impl Command {
     }
 }
 
+/// The work limit of every case (about one second of one core; see [`crate::budget`]), applied
+/// before the command's tiny-work overrides: a case that legitimately asks for a large job (a
+/// table replaced whole, so the tiny values are lost; a grid made fine) ends as the budget's
+/// clear input error instead of running for minutes and being counted as a hang.
+pub const FUZZ_LIMITS: &[&str] = &["limits.max_work=1000000000"];
+
 /// Two runs of 20 steps of 1e-5 s (`dynshape simulate` on these is a few milliseconds).
 pub const TINY_SIMULATION: &[&str] = &["disturbance.runs=2", "disturbance.horizon_s=2e-4"];
 
@@ -76,19 +82,12 @@ pub const TINY_PLAN: &[&str] = &[
     "plan.simulation.step_s=1e-4",
 ];
 
-/// Fragments of overrides (`path=value` text) in the classes of issue 12 that are fixed in
-/// parallel (the size and work budget, finite intermediates under extreme values, the seed range):
-/// a bad verdict of a case with a matching override is counted apart as known open, and the
-/// property tests do not generate such cases. Remove a fragment when its fix is merged.
-pub const KNOWN_OPEN: &[&str] = &[
-    "gravity",
-    "disturbance.runs",
-    "disturbance.horizon_s",
-    "disturbance.sample_period_s",
-    "disturbance.seed",
-    "step_s",
-    "plan.",
-];
+/// Fragments of overrides (`path=value` text) of defects known but not yet fixed: a bad verdict
+/// of a case with a matching override is counted apart as known open, and the property tests do
+/// not generate such cases. Empty: every fragment of issue 12 (gravity bounds, the disturbance
+/// and step budgets, the plan grid budget, the seed range) is fixed; the fuzzer's
+/// `--known-open` adds fragments for one run.
+pub const KNOWN_OPEN: &[&str] = &[];
 
 /// The first [`KNOWN_OPEN`] fragment, or of `extra`, that one of the case's own overrides contains.
 pub fn known_open_in(case: &Case, extra: &[String]) -> Option<String> {
@@ -213,9 +212,10 @@ pub struct Case {
 }
 
 impl Case {
-    /// Every override the library sees: the command's tiny ones, then the case's.
+    /// Every override the library sees: [`FUZZ_LIMITS`], the command's tiny ones, then the case's.
     pub fn all_overrides(&self) -> Vec<String> {
-        let mut v: Vec<String> = self.command.tiny_overrides().iter().map(|s| s.to_string()).collect();
+        let mut v: Vec<String> =
+            FUZZ_LIMITS.iter().chain(self.command.tiny_overrides()).map(|s| s.to_string()).collect();
         v.extend(self.overrides.iter().cloned());
         v
     }

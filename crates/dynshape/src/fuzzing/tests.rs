@@ -139,7 +139,7 @@ fn cases_are_a_function_of_the_seed_and_index_and_reproduce_as_command_lines() {
     assert_eq!(
         line,
         "dynshape scenarios --show hexagon | sed '5d' > case.toml && dynshape simulate case.toml \
-         --set disturbance.runs=2 --set disturbance.horizon_s=2e-4 --set grasp.contacts.0.point.1=nan --set 'name=a b'"
+         --set limits.max_work=1000000000 --set disturbance.runs=2 --set disturbance.horizon_s=2e-4 --set grasp.contacts.0.point.1=nan --set 'name=a b'"
     );
 }
 

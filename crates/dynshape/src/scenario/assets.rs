@@ -103,6 +103,54 @@ pub fn builtin_asset(path: &str) -> Option<&'static [u8]> {
     BUILTIN_ASSETS.iter().find(|(n, _)| *n == path).map(|(_, b)| *b)
 }
 
+/// The parsed forms of built-in files, kept for the life of the process: a built-in file's bytes
+/// never change, so parsing them again (the 16,000-triangle meshes, the Allegro URDF: a few
+/// milliseconds each) gives the same value, and a process that builds many scenarios (the Python
+/// binding, the fuzzer, tests) parses each once. Keyed by the file's path and a parameter's bits
+/// (a mesh's scale); only successful parses are kept, and at most [`PARSED_BUILTIN_LIMIT`]
+/// entries per kind (a key past that is parsed every time). Files on disk are never cached: they
+/// may change between reads.
+pub struct ParsedBuiltins<T> {
+    entries: std::sync::Mutex<Vec<((String, u64), T)>>,
+}
+
+/// The most parsed values a [`ParsedBuiltins`] keeps.
+pub const PARSED_BUILTIN_LIMIT: usize = 32;
+
+impl<T: Clone> ParsedBuiltins<T> {
+    /// An empty cache (for a `static`).
+    pub const fn new() -> Self {
+        ParsedBuiltins { entries: std::sync::Mutex::new(Vec::new()) }
+    }
+
+    /// The parsed value of the built-in file `path` with parameter bits `param`: a clone of the
+    /// kept one, or `parse()`'s, kept if it succeeded and there is room.
+    pub fn get_or_parse<E>(&self, path: &str, param: u64, parse: impl FnOnce() -> Result<T, E>) -> Result<T, E> {
+        let found = self
+            .entries
+            .lock()
+            .ok()
+            .and_then(|list| list.iter().find(|((p, b), _)| p == path && *b == param).map(|(_, v)| v.clone()));
+        if let Some(v) = found {
+            return Ok(v);
+        }
+        let v = parse()?;
+        if let Ok(mut list) = self.entries.lock()
+            && list.len() < PARSED_BUILTIN_LIMIT
+            && !list.iter().any(|((p, b), _)| p == path && *b == param)
+        {
+            list.push(((path.to_string(), param), v.clone()));
+        }
+        Ok(v)
+    }
+}
+
+impl<T: Clone> Default for ParsedBuiltins<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -430,6 +430,12 @@ fn tip_radius(f: &FingerSpec, field: &str) -> Result<f64, Error> {
     at_most(non_negative(f.tip_radius.unwrap_or(0.0), &field, "m")?, MAX_TIP_RADIUS_M, &field, "m")
 }
 
+/// Built-in meshes parsed so far, by path and scale (see [`super::assets::ParsedBuiltins`]).
+static BUILTIN_MESHES: super::assets::ParsedBuiltins<TriMesh> = super::assets::ParsedBuiltins::new();
+
+/// Built-in URDFs parsed so far, by path.
+static BUILTIN_URDFS: super::assets::ParsedBuiltins<crate::hand::urdf::UrdfTree> = super::assets::ParsedBuiltins::new();
+
 /// The parsed URDF of `hand.urdf` (at `path`) and the hand specification the scenario gives.
 fn urdf_tree_and_spec(
     s: &Scenario,
@@ -437,11 +443,17 @@ fn urdf_tree_and_spec(
 ) -> Result<(crate::hand::urdf::UrdfTree, crate::hand::urdf::UrdfHandSpec), Error> {
     use crate::hand::urdf::{UrdfFingerSpec, UrdfHandSpec, UrdfTree};
     let dim = s.dimension;
-    let bytes = super::assets::read_asset(&s.assets, path, "hand.urdf")?;
-    let file = s.assets.display(path);
-    let text = String::from_utf8(bytes)
-        .map_err(|_| Error::invalid("hand.urdf", format!("{file} is not UTF-8 text"), "give a URDF (XML) file"))?;
-    let tree = UrdfTree::parse(&text, &file, "hand.urdf")?;
+    let parse = || {
+        let bytes = super::assets::read_asset(&s.assets, path, "hand.urdf")?;
+        let file = s.assets.display(path);
+        let text = String::from_utf8(bytes)
+            .map_err(|_| Error::invalid("hand.urdf", format!("{file} is not UTF-8 text"), "give a URDF (XML) file"))?;
+        UrdfTree::parse(&text, &file, "hand.urdf")
+    };
+    let tree = match s.assets {
+        super::assets::AssetRoot::Builtin => BUILTIN_URDFS.get_or_parse(path, 0, parse)?,
+        super::assets::AssetRoot::Dir(_) => parse()?,
+    };
     let root_link = s.hand.root_link.clone().ok_or_else(|| {
         Error::invalid(
             "hand.root_link",
@@ -795,9 +807,15 @@ fn build_mesh_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error>
             "give a Wavefront OBJ (.obj) or STL (.stl) file",
         ));
     };
-    let bytes = super::assets::read_asset(&s.assets, file, field)?;
-    let shown = s.assets.display(file);
-    let mut trimesh = TriMesh::from_bytes(&bytes, format, settings.scale, MeshSource { field, file: &shown })?;
+    let parse = || {
+        let bytes = super::assets::read_asset(&s.assets, file, field)?;
+        let shown = s.assets.display(file);
+        TriMesh::from_bytes(&bytes, format, settings.scale, MeshSource { field, file: &shown })
+    };
+    let mut trimesh = match s.assets {
+        super::assets::AssetRoot::Builtin => BUILTIN_MESHES.get_or_parse(file, settings.scale.to_bits(), parse)?,
+        super::assets::AssetRoot::Dir(_) => parse()?,
+    };
     trimesh.set_sharp_edge_angle(settings.sharp_edge_rad);
     let mass = match (o.mass, o.density) {
         (Some(m), None) => positive(m, "object.mass", "kg")?,
