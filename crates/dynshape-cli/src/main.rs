@@ -216,11 +216,28 @@ const EXIT_INFEASIBLE: u8 = 3;
 /// 128 + SIGPIPE, the status a shell reports for a program the signal stopped; no message.
 const EXIT_STDOUT_CLOSED: u8 = 141;
 
+/// Exit status of an internal error: a result that holds a NaN or an infinity
+/// ([`dynshape::report::NonFiniteOutput`], a bug of the library; nothing is written). 70 is
+/// `EX_SOFTWARE` of sysexits.h.
+const EXIT_INTERNAL_ERROR: u8 = 70;
+
+/// A result with a non-finite number, directly or inside a [`dynshape::report::ReportError`].
+fn non_finite_output(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.is::<dynshape::report::NonFiniteOutput>()
+            || matches!(c.downcast_ref(), Some(dynshape::report::ReportError::NonFinite(_)))
+    })
+}
+
 fn main() -> ExitCode {
     match run() {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::Infeasible) => ExitCode::from(EXIT_INFEASIBLE),
         Err(e) if e.is::<StdoutClosed>() => ExitCode::from(EXIT_STDOUT_CLOSED),
+        Err(e) if non_finite_output(&e) => {
+            note(&format!("error: {e}"));
+            ExitCode::from(EXIT_INTERNAL_ERROR)
+        }
         Err(e) => {
             note(&format!("error: {}", error_text(&e)));
             ExitCode::from(2)
@@ -499,6 +516,7 @@ fn spatial_plan_cmd(
         figures = pair.draw(&b.model, dir, ("best_grasp", "best_scatter"), (&titles.0, &titles.1))?;
     }
     if as_json || out.is_some() {
+        dynshape::report::check_finite("spatial plan", &result)?;
         let v = with_provenance(
             &Provenance::for_plan(loaded, built),
             json!({
@@ -570,6 +588,7 @@ fn simulate_cmd(
     let a = analyze(&built.model, &built.pose, &built.analysis_options());
     if !a.feasible {
         if as_json {
+            dynshape::report::check_finite("analysis", &a)?;
             let v = with_provenance(&Provenance::new(&loaded, &built), serde_json::to_value(&a)?)?;
             emitln(&serde_json::to_string_pretty(&v)?)?;
         }

@@ -164,15 +164,18 @@ pub enum Infeasibility {
     },
     /// The posture rule of a redundant finger did not converge (see `hand::ik::nearest_posture`).
     #[error(
-        "the posture of redundant finger {finger} did not converge: contact residual {residual_m:.3e} m, self-motion distance to rest {stationarity_rad:.3e} rad"
+        "the posture of redundant finger {finger} did not converge: contact residual {residual_m:.3e} m{}",
+        stationarity_rad.map_or(" (the contact was never reached, so no self-motion step was taken)".to_string(), |s| format!(", self-motion distance to rest {s:.3e} rad"))
     )]
     PostureNotConverged {
         /// Finger index.
         finger: usize,
         /// Remaining distance between the contact point and the contact, m.
         residual_m: f64,
-        /// Component of `q_rest - q` along the self-motion when it stopped, rad.
-        stationarity_rad: f64,
+        /// Component of `q_rest - q` along the self-motion when it stopped, rad; absent when the
+        /// iteration stopped before its first step (the contact was not reached).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        stationarity_rad: Option<f64>,
     },
     /// Given joint angles (`hand.fingers.<i>.joint_angles`) do not put the finger on its contact.
     #[error(

@@ -16,6 +16,21 @@ use crate::scenario::{BuiltScenario, LoadedScenario, Scenario};
 use crate::simulation::monte_carlo::MonteCarlo;
 use crate::sweep::{MapNode, SweepAxis};
 
+pub mod finite;
+
+pub use finite::{NonFiniteOutput, check_finite};
+
+/// Why a JSON result could not be assembled.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The result holds a NaN or an infinity (a bug; the CLI's exit status 70).
+    #[error(transparent)]
+    NonFinite(#[from] NonFiniteOutput),
+    /// `serde_json` refused a value.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+}
+
 /// The program that produced a result.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct Program {
@@ -81,7 +96,7 @@ impl Provenance {
 pub mod json {
     use serde_json::{Value, json};
 
-    use super::Provenance;
+    use super::{Provenance, ReportError, check_finite};
     use crate::analysis::Analysis;
     use crate::planner::Plan;
     use crate::simulation::monte_carlo::MonteCarlo;
@@ -103,13 +118,16 @@ pub mod json {
     /// time, s) and, when figures were asked for, `figures` (the files written).
     ///
     /// # Errors
-    /// As [`with_provenance`].
+    /// As [`with_provenance`]; [`ReportError::NonFinite`] when the analysis holds a NaN or an
+    /// infinity (checked before the conversion, which would write it as `null`). The same holds
+    /// for every result below; the provenance (the scenario as given) is not checked.
     pub fn analysis(
         provenance: &Provenance,
         analysis: &Analysis,
         elapsed_s: f64,
         figures: Option<&[String]>,
-    ) -> Result<Value, serde_json::Error> {
+    ) -> Result<Value, ReportError> {
+        check_finite("analysis", analysis)?;
         let mut v = serde_json::to_value(analysis)?;
         if let Some(obj) = v.as_object_mut() {
             obj.extend(provenance.to_json()?);
@@ -132,7 +150,8 @@ pub mod json {
         figures: Option<&[String]>,
         runs_index: Option<&str>,
         elapsed_s: f64,
-    ) -> Result<Value, serde_json::Error> {
+    ) -> Result<Value, ReportError> {
+        check_finite("simulation", monte_carlo)?;
         let mut v = with_provenance(provenance, json!({ "monte_carlo": monte_carlo }))?;
         if let Some(f) = figures {
             v["figures"] = json!(f);
@@ -155,7 +174,8 @@ pub mod json {
         nodes: &[MapNode],
         figures: Option<&[String]>,
         elapsed_s: f64,
-    ) -> Result<Value, serde_json::Error> {
+    ) -> Result<Value, ReportError> {
+        check_finite("map", nodes)?;
         let mut v = with_provenance(provenance, json!({ "x_axis": axes[0], "y_axis": axes[1], "nodes": nodes }))?;
         if let Some(f) = figures {
             v["figures"] = json!(f);
@@ -175,8 +195,9 @@ pub mod json {
         plan: &Plan,
         elapsed_s: f64,
         figures: &[String],
-    ) -> Result<Value, serde_json::Error> {
-        with_provenance(
+    ) -> Result<Value, ReportError> {
+        check_finite("plan", plan)?;
+        Ok(with_provenance(
             provenance,
             json!({
                 "best": plan.best(),
@@ -188,7 +209,7 @@ pub mod json {
                 "elapsed_s": elapsed_s,
                 "figures": figures,
             }),
-        )
+        )?)
     }
 }
 

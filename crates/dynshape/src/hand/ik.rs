@@ -481,7 +481,8 @@ pub fn nearest_posture(
         }
     }
     let distance = |q: &[f64]| q.iter().zip(rest).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
-    let mut stationarity = f64::INFINITY;
+    // None until the first self-motion step measures it (a reported number must be finite).
+    let mut stationarity = None;
     let mut alpha = 1.0;
     for _ in 0..POSTURE_MAX_ITERATIONS {
         if !within(residual, IK_ACCEPT_RESIDUAL_M) {
@@ -495,8 +496,9 @@ pub fn nearest_posture(
             (0..n).filter(|&k| free[k]).map(|k| rest.get(k).copied().unwrap_or(0.0) - q[k]),
         );
         let along = z.transpose() * &pull;
-        stationarity = along.norm();
-        if residual <= POSTURE_RESIDUAL_M && stationarity <= POSTURE_STATIONARITY_RAD {
+        let along_norm = along.norm();
+        stationarity = along_norm.is_finite().then_some(along_norm);
+        if residual <= POSTURE_RESIDUAL_M && along_norm <= POSTURE_STATIONARITY_RAD {
             return Ok(IkSolution { q, residual_m: residual });
         }
         let step = &z * along;

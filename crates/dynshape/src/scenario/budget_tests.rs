@@ -230,3 +230,45 @@ fn absurd_friction_and_fingertips_are_refused_by_field() {
     let s = load("hexagon", &["grasp.mu=10".into()]).expect("loads");
     assert!(build(&s.scenario).is_ok());
 }
+
+#[test]
+fn absurd_physical_values_are_refused_by_field() {
+    // Fuzzer finding: `analyze l_shape_y --set grasp.internal_force=1e300` printed a friction
+    // margin of -inf (also l_shape_x). Every huge physical value has a plausibility bound.
+    for (scenario, set, field) in [
+        ("l_shape_y", "grasp.internal_force=1e300", "grasp.internal_force"),
+        ("l_shape_x", "grasp.internal_force=1e300", "grasp.internal_force"),
+        ("hexagon", "grasp.internal_force=2e6", "grasp.internal_force"),
+        ("hexagon", "object.mass=1e300", "object.mass"),
+        ("hexagon", "object.inertia=[1e300]", "object.inertia.0"),
+        ("hexagon", "object.shape.circumradius=1e300", "object.shape.circumradius"),
+        ("hexagon", "hand.fingers.0.links.0.length=1e300", "hand.fingers.0.links.0.length"),
+        ("hexagon", "hand.fingers.0.links.0.mass=1e300", "hand.fingers.0.links.0.mass"),
+        ("hexagon", "hand.line_density=1e300", "hand.line_density"),
+        ("hexagon", "hand.fingers.0.links.0.effort=1e300", "hand.fingers.0.links.0.effort"),
+        ("hexagon", "disturbance.variance=1e300", "disturbance.variance"),
+        ("trifinger_peg", "object.density=1e300", "object.density"),
+    ] {
+        let s = load(scenario, &[set.into()]).expect("loads");
+        let e = build(&s.scenario).map(|_| ()).expect_err(set);
+        assert!(e.to_string().contains(field), "{set}: {e}");
+        assert!(e.to_string().contains("plausible bound"), "{set}: {e}");
+    }
+    // The bounds themselves are accepted, and the analysis stays finite there.
+    let s = load("l_shape_y", &["grasp.internal_force=1e6".into()]).expect("loads");
+    let b = build(&s.scenario).expect("builds");
+    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+    assert_eq!(crate::fuzzing::non_finite(&a), None);
+}
+
+#[test]
+fn a_posture_that_never_reaches_its_contact_reports_no_infinite_stationarity() {
+    // Fuzzer finding: this Allegro case reported `stationarity_rad = inf` (the posture iteration
+    // stopped before its first step, where the distance was never measured).
+    let ov = ["hand.fingers.0.tip_radius=1", "hand.fingers.3.elbow=\"positive\""];
+    let s = load("allegro_sugar_box", &ov.map(String::from)).expect("loads");
+    let b = build(&s.scenario).expect("builds");
+    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+    assert!(!a.feasible);
+    assert_eq!(crate::fuzzing::non_finite(&a), None, "{:?}", a.reasons.first().map(|r| &r.message));
+}

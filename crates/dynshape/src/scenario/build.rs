@@ -132,6 +132,31 @@ const MAX_FRICTION_COEFFICIENT: f64 = 10.0;
 /// absurd radii overflow the placement's distances.
 const MAX_TIP_RADIUS_M: f64 = 1.0;
 
+/// Largest accepted force, N (issue 12): the internal force and the grip force. A robot hand
+/// squeezes with at most a few hundred newtons; absurd forces overflow the friction margins
+/// (1e300 N printed a margin of -inf).
+pub const MAX_FORCE_N: f64 = 1e6;
+
+/// Largest accepted mass, kg (issue 12): an object or a link; a car is 1e3 kg. Bounds the
+/// gravity wrench and the inertia matrices so that their products stay finite.
+pub const MAX_MASS_KG: f64 = 1e4;
+
+/// Largest accepted density, kg/m^3 (issue 12): osmium, the densest element, is 2.3e4.
+pub const MAX_DENSITY_KG_M3: f64 = 1e5;
+
+/// Largest accepted linear density of the hand's links, kg/m (issue 12).
+pub const MAX_LINE_DENSITY_KG_M: f64 = 1e4;
+
+/// Largest accepted moment of inertia, kg m^2 (issue 12): a 1e4 kg mass at 1 m.
+pub const MAX_INERTIA_KG_M2: f64 = 1e4;
+
+/// Largest accepted length, m (issue 12): a link, a polygon's circumradius, a prism's depth. A
+/// hand's links are centimetres long; absurd lengths overflow the Jacobians and the inertias.
+pub const MAX_LENGTH_M: f64 = 10.0;
+
+/// Largest accepted joint torque limit (`effort`), N m (issue 12).
+pub const MAX_TORQUE_NM: f64 = 1e6;
+
 /// `v` when it is at most `max` (a plausibility bound), else an error naming `field`.
 fn at_most(v: f64, max: f64, field: &str, unit: &str) -> Result<f64, Error> {
     if v <= max {
@@ -261,6 +286,7 @@ fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result
             "give the link's length in metres, > 0",
         ));
     }
+    let length = at_most(length, MAX_LENGTH_M, &format!("{field}.length"), "m")?;
     let axis = match &l.axis {
         Some(a) => vec3(a, &format!("{field}.axis"))?,
         None if dim == Dimension::Planar => Vector3::z(),
@@ -287,7 +313,9 @@ fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result
             "use `axis = [0, 0, 1]` or drop the field",
         ));
     }
-    let mass = non_negative(l.mass.unwrap_or(density * length), &format!("{field}.mass"), "kg")?;
+    let mass_field = format!("{field}.mass");
+    let mass =
+        at_most(non_negative(l.mass.unwrap_or(density * length), &mass_field, "kg")?, MAX_MASS_KG, &mass_field, "kg")?;
     let com = match &l.com {
         Some(c) => vec3(c, &format!("{field}.com"))?,
         None => Vector3::new(0.5 * length, 0.0, 0.0),
@@ -297,7 +325,8 @@ fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result
         Some(i) if i.len() == 3 => {
             let v = vec3(i, &format!("{field}.inertia"))?;
             for k in 0..3 {
-                non_negative(v[k], &format!("{field}.inertia.{k}"), "kg m^2")?;
+                let f = format!("{field}.inertia.{k}");
+                at_most(non_negative(v[k], &f, "kg m^2")?, MAX_INERTIA_KG_M2, &f, "kg m^2")?;
             }
             Matrix3::from_diagonal(&v)
         }
@@ -320,7 +349,10 @@ fn build_link(l: &LinkSpec, dim: Dimension, density: f64, field: &str) -> Result
         ));
     }
     let effort_limit = match l.effort {
-        Some(e) => Some(positive(e, &format!("{field}.effort"), "N m")?),
+        Some(e) => {
+            let f = format!("{field}.effort");
+            Some(at_most(positive(e, &f, "N m")?, MAX_TORQUE_NM, &f, "N m")?)
+        }
         None => None,
     };
     let limits = match &l.limits {
@@ -626,7 +658,7 @@ fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
         ));
     }
     let mass = match o.mass {
-        Some(m) => positive(m, "object.mass", "kg")?,
+        Some(m) => at_most(positive(m, "object.mass", "kg")?, MAX_MASS_KG, "object.mass", "kg")?,
         None => {
             return Err(Error::invalid("object.mass", "missing", "give the object's mass in kg, e.g. `mass = 0.066`"));
         }
@@ -646,7 +678,8 @@ fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
                             "give sides >= 3",
                         ));
                     }
-                    positive(*circumradius, &format!("{field}.circumradius"), "m")?;
+                    let f = format!("{field}.circumradius");
+                    at_most(positive(*circumradius, &f, "m")?, MAX_LENGTH_M, &f, "m")?;
                     Polygon::new(
                         regular_polygon(
                             *sides,
@@ -666,7 +699,12 @@ fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
                 None => None,
             };
             let izz = match &o.inertia {
-                Some(v) if v.len() == 1 => Some(positive(v[0], "object.inertia.0", "kg m^2")?),
+                Some(v) if v.len() == 1 => Some(at_most(
+                    positive(v[0], "object.inertia.0", "kg m^2")?,
+                    MAX_INERTIA_KG_M2,
+                    "object.inertia.0",
+                    "kg m^2",
+                )?),
                 Some(_) => {
                     return Err(Error::invalid(
                         "object.inertia",
@@ -688,7 +726,14 @@ fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
                 ShapeSpec::Prism { vertices, depth } => {
                     let polygon =
                         Polygon::new(vertices2(vertices, &format!("{field}.vertices"))?, &format!("{field}.vertices"))?;
-                    Polyhedron::prism(&polygon, positive(*depth, &format!("{field}.depth"), "m")?, field)?
+                    Polyhedron::prism(
+                        &polygon,
+                        {
+                            let f = format!("{field}.depth");
+                            at_most(positive(*depth, &f, "m")?, MAX_LENGTH_M, &f, "m")?
+                        },
+                        field,
+                    )?
                 }
                 ShapeSpec::ConvexPolyhedron { vertices } => {
                     let pts = vertices
@@ -708,7 +753,8 @@ fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
                 Some(v) => {
                     let d = vec3(v, "object.inertia")?;
                     for k in 0..3 {
-                        positive(d[k], &format!("object.inertia.{k}"), "kg m^2")?;
+                        let f = format!("object.inertia.{k}");
+                        at_most(positive(d[k], &f, "kg m^2")?, MAX_INERTIA_KG_M2, &f, "kg m^2")?;
                     }
                     Some(Matrix3::from_diagonal(&d))
                 }
@@ -818,8 +864,12 @@ fn build_mesh_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error>
     };
     trimesh.set_sharp_edge_angle(settings.sharp_edge_rad);
     let mass = match (o.mass, o.density) {
-        (Some(m), None) => positive(m, "object.mass", "kg")?,
-        (None, Some(rho)) => positive(rho, "object.density", "kg/m^3")? * trimesh.volume(),
+        (Some(m), None) => at_most(positive(m, "object.mass", "kg")?, MAX_MASS_KG, "object.mass", "kg")?,
+        (None, Some(rho)) => {
+            let rho =
+                at_most(positive(rho, "object.density", "kg/m^3")?, MAX_DENSITY_KG_M3, "object.density", "kg/m^3")?;
+            at_most(rho * trimesh.volume(), MAX_MASS_KG, "object.density", "kg (the mesh's mass)")?
+        }
         (Some(_), Some(_)) => {
             return Err(Error::invalid("object.density", "gives both `mass` and `density`", "keep one of them"));
         }
@@ -974,7 +1024,12 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
             "give the gravitational acceleration in m/s^2, e.g. [0.0, 0.0, -9.81]",
         ));
     }
-    let density = non_negative(s.hand.line_density, "hand.line_density", "kg/m")?;
+    let density = at_most(
+        non_negative(s.hand.line_density, "hand.line_density", "kg/m")?,
+        MAX_LINE_DENSITY_KG_M,
+        "hand.line_density",
+        "kg/m",
+    )?;
     if s.hand.fingers.is_empty() {
         return Err(Error::invalid("hand.fingers", "the hand has no fingers", "add `[[hand.fingers]]` tables"));
     }
@@ -1017,7 +1072,12 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         .collect::<Result<Vec<_>, _>>()?
         .into_iter()
         .unzip();
-    let internal_force_n = non_negative(s.grasp.internal_force, "grasp.internal_force", "N")?;
+    let internal_force_n = at_most(
+        non_negative(s.grasp.internal_force, "grasp.internal_force", "N")?,
+        MAX_FORCE_N,
+        "grasp.internal_force",
+        "N",
+    )?;
     let internal_force_rule = super::settings::internal_force_rule(&s.grasp)?;
     let task_point = point(&s.task.point, dim, "task.point")? - com;
     let task_rotation = rotation(s.task.rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, "task.rotation")?;

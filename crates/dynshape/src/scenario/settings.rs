@@ -74,6 +74,13 @@ pub fn internal_force_rule(spec: &GraspSpec) -> Result<InternalForceRule, Error>
             "internal_force_rule = \"max_margin\" needs the grip force (the sum of the contacts' normal forces)",
             "give grasp.grip_force in N, e.g. 20",
         )),
+        (InternalForceRuleName::MaxMargin, Some(g)) if g > super::build::MAX_FORCE_N && g.is_finite() => {
+            Err(Error::invalid(
+                "grasp.grip_force",
+                format!("{g:e} N is past the plausible bound {:e} N", super::build::MAX_FORCE_N),
+                format!("give a value <= {:e} N", super::build::MAX_FORCE_N),
+            ))
+        }
         (InternalForceRuleName::MaxMargin, Some(g)) if g.is_finite() && g > 0.0 => {
             Ok(InternalForceRule::MaxMargin { grip_force_n: g })
         }

@@ -34,6 +34,13 @@ use crate::error::{Error, num};
 
 /// The paper's number of Monte Carlo runs (Section III-C).
 pub const PAPER_RUNS: usize = 50;
+
+/// Largest accepted disturbance variance per joint, N^2 m^2 (issue 12): a standard deviation of
+/// 1e3 N m, far past any finger's actuator; absurd values overflow the covariances.
+pub const MAX_VARIANCE_N2M2: f64 = 1e6;
+
+/// Largest accepted constant disturbance torque, N m (issue 12), in size.
+pub const MAX_TORQUE_NM: f64 = 1e6;
 /// Default seed of the random draws.
 pub const DEFAULT_SEED: u64 = 1;
 
@@ -280,6 +287,13 @@ impl DisturbanceModel {
             }
         }
         let variance = finite(self.variance, "variance")?;
+        if variance > MAX_VARIANCE_N2M2 {
+            return Err(Error::invalid(
+                "variance",
+                format!("{variance:e} N^2 m^2 is past the plausible bound {MAX_VARIANCE_N2M2:e} N^2 m^2"),
+                format!("give a value <= {MAX_VARIANCE_N2M2:e} N^2 m^2"),
+            ));
+        }
         if variance < 0.0 {
             return Err(Error::invalid(
                 "variance",
@@ -320,11 +334,14 @@ impl DisturbanceModel {
                         "give one torque per joint in N m, all fingers stacked in finger order",
                     ));
                 }
-                if let Some(k) = self.torque_nm.iter().position(|v| !v.is_finite()) {
+                if let Some(k) = self.torque_nm.iter().position(|v| !v.is_finite() || v.abs() > MAX_TORQUE_NM) {
                     return Err(Error::invalid(
                         "torque",
-                        format!("entry {k} is {}, not a finite number", self.torque_nm[k]),
-                        "give finite torques in N m",
+                        format!(
+                            "entry {k} is {:e}, not a finite number of at most {MAX_TORQUE_NM:e} N m in size (a plausibility bound)",
+                            self.torque_nm[k]
+                        ),
+                        format!("give finite torques in N m, at most {MAX_TORQUE_NM:e} in size"),
                     ));
                 }
             }
