@@ -473,6 +473,11 @@ impl Display for SpatialPlanSummary<'_> {
         }
         writeln!(
             f,
+            "  criterion: {} candidates through the fast kernel ({} finger tables), {} through the general path",
+            c.criterion_kernel, c.kernel_tables, c.criterion_general
+        )?;
+        writeln!(
+            f,
             "  time: setup {:.3} s, search {:.3} s ({:.0} candidates/s), report {:.3} s",
             p.timings.setup_s, p.timings.search_s, p.timings.candidates_per_s, p.timings.report_s
         )?;

@@ -17,25 +17,35 @@
 //!    `c + r n`, the posture rule for redundant fingers), joint limits, and distance from a
 //!    singular configuration (`plan.min_jacobian_ratio`);
 //! 3. per candidate whose fingers all pass: the criterion, `c` (eq. (13)) and the precision axis
-//!    or plane within `task.angle_tolerance_deg` of the smallest singular vectors, through
-//!    [`search::criterion_general`] (the swap point for the fast kernel);
+//!    or plane within `task.angle_tolerance_deg` of the smallest singular vectors, through the
+//!    fast kernel ([`kernel::evaluate`], its per (finger, contact) tables built lazily once per
+//!    pose) when the subset's model is inside [`kernel::fast_path_support`] (square fingers, in
+//!    space, the paper's stiffness), else through the general analysis
+//!    ([`kernel::general_criterion`]); the counts say how many took each path;
 //! 4. lazily, in rank order, only until `top_k` grasps are accepted: the grip force that holds the
 //!    object at rest within the friction cones and the effort limits (the full analysis,
 //!    [`crate::analysis::analyze`], must find the grasp feasible), then the collisions
 //!    ([`collision_stage`], the swap point for `planner::spatial::collision`; until it lands it
-//!    reports "not checked").
+//!    reports "not checked"). That analysis is also the re-evaluation of the criterion: a reported
+//!    grasp's `c` and angle are the general path's, equal to `analyze` with its overrides.
 //!
 //! The survivors of stage 3 are ranked by `c`, largest first, ties by pose, subset and set
-//! index: a total order, so the result does not depend on the thread count.
+//! index: a total order, so the result does not depend on the thread count. With gravity the
+//! kernel's `c` differs from the general path's by the error of the latter's finite-difference
+//! stiffness (below [`RERANK_TOLERANCE`] relative), so stage 4 also re-evaluates the survivors
+//! whose search `c` is within that tolerance of the `top_k`-th reported `c`, and the reported
+//! grasps are ranked by the general path's `c`.
 //!
 //! **Budget**: the whole space (poses x force-closure sets) is enumerated when it holds at most
 //! `plan.budget_evaluations` candidates; beyond, that many are drawn without replacement with
 //! `plan.seed`. `plan.budget_s` stops the search between fixed batches of poses (then the result
 //! depends on the machine's speed; the evaluation budget alone is deterministic).
 //!
-//! **Memory**: the candidates and the force-closure sets (8 bytes per set), one finger table per
-//! pose being evaluated (one byte per finger and candidate), and the survivors of the criterion
-//! (40 bytes each).
+//! **Memory**: the candidates and the force-closure sets (8 bytes per set); per pose being
+//! evaluated (one per thread) a cache of [`search::FINGER_CELL_BYTES`] (32) bytes per finger and
+//! candidate and the kernel tables built at that pose ([`search::FINGER_TABLE_BYTES`] (456) bytes
+//! each, at most one per finger and candidate), freed after the pose; the survivors of the
+//! criterion (40 bytes each).
 
 pub mod collision;
 pub mod kernel;
@@ -53,6 +63,11 @@ use crate::progress::Progress;
 use crate::system::{ObjectPose, SystemModel};
 use search::{Candidate, SearchInput, contact_candidates, finger_regions, grasp_model, reach_m, subset_sets};
 pub use space::{Orientation, SpatialPlanSettings, spatial_plan_settings};
+
+/// Relative difference between the search's `c` (the fast kernel) and the general path's within
+/// which stage 4 re-evaluates survivors beyond the `top_k`-th (the kernel's agreement with the
+/// general path's finite-difference stiffness, about `1e-8` on the built-ins, with margin).
+pub const RERANK_TOLERANCE: f64 = 1e-6;
 
 /// The collision verdict of one grasp.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -109,6 +124,8 @@ pub struct SpatialStageCounts {
     pub evaluated: u64,
     /// (pose, finger, contact) entries of the finger tables computed.
     pub finger_table_entries: u64,
+    /// (pose, finger, contact) tables of the fast criterion kernel built.
+    pub kernel_tables: u64,
     /// Survivors: every finger within reach.
     pub reachable: u64,
     /// Survivors: inverse kinematics solved.
@@ -121,6 +138,12 @@ pub struct SpatialStageCounts {
     pub configured: u64,
     /// Survivors: `N` of full rank (`c` finite).
     pub full_rank: u64,
+    /// Candidates whose criterion the fast kernel computed.
+    pub criterion_kernel: u64,
+    /// Candidates whose criterion the general analysis computed (outside the kernel's scope: a
+    /// redundant finger, a planar restriction, the internal-force stiffness, a finger table that
+    /// cannot be built).
+    pub criterion_general: u64,
     /// Survivors: the precision axis or plane within tolerance.
     pub precision_direction: u64,
     /// Candidates given the grip and feasibility test (in rank order, until `top_k` passed).
@@ -161,10 +184,12 @@ pub struct SpatialPlannedContact {
 pub struct SpatialPlannedGrasp {
     /// 1 for the best.
     pub rank: usize,
-    /// `c` of eq. (13) from the search's criterion.
+    /// `c` of eq. (13), re-evaluated through the general path (`analysis.condition_number`).
     pub condition_number: f64,
-    /// Precision angle (axis or plane), degrees, from the search's criterion.
+    /// Precision angle (axis or plane), degrees, re-evaluated through the general path.
     pub angle_deg: f64,
+    /// `c` from the search's criterion (the fast kernel or the general path), which ranked it.
+    pub search_condition_number: f64,
     /// Centre of mass, hand frame, m.
     pub position: [f64; 3],
     /// Orientation: roll, pitch, yaw, rad.
@@ -259,7 +284,15 @@ pub fn plan_spatial(
         .collect::<Result<Vec<_>, _>>()?;
     let reach: Vec<f64> = model.hand.fingers.iter().map(reach_m).collect();
     let t1 = Instant::now();
-    let input = SearchInput { model, settings, options, candidates: &candidates, subsets: &subsets, reach: &reach };
+    let input = SearchInput {
+        model,
+        settings,
+        options,
+        candidates: &candidates,
+        subsets: &subsets,
+        reach: &reach,
+        fast_kernel: true,
+    };
     let outcome = search::search(&input, progress, start)?;
     let t2 = Instant::now();
 
@@ -270,7 +303,16 @@ pub fn plan_spatial(
     let mut top: Vec<SpatialPlannedGrasp> = Vec::new();
     let (mut grip_tested, mut grip_holds, mut collision_tested, mut collision_free) = (0u64, 0u64, 0u64, 0u64);
     let mut checked = false;
+    // Once `k` grasps hold: the search c below which no survivor can beat the k-th reported one.
+    let floor = |top: &[SpatialPlannedGrasp]| {
+        let mut cs: Vec<f64> = top.iter().map(|g| g.condition_number).collect();
+        cs.sort_by(|a, b| b.total_cmp(a));
+        cs.get(k.wrapping_sub(1)).map(|kth| kth * (1.0 - RERANK_TOLERANCE))
+    };
     'batches: for chunk in outcome.survivors.chunks(batch) {
+        if floor(&top).is_some_and(|f| chunk[0].condition_number < f) {
+            break;
+        }
         let done: Vec<(SpatialPlannedGrasp, bool, CollisionVerdict)> = chunk
             .par_iter()
             .map(|s| {
@@ -301,8 +343,9 @@ pub fn plan_spatial(
                     .collect();
                 let grasp = SpatialPlannedGrasp {
                     rank: 0,
-                    condition_number: s.condition_number,
-                    angle_deg: s.angle_deg,
+                    condition_number: analysis.condition_number.unwrap_or(s.condition_number),
+                    angle_deg: analysis.precision_subspace_angle_deg.unwrap_or(s.angle_deg),
+                    search_condition_number: s.condition_number,
                     position,
                     rotation_rpy: orientation.rpy,
                     analyze_overrides: overrides(position, orientation.rpy, &fingers, &cs),
@@ -314,7 +357,10 @@ pub fn plan_spatial(
                 (grasp, holds, verdict)
             })
             .collect();
-        for (mut grasp, holds, verdict) in done {
+        for (grasp, holds, verdict) in done {
+            if floor(&top).is_some_and(|f| grasp.search_condition_number < f) {
+                break 'batches;
+            }
             grip_tested += 1;
             if !holds {
                 continue;
@@ -327,12 +373,14 @@ pub fn plan_spatial(
             }
             checked |= verdict == CollisionVerdict::Free;
             collision_free += 1;
-            grasp.rank = top.len() + 1;
             top.push(grasp);
-            if top.len() == k {
-                break 'batches;
-            }
         }
+    }
+    // Ranked by the general path's c (stable: ties keep the search's order), the best k.
+    top.sort_by(|a, b| b.condition_number.total_cmp(&a.condition_number));
+    top.truncate(k);
+    for (i, g) in top.iter_mut().enumerate() {
+        g.rank = i + 1;
     }
     let c = &outcome.counts;
     let counts = SpatialStageCounts {
@@ -349,12 +397,15 @@ pub fn plan_spatial(
         exhaustive: outcome.exhaustive,
         evaluated: c.evaluated,
         finger_table_entries: c.finger_entries,
+        kernel_tables: c.kernel_tables,
         reachable: c.finger_pass[0],
         inverse_kinematics: c.finger_pass[1],
         joint_limits: c.finger_pass[2],
         non_singular: c.finger_pass[3],
         configured: c.configured,
         full_rank: c.full_rank,
+        criterion_kernel: c.criterion_kernel,
+        criterion_general: c.criterion_general,
         precision_direction: c.precision_direction,
         grip_tested,
         grip_holds,

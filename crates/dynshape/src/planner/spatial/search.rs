@@ -3,14 +3,12 @@
 use std::collections::BTreeSet;
 use std::time::Instant;
 
-use nalgebra::{DVector, Vector3};
+use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use rayon::prelude::*;
 
+use super::kernel::{self, FingerContactTable, MAX_FINGERS, PoseTerms, SQUARE_FINGER_JOINTS, general_criterion};
 use super::space::{ConeAxis, MAX_CONTACT_SETS, SpatialPlanSettings};
-use crate::accuracy::linearization::linearize;
-use crate::accuracy::output_controllability::output_controllability;
-use crate::accuracy::precision::{precision_subspace, precision_subspace_angle_deg};
 use crate::analysis::AnalysisOptions;
 use crate::error::{Error, Infeasibility};
 use crate::grasp::force_closure::force_closure;
@@ -21,9 +19,7 @@ use crate::hand::ik::{check_joint_limits, inverse_kinematics, nearest_posture, r
 use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
 use crate::object::{ObjectModel, Shape, SurfacePoint};
 use crate::progress::{Progress, ProgressUpdate};
-use crate::system::configuration::{configure, contact_finger};
-use crate::system::equilibrium::equilibrium;
-use crate::system::whole_system::whole_system;
+use crate::system::configuration::contact_finger;
 use crate::system::{ContactModel, ObjectPose, StiffnessModel, SystemModel};
 
 /// A contact candidate on the mesh, object frame (origin at the centre of mass).
@@ -227,6 +223,20 @@ pub fn finger_stage(
     pose: &ObjectPose,
     min_ratio: f64,
 ) -> FingerStage {
+    finger_placement(model, i, reach, c, pose, min_ratio).0
+}
+
+/// [`finger_stage`] and, when every finger test passed, the joint angles (rad) that
+/// [`crate::system::configuration::configure`] gives the finger on `c` (the criterion kernel's
+/// tables are built at them).
+pub fn finger_placement(
+    model: &SystemModel,
+    i: usize,
+    reach: f64,
+    c: &Candidate,
+    pose: &ObjectPose,
+    min_ratio: f64,
+) -> (FingerStage, Option<Vec<f64>>) {
     let finger = &model.hand.fingers[i];
     let r = &model.restriction;
     let point = pose.transform_point(&c.surface.point);
@@ -234,7 +244,7 @@ pub fn finger_stage(
     let centre = if finger.tip_radius > 0.0 { point + finger.tip_radius * normal } else { point };
     let first = forward_kinematics(finger, &vec![0.0; finger.dof()]).joint_origins.first().copied();
     if first.is_some_and(|o| (centre - o).norm() > reach * (1.0 + 1e-9)) {
-        return FingerStage::Unreachable;
+        return (FingerStage::Unreachable, None);
     }
     let solved = if finger.dof() == r.point_dim() {
         inverse_kinematics(finger, i, &centre, None)
@@ -243,11 +253,11 @@ pub fn finger_stage(
     };
     let angles = match solved {
         Ok(s) => s.q,
-        Err(Infeasibility::Unreachable { .. }) => return FingerStage::Unreachable,
-        Err(_) => return FingerStage::InverseKinematics,
+        Err(Infeasibility::Unreachable { .. }) => return (FingerStage::Unreachable, None),
+        Err(_) => return (FingerStage::InverseKinematics, None),
     };
     if check_joint_limits(finger, i, &angles).is_err() {
-        return FingerStage::JointLimit;
+        return (FingerStage::JointLimit, None);
     }
     let kin = forward_kinematics(finger, &angles);
     let u = if finger.tip_radius > 0.0 {
@@ -259,47 +269,7 @@ pub fn finger_stage(
     let eff = contact_finger(finger, &u);
     let jac = r.point_basis.transpose() * tip_jacobian(&eff, &forward_kinematics(&eff, &angles));
     let ratio = crate::linalg::inverse_condition(&jac).unwrap_or(0.0);
-    if ratio.is_nan() || ratio < min_ratio { FingerStage::Singular } else { FingerStage::Pass }
-}
-
-/// The criterion of one grasp: `c` (eq. (13)) and the angle between the precision axis or plane
-/// and the span of the smallest singular vectors, degrees.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Criterion {
-    /// Condition number `c` of `N`.
-    pub condition_number: f64,
-    /// The precision angle, degrees.
-    pub angle_deg: f64,
-}
-
-/// The criterion through the general path (configure, eq. (7), equilibrium, linearisation,
-/// eq. (12)), equal to [`crate::analysis::analyze`]'s `condition_number` and
-/// `precision_subspace_angle_deg`. THE swap point for the fast kernel
-/// (`planner::spatial::kernel`): a candidate reaches it once every finger test passed.
-///
-/// With the paper's stiffness (`G` only) the linearisation does not depend on the internal
-/// force, so `model` may carry the cheap pairwise rule whatever the scenario's.
-pub fn criterion_general(
-    model: &SystemModel,
-    pose: &ObjectPose,
-    options: &AnalysisOptions,
-) -> Result<Criterion, Infeasibility> {
-    let config = configure(model, pose, None)?;
-    let zero = DVector::zeros(model.restriction.twist_dim());
-    let system = whole_system(model, &config, &zero);
-    let eq = equilibrium(model, &config, &system);
-    let linear = linearize(model, &config, &system, &eq, options.stiffness)?;
-    let oc = output_controllability(&linear, options.convention);
-    let Some(c) = oc.condition_number.filter(|c| c.is_finite()) else {
-        return Err(Infeasibility::RankDeficientN { singular_values: oc.singular_values });
-    };
-    let (_, basis) = precision_subspace(model, &pose.rotation);
-    let angle = basis
-        .as_ref()
-        .and_then(|b| precision_subspace_angle_deg(b, &oc.left_singular_vectors))
-        .filter(|a| a.is_finite())
-        .ok_or(Infeasibility::RankDeficientN { singular_values: oc.singular_values.clone() })?;
-    Ok(Criterion { condition_number: c, angle_deg: angle })
+    if ratio.is_nan() || ratio < min_ratio { (FingerStage::Singular, None) } else { (FingerStage::Pass, Some(angles)) }
 }
 
 /// `model` with the fingers of `subset` on `contacts` (candidates, object frame) with friction
@@ -383,6 +353,12 @@ pub struct PoseCounts {
     pub precision_direction: u64,
     /// (pose, finger, contact) entries of the finger tables computed.
     pub finger_entries: u64,
+    /// (pose, finger, contact) tables of the criterion kernel built.
+    pub kernel_tables: u64,
+    /// Candidates whose criterion the fast kernel computed.
+    pub criterion_kernel: u64,
+    /// Candidates whose criterion the general analysis computed (outside the kernel's scope).
+    pub criterion_general: u64,
 }
 
 impl PoseCounts {
@@ -395,6 +371,9 @@ impl PoseCounts {
         self.full_rank += o.full_rank;
         self.precision_direction += o.precision_direction;
         self.finger_entries += o.finger_entries;
+        self.kernel_tables += o.kernel_tables;
+        self.criterion_kernel += o.criterion_kernel;
+        self.criterion_general += o.criterion_general;
     }
 }
 
@@ -412,24 +391,166 @@ pub struct SearchInput<'a> {
     pub subsets: &'a [SubsetSets],
     /// Per finger, its reach, m.
     pub reach: &'a [f64],
+    /// Whether the criterion may take the fast kernel (`false`: every candidate through the
+    /// general path, for the tests and the benchmark's comparison).
+    pub fast_kernel: bool,
 }
 
 /// The candidates to evaluate at one pose: per subset, the indices into its `closed` list;
 /// `None` means every one.
 pub type PoseWork = Vec<Option<Vec<u32>>>;
 
-/// Evaluate one pose: the finger table (lazily, once per finger and contact), then each
-/// candidate's criterion; returns the survivors and the counts.
+/// One (finger, contact) entry of a pose's cache.
+#[derive(Debug, Clone, Copy)]
+enum FingerCell {
+    /// Not yet tested.
+    Untested,
+    /// Fell out at this stage.
+    Failed(FingerStage),
+    /// Passed every finger test; the joint angles (rad) of a square finger whose kernel table is
+    /// not yet built.
+    Passed([f64; SQUARE_FINGER_JOINTS]),
+    /// Passed; a finger outside the kernel (redundant): the general path only.
+    PassedGeneral,
+    /// Passed; its kernel table at this index of the pose's arena.
+    Table(u32),
+    /// Passed, but its contact Jacobian has no inverse: the candidates on it take the general path.
+    NoTable,
+}
+
+impl FingerCell {
+    fn stage(&self) -> Option<FingerStage> {
+        match self {
+            FingerCell::Untested => None,
+            FingerCell::Failed(s) => Some(*s),
+            _ => Some(FingerStage::Pass),
+        }
+    }
+}
+
+/// Bytes of one (finger, contact) entry of a pose's cache (the finger tests' verdict and the joint
+/// angles), for the memory statement.
+pub const FINGER_CELL_BYTES: usize = std::mem::size_of::<FingerCell>();
+
+/// Bytes of one kernel table ([`FingerContactTable`]), built once per (pose, finger, contact)
+/// that a candidate reaching the criterion uses.
+pub const FINGER_TABLE_BYTES: usize = std::mem::size_of::<FingerContactTable>();
+
+/// The per-pose cache of the finger tests and the kernel's finger tables: `nf x candidates`
+/// cells of [`FINGER_CELL_BYTES`], and an arena of the tables built (at most one per cell).
+struct PoseCache {
+    candidates: usize,
+    cells: Vec<FingerCell>,
+    tables: Vec<FingerContactTable>,
+}
+
+impl PoseCache {
+    fn new(fingers: usize, candidates: usize) -> Self {
+        PoseCache { candidates, cells: vec![FingerCell::Untested; fingers * candidates], tables: Vec::new() }
+    }
+
+    /// The finger tests of finger `f` on candidate `cand` (computed once).
+    fn stage(
+        &mut self,
+        input: &SearchInput<'_>,
+        kernel_fingers: &[bool],
+        f: usize,
+        cand: usize,
+        pose: &ObjectPose,
+        counts: &mut PoseCounts,
+    ) -> FingerStage {
+        let cell = &mut self.cells[f * self.candidates + cand];
+        if let Some(s) = cell.stage() {
+            return s;
+        }
+        counts.finger_entries += 1;
+        let (st, angles) = finger_placement(
+            input.model,
+            f,
+            input.reach[f],
+            &input.candidates[cand],
+            pose,
+            input.settings.min_jacobian_ratio,
+        );
+        *cell = match (st, angles) {
+            (FingerStage::Pass, Some(q)) if kernel_fingers[f] && q.len() == SQUARE_FINGER_JOINTS => {
+                FingerCell::Passed([q[0], q[1], q[2]])
+            }
+            (FingerStage::Pass, _) => FingerCell::PassedGeneral,
+            (s, _) => FingerCell::Failed(s),
+        };
+        st
+    }
+
+    /// The kernel table of finger `f` on candidate `cand` (which passed the finger tests), built
+    /// on first use; `None` when the finger is outside the kernel or its Jacobian has no inverse.
+    fn table(&mut self, input: &SearchInput<'_>, f: usize, cand: usize, pose: &ObjectPose) -> Option<u32> {
+        let at = f * self.candidates + cand;
+        match self.cells[at] {
+            FingerCell::Table(i) => Some(i),
+            FingerCell::Passed(q) => {
+                let contact = pose.transform_point(&input.candidates[cand].surface.point);
+                match FingerContactTable::new(input.model, f, &q, &contact, &pose.position) {
+                    Ok(t) => {
+                        let i = self.tables.len() as u32;
+                        self.tables.push(t);
+                        self.cells[at] = FingerCell::Table(i);
+                        Some(i)
+                    }
+                    Err(_) => {
+                        self.cells[at] = FingerCell::NoTable;
+                        None
+                    }
+                }
+            }
+            _ => None,
+        }
+    }
+}
+
+/// Which path computed a candidate's criterion.
+enum CriterionPath {
+    Kernel,
+    General,
+}
+
+/// Evaluate one pose: the finger tests (lazily, once per finger and contact, kept in the pose's
+/// cache), then each candidate's criterion: through the fast kernel ([`kernel::evaluate`], with
+/// the per (finger, contact) tables built lazily and cached for the pose) when the subset's model
+/// is inside [`kernel::fast_path_support`], else (a redundant finger, a planar restriction, the
+/// internal-force stiffness, or a table that cannot be built) through the general analysis
+/// ([`general_criterion`]); returns the survivors and the counts.
 pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork) -> (Vec<Survivor>, PoseCounts) {
     let s = input.settings;
     let pose = s.pose(pose_index);
     let nf = input.model.hand.fingers.len();
-    let mut table: Vec<Vec<Option<FingerStage>>> = vec![vec![None; input.candidates.len()]; nf];
+    let mut cache = PoseCache::new(nf, input.candidates.len());
     let mut counts = PoseCounts::default();
     let mut out = Vec::new();
+    // The subsets' kernel terms at this pose (None: the general path), and the fingers that take
+    // part in a kernel subset (their passing entries keep the joint angles for the tables).
+    let mut templates = Vec::with_capacity(input.subsets.len());
+    let mut terms: Vec<Option<PoseTerms>> = Vec::with_capacity(input.subsets.len());
+    let mut kernel_fingers = vec![false; nf];
+    for (si, sub) in input.subsets.iter().enumerate() {
+        let template = criterion_template(input.model, &sub.fingers, input.options);
+        let t = if input.fast_kernel && work.get(si).is_some() {
+            PoseTerms::new(&template, &pose, input.options).ok()
+        } else {
+            None
+        };
+        if t.is_some() {
+            for &f in &sub.fingers {
+                kernel_fingers[f] = true;
+            }
+        }
+        templates.push(template);
+        terms.push(t);
+    }
+    let mut idx_tables: Vec<u32> = Vec::with_capacity(nf);
     for (si, sub) in input.subsets.iter().enumerate() {
         let Some(selection) = work.get(si) else { continue };
-        let mut template = criterion_template(input.model, &sub.fingers, input.options);
+        let template = &mut templates[si];
         let all: Vec<u32>;
         let chosen: &[u32] = match selection {
             Some(v) => v,
@@ -444,11 +565,7 @@ pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork
             counts.evaluated += 1;
             let mut worst = FingerStage::Pass;
             for (k, &f) in sub.fingers.iter().enumerate() {
-                let cand = idx[k] as usize;
-                let st = *table[f][cand].get_or_insert_with(|| {
-                    counts.finger_entries += 1;
-                    finger_stage(input.model, f, input.reach[f], &input.candidates[cand], &pose, s.min_jacobian_ratio)
-                });
+                let st = cache.stage(input, &kernel_fingers, f, idx[k] as usize, &pose, &mut counts);
                 worst = worst.min(st);
                 if worst != FingerStage::Pass {
                     break;
@@ -462,17 +579,53 @@ pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork
             if worst != FingerStage::Pass {
                 continue;
             }
-            template.contacts =
-                idx.iter().map(|&k| ContactModel { surface: input.candidates[k as usize].surface, mu: s.mu }).collect();
-            match criterion_general(&template, &pose, input.options) {
+            // The kernel when the subset and every finger's table allow it.
+            let mut fast = None;
+            if let Some(t) = &terms[si] {
+                idx_tables.clear();
+                for (k, &f) in sub.fingers.iter().enumerate() {
+                    match cache.table(input, f, idx[k] as usize, &pose) {
+                        Some(i) => idx_tables.push(i),
+                        None => break,
+                    }
+                }
+                if !idx_tables.is_empty() && idx_tables.len() == sub.fingers.len() && idx_tables.len() <= MAX_FINGERS {
+                    let mut refs: [&FingerContactTable; MAX_FINGERS] =
+                        [&cache.tables[idx_tables[0] as usize]; MAX_FINGERS];
+                    for (r, &i) in refs.iter_mut().zip(&idx_tables) {
+                        *r = &cache.tables[i as usize];
+                    }
+                    fast = kernel::evaluate(t, &refs[..idx_tables.len()]).ok();
+                }
+            }
+            let (result, path) = match fast {
+                Some(c) => (Ok(c), CriterionPath::Kernel),
+                None => {
+                    template.contacts = idx
+                        .iter()
+                        .map(|&k| ContactModel { surface: input.candidates[k as usize].surface, mu: s.mu })
+                        .collect();
+                    (general_criterion(template, &pose, input.options), CriterionPath::General)
+                }
+            };
+            match path {
+                CriterionPath::Kernel => counts.criterion_kernel += 1,
+                CriterionPath::General => counts.criterion_general += 1,
+            }
+            match result {
                 Ok(c) => {
                     counts.configured += 1;
+                    let (Some(cn), Some(angle)) =
+                        (c.condition_number.filter(|v| v.is_finite()), c.precision_angle_deg.filter(|v| v.is_finite()))
+                    else {
+                        continue;
+                    };
                     counts.full_rank += 1;
-                    if c.angle_deg <= s.angle_tolerance_deg {
+                    if angle <= s.angle_tolerance_deg {
                         counts.precision_direction += 1;
                         out.push(Survivor {
-                            condition_number: c.condition_number,
-                            angle_deg: c.angle_deg,
+                            condition_number: cn,
+                            angle_deg: angle,
                             pose: pose_index as u32,
                             subset: si as u32,
                             set,
@@ -486,6 +639,7 @@ pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork
             }
         }
     }
+    counts.kernel_tables += cache.tables.len() as u64;
     (out, counts)
 }
 

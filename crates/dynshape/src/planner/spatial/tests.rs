@@ -224,3 +224,92 @@ fn bad_spatial_plan_fields_are_named() {
     let built = build(&loaded.scenario).unwrap();
     assert!(matches!(built.plan_settings(), Err(Error::InvalidField { field, .. }) if field == "plan.seed"));
 }
+
+/// The search's inputs for `settings` (as `plan_spatial` builds them).
+struct Inputs {
+    candidates: Vec<search::Candidate>,
+    subsets: Vec<search::SubsetSets>,
+    reach: Vec<f64>,
+}
+
+fn inputs(model: &crate::system::SystemModel, settings: &SpatialPlanSettings) -> Inputs {
+    let candidates = contact_candidates(&model.object, settings).unwrap();
+    let regions = finger_regions(model, settings, &candidates);
+    let subsets = settings
+        .finger_subsets
+        .iter()
+        .map(|f| search::subset_sets(model, f, &regions, &candidates, settings.mu).unwrap())
+        .collect();
+    let reach = model.hand.fingers.iter().map(search::reach_m).collect();
+    Inputs { candidates, subsets, reach }
+}
+
+#[test]
+fn the_fast_kernel_and_the_general_path_give_the_same_survivors_and_counts() {
+    // Every pose of the reduced space evaluated twice: through the kernel, and with the kernel
+    // off (every candidate through the general analysis). Same survivors, same stage counts; c
+    // within the general path's finite-difference accuracy.
+    let (_, built, settings) = reduced(&[]);
+    let options = built.analysis_options();
+    let inp = inputs(&built.model, &settings);
+    let input = |fast_kernel| search::SearchInput {
+        model: &built.model,
+        settings: &settings,
+        options: &options,
+        candidates: &inp.candidates,
+        subsets: &inp.subsets,
+        reach: &inp.reach,
+        fast_kernel,
+    };
+    let (fast, general) = (input(true), input(false));
+    let every = vec![None; inp.subsets.len()];
+    let (mut survivors, mut kernel_count, mut max_rel) = (0, 0, 0.0f64);
+    for p in 0..settings.pose_count() {
+        let (a, ca) = search::evaluate_pose(&fast, p, &every);
+        let (b, cb) = search::evaluate_pose(&general, p, &every);
+        assert_eq!(ca.criterion_general, 0, "trifinger_peg is inside the kernel's scope");
+        assert_eq!(cb.criterion_kernel, 0);
+        assert_eq!(ca.criterion_kernel, cb.criterion_general);
+        assert_eq!(cb.kernel_tables, 0);
+        assert!(ca.kernel_tables <= ca.finger_entries);
+        let strip = |c: &search::PoseCounts| search::PoseCounts {
+            criterion_kernel: 0,
+            criterion_general: 0,
+            kernel_tables: 0,
+            ..*c
+        };
+        assert_eq!(strip(&ca), strip(&cb), "pose {p}");
+        assert_eq!(a.len(), b.len(), "pose {p}");
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!((x.pose, x.subset, x.set), (y.pose, y.subset, y.set));
+            let rel = (x.condition_number - y.condition_number).abs() / y.condition_number;
+            max_rel = max_rel.max(rel);
+            assert!((x.angle_deg - y.angle_deg).abs() < 1e-6, "{} vs {}", x.angle_deg, y.angle_deg);
+        }
+        survivors += a.len();
+        kernel_count += ca.criterion_kernel;
+    }
+    assert!(survivors > 0 && kernel_count > 0);
+    assert!(max_rel < super::RERANK_TOLERANCE, "kernel vs general c: {max_rel:e}");
+}
+
+#[test]
+fn the_plan_counts_the_criterion_paths_and_reports_the_general_c() {
+    let (_, built, settings) = reduced(&[]);
+    let plan = plan_of(&built, &settings);
+    let c = &plan.counts;
+    assert_eq!(c.criterion_kernel + c.criterion_general, c.non_singular);
+    assert!(c.criterion_kernel > 0);
+    assert_eq!(c.criterion_general, 0);
+    assert!(c.kernel_tables > 0 && c.kernel_tables <= c.finger_table_entries);
+    for g in &plan.top {
+        assert_eq!(Some(g.condition_number), g.analysis.condition_number);
+        assert_eq!(Some(g.angle_deg), g.analysis.precision_subspace_angle_deg);
+        assert!((g.search_condition_number - g.condition_number).abs() < super::RERANK_TOLERANCE * g.condition_number);
+    }
+    // The internal-force stiffness is outside the kernel: every criterion through the general path.
+    let (_, built, settings) = reduced(&["analysis.stiffness=\"with_internal_force\""]);
+    let plan = plan_of(&built, &settings);
+    assert_eq!(plan.counts.criterion_kernel, 0);
+    assert_eq!(plan.counts.criterion_general, plan.counts.non_singular);
+}
