@@ -70,6 +70,12 @@
 //!
 //! # Speed
 //!
+//! In the planner ([`super::search::evaluate_pose`]) the kernel is no longer the search's cost:
+//! on `plan trifinger_peg` (20,000 candidates, 15,852 reaching the criterion) the search takes
+//! about 1 s on the shared 2-core machine: 46 % the finger tests (inverse kinematics most of it),
+//! 38 % the 8,247 tables (two thirds of that the gravity-torque difference), the kernel itself
+//! about 15 % (sampled profile, load average 6.5).
+//!
 //! `cargo bench -p dynshape --bench plan_spatial_kernel` on trifinger_peg (3 fingers, gravity,
 //! 9 blocks of `N`): about 8.7 kflop per candidate (counted in the bench), 2.8e5 candidates per
 //! CPU-second on this project's shared 2-core machine (5.7e5/s for two idle cores); without

@@ -32,7 +32,7 @@
 //! The survivors of stage 3 are ranked by `c`, largest first, ties by pose, subset and set
 //! index: a total order, so the result does not depend on the thread count. With gravity the
 //! kernel's `c` differs from the general path's by the error of the latter's finite-difference
-//! stiffness (below [`RERANK_TOLERANCE`] relative), so stage 4 also re-evaluates the survivors
+//! stiffness (well below [`RERANK_TOLERANCE`] relative), so stage 4 also re-evaluates the survivors
 //! whose search `c` is within that tolerance of the `top_k`-th reported `c`, and the reported
 //! grasps are ranked by the general path's `c`.
 //!
@@ -65,8 +65,10 @@ use search::{Candidate, SearchInput, contact_candidates, finger_regions, grasp_m
 pub use space::{Orientation, SpatialPlanSettings, spatial_plan_settings};
 
 /// Relative difference between the search's `c` (the fast kernel) and the general path's within
-/// which stage 4 re-evaluates survivors beyond the `top_k`-th (the kernel's agreement with the
-/// general path's finite-difference stiffness, about `1e-8` on the built-ins, with margin).
+/// which stage 4 re-evaluates survivors beyond the `top_k`-th. The general path's stiffness is a
+/// finite difference; the kernel's tests bound the difference of `c` by `1e-5` and the top 5 of
+/// `plan trifinger_peg` differ by at most `2.1e-13`: a wide margin over what is seen, small
+/// enough that only near-ties are re-evaluated.
 pub const RERANK_TOLERANCE: f64 = 1e-6;
 
 /// The collision verdict of one grasp.
