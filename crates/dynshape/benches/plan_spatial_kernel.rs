@@ -25,26 +25,25 @@ use rayon::prelude::*;
 // 3 fingers and the position output (d = 3):
 // - `sandwich` (W_i X W_i^T from a 3 x 3 and rho): 9 cross products of 9 flops = 81, + 36 to
 //   accumulate; per finger M_eff and S_c: 2 x 117 = 234.
-// - Cholesky of M_eff: 6^3/3 + 6 square roots and divisions ~ 90; Q = M^-1 S M^-1: two solves with
-//   6 right-hand sides, 2 x 6 x 72 = 864; symmetrisation 72.
-// - gravity: W W^T 3 x 117 = 351, its Cholesky 90 and one solve 72; per finger f0 12,
-//   S_i 54, its sandwich 117, Gamma 26: 3 x 209 = 627; 9 for Gamma; K = M^-1 K_w: 432.
-// - blocks: -sK 36; per block V Q 198, (V Q) V^T 99, accumulate 9 (9 blocks), V A 198 (8
-//   times); symmetrisation 18.
+// - Cholesky of M_eff: 6^3/3 + 6 square roots and divisions ~ 90; the root of Q,
+//   X = M^-1 L (S_c = L L^T): Cholesky of S_c 90 and one solve with 6 right-hand sides 432.
+// - gravity: W W^T in closed form 3 x 51 = 153, its Cholesky 90 and one solve 72; per finger
+//   f0 12, S_i 54, its sandwich 117, Gamma 26: 3 x 209 = 627; 9 for Gamma; K = M^-1 K_w: 432.
+// - blocks: -sK 36; per block V X 198, the upper triangle of (V X)(V X)^T and its accumulation
+//   6 x 12 = 72 (9 blocks), V A 198 (8 times).
 // - Jacobi 3 x 3: about 12 rotations of 70 flops + tests = 890; sorting, signs, square roots,
 //   the plane's principal angle: about 150.
 /// Floating-point operations per candidate without gravity (one block of `N`), by hand.
-const FLOPS_NO_GRAVITY: f64 = 3.0 * 234.0 + 90.0 + 864.0 + 72.0 + (198.0 + 99.0 + 9.0) + 18.0 + 890.0 + 150.0;
+const FLOPS_NO_GRAVITY: f64 = 3.0 * 234.0 + 90.0 + 90.0 + 432.0 + (198.0 + 72.0) + 890.0 + 150.0;
 /// Floating-point operations per candidate with gravity (3 fingers: 9 blocks of `N`), by hand.
 const FLOPS_GRAVITY: f64 = 3.0 * 234.0
     + 90.0
-    + 864.0
-    + 72.0
-    + (351.0 + 90.0 + 72.0 + 627.0 + 9.0 + 432.0)
+    + 90.0
+    + 432.0
+    + (153.0 + 90.0 + 72.0 + 627.0 + 9.0 + 432.0)
     + 36.0
-    + 9.0 * (198.0 + 99.0 + 9.0)
+    + 9.0 * (198.0 + 72.0)
     + 8.0 * 198.0
-    + 18.0
     + 890.0
     + 150.0;
 

@@ -28,15 +28,16 @@
 //! * **`N N^T`** (eq. (12)): the blocks are `P (-s K)^k B_x` (`s` the convention's `time_unit^2`,
 //!   `n_q` blocks when `K != 0`, one when `K = 0` or for the acceleration convention, as in
 //!   [`crate::accuracy::output_controllability`]), so
-//!   `N N^T = sum_k V_k Q V_k^T` with `V_0 = P`, `V_(k+1) = V_k (-s K)` (d x 6, d = 3 for the
-//!   position output, 6 for the pose output).
+//!   `N N^T = sum_k (V_k X) (V_k X)^T` with `V_0 = P`, `V_(k+1) = V_k (-s K)` (d x 6, d = 3 for
+//!   the position output, 6 for the pose output) and the square root `X = M_eff^-1 L` of `Q`
+//!   (`S_c = sum_i W_i (J_i J_i^T)^-1 W_i^T = L L^T`, Cholesky), computed once.
 //! * **Singular values and vectors** of `N`: the eigenvalues (square roots) and eigenvectors of the
 //!   d x d `N N^T`, by cyclic Jacobi on a fixed-size matrix (not nalgebra's SVD, see
 //!   `crate::linalg`). This squares `N`'s condition number (`sigma_min` to about `eps c^2`
 //!   relative), so above [`ACCURATE_CONDITION_THRESHOLD`] the singular values and vectors are
-//!   recomputed from a square root of `N N^T`: `F = U0^T [V_0 L, V_1 L, ...]` with `Q = L L^T`
-//!   (Cholesky) and `U0` the Gram eigenvectors, by one-sided Jacobi on `F`'s rows (`eps c`
-//!   relative, as the general path's SVD of `N`).
+//!   recomputed from a square root of `N N^T`: `F = U0^T [V_0 X, V_1 X, ...]` with the same `X`
+//!   and `U0` the Gram eigenvectors, by one-sided Jacobi on `F`'s rows (`eps c` relative, as the
+//!   general path's SVD of `N`).
 //! * **Precision test**: the largest principal angle between the precision axis or plane (output
 //!   coordinates) and the span of as many smallest left singular vectors
 //!   ([`crate::accuracy::precision`]), `atan2(sin_max, cos_min)`, and whether it is within
@@ -56,7 +57,7 @@
 //!    analytic ([`crate::hand::kinematics::tip_jacobian_dot`] along unit joint velocities).
 //! 2. [`PoseTerms`], once per object pose: `M_O` rotated (6 x 6), `g_O`, the task map `P`, the
 //!    precision basis, the convention.
-//! 3. [`evaluate`], per candidate: the 6 x 6 sums, two 6 x 6 Cholesky factorisations, `K`, the
+//! 3. [`evaluate`], per candidate: the 6 x 6 sums, three 6 x 6 Cholesky factorisations, `K`, the
 //!    block recursion, a d x d Jacobi eigenproblem and the angle: fixed-size matrices on the stack.
 //!
 //! # What the caller precomputes
@@ -423,12 +424,28 @@ fn sandwich(rho: &Vector3<f64>, x: &Matrix3<f64>) -> Matrix6<f64> {
 /// The stiffness `K` (6 x 6, 1/s^2) and `Q = B_x B_x^T` (6 x 6) of a candidate, and whether `K`
 /// is exactly zero (no gravity). Under the acceleration convention `K` is not computed (returned
 /// as zeros) and the flag says whether it would vanish. Exposed for the tests and the benchmark;
-/// [`evaluate`] uses it.
+/// [`evaluate`] uses [`stiffness_and_gram_root`].
 ///
 /// # Errors
 /// [`KernelError::SingularInertia`], [`KernelError::RankDeficientGrasp`].
 #[inline]
 pub fn stiffness_and_gram(
+    pose: &PoseTerms,
+    fingers: &[&FingerContactTable],
+) -> Result<(Matrix6<f64>, Matrix6<f64>, bool), KernelError> {
+    let (k, x, zero) = stiffness_and_gram_root(pose, fingers)?;
+    Ok((k, x * x.transpose(), zero))
+}
+
+/// As [`stiffness_and_gram`], with a square root `X` of `Q = X X^T` in place of `Q`:
+/// `X = M_eff^-1 L` with `S_c = sum_i W_i (J_i J_i^T)^-1 W_i^T = L L^T` (Cholesky), so that the
+/// block loop and the accurate singular values reuse this one factor.
+///
+/// # Errors
+/// [`KernelError::SingularInertia`], [`KernelError::RankDeficientGrasp`] (also when `S_c` has no
+/// Cholesky factor: `W` not of full rank).
+#[inline]
+pub fn stiffness_and_gram_root(
     pose: &PoseTerms,
     fingers: &[&FingerContactTable],
 ) -> Result<(Matrix6<f64>, Matrix6<f64>, bool), KernelError> {
@@ -439,10 +456,9 @@ pub fn stiffness_and_gram(
         s_c += sandwich(&t.rho, &t.inverse_jacobian_gram);
     }
     let chol = Cholesky::new(m_eff).ok_or(KernelError::SingularInertia)?;
-    // Q = M_eff^-1 S_c M_eff^-1 (symmetric).
-    let x = chol.solve(&s_c);
-    let q = chol.solve(&x.transpose());
-    let q = 0.5 * (q + q.transpose());
+    // Q = M_eff^-1 S_c M_eff^-1 = X X^T with X = M_eff^-1 L, S_c = L L^T.
+    let l = Cholesky::new(s_c).ok_or(KernelError::RankDeficientGrasp)?.l();
+    let q = chol.solve(&l);
     if pose.gravity_is_zero {
         return Ok((Matrix6::zeros(), q, true));
     }
@@ -450,10 +466,18 @@ pub fn stiffness_and_gram(
         // One block of N: K is not needed (nor computed); with gravity it is not zero.
         return Ok((Matrix6::zeros(), q, false));
     }
-    // f0 = W+ g_O = W^T (W W^T)^-1 g_O.
+    // f0 = W+ g_O = W^T (W W^T)^-1 g_O; W_i W_i^T = [I, [rho]x^T; [rho]x, |rho|^2 I - rho rho^T].
     let mut wwt = Matrix6::zeros();
     for t in fingers {
-        wwt += sandwich(&t.rho, &Matrix3::identity());
+        let r = crate::rotation::skew(&t.rho);
+        let mut block = wwt.fixed_view_mut::<3, 3>(0, 0);
+        block += Matrix3::identity();
+        let mut block = wwt.fixed_view_mut::<3, 3>(3, 0);
+        block += r;
+        let mut block = wwt.fixed_view_mut::<3, 3>(0, 3);
+        block -= r;
+        let mut block = wwt.fixed_view_mut::<3, 3>(3, 3);
+        block += Matrix3::identity() * t.rho.norm_squared() - t.rho * t.rho.transpose();
     }
     let y = Cholesky::new(wwt).ok_or(KernelError::RankDeficientGrasp)?.solve(&pose.gravity_wrench);
     let yf = Vector3::new(y[0], y[1], y[2]);
@@ -531,7 +555,7 @@ fn jacobi_eigen<const D: usize>(mut a: SMatrix<f64, D, D>) -> (SVector<f64, D>, 
 fn finish<const D: usize>(
     pose: &PoseTerms,
     k: &Matrix6<f64>,
-    q: &Matrix6<f64>,
+    root: &Matrix6<f64>,
     stiffness_is_zero: bool,
     nq: usize,
 ) -> Criterion {
@@ -541,19 +565,32 @@ fn finish<const D: usize>(
     let mut v = p;
     let mut gram = SMatrix::<f64, D, D>::zeros();
     for b in 0..blocks {
-        let vq = v * q;
-        gram += vq * v.transpose();
+        // V_k Q V_k^T = (V_k X)(V_k X)^T: one product with the root, the upper triangle.
+        let f = v * root;
+        for i in 0..D {
+            for j in i..D {
+                let mut dot = 0.0;
+                for c in 0..6 {
+                    dot += f[(i, c)] * f[(j, c)];
+                }
+                gram[(i, j)] += dot;
+            }
+        }
         if b + 1 < blocks {
             v *= a;
         }
     }
-    let gram = 0.5 * (gram + gram.transpose());
+    for i in 0..D {
+        for j in 0..i {
+            gram[(i, j)] = gram[(j, i)];
+        }
+    }
     let (mut lambda, mut vecs) = jacobi_eigen(gram);
     let (lmax, lmin) = lambda.iter().fold((f64::MIN, f64::MAX), |(a, b), &l| (a.max(l), b.min(l)));
     // The Gram route is accurate to about eps c^2 relative on sigma_min: beyond
     // ACCURATE_CONDITION_THRESHOLD redo the singular values from a square root of N N^T.
     if !(lmin > 0.0 && lmax < lmin * ACCURATE_CONDITION_THRESHOLD * ACCURATE_CONDITION_THRESHOLD)
-        && let Some((l2, v2)) = accurate_singular_structure::<D>(&p, &a, q, blocks, &vecs)
+        && let Some((l2, v2)) = accurate_singular_structure::<D>(&p, &a, root, blocks, &vecs)
     {
         lambda = l2;
         vecs = v2;
@@ -612,18 +649,18 @@ pub const ACCURATE_CONDITION_THRESHOLD: f64 = 30.0;
 const MAX_BLOCKS: usize = SQUARE_FINGER_JOINTS * MAX_FINGERS;
 
 /// The squared singular values (unsorted) and left singular vectors of `N`, from
-/// `F = U0^T [V_0 L, V_1 L, ...]` (`Q = L L^T`, so `F F^T = U0^T N N^T U0`; `U0` the Gram
-/// eigenvectors, which leave `F`'s rows nearly orthogonal) by one-sided Jacobi on its rows.
-/// `None` when `Q` has no Cholesky factor.
+/// `F = U0^T [V_0 L, V_1 L, ...]` (`L` = `root`, `Q = L L^T`, so `F F^T = U0^T N N^T U0`; `U0`
+/// the Gram eigenvectors, which leave `F`'s rows nearly orthogonal) by one-sided Jacobi on its
+/// rows.
 #[inline(never)]
 fn accurate_singular_structure<const D: usize>(
     p: &SMatrix<f64, D, 6>,
     a: &Matrix6<f64>,
-    q: &Matrix6<f64>,
+    root: &Matrix6<f64>,
     blocks: usize,
     u0: &SMatrix<f64, D, D>,
 ) -> Option<(SVector<f64, D>, SMatrix<f64, D, D>)> {
-    let l = Cholesky::new(*q)?.l();
+    let l = root;
     let blocks = blocks.min(MAX_BLOCKS);
     let mut f = SMatrix::<f64, D, { 6 * MAX_BLOCKS }>::zeros();
     let mut g = u0.transpose() * p;
@@ -731,7 +768,7 @@ pub fn evaluate(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Cri
     if nf == 0 || nf > MAX_FINGERS {
         return Err(KernelError::FingerCount(nf));
     }
-    let (k, q, zero) = stiffness_and_gram(pose, fingers)?;
+    let (k, q, zero) = stiffness_and_gram_root(pose, fingers)?;
     let nq = SQUARE_FINGER_JOINTS * nf;
     Ok(match pose.output_dim {
         6 => finish::<6>(pose, &k, &q, zero, nq),
