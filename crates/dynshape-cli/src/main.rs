@@ -348,7 +348,8 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) 
     let start = Instant::now();
     let (loaded, built) = load_built(source, set)?;
     let options = built.analysis_options();
-    let a = analyze(&built.model, &built.pose, &options);
+    let a = dynshape::pipeline::analyze_scenario(&built)
+        .map_err(|e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e)))?;
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
     if let Some(dir) = out {
@@ -438,8 +439,23 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         );
         figures = pair.draw(&b.model, dir, ("best_grasp", "best_scatter"), (&titles.0, &titles.1))?;
     }
+    emit_plan(
+        (as_json, out),
+        || report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures),
+        || PlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures }.to_string(),
+    )?;
+    Ok(Outcome::Done)
+}
+
+/// The output of both plan commands: with `--out`, `plan.json` in that directory; with `--json`,
+/// the JSON on stdout, else the readable summary.
+fn emit_plan(
+    (as_json, out): (bool, Option<&Path>),
+    json: impl FnOnce() -> std::result::Result<serde_json::Value, serde_json::Error>,
+    summary: impl FnOnce() -> String,
+) -> Result<()> {
     if as_json || out.is_some() {
-        let v = report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures)?;
+        let v = json()?;
         if let Some(dir) = out {
             write_json(dir, "plan.json", &v)?;
         }
@@ -448,11 +464,9 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         }
     }
     if !as_json {
-        emit(
-            &PlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures }.to_string(),
-        )?;
+        emit(&summary())?;
     }
-    Ok(Outcome::Done)
+    Ok(())
 }
 
 /// `dynshape plan` on a spatial scenario: the 3-D planner.
@@ -464,7 +478,6 @@ fn spatial_plan_cmd(
     start: Instant,
 ) -> Result<Outcome> {
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
-    let settings = scenario::spatial_plan_settings(built).map_err(err)?;
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -479,8 +492,7 @@ fn spatial_plan_cmd(
         bar.set_length(u.total);
         bar.set_position(u.done);
     };
-    let result =
-        planner::spatial::plan_spatial(&built.model, &settings, &built.analysis_options(), &progress).map_err(err)?;
+    let result = dynshape::pipeline::plan_spatial_scenario(built, &progress).map_err(err)?;
     bar.finish_and_clear();
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
@@ -498,33 +510,14 @@ fn spatial_plan_cmd(
         );
         figures = pair.draw(&b.model, dir, ("best_grasp", "best_scatter"), (&titles.0, &titles.1))?;
     }
-    if as_json || out.is_some() {
-        let v = with_provenance(
-            &Provenance::for_plan(loaded, built),
-            json!({
-                "best": result.best(),
-                "top": result.top,
-                "counts": result.counts,
-                "stopped_by_time": result.stopped_by_time,
-                "settings": result.settings,
-                "timings": result.timings,
-                "elapsed_s": elapsed,
-                "figures": figures,
-            }),
-        )?;
-        if let Some(dir) = out {
-            write_json(dir, "plan.json", &v)?;
-        }
-        if as_json {
-            emitln(&serde_json::to_string_pretty(&v)?)?;
-        }
-    }
-    if !as_json {
-        emit(
-            &SpatialPlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures }
-                .to_string(),
-        )?;
-    }
+    emit_plan(
+        (as_json, out),
+        || report::json::spatial_plan(&Provenance::for_plan(loaded, built), &result, elapsed, &figures),
+        || {
+            SpatialPlanSummary { origin: &loaded.origin, plan: &result, elapsed_s: elapsed, figures: &figures }
+                .to_string()
+        },
+    )?;
     Ok(Outcome::Done)
 }
 

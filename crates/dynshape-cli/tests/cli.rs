@@ -477,3 +477,40 @@ fn an_infeasible_grasp_exits_3_from_analyze_and_simulate_alike() {
     assert_eq!(v["feasible"], false);
     assert!(v.get("prediction").is_none_or(|p| p.is_null()), "no prediction with NaN in it");
 }
+
+#[test]
+fn analyze_checks_collisions_when_asked_and_reports_a_penetration_beyond_the_margin_with_exit_status_3() {
+    // Absent by default: the built-in's JSON has no collision report.
+    let o = dynshape(&["analyze", "trifinger_peg", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert!(v.get("collisions").is_none());
+    // trifinger_peg's grasp clears everything by about 11 mm (two fingers' lower links).
+    let asked = |margin: &str, json: bool| {
+        let mut args = vec!["analyze", "trifinger_peg", "--set", "analysis.check_collisions=true", "--set", margin];
+        if json {
+            args.push("--json");
+        }
+        dynshape(&args)
+    };
+    let o = asked("analysis.collision_margin=-0.005", true);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    let least = &v["collisions"]["least"];
+    let c = least["min_clearance_m"].as_f64().expect("a least clearance");
+    assert!((0.005..0.02).contains(&c), "{least}");
+    assert_eq!(least["colliding"], serde_json::json!(false));
+    assert_eq!(v["collisions"]["report"]["collision_free"], serde_json::json!(true));
+    assert_eq!(v["feasible"], serde_json::json!(true));
+    // Demanding a gap beyond it (a negative margin) makes the grasp infeasible: exit 3, the
+    // reason names the bodies and the field.
+    let o = asked(&format!("analysis.collision_margin={:?}", -(c + 0.001)), false);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("collisions:          COLLIDING"), "{text}");
+    assert!(stderr(&o).contains("mm apart") && stderr(&o).contains("grasp.contacts"), "{}", stderr(&o));
+    // A margin out of range is bad input: exit 2, naming the field.
+    let o = asked("analysis.collision_margin=0.5", false);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("analysis.collision_margin"), "{}", stderr(&o));
+}

@@ -150,7 +150,8 @@ pub struct Reason {
 }
 
 impl Reason {
-    fn new(message: impl Into<String>, field: impl Into<String>, fix: impl Into<String>) -> Self {
+    /// A reason: what is wrong, the scenario field to change, the fix.
+    pub fn new(message: impl Into<String>, field: impl Into<String>, fix: impl Into<String>) -> Self {
         Reason { message: message.into(), field: field.into(), fix: fix.into() }
     }
 }
@@ -249,6 +250,20 @@ pub struct Analysis {
     /// ([`crate::grasp::grip`]). Not written when absent (the paper's rule).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grip: Option<GripReport>,
+    /// Under `analysis.check_collisions = true`: the collision tests of the grasp
+    /// ([`crate::pipeline::analyze_scenario`]). Not written when absent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub collisions: Option<CollisionCheck>,
+}
+
+/// The collision tests of an analysed grasp (signed clearances, m).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CollisionCheck {
+    /// Every test ([`crate::planner::spatial::collision::CollisionReport`]; fingers in contact
+    /// order, verdicts at the margin).
+    pub report: crate::planner::spatial::collision::CollisionReport,
+    /// The least clearance and its two bodies (`None` when no pair of bodies has geometry).
+    pub least: Option<crate::planner::spatial::GraspClearance>,
 }
 
 /// How one finger's posture was chosen (it changes `c`: a redundant finger can reach its contact
@@ -524,6 +539,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         hand_mass_matrix: None,
         finger_postures: Vec::new(),
         grip: None,
+        collisions: None,
     };
     let data = match analysis_data(model, pose, options) {
         Ok(d) => d,

@@ -9,6 +9,90 @@ use crate::scenario::{BuiltScenario, Scenario, ScenarioError};
 use crate::simulation::SimulationError;
 use crate::simulation::monte_carlo::{MonteCarlo, monte_carlo_cancellable};
 
+/// Thickness of the prism a planar object is tested as for collisions, m: the links of a planar
+/// hand lie in the object's plane, where the clearances do not depend on it (only a depth inside
+/// is capped at half of it).
+pub const PLANAR_COLLISION_THICKNESS_M: f64 = 1.0;
+
+/// `analyze` of a built scenario at its pose with its analysis options; under
+/// `analysis.check_collisions = true` also the collision tests of the grasp at the analysed joint
+/// angles (the hand's geometry from the scenario: [`BuiltScenario::hand_collision_geometry`]), in
+/// [`crate::analysis::Analysis::collisions`], and a penetration beyond `analysis.collision_margin`
+/// (m) makes the grasp infeasible, with the reason. A grasp that cannot be placed has no
+/// collision tests (its reasons say why).
+///
+/// # Errors
+/// A bad `analysis.collision_margin`, or the URDF's collision geometry cannot be read.
+pub fn analyze_scenario(built: &BuiltScenario) -> Result<crate::analysis::Analysis, crate::Error> {
+    use crate::planner::spatial::collision::{collision_margin_m, scenario_grasp_collisions};
+    let spec = &built.resolved.analysis;
+    let margin = collision_margin_m(spec.collision_margin, "analysis.collision_margin")?;
+    let mut a = crate::analysis::analyze(&built.model, &built.pose, &built.analysis_options());
+    if spec.check_collisions != Some(true) {
+        return Ok(a);
+    }
+    let Some(q) = a.joint_angles.clone() else { return Ok(a) };
+    let report = scenario_grasp_collisions(
+        &built.resolved,
+        built,
+        &q,
+        &crate::hand::collision::CollisionOptions::default(),
+        PLANAR_COLLISION_THICKNESS_M,
+        margin,
+    )?;
+    let least = crate::planner::spatial::grasp_collisions::least_of_report(&built.model, &report, margin);
+    if let Some(l) = least.as_ref().filter(|l| l.colliding) {
+        a.feasible = false;
+        a.reasons.push(crate::analysis::Reason::new(
+            if l.min_clearance_m < 0.0 {
+                format!(
+                    "{} and {} penetrate by {:.3} mm, more than the accepted {:.3} mm",
+                    l.between[0],
+                    l.between[1],
+                    -l.min_clearance_m * 1e3,
+                    margin * 1e3
+                )
+            } else {
+                format!(
+                    "{} and {} are {:.3} mm apart, less than the gap of {:.3} mm that analysis.collision_margin demands",
+                    l.between[0],
+                    l.between[1],
+                    l.min_clearance_m * 1e3,
+                    -margin * 1e3
+                )
+            },
+            "grasp.contacts",
+            "move the contacts or the object (object.pose), or accept the penetration with analysis.collision_margin (m)",
+        ));
+    }
+    a.collisions = Some(crate::analysis::CollisionCheck { report, least });
+    Ok(a)
+}
+
+/// `dynshape plan` of a spatial scenario: the 3-D planner
+/// ([`crate::planner::spatial::plan_spatial`]) with the scenario's `[plan]` settings, its
+/// analysis options and, under `plan.collisions` (default), the hand's collision geometry
+/// ([`BuiltScenario::hand_collision_geometry`]). `progress` counts the poses (stage
+/// `"planning"`).
+///
+/// # Errors
+/// A spatial scenario without `[plan]`, settings the search cannot run (the field is named), or
+/// a URDF whose collision geometry cannot be read.
+pub fn plan_spatial_scenario(
+    built: &BuiltScenario,
+    progress: Progress<'_>,
+) -> Result<crate::planner::spatial::SpatialPlan, crate::Error> {
+    let settings = crate::scenario::spatial_plan_settings(built)?;
+    let geometry = if settings.collisions { Some(built.hand_collision_geometry()?) } else { None };
+    crate::planner::spatial::plan_spatial(
+        &built.model,
+        &settings,
+        &built.analysis_options(),
+        geometry.as_ref(),
+        progress,
+    )
+}
+
 /// A grasp's analysis and the disturbance scatter of its task point.
 #[derive(Debug, Clone)]
 pub struct DisturbanceScatter {

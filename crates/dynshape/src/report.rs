@@ -164,6 +164,35 @@ pub mod json {
         Ok(v)
     }
 
+    /// `dynshape plan --json` of a spatial scenario (the 3-D planner,
+    /// [`crate::planner::spatial::plan_spatial`]): the provenance
+    /// ([`super::Provenance::for_plan`]), the best grasp, the top grasps, the stage counts,
+    /// whether the time budget stopped the search, the settings, the timings, `elapsed_s` (s) and
+    /// the figures written (empty when none).
+    ///
+    /// # Errors
+    /// As [`with_provenance`].
+    pub fn spatial_plan(
+        provenance: &Provenance,
+        plan: &crate::planner::spatial::SpatialPlan,
+        elapsed_s: f64,
+        figures: &[String],
+    ) -> Result<Value, serde_json::Error> {
+        with_provenance(
+            provenance,
+            json!({
+                "best": plan.best(),
+                "top": plan.top,
+                "counts": plan.counts,
+                "stopped_by_time": plan.stopped_by_time,
+                "settings": plan.settings,
+                "timings": plan.timings,
+                "elapsed_s": elapsed_s,
+                "figures": figures,
+            }),
+        )
+    }
+
     /// `dynshape plan --json`: the provenance ([`super::Provenance::for_plan`]), the best grasp, the top
     /// grasps, the refinement, the stage counts, the settings, the timings, `elapsed_s` (s) and the
     /// figures written (empty when none).
@@ -257,6 +286,20 @@ impl Display for AnalysisSummary<'_> {
                 "  grip (max margin):   {:.3} N total normal force, best smallest margin {:.4} N at contact {}",
                 g.grip_force_n, g.best_margin_n, g.worst_contact
             )?;
+        }
+        if let Some(c) = &a.collisions {
+            match &c.least {
+                Some(l) => writeln!(
+                    f,
+                    "  collisions:          {} (least clearance {:.3} mm, {} - {}; margin {:.3} mm)",
+                    if c.report.collision_free { "none" } else { "COLLIDING" },
+                    l.min_clearance_m * 1e3,
+                    l.between[0],
+                    l.between[1],
+                    l.margin_m * 1e3
+                )?,
+                None => writeln!(f, "  collisions:          none (no pair of bodies with collision geometry)")?,
+            }
         }
         match a.condition_number {
             Some(c) => writeln!(f, "  condition number c:  {c:.4}   (eq. (13), N convention {:?})", a.n_convention)?,

@@ -668,8 +668,11 @@ impl UrdfTree {
         let root = self.link_index(&spec.root_link);
         let root_pose = Pose { rotation: spec.root_rotation, position: spec.root_position };
         let mut fingers = Vec::with_capacity(hand.fingers.len());
-        for (f, finger) in spec.fingers.iter().zip(&hand.fingers) {
-            let chain = match (root, self.link_index(&f.tip_link)) {
+        for finger in &hand.fingers {
+            // By name: `hand` may hold a subset of the spec's fingers in another order
+            // (`grasp.fingers`).
+            let tip_link = spec.fingers.iter().find(|f| f.name == finger.name).map(|f| f.tip_link.as_str());
+            let chain = match (root, tip_link.and_then(|t| self.link_index(t))) {
                 (Some(r), Some(t)) => self.chain(r, t).unwrap_or_default(),
                 _ => Vec::new(),
             };

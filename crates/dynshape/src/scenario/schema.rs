@@ -457,6 +457,16 @@ pub struct AnalysisSpec {
     /// geometric stiffness of the internal force).
     #[serde(default)]
     pub stiffness: StiffnessModel,
+    /// `true`: `analyze` also tests the grasp for collisions (finger links against the object,
+    /// the other fingers and the palm, the palm against the object; see
+    /// [`crate::planner::spatial::collision`]) and reports a penetration beyond
+    /// `collision_margin` as an infeasibility. Default: absent (no test).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub check_collisions: Option<bool>,
+    /// With `check_collisions`: the penetration accepted, m, in [-0.1, 0.1] (a clearance below
+    /// `-collision_margin` is a collision; a negative margin demands that much gap). Default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collision_margin: Option<f64>,
 }
 
 /// The joint-torque disturbance `d` of eq. (3).
@@ -626,6 +636,15 @@ pub struct PlanSpec {
     /// against a typo in a step. Default 1e12.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_candidates: Option<u64>,
+    /// Spatial only: test every grasp for collisions (finger links against the object, the other
+    /// fingers and the palm, the palm against the object) before its grip. Default `true`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collisions: Option<bool>,
+    /// Spatial only: the penetration accepted by the collision test, m, in [-0.1, 0.1] (a
+    /// clearance below `-collision_margin` is a collision; a negative margin demands that much
+    /// gap). Default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collision_margin: Option<f64>,
 }
 
 /// The object's centre-of-mass positions of a spatial search, hand frame, m: either `box` (three
@@ -777,6 +796,8 @@ impl Default for PlanSpec {
             budget_evaluations: None,
             seed: None,
             max_candidates: None,
+            collisions: None,
+            collision_margin: None,
         }
     }
 }

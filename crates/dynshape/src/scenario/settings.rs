@@ -166,6 +166,8 @@ fn plan_grid(spec: &PlanSpec, object: &ObjectModel) -> Result<PlanSettings, Erro
         ("budget_evaluations", spec.budget_evaluations.is_some()),
         ("seed", spec.seed.is_some()),
         ("max_candidates", spec.max_candidates.is_some()),
+        ("collisions", spec.collisions.is_some()),
+        ("collision_margin", spec.collision_margin.is_some()),
     ];
     if let Some((name, _)) = spatial_only.iter().find(|(_, set)| *set) {
         return Err(Error::invalid(
@@ -244,6 +246,20 @@ pub fn refine_settings(scenario: &Scenario) -> Result<RefineSettings, Error> {
 }
 
 impl BuiltScenario {
+    /// The collision geometry of the scenario's hand with the default capsule radii
+    /// ([`crate::scenario::build::hand_collision_geometry`]): URDF primitives, meshed links as
+    /// capsules, chain-built links as capsules of the planar planner's link radius.
+    ///
+    /// # Errors
+    /// The URDF cannot be read.
+    pub fn hand_collision_geometry(&self) -> Result<crate::hand::collision::HandCollisionGeometry, Error> {
+        super::build::hand_collision_geometry(
+            &self.resolved,
+            &self.model.hand,
+            &crate::hand::collision::CollisionOptions::default(),
+        )
+    }
+
     /// The analysis settings of the scenario.
     pub fn analysis_options(&self) -> AnalysisOptions {
         let s = &self.resolved;

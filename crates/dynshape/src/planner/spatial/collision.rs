@@ -51,6 +51,28 @@ use crate::object::mesh::closest_on_triangle;
 use crate::object::{MeshSource, ObjectModel, Polyhedron, Shape, TriMesh};
 use crate::system::ObjectPose;
 
+/// Largest accepted `|collision margin|`, m: a plausibility bound (a margin beyond the size of a
+/// hand is a typo).
+pub const MAX_COLLISION_MARGIN_M: f64 = 0.1;
+
+/// The validated collision margin of field `field`, m (default 0): finite, within
+/// [`MAX_COLLISION_MARGIN_M`] of zero. A clearance below `-margin` is a collision.
+///
+/// # Errors
+/// A margin out of range, naming `field`.
+pub fn collision_margin_m(margin: Option<f64>, field: &str) -> Result<f64, Error> {
+    let m = margin.unwrap_or(0.0);
+    if m.is_finite() && m.abs() <= MAX_COLLISION_MARGIN_M {
+        Ok(m)
+    } else {
+        Err(Error::invalid(
+            field,
+            format!("must lie in [-{MAX_COLLISION_MARGIN_M}, {MAX_COLLISION_MARGIN_M}] m, got {m}"),
+            "give the accepted penetration in m (e.g. 0.001), or a negative value for a required gap",
+        ))
+    }
+}
+
 /// The core of a swept sphere, in some frame, m.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Core {

@@ -439,3 +439,30 @@ fn object_tests_per_second() {
     let s = start.elapsed().as_secs_f64();
     eprintln!("{n} finger-object tests in {s:.3} s: {:.0} per second ({colliding} colliding)", n as f64 / s);
 }
+
+#[test]
+fn a_finger_subset_gets_each_finger_s_own_geometry() {
+    // `grasp.fingers` leaves the ring finger out: the thumb, third in the model, keeps the thumb's
+    // geometry (the URDF's fingers are matched by name, not by position).
+    let geometry = |set: &[String]| {
+        let loaded = crate::scenario::load("allegro_sugar_box", set).unwrap();
+        let built = crate::scenario::build::build(&loaded.scenario).unwrap();
+        let g = built.hand_collision_geometry().unwrap();
+        let names: Vec<String> = built.model.hand.fingers.iter().map(|f| f.name.clone()).collect();
+        (names, g)
+    };
+    let (all_names, all) = geometry(&[]);
+    let (names, subset) = geometry(&[
+        "grasp.fingers=[\"index\", \"middle\", \"thumb\"]".into(),
+        "grasp.contacts=[{ point = [0.013373, 0.0183, 0.088] }, { point = [0.014219, -0.0167, 0.088] }, { point = [-0.029268, -0.0167, 0.088] }]".into(),
+    ]);
+    assert_eq!(names, ["index", "middle", "thumb"]);
+    for (k, name) in names.iter().enumerate() {
+        let i = all_names.iter().position(|n| n == name).unwrap();
+        assert_eq!(subset.fingers[k], all.fingers[i], "{name}");
+    }
+    let thumb = all_names.iter().position(|n| n == "thumb").unwrap();
+    let third = all_names.iter().position(|n| n != "index" && n != "middle" && n != "thumb").unwrap();
+    assert_ne!(all.fingers[thumb], all.fingers[third], "the test tells the fingers apart");
+    assert_eq!(subset.palm, all.palm);
+}

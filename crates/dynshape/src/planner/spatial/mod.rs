@@ -19,11 +19,16 @@
 //! 3. per candidate whose fingers all pass: the criterion, `c` (eq. (13)) and the precision axis
 //!    or plane within `task.angle_tolerance_deg` of the smallest singular vectors, through
 //!    [`search::criterion_general`] (the swap point for the fast kernel);
-//! 4. lazily, in rank order, only until `top_k` grasps are accepted: the grip force that holds the
-//!    object at rest within the friction cones and the effort limits (the full analysis,
-//!    [`crate::analysis::analyze`], must find the grasp feasible), then the collisions
-//!    ([`collision_stage`], the swap point for `planner::spatial::collision`; until it lands it
-//!    reports "not checked").
+//! 4. lazily, in rank order, only until `top_k` grasps are accepted: first the collisions
+//!    ([`collision_stage`], `plan.collisions`, default on: the grasp's finger links against the
+//!    object, each other and the palm, the palm against the object, a clearance below
+//!    `-plan.collision_margin` m is a collision; see [`grasp_collisions`] for the caches), then the
+//!    grip force that holds the object at rest within the friction cones and the effort limits
+//!    (the full analysis, [`crate::analysis::analyze`], must find the grasp feasible). The
+//!    collision test comes after the criterion because it costs more than the criterion (mesh
+//!    distance queries per finger, against one small linear system), and before the grip because
+//!    it costs far less than the full analysis (a cone program per grasp): of the candidates that
+//!    reach stage 4, only the collision-free ones are analysed.
 //!
 //! The survivors of stage 3 are ranked by `c`, largest first, ties by pose, subset and set
 //! index: a total order, so the result does not depend on the thread count.
@@ -38,6 +43,7 @@
 //! (40 bytes each).
 
 pub mod collision;
+pub mod grasp_collisions;
 pub mod kernel;
 pub mod search;
 pub mod space;
@@ -49,8 +55,10 @@ use serde::Serialize;
 
 use crate::analysis::{Analysis, AnalysisOptions, analyze};
 use crate::error::Error;
+use crate::hand::collision::HandCollisionGeometry;
 use crate::progress::Progress;
 use crate::system::{ObjectPose, SystemModel};
+pub use grasp_collisions::{GraspClearance, PlanCollisions};
 use search::{Candidate, SearchInput, contact_candidates, finger_regions, grasp_model, reach_m, subset_sets};
 pub use space::{Orientation, SpatialPlanSettings, spatial_plan_settings};
 
@@ -66,18 +74,21 @@ pub enum CollisionVerdict {
     Colliding,
 }
 
-/// The collision stage of a grasp: `model` is the whole hand (the fingers out of the grasp stay at
-/// rest), `grasp` the grasp's model (its fingers at `joint_angles`, rad) and `pose` the object's.
-/// THE swap point for `planner::spatial::collision` (finger links as capsules or URDF primitives
-/// against the object mesh, the other fingers and the palm); until then: not checked.
+/// The collision stage of a grasp: the fingers `fingers` (model indices) on the candidates
+/// `contacts` at pose `pose` (index), from the caches of `stage` (filled by
+/// [`PlanCollisions::prepare`]); without a stage, not checked. The verdict and the least
+/// clearance (m) with the two bodies (`None` when no pair of bodies has geometry).
 pub fn collision_stage(
-    model: &SystemModel,
-    grasp: &SystemModel,
-    pose: &ObjectPose,
-    joint_angles: &[Vec<f64>],
-) -> CollisionVerdict {
-    let _ = (model, grasp, pose, joint_angles);
-    CollisionVerdict::NotChecked
+    stage: Option<&PlanCollisions<'_>>,
+    pose: u32,
+    fingers: &[usize],
+    contacts: &[u32],
+) -> (CollisionVerdict, Option<GraspClearance>) {
+    let Some(stage) = stage else { return (CollisionVerdict::NotChecked, None) };
+    let least = stage.grasp(pose, fingers, contacts);
+    let verdict =
+        if least.as_ref().is_some_and(|l| l.colliding) { CollisionVerdict::Colliding } else { CollisionVerdict::Free };
+    (verdict, least)
 }
 
 /// How many candidates survive each stage (see the module documentation for the order).
@@ -123,16 +134,16 @@ pub struct SpatialStageCounts {
     pub full_rank: u64,
     /// Survivors: the precision axis or plane within tolerance.
     pub precision_direction: u64,
-    /// Candidates given the grip and feasibility test (in rank order, until `top_k` passed).
-    pub grip_tested: u64,
-    /// Of those, feasible: force closure, the grip holds within the cones and effort limits.
-    pub grip_holds: u64,
-    /// Whether the collision stage ran a test.
+    /// Whether the collision stage ran (`plan.collisions` and a hand collision geometry).
     pub collisions_checked: bool,
-    /// Candidates given the collision test.
+    /// Candidates given the collision test (in rank order, until `top_k` passed every stage).
     pub collision_tested: u64,
     /// Of those, free of collisions (all of them when not checked).
     pub collision_free: u64,
+    /// Candidates given the grip and feasibility test (the collision-free ones).
+    pub grip_tested: u64,
+    /// Of those, feasible: force closure, the grip holds within the cones and effort limits.
+    pub grip_holds: u64,
     /// Grasps reported.
     pub reported: u64,
 }
@@ -175,6 +186,8 @@ pub struct SpatialPlannedGrasp {
     pub contacts: Vec<SpatialPlannedContact>,
     /// The collision verdict.
     pub collisions: CollisionVerdict,
+    /// The least clearance and its two bodies (`None`: not checked, or no pair with geometry).
+    pub clearance: Option<GraspClearance>,
     /// `--set` overrides that make `dynshape analyze` of the same scenario analyse this grasp.
     pub analyze_overrides: Vec<String>,
     /// The general analysis of this grasp.
@@ -216,6 +229,12 @@ impl SpatialPlan {
     }
 }
 
+/// A candidate through stage 4: colliding (not analysed), or analysed and whether it holds.
+enum Stage4 {
+    Colliding,
+    Analysed(Box<SpatialPlannedGrasp>, bool),
+}
+
 fn vec3(v: &nalgebra::Vector3<f64>) -> Vec<f64> {
     vec![v.x, v.y, v.z]
 }
@@ -238,7 +257,9 @@ fn overrides(position: [f64; 3], rpy: [f64; 3], fingers: &[String], contacts: &[
 }
 
 /// Search `settings`' space for the grasps of `model` that best satisfy the criterion, re-analysing
-/// them with `options`. `progress` is called after each pose (stage `"planning"`), from any thread.
+/// them with `options`. The collision stage runs when `settings.collisions` and `geometry` (the
+/// hand's collision geometry, e.g. [`crate::scenario::build::hand_collision_geometry`]) is given.
+/// `progress` is called after each pose (stage `"planning"`), from any thread.
 ///
 /// # Errors
 /// Settings the search cannot run (the field is named). An empty result is not an error: `top` is
@@ -247,9 +268,14 @@ pub fn plan_spatial(
     model: &SystemModel,
     settings: &SpatialPlanSettings,
     options: &AnalysisOptions,
+    geometry: Option<&HandCollisionGeometry>,
     progress: Progress<'_>,
 ) -> Result<SpatialPlan, Error> {
     let start = Instant::now();
+    let mut stage = match geometry {
+        Some(g) if settings.collisions => Some(PlanCollisions::new(model, g, settings.collision_margin_m)?),
+        _ => None,
+    };
     let candidates = contact_candidates(&model.object, settings)?;
     let regions = finger_regions(model, settings, &candidates);
     let subsets = settings
@@ -263,27 +289,40 @@ pub fn plan_spatial(
     let outcome = search::search(&input, progress, start)?;
     let t2 = Instant::now();
 
-    // Stage 4, lazily in rank order: the full analysis (grip, friction, effort limits), then the
-    // collisions, in parallel batches whose results are taken in order.
+    // Stage 4, lazily in rank order: the collisions, then the full analysis (grip, friction,
+    // effort limits) of the collision-free, in parallel batches whose results are taken in order.
     let k = settings.top_k;
     let batch = k.max(2 * rayon::current_num_threads()).max(4);
     let mut top: Vec<SpatialPlannedGrasp> = Vec::new();
     let (mut grip_tested, mut grip_holds, mut collision_tested, mut collision_free) = (0u64, 0u64, 0u64, 0u64);
-    let mut checked = false;
     'batches: for chunk in outcome.survivors.chunks(batch) {
-        let done: Vec<(SpatialPlannedGrasp, bool, CollisionVerdict)> = chunk
+        let decoded: Vec<Vec<u32>> = chunk.iter().map(|s| subsets[s.subset as usize].decode(s.set)).collect();
+        if let Some(st) = stage.as_mut() {
+            let needs: Vec<(u32, ObjectPose, u32, u32)> = chunk
+                .iter()
+                .zip(&decoded)
+                .flat_map(|(s, idx)| {
+                    let pose = settings.pose(s.pose as usize);
+                    subsets[s.subset as usize].fingers.iter().zip(idx).map(move |(&f, &c)| (s.pose, pose, f as u32, c))
+                })
+                .collect();
+            st.prepare(&needs, &candidates);
+        }
+        let stage_ref = stage.as_ref();
+        let done: Vec<Stage4> = chunk
             .par_iter()
-            .map(|s| {
+            .zip(&decoded)
+            .map(|(s, idx)| {
                 let sub = &subsets[s.subset as usize];
-                let idx = sub.decode(s.set);
+                let (verdict, clearance) = collision_stage(stage_ref, s.pose, &sub.fingers, idx);
+                if verdict == CollisionVerdict::Colliding {
+                    return Stage4::Colliding;
+                }
                 let cs: Vec<&Candidate> = idx.iter().map(|&i| &candidates[i as usize]).collect();
                 let gm = grasp_model(model, &sub.fingers, &cs, settings.mu);
                 let pose = settings.pose(s.pose as usize);
                 let analysis = analyze(&gm, &pose, options);
                 let holds = analysis.feasible && analysis.precision_within_tolerance == Some(true);
-                let angles = analysis.joint_angles.clone().unwrap_or_default();
-                let verdict =
-                    if holds { collision_stage(model, &gm, &pose, &angles) } else { CollisionVerdict::NotChecked };
                 let (position, orientation) = settings.pose_parts(s.pose as usize);
                 let fingers: Vec<String> = sub.fingers.iter().map(|&f| model.hand.fingers[f].name.clone()).collect();
                 let contacts = cs
@@ -309,26 +348,23 @@ pub fn plan_spatial(
                     fingers,
                     contacts,
                     collisions: verdict,
+                    clearance,
                     analysis,
                 };
-                (grasp, holds, verdict)
+                Stage4::Analysed(Box::new(grasp), holds)
             })
             .collect();
-        for (mut grasp, holds, verdict) in done {
+        for result in done {
+            collision_tested += 1;
+            let Stage4::Analysed(mut grasp, holds) = result else { continue };
+            collision_free += 1;
             grip_tested += 1;
             if !holds {
                 continue;
             }
             grip_holds += 1;
-            collision_tested += 1;
-            if verdict == CollisionVerdict::Colliding {
-                checked = true;
-                continue;
-            }
-            checked |= verdict == CollisionVerdict::Free;
-            collision_free += 1;
             grasp.rank = top.len() + 1;
-            top.push(grasp);
+            top.push(*grasp);
             if top.len() == k {
                 break 'batches;
             }
@@ -358,7 +394,7 @@ pub fn plan_spatial(
         precision_direction: c.precision_direction,
         grip_tested,
         grip_holds,
-        collisions_checked: checked,
+        collisions_checked: stage.is_some(),
         collision_tested,
         collision_free,
         reported: top.len() as u64,

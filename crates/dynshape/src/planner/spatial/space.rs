@@ -95,6 +95,10 @@ pub struct SpatialPlanSettings {
     pub nominal_position: [f64; 3],
     /// The nominal orientation (`object.pose.rotation`).
     pub nominal_orientation: Orientation,
+    /// Whether the collision stage runs (`plan.collisions`).
+    pub collisions: bool,
+    /// Penetration accepted by the collision stage, m (`plan.collision_margin`).
+    pub collision_margin_m: f64,
 }
 
 impl SpatialPlanSettings {
@@ -574,6 +578,8 @@ pub fn spatial_plan_settings(
         max_candidates,
         nominal_position,
         nominal_orientation: Orientation::of_matrix(&nominal.rotation),
+        collisions: spec.collisions.unwrap_or(true),
+        collision_margin_m: super::collision::collision_margin_m(spec.collision_margin, "plan.collision_margin")?,
     };
     if settings.pose_count() > MAX_POSES {
         return Err(Error::invalid(

@@ -23,24 +23,26 @@ fn reduced(extra: &[&str]) -> (scenario::LoadedScenario, scenario::BuiltScenario
 }
 
 fn plan_of(built: &scenario::BuiltScenario, settings: &SpatialPlanSettings) -> SpatialPlan {
-    plan_spatial(&built.model, settings, &built.analysis_options(), crate::progress::SILENT).unwrap()
+    let geometry = built.hand_collision_geometry().unwrap();
+    plan_spatial(&built.model, settings, &built.analysis_options(), Some(&geometry), crate::progress::SILENT).unwrap()
 }
 
-#[test]
-fn the_best_grasp_equals_a_brute_force_through_the_general_analysis() {
-    let (_, built, settings) = reduced(&[]);
-    let plan = plan_of(&built, &settings);
-    assert!(plan.counts.exhaustive);
-    let best = plan.best().expect("the reduced space holds a grasp that meets the criterion");
-    // Brute force: every pose and every set of distinct contacts from the fingers' regions,
-    // analysed in full; the feasible ones within the tolerance, ranked by c (ties: first found).
+/// A brute force over the reduced space: every pose and every set of distinct contacts from the
+/// fingers' regions, analysed in full; the feasible ones within the tolerance and away from
+/// singular configurations that `keep` accepts, ranked by c (ties: first found). The best
+/// `(c, pose, set)` and how many were kept.
+fn brute_force(
+    built: &scenario::BuiltScenario,
+    settings: &SpatialPlanSettings,
+    mut keep: impl FnMut(usize, [u32; 3], &Analysis) -> bool,
+) -> (Option<(f64, usize, [u32; 3])>, usize) {
     let model = &built.model;
-    let candidates = contact_candidates(&model.object, &settings).unwrap();
-    let regions = finger_regions(model, &settings, &candidates);
+    let candidates = contact_candidates(&model.object, settings).unwrap();
+    let regions = finger_regions(model, settings, &candidates);
     let options = built.analysis_options();
     let subset: Vec<usize> = (0..model.hand.fingers.len()).collect();
     let mut found: Option<(f64, usize, [u32; 3])> = None;
-    let mut feasible = 0;
+    let mut kept = 0;
     for p in 0..settings.pose_count() {
         let pose = settings.pose(p);
         for &a in &regions[0] {
@@ -61,8 +63,12 @@ fn the_best_grasp_equals_a_brute_force_through_the_general_analysis() {
                             crate::linalg::inverse_condition(&j).unwrap_or(0.0) >= settings.min_jacobian_ratio
                         })
                     });
-                    if an.feasible && an.precision_within_tolerance == Some(true) && conditioned {
-                        feasible += 1;
+                    if an.feasible
+                        && an.precision_within_tolerance == Some(true)
+                        && conditioned
+                        && keep(p, [a, b, c], &an)
+                    {
+                        kept += 1;
                         let cn = an.condition_number.unwrap();
                         if found.is_none_or(|(best_c, _, _)| cn > best_c) {
                             found = Some((cn, p, [a, b, c]));
@@ -72,13 +78,101 @@ fn the_best_grasp_equals_a_brute_force_through_the_general_analysis() {
             }
         }
     }
-    let (c, p, set) = found.unwrap();
-    assert!(feasible >= plan.top.len());
+    (found, kept)
+}
+
+fn assert_best_is(
+    plan: &SpatialPlan,
+    built: &scenario::BuiltScenario,
+    settings: &SpatialPlanSettings,
+    found: (f64, usize, [u32; 3]),
+) {
+    let best = plan.best().expect("the reduced space holds a grasp that meets the criterion");
+    let (c, p, set) = found;
+    let candidates = contact_candidates(&built.model.object, settings).unwrap();
     assert!((best.condition_number - c).abs() <= 1e-12 * c, "planner {} vs brute force {c}", best.condition_number);
     assert_eq!(best.position, settings.pose_parts(p).0);
     assert_eq!(best.rotation_rpy, settings.pose_parts(p).1.rpy);
     let faces: Vec<usize> = set.iter().map(|&k| candidates[k as usize].surface.face).collect();
     assert_eq!(best.contacts.iter().map(|k| k.face).collect::<Vec<_>>(), faces);
+}
+
+#[test]
+fn the_best_grasp_equals_a_brute_force_through_the_general_analysis() {
+    let (_, built, settings) = reduced(&["plan.collisions=false"]);
+    let plan = plan_of(&built, &settings);
+    assert!(plan.counts.exhaustive);
+    assert!(!plan.counts.collisions_checked);
+    assert!(plan.top.iter().all(|g| g.collisions == CollisionVerdict::NotChecked && g.clearance.is_none()));
+    let (found, feasible) = brute_force(&built, &settings, |_, _, _| true);
+    assert!(feasible >= plan.top.len());
+    assert_best_is(&plan, &built, &settings, found.unwrap());
+}
+
+/// A grasp as the scenario with the grasp's overrides: its analysis, its collision report through
+/// the scenario (`scenario_grasp_collisions`, default geometry) at the analysis' joint angles
+/// with the accepted penetration `margin_m` (m), and the built scenario.
+fn scenario_collisions(
+    loaded: &scenario::LoadedScenario,
+    overrides: &[String],
+    margin_m: f64,
+) -> (Analysis, collision::CollisionReport, scenario::BuiltScenario) {
+    let mut ov = loaded.overrides.clone();
+    ov.extend(overrides.iter().cloned());
+    let s = scenario::parse(&loaded.origin, &loaded.text, &ov).unwrap();
+    let b = build(&s).unwrap();
+    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+    let q = a.joint_angles.clone().expect("a feasible grasp has joint angles");
+    let options = crate::hand::collision::CollisionOptions::default();
+    let r = collision::scenario_grasp_collisions(&s, &b, &q, &options, 0.0, margin_m).unwrap();
+    (a, r, b)
+}
+
+#[test]
+fn with_collisions_the_best_grasp_equals_a_brute_force_through_analyze_and_the_scenario_collisions() {
+    // A wider tolerance, so that the reduced space holds several grasps; its best grasp clears
+    // everything by some gap g (its two closest fingers). Demanding a gap just above g
+    // (`plan.collision_margin = -(g + 1 um)`) makes that grasp and every closer one collide.
+    let wide = ["task.angle_tolerance_deg=30.0", "plan.top_k=50"];
+    let (_, built, settings) = reduced(&wide);
+    let free = plan_of(&built, &settings);
+    assert!(free.counts.collisions_checked && free.top.len() >= 3, "{:?}", free.counts);
+    let gap = free.best().and_then(|g| g.clearance.as_ref()).unwrap().min_clearance_m;
+    assert!(gap > 0.0);
+    let margin = -(gap + 1e-6);
+    let demand = format!("plan.collision_margin={margin:?}");
+    let (loaded, built, settings) = reduced(&[wide[0], wide[1], &demand]);
+    assert_eq!(settings.collision_margin_m, margin);
+    let plan = plan_of(&built, &settings);
+    assert!(plan.counts.collision_free < plan.counts.collision_tested, "some candidates collide: {:?}", plan.counts);
+    assert_eq!(plan.counts.grip_tested, plan.counts.collision_free);
+    let candidates = contact_candidates(&built.model.object, &settings).unwrap();
+    let names: Vec<String> = built.model.hand.fingers.iter().map(|f| f.name.clone()).collect();
+    let mut colliding = 0;
+    let (found, kept) = brute_force(&built, &settings, |p, set, an| {
+        let (position, orientation) = settings.pose_parts(p);
+        let cs: Vec<&search::Candidate> = set.iter().map(|&k| &candidates[k as usize]).collect();
+        let (a, r, _) = scenario_collisions(&loaded, &overrides(position, orientation.rpy, &names, &cs), margin);
+        assert_eq!(a.condition_number, an.condition_number);
+        colliding += usize::from(!r.collision_free);
+        r.collision_free
+    });
+    assert!(colliding > 0 && kept > 0, "{colliding} colliding, {kept} free");
+    assert_eq!(kept, plan.top.len());
+    // The collisions change the answer: the best grasp without them collides.
+    let (unchecked, _) = brute_force(&built, &settings, |_, _, _| true);
+    assert_ne!(unchecked.map(|f| (f.1, f.2)), found.map(|f| (f.1, f.2)));
+    assert_best_is(&plan, &built, &settings, found.unwrap());
+    // No reported grasp collides; its least clearance is the scenario's.
+    for g in &plan.top {
+        assert_eq!(g.collisions, CollisionVerdict::Free);
+        let (_, r, b) = scenario_collisions(&loaded, &g.analyze_overrides, margin);
+        assert!(r.collision_free, "{r:?}");
+        let least = grasp_collisions::least_of_report(&b.model, &r, margin).unwrap();
+        let mine = g.clearance.as_ref().unwrap();
+        assert!((least.min_clearance_m - mine.min_clearance_m).abs() <= 1e-12, "{least:?} vs {mine:?}");
+        assert!(!mine.colliding && mine.min_clearance_m >= gap + 1e-6);
+    }
 }
 
 #[test]
@@ -152,8 +246,15 @@ fn the_finger_table_places_fingers_as_the_analysis_does() {
     assert!(plan.counts.joint_limits >= plan.counts.non_singular);
     assert!(plan.counts.non_singular >= plan.counts.full_rank);
     assert!(plan.counts.full_rank >= plan.counts.precision_direction);
+    assert!(plan.counts.collisions_checked);
+    assert!(plan.counts.collision_tested <= plan.counts.precision_direction);
+    assert!(plan.counts.collision_tested >= plan.counts.collision_free);
+    assert_eq!(plan.counts.collision_free, plan.counts.grip_tested);
     assert!(plan.counts.grip_tested >= plan.counts.grip_holds);
-    assert!(!plan.counts.collisions_checked);
+    assert_eq!(plan.counts.grip_holds, plan.counts.reported);
+    // The trifinger_peg grasps clear everything (the fingers' meshed links as 10 mm capsules).
+    assert!(plan.top.iter().all(|g| g.collisions == CollisionVerdict::Free));
+    assert!(plan.top.iter().all(|g| g.clearance.as_ref().is_some_and(|c| c.min_clearance_m > 0.0)));
 }
 
 #[test]

@@ -1,0 +1,211 @@
+//! The collision stage of the 3-D planner (issue 10): a candidate's grasp fingers, placed as
+//! `analyze` places them, against the object, each other and the palm, and the palm against the
+//! object ([`super::collision`]'s signed clearances, m).
+//!
+//! Built once per plan: the hand's [`HandCollisionModel`] (every finger of the hand) and the
+//! object's [`ObjectCollision`]. Cached, because a candidate's tests split by what they depend on:
+//! - per (pose, finger, contact): the finger's joint angles, its links placed, and its clearances
+//!   to the object (fingertip exempt), to itself (non-adjacent links) and to the palm;
+//! - per pose: the palm's clearance to the object;
+//! - per candidate (not cached): the clearances between its fingers.
+//!
+//! The fingers of the hand that take no part in the grasp are not tested: as in `analyze` of the
+//! grasp's overrides (`grasp.fingers`), the hand then holds only the grasping fingers.
+//!
+//! A clearance below `-margin` is a collision. The caches fill per batch of candidates, in
+//! parallel, before the batch's verdicts: the verdicts do not depend on the thread count.
+
+use std::collections::BTreeMap;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::collision::{
+    HandCollisionModel, ObjectCollision, PlacedFinger, placed_object_clearance, placed_pair_clearance,
+};
+use super::search::Candidate;
+use crate::error::Error;
+use crate::hand::collision::HandCollisionGeometry;
+use crate::hand::ik::{inverse_kinematics, nearest_posture, rest_posture};
+use crate::system::{ObjectPose, SystemModel};
+
+/// The least clearance of a grasp and the two bodies it is between.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GraspClearance {
+    /// The least signed clearance, m (negative: penetration).
+    pub min_clearance_m: f64,
+    /// The two bodies: finger names, `"palm"` or `"object"` (a finger twice: two of its links).
+    pub between: [String; 2],
+    /// Whether it is a collision (below `-margin_m`).
+    pub colliding: bool,
+    /// The penetration accepted, m (`plan.collision_margin` or `analysis.collision_margin`).
+    pub margin_m: f64,
+}
+
+/// What touches what in a grasp's least clearance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Body {
+    Finger(usize),
+    Palm,
+    Object,
+}
+
+/// One finger on one contact at one pose.
+#[derive(Debug, Clone)]
+struct FingerEntry {
+    /// `None`: the placement failed (cannot happen after the finger tests; counted a collision).
+    placed: Option<PlacedFinger>,
+    /// Least of the object, self and palm clearances, m, and the other body.
+    least: (f64, Body),
+}
+
+/// The collision stage of one plan: models built once, the caches.
+pub struct PlanCollisions<'a> {
+    model: &'a SystemModel,
+    hand: HandCollisionModel,
+    object: ObjectCollision,
+    margin_m: f64,
+    fingers: BTreeMap<(u32, u32, u32), FingerEntry>,
+    palm_object: BTreeMap<u32, f64>,
+}
+
+/// The joint angles (rad) at which `analyze` ([`crate::system::configuration::configure`]) places
+/// finger `i` of `model` on the candidate `c` at `pose`: the sphere's centre at `c + r n`, square
+/// fingers by inverse kinematics, redundant ones by the posture rule (as
+/// [`super::search::finger_stage`]).
+pub fn placement_angles(model: &SystemModel, i: usize, c: &Candidate, pose: &ObjectPose) -> Option<Vec<f64>> {
+    let finger = &model.hand.fingers[i];
+    let r = &model.restriction;
+    let point = pose.transform_point(&c.surface.point);
+    let normal = pose.rotation * c.surface.normal;
+    let centre = if finger.tip_radius > 0.0 { point + finger.tip_radius * normal } else { point };
+    let solved = if finger.dof() == r.point_dim() {
+        inverse_kinematics(finger, i, &centre, None)
+    } else {
+        nearest_posture(finger, i, &r.point_basis, &centre, &rest_posture(finger, None))
+    };
+    solved.ok().map(|s| s.q)
+}
+
+impl<'a> PlanCollisions<'a> {
+    /// The stage for `model` (the whole hand) with the hand's collision `geometry` (e.g.
+    /// [`crate::scenario::build::hand_collision_geometry`]) and the accepted penetration
+    /// `margin_m` (m).
+    ///
+    /// # Errors
+    /// A geometry that does not match the hand, or an object surface the mesh checks refuse.
+    pub fn new(model: &'a SystemModel, geometry: &HandCollisionGeometry, margin_m: f64) -> Result<Self, Error> {
+        Ok(PlanCollisions {
+            model,
+            hand: HandCollisionModel::new(&model.hand, geometry)?,
+            object: ObjectCollision::new(&model.object, 0.0)?,
+            margin_m,
+            fingers: BTreeMap::new(),
+            palm_object: BTreeMap::new(),
+        })
+    }
+
+    /// Fill the caches for `needs`: (pose index, pose, finger, candidate index), in parallel.
+    pub fn prepare(&mut self, needs: &[(u32, ObjectPose, u32, u32)], candidates: &[Candidate]) {
+        let mut fresh: Vec<&(u32, ObjectPose, u32, u32)> =
+            needs.iter().filter(|(p, _, f, k)| !self.fingers.contains_key(&(*p, *f, *k))).collect();
+        fresh.sort_by_key(|(p, _, f, k)| (*p, *f, *k));
+        fresh.dedup_by_key(|(p, _, f, k)| (*p, *f, *k));
+        let this = &*self;
+        let entries: Vec<((u32, u32, u32), FingerEntry)> = fresh
+            .par_iter()
+            .map(|(p, pose, f, k)| ((*p, *f, *k), this.finger_entry(*f as usize, &candidates[*k as usize], pose)))
+            .collect();
+        let mut poses: Vec<(u32, ObjectPose)> =
+            needs.iter().filter(|(p, ..)| !self.palm_object.contains_key(p)).map(|(p, pose, ..)| (*p, *pose)).collect();
+        poses.sort_by_key(|(p, _)| *p);
+        poses.dedup_by_key(|(p, _)| *p);
+        let palms: Vec<(u32, f64)> =
+            poses.par_iter().map(|(p, pose)| (*p, this.hand.palm_object_clearance(&this.object, pose))).collect();
+        self.fingers.extend(entries);
+        self.palm_object.extend(palms);
+    }
+
+    fn finger_entry(&self, f: usize, c: &Candidate, pose: &ObjectPose) -> FingerEntry {
+        let Some(q) = placement_angles(self.model, f, c, pose) else {
+            return FingerEntry { placed: None, least: (f64::NEG_INFINITY, Body::Object) };
+        };
+        let placed = self.hand.place(f, &q);
+        let mut least = (placed_object_clearance(&placed, &self.object, pose, f64::INFINITY), Body::Object);
+        for (value, body) in
+            [(self.hand.self_clearance(f, &q), Body::Finger(f)), (self.hand.palm_clearance(f, &q), Body::Palm)]
+        {
+            if value < least.0 {
+                least = (value, body);
+            }
+        }
+        FingerEntry { placed: Some(placed), least }
+    }
+
+    /// The least clearance of the grasp of `fingers` (model indices) on `contacts` (candidate
+    /// indices, one per finger) at pose `pose` (index): the caches must hold them
+    /// ([`PlanCollisions::prepare`]). `None` without any pair of bodies to test.
+    ///
+    /// # Panics
+    /// If [`PlanCollisions::prepare`] was not given this grasp (a bug of the caller).
+    pub fn grasp(&self, pose: u32, fingers: &[usize], contacts: &[u32]) -> Option<GraspClearance> {
+        let mut least: Option<(f64, Body, Body)> = None;
+        let mut take = |v: f64, a: Body, b: Body| {
+            if (v.is_finite() || v == f64::NEG_INFINITY) && least.is_none_or(|(l, ..)| v < l) {
+                least = Some((v, a, b));
+            }
+        };
+        take(self.palm_object[&pose], Body::Palm, Body::Object);
+        let entries: Vec<&FingerEntry> =
+            fingers.iter().zip(contacts).map(|(&f, &k)| &self.fingers[&(pose, f as u32, k)]).collect();
+        for (&f, e) in fingers.iter().zip(&entries) {
+            take(e.least.0, Body::Finger(f), e.least.1);
+        }
+        for (a, (&fa, ea)) in fingers.iter().zip(&entries).enumerate() {
+            for (&fb, eb) in fingers.iter().zip(&entries).skip(a + 1) {
+                if let (Some(pa), Some(pb)) = (&ea.placed, &eb.placed) {
+                    take(placed_pair_clearance(pa, pb), Body::Finger(fa), Body::Finger(fb));
+                }
+            }
+        }
+        let name = |b: Body| match b {
+            Body::Finger(f) => self.model.hand.fingers[f].name.clone(),
+            Body::Palm => "palm".to_string(),
+            Body::Object => "object".to_string(),
+        };
+        least.map(|(v, a, b)| GraspClearance {
+            min_clearance_m: v,
+            between: [name(a), name(b)],
+            colliding: v < -self.margin_m,
+            margin_m: self.margin_m,
+        })
+    }
+}
+
+/// The least clearance of a [`super::collision::CollisionReport`] of `model`'s hand (its fingers
+/// in report order), with the bodies named, for a margin `margin_m` (m); `None` without any pair.
+pub fn least_of_report(
+    model: &SystemModel,
+    report: &super::collision::CollisionReport,
+    margin_m: f64,
+) -> Option<GraspClearance> {
+    let finger = |i: usize| model.hand.fingers.get(i).map_or_else(|| format!("finger {i}"), |f| f.name.clone());
+    let mut all: Vec<(f64, String, String)> =
+        vec![(report.palm_object_clearance_m, "palm".to_string(), "object".to_string())];
+    for (i, &c) in report.object_clearance_m.iter().enumerate() {
+        all.push((c, finger(i), "object".into()));
+    }
+    for (i, &c) in report.self_clearance_m.iter().enumerate() {
+        all.push((c, finger(i), finger(i)));
+    }
+    for (i, &c) in report.palm_clearance_m.iter().enumerate() {
+        all.push((c, finger(i), "palm".into()));
+    }
+    for &(i, k, c) in &report.finger_pairs {
+        all.push((c, finger(i), finger(k)));
+    }
+    all.into_iter()
+        .filter(|(c, ..)| !c.is_nan() && *c < f64::INFINITY)
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(c, a, b)| GraspClearance { min_clearance_m: c, between: [a, b], colliding: c < -margin_m, margin_m })
+}
