@@ -78,10 +78,13 @@
 //! about 15 % (sampled profile, load average 6.5).
 //!
 //! `cargo bench -p dynshape --bench plan_spatial_kernel` on trifinger_peg (3 fingers, gravity,
-//! 9 blocks of `N`): about 8.7 kflop per candidate (counted in the bench), 2.8e5 candidates per
-//! CPU-second on this project's shared 2-core machine (5.7e5/s for two idle cores); without
-//! gravity (one block) 3.1 kflop and 1.05e6/s for two cores. The block recursion is half the
-//! flops with gravity.
+//! 9 blocks of `N`): about 7.8 kflop per candidate (counted in the bench; 8.7 before the square
+//! root of `Q` was shared), 2.4e5 candidates per CPU-second on this project's shared 2-core
+//! machine at a load average of 10 (2.8e5 measured earlier on a quieter machine, 5.7e5/s for two
+//! idle cores); without gravity (one block) 2.6 kflop and 4.7e5 per CPU-second. The fewer flops
+//! did not show in the time: the kernel runs at under 3 % of the peak, bound by its small
+//! fixed-size matrix code, not by its arithmetic. The block recursion is more than half the flops
+//! with gravity.
 //!
 //! # Scope and the general path
 //!
