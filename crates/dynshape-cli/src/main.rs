@@ -720,7 +720,18 @@ fn map_cmd(
         };
         emit(&summary.to_string())?;
     }
-    Ok(Outcome::Done)
+    // Infeasible nodes are part of a map (reported in it); a map with no feasible node at all is
+    // an infeasible outcome, as `analyze` of an infeasible grasp (exit 3).
+    if nodes.iter().any(|n| n.feasible) {
+        Ok(Outcome::Done)
+    } else {
+        note(&format!(
+            "{}: no node of the map is feasible (exit status {EXIT_INFEASIBLE}); the first node's reason: {}",
+            loaded.origin,
+            nodes.first().and_then(|n| n.reasons.first()).map_or("(none given)", String::as_str)
+        ));
+        Ok(Outcome::Infeasible)
+    }
 }
 
 fn reproduce_cmd(out: &Path) -> Result<Outcome> {

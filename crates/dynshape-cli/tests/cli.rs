@@ -135,6 +135,23 @@ fn map_writes_its_figure_and_nodes() {
 }
 
 #[test]
+fn map_exits_0_with_a_feasible_node_and_3_with_none() {
+    // Issue 12: infeasible nodes are reported in the map; exit 3 only when no node is feasible.
+    let axes = ["--x", "grasp.mu", "--y", "grasp.internal_force", "--y-range", "10:10:1", "--json"];
+    let some = dynshape(&[&["map", "hexagon", "--x-range", "0:0.5:0.5"][..], &axes].concat());
+    assert_eq!(some.status.code(), Some(0), "{}", stderr(&some));
+    let v: serde_json::Value = serde_json::from_slice(&some.stdout).expect("JSON");
+    let feasible: Vec<bool> =
+        v["nodes"].as_array().expect("nodes").iter().map(|n| n["feasible"].as_bool().expect("bool")).collect();
+    assert_eq!(feasible, [false, true], "mu = 0 cannot hold the hexagon, mu = 0.5 can");
+    let none = dynshape(&[&["map", "hexagon", "--x-range", "0:0:1"][..], &axes].concat());
+    assert_eq!(none.status.code(), Some(3), "{}", stderr(&none));
+    let v: serde_json::Value = serde_json::from_slice(&none.stdout).expect("the map is still written");
+    assert_eq!(v["nodes"][0]["feasible"], false);
+    assert!(stderr(&none).contains("no node of the map is feasible"), "{}", stderr(&none));
+}
+
+#[test]
 fn reproduce_writes_every_figure_and_the_report() {
     let dir = temp_dir("reproduce");
     let o = dynshape(&["reproduce", "--out", dir.to_str().expect("utf-8")]);

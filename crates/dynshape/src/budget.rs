@@ -54,6 +54,21 @@ pub mod cost {
     pub const PLAN_CONTACT_BYTES: u64 = 96;
     /// Bytes per node of a grid axis.
     pub const GRID_NODE_BYTES: u64 = 8;
+    /// One byte of a mesh file: parsing, welding, the edge table and the BVH (the 1.4 MB YCB sugar
+    /// box in about 10 ms).
+    pub const MESH_FILE_BYTE: u64 = 20;
+    /// Bytes held per byte of a mesh file (vertices, triangles, edges, BVH: a binary STL's 50
+    /// bytes per triangle become about 300).
+    pub const MESH_BYTES_PER_FILE_BYTE: u64 = 8;
+    /// One byte of a URDF file (XML parsing and the kinematic tree).
+    pub const URDF_FILE_BYTE: u64 = 50;
+    /// Bytes held per byte of a URDF file.
+    pub const URDF_BYTES_PER_FILE_BYTE: u64 = 16;
+    /// One candidate evaluation of the 3-D planner (placement, inverse kinematics, the
+    /// criterion: about 0.5 ms through the general path).
+    pub const SPATIAL_EVALUATION: u64 = 500_000;
+    /// Bytes per pose and finger subset of the 3-D planner's search space.
+    pub const SPATIAL_POSE_BYTES: u64 = 256;
 }
 
 /// A work and memory estimate of one computation. `None` in a field means the count overflowed

@@ -98,6 +98,15 @@ pub fn read_asset(root: &AssetRoot, path: &str, field: &str) -> Result<Vec<u8>, 
     }
 }
 
+/// The size of the file `path` in bytes, without reading it (`None` when it cannot be found:
+/// reading it then gives the error).
+pub fn asset_len(root: &AssetRoot, path: &str) -> Option<u64> {
+    match root {
+        AssetRoot::Dir(dir) => std::fs::metadata(dir.join(path)).ok().map(|m| m.len()),
+        AssetRoot::Builtin => builtin_asset(path).map(|b| b.len() as u64),
+    }
+}
+
 /// The bytes of a built-in file.
 pub fn builtin_asset(path: &str) -> Option<&'static [u8]> {
     BUILTIN_ASSETS.iter().find(|(n, _)| *n == path).map(|(_, b)| *b)

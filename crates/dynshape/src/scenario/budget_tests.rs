@@ -272,3 +272,32 @@ fn a_posture_that_never_reaches_its_contact_reports_no_infinite_stationarity() {
     assert!(!a.feasible);
     assert_eq!(crate::fuzzing::non_finite(&a), None, "{:?}", a.reasons.first().map(|r| &r.message));
 }
+
+#[test]
+fn urdf_and_mesh_files_are_counted_before_they_are_parsed() {
+    // Issue 12, part 2: the file's size bounds the parse's work and memory. The TriFingerPro URDF
+    // (25 kB, 1.3e6 units) is built before the peg mesh (103 kB, 2.1e6 units).
+    let (field, text) = build_error("trifinger_peg", &["limits.max_work=1000000"]);
+    assert_eq!(field, "hand.urdf", "{text}");
+    assert!(text.contains("work estimate"), "{text}");
+    let (field, text) = build_error("trifinger_peg", &["limits.max_work=1500000"]);
+    assert_eq!(field, "object.shape.file", "{text}");
+    let (field, _) = build_error("trifinger_peg", &["limits.max_memory_bytes=500000"]);
+    assert_eq!(field, "object.shape.file");
+    // The same limit refuses the file whether or not it was parsed before in this process.
+    let ok = load("trifinger_peg", &[]).expect("loads");
+    assert!(build(&ok.scenario).is_ok());
+    assert_eq!(build_error("trifinger_peg", &["limits.max_work=1500000"]).0, "object.shape.file");
+}
+
+#[test]
+fn the_spatial_search_is_counted_before_it_runs() {
+    // 20,000 evaluations of about 0.5 ms: 1e10 units, past a limit of 1e9.
+    let s = load("trifinger_peg", &["limits.max_work=1000000000".into()]).expect("loads");
+    let b = build(&s.scenario).expect("builds");
+    let e = super::spatial_plan_settings(&b).map(|_| ()).expect_err("refused");
+    assert_eq!(field_of(&e), "plan.budget_evaluations", "{e}");
+    let s = load("trifinger_peg", &["limits.max_work=1000000000".into(), "plan.budget_evaluations=1000".into()])
+        .expect("loads");
+    assert!(super::spatial_plan_settings(&build(&s.scenario).expect("builds")).is_ok());
+}

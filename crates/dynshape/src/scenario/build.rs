@@ -462,6 +462,21 @@ fn tip_radius(f: &FingerSpec, field: &str) -> Result<f64, Error> {
     at_most(non_negative(f.tip_radius.unwrap_or(0.0), &field, "m")?, MAX_TIP_RADIUS_M, &field, "m")
 }
 
+/// The work and memory of parsing the file `path` (named by `field`), estimated from its size
+/// before it is read (issue 12): a mesh's triangles and vertices, its BVH and a URDF's links and
+/// joints grow with the file.
+fn check_file_budget(
+    s: &Scenario,
+    path: &str,
+    field: &str,
+    work_per_byte: u64,
+    bytes_per_byte: u64,
+) -> Result<(), Error> {
+    let Some(len) = super::assets::asset_len(&s.assets, path) else { return Ok(()) };
+    let estimate = crate::budget::Estimate::items(Some(len), work_per_byte, bytes_per_byte);
+    s.limits.budget().check(field, estimate, "give a smaller file (a coarser mesh)")
+}
+
 /// Built-in meshes parsed so far, by path and scale (see [`super::assets::ParsedBuiltins`]).
 static BUILTIN_MESHES: super::assets::ParsedBuiltins<TriMesh> = super::assets::ParsedBuiltins::new();
 
@@ -475,6 +490,13 @@ fn urdf_tree_and_spec(
 ) -> Result<(crate::hand::urdf::UrdfTree, crate::hand::urdf::UrdfHandSpec), Error> {
     use crate::hand::urdf::{UrdfFingerSpec, UrdfHandSpec, UrdfTree};
     let dim = s.dimension;
+    check_file_budget(
+        s,
+        path,
+        "hand.urdf",
+        crate::budget::cost::URDF_FILE_BYTE,
+        crate::budget::cost::URDF_BYTES_PER_FILE_BYTE,
+    )?;
     let parse = || {
         let bytes = super::assets::read_asset(&s.assets, path, "hand.urdf")?;
         let file = s.assets.display(path);
@@ -853,6 +875,13 @@ fn build_mesh_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error>
             "give a Wavefront OBJ (.obj) or STL (.stl) file",
         ));
     };
+    check_file_budget(
+        s,
+        file,
+        field,
+        crate::budget::cost::MESH_FILE_BYTE,
+        crate::budget::cost::MESH_BYTES_PER_FILE_BYTE,
+    )?;
     let parse = || {
         let bytes = super::assets::read_asset(&s.assets, file, field)?;
         let shown = s.assets.display(file);

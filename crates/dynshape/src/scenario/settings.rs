@@ -234,7 +234,21 @@ pub fn spatial_plan_settings(built: &BuiltScenario) -> Result<SpatialPlanSetting
         ));
     };
     let clearance = super::build::mesh_edge_clearance_m(s)?.unwrap_or(0.0);
-    crate::planner::spatial::spatial_plan_settings(spec, &built.model, &built.pose, s.grasp.mu, clearance)
+    let settings =
+        crate::planner::spatial::spatial_plan_settings(spec, &built.model, &built.pose, s.grasp.mu, clearance)?;
+    // The search's work: its evaluations (each a placement, inverse kinematics and the
+    // criterion); its memory: the poses times the finger subsets (issue 12).
+    let spaces = budget::product(&[settings.pose_count() as u64, settings.finger_subsets.len() as u64]);
+    let estimate = Estimate {
+        work: settings.budget_evaluations.checked_mul(budget::cost::SPATIAL_EVALUATION),
+        bytes: spaces.and_then(|n| n.checked_mul(budget::cost::SPATIAL_POSE_BYTES)),
+    };
+    s.limits.budget().check(
+        "plan.budget_evaluations",
+        estimate,
+        "give a smaller plan.budget_evaluations or a coarser plan.position / plan.orientation grid",
+    )?;
+    Ok(settings)
 }
 
 /// The validated refinement settings of `scenario` (the defaults when it has no `[plan]` section).
