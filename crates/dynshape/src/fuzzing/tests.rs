@@ -150,3 +150,19 @@ fn the_text_edits_delete_and_repeat_one_line() {
     assert_eq!(TextEdit::DuplicateLine(0).apply(text), "a = 1\na = 1\nb = 2\nc = 3\n");
     assert_eq!(TextEdit::DeleteLine(9).apply(text), text, "past the end: unchanged");
 }
+
+#[test]
+fn a_replaced_disturbance_table_ends_as_the_budget_error_not_a_hang() {
+    // The whole-table replacement drops the tiny run's values: 50 runs of the default 10 ms
+    // horizon (5e9 work units) are past the fuzz cases' limit (FUZZ_LIMITS) and refused before
+    // any run, instead of running for minutes.
+    let case = Case {
+        builtin: "hexagon",
+        edit: None,
+        overrides: vec!["disturbance={ kind = \"white_noise\", runs = 50 }".into()],
+        command: Command::Simulate,
+    };
+    let v = run_case(&case, false);
+    assert_eq!(v.class, Class::InputError, "{}", v.detail);
+    assert!(v.detail.contains("work estimate") && v.detail.contains("disturbance"), "{}", v.detail);
+}
