@@ -451,8 +451,10 @@ impl Display for SpatialPlanSummary<'_> {
         for (name, n) in [
             ("all", c.contact_sets),
             ("distinct contacts", c.distinct_sets),
-            ("pass the cheap force-closure test", c.necessary_force_closure),
-            ("force closure (cone program)", c.force_closure_sets),
+            ("pass the necessary force-closure test", c.necessary_force_closure),
+            ("  accepted by the sufficient test", c.sufficient_force_closure),
+            ("  decided by the cone program", c.cone_program_force_closure),
+            ("force closure", c.force_closure_sets),
         ] {
             writeln!(f, "    {name:<40} {n:>12}")?;
         }

@@ -259,6 +259,103 @@ fn solve_internal_force_socp(w: &DMatrix<f64>, cones: &[RestrictedCone]) -> Resu
     }
 }
 
+/// Half-width of the band about zero in which [`three_contact_margin`] leaves the verdict to the
+/// cone program (rounding and the SOCP's own tolerance decide there, not geometry).
+pub const THREE_CONTACT_BAND: f64 = 1e-6;
+
+/// The exact force-closure margin of three frictional point contacts in space, without a cone
+/// program: positive iff the contacts are force closure (Murray, Li & Sastry, Prop. 5.2), up to
+/// rounding. `None` when the contacts are (nearly) collinear, a contact's cone (nearly) touches
+/// the contacts' plane only along its rim, or the data are degenerate: then decide by the SOCP.
+///
+/// Why it is exact: with the contacts `p_i` not collinear the grasp matrix has rank 6 and its
+/// null space (the internal forces) is 3-dimensional, spanned by the three pairwise squeezes
+/// `f_i = a_ij (p_j - p_i)`, `f_j = -a_ij (p_j - p_i)`. Every internal force therefore lies in
+/// the contacts' plane, where each spatial friction cone (axis `-n_i`, half-angle `atan(mu_i)`)
+/// meets the plane in a wedge of half-angle `beta_i`, `cos(beta_i) = cos(atan(mu_i)) / cos(phi_i)`
+/// (`phi_i` the tilt of `-n_i` out of the plane; no wedge once `phi_i >= atan(mu_i)`). Strictly
+/// inside the cone and in the plane is strictly inside the wedge: two linear inequalities per
+/// contact on the squeezes `a = (a_01, a_02, a_12)`, six rows `g_k . a > 0`. With the rows of unit
+/// length the margin is `max_{|a| = 1} min_k g_k . a`, which is the distance from the origin to the
+/// convex hull of the rows when positive (Gordan's alternative); its maximiser is the nearest
+/// point of the hull, the projection of the origin onto the affine hull of one, two or three rows,
+/// so trying those 41 directions finds it. The margin is dimensionless.
+pub fn three_contact_margin(contacts: &[ContactFrame]) -> Option<f64> {
+    let [c0, c1, c2] = contacts else { return None };
+    let p = [c0.position, c1.position, c2.position];
+    if invalid_contacts(contacts).is_some() {
+        return None;
+    }
+    let edge = |i: usize, j: usize| p[j] - p[i];
+    let (d01, d02, d12) = (edge(0, 1), edge(0, 2), edge(1, 2));
+    let longest = d01.norm_squared().max(d02.norm_squared()).max(d12.norm_squared());
+    let cross = d01.cross(&d02);
+    if longest <= 0.0 || cross.norm() <= 1e-6 * longest {
+        return None;
+    }
+    let plane = cross.normalize();
+    let (u01, u02, u12) = (d01.normalize(), d02.normalize(), d12.normalize());
+    let mut rows: Vec<Vector3<f64>> = Vec::with_capacity(6);
+    for (i, c) in contacts.iter().enumerate() {
+        let axis = -c.normal.normalize();
+        let in_plane = axis - plane * axis.dot(&plane);
+        let cos_tilt = in_plane.norm();
+        let cos_half = 1.0 / (1.0 + c.mu * c.mu).sqrt();
+        // Wedge emptiness: the cone meets the plane only at the origin when cos_tilt < cos_half.
+        let open = cos_tilt - cos_half;
+        if open.abs() <= THREE_CONTACT_BAND {
+            return None;
+        }
+        if open < 0.0 {
+            return Some(open);
+        }
+        let cos_beta = (cos_half / cos_tilt).min(1.0);
+        let sin_beta = (1.0 - cos_beta * cos_beta).max(0.0).sqrt();
+        let u = in_plane / cos_tilt;
+        let w = plane.cross(&u);
+        for g in [u * sin_beta - w * cos_beta, u * sin_beta + w * cos_beta] {
+            // f_i as a function of the squeezes: contact 0 gets +a01 u01 + a02 u02, contact 1
+            // -a01 u01 + a12 u12, contact 2 -a02 u02 - a12 u12.
+            let row = match i {
+                0 => Vector3::new(g.dot(&u01), g.dot(&u02), 0.0),
+                1 => Vector3::new(-g.dot(&u01), 0.0, g.dot(&u12)),
+                _ => Vector3::new(0.0, -g.dot(&u02), -g.dot(&u12)),
+            };
+            let len = row.norm();
+            if len <= 1e-9 {
+                return None;
+            }
+            rows.push(row / len);
+        }
+    }
+    let margin_of = |x: Vector3<f64>| -> Option<f64> {
+        let len = x.norm();
+        (len > 1e-12).then(|| rows.iter().map(|r| r.dot(&(x / len))).fold(f64::INFINITY, f64::min))
+    };
+    let mut best = f64::NEG_INFINITY;
+    let k = rows.len();
+    for i in 0..k {
+        best = best.max(margin_of(rows[i]).unwrap_or(f64::NEG_INFINITY));
+        for j in i + 1..k {
+            let e = rows[j] - rows[i];
+            let ee = e.norm_squared();
+            if ee > 1e-24 {
+                let x = rows[i] - e * (rows[i].dot(&e) / ee);
+                best = best.max(margin_of(x).unwrap_or(f64::NEG_INFINITY));
+            }
+            for l in j + 1..k {
+                let nn = e.cross(&(rows[l] - rows[i]));
+                let n2 = nn.norm_squared();
+                if n2 > 1e-24 {
+                    let x = nn * (rows[i].dot(&nn) / n2);
+                    best = best.max(margin_of(x).unwrap_or(f64::NEG_INFINITY));
+                }
+            }
+        }
+    }
+    best.is_finite().then_some(best)
+}
+
 /// A dense matrix in Clarabel's compressed-sparse-column form (exact zeros dropped).
 pub(crate) fn dense_to_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
     let mut colptr = Vec::with_capacity(a.ncols() + 1);

@@ -709,6 +709,21 @@ pub struct ContactRegionSpec {
     /// contact of `grasp.contacts`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub towards: Option<String>,
+    /// Position-limited regions: a finger's candidates lie within this distance, m, of its
+    /// contact in `grasp.contacts` (object frame), so that a finger only tries the patch it can
+    /// reach. One number for every finger, or one per finger (hand order). Default: no limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub within_m: Option<WithinSpec>,
+}
+
+/// `plan.contacts.within_m`: one radius for every finger, or one per finger, m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum WithinSpec {
+    /// The same radius for every finger, m.
+    All(f64),
+    /// One radius per finger, hand order, m.
+    PerFinger(Vec<f64>),
 }
 
 // The planner holds the paper's values; the file's defaults are those.

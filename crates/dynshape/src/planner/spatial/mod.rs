@@ -9,9 +9,11 @@
 //! a finger subset and one contact per finger of the subset (a *contact set*).
 //!
 //! **Stages**, cheapest first; [`SpatialStageCounts`] counts every one:
-//! 1. pose-independent, once per contact set in the object frame: distinct contacts, a cheap
-//!    necessary test of force closure ([`search::surely_not_force_closure`]), then the exact cone
-//!    program ([`crate::grasp::force_closure::force_closure`]) for the sets that pass it;
+//! 1. pose-independent, once per contact set in the object frame: distinct contacts, then force
+//!    closure ([`search::decide_force_closure`]): for three contacts in space the exact closed
+//!    form [`crate::grasp::force_closure::three_contact_margin`] rejects (necessary test) or
+//!    accepts (sufficient test) every set outside a rounding band, and the cone program
+//!    ([`crate::grasp::force_closure::force_closure`]) decides the sets left open;
 //! 2. per pose, per (finger, contact), computed once and kept in the pose's table: reach (the
 //!    sum of the link lengths), inverse kinematics (the analysis' own placement: sphere centre at
 //!    `c + r n`, the posture rule for redundant fingers), joint limits, and distance from a
@@ -97,8 +99,13 @@ pub struct SpatialStageCounts {
     pub contact_sets: u64,
     /// Sets with distinct contacts.
     pub distinct_sets: u64,
-    /// Sets that pass the cheap necessary test of force closure (the cone program ran on them).
+    /// Distinct sets that pass the cheap necessary tests of force closure (the others are
+    /// rejected without the cone program).
     pub necessary_force_closure: u64,
+    /// Of those, sets accepted by the cheap sufficient test (force closure, no cone program).
+    pub sufficient_force_closure: u64,
+    /// Of those, sets the cone program decided (the cheap tests left them open).
+    pub cone_program_force_closure: u64,
     /// Sets that are force closure.
     pub force_closure_sets: u64,
     /// Candidates in the space: poses x force-closure sets.
@@ -251,7 +258,7 @@ pub fn plan_spatial(
 ) -> Result<SpatialPlan, Error> {
     let start = Instant::now();
     let candidates = contact_candidates(&model.object, settings)?;
-    let regions = finger_regions(model, settings, &candidates);
+    let regions = finger_regions(model, settings, &candidates)?;
     let subsets = settings
         .finger_subsets
         .iter()
@@ -344,6 +351,8 @@ pub fn plan_spatial(
         contact_sets: subsets.iter().map(|s| s.sets).sum(),
         distinct_sets: subsets.iter().map(|s| s.distinct).sum(),
         necessary_force_closure: subsets.iter().map(|s| s.necessary).sum(),
+        sufficient_force_closure: subsets.iter().map(|s| s.sufficient).sum(),
+        cone_program_force_closure: subsets.iter().map(|s| s.cone_program).sum(),
         force_closure_sets: subsets.iter().map(|s| s.closed.len() as u64).sum(),
         space: outcome.space,
         exhaustive: outcome.exhaustive,

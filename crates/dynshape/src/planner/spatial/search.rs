@@ -63,26 +63,58 @@ pub fn contact_candidates(object: &ObjectModel, settings: &SpatialPlanSettings) 
 
 /// Per finger (model order), the candidates (indices) whose outward normal lies within the normal
 /// cone about the finger's direction: from the nominal centre of mass towards the finger's base,
-/// or the normal at its nominal contact.
-pub fn finger_regions(model: &SystemModel, settings: &SpatialPlanSettings, candidates: &[Candidate]) -> Vec<Vec<u32>> {
+/// or the normal at its nominal contact; with `plan.contacts.within_m`, only those within that
+/// distance of the finger's nominal contact (object frame).
+///
+/// # Errors
+/// A finger of some subset with no candidate: the field that emptied its region is named.
+pub fn finger_regions(
+    model: &SystemModel,
+    settings: &SpatialPlanSettings,
+    candidates: &[Candidate],
+) -> Result<Vec<Vec<u32>>, Error> {
     let r0 = settings.nominal_orientation.rotation();
     let p0 = Vector3::from(settings.nominal_position);
     let cos = settings.normal_cone_deg.to_radians().cos();
-    model
-        .hand
-        .fingers
-        .iter()
-        .enumerate()
-        .map(|(i, f)| {
-            let dir = match (settings.towards, model.contacts.get(i)) {
-                (ConeAxis::NominalContact, Some(c)) => c.surface.normal,
-                _ => (r0.transpose() * (f.base_position - p0)).normalize(),
+    let mut out = Vec::with_capacity(model.hand.fingers.len());
+    for (i, f) in model.hand.fingers.iter().enumerate() {
+        let dir = match (settings.towards, model.contacts.get(i)) {
+            (ConeAxis::NominalContact, Some(c)) => c.surface.normal,
+            _ => (r0.transpose() * (f.base_position - p0)).normalize(),
+        };
+        let facing: Vec<u32> = (0..candidates.len() as u32)
+            .filter(|&k| candidates[k as usize].surface.normal.dot(&dir) >= cos - 1e-12)
+            .collect();
+        let limit = settings.contact_within_m.as_ref().and_then(|w| Some((w.get(i)?, model.contacts.get(i)?)));
+        let region: Vec<u32> = match limit {
+            Some((&radius, nominal)) => facing
+                .iter()
+                .copied()
+                .filter(|&k| (candidates[k as usize].surface.point - nominal.surface.point).norm() <= radius)
+                .collect(),
+            None => facing.clone(),
+        };
+        let used = settings.finger_subsets.iter().any(|s| s.contains(&i));
+        if used && region.is_empty() {
+            let (field, fix) = if facing.is_empty() {
+                ("plan.contacts.normal_cone_deg", "widen normal_cone_deg, or give a smaller spacing")
+            } else {
+                ("plan.contacts.within_m", "give a larger within_m, or a smaller spacing")
             };
-            (0..candidates.len() as u32)
-                .filter(|&k| candidates[k as usize].surface.normal.dot(&dir) >= cos - 1e-12)
-                .collect()
-        })
-        .collect()
+            return Err(Error::invalid(
+                field,
+                format!(
+                    "leaves finger `{}` no contact candidate ({} candidates on the mesh, {} facing it)",
+                    f.name,
+                    candidates.len(),
+                    facing.len()
+                ),
+                fix,
+            ));
+        }
+        out.push(region);
+    }
+    Ok(out)
 }
 
 /// A cheap necessary test of force closure (forces alone): if one direction `d` has
@@ -102,6 +134,50 @@ pub fn surely_not_force_closure(inward: &[Vector3<f64>], mu: f64) -> bool {
     false
 }
 
+/// How the force closure of one contact set was decided (each outcome is a counted stage).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClosureDecision {
+    /// A necessary condition fails: not force closure, no cone program.
+    NecessaryRejects,
+    /// A sufficient condition holds: force closure, no cone program.
+    SufficientAccepts,
+    /// The cheap tests left it open; the cone program ([`force_closure`]) decided this verdict.
+    ConeProgram(bool),
+}
+
+impl ClosureDecision {
+    /// Whether the set is force closure.
+    pub fn force_closure(self) -> bool {
+        matches!(self, ClosureDecision::SufficientAccepts | ClosureDecision::ConeProgram(true))
+    }
+}
+
+/// Force closure of `frames` (object frame), the cheap tests first. Three contacts in space: the
+/// exact margin [`crate::grasp::force_closure::three_contact_margin`] rejects (necessary test)
+/// below `-THREE_CONTACT_BAND` and accepts (sufficient test) above `+THREE_CONTACT_BAND`;
+/// otherwise, or with another number of contacts or a planar restriction,
+/// [`surely_not_force_closure`] may reject, and the cone program decides the rest.
+pub fn decide_force_closure(frames: &[ContactFrame], restriction: &crate::space::Restriction) -> ClosureDecision {
+    use crate::grasp::force_closure::{THREE_CONTACT_BAND, three_contact_margin};
+    if frames.len() == 3
+        && restriction.point_dim() == 3
+        && let Some(m) = three_contact_margin(frames)
+    {
+        if m <= -THREE_CONTACT_BAND {
+            return ClosureDecision::NecessaryRejects;
+        }
+        if m >= THREE_CONTACT_BAND {
+            return ClosureDecision::SufficientAccepts;
+        }
+    }
+    let inward: Vec<Vector3<f64>> = frames.iter().map(|c| -c.normal).collect();
+    let mu = frames.iter().map(|c| c.mu).fold(0.0, f64::max);
+    if surely_not_force_closure(&inward, mu) {
+        return ClosureDecision::NecessaryRejects;
+    }
+    ClosureDecision::ConeProgram(force_closure(frames, &Vector3::zeros(), restriction).force_closure)
+}
+
 /// The contact sets of one finger subset: the product of the fingers' regions, mixed radix (the
 /// first finger's index varies slowest), and which of them are force closure.
 #[derive(Debug, Clone)]
@@ -116,8 +192,12 @@ pub struct SubsetSets {
     pub sets: u64,
     /// Sets with distinct contacts.
     pub distinct: u64,
-    /// Sets that pass the cheap necessary test.
+    /// Distinct sets that pass the cheap necessary tests (`distinct` minus the necessary rejects).
     pub necessary: u64,
+    /// Sets accepted by the cheap sufficient test (force closure without the cone program).
+    pub sufficient: u64,
+    /// Sets decided by the cone program.
+    pub cone_program: u64,
 }
 
 impl SubsetSets {
@@ -134,8 +214,8 @@ impl SubsetSets {
 }
 
 /// Force closure of every contact set of `fingers`, decided once, in the object frame (force
-/// closure does not depend on the pose): the cheap test first, the exact cone program
-/// ([`force_closure`]) for the sets that pass it.
+/// closure does not depend on the pose): the cheap tests first ([`decide_force_closure`]), the
+/// exact cone program ([`force_closure`]) for the sets they leave open.
 pub fn subset_sets(
     model: &SystemModel,
     fingers: &[usize],
@@ -154,23 +234,27 @@ pub fn subset_sets(
                     "the finger regions hold {} candidates: more than {MAX_CONTACT_SETS} contact sets",
                     regions.iter().map(|r| r.len().to_string()).collect::<Vec<_>>().join(" x ")
                 ),
-                "give a larger spacing or a narrower normal_cone_deg",
+                "give a larger spacing, a narrower normal_cone_deg or a smaller within_m",
             ));
         }
     };
-    let mut out =
-        SubsetSets { fingers: fingers.to_vec(), regions, closed: Vec::new(), sets, distinct: 0, necessary: 0 };
-    let decided: Vec<(bool, bool, bool)> = (0..sets)
+    let mut out = SubsetSets {
+        fingers: fingers.to_vec(),
+        regions,
+        closed: Vec::new(),
+        sets,
+        distinct: 0,
+        necessary: 0,
+        sufficient: 0,
+        cone_program: 0,
+    };
+    let decided: Vec<Option<ClosureDecision>> = (0..sets)
         .into_par_iter()
         .map(|i| {
             let idx = out.decode(i);
             let distinct = idx.iter().enumerate().all(|(k, a)| !idx[..k].contains(a));
             if !distinct {
-                return (false, false, false);
-            }
-            let inward: Vec<Vector3<f64>> = idx.iter().map(|&k| -candidates[k as usize].surface.normal).collect();
-            if surely_not_force_closure(&inward, mu) {
-                return (true, false, false);
+                return None;
             }
             let frames: Vec<ContactFrame> = idx
                 .iter()
@@ -179,13 +263,24 @@ pub fn subset_sets(
                     ContactFrame { position: c.point, normal: c.normal, mu }
                 })
                 .collect();
-            (true, true, force_closure(&frames, &Vector3::zeros(), &model.restriction).force_closure)
+            Some(decide_force_closure(&frames, &model.restriction))
         })
         .collect();
-    for (i, (d, n, fc)) in decided.into_iter().enumerate() {
-        out.distinct += u64::from(d);
-        out.necessary += u64::from(n);
-        if fc {
+    for (i, d) in decided.into_iter().enumerate() {
+        let Some(d) = d else { continue };
+        out.distinct += 1;
+        match d {
+            ClosureDecision::NecessaryRejects => {}
+            ClosureDecision::SufficientAccepts => {
+                out.necessary += 1;
+                out.sufficient += 1;
+            }
+            ClosureDecision::ConeProgram(_) => {
+                out.necessary += 1;
+                out.cone_program += 1;
+            }
+        }
+        if d.force_closure() {
             out.closed.push(i as u64);
         }
     }

@@ -9,7 +9,7 @@ use crate::error::Error;
 use crate::object::Shape;
 use crate::planner::search_space::grid_nodes;
 use crate::rotation::{axis_angle, from_rpy};
-use crate::scenario::schema::{ContactRegionSpec, OrientationSpec, PlanSpec, PositionSpec};
+use crate::scenario::schema::{ContactRegionSpec, OrientationSpec, PlanSpec, PositionSpec, WithinSpec};
 use crate::system::{ObjectPose, SystemModel};
 
 /// Default budget of candidate evaluations (`plan.budget_evaluations`).
@@ -75,6 +75,9 @@ pub struct SpatialPlanSettings {
     pub normal_cone_deg: f64,
     /// The axis of each finger's normal cone.
     pub towards: ConeAxis,
+    /// Per finger (hand order), the largest distance of its candidates from its nominal contact
+    /// (`grasp.contacts`, object frame), m; `None`: no limit (`plan.contacts.within_m`).
+    pub contact_within_m: Option<Vec<f64>>,
     /// Friction coefficient of every contact (`grasp.mu`).
     pub mu: f64,
     /// Grasps reported.
@@ -476,6 +479,38 @@ fn contact_region(
     Ok((spacing, clearance.max(mesh_edge_clearance_m), cone, towards))
 }
 
+/// `plan.contacts.within_m`, validated: one radius per finger (hand order), m.
+fn within(spec: Option<&WithinSpec>, model: &SystemModel) -> Result<Option<Vec<f64>>, Error> {
+    let field = "plan.contacts.within_m";
+    let Some(w) = spec else { return Ok(None) };
+    let nf = model.hand.fingers.len();
+    let radii = match w {
+        WithinSpec::All(r) => vec![*r; nf],
+        WithinSpec::PerFinger(v) if v.len() == nf => v.clone(),
+        WithinSpec::PerFinger(v) => {
+            return Err(Error::invalid(
+                field,
+                format!("gives {} radii for {nf} fingers", v.len()),
+                format!("give one radius (m) for every finger, or {nf} radii in hand order"),
+            ));
+        }
+    };
+    for (k, r) in radii.iter().enumerate() {
+        finite_positive(*r, &format!("{field}.{k}"), "m")?;
+    }
+    if model.contacts.len() != nf {
+        return Err(Error::invalid(
+            field,
+            format!(
+                "limits each finger's candidates around its contact, but grasp.contacts gives {} for {nf} fingers",
+                model.contacts.len()
+            ),
+            "give one nominal contact per finger in grasp.contacts, or drop within_m",
+        ));
+    }
+    Ok(Some(radii))
+}
+
 /// The validated spatial search of `spec` for `model` (whose nominal pose is `nominal`), with
 /// the friction coefficient `mu` (`grasp.mu`) and the mesh's edge clearance that `analyze`
 /// enforces (`object.shape.edge_clearance_m`, m). Errors name the scenario field.
@@ -555,6 +590,7 @@ pub fn spatial_plan_settings(
     let nominal_position = [nominal.position.x, nominal.position.y, nominal.position.z];
     let (contact_spacing_m, edge_clearance_m, normal_cone_deg, towards) =
         contact_region(spec.contacts.as_ref(), mesh_edge_clearance_m)?;
+    let contact_within_m = within(spec.contacts.as_ref().and_then(|c| c.within_m.as_ref()), model)?;
     let settings = SpatialPlanSettings {
         positions: positions(spec.position.as_ref(), nominal_position)?,
         orientations: orientations(spec.orientation.as_ref(), &nominal.rotation, seed)?,
@@ -564,6 +600,7 @@ pub fn spatial_plan_settings(
         edge_clearance_m,
         normal_cone_deg,
         towards,
+        contact_within_m,
         mu,
         top_k: spec.top_k,
         min_jacobian_ratio: ratio,

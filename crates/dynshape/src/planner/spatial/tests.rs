@@ -36,7 +36,7 @@ fn the_best_grasp_equals_a_brute_force_through_the_general_analysis() {
     // analysed in full; the feasible ones within the tolerance, ranked by c (ties: first found).
     let model = &built.model;
     let candidates = contact_candidates(&model.object, &settings).unwrap();
-    let regions = finger_regions(model, &settings, &candidates);
+    let regions = finger_regions(model, &settings, &candidates).unwrap();
     let options = built.analysis_options();
     let subset: Vec<usize> = (0..model.hand.fingers.len()).collect();
     let mut found: Option<(f64, usize, [u32; 3])> = None;
@@ -182,6 +182,121 @@ fn the_cheap_force_closure_test_only_rejects_sets_that_are_not_force_closure() {
     assert!(rejected > 30, "{rejected}");
 }
 
+/// The cone program's margin below which its verdict is its solver's rounding: Clarabel's default
+/// tolerances are 1e-8, and a set whose true margin is 0 comes back with `t*` about 1e-9, on
+/// either side of `SOCP_MARGIN_TOLERANCE`.
+const SOCP_NOISE: f64 = 1e-7;
+
+/// Random three-contact sets in space on a sphere and on a box (positions, normals and friction
+/// drawn from a seed): wherever the cheap tests decide, they agree with the cone program; and
+/// the decided share is large.
+#[test]
+fn the_cheap_force_closure_tests_agree_with_the_cone_program() {
+    use crate::grasp::force_closure::{THREE_CONTACT_BAND, force_closure, three_contact_margin};
+    use crate::grasp::friction::ContactFrame;
+    use nalgebra::Vector3;
+    use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+    use search::ClosureDecision;
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let r = crate::space::Restriction::spatial();
+    let (mut rejects, mut accepts, mut open, mut closure, mut noise) = (0, 0, 0, 0, 0);
+    for k in 0..400 {
+        let mu = rng.random_range(0.1..1.2);
+        let frames: Vec<ContactFrame> = (0..3)
+            .map(|_| {
+                let v = Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+                if k % 2 == 0 {
+                    // On a sphere of radius 30 mm.
+                    let n = v.normalize();
+                    ContactFrame { position: 0.03 * n, normal: n, mu }
+                } else {
+                    // On a 50 x 90 x 170 mm box: the face of the largest scaled component.
+                    let half = Vector3::new(0.025, 0.045, 0.085);
+                    let s = v.component_div(&half);
+                    let a = s.iamax();
+                    let mut n = Vector3::zeros();
+                    n[a] = s[a].signum();
+                    let mut p = 2.0 * v.component_mul(&half);
+                    p[a] = n[a] * half[a];
+                    ContactFrame { position: p, normal: n, mu }
+                }
+            })
+            .collect();
+        let verdict = force_closure(&frames, &Vector3::zeros(), &r);
+        let socp = verdict.force_closure;
+        closure += usize::from(socp);
+        let decision = search::decide_force_closure(&frames, &r);
+        match decision {
+            ClosureDecision::NecessaryRejects => rejects += 1,
+            ClosureDecision::SufficientAccepts => accepts += 1,
+            ClosureDecision::ConeProgram(v) => {
+                open += 1;
+                assert_eq!(v, socp);
+            }
+        }
+        if decision.force_closure() != socp {
+            // Only where the cone program's margin is its own rounding (a set on the boundary,
+            // true margin 0, e.g. a cone that meets the contacts' plane only at the apex).
+            assert!(
+                verdict.margin.abs() < SOCP_NOISE,
+                "cheap {decision:?} vs {verdict:?} (margin {:?}) for {frames:?}",
+                three_contact_margin(&frames)
+            );
+            noise += 1;
+        }
+        // The margin's sign is the verdict, also without the band.
+        if let Some(m) = three_contact_margin(&frames)
+            && m.abs() > THREE_CONTACT_BAND
+            && verdict.margin.abs() >= SOCP_NOISE
+        {
+            assert_eq!(m > 0.0, socp, "margin {m} for {frames:?}");
+        }
+    }
+    // Both verdicts occur often, and the cone program runs on few sets.
+    assert!(closure > 40 && closure < 360, "closure {closure}");
+    assert!(rejects > 40 && accepts > 40, "rejects {rejects} accepts {accepts}");
+    assert!(open <= 40, "open {open}");
+    assert!(noise <= 20, "noise {noise}");
+}
+
+/// The closed form's margin is invariant under a rigid motion of the contacts and under a
+/// permutation of them (it depends on the geometry only).
+#[test]
+fn the_three_contact_margin_is_invariant_under_motion_and_order() {
+    use crate::grasp::force_closure::three_contact_margin;
+    use crate::grasp::friction::ContactFrame;
+    use crate::rotation::from_rpy;
+    use nalgebra::Vector3;
+    use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut checked = 0;
+    for _ in 0..100 {
+        let frames: Vec<ContactFrame> = (0..3)
+            .map(|_| {
+                let n = Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5)
+                    .normalize();
+                ContactFrame { position: 0.03 * n, normal: n, mu: 0.6 }
+            })
+            .collect();
+        let rot = from_rpy(&Vector3::new(rng.random::<f64>() * 6.0, rng.random::<f64>() * 3.0, rng.random::<f64>()));
+        let shift = Vector3::new(0.1, -0.2, 0.05);
+        let moved: Vec<ContactFrame> = frames
+            .iter()
+            .map(|c| ContactFrame { position: rot * c.position + shift, normal: rot * c.normal, mu: c.mu })
+            .collect();
+        let permuted = vec![frames[2].clone(), frames[0].clone(), frames[1].clone()];
+        let (Some(a), Some(b), Some(c)) =
+            (three_contact_margin(&frames), three_contact_margin(&moved), three_contact_margin(&permuted))
+        else {
+            continue;
+        };
+        assert!((a - b).abs() < 1e-9, "{a} {b}");
+        assert!((a - c).abs() < 1e-9, "{a} {c}");
+        checked += 1;
+    }
+    assert!(checked > 90, "{checked}");
+}
+
 #[test]
 fn a_finger_subset_is_analysed_through_grasp_fingers() {
     let loaded = load(
@@ -223,4 +338,92 @@ fn bad_spatial_plan_fields_are_named() {
     let loaded = load("peg", &["plan.seed=3".into()]).unwrap();
     let built = build(&loaded.scenario).unwrap();
     assert!(matches!(built.plan_settings(), Err(Error::InvalidField { field, .. }) if field == "plan.seed"));
+}
+
+/// On the built-in spaces every contact set's force closure, decided by the cheap tests where
+/// they decide, equals the cone program's verdict.
+#[test]
+fn the_cheap_force_closure_tests_agree_with_the_cone_program_on_the_built_ins() {
+    use crate::grasp::force_closure::{force_closure, three_contact_margin};
+    use crate::grasp::friction::ContactFrame;
+    // Every set of trifinger_peg, every 7th of allegro_sugar_box (its 20502 cone programs take
+    // a minute in a debug build).
+    for (name, stride) in [("trifinger_peg", 1), ("allegro_sugar_box", 7)] {
+        let loaded = load(name, &[]).unwrap();
+        let built = build(&loaded.scenario).unwrap();
+        let settings = scenario::spatial_plan_settings(&built).unwrap();
+        let model = &built.model;
+        let candidates = contact_candidates(&model.object, &settings).unwrap();
+        let regions = finger_regions(model, &settings, &candidates).unwrap();
+        for fingers in &settings.finger_subsets {
+            let sub = search::subset_sets(model, fingers, &regions, &candidates, settings.mu).unwrap();
+            let mut noise = 0;
+            for i in (0..sub.sets).step_by(stride) {
+                let idx = sub.decode(i);
+                if idx.iter().enumerate().any(|(k, a)| idx[..k].contains(a)) {
+                    continue;
+                }
+                let frames: Vec<ContactFrame> = idx
+                    .iter()
+                    .map(|&k| {
+                        let c = &candidates[k as usize].surface;
+                        ContactFrame { position: c.point, normal: c.normal, mu: settings.mu }
+                    })
+                    .collect();
+                let socp = force_closure(&frames, &nalgebra::Vector3::zeros(), &model.restriction);
+                let cheap = sub.closed.binary_search(&i).is_ok();
+                if cheap != socp.force_closure {
+                    assert!(
+                        socp.margin.abs() < SOCP_NOISE,
+                        "{name} set {i}: cheap {cheap}, margin {:?}; {socp:?}",
+                        three_contact_margin(&frames)
+                    );
+                    noise += 1;
+                }
+            }
+            // Recorded: trifinger_peg has 12 such sets (its cone program called them closure,
+            // with t* = 1.0e-9 to 1.4e-9; each has a cone that misses the contacts' plane).
+            assert!(noise <= 12, "{name} {fingers:?}: {noise}");
+        }
+    }
+}
+
+#[test]
+fn within_m_limits_each_finger_to_a_patch_about_its_nominal_contact() {
+    let (_, built, open) = reduced(&[]);
+    let model = &built.model;
+    let candidates = contact_candidates(&model.object, &open).unwrap();
+    let all = finger_regions(model, &open, &candidates).unwrap();
+    let (_, _, limited) = reduced(&["plan.contacts.within_m=0.012"]);
+    assert_eq!(limited.contact_within_m, Some(vec![0.012; 3]));
+    let near = finger_regions(model, &limited, &candidates).unwrap();
+    let mut dropped = 0;
+    for (i, (a, b)) in all.iter().zip(&near).enumerate() {
+        let nominal = model.contacts[i].surface.point;
+        // Exactly the candidates of the unlimited region within the radius.
+        let expected: Vec<u32> =
+            a.iter().copied().filter(|&k| (candidates[k as usize].surface.point - nominal).norm() <= 0.012).collect();
+        assert_eq!(b, &expected);
+        assert!(!b.is_empty());
+        dropped += a.len() - b.len();
+    }
+    assert!(dropped > 0, "the radius drops candidates");
+    // An empty region names the field; so do a wrong number of radii and a bad radius.
+    let (_, built_tiny, tiny) = reduced(&["plan.contacts.within_m=1e-5"]);
+    let err = plan_spatial(&built_tiny.model, &tiny, &built_tiny.analysis_options(), crate::progress::SILENT);
+    assert!(matches!(err, Err(Error::InvalidField { field, .. }) if field == "plan.contacts.within_m"));
+    for (set, field) in [
+        ("plan.contacts.within_m=[0.01, 0.02]", "plan.contacts.within_m"),
+        ("plan.contacts.within_m=[0.01, -0.02, 0.01]", "plan.contacts.within_m.1"),
+    ] {
+        let mut s: Vec<String> =
+            vec!["plan.contacts={ spacing = 0.008, normal_cone_deg = 30.0, towards = \"nominal_contact\" }".into()];
+        s.push(set.into());
+        let loaded = load("trifinger_peg", &s).unwrap();
+        let b = build(&loaded.scenario).unwrap();
+        assert!(
+            matches!(scenario::spatial_plan_settings(&b), Err(Error::InvalidField { field: f, .. }) if f == field),
+            "{set}"
+        );
+    }
 }
