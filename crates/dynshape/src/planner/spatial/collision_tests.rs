@@ -404,10 +404,10 @@ fn the_allegro_sugar_box_grasp_is_collision_free_and_a_shifted_box_is_not() {
     // Fingers clear of the box, of each other and of the palm.
     assert!(r.object.iter().all(|&b| !b) && r.fingers.is_empty(), "{r:?}");
     assert!(r.palm_clearance_m.iter().all(|&c| c > 0.0) && r.self_clearance_m.iter().all(|&c| c > 0.0), "{r:?}");
-    // A finding: the palm's collision box (40.8 mm deep, reaching 11.1 mm in front of the palm
-    // frame) meets the box's back end, which the scenario places 12 mm in front of the palm, by
-    // 0.4 mm (the scanned end bulges).
-    assert!(r.palm && (-0.001..0.0).contains(&r.palm_object_clearance_m), "{r:?}");
+    // The palm's collision box (40.8 mm deep, reaching 11.1 mm in front of the palm frame) met
+    // the box's back end by 0.4 mm (the scanned end bulges) when the scenario placed it 12 mm in
+    // front of the palm; at 15 mm it clears it by about 2.6 mm.
+    assert!(!r.palm && (0.002..0.003).contains(&r.palm_object_clearance_m), "{r:?}");
     // The box pushed 3 cm towards the palm: the palm meets it.
     let pushed = ObjectPose { position: pose.position - Vector3::new(0.03, 0.0, 0.0), rotation: pose.rotation };
     let r = m.report(&q, &o, &pushed, 1e-6);
