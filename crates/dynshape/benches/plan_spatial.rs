@@ -16,7 +16,7 @@
 
 use std::time::Instant;
 
-use dynshape::planner::spatial::{SpatialPlan, plan_spatial};
+use dynshape::planner::spatial::SpatialPlan;
 use dynshape::scenario;
 
 fn load_average() -> String {
@@ -29,10 +29,9 @@ fn load_average() -> String {
 fn run(overrides: &[String]) -> (SpatialPlan, f64) {
     let loaded = scenario::load("trifinger_peg", overrides).expect("built-in trifinger_peg");
     let built = scenario::build(&loaded.scenario).expect("builds");
-    let settings = scenario::spatial_plan_settings(&built).expect("spatial plan settings");
-    let options = built.analysis_options();
+    // As `dynshape plan`: the scenario's settings and, under `plan.collisions`, its collision geometry.
     let t = Instant::now();
-    let plan = plan_spatial(&built.model, &settings, &options, dynshape::progress::SILENT).expect("plan");
+    let plan = dynshape::pipeline::plan_spatial_scenario(&built, dynshape::progress::SILENT).expect("plan");
     (plan, t.elapsed().as_secs_f64())
 }
 

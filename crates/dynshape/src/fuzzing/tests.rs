@@ -166,3 +166,22 @@ fn a_replaced_disturbance_table_ends_as_the_budget_error_not_a_hang() {
     assert_eq!(v.class, Class::InputError, "{}", v.detail);
     assert!(v.detail.contains("work estimate") && v.detail.contains("disturbance"), "{}", v.detail);
 }
+
+#[test]
+fn a_vanishing_disturbance_variance_is_refused_not_a_nan_statistic() {
+    // Found by the 10^6-case run (case 420403, seed 1): variance 1e-300 made the predicted
+    // covariance subnormal and `predictions.0.mean_statistic` NaN.
+    let case = |variance: &str| Case {
+        builtin: "l_shape_x",
+        edit: None,
+        overrides: vec![format!("disturbance.variance={variance}")],
+        command: Command::Simulate,
+    };
+    let v = run_case(&case("1e-300"), false);
+    assert_eq!(v.class, Class::InputError, "{}", v.detail);
+    assert!(v.detail.contains("variance"), "{}", v.detail);
+    for ok in ["1e-20", "0.0"] {
+        let v = run_case(&case(ok), false);
+        assert!(matches!(v.class, Class::Ok | Class::Infeasible), "{ok}: {:?} {}", v.class, v.detail);
+    }
+}

@@ -39,6 +39,12 @@ pub const PAPER_RUNS: usize = 50;
 /// 1e3 N m, far past any finger's actuator; absurd values overflow the covariances.
 pub const MAX_VARIANCE_N2M2: f64 = 1e6;
 
+/// Smallest accepted positive disturbance variance per joint, N^2 m^2 (issue 12): a standard
+/// deviation of 1e-10 N m. Below it the predicted covariances underflow towards subnormal numbers
+/// and the statistics that invert them become NaN (the fuzzer found 1e-300); 0 stays accepted (a
+/// deterministic run).
+pub const MIN_POSITIVE_VARIANCE_N2M2: f64 = 1e-20;
+
 /// Largest accepted constant disturbance torque, N m (issue 12), in size.
 pub const MAX_TORQUE_NM: f64 = 1e6;
 /// Default seed of the random draws.
@@ -292,6 +298,13 @@ impl DisturbanceModel {
                 "variance",
                 format!("{variance:e} N^2 m^2 is past the plausible bound {MAX_VARIANCE_N2M2:e} N^2 m^2"),
                 format!("give a value <= {MAX_VARIANCE_N2M2:e} N^2 m^2"),
+            ));
+        }
+        if variance > 0.0 && variance < MIN_POSITIVE_VARIANCE_N2M2 {
+            return Err(Error::invalid(
+                "variance",
+                format!("{variance:e} N^2 m^2 is below the resolvable {MIN_POSITIVE_VARIANCE_N2M2:e} N^2 m^2"),
+                format!("give 0 (no noise) or a value >= {MIN_POSITIVE_VARIANCE_N2M2:e} N^2 m^2"),
             ));
         }
         if variance < 0.0 {
