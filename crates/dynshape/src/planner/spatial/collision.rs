@@ -427,18 +427,39 @@ pub struct PlacedFinger {
     pub against_object: Vec<Vec<SweptSphere>>,
 }
 
+/// A clearance (m) in JSON: `null` when infinite (no geometry to test), which JSON cannot hold.
+fn clearance_json<S: serde::Serializer>(c: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_some(&c.is_finite().then_some(*c))
+}
+
+/// [`clearance_json`] of each.
+fn clearances_json<S: serde::Serializer>(cs: &[f64], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(cs.iter().map(|c| c.is_finite().then_some(*c)))
+}
+
+/// [`clearance_json`] of each pair's clearance.
+fn pair_clearances_json<S: serde::Serializer>(ps: &[(usize, usize, f64)], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(ps.iter().map(|&(i, k, c)| (i, k, c.is_finite().then_some(c))))
+}
+
 /// Every collision test of one grasp: signed clearances (m) and which are collisions.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct CollisionReport {
     /// Per finger: clearance of its links (fingertip exempt) to the object, m.
+    #[serde(serialize_with = "clearances_json")]
     pub object_clearance_m: Vec<f64>,
     /// Per pair of fingers `(i, k)`, `i < k`: clearance between them, m.
+    #[serde(serialize_with = "pair_clearances_json")]
     pub finger_pairs: Vec<(usize, usize, f64)>,
-    /// Per finger: clearance between its non-adjacent links, m (infinite with fewer than 3 links).
+    /// Per finger: clearance between its non-adjacent links, m (infinite with fewer than 3 links;
+    /// `null` in JSON, as every infinite clearance: there is nothing to test).
+    #[serde(serialize_with = "clearances_json")]
     pub self_clearance_m: Vec<f64>,
     /// Per finger: clearance to the palm (first link exempt), m; infinite without palm geometry.
+    #[serde(serialize_with = "clearances_json")]
     pub palm_clearance_m: Vec<f64>,
     /// Clearance between the palm and the object, m; infinite without palm geometry.
+    #[serde(serialize_with = "clearance_json")]
     pub palm_object_clearance_m: f64,
     /// Per finger: whether it collides with the object (clearance below `-tolerance`).
     pub object: Vec<bool>,
