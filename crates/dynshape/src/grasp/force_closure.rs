@@ -25,8 +25,13 @@ pub const METHOD_TWO_FINGER_PLANAR: &str = "two_finger_planar_exact";
 /// Name of the second-order-cone method in [`ForceClosure::method`].
 pub const METHOD_SOCP: &str = "socp";
 
-/// Threshold on the SOCP's optimal margin `t*` above which the grasp is force closure.
-pub const SOCP_MARGIN_TOLERANCE: f64 = 1e-9;
+/// Threshold on the SOCP's optimal margin `t*` (dimensionless: the normal forces sum to 1) above
+/// which the grasp is force closure. It sits above Clarabel's 1e-8 feasibility tolerance: a
+/// smaller `t*` is the solver's rounding of a zero margin. With 1e-9, 12 contact sets of
+/// trifinger_peg's plan space with t* = 1.0e-9 to 1.4e-9 passed, each with a friction cone that
+/// meets the contacts' plane only at its apex (no internal force strictly inside it; the exact
+/// test [`three_contact_margin`] rejects them).
+pub const SOCP_MARGIN_TOLERANCE: f64 = 1e-7;
 
 /// The verdict of a force-closure test.
 #[derive(Debug, Clone, PartialEq, Serialize)]

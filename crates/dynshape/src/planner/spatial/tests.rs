@@ -284,8 +284,8 @@ fn the_cheap_force_closure_test_only_rejects_sets_that_are_not_force_closure() {
 }
 
 /// The cone program's margin below which its verdict is its solver's rounding: Clarabel's default
-/// tolerances are 1e-8, and a set whose true margin is 0 comes back with `t*` about 1e-9, on
-/// either side of `SOCP_MARGIN_TOLERANCE`.
+/// tolerances are 1e-8, and a set whose true margin is 0 comes back with `t*` about 1e-9 (below
+/// `SOCP_MARGIN_TOLERANCE`, 1e-7).
 const SOCP_NOISE: f64 = 1e-7;
 
 /// Random three-contact sets in space on a sphere and on a box (positions, normals and friction
@@ -578,9 +578,9 @@ fn the_cheap_force_closure_tests_agree_with_the_cone_program_on_the_built_ins() 
                     noise += 1;
                 }
             }
-            // Recorded: trifinger_peg has 12 such sets (its cone program called them closure,
-            // with t* = 1.0e-9 to 1.4e-9; each has a cone that misses the contacts' plane).
-            assert!(noise <= 12, "{name} {fingers:?}: {noise}");
+            // With SOCP_MARGIN_TOLERANCE at 1e-9, trifinger_peg had 12 such sets (t* = 1.0e-9 to
+            // 1.4e-9, each with a cone that misses the contacts' plane); at 1e-7 none is left.
+            assert_eq!(noise, 0, "{name} {fingers:?}");
         }
     }
 }
