@@ -1,13 +1,15 @@
 //! Benchmark of the 3-D planner on the built-in `trifinger_peg` with its default `[plan]` space
-//! (189 poses, 409 force-closure contact sets, 77,301 candidates; 20,000 sampled by default):
+//! (189 poses, 397 force-closure contact sets, 75,033 candidates, all enumerated by its budget of
+//! 100,000 evaluations):
 //!
 //! * (a) the whole default search (`dynshape plan trifinger_peg`, library call): wall time, the
 //!   split setup / search / report, candidates per second of the search, the best `c` and angle,
 //!   and how many candidates took the fast kernel and the general path;
 //! * (b) the `--budget 5s` equivalent (`plan.budget_s = 5`): its best `c` relative to (a)'s;
-//! * (c) the 10x convergence: best `c` at `budget_evaluations` 20,000 against 200,000 (more than
-//!   the space, so the whole space is enumerated): relative difference (the issue asks <= 2 %);
-//! * (d) five seeds (1..5) at the default budget: the best `c` of each and their spread.
+//! * (c) the 10x convergence: best `c` at 10 times the default budget (1,000,000 evaluations)
+//!   against (a): relative difference (the issue asks <= 2 %);
+//! * (d) five seeds (1..5), each drawing 20,000 of the candidates (about a quarter of the space):
+//!   the best `c` of each and their spread, the sampled regime of larger spaces.
 //!
 //! `cargo bench -p dynshape --bench plan_spatial` (release profile). `DYNSHAPE_BENCH_PARTS`
 //! selects the parts (default `a,b,c,d`; e.g. `a,b`); `DYNSHAPE_BENCH_RUNS` the runs of (a)
@@ -98,10 +100,10 @@ fn main() {
         );
     }
     if part("c") {
-        let (p, wall) = run(&["plan.budget_evaluations=200000".into()]);
+        let (p, wall) = run(&["plan.budget_evaluations=1000000".into()]);
         let c = best_c(&p);
         println!(
-            "(c) budget 200,000 evaluations ({}): {wall:.3} s, {} evaluated; best c = {c:.6}; \
+            "(c) budget 1,000,000 evaluations, 10x the default ({}): {wall:.3} s, {} evaluated; best c = {c:.6}; \
              (c_10x - c_default) / c_10x = {:.3e}; load average {}",
             if p.counts.exhaustive { "the whole space" } else { "sampled" },
             p.counts.evaluated,
@@ -112,7 +114,9 @@ fn main() {
     if part("d") {
         let mut cs = Vec::new();
         for seed in 1..=5u64 {
-            let (p, wall) = run(&[format!("plan.seed={seed}")]);
+            // 20000 evaluations: a sample of about a quarter of the built-in space, which the
+            // default budget enumerates whole.
+            let (p, wall) = run(&[format!("plan.seed={seed}"), "plan.budget_evaluations=20000".into()]);
             let c = best_c(&p);
             let angle = p.best().map_or(f64::NAN, |b| b.angle_deg);
             println!("(d) seed {seed}: best c = {c:.6}, angle {angle:.4} deg ({wall:.3} s)");
@@ -121,7 +125,7 @@ fn main() {
         let (lo, hi) = cs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &c| (l.min(c), h.max(c)));
         let mean = cs.iter().sum::<f64>() / cs.len() as f64;
         println!(
-            "(d) five seeds: min {lo:.6}, max {hi:.6}, mean {mean:.6}; spread (max - min) / max = {:.3e}; load average {}",
+            "(d) five seeds, 20000 evaluations each: min {lo:.6}, max {hi:.6}, mean {mean:.6}; spread (max - min) / max = {:.3e}; load average {}",
             (hi - lo) / hi,
             load_average()
         );
