@@ -36,9 +36,10 @@ pub mod cost {
     /// One fixed integration step of one Monte Carlo run of the nonlinear dynamics (about 80 us
     /// for the hexagon, with the projection onto the contacts).
     pub const SIMULATION_STEP: u64 = 100_000;
-    /// One sample period of the linear white-noise prediction (a covariance update of the
-    /// reduced state, for each of the analysis' and the simulation's linear models).
-    pub const PREDICTION_PERIOD: u64 = 1_000;
+    /// One binary digit of the number of sample periods of the linear white-noise prediction
+    /// (one doubling of the covariance sum, `accuracy::covariance::periodic_sum`: four products of
+    /// matrices of the reduced state, for each of the analysis' and the simulation's linear models).
+    pub const PREDICTION_DOUBLING: u64 = 20_000;
     /// One pair of polygon vertices (the simplicity test of a polygon compares every edge pair).
     pub const POLYGON_VERTEX_PAIR: u64 = 10;
     /// Bytes per polygon vertex (the vertex, its edge, normal and the derived tables).

@@ -41,12 +41,14 @@ impl Command {
         }
     }
 
-    /// The overrides that keep the command's work tiny, applied before the case's own (so a case
-    /// that mutates one of these fields keeps its value).
-    pub fn tiny_overrides(self) -> &'static [&'static str] {
+    /// The overrides that keep the command's work tiny on `builtin`, applied before the case's
+    /// own (so a case that mutates one of these fields keeps its value). The planner's differ in
+    /// 2-D ([`TINY_PLAN`]) and 3-D ([`TINY_SPATIAL_PLAN`]).
+    pub fn tiny_overrides(self, builtin: &str) -> &'static [&'static str] {
         match self {
             Command::Analyze | Command::Map => &[],
             Command::Simulate => TINY_SIMULATION,
+            Command::Plan if is_spatial(builtin) => TINY_SPATIAL_PLAN,
             Command::Plan => TINY_PLAN,
         }
     }
@@ -73,14 +75,30 @@ pub const FUZZ_LIMITS: &[&str] = &["limits.max_work=1000000000"];
 pub const TINY_SIMULATION: &[&str] = &["disturbance.runs=2", "disturbance.horizon_s=2e-4"];
 
 /// A coarse planner grid: a few poses, contacts every centimetre.
-pub const TINY_PLAN: &[&str] = &[
-    "plan.x_step=0.05",
-    "plan.y_step=0.05",
-    "plan.phi_step=1.0",
-    "plan.contact_step=0.01",
-    "plan.top_k=2",
-    "plan.simulation.step_s=1e-4",
-];
+pub const TINY_PLAN: &[&str] =
+    &["plan.x_step=0.05", "plan.y_step=0.05", "plan.phi_step=1.0", "plan.contact_step=0.01", "plan.top_k=2"];
+
+/// A small 3-D search: the nominal orientation, 50 candidates drawn from the scenario's
+/// positions and contact sets (exact force closure of every set, the per-pose tables, collisions
+/// and the grip of the best), one grasp reported.
+pub const TINY_SPATIAL_PLAN: &[&str] =
+    &["plan.orientation={kind=\"fixed\"}", "plan.budget_evaluations=50", "plan.top_k=1"];
+
+/// Whether the built-in scenario `name` is spatial (its 3-D planner takes [`TINY_SPATIAL_PLAN`]).
+fn is_spatial(name: &str) -> bool {
+    static SPATIAL: std::sync::OnceLock<Vec<&'static str>> = std::sync::OnceLock::new();
+    SPATIAL
+        .get_or_init(|| {
+            builtin::names()
+                .into_iter()
+                .filter(|n| {
+                    let text = builtin::get(n).unwrap_or("");
+                    scenario::parse(n, text, &[]).is_ok_and(|s| s.dimension == crate::space::Dimension::Spatial)
+                })
+                .collect()
+        })
+        .contains(&name)
+}
 
 /// Fragments of overrides (`path=value` text) of defects known but not yet fixed: a bad verdict
 /// of a case with a matching override is counted apart as known open, and the property tests do
@@ -215,7 +233,7 @@ impl Case {
     /// Every override the library sees: [`FUZZ_LIMITS`], the command's tiny ones, then the case's.
     pub fn all_overrides(&self) -> Vec<String> {
         let mut v: Vec<String> =
-            FUZZ_LIMITS.iter().chain(self.command.tiny_overrides()).map(|s| s.to_string()).collect();
+            FUZZ_LIMITS.iter().chain(self.command.tiny_overrides(self.builtin)).map(|s| s.to_string()).collect();
         v.extend(self.overrides.iter().cloned());
         v
     }
@@ -337,6 +355,15 @@ fn run_unguarded(case: &Case, round_trip: bool) -> Verdict {
                 crate::progress::SILENT,
             ) {
                 Ok(nodes) => match non_finite(&nodes) {
+                    Some(bad) => Verdict::new(Class::NonFinite, bad),
+                    None => Verdict::new(Class::Ok, ""),
+                },
+                Err(e) => Verdict::new(Class::InputError, e.to_string()),
+            }
+        }
+        Command::Plan if built.model.restriction.dimension == crate::space::Dimension::Spatial => {
+            match crate::pipeline::plan_spatial_scenario(&built, crate::progress::SILENT) {
+                Ok(p) => match non_finite(&p) {
                     Some(bad) => Verdict::new(Class::NonFinite, bad),
                     None => Verdict::new(Class::Ok, ""),
                 },
@@ -468,11 +495,22 @@ impl Targets {
                         }
                     }
                 }
+                // Fields no built-in writes, left at their defaults, are targets too.
+                for (path, value) in defaulted_fields() {
+                    if !paths.iter().any(|(p, _)| *p == path) {
+                        paths.push((path, value));
+                    }
+                }
                 (name, paths)
             })
             .collect();
         Targets { fields }
     }
+}
+
+/// Scenario fields with a default that the built-ins leave out, with that default.
+fn defaulted_fields() -> Vec<(String, toml::Value)> {
+    vec![("simulation.step_s".to_string(), toml::Value::Float(crate::simulation::dynamics::DEFAULT_STEP_S))]
 }
 
 impl Default for Targets {

@@ -34,6 +34,9 @@ pub enum ReproduceError {
     /// A figure could not be drawn or written.
     #[error("figure: {0}")]
     Figure(#[from] FigureError),
+    /// The report holds a NaN or an infinity (a bug: nothing is written; the CLI's exit 70).
+    #[error("{0}")]
+    NonFinite(#[from] crate::report::NonFiniteOutput),
     /// The report could not be written.
     #[error("cannot write {path}: {source}")]
     Io {
@@ -586,6 +589,8 @@ fn mark_incomplete(out: &Path) -> Result<(), ReproduceError> {
 }
 
 fn write_reports(out: &Path, report: &ReproduceReport) -> Result<(), ReproduceError> {
+    // As every `report::json` writer: serde would write a NaN as `null`.
+    crate::report::finite::check_finite("reproduce report", report)?;
     let io = |path: PathBuf| move |source| ReproduceError::Io { path: path.clone(), source };
     std::fs::create_dir_all(out).map_err(io(out.to_path_buf()))?;
     let md_path = out.join(REPORT_FILES[1]);
@@ -726,5 +731,31 @@ mod tests {
         mark_incomplete(&dir).unwrap();
         assert!(dir.join(INCOMPLETE_MARKER).exists());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_report_with_a_nan_is_an_error_and_writes_nothing() {
+        let dir = std::env::temp_dir().join(format!("dynshape-reproduce-nan-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut scenario = scenario::load("hexagon", &[]).expect("built-in").scenario;
+        scenario.gravity = Some(vec![f64::NAN, -9.81]);
+        let report = ReproduceReport {
+            program: "test".into(),
+            scenario,
+            configurations: vec![],
+            map: vec![],
+            map_axes: vec![],
+            planning: vec![],
+            comparison: vec![],
+            figures: vec![],
+        };
+        match write_reports(&dir, &report) {
+            Err(ReproduceError::NonFinite(e)) => assert!(e.path.contains("gravity"), "{e}"),
+            other => panic!("expected the finiteness error, got {other:?}"),
+        }
+        for name in REPORT_FILES {
+            assert!(!dir.join(name).exists(), "{name} was written");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -28,14 +28,43 @@ pub fn discretize(lin: &LinearModel, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
 pub fn white_noise_covariance(lin: &LinearModel, variance: f64, sample_period_s: f64, horizon_s: f64) -> DMatrix<f64> {
     let m = lin.stiffness.nrows();
     let (phi, gamma) = discretize(lin, sample_period_s);
-    let steps = (horizon_s / sample_period_s).round().max(1.0) as usize;
+    let periods = prediction_periods(sample_period_s, horizon_s);
     let q = &gamma * gamma.transpose() * variance;
-    let mut sigma = DMatrix::zeros(2 * m, 2 * m);
-    for _ in 0..steps {
-        sigma = &phi * sigma * phi.transpose() + &q;
-    }
+    let sigma = periodic_sum(&phi, &q, periods);
     let p = &lin.output_map;
     p * sigma.view((0, 0), (m, m)) * p.transpose()
+}
+
+/// The whole number of sample periods in the horizon (at least one), as
+/// [`white_noise_covariance`] rounds it. Saturates at `u64::MAX` (the scenario's budget refuses
+/// such horizons long before).
+pub fn prediction_periods(sample_period_s: f64, horizon_s: f64) -> u64 {
+    // `as` saturates (and maps NaN to 0), so the count is always defined.
+    ((horizon_s / sample_period_s).round() as u64).max(1)
+}
+
+/// The covariance of the reduced state after `periods` sample periods from rest,
+/// `S_n = sum_{k<n} Phi^k Q Phi^kT` (the recurrence `S_{k+1} = Phi S_k PhiT + Q`), by doubling:
+/// `S_2k = S_k + Phi^k S_k (Phi^k)T` and `Phi^2k = Phi^k Phi^k`, one binary digit of `n` at a
+/// time. The cost grows with the number of digits of `n` (at most 64 doublings), not with `n`: a
+/// 10 s horizon of 10 us periods is 20 doublings, not 10^6 updates.
+pub fn periodic_sum(phi: &DMatrix<f64>, q: &DMatrix<f64>, periods: u64) -> DMatrix<f64> {
+    let n = phi.nrows();
+    let mut sum = DMatrix::zeros(n, n);
+    // phi_k = Phi^k for the k of the digits read so far.
+    let mut phi_k = DMatrix::identity(n, n);
+    for bit in (0..u64::BITS - periods.leading_zeros()).rev() {
+        // k -> 2k.
+        let doubled = &phi_k * &sum * phi_k.transpose();
+        sum += doubled;
+        phi_k = &phi_k * &phi_k;
+        if periods >> bit & 1 == 1 {
+            // k -> k + 1.
+            sum = phi * sum * phi.transpose() + q;
+            phi_k = phi * phi_k;
+        }
+    }
+    sum
 }
 
 /// Covariance (d x d, m^2) of the task-point displacement after `horizon_s` when one disturbance

@@ -443,3 +443,56 @@ fn redundant_grasp_c_is_invariant_under_moving_the_whole_scene() {
         }
     }
 }
+
+/// The per-period recurrence `S_{k+1} = Phi S_k PhiT + Q` the doubling of
+/// [`super::covariance::periodic_sum`] replaces.
+fn periodic_sum_by_steps(phi: &DMatrix<f64>, q: &DMatrix<f64>, periods: u64) -> DMatrix<f64> {
+    let mut s = DMatrix::zeros(phi.nrows(), phi.nrows());
+    for _ in 0..periods {
+        s = phi * s * phi.transpose() + q;
+    }
+    s
+}
+
+#[test]
+fn the_doubled_periodic_sum_equals_the_per_period_recurrence_on_every_builtin() {
+    use super::covariance::{discretize, periodic_sum};
+    use crate::scenario::{build, builtin, load};
+    for name in builtin::names() {
+        let s = load(name, &[]).expect("loads");
+        let b = build(&s.scenario).expect("builds");
+        let data = analysis_data(&b.model, &b.pose, &b.analysis_options()).expect("feasible");
+        let (phi, gamma) = discretize(&data.linear, s.scenario.disturbance.sample_period_s);
+        let q = &gamma * gamma.transpose();
+        // Powers of two, their neighbours and odd counts: every branch of the binary digits.
+        for periods in [1, 2, 3, 7, 8, 10, 100, 255, 256, 1000, 1023, 4097] {
+            let fast = periodic_sum(&phi, &q, periods);
+            let slow = periodic_sum_by_steps(&phi, &q, periods);
+            let err = (&fast - &slow).norm() / slow.norm();
+            assert!(err < 1e-12, "{name}, {periods} periods: relative difference {err:e}");
+        }
+    }
+}
+
+#[test]
+fn a_long_white_noise_horizon_matches_its_closed_form_without_stiffness() {
+    // 10 s of 10 us periods: 10^6 updates by the recurrence, 20 doublings by `periodic_sum`.
+    // Without stiffness x(t_f) = sum_j [int over period j of (t_f - s) ds] B_x d_j, as in
+    // `covariances_match_closed_forms_without_stiffness` (same scene) but over 10^6 periods.
+    let mut g = rng(24);
+    let (model, pose) = random_planar_scene(&mut g, false);
+    let data = analysis_data(&model, &pose, &AnalysisOptions::default()).expect("feasible");
+    let lin = &data.linear;
+    assert!(lin.stiffness.iter().all(|v| *v == 0.0));
+    let pb = &lin.output_map * &lin.input_map;
+    let (s2, tf, dt) = (0.02, 10.0, 1e-5);
+    let steps = super::covariance::prediction_periods(dt, tf);
+    assert_eq!(steps, 1_000_000);
+    let weight: f64 = (0..steps).map(|j| (dt * (tf - j as f64 * dt - 0.5 * dt)).powi(2)).sum();
+    let expected = &pb * pb.transpose() * (s2 * weight);
+    let white = white_noise_covariance(lin, s2, dt, tf);
+    let err = (&white - &expected).norm() / expected.norm();
+    assert!(err < 1e-9, "relative difference {err:e}");
+    assert_eq!(super::covariance::prediction_periods(1e-3, 1e-4), 1, "at least one period");
+    assert_eq!(super::covariance::prediction_periods(1e-300, 1e300), u64::MAX, "saturates");
+}

@@ -111,6 +111,11 @@ fn a_built_in_as_it_is_analyses_cleanly_under_every_command() {
             if command == Command::Analyze {
                 assert_eq!(v.class, Class::Ok, "{name}: {}", v.detail);
             }
+            // The tiny plan overrides fit the planner of the built-in's dimension: a planning
+            // built-in plans (else every plan case of a 3-D built-in would be an input error).
+            if command == Command::Plan && builtin::get(name).is_some_and(|t| t.contains("\n[plan]")) {
+                assert_eq!(v.class, Class::Ok, "{}: {}", case.command_line(), v.detail);
+            }
         }
     }
 }

@@ -187,6 +187,22 @@ fn point(v: &[f64], dim: Dimension, field: &str) -> Result<Vector3<f64>, Error> 
     Ok(if n == 2 { Vector3::new(v[0], v[1], 0.0) } else { Vector3::new(v[0], v[1], v[2]) })
 }
 
+/// A position (m), as [`point`], each coordinate within [`MAX_LENGTH_M`] of the origin: a hand
+/// scene is metres across, and a coordinate of 1e10 m would overflow the planner's products.
+fn position(v: &[f64], dim: Dimension, field: &str) -> Result<Vector3<f64>, Error> {
+    let p = point(v, dim, field)?;
+    for (k, x) in v.iter().enumerate() {
+        if x.abs() > MAX_LENGTH_M {
+            return Err(Error::invalid(
+                format!("{field}.{k}"),
+                format!("{x:e} m is past the plausible bound of {} m from the origin", num(MAX_LENGTH_M)),
+                format!("give a coordinate within +-{} m (the scene's unit is the metre)", num(MAX_LENGTH_M)),
+            ));
+        }
+    }
+    Ok(p)
+}
+
 fn vec3(v: &[f64], field: &str) -> Result<Vector3<f64>, Error> {
     if v.len() != 3 {
         return Err(Error::invalid(field, format!("has {} components, needs 3", v.len()), "write 3 numbers"));
@@ -408,7 +424,7 @@ fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f64) -> Resul
             "add `[[hand.fingers.links]]` tables",
         ));
     }
-    let base_position = point(&f.base, dim, &format!("{field}.base"))?;
+    let base_position = position(&f.base, dim, &format!("{field}.base"))?;
     let base_rotation =
         rotation(f.base_rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, &format!("{field}.base_rotation"))?;
     let links = f
@@ -607,7 +623,7 @@ fn build_urdf_fingers(s: &Scenario, path: &str) -> Result<Vec<FingerModel>, Erro
 fn vertices2(v: &[Vec<f64>], field: &str) -> Result<Vec<Vector2<f64>>, Error> {
     v.iter()
         .enumerate()
-        .map(|(k, p)| point(p, Dimension::Planar, &format!("{field}.{k}")).map(|p| Vector2::new(p.x, p.y)))
+        .map(|(k, p)| position(p, Dimension::Planar, &format!("{field}.{k}")).map(|p| Vector2::new(p.x, p.y)))
         .collect()
 }
 
@@ -635,9 +651,10 @@ fn check_vertex_count(s: &Scenario, field: &str, n: usize) -> Result<(), Error> 
     s.limits.budget().check(field, estimate, "give fewer vertices (a smooth outline needs a few hundred at most)")
 }
 
-/// The linear prediction of the white-noise scatter steps once per sample period over the
-/// horizon: check that count against the scenario's budget (a huge horizon or a tiny period would
-/// otherwise loop for ever, or saturate the count).
+/// The linear prediction of the white-noise scatter sums one term per sample period over the
+/// horizon, by doubling (one step per binary digit of the count): check that the count is
+/// representable (a huge horizon or a tiny period would otherwise saturate it) and its cost
+/// against the scenario's budget.
 fn check_prediction_periods(s: &Scenario) -> Result<(), Error> {
     use crate::budget::{Estimate, cost};
     let d = &s.disturbance;
@@ -646,9 +663,10 @@ fn check_prediction_periods(s: &Scenario) -> Result<(), Error> {
         return Ok(());
     }
     let periods = crate::budget::count_of((d.horizon_s / d.sample_period_s).round());
+    let doublings = periods.map(|n| u64::from(u64::BITS - n.leading_zeros()));
     s.limits.budget().check(
         "disturbance.horizon_s",
-        Estimate::items(periods, cost::PREDICTION_PERIOD, 0),
+        Estimate::items(doublings, cost::PREDICTION_DOUBLING, 0),
         &format!(
             "give a shorter disturbance.horizon_s (now {} s) or a longer disturbance.sample_period_s (now {} s)",
             num(d.horizon_s),
@@ -715,7 +733,7 @@ fn build_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error> {
             };
             let com = match &o.com {
                 Some(c) => {
-                    let p = point(c, dim, "object.com")?;
+                    let p = position(c, dim, "object.com")?;
                     Some(Vector2::new(p.x, p.y))
                 }
                 None => None,
@@ -937,7 +955,7 @@ fn build_contact(
     let mut projection_m = 0.0;
     let surface: SurfacePoint = match (&c.point, c.face) {
         (Some(p), None) => {
-            let p = point(p, dim, &format!("{field}.point"))? - com;
+            let p = position(p, dim, &format!("{field}.point"))? - com;
             let sp = object.surface_point_near(&p, tolerance, &format!("{field}.point"))?;
             projection_m = (sp.point - p).norm();
             sp
@@ -1108,11 +1126,11 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         "N",
     )?;
     let internal_force_rule = super::settings::internal_force_rule(&s.grasp)?;
-    let task_point = point(&s.task.point, dim, "task.point")? - com;
+    let task_point = position(&s.task.point, dim, "task.point")? - com;
     let task_rotation = rotation(s.task.rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, "task.rotation")?;
     let task = build_task(&s.task, dim, task_point, task_rotation)?;
     let pose = ObjectPose {
-        position: point(&s.object.pose.position, dim, "object.pose.position")?,
+        position: position(&s.object.pose.position, dim, "object.pose.position")?,
         rotation: rotation(
             s.object.pose.rotation.as_deref().unwrap_or(&zero_rotation(dim)),
             dim,
