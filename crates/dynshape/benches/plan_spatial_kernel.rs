@@ -1,7 +1,7 @@
 //! Benchmark of the spatial planner's criterion kernel (`planner::spatial::kernel::evaluate`) on
 //! the built-in `trifinger_peg` (3 square fingers, gravity, precision plane, time-scaled `N`):
 //! candidates per second on one thread and on every thread (rayon), the floating-point
-//! operations per candidate (counted by hand from the algorithm, see `FLOPS_GRAVITY`)
+//! operations per candidate (counted by hand from the algorithm, see `flops`)
 //! and the fraction of the machine's peak that this is.
 //!
 //! `cargo bench -p dynshape --bench plan_spatial_kernel` (release profile). The candidates are
@@ -21,31 +21,43 @@ use dynshape::system::configuration::configure;
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use rayon::prelude::*;
 
-// The counts (a multiply, an add, a division or a square root is one flop; an FMA two), for
-// 3 fingers and the position output (d = 3):
-// - `sandwich` (W_i X W_i^T from a 3 x 3 and rho): 9 cross products of 9 flops = 81, + 36 to
-//   accumulate; per finger M_eff and S_c: 2 x 117 = 234.
-// - Cholesky of M_eff: 6^3/3 + 6 square roots and divisions ~ 90; the root of Q,
-//   X = M^-1 L (S_c = L L^T): Cholesky of S_c 90 and one solve with 6 right-hand sides 432.
-// - gravity: W W^T in closed form 3 x 51 = 153, its Cholesky 90 and one solve 72; per finger
-//   f0 12, S_i 54, its sandwich 117, Gamma 26: 3 x 209 = 627; 9 for Gamma; K = M^-1 K_w: 432.
-// - blocks: -sK 36; per block V X 198, the upper triangle of (V X)(V X)^T and its accumulation
-//   6 x 12 = 72 (9 blocks), V A 198 (8 times).
-// - Jacobi 3 x 3: about 12 rotations of 70 flops + tests = 890; sorting, signs, square roots,
-//   the plane's principal angle: about 150.
-/// Floating-point operations per candidate without gravity (one block of `N`), by hand.
-const FLOPS_NO_GRAVITY: f64 = 3.0 * 234.0 + 90.0 + 90.0 + 432.0 + (198.0 + 72.0) + 890.0 + 150.0;
-/// Floating-point operations per candidate with gravity (3 fingers: 9 blocks of `N`), by hand.
-const FLOPS_GRAVITY: f64 = 3.0 * 234.0
-    + 90.0
-    + 90.0
-    + 432.0
-    + (153.0 + 90.0 + 72.0 + 627.0 + 9.0 + 432.0)
-    + 36.0
-    + 9.0 * (198.0 + 72.0)
-    + 8.0 * 198.0
-    + 890.0
-    + 150.0;
+// The counts, by hand from the code of `planner/spatial/kernel.rs` (a multiply, an add, a
+// division or a square root is one flop; the kernel is built for the SSE2 baseline, without
+// fused multiply-adds), for `nf` fingers and the position output (d = 3):
+// - the sums of the per-finger packed 6 x 6 tables (M_eff and S_c): 2 x 21 adds per finger;
+// - two 6 x 6 Cholesky factorisations (`cholesky6`): 97 each (55 for the columns, 30 for the
+//   pivots, 6 square roots and 6 divisions);
+// - the root X = L_M^-T (L_M^-1 L_S): 91 (the lower-triangular inner solve) + 216;
+// - with gravity: the 3 x 3 Schur complement of W W^T and the rest force y: 162; per finger f0
+//   12, S_i 54, its sandwich 117, Gamma 26 (209); Gamma into K_w 9; A' = L_S^-1 (-s K_w X) 684;
+// - F_0 = P X: 108 (P's 3 non-zeros a row);
+// - per block the upper triangle of F F^T, 78; per block but the last F A', 216;
+// - the 3 x 3 Jacobi: 73 a rotation (the rotation's scalars 16, the two-sided update 36, the
+//   vectors 18, the test 3), `JACOBI_ROTATIONS` of them (the mean on this benchmark's candidates,
+//   counted once with a counter in the rotation loop) and a last sweep of 3 tests of 3 flops;
+// - the sort, the signs, 3 square roots, c, and the precision plane's angle: about 120.
+/// Mean Jacobi rotations per candidate on this benchmark's candidates (with and without gravity).
+const JACOBI_ROTATIONS: [f64; 2] = [9.0, 9.0];
+
+/// Floating-point operations per candidate of `nf` fingers, d = 3, by hand (see above).
+fn flops(nf: usize, gravity: bool) -> f64 {
+    let nf = nf as f64;
+    let blocks = if gravity { 3.0 * nf } else { 1.0 };
+    let rotations = JACOBI_ROTATIONS[usize::from(!gravity)];
+    let mut f = 2.0 * 21.0 * nf + 2.0 * 97.0 + 91.0 + 216.0 + 108.0;
+    if gravity {
+        f += 162.0 + 209.0 * nf + 9.0 + 684.0;
+    }
+    f += 78.0 * blocks + 216.0 * (blocks - 1.0);
+    f += 73.0 * rotations + 9.0 + 120.0;
+    f
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into())
+}
 
 /// CPU time of this process so far (user + system, every thread), s, from /proc/self/stat (clock
 /// ticks of 1/100 s): with the machine shared, candidates per CPU-second say what an idle core
@@ -58,7 +70,11 @@ fn cpu_seconds() -> f64 {
     (f.get(11).copied().unwrap_or(0.0) + f.get(12).copied().unwrap_or(0.0)) / 100.0
 }
 
-fn peak_flops() -> (f64, f64, usize) {
+/// The machine's peak, flop/s: `cores x clock x 2 FMA units x lanes x 2` with the widest vector
+/// the CPU reports (8 doubles with AVX-512, 4 with AVX2 and FMA, 2 otherwise), the clock from
+/// /proc/cpuinfo's first "cpu MHz" (the nominal clock: turbo is not counted). Also the clock, the
+/// cores and the lanes.
+fn peak_flops() -> (f64, f64, usize, f64) {
     let text = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let mhz = text
         .lines()
@@ -69,28 +85,31 @@ fn peak_flops() -> (f64, f64, usize) {
     let cores = text.lines().filter(|l| l.starts_with("processor")).count().max(1);
     let lanes = if text.contains(" avx512f") {
         8.0
-    } else if text.contains(" avx2") {
+    } else if text.contains(" avx2") && text.contains(" fma") {
         4.0
     } else {
         2.0
     };
-    (cores as f64 * mhz * 1e6 * 2.0 * lanes * 2.0, mhz, cores)
+    (cores as f64 * mhz * 1e6 * 2.0 * lanes * 2.0, mhz, cores, lanes)
 }
 
 fn main() {
     let runs: usize = std::env::var("DYNSHAPE_BENCH_RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(7);
-    let (peak, mhz, cores) = peak_flops();
+    let (peak, mhz, cores, lanes) = peak_flops();
     println!(
-        "threads: {}; peak {:.1} GFlop/s ({} cores x {:.0} MHz x 2 FMA units x 8 doubles x 2)",
+        "threads: {}; assumed peak {:.1} GFlop/s ({} cores x {:.0} MHz x 2 FMA units x {lanes} doubles x 2); \
+         load average {}",
         rayon::current_num_threads(),
         peak * 1e-9,
         cores,
-        mhz
+        mhz,
+        load_average()
     );
-    for (label, overrides, flops) in [
-        ("trifinger_peg (gravity)", vec![], FLOPS_GRAVITY),
-        ("trifinger_peg without gravity", vec!["gravity=[0.0, 0.0, 0.0]".to_string()], FLOPS_NO_GRAVITY),
+    for (label, overrides, gravity) in [
+        ("trifinger_peg (gravity)", vec![], true),
+        ("trifinger_peg without gravity", vec!["gravity=[0.0, 0.0, 0.0]".to_string()], false),
     ] {
+        let flops = flops(3, gravity);
         let loaded = scenario::load("trifinger_peg", &overrides).expect("built-in trifinger_peg");
         let built = scenario::build(&loaded.scenario).expect("builds");
         let model = &built.model;
@@ -153,7 +172,8 @@ fn main() {
             println!(
                 "{label}, {}: wall clock best {:.3e} candidates/s, median {:.3e}, worst {:.3e} over {runs} runs of \
                  {per_run}; per CPU-second best {:.3e} (x {cores} cores = {:.3e}/s on an idle machine); \
-                 {flops:.0} flops/candidate -> {:.2} GFlop/s per core = {:.2}% of the peak per core (checksum {:.6e})",
+                 {flops:.0} flops/candidate -> {:.2} GFlop/s per core = {:.2}% of the peak per core; load average {} \
+                 (checksum {:.6e})",
                 if parallel { "all threads" } else { "1 thread" },
                 best,
                 median,
@@ -162,6 +182,7 @@ fn main() {
                 cpu_best * cores as f64,
                 cpu_best * flops * 1e-9,
                 100.0 * cpu_best * flops * cores as f64 / peak,
+                load_average(),
                 checksum
             );
         }

@@ -27,16 +27,19 @@
 //!   `K = M_eff^-1 W J^-T G` (6 x 6). `S_i` is a table term plus `f0_i`-weighted table terms.
 //! * **`N N^T`** (eq. (12)): the blocks are `P (-s K)^k B_x` (`s` the convention's `time_unit^2`,
 //!   `n_q` blocks when `K != 0`, one when `K = 0` or for the acceleration convention, as in
-//!   [`crate::accuracy::output_controllability`]), so
-//!   `N N^T = sum_k (V_k X) (V_k X)^T` with `V_0 = P`, `V_(k+1) = V_k (-s K)` (d x 6, d = 3 for
-//!   the position output, 6 for the pose output) and the square root `X = M_eff^-1 L` of `Q`
-//!   (`S_c = sum_i W_i (J_i J_i^T)^-1 W_i^T = L L^T`, Cholesky), computed once.
+//!   [`crate::accuracy::output_controllability`]), so `N N^T = sum_k F_k F_k^T` with
+//!   `F_k = P (-s K)^k X` (d x 6, d = 3 for the position output, 6 for the pose output) and the
+//!   square root `X = M_eff^-1 L_S` of `Q` (`S_c = sum_i W_i (J_i J_i^T)^-1 W_i^T = L_S L_S^T`,
+//!   Cholesky). `X` is invertible, so `F_k = P X A'^k` with the similar step
+//!   `A' = X^-1 (-s K) X = -s L_S^-1 K_w X` (`X^-1 = L_S^-1 M_eff`, `K = M_eff^-1 K_w`): one
+//!   d x 6 by 6 x 6 product per block instead of two (`V_(k+1) = V_k (-s K)` and `V_k X`), and
+//!   neither `K` nor `Q` is formed.
 //! * **Singular values and vectors** of `N`: the eigenvalues (square roots) and eigenvectors of the
 //!   d x d `N N^T`, by cyclic Jacobi on a fixed-size matrix (not nalgebra's SVD, see
 //!   `crate::linalg`). This squares `N`'s condition number (`sigma_min` to about `eps c^2`
 //!   relative), so above [`ACCURATE_CONDITION_THRESHOLD`] the singular values and vectors are
-//!   recomputed from a square root of `N N^T`: `F = U0^T [V_0 X, V_1 X, ...]` with the same `X`
-//!   and `U0` the Gram eigenvectors, by one-sided Jacobi on `F`'s rows (`eps c` relative, as the
+//!   recomputed from a square root of `N N^T`: `F = U0^T [F_0, F_1, ...]` with `U0` the Gram
+//!   eigenvectors, by one-sided Jacobi on `F`'s rows (`eps c` relative, as the
 //!   general path's SVD of `N`).
 //! * **Precision test**: the largest principal angle between the precision axis or plane (output
 //!   coordinates) and the span of as many smallest left singular vectors
@@ -50,15 +53,28 @@
 //! # Split of the work
 //!
 //! 1. [`FingerContactTable`], once per (pose, finger, contact) with the finger's joint angles:
-//!    `rho_i`, `(J_i J_i^T)^-1`, `Lambda_i`, the gravity term `J_i^-T (d g_H,i / dq) J_i^-1` and
-//!    the three curvature terms `J_i^-T (d J_i[r,:]^T / dq) J_i^-1` (r = x, y, z). The gravity-torque
-//!    derivative is a sixth-order central difference in the joint angles (step
-//!    [`GRAVITY_TORQUE_STEP_RAD`], relative error about `1e-13`); the Jacobian's derivative is
-//!    analytic ([`crate::hand::kinematics::tip_jacobian_dot`] along unit joint velocities).
+//!    `rho_i`, the finger's shares `W_i Lambda_i W_i^T` of `M_eff` and `W_i (J_i J_i^T)^-1 W_i^T`
+//!    of `S_c` (packed 6 x 6: a candidate only adds them), the gravity term
+//!    `J_i^-T (d g_H,i / dq) J_i^-1` and the three curvature terms
+//!    `J_i^-T (d J_i[r,:]^T / dq) J_i^-1` (r = x, y, z). The gravity-torque derivative is a
+//!    sixth-order central difference in the joint angles (step [`GRAVITY_TORQUE_STEP_RAD`],
+//!    relative error about `1e-13`); the Jacobian's derivative is analytic
+//!    ([`crate::hand::kinematics::tip_jacobian_dot`] along unit joint velocities).
 //! 2. [`PoseTerms`], once per object pose: `M_O` rotated (6 x 6), `g_O`, the task map `P`, the
-//!    precision basis, the convention.
-//! 3. [`evaluate`], per candidate: the 6 x 6 sums, three 6 x 6 Cholesky factorisations, `K`, the
-//!    block recursion, a d x d Jacobi eigenproblem and the angle: fixed-size matrices on the stack.
+//!    precision basis and the screen's direction, the convention.
+//! 3. [`evaluate`], per candidate: the sums of the tables, two 6 x 6 Cholesky factorisations
+//!    (`M_eff`, `S_c`), `X`, with gravity the rest force `f0 = W+ g_O` (a 3 x 3 Schur complement of
+//!    `W W^T`), `K_w` and `A'`, the block recursion, a d x d Jacobi eigenproblem and the angle:
+//!    fixed-size arrays of rows on the stack (hand-written loops that the compiler unrolls and
+//!    vectorises; nalgebra's generic triangular solves, Cholesky and matrix copies were about
+//!    45 % of the time before, see the Speed section).
+//! 4. [`evaluate_screened`], as the planner calls it: the same up to `N N^T`, then a cheap exact
+//!    test on `N N^T` ([`proven_outside_tolerance`]: bounds on the Rayleigh quotient of the
+//!    precision plane's normal or axis, with a [`SCREEN_MARGIN`] for rounding) that returns
+//!    [`Screened::OutsideTolerance`] for a full-rank candidate that certainly fails the precision
+//!    test, without its eigenvectors or its accurate singular values. On `plan trifinger_peg` 1 %
+//!    of the candidates pass the precision test, so most stop there; a test checks on thousands of
+//!    (candidate, subspace, tolerance) triples that it never rejects one the full kernel accepts.
 //!
 //! # What the caller precomputes
 //!
@@ -78,13 +94,20 @@
 //! about 15 % (sampled profile, load average 6.5).
 //!
 //! `cargo bench -p dynshape --bench plan_spatial_kernel` on trifinger_peg (3 fingers, gravity,
-//! 9 blocks of `N`): about 7.8 kflop per candidate (counted in the bench; 8.7 before the square
-//! root of `Q` was shared), 2.4e5 candidates per CPU-second on this project's shared 2-core
-//! machine at a load average of 10 (2.8e5 measured earlier on a quieter machine, 5.7e5/s for two
-//! idle cores); without gravity (one block) 2.6 kflop and 4.7e5 per CPU-second. The fewer flops
-//! did not show in the time: the kernel runs at under 3 % of the peak, bound by its small
-//! fixed-size matrix code, not by its arithmetic. The block recursion is more than half the flops
-//! with gravity.
+//! 9 blocks of `N`, [`evaluate`] without the screen), on this project's shared 2-core machine
+//! (AMD EPYC, AVX2 and FMA, 2.45 GHz; load average 11): 5.4e5 to 5.6e5 candidates per CPU-second,
+//! so 1.1e6/s for two idle cores, the 10^6 (the wall clock at that load: 2.2e5/s). The
+//! same bench on the previous kernel (nalgebra `Cholesky` and triangular solves on `Matrix6`,
+//! two products per block) at load 9: 2.7e5 per CPU-second; its profile (`perf record -g` on
+//! the bench binary): 30 % nalgebra's triangular solves, 10 % its Cholesky, 4.5 % `memmove` of
+//! matrices, the rest the inlined block loop, sums and Jacobi. Now: about 5.4 kflop per
+//! candidate (counted by hand in the bench: the block loop 2.4 kflop, the gravity terms and `A'`
+//! 1.5, the Jacobi 0.7, the reductions 0.8; 7.8 kflop before), 3 GFlop/s per core, 7.5 % of the
+//! machine's AVX2 FMA peak (39 GFlop/s a core; the kernel is compiled for the SSE2 baseline,
+//! whose two lanes without FMA reach a quarter of that): bound by latency (the Cholesky pivots,
+//! the Jacobi rotations' square roots and divisions) and by copies of the fixed-size arrays
+//! (`memmove` is 10 % of the new profile), not by the arithmetic. Without gravity (one block)
+//! 1.6 kflop and 0.85e6 to 1.0e6 per CPU-second (6e5 before).
 //!
 //! # Scope and the general path
 //!
@@ -102,6 +125,10 @@
 //! error (around `1e-8` relative) is far larger than the kernel's; the tests check the kernel's
 //! `K` against that difference at its accuracy, and everything after `K` against the general
 //! path's own arithmetic fed with the kernel's `K`, to `1e-12`.
+
+// Index loops over the fixed-size arrays of rows: they read as the matrix algebra they are, and
+// the compiler unrolls them (constant bounds) without bounds checks.
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::{Cholesky, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
@@ -176,21 +203,55 @@ pub fn fast_path_support(model: &SystemModel, options: &AnalysisOptions) -> Resu
     Ok(())
 }
 
+/// A symmetric matrix stored as its packed lower triangle, row by row: entry `(i, j)`, `j <= i`,
+/// at [`packed`]`(i, j)`; 21 numbers for a 6 x 6.
+pub type PackedSym6 = [f64; 21];
+
+/// Index of entry `(i, j)`, `j <= i`, in a packed lower triangle.
+#[inline(always)]
+const fn packed(i: usize, j: usize) -> usize {
+    i * (i + 1) / 2 + j
+}
+
+/// A 6 x 6 matrix as rows (the kernel's fixed-size arithmetic: the compiler unrolls and
+/// vectorises the row operations, which nalgebra's generic column-major views kept it from).
+type Rows6 = [[f64; 6]; 6];
+
 /// The per (pose, finger, contact) terms of the kernel, in the hand frame. Built once per
-/// reachable contact of a finger at a pose, shared by every candidate that uses it.
+/// reachable contact of a finger at a pose, shared by every candidate that uses it. The two
+/// wrench-space sums of eq. (7) are stored already mapped through `W_i` (the map depends only on
+/// `rho_i`, fixed in the table), so that a candidate only adds them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FingerContactTable {
     /// Contact point minus the object's centre of mass, `rho_i`, m.
     pub rho: Vector3<f64>,
-    /// `(J_i J_i^T)^-1`, rad^2/m^2: `J_i^-T J_i^-1`, the finger's share of `B_x B_x^T`.
-    pub inverse_jacobian_gram: Matrix3<f64>,
-    /// `Lambda_i = J_i^-T M_i J_i^-1`, kg: the finger's inertia seen at its contact point.
-    pub contact_inertia: Matrix3<f64>,
+    /// `W_i Lambda_i W_i^T` (packed, 6 x 6), with `Lambda_i = J_i^-T M_i J_i^-1` (kg) the
+    /// finger's inertia seen at its contact point: its share of `M_eff`; kg, kg m, kg m^2.
+    pub wrench_inertia: PackedSym6,
+    /// `W_i (J_i J_i^T)^-1 W_i^T` (packed, 6 x 6), `(J_i J_i^T)^-1 = J_i^-T J_i^-1` in
+    /// rad^2/m^2 (and times m, m^2 in the moment rows): the finger's share of `S_c`.
+    pub wrench_compliance: PackedSym6,
     /// `J_i^-T (d g_H,i / dq) J_i^-1`, N/m: gravity stiffness of the finger at its contact.
     pub gravity_contact_stiffness: Matrix3<f64>,
     /// `J_i^-T D_r J_i^-1` for `r = x, y, z`, 1/m, with `D_r[a][k] = d J_i[r][a] / d q_k`: weighted
     /// by the contact force `f0_i[r]` (N) they give the stiffness of `J_i^T f0_i`.
     pub jacobian_curvature: [Matrix3<f64>; 3],
+}
+
+/// The packed lower triangle of the symmetric `m` (its lower entries).
+fn pack(m: &Matrix6<f64>) -> PackedSym6 {
+    let mut p = [0.0; 21];
+    for i in 0..6 {
+        for j in 0..=i {
+            p[packed(i, j)] = m[(i, j)];
+        }
+    }
+    p
+}
+
+/// The symmetric 6 x 6 matrix of a packed lower triangle.
+pub fn unpack(p: &PackedSym6) -> Matrix6<f64> {
+    Matrix6::from_fn(|i, j| if j <= i { p[packed(i, j)] } else { p[packed(j, i)] })
 }
 
 /// Sixth-order central difference of `f` (vector of length `n`) along joint `k` at `q`.
@@ -269,10 +330,11 @@ impl FingerContactTable {
             let d_r = Matrix3::from_fn(|a, k| dj[k][(r, a)]);
             *cur = j_inv_t * d_r * j_inv;
         }
+        let rho = eff_kin.tip - object_position;
         Ok(FingerContactTable {
-            rho: eff_kin.tip - object_position,
-            inverse_jacobian_gram: j_inv_t * j_inv,
-            contact_inertia: j_inv_t * mass * j_inv,
+            rho,
+            wrench_inertia: pack(&sandwich(&rho, &(j_inv_t * mass * j_inv))),
+            wrench_compliance: pack(&sandwich(&rho, &(j_inv_t * j_inv))),
             gravity_contact_stiffness: j_inv_t * dg * j_inv,
             jacobian_curvature: curvature,
         })
@@ -304,6 +366,16 @@ pub struct PoseTerms {
     pub gravity_is_zero: bool,
     /// `task.angle_tolerance_deg`, degrees.
     pub angle_tolerance_deg: f64,
+    /// Whether [`evaluate_screened`] may reject a candidate from `N N^T` alone (the position
+    /// output and a tolerance below 90 degrees).
+    pub screen: bool,
+    /// The precision plane's unit normal, or the unit precision axis, in output coordinates (the
+    /// screen's direction `n`).
+    pub screen_direction: Vector3<f64>,
+    /// `cos^2` of the tolerance.
+    pub screen_cos2: f64,
+    /// `sin^2` of the tolerance.
+    pub screen_sin2: f64,
 }
 
 impl PoseTerms {
@@ -348,7 +420,18 @@ impl PoseTerms {
             NConvention::TimeScaled { time_unit_s } => (time_unit_s * time_unit_s, false),
             NConvention::Acceleration => (1.0, true),
         };
+        let tolerance_rad = model.task.angle_tolerance_deg.to_radians();
+        let b0 = Vector3::new(precision_basis[(0, 0)], precision_basis[(1, 0)], precision_basis[(2, 0)]);
+        let b1 = Vector3::new(precision_basis[(0, 1)], precision_basis[(1, 1)], precision_basis[(2, 1)]);
+        let direction = if basis.ncols() == 2 { b0.cross(&b1) } else { b0 };
+        let screen = output_dim == 3
+            && (0.0..std::f64::consts::FRAC_PI_2).contains(&tolerance_rad)
+            && (direction.norm() - 1.0).abs() < 1e-9;
         Ok(PoseTerms {
+            screen,
+            screen_direction: direction,
+            screen_cos2: tolerance_rad.cos().powi(2),
+            screen_sin2: tolerance_rad.sin().powi(2),
             object_inertia,
             gravity_wrench,
             task_map,
@@ -426,12 +509,12 @@ fn sandwich(rho: &Vector3<f64>, x: &Matrix3<f64>) -> Matrix6<f64> {
 
 /// The stiffness `K` (6 x 6, 1/s^2) and `Q = B_x B_x^T` (6 x 6) of a candidate, and whether `K`
 /// is exactly zero (no gravity). Under the acceleration convention `K` is not computed (returned
-/// as zeros) and the flag says whether it would vanish. Exposed for the tests and the benchmark;
-/// [`evaluate`] uses [`stiffness_and_gram_root`].
+/// as zeros) and the flag says whether it would vanish. For the tests and the benchmark:
+/// [`evaluate`] never forms `K` or `Q` (it works with `X` and `A'`, see [`Reduced`]).
 ///
 /// # Errors
-/// [`KernelError::SingularInertia`], [`KernelError::RankDeficientGrasp`].
-#[inline]
+/// [`KernelError::FingerCount`], [`KernelError::SingularInertia`],
+/// [`KernelError::RankDeficientGrasp`].
 pub fn stiffness_and_gram(
     pose: &PoseTerms,
     fingers: &[&FingerContactTable],
@@ -440,52 +523,194 @@ pub fn stiffness_and_gram(
     Ok((k, x * x.transpose(), zero))
 }
 
-/// As [`stiffness_and_gram`], with a square root `X` of `Q = X X^T` in place of `Q`:
-/// `X = M_eff^-1 L` with `S_c = sum_i W_i (J_i J_i^T)^-1 W_i^T = L L^T` (Cholesky), so that the
-/// block loop and the accurate singular values reuse this one factor.
+/// As [`stiffness_and_gram`], with the square root `X` of `Q = X X^T` that [`evaluate`] uses in
+/// place of `Q`: `X = M_eff^-1 L_S` with `S_c = sum_i W_i (J_i J_i^T)^-1 W_i^T = L_S L_S^T`
+/// (Cholesky).
 ///
 /// # Errors
-/// [`KernelError::SingularInertia`], [`KernelError::RankDeficientGrasp`] (also when `S_c` has no
+/// As [`stiffness_and_gram`] (also [`KernelError::RankDeficientGrasp`] when `S_c` has no
 /// Cholesky factor: `W` not of full rank).
-#[inline]
 pub fn stiffness_and_gram_root(
     pose: &PoseTerms,
     fingers: &[&FingerContactTable],
 ) -> Result<(Matrix6<f64>, Matrix6<f64>, bool), KernelError> {
-    let mut m_eff = pose.object_inertia;
-    let mut s_c = Matrix6::zeros();
+    let nf = fingers.len();
+    if nf == 0 || nf > MAX_FINGERS {
+        return Err(KernelError::FingerCount(nf));
+    }
+    let r = reduce(pose, fingers)?;
+    let x = Matrix6::from_fn(|i, j| r.x[i][j]);
+    let k = if r.one_block {
+        Matrix6::zeros()
+    } else {
+        // K = M_eff^-1 K_w = L_M^-T L_M^-1 K_w.
+        let l = Matrix6::from_fn(|i, j| r.lm.0[i][j]);
+        let kw = Matrix6::from_fn(|i, j| r.kw[i][j]);
+        let inner = l.solve_lower_triangular(&kw).ok_or(KernelError::SingularInertia)?;
+        l.transpose().solve_upper_triangular(&inner).ok_or(KernelError::SingularInertia)?
+    };
+    Ok((k, x, r.stiffness_is_zero))
+}
+
+/// Cholesky factor `L` (rows, lower triangle; zeros above) of a packed symmetric positive
+/// definite 6 x 6 matrix, and the reciprocals of its diagonal; `None` when a pivot is not
+/// positive (or not finite).
+#[inline(always)]
+fn cholesky6(a: &PackedSym6) -> Option<(Rows6, [f64; 6])> {
+    let mut l = [[0.0; 6]; 6];
+    let mut inv = [0.0; 6];
+    for j in 0..6 {
+        let mut d = a[packed(j, j)];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        inv[j] = 1.0 / ljj;
+        for i in j + 1..6 {
+            let mut v = a[packed(i, j)];
+            for k in 0..j {
+                v -= l[i][k] * l[j][k];
+            }
+            l[i][j] = v * inv[j];
+        }
+    }
+    Some((l, inv))
+}
+
+/// What a candidate reduces to before its singular structure: the square root `X` of `Q`
+/// (eq. (7)) and the block step `A' = X^-1 (-s K) X` of eq. (12), so that the blocks of
+/// `N` (times `X`) are `P X A'^k`.
+struct Reduced {
+    /// `X = M_eff^-1 L_S` (`S_c = L_S L_S^T`): `Q = B_x B_x^T = X X^T`, rows.
+    x: Rows6,
+    /// `A' = -s L_S^-1 K_w X` (`K = M_eff^-1 K_w`, so `A' = X^-1 (-s K) X`), rows; zeros when `K`
+    /// is not needed (one block).
+    a: Rows6,
+    /// Whether `K = 0` exactly (no gravity).
+    stiffness_is_zero: bool,
+    /// Whether `N` has only its first block (no gravity, or the acceleration convention).
+    one_block: bool,
+    /// `K_w = W J^-T G` (rows; zeros when not computed), 1/s^2 times the inertia's units.
+    kw: Rows6,
+    /// Cholesky factor of `M_eff` (rows) and the reciprocals of its diagonal.
+    lm: (Rows6, [f64; 6]),
+}
+
+/// The reduction of a candidate (see [`Reduced`]): the sums over the fingers, two 6 x 6
+/// Cholesky factorisations, the root `X`, and with gravity the rest force `f0 = W+ g_O` (by a
+/// 3 x 3 Schur complement of `W W^T`), `K_w` and `A'`. Fixed-size arrays on the stack.
+#[inline(always)]
+fn reduce(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Reduced, KernelError> {
+    let mut m = [0.0; 21];
+    for i in 0..6 {
+        for j in 0..=i {
+            m[packed(i, j)] = pose.object_inertia[(i, j)];
+        }
+    }
+    let mut s = [0.0; 21];
     for t in fingers {
-        m_eff += sandwich(&t.rho, &t.contact_inertia);
-        s_c += sandwich(&t.rho, &t.inverse_jacobian_gram);
+        for e in 0..21 {
+            m[e] += t.wrench_inertia[e];
+            s[e] += t.wrench_compliance[e];
+        }
     }
-    let chol = Cholesky::new(m_eff).ok_or(KernelError::SingularInertia)?;
-    // Q = M_eff^-1 S_c M_eff^-1 = X X^T with X = M_eff^-1 L, S_c = L L^T.
-    let l = Cholesky::new(s_c).ok_or(KernelError::RankDeficientGrasp)?.l();
-    let q = chol.solve(&l);
-    if pose.gravity_is_zero {
-        return Ok((Matrix6::zeros(), q, true));
+    let (lm, lm_inv) = cholesky6(&m).ok_or(KernelError::SingularInertia)?;
+    let (ls, ls_inv) = cholesky6(&s).ok_or(KernelError::RankDeficientGrasp)?;
+    // X = L_M^-T (L_M^-1 L_S): the inner product is lower triangular (column j from row j).
+    let mut y = [[0.0; 6]; 6];
+    for j in 0..6 {
+        for i in j..6 {
+            let mut v = ls[i][j];
+            for k in j..i {
+                v -= lm[i][k] * y[k][j];
+            }
+            y[i][j] = v * lm_inv[i];
+        }
     }
-    if pose.first_block_only {
+    let mut x = [[0.0; 6]; 6];
+    for i in (0..6).rev() {
+        let mut row = y[i];
+        for k in i + 1..6 {
+            let l = lm[k][i];
+            for c in 0..6 {
+                row[c] -= l * x[k][c];
+            }
+        }
+        for v in &mut row {
+            *v *= lm_inv[i];
+        }
+        x[i] = row;
+    }
+    let zero6 = [[0.0; 6]; 6];
+    if pose.gravity_is_zero || pose.first_block_only {
         // One block of N: K is not needed (nor computed); with gravity it is not zero.
-        return Ok((Matrix6::zeros(), q, false));
+        return Ok(Reduced {
+            x,
+            a: zero6,
+            stiffness_is_zero: pose.gravity_is_zero,
+            one_block: true,
+            kw: zero6,
+            lm: (lm, lm_inv),
+        });
     }
-    // f0 = W+ g_O = W^T (W W^T)^-1 g_O; W_i W_i^T = [I, [rho]x^T; [rho]x, |rho|^2 I - rho rho^T].
-    let mut wwt = Matrix6::zeros();
+    let kw = stiffness_wrench(pose, fingers)?;
+    let stiffness_is_zero = kw.iter().all(|r| r.iter().all(|v| *v == 0.0));
+    // A' = L_S^-1 (-s K_w X), by forward substitution on the rows.
+    let mut a = [[0.0; 6]; 6];
+    let ms = -pose.block_scale;
+    for i in 0..6 {
+        let mut row = [0.0; 6];
+        for k in 0..6 {
+            let w = kw[i][k] * ms;
+            for c in 0..6 {
+                row[c] += w * x[k][c];
+            }
+        }
+        for k in 0..i {
+            let l = ls[i][k];
+            for c in 0..6 {
+                row[c] -= l * a[k][c];
+            }
+        }
+        for v in &mut row {
+            *v *= ls_inv[i];
+        }
+        a[i] = row;
+    }
+    Ok(Reduced { x, a, stiffness_is_zero, one_block: stiffness_is_zero, kw, lm: (lm, lm_inv) })
+}
+
+/// `K_w = W J^-T G = sum_i W_i S_i W_i^T - [0 0; 0 Gamma]` (module doc), rows, from the rest
+/// force `f0 = W+ g_O = W^T (W W^T)^-1 g_O`.
+///
+/// `W W^T = [n I, -[sigma]x; [sigma]x, T]` (`sigma = sum_i rho_i`, `T = sum_i (|rho_i|^2 I -
+/// rho_i rho_i^T)`): with `y = (y_f, y_w)`, the force rows give `y_f = (g_f + sigma x y_w) / n`
+/// and the moment rows the Schur complement `H y_w = g_w - rho_bar x g_f`, `H = sum_i (|d_i|^2 I
+/// - d_i d_i^T)` with `d_i = rho_i - rho_bar` about the contacts' centroid `rho_bar`
+/// (computed from the centred `d_i`, which keeps `H` accurate when the contacts are far from the
+/// centre of mass). Then `f0_i = W_i^T y = y_f - rho_i x y_w`.
+#[inline(always)]
+fn stiffness_wrench(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Rows6, KernelError> {
+    let n = fingers.len() as f64;
+    let mut centroid = Vector3::zeros();
     for t in fingers {
-        let r = crate::rotation::skew(&t.rho);
-        let mut block = wwt.fixed_view_mut::<3, 3>(0, 0);
-        block += Matrix3::identity();
-        let mut block = wwt.fixed_view_mut::<3, 3>(3, 0);
-        block += r;
-        let mut block = wwt.fixed_view_mut::<3, 3>(0, 3);
-        block -= r;
-        let mut block = wwt.fixed_view_mut::<3, 3>(3, 3);
-        block += Matrix3::identity() * t.rho.norm_squared() - t.rho * t.rho.transpose();
+        centroid += t.rho;
     }
-    let y = Cholesky::new(wwt).ok_or(KernelError::RankDeficientGrasp)?.solve(&pose.gravity_wrench);
-    let yf = Vector3::new(y[0], y[1], y[2]);
-    let yw = Vector3::new(y[3], y[4], y[5]);
-    let mut kw = Matrix6::zeros();
+    centroid /= n;
+    let mut h = Matrix3::zeros();
+    for t in fingers {
+        let d = t.rho - centroid;
+        h += Matrix3::identity() * d.norm_squared() - d * d.transpose();
+    }
+    let gf = Vector3::new(pose.gravity_wrench[0], pose.gravity_wrench[1], pose.gravity_wrench[2]);
+    let gw = Vector3::new(pose.gravity_wrench[3], pose.gravity_wrench[4], pose.gravity_wrench[5]);
+    let yw = Cholesky::new(h).ok_or(KernelError::RankDeficientGrasp)?.solve(&(gw - centroid.cross(&gf)));
+    let yf = gf / n + centroid.cross(&yw);
+    let mut kw = [[0.0; 6]; 6];
     let mut gamma = Matrix3::zeros();
     for t in fingers {
         // W_i^T y = y_f - rho x y_w.
@@ -494,29 +719,69 @@ pub fn stiffness_and_gram_root(
             + t.jacobian_curvature[0] * f0.x
             + t.jacobian_curvature[1] * f0.y
             + t.jacobian_curvature[2] * f0.z;
-        kw += sandwich(&t.rho, &s);
+        add_sandwich(&mut kw, &t.rho, &s);
         gamma += t.rho * f0.transpose() - Matrix3::identity() * t.rho.dot(&f0);
     }
-    let mut lower = kw.fixed_view_mut::<3, 3>(3, 3);
-    lower -= gamma;
-    let k = chol.solve(&kw);
-    let zero = k.iter().all(|v| *v == 0.0);
-    Ok((k, q, zero))
+    for i in 0..3 {
+        for j in 0..3 {
+            kw[3 + i][3 + j] -= gamma[(i, j)];
+        }
+    }
+    Ok(kw)
 }
 
-/// Cyclic Jacobi eigen-decomposition of the symmetric `a`: eigenvalues (unsorted) and
-/// eigenvectors as columns. Converged when every off-diagonal entry is below `eps` times the
-/// geometric mean of its diagonal pair (high relative accuracy).
-#[inline]
-fn jacobi_eigen<const D: usize>(mut a: SMatrix<f64, D, D>) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
-    let mut v = SMatrix::<f64, D, D>::identity();
+/// `out += W_i S W_i^T` for `W_i = [I; [rho]x]` (as [`sandwich`], on rows): `[S, S [rho]x^T;
+/// [rho]x S, [rho]x S [rho]x^T]`.
+#[inline(always)]
+fn add_sandwich(out: &mut Rows6, rho: &Vector3<f64>, s: &Matrix3<f64>) {
+    let (x, y, z) = (rho.x, rho.y, rho.z);
+    let row = |i: usize| [s[(i, 0)], s[(i, 1)], s[(i, 2)]];
+    let (s0, s1, s2) = (row(0), row(1), row(2));
+    // T = [rho]x S, row by row ([rho]x = [[0, -z, y], [z, 0, -x], [-y, x, 0]]).
+    let mut t = [[0.0; 3]; 3];
+    for c in 0..3 {
+        t[0][c] = y * s2[c] - z * s1[c];
+        t[1][c] = z * s0[c] - x * s2[c];
+        t[2][c] = x * s1[c] - y * s0[c];
+    }
+    for i in 0..3 {
+        for c in 0..3 {
+            // S[i][c], (S [rho]x^T)[i][c] = T'[c][i] with T' = [rho]x S^T.
+            out[i][c] += s[(i, c)];
+            out[3 + i][c] += t[i][c];
+        }
+        // [rho]x S [rho]x^T row i: T[i] [rho]x^T, entry j = T[i] . ([rho]x row j).
+        out[3 + i][3] += y * t[i][2] - z * t[i][1];
+        out[3 + i][4] += z * t[i][0] - x * t[i][2];
+        out[3 + i][5] += x * t[i][1] - y * t[i][0];
+    }
+    // S [rho]x^T = ([rho]x S^T)^T: its column c is [rho]x times row c of S.
+    for c in 0..3 {
+        let r = [s[(c, 0)], s[(c, 1)], s[(c, 2)]];
+        out[c][3] += y * r[2] - z * r[1];
+        out[c][4] += z * r[0] - x * r[2];
+        out[c][5] += x * r[1] - y * r[0];
+    }
+}
+
+/// Cyclic Jacobi eigen-decomposition of the symmetric `a` (rows): eigenvalues (unsorted) and
+/// eigenvectors as columns (rows of the returned array are the vectors' components). Converged
+/// when every off-diagonal entry is below `eps` times the geometric mean of its diagonal pair
+/// (high relative accuracy); the test is on squares, without a square root.
+#[inline(always)]
+fn jacobi_eigen_rows<const D: usize>(mut a: [[f64; D]; D]) -> ([f64; D], [[f64; D]; D]) {
+    let mut v = [[0.0; D]; D];
+    for (i, row) in v.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    const EPS2: f64 = f64::EPSILON * f64::EPSILON;
     for _sweep in 0..60 {
         let mut rotated = false;
         for p in 0..D {
             for q in p + 1..D {
-                let apq = a[(p, q)];
-                let (app, aqq) = (a[(p, p)], a[(q, q)]);
-                if apq.abs() <= f64::EPSILON * (app.abs() * aqq.abs()).sqrt() || apq == 0.0 {
+                let apq = a[p][q];
+                let (app, aqq) = (a[p][p], a[q][q]);
+                if apq == 0.0 || apq * apq <= EPS2 * (app * aqq).abs() {
                     continue;
                 }
                 rotated = true;
@@ -528,20 +793,20 @@ fn jacobi_eigen<const D: usize>(mut a: SMatrix<f64, D, D>) -> (SVector<f64, D>, 
                 };
                 let c = 1.0 / (t * t + 1.0).sqrt();
                 let s = t * c;
-                for k in 0..D {
-                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
-                    a[(k, p)] = c * akp - s * akq;
-                    a[(k, q)] = s * akp + c * akq;
+                for row in a.iter_mut() {
+                    let (akp, akq) = (row[p], row[q]);
+                    row[p] = c * akp - s * akq;
+                    row[q] = s * akp + c * akq;
                 }
+                let (rp, rq) = (a[p], a[q]);
                 for k in 0..D {
-                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
-                    a[(p, k)] = c * apk - s * aqk;
-                    a[(q, k)] = s * apk + c * aqk;
+                    a[p][k] = c * rp[k] - s * rq[k];
+                    a[q][k] = s * rp[k] + c * rq[k];
                 }
-                for k in 0..D {
-                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
-                    v[(k, p)] = c * vkp - s * vkq;
-                    v[(k, q)] = s * vkp + c * vkq;
+                for row in v.iter_mut() {
+                    let (vkp, vkq) = (row[p], row[q]);
+                    row[p] = c * vkp - s * vkq;
+                    row[q] = s * vkp + c * vkq;
                 }
             }
         }
@@ -549,54 +814,169 @@ fn jacobi_eigen<const D: usize>(mut a: SMatrix<f64, D, D>) -> (SVector<f64, D>, 
             break;
         }
     }
-    (SVector::<f64, D>::from_fn(|i, _| a[(i, i)]), v)
+    let mut lambda = [0.0; D];
+    for (i, l) in lambda.iter_mut().enumerate() {
+        *l = a[i][i];
+    }
+    (lambda, v)
 }
 
-/// Singular values (descending) and left singular vectors of `N` from `N N^T`, and the precision
-/// angle, for output dimension `D`.
-#[inline]
-fn finish<const D: usize>(
-    pose: &PoseTerms,
-    k: &Matrix6<f64>,
-    root: &Matrix6<f64>,
-    stiffness_is_zero: bool,
-    nq: usize,
-) -> Criterion {
-    let p: SMatrix<f64, D, 6> = pose.task_map.fixed_rows::<D>(0).into_owned();
-    let blocks = if pose.first_block_only || stiffness_is_zero { 1 } else { nq };
-    let a = -(k * pose.block_scale);
-    let mut v = p;
-    let mut gram = SMatrix::<f64, D, D>::zeros();
+/// [`jacobi_eigen_rows`] on nalgebra matrices (the tests).
+#[cfg(test)]
+fn jacobi_eigen<const D: usize>(a: SMatrix<f64, D, D>) -> (SVector<f64, D>, SMatrix<f64, D, D>) {
+    let mut rows = [[0.0; D]; D];
+    for (i, row) in rows.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = a[(i, j)];
+        }
+    }
+    let (l, v) = jacobi_eigen_rows(rows);
+    (SVector::<f64, D>::from_fn(|i, _| l[i]), SMatrix::<f64, D, D>::from_fn(|i, j| v[i][j]))
+}
+
+/// `f <- f A` for a `D x 6` `f` and a 6 x 6 `A` (rows).
+#[inline(always)]
+fn times_rows<const D: usize>(f: &mut [[f64; 6]; D], a: &Rows6) {
+    for row in f.iter_mut() {
+        let mut out = [0.0; 6];
+        for (k, ak) in a.iter().enumerate() {
+            let w = row[k];
+            for c in 0..6 {
+                out[c] += w * ak[c];
+            }
+        }
+        *row = out;
+    }
+}
+
+/// `N N^T` (`D x D`, rows) of a candidate, and `F_0 = P X` and the number of blocks (for
+/// [`singular_structure`]). The blocks of `N` times the root are `F_k = P X A'^k`
+/// ([`Reduced`]): one `D x 6` by 6 x 6 product per block, and `N N^T = sum_k F_k F_k^T`.
+#[inline(always)]
+fn gram_matrix<const D: usize>(pose: &PoseTerms, r: &Reduced, nq: usize) -> ([[f64; D]; D], [[f64; 6]; D], usize) {
+    let blocks = if r.one_block { 1 } else { nq };
+    // F_0 = P X (P's zeros skipped: the position output's P has 3 non-zeros a row).
+    let mut f = [[0.0; 6]; D];
+    for (i, row) in f.iter_mut().enumerate() {
+        for k in 0..6 {
+            let p = pose.task_map[(i, k)];
+            if p != 0.0 {
+                for c in 0..6 {
+                    row[c] += p * r.x[k][c];
+                }
+            }
+        }
+    }
+    let f0 = f;
+    let mut gram = [[0.0; D]; D];
     for b in 0..blocks {
-        // V_k Q V_k^T = (V_k X)(V_k X)^T: one product with the root, the upper triangle.
-        let f = v * root;
         for i in 0..D {
             for j in i..D {
                 let mut dot = 0.0;
                 for c in 0..6 {
-                    dot += f[(i, c)] * f[(j, c)];
+                    dot += f[i][c] * f[j][c];
                 }
-                gram[(i, j)] += dot;
+                gram[i][j] += dot;
             }
         }
         if b + 1 < blocks {
-            v *= a;
+            times_rows(&mut f, &r.a);
         }
     }
     for i in 0..D {
         for j in 0..i {
-            gram[(i, j)] = gram[(j, i)];
+            gram[i][j] = gram[j][i];
         }
     }
-    let (mut lambda, mut vecs) = jacobi_eigen(gram);
+    (gram, f0, blocks)
+}
+
+/// Relative margin of [`proven_outside_tolerance`]'s comparisons: far above the rounding of the
+/// Gram matrix's entries (about `1e-15` relative to its trace) and of the full path's angle.
+pub const SCREEN_MARGIN: f64 = 1e-6;
+
+/// Whether the Gram matrix `G = N N^T` of the position output (`D = 3`) proves, without its
+/// eigenvectors, that the precision test fails and that `N` has full rank (so the full path
+/// would return a finite `c` and an angle beyond the tolerance). Exact bounds, with
+/// [`SCREEN_MARGIN`] for rounding (`a = n^T G n`, `n` unit, `G = sum_i lambda_i u_i u_i^T`,
+/// `lambda_1 >= lambda_2 >= lambda_3 >= 0`):
+///
+/// * precision plane with normal `n`: the angle is that between `n` and `u_1`, `theta`. From
+///   `a = sum_i lambda_i (n . u_i)^2 >= lambda_1 cos^2 theta`, `cos^2 theta <= a / lambda_1 <=
+///   a / l` for any lower bound `l` of `lambda_1`: here the Rayleigh quotient of the column of
+///   `G` with the largest diagonal entry (one power step). Fails when `a < cos^2(tol) l`.
+/// * precision axis `n`: the angle is that between `n` and `u_3`. From `a <= lambda_3 cos^2
+///   theta + lambda_1 sin^2 theta`, `sin^2 theta >= (a - lambda_3) / (lambda_1 - lambda_3) >=
+///   (a - m) / (u - m)` with the upper bounds `m` of `lambda_3` (the smallest diagonal entry) and
+///   `u` of `lambda_1` (the Frobenius norm), when `a > m`. Fails when that exceeds `sin^2(tol)`.
+/// * full rank: `lambda_3 >= det G / (lambda_1 lambda_2) >= 4 det G / tr(G)^2`, so `det G > 1e-10
+///   tr(G)^3` gives `sigma_min / sigma_max > 2e-5`, far above the rank threshold `1e-14` (and
+///   above the rounding of `det G`, about `1e-15 tr(G)^3`).
+#[inline(always)]
+fn proven_outside_tolerance<const D: usize>(pose: &PoseTerms, g: &[[f64; D]; D]) -> bool {
+    if D != 3 || !pose.screen {
+        return false;
+    }
+    let n = [pose.screen_direction.x, pose.screen_direction.y, pose.screen_direction.z];
+    let at = |i: usize, j: usize| g[i][j];
+    let gn = [
+        at(0, 0) * n[0] + at(0, 1) * n[1] + at(0, 2) * n[2],
+        at(1, 0) * n[0] + at(1, 1) * n[1] + at(1, 2) * n[2],
+        at(2, 0) * n[0] + at(2, 1) * n[1] + at(2, 2) * n[2],
+    ];
+    let a = n[0] * gn[0] + n[1] * gn[1] + n[2] * gn[2];
+    let fails = if pose.precision_dim == 2 {
+        let mut k = 0;
+        for i in 1..3 {
+            if at(i, i) > at(k, k) {
+                k = i;
+            }
+        }
+        let v = [at(0, k), at(1, k), at(2, k)];
+        let gv = [
+            at(0, 0) * v[0] + at(0, 1) * v[1] + at(0, 2) * v[2],
+            at(1, 0) * v[0] + at(1, 1) * v[1] + at(1, 2) * v[2],
+            at(2, 0) * v[0] + at(2, 1) * v[1] + at(2, 2) * v[2],
+        ];
+        let lower = (v[0] * gv[0] + v[1] * gv[1] + v[2] * gv[2]) / (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        a < pose.screen_cos2 * lower * (1.0 - SCREEN_MARGIN)
+    } else {
+        let m = at(0, 0).min(at(1, 1)).min(at(2, 2));
+        let mut fro2 = 0.0;
+        for row in g {
+            for v in row {
+                fro2 += v * v;
+            }
+        }
+        let u = fro2.sqrt();
+        a > m && (a - m) > pose.screen_sin2 * (u - m) * (1.0 + SCREEN_MARGIN)
+    };
+    if !fails {
+        return false;
+    }
+    let tr = at(0, 0) + at(1, 1) + at(2, 2);
+    let det = at(0, 0) * (at(1, 1) * at(2, 2) - at(1, 2) * at(2, 1))
+        - at(0, 1) * (at(1, 0) * at(2, 2) - at(1, 2) * at(2, 0))
+        + at(0, 2) * (at(1, 0) * at(2, 1) - at(1, 1) * at(2, 0));
+    tr > 0.0 && tr.is_finite() && det > 1e-10 * tr * tr * tr
+}
+
+/// Singular values (descending) and left singular vectors of `N` from `N N^T` (`gram`), and the
+/// precision angle, for output dimension `D`.
+#[inline(always)]
+fn singular_structure<const D: usize>(
+    pose: &PoseTerms,
+    r: &Reduced,
+    gram: [[f64; D]; D],
+    f0: &[[f64; 6]; D],
+    blocks: usize,
+) -> Criterion {
+    let (mut lambda, mut vecs) = jacobi_eigen_rows(gram);
     let (lmax, lmin) = lambda.iter().fold((f64::MIN, f64::MAX), |(a, b), &l| (a.max(l), b.min(l)));
     // The Gram route is accurate to about eps c^2 relative on sigma_min: beyond
     // ACCURATE_CONDITION_THRESHOLD redo the singular values from a square root of N N^T.
-    if !(lmin > 0.0 && lmax < lmin * ACCURATE_CONDITION_THRESHOLD * ACCURATE_CONDITION_THRESHOLD)
-        && let Some((l2, v2)) = accurate_singular_structure::<D>(&p, &a, root, blocks, &vecs)
-    {
-        lambda = l2;
-        vecs = v2;
+    if !(lmin > 0.0 && lmax < lmin * ACCURATE_CONDITION_THRESHOLD * ACCURATE_CONDITION_THRESHOLD) {
+        (lambda, vecs) = accurate_singular_structure::<D>(f0, &r.a, blocks, &vecs);
     }
     // Sort descending (insertion sort on indices; D <= 6).
     let mut order = [0usize; 6];
@@ -617,14 +997,14 @@ fn finish<const D: usize>(
         // Canonical sign: largest-magnitude component positive (the first, on ties), as
         // `canonical_sign`.
         let mut best = 0;
-        for r in 1..D {
-            if vecs[(r, o)].abs() > vecs[(best, o)].abs() + 1e-12 {
-                best = r;
+        for rr in 1..D {
+            if vecs[rr][o].abs() > vecs[best][o].abs() + 1e-12 {
+                best = rr;
             }
         }
-        let sign = if vecs[(best, o)] < 0.0 { -1.0 } else { 1.0 };
-        for r in 0..D {
-            left[(r, c)] = sign * vecs[(r, o)];
+        let sign = if vecs[best][o] < 0.0 { -1.0 } else { 1.0 };
+        for rr in 0..D {
+            left[(rr, c)] = sign * vecs[rr][o];
         }
     }
     let smax = singular_values[0];
@@ -639,7 +1019,7 @@ fn finish<const D: usize>(
         output_dim: D,
         within_tolerance: precision_angle_deg.is_some_and(|a| a <= pose.angle_tolerance_deg),
         precision_angle_deg,
-        stiffness_is_zero,
+        stiffness_is_zero: r.stiffness_is_zero,
     }
 }
 
@@ -652,26 +1032,33 @@ pub const ACCURATE_CONDITION_THRESHOLD: f64 = 30.0;
 const MAX_BLOCKS: usize = SQUARE_FINGER_JOINTS * MAX_FINGERS;
 
 /// The squared singular values (unsorted) and left singular vectors of `N`, from
-/// `F = U0^T [V_0 L, V_1 L, ...]` (`L` = `root`, `Q = L L^T`, so `F F^T = U0^T N N^T U0`; `U0`
-/// the Gram eigenvectors, which leave `F`'s rows nearly orthogonal) by one-sided Jacobi on its
-/// rows.
+/// `F = U0^T [F_0, F_0 A', F_0 A'^2, ...]` (`F_0 = P X`, so `F F^T = U0^T N N^T U0`; `U0` the
+/// Gram eigenvectors, which leave `F`'s rows nearly orthogonal) by one-sided Jacobi on its rows.
 #[inline(never)]
 fn accurate_singular_structure<const D: usize>(
-    p: &SMatrix<f64, D, 6>,
-    a: &Matrix6<f64>,
-    root: &Matrix6<f64>,
+    f0: &[[f64; 6]; D],
+    a: &Rows6,
     blocks: usize,
-    u0: &SMatrix<f64, D, D>,
-) -> Option<(SVector<f64, D>, SMatrix<f64, D, D>)> {
-    let l = root;
+    u0: &[[f64; D]; D],
+) -> ([f64; D], [[f64; D]; D]) {
     let blocks = blocks.min(MAX_BLOCKS);
-    let mut f = SMatrix::<f64, D, { 6 * MAX_BLOCKS }>::zeros();
-    let mut g = u0.transpose() * p;
+    let mut f = [[0.0; 6 * MAX_BLOCKS]; D];
+    // g = U0^T F_0.
+    let mut g = [[0.0; 6]; D];
+    for (i, gi) in g.iter_mut().enumerate() {
+        for (k, fk) in f0.iter().enumerate() {
+            let w = u0[k][i];
+            for c in 0..6 {
+                gi[c] += w * fk[c];
+            }
+        }
+    }
     for b in 0..blocks {
-        let fb = g * l;
-        f.fixed_view_mut::<D, 6>(0, 6 * b).copy_from(&fb);
+        for i in 0..D {
+            f[i][6 * b..6 * b + 6].copy_from_slice(&g[i]);
+        }
         if b + 1 < blocks {
-            g *= a;
+            times_rows(&mut g, a);
         }
     }
     let n = 6 * blocks;
@@ -682,9 +1069,9 @@ fn accurate_singular_structure<const D: usize>(
             for j in i + 1..D {
                 let (mut alpha, mut beta, mut gamma) = (0.0, 0.0, 0.0);
                 for c in 0..n {
-                    alpha += f[(i, c)] * f[(i, c)];
-                    beta += f[(j, c)] * f[(j, c)];
-                    gamma += f[(i, c)] * f[(j, c)];
+                    alpha += f[i][c] * f[i][c];
+                    beta += f[j][c] * f[j][c];
+                    gamma += f[i][c] * f[j][c];
                 }
                 if gamma == 0.0 || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
                     continue;
@@ -699,14 +1086,14 @@ fn accurate_singular_structure<const D: usize>(
                 let cs = 1.0 / (1.0 + t * t).sqrt();
                 let sn = cs * t;
                 for c in 0..n {
-                    let (x, y) = (f[(i, c)], f[(j, c)]);
-                    f[(i, c)] = cs * x - sn * y;
-                    f[(j, c)] = sn * x + cs * y;
+                    let (x, y) = (f[i][c], f[j][c]);
+                    f[i][c] = cs * x - sn * y;
+                    f[j][c] = sn * x + cs * y;
                 }
-                for r in 0..D {
-                    let (x, y) = (u[(r, i)], u[(r, j)]);
-                    u[(r, i)] = cs * x - sn * y;
-                    u[(r, j)] = sn * x + cs * y;
+                for row in u.iter_mut() {
+                    let (x, y) = (row[i], row[j]);
+                    row[i] = cs * x - sn * y;
+                    row[j] = sn * x + cs * y;
                 }
             }
         }
@@ -714,8 +1101,11 @@ fn accurate_singular_structure<const D: usize>(
             break;
         }
     }
-    let lambda = SVector::<f64, D>::from_fn(|i, _| (0..n).map(|c| f[(i, c)] * f[(i, c)]).sum::<f64>());
-    Some((lambda, u))
+    let mut lambda = [0.0; D];
+    for (i, l) in lambda.iter_mut().enumerate() {
+        *l = f[i][..n].iter().map(|v| v * v).sum::<f64>();
+    }
+    (lambda, u)
 }
 
 /// Largest principal angle (degrees) between the precision basis and the last `k` columns of
@@ -771,11 +1161,61 @@ pub fn evaluate(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Cri
     if nf == 0 || nf > MAX_FINGERS {
         return Err(KernelError::FingerCount(nf));
     }
-    let (k, q, zero) = stiffness_and_gram_root(pose, fingers)?;
+    let r = reduce(pose, fingers)?;
     let nq = SQUARE_FINGER_JOINTS * nf;
     Ok(match pose.output_dim {
-        6 => finish::<6>(pose, &k, &q, zero, nq),
-        _ => finish::<3>(pose, &k, &q, zero, nq),
+        6 => {
+            let (gram, f0, blocks) = gram_matrix::<6>(pose, &r, nq);
+            singular_structure::<6>(pose, &r, gram, &f0, blocks)
+        }
+        _ => {
+            let (gram, f0, blocks) = gram_matrix::<3>(pose, &r, nq);
+            singular_structure::<3>(pose, &r, gram, &f0, blocks)
+        }
+    })
+}
+
+/// What [`evaluate_screened`] found.
+// Returned by value once per candidate: boxing the criterion would allocate.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Screened {
+    /// The full criterion, as [`evaluate`].
+    Evaluated(Criterion),
+    /// `N N^T` proves that `N` has full rank (a finite `c`) and that the precision angle exceeds
+    /// the tolerance ([`proven_outside_tolerance`]): [`evaluate`] would return a finite `c` with
+    /// `within_tolerance == false`. Its eigenvectors (and the accurate singular values) were not
+    /// computed.
+    OutsideTolerance,
+}
+
+/// As [`evaluate`], but a candidate whose `N N^T` already proves the precision test fails is
+/// returned as [`Screened::OutsideTolerance`] without its singular structure (the planner only
+/// ranks the candidates within the tolerance, and counts the others as full rank).
+///
+/// # Errors
+/// As [`evaluate`].
+#[inline]
+pub fn evaluate_screened(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Screened, KernelError> {
+    let nf = fingers.len();
+    if nf == 0 || nf > MAX_FINGERS {
+        return Err(KernelError::FingerCount(nf));
+    }
+    let r = reduce(pose, fingers)?;
+    let nq = SQUARE_FINGER_JOINTS * nf;
+    Ok(match pose.output_dim {
+        6 => {
+            let (gram, f0, blocks) = gram_matrix::<6>(pose, &r, nq);
+            Screened::Evaluated(singular_structure::<6>(pose, &r, gram, &f0, blocks))
+        }
+        _ => {
+            let (gram, f0, blocks) = gram_matrix::<3>(pose, &r, nq);
+            if proven_outside_tolerance::<3>(pose, &gram) {
+                Screened::OutsideTolerance
+            } else {
+                Screened::Evaluated(singular_structure::<3>(pose, &r, gram, &f0, blocks))
+            }
+        }
     })
 }
 

@@ -285,6 +285,10 @@ fn principal_angle_equals_the_library_for_axes_and_planes() {
             first_block_only: true,
             gravity_is_zero: true,
             angle_tolerance_deg: 5.0,
+            screen: false,
+            screen_direction: Vector3::zeros(),
+            screen_cos2: 1.0,
+            screen_sin2: 0.0,
         };
         let ours = if d == 3 { precision_angle::<3>(&pose, &left) } else { precision_angle::<6>(&pose, &left) };
         let lib = largest_principal_angle_deg(&b, &u.columns(d - k, k).into_owned()).unwrap();
@@ -303,4 +307,189 @@ fn sandwich_is_w_x_w_transpose() {
     let got = sandwich(&rho, &x);
     let d = (DMatrix::from_fn(6, 6, |i, j| got[(i, j)]) - expected).norm();
     assert!(d < 1e-14, "{d:e}");
+}
+
+#[test]
+fn add_sandwich_equals_sandwich_for_unsymmetric_matrices() {
+    let mut r = rng(11);
+    for _ in 0..100 {
+        let rho = Vector3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5);
+        let x = Matrix3::from_fn(|_, _| r.random::<f64>() - 0.5);
+        let expected = sandwich(&rho, &x);
+        let mut rows = [[0.0; 6]; 6];
+        rows[2][4] = 1.0;
+        add_sandwich(&mut rows, &rho, &x);
+        rows[2][4] -= 1.0;
+        let got = Matrix6::from_fn(|i, j| rows[i][j]);
+        let d = (got - expected).norm() / expected.norm();
+        assert!(d < 1e-15, "{d:e}");
+    }
+}
+
+#[test]
+fn cholesky6_factors_spd_matrices_and_refuses_indefinite_ones() {
+    let mut r = rng(12);
+    for trial in 0..200 {
+        let a = Matrix6::from_fn(|_, _| r.random::<f64>() - 0.5);
+        let scale = Matrix6::from_diagonal(&nalgebra::Vector6::from_fn(|i, _| 10f64.powi(-((i % 3) as i32))));
+        let s0 = scale * a * a.transpose() * scale + Matrix6::identity() * 1e-3;
+        let mut s = (s0 + s0.transpose()) * 0.5;
+        if trial % 10 == 9 {
+            s[(5, 5)] = -1.0;
+            assert!(cholesky6(&pack(&s)).is_none());
+            continue;
+        }
+        let (l, inv) = cholesky6(&pack(&s)).unwrap();
+        let lm = Matrix6::from_fn(|i, j| l[i][j]);
+        assert!((0..6).all(|i| (i + 1..6).all(|j| l[i][j] == 0.0)), "lower triangular");
+        assert!((0..6).all(|i| (inv[i] * l[i][i] - 1.0).abs() < 1e-15));
+        let d = (lm * lm.transpose() - s).norm() / s.norm();
+        assert!(d < 1e-15, "{d:e}");
+        assert_eq!(unpack(&pack(&s)), s);
+    }
+    assert!(cholesky6(&[f64::NAN; 21]).is_none());
+}
+
+/// `evaluate` works with the root `X` and the block step `A' = X^-1 (-s K) X`: the Gram matrix of
+/// its blocks equals `sum_k P A^k Q (A^k)^T P^T` formed from `K` and `Q` directly.
+#[test]
+fn the_block_step_in_root_coordinates_gives_the_direct_gram_matrix() {
+    let b = built("trifinger_peg");
+    let options = b.analysis_options();
+    let mut r = rng(13);
+    for n in 0..8 {
+        let (m, pose) = if n == 0 { (b.model.clone(), b.pose) } else { perturbed(&b.model, &b.pose, &mut r) };
+        let Some((kc, k, data)) = kernel_and_general(&m, &pose, &options) else { continue };
+        let terms = PoseTerms::new(&m, &pose, &options).unwrap();
+        let q = {
+            let tables: Vec<FingerContactTable> = (0..3)
+                .map(|i| {
+                    FingerContactTable::new(
+                        &m,
+                        i,
+                        &data.config.finger_angles[i],
+                        &data.config.contact_points[i],
+                        &pose.position,
+                    )
+                    .unwrap()
+                })
+                .collect();
+            let refs: Vec<&FingerContactTable> = tables.iter().collect();
+            stiffness_and_gram(&terms, &refs).unwrap().1
+        };
+        let p = terms.task_map.fixed_rows::<3>(0).into_owned();
+        let a = -(k * terms.block_scale);
+        let mut v = p;
+        let mut gram = nalgebra::Matrix3::zeros();
+        for _ in 0..9 {
+            gram += v * q * v.transpose();
+            v *= a;
+        }
+        let e = gram.symmetric_eigenvalues();
+        let (lmax, lmin) = (e.max(), e.min());
+        let c = (lmax / lmin).sqrt();
+        let d = (c - kc.condition_number.unwrap()).abs() / c;
+        assert!(d < 1e-12, "{d:e}");
+    }
+}
+
+/// The screen of `evaluate_screened` against the full kernel on thousands of (candidate,
+/// precision subspace, tolerance) triples, the tolerances placed around each candidate's own
+/// angle: it never rejects a candidate the full kernel accepts (and otherwise returns the full
+/// kernel's criterion bit for bit), and it does reject many.
+#[test]
+fn the_screen_never_rejects_a_candidate_the_full_kernel_accepts() {
+    use crate::system::configuration::configure;
+    let b = built("trifinger_peg");
+    let options = b.analysis_options();
+    let mut r = rng(14);
+    let mut sets: Vec<(PoseTerms, Vec<FingerContactTable>)> = Vec::new();
+    let mut tries = 0;
+    while sets.len() < 24 {
+        tries += 1;
+        assert!(tries < 5000, "too few placements ({} of {tries})", sets.len());
+        let mut sym = |s: f64| s * (2.0 * r.random::<f64>() - 1.0);
+        let dp = Vector3::new(sym(4e-3), sym(4e-3), sym(4e-3));
+        let dtheta = Vector3::new(sym(0.15), sym(0.15), sym(0.15));
+        let pose = b.pose.displaced(&dp, &dtheta);
+        let Ok(config) = configure(&b.model, &pose, None) else { continue };
+        let Ok(terms) = PoseTerms::new(&b.model, &pose, &options) else { continue };
+        let tables: Result<Vec<_>, _> = (0..3)
+            .map(|i| {
+                FingerContactTable::new(
+                    &b.model,
+                    i,
+                    &config.finger_angles[i],
+                    &config.contact_points[i],
+                    &pose.position,
+                )
+            })
+            .collect();
+        if let Ok(t) = tables {
+            sets.push((terms, t));
+        }
+    }
+    assert!(sets[0].0.screen, "the built-in's plane is screened");
+    let (mut checked, mut rejected, mut accepted) = (0usize, 0usize, 0usize);
+    for (si, (terms, own)) in sets.iter().enumerate() {
+        // The set's own fingers, and fingers taken from other sets (other lever arms and
+        // postures: valid inputs of the algebra with a wider spread of N).
+        let mut candidates = vec![[&own[0], &own[1], &own[2]]];
+        for _ in 0..3 {
+            let pick = |r: &mut rand::rngs::ChaCha8Rng, f: usize| &sets[r.random_range(0..sets.len())].1[f];
+            candidates.push([&own[0], pick(&mut r, 1), pick(&mut r, 2)]);
+        }
+        for refs in &candidates {
+            for variant in 0..3 {
+                let mut t = *terms;
+                if variant > 0 {
+                    // A precision axis (random unit vector) instead of the plane.
+                    let a = Vector3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5)
+                        .normalize();
+                    t.precision_dim = 1;
+                    t.precision_basis = SMatrix::<f64, 6, 2>::zeros();
+                    for k in 0..3 {
+                        t.precision_basis[(k, 0)] = a[k];
+                    }
+                    t.screen_direction = a;
+                }
+                let Ok(base) = evaluate(&t, refs) else { continue };
+                let Some(theta) = base.precision_angle_deg else { continue };
+                let mut tolerances =
+                    vec![theta, theta * (1.0 + 1e-9), theta * (1.0 - 1e-9), theta + 1e-6, theta - 1e-6];
+                for d in [1e-3, 1e-2, 0.1, 0.5, 1.0, 3.0, 10.0] {
+                    tolerances.push(theta + d);
+                    tolerances.push(theta - d);
+                }
+                tolerances.push(r.random::<f64>() * 90.0);
+                for tol in tolerances {
+                    if !(tol > 0.0 && tol < 89.99) {
+                        continue;
+                    }
+                    t.angle_tolerance_deg = tol;
+                    t.screen_cos2 = tol.to_radians().cos().powi(2);
+                    t.screen_sin2 = tol.to_radians().sin().powi(2);
+                    let full = evaluate(&t, refs).unwrap();
+                    checked += 1;
+                    match evaluate_screened(&t, refs).unwrap() {
+                        Screened::OutsideTolerance => {
+                            rejected += 1;
+                            assert!(
+                                !full.within_tolerance && full.condition_number.is_some_and(f64::is_finite),
+                                "set {si} variant {variant}: rejected at tolerance {tol} deg, full angle {:?}, c {:?}",
+                                full.precision_angle_deg,
+                                full.condition_number
+                            );
+                        }
+                        Screened::Evaluated(c) => {
+                            accepted += usize::from(c.within_tolerance);
+                            assert_eq!(c, full);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("screen: {checked} checked, {rejected} rejected, {accepted} within the tolerance");
+    assert!(checked > 3000 && rejected > 200 && accepted > checked / 5, "{checked} {rejected} {accepted}");
 }

@@ -51,7 +51,7 @@
 //!
 //! **Memory**: the candidates and the force-closure sets (8 bytes per set); per pose being
 //! evaluated (one per thread) a cache of [`search::FINGER_CELL_BYTES`] (32) bytes per finger and
-//! candidate and the kernel tables built at that pose ([`search::FINGER_TABLE_BYTES`] (456) bytes
+//! candidate and the kernel tables built at that pose ([`search::FINGER_TABLE_BYTES`] (648) bytes
 //! each, at most one per finger and candidate), freed after the pose; the survivors of the
 //! criterion (40 bytes each).
 

@@ -7,7 +7,9 @@ use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use rayon::prelude::*;
 
-use super::kernel::{self, FingerContactTable, MAX_FINGERS, PoseTerms, SQUARE_FINGER_JOINTS, general_criterion};
+use super::kernel::{
+    self, FingerContactTable, MAX_FINGERS, PoseTerms, SQUARE_FINGER_JOINTS, Screened, general_criterion,
+};
 use super::space::{ConeAxis, MAX_CONTACT_SETS, SpatialPlanSettings};
 use crate::analysis::AnalysisOptions;
 use crate::error::{Error, Infeasibility};
@@ -690,7 +692,18 @@ pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork
                     for (r, &i) in refs.iter_mut().zip(&idx_tables) {
                         *r = &cache.tables[i as usize];
                     }
-                    fast = kernel::evaluate(t, &refs[..idx_tables.len()]).ok();
+                    match kernel::evaluate_screened(t, &refs[..idx_tables.len()]) {
+                        Ok(Screened::Evaluated(c)) => fast = Some(c),
+                        Ok(Screened::OutsideTolerance) => {
+                            // N N^T proves a finite c and an angle beyond the tolerance: counted
+                            // as the full kernel's result would be, without its eigenvectors.
+                            counts.criterion_kernel += 1;
+                            counts.configured += 1;
+                            counts.full_rank += 1;
+                            continue;
+                        }
+                        Err(_) => {}
+                    }
                 }
             }
             let (result, path) = match fast {

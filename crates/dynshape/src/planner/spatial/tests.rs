@@ -511,9 +511,9 @@ fn the_fast_kernel_and_the_general_path_give_the_same_survivors_and_counts() {
 
 #[test]
 fn the_pose_cache_sizes_are_those_the_memory_statement_gives() {
-    // The module documentation states 32 bytes per (finger, candidate) cell and 456 per table.
+    // The module documentation states 32 bytes per (finger, candidate) cell and 648 per table.
     assert_eq!(search::FINGER_CELL_BYTES, 32);
-    assert_eq!(search::FINGER_TABLE_BYTES, 456);
+    assert_eq!(search::FINGER_TABLE_BYTES, 648);
 }
 
 #[test]
