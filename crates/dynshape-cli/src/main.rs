@@ -416,7 +416,9 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
         overrides.push(budget_override(b)?);
     }
     let (loaded, built) = load_built(source, &overrides)?;
-    if built.model.restriction.dimension == dynshape::space::Dimension::Spatial {
+    // By the scenario's dimension: a spatial scenario with a `motion_plane` (a planar scene in
+    // 3-D) is the 3-D planner's too.
+    if built.resolved.dimension == dynshape::space::Dimension::Spatial {
         return spatial_plan_cmd(&loaded, &built, &overrides, (as_json, quiet, out), start);
     }
     if budget.is_some() {

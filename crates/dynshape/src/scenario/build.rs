@@ -923,14 +923,31 @@ fn build_mesh_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f64>), Error>
     Ok((obj, com_shape))
 }
 
+/// The contacts `list` (entries as `grasp.contacts`, errors naming `{prefix}.{k}`) of scenario
+/// `s` on `object` (object frame, centre of mass `com` in the shape frame): the surface points,
+/// each checked as `grasp.contacts` are (on the surface, clear of the mesh's sharp edges). For
+/// `plan.contacts.list`.
+pub(crate) fn resolve_contact_list(
+    list: &[ContactSpec],
+    prefix: &str,
+    s: &Scenario,
+    object: &ObjectModel,
+    com: &Vector3<f64>,
+) -> Result<Vec<SurfacePoint>, Error> {
+    list.iter()
+        .enumerate()
+        .map(|(k, c)| build_contact(c, &format!("{prefix}.{k}"), s, object, com).map(|(m, _)| m.surface))
+        .collect()
+}
+
 fn build_contact(
     c: &ContactSpec,
-    k: usize,
+    field: &str,
     s: &Scenario,
     object: &ObjectModel,
     com: &Vector3<f64>,
 ) -> Result<(ContactModel, f64), Error> {
-    let field = format!("grasp.contacts.{k}");
+    let field = field.to_string();
     let dim = s.dimension;
     let settings = mesh_settings(s)?;
     let tolerance = settings.as_ref().map_or(CONTACT_SURFACE_TOLERANCE, |m| m.contact_tolerance_m);
@@ -1035,9 +1052,17 @@ fn touching_fingers(fingers: Vec<FingerModel>, names: &[String]) -> Result<Vec<F
 /// Validate a (resolved) scenario and build its models.
 pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     let dim = s.dimension;
-    let restriction = match dim {
-        Dimension::Planar => Restriction::planar(),
-        Dimension::Spatial => Restriction::spatial(),
+    let restriction = match (dim, &s.motion_plane) {
+        (Dimension::Planar, None) => Restriction::planar(),
+        (Dimension::Spatial, None) => Restriction::spatial(),
+        (Dimension::Spatial, Some(rpy)) => Restriction::plane(&rotation(rpy, Dimension::Spatial, "motion_plane")?),
+        (Dimension::Planar, Some(_)) => {
+            return Err(Error::invalid(
+                "motion_plane",
+                "applies to spatial scenarios: a planar scenario already moves in the x-y plane",
+                "drop it, or set `dimension = \"spatial\"`",
+            ));
+        }
     };
     let gravity = point(s.gravity.as_deref().unwrap_or(&[0.0, 0.0, 0.0][..dim.point_dim()]), dim, "gravity")?;
     // The largest component when the norm itself overflows.
@@ -1097,7 +1122,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         .contacts
         .iter()
         .enumerate()
-        .map(|(k, c)| build_contact(c, k, s, &object, &com))
+        .map(|(k, c)| build_contact(c, &format!("grasp.contacts.{k}"), s, &object, &com))
         .collect::<Result<Vec<_>, _>>()?
         .into_iter()
         .unzip();

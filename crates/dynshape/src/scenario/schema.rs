@@ -39,6 +39,14 @@ pub struct Scenario {
     /// in a horizontal plane).
     #[serde(default)]
     pub gravity: Option<Vec<f64>>,
+    /// Spatial only: restrict the motions and forces to a plane, a planar scene written in 3-D
+    /// (fingers whose joint axes are normal to the plane, a prism or mesh object): roll, pitch,
+    /// yaw (rad) of a frame whose x-y plane, through the hand frame's origin, is the plane of
+    /// motion; `[0, 0, 0]` is the hand frame's x-y plane, as a planar scenario's. The analysis
+    /// then keeps the in-plane forces and motions only ([`crate::space::Restriction::plane`]).
+    /// Default: absent (motion in space).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion_plane: Option<Vec<f64>>,
     /// The hand.
     pub hand: HandSpec,
     /// The object.
@@ -707,14 +715,22 @@ pub struct OrientationSpec {
 }
 
 /// The contact candidates of a spatial search on a mesh object: a Poisson-disk set of surface
-/// points (`TriMesh::sample_surface`), kept away from the sharp edges, and per finger only those
-/// whose outward normal faces that finger's base.
+/// points (`TriMesh::sample_surface`) `spacing` apart, kept away from the sharp edges, or an
+/// explicit `list`; per finger only those whose outward normal faces that finger's base.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactRegionSpec {
-    /// Smallest distance between two candidates, m (> 0).
-    pub spacing: f64,
-    /// Smallest distance from a sharp edge of the mesh, m (>= 0; raised to
+    /// Smallest distance between two candidates, m (> 0). Exactly one of `spacing` and `list`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spacing: Option<f64>,
+    /// Explicit candidates instead of `spacing`, in this order, each written as an entry of
+    /// `grasp.contacts` (`point`, shape frame, projected onto the surface within
+    /// `object.shape.contact_tolerance_m`; or `face` with `uv`), each at least
+    /// `object.shape.edge_clearance_m` from a sharp edge. Every finger may take every listed
+    /// candidate that passes `normal_cone_deg` and `within_m`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub list: Option<Vec<ContactSpec>>,
+    /// With `spacing`: smallest distance from a sharp edge of the mesh, m (>= 0; raised to
     /// `object.shape.edge_clearance_m`, which `analyze` enforces).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_clearance: Option<f64>,

@@ -236,8 +236,27 @@ pub fn spatial_plan_settings(built: &BuiltScenario) -> Result<SpatialPlanSetting
         ));
     };
     let clearance = super::build::mesh_edge_clearance_m(s)?.unwrap_or(0.0);
+    // An explicit candidate list, resolved onto the surface as `grasp.contacts` are.
+    let listed = match spec.contacts.as_ref().and_then(|c| c.list.as_ref()) {
+        Some(list) => Some(
+            super::build::resolve_contact_list(
+                list,
+                "plan.contacts.list",
+                s,
+                &built.model.object,
+                &built.com_in_shape,
+            )?
+            .iter()
+            .map(|sp| crate::planner::spatial::space::ListedContact {
+                face: sp.face,
+                point: [sp.point.x, sp.point.y, sp.point.z],
+            })
+            .collect(),
+        ),
+        None => None,
+    };
     let settings =
-        crate::planner::spatial::spatial_plan_settings(spec, &built.model, &built.pose, s.grasp.mu, clearance)?;
+        crate::planner::spatial::spatial_plan_settings(spec, &built.model, &built.pose, s.grasp.mu, clearance, listed)?;
     // The search's work: its evaluations (each a placement, inverse kinematics and the
     // criterion); its memory: the poses times the finger subsets (issue 12).
     let spaces = budget::product(&[settings.pose_count() as u64, settings.finger_subsets.len() as u64]);

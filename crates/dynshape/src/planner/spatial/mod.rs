@@ -72,7 +72,10 @@ use crate::hand::collision::HandCollisionGeometry;
 use crate::progress::Progress;
 use crate::system::{ObjectPose, SystemModel};
 pub use grasp_collisions::{GraspClearance, PlanCollisions};
-use search::{Candidate, SearchInput, contact_candidates, finger_regions, grasp_model, reach_m, subset_sets};
+use search::{
+    Candidate, SearchInput, contact_candidates, finger_regions, grasp_model, object_frame_restriction, reach_m,
+    subset_sets_in,
+};
 pub use space::{Orientation, SpatialPlanSettings, spatial_plan_settings};
 
 /// Relative difference between the search's `c` (the fast kernel) and the general path's within
@@ -313,10 +316,11 @@ pub fn plan_spatial(
     };
     let candidates = contact_candidates(&model.object, settings)?;
     let regions = finger_regions(model, settings, &candidates)?;
+    let closure_restriction = object_frame_restriction(model, &settings.nominal_orientation.rotation());
     let subsets = settings
         .finger_subsets
         .iter()
-        .map(|f| subset_sets(model, f, &regions, &candidates, settings.mu))
+        .map(|f| subset_sets_in(&closure_restriction, f, &regions, &candidates, settings.mu))
         .collect::<Result<Vec<_>, _>>()?;
     let reach: Vec<f64> = model.hand.fingers.iter().map(reach_m).collect();
     let t1 = Instant::now();
@@ -471,5 +475,8 @@ pub fn plan_spatial(
     };
     Ok(SpatialPlan { settings: settings.clone(), timings, counts, stopped_by_time: outcome.stopped_by_time, top })
 }
+#[cfg(test)]
+#[path = "planar_scene_tests.rs"]
+mod planar_scene_tests;
 #[cfg(test)]
 mod tests;

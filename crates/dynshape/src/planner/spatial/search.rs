@@ -3,7 +3,7 @@
 use std::collections::BTreeSet;
 use std::time::Instant;
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use rayon::prelude::*;
 
@@ -19,6 +19,7 @@ use crate::hand::ik::{check_joint_limits, inverse_kinematics, nearest_posture, r
 use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
 use crate::object::{ObjectModel, Shape, SurfacePoint};
 use crate::progress::{Progress, ProgressUpdate};
+use crate::space::{Dimension, Restriction};
 use crate::system::configuration::contact_finger;
 use crate::system::{ContactModel, ObjectPose, StiffnessModel, SystemModel};
 
@@ -33,14 +34,41 @@ pub struct Candidate {
     pub edge_clearance_m: f64,
 }
 
-/// The contact candidates of `settings` on the mesh of `object`, in the order of
+/// The contact candidates of `settings` on the mesh of `object`: the explicit list
+/// (`plan.contacts.list`) in its order, else the Poisson-disk samples in the order of
 /// `TriMesh::sample_surface`; each point is rebuilt from its triangle and face coordinates, so
 /// that `grasp.contacts = [{ face, uv }]` gives `analyze` the same bits.
 pub fn contact_candidates(object: &ObjectModel, settings: &SpatialPlanSettings) -> Result<Vec<Candidate>, Error> {
     let Shape::Mesh(mesh) = &object.shape else {
         return Err(Error::invalid("object.shape", "the 3-D planner needs a mesh", "give a mesh object"));
     };
-    let samples = mesh.sample_surface(settings.contact_spacing_m, settings.edge_clearance_m).map_err(|e| {
+    if let Some(list) = &settings.contact_list {
+        // Resolved (on the surface, clear of the sharp edges) by the scenario: kept, in order.
+        let mut out = Vec::with_capacity(list.len());
+        for (k, c) in list.iter().enumerate() {
+            let field = format!("plan.contacts.list.{k}");
+            let Some((o, u, v)) = mesh.triangle_frame(c.face) else {
+                return Err(Error::invalid(
+                    &field,
+                    format!("triangle {} does not exist or is degenerate", c.face),
+                    "list points on the object's surface",
+                ));
+            };
+            let d = Vector3::from(c.point) - o;
+            let uv = [d.dot(&u), d.dot(&v)];
+            let surface = object.surface_point_on_face(c.face, &uv, &field)?;
+            out.push(Candidate { surface, uv, edge_clearance_m: object.vertex_clearance(&surface) });
+        }
+        return Ok(out);
+    }
+    let Some(spacing) = settings.contact_spacing_m else {
+        return Err(Error::invalid(
+            "plan.contacts.spacing",
+            "is missing: give the candidates' spacing or their list",
+            "write `contacts = { spacing = 0.004 }` (m)",
+        ));
+    };
+    let samples = mesh.sample_surface(spacing, settings.edge_clearance_m).map_err(|e| {
         crate::error::Error::invalid("plan.contacts", e.to_string(), "give a larger spacing or a smaller clearance")
     })?;
     let mut out = Vec::with_capacity(samples.len());
@@ -148,13 +176,29 @@ impl ClosureDecision {
     }
 }
 
-/// Force closure of `frames` (object frame), the cheap tests first. Three contacts in space: the
-/// exact margin [`crate::grasp::force_closure::three_contact_margin`] rejects (necessary test)
-/// below `-THREE_CONTACT_BAND` and accepts (sufficient test) above `+THREE_CONTACT_BAND`;
-/// otherwise, or with another number of contacts or a planar restriction,
+/// Force closure of `frames` (object frame), the cheap tests first. Two contacts in a plane (a
+/// planar restriction): the exact test of [`two_finger_planar`] (Nguyen), with the planar
+/// planner's rule ([`closure_pairs`](crate::planner::search_space::closure_pairs)): closure when
+/// its margin exceeds [`FORCE_CLOSURE_MARGIN_RAD`], so that pairs on the boundary of the cones,
+/// which a grid produces, are decided by geometry and not by rounding, as the planar planner
+/// decides them (accepted: the sufficient test; refused: the necessary test). Three contacts in
+/// space: the exact margin [`crate::grasp::force_closure::three_contact_margin`] rejects
+/// (necessary test) below `-THREE_CONTACT_BAND` and accepts (sufficient test) above
+/// `+THREE_CONTACT_BAND`; otherwise, or with another number of contacts,
 /// [`surely_not_force_closure`] may reject, and the cone program decides the rest.
 pub fn decide_force_closure(frames: &[ContactFrame], restriction: &crate::space::Restriction) -> ClosureDecision {
-    use crate::grasp::force_closure::{THREE_CONTACT_BAND, three_contact_margin};
+    use crate::grasp::force_closure::{THREE_CONTACT_BAND, three_contact_margin, two_finger_planar};
+    use crate::planner::search_space::FORCE_CLOSURE_MARGIN_RAD;
+    if let [a, b] = frames
+        && restriction.point_dim() == 2
+    {
+        let fc = two_finger_planar(a, b, restriction);
+        return if fc.force_closure && fc.margin > FORCE_CLOSURE_MARGIN_RAD {
+            ClosureDecision::SufficientAccepts
+        } else {
+            ClosureDecision::NecessaryRejects
+        };
+    }
     if frames.len() == 3
         && restriction.point_dim() == 3
         && let Some(m) = three_contact_margin(frames)
@@ -209,11 +253,44 @@ impl SubsetSets {
     }
 }
 
+/// The restriction of `model` in the object frame at the nominal orientation `nominal` (object
+/// to hand frame), under which force closure is decided once for every pose: a spatial
+/// restriction is the same in every frame; a plane of motion is turned into the object frame
+/// (the same plane at every pose of the search, whose orientations keep the plane, see
+/// [`super::space::spatial_plan_settings`]).
+pub fn object_frame_restriction(model: &SystemModel, nominal: &Matrix3<f64>) -> Restriction {
+    let r = &model.restriction;
+    if r.dimension == Dimension::Spatial {
+        return r.clone();
+    }
+    let rt = nominal.transpose();
+    let mut twist = r.twist_basis.clone();
+    for mut c in twist.column_iter_mut() {
+        let v: Vector3<f64> = rt * Vector3::new(c[0], c[1], c[2]);
+        let w: Vector3<f64> = rt * Vector3::new(c[3], c[4], c[5]);
+        c.copy_from_slice(&[v.x, v.y, v.z, w.x, w.y, w.z]);
+    }
+    Restriction { dimension: r.dimension, point_basis: rt * &r.point_basis, twist_basis: twist }
+}
+
 /// Force closure of every contact set of `fingers`, decided once, in the object frame (force
 /// closure does not depend on the pose): the cheap tests first ([`decide_force_closure`]), the
-/// exact cone program ([`force_closure`]) for the sets they leave open.
+/// exact cone program ([`force_closure`]) for the sets they leave open. For a spatial model;
+/// [`subset_sets_in`] takes the restriction in the object frame.
 pub fn subset_sets(
     model: &SystemModel,
+    fingers: &[usize],
+    regions: &[Vec<u32>],
+    candidates: &[Candidate],
+    mu: f64,
+) -> Result<SubsetSets, Error> {
+    subset_sets_in(&model.restriction, fingers, regions, candidates, mu)
+}
+
+/// [`subset_sets`] under `restriction`, the model's in the object frame
+/// ([`object_frame_restriction`]).
+pub fn subset_sets_in(
+    restriction: &Restriction,
     fingers: &[usize],
     regions: &[Vec<u32>],
     candidates: &[Candidate],
@@ -259,7 +336,7 @@ pub fn subset_sets(
                     ContactFrame { position: c.point, normal: c.normal, mu }
                 })
                 .collect();
-            Some(decide_force_closure(&frames, &model.restriction))
+            Some(decide_force_closure(&frames, restriction))
         })
         .collect();
     for (i, d) in decided.into_iter().enumerate() {

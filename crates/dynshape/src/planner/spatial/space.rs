@@ -56,6 +56,16 @@ pub enum ConeAxis {
     NominalContact,
 }
 
+/// One explicit contact candidate (`plan.contacts.list`), resolved onto the mesh: the triangle
+/// and the surface point in the object frame (origin at the centre of mass), m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ListedContact {
+    /// Mesh triangle.
+    pub face: usize,
+    /// The surface point, object frame, m.
+    pub point: [f64; 3],
+}
+
 /// The validated search space and settings of the 3-D planner.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SpatialPlanSettings {
@@ -67,8 +77,13 @@ pub struct SpatialPlanSettings {
     pub finger_subsets: Vec<Vec<usize>>,
     /// The model's finger names (for the subsets' indices).
     pub finger_names: Vec<String>,
-    /// Spacing of the contact candidates, m.
-    pub contact_spacing_m: f64,
+    /// Spacing of the contact candidates, m (`None`: the explicit `contact_list`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contact_spacing_m: Option<f64>,
+    /// The explicit contact candidates (`plan.contacts.list`), in the list's order, instead of a
+    /// spacing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contact_list: Option<Vec<ListedContact>>,
     /// Clearance of the candidates from sharp edges, m.
     pub edge_clearance_m: f64,
     /// Half-angle of each finger's normal cone, degrees.
@@ -441,10 +456,16 @@ fn finger_subsets(spec: &PlanSpec, names: &[String]) -> Result<Vec<Vec<usize>>, 
     }
 }
 
+/// The candidates of `plan.contacts`: a spacing (m), or the resolved list (`listed`, which the
+/// caller resolves from `plan.contacts.list` when given); the edge clearance (m), the normal
+/// cone's half-angle (degrees) and its axis.
+type ContactRegion = (Option<f64>, Option<Vec<ListedContact>>, f64, f64, ConeAxis);
+
 fn contact_region(
     spec: Option<&ContactRegionSpec>,
+    listed: Option<Vec<ListedContact>>,
     mesh_edge_clearance_m: f64,
-) -> Result<(f64, f64, f64, ConeAxis), Error> {
+) -> Result<ContactRegion, Error> {
     let Some(c) = spec else {
         return Err(Error::invalid(
             "plan.contacts",
@@ -452,7 +473,43 @@ fn contact_region(
             "write `contacts = { spacing = 0.004 }` (m) in `[plan]`",
         ));
     };
-    let spacing = finite_positive(c.spacing, "plan.contacts.spacing", "m")?;
+    let (spacing, listed) = match (c.spacing, &c.list, listed) {
+        (Some(s), None, _) => (Some(finite_positive(s, "plan.contacts.spacing", "m")?), None),
+        (None, Some(list), Some(listed)) if !list.is_empty() && listed.len() == list.len() => {
+            if c.edge_clearance.is_some() {
+                return Err(Error::invalid(
+                    "plan.contacts.edge_clearance",
+                    "applies to `spacing`; listed contacts keep object.shape.edge_clearance_m",
+                    "drop it, or lower object.shape.edge_clearance_m",
+                ));
+            }
+            (None, Some(listed))
+        }
+        (None, Some(list), _) if list.is_empty() => {
+            return Err(Error::invalid(
+                "plan.contacts.list",
+                "is empty",
+                "list at least one contact per finger, e.g. `list = [{ point = [0.0, 0.02, 0.0] }]` (m)",
+            ));
+        }
+        (None, Some(_), _) => {
+            return Err(Error::invalid(
+                "plan.contacts.list",
+                "was not resolved onto the object's surface",
+                "plan through `scenario::spatial_plan_settings`, which resolves the list",
+            ));
+        }
+        (Some(_), Some(_), _) => {
+            return Err(Error::invalid("plan.contacts", "gives both `spacing` and `list`", "keep one of them"));
+        }
+        (None, None, _) => {
+            return Err(Error::invalid(
+                "plan.contacts.spacing",
+                "is missing: give the candidates' spacing or their list",
+                "write `contacts = { spacing = 0.004 }` (m), or `contacts = { list = [{ point = [x, y, z] }] }`",
+            ));
+        }
+    };
     let clearance = c.edge_clearance.unwrap_or(0.0);
     if !(clearance.is_finite() && clearance >= 0.0) {
         return Err(Error::invalid(
@@ -480,7 +537,7 @@ fn contact_region(
             ));
         }
     };
-    Ok((spacing, clearance.max(mesh_edge_clearance_m), cone, towards))
+    Ok((spacing, listed, clearance.max(mesh_edge_clearance_m), cone, towards))
 }
 
 /// `plan.contacts.within_m`, validated: one radius per finger (hand order), m.
@@ -516,14 +573,17 @@ fn within(spec: Option<&WithinSpec>, model: &SystemModel) -> Result<Option<Vec<f
 }
 
 /// The validated spatial search of `spec` for `model` (whose nominal pose is `nominal`), with
-/// the friction coefficient `mu` (`grasp.mu`) and the mesh's edge clearance that `analyze`
-/// enforces (`object.shape.edge_clearance_m`, m). Errors name the scenario field.
+/// the friction coefficient `mu` (`grasp.mu`), the mesh's edge clearance that `analyze`
+/// enforces (`object.shape.edge_clearance_m`, m) and, when `spec` lists its contact candidates
+/// (`plan.contacts.list`), that list resolved onto the mesh (`listed`, in the list's order; see
+/// [`crate::scenario::spatial_plan_settings`]). Errors name the scenario field.
 pub fn spatial_plan_settings(
     spec: &PlanSpec,
     model: &SystemModel,
     nominal: &ObjectPose,
     mu: f64,
     mesh_edge_clearance_m: f64,
+    listed: Option<Vec<ListedContact>>,
 ) -> Result<SpatialPlanSettings, Error> {
     if !matches!(model.object.shape, Shape::Mesh(_)) {
         return Err(Error::invalid(
@@ -592,8 +652,8 @@ pub fn spatial_plan_settings(
     let seed = spec.seed.unwrap_or(DEFAULT_SEED);
     let names: Vec<String> = model.hand.fingers.iter().map(|f| f.name.clone()).collect();
     let nominal_position = [nominal.position.x, nominal.position.y, nominal.position.z];
-    let (contact_spacing_m, edge_clearance_m, normal_cone_deg, towards) =
-        contact_region(spec.contacts.as_ref(), mesh_edge_clearance_m)?;
+    let (contact_spacing_m, contact_list, edge_clearance_m, normal_cone_deg, towards) =
+        contact_region(spec.contacts.as_ref(), listed, mesh_edge_clearance_m)?;
     let contact_within_m = within(spec.contacts.as_ref().and_then(|c| c.within_m.as_ref()), model)?;
     let settings = SpatialPlanSettings {
         positions: positions(spec.position.as_ref(), nominal_position)?,
@@ -601,6 +661,7 @@ pub fn spatial_plan_settings(
         finger_subsets: finger_subsets(spec, &names)?,
         finger_names: names,
         contact_spacing_m,
+        contact_list,
         edge_clearance_m,
         normal_cone_deg,
         towards,
@@ -618,6 +679,18 @@ pub fn spatial_plan_settings(
         collisions: spec.collisions.unwrap_or(true),
         collision_margin_m: super::collision::collision_margin_m(spec.collision_margin, "plan.collision_margin")?,
     };
+    if let Some(n) = model.restriction.plane_normal() {
+        // Force closure is decided once in the object frame, under the plane seen from the object
+        // at the nominal orientation: every orientation must see the same plane.
+        let n0 = settings.nominal_orientation.rotation().transpose() * n;
+        if let Some(k) = settings.orientations.iter().position(|o| (o.rotation().transpose() * n - n0).norm() > 1e-9) {
+            return Err(Error::invalid(
+                "plan.orientation",
+                format!("orientation {k} turns the object out of the plane of motion (motion_plane)"),
+                "turn the object about the plane's normal only: `kind = \"axis\"` with `axis` the normal",
+            ));
+        }
+    }
     if settings.pose_count() > MAX_POSES {
         return Err(Error::invalid(
             "plan.position",

@@ -1,0 +1,228 @@
+//! Issue 10's evidence that the 3-D planner finds good grasps on a planar scene: the peg of the
+//! paper's Fig. 7 on its planar hand, written as a 3-D scene restricted to the plane
+//! (`examples/peg_planar_as_3d.toml`: joint axes along z, a prism mesh of the outline,
+//! `motion_plane`), planned by the 3-D planner on the planar planner's grid, finds the planar
+//! planner's optimum, with the counts of the stages that must agree.
+
+use super::*;
+use crate::planner::{self, Plan};
+use crate::scenario::{self, BuiltScenario, build, load};
+
+/// The example scenario, inside the repository.
+const EXAMPLE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/peg_planar_as_3d.toml");
+
+fn example(overrides: &[String]) -> BuiltScenario {
+    build(&load(EXAMPLE, overrides).unwrap().scenario).unwrap()
+}
+
+fn peg(overrides: &[String]) -> (BuiltScenario, planner::PlanSettings) {
+    let loaded = load("peg", overrides).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    let settings = scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
+    (built, settings)
+}
+
+fn strings(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn the_example_is_the_planar_peg_in_space() {
+    let (planar, settings) = peg(&[]);
+    let spatial = example(&[]);
+    let s = scenario::spatial_plan_settings(&spatial).unwrap();
+    // The contact list is the planar planner's grid, in its order (object frames: both origins
+    // at the centre of mass), with the same normals.
+    let grid = planner::candidates_for(&planar.model, &settings);
+    let listed = search::contact_candidates(&spatial.model.object, &s).unwrap();
+    assert_eq!(listed.len(), grid.len());
+    assert_eq!(listed.len(), 265);
+    for (k, (a, b)) in listed.iter().zip(&grid).enumerate() {
+        let p = a.surface.point;
+        assert!((p - nalgebra::Vector3::new(b.point.x, b.point.y, 0.0)).norm() < 1e-12, "{k}: {p:?} {b:?}");
+        let n = a.surface.normal;
+        assert!((n - nalgebra::Vector3::new(b.normal.x, b.normal.y, 0.0)).norm() < 1e-12, "{k}: {n:?} {b:?}");
+    }
+    // The same object (mass, the moment about the plane's normal) and poses.
+    let (m2, m3) = (&planar.model.object, &spatial.model.object);
+    assert_eq!(m2.mass, m3.mass);
+    assert!((m2.inertia[(2, 2)] - m3.inertia[(2, 2)]).abs() < 1e-12 * m2.inertia[(2, 2)]);
+    assert_eq!(spatial.model.restriction, crate::space::Restriction::planar());
+    assert_eq!(s.pose_count(), settings.pose_count());
+    for i in 0..s.pose_count() {
+        let (x, y, phi) = settings.pose(i);
+        let (p, o) = s.pose_parts(i);
+        assert_eq!(p, [x, y, 0.0], "pose {i}");
+        let r = o.rotation();
+        assert!((r - crate::rotation::rot_z(phi)).amax() < 1e-15, "pose {i}: {:?} vs {phi}", o.rpy);
+    }
+}
+
+/// The reduced grid of both planners: 3 x 2 centre-of-mass positions, 7 orientations, contacts
+/// every 2 mm.
+const REDUCED_PLANAR: [&str; 7] = [
+    "plan.x=[-0.01, 0.01]",
+    "plan.y=[0.06, 0.07]",
+    "plan.phi=[-0.105, 0.105]",
+    "plan.contact_step=0.002",
+    "plan.paper_literal=true",
+    "plan.top_k=5",
+    "plan.angle_tolerance_deg=5.0",
+];
+
+const REDUCED_SPATIAL: [&str; 4] = [
+    "plan.position={ box = [[-0.01, 0.01], [0.06, 0.07], [0.0, 0.0]], step = 0.01 }",
+    "plan.orientation={ kind = \"axis\", axis = [0.0, 0.0, 1.0], range_deg = [-6.1, 6.1], step_deg = 2.0053522829578814 }",
+    "plan.collisions=false",
+    "plan.top_k=5",
+];
+
+/// The 3-D plan of the example on the planar planner's candidates `grid` (object frame): the
+/// example's list kept to the points of `grid`.
+fn spatial_plan_on(built: &BuiltScenario, grid: &[planner::ContactCandidate]) -> SpatialPlan {
+    let mut s = scenario::spatial_plan_settings(built).unwrap();
+    let list = s.contact_list.take().unwrap();
+    let kept: Vec<_> = grid
+        .iter()
+        .map(|g| {
+            *list
+                .iter()
+                .find(|l| (l.point[0] - g.point.x).hypot(l.point[1] - g.point.y) < 1e-12)
+                .unwrap_or_else(|| panic!("{g:?} is not listed"))
+        })
+        .collect();
+    s.contact_list = Some(kept);
+    plan_spatial(&built.model, &s, &built.analysis_options(), None, crate::progress::SILENT).unwrap()
+}
+
+/// Whether `cs[i]` ties another of `cs` within 1e-9 relative (the peg and the hand are mirror
+/// symmetric: a grasp and its mirror image have the same c, and rounding orders them).
+fn tied(cs: &[f64], i: usize) -> bool {
+    cs.iter().enumerate().any(|(j, c)| j != i && (c - cs[i]).abs() <= 1e-9 * cs[i])
+}
+
+/// Whether the 3-D grasp `s` is the planar grasp `p`: the same pose and contacts (to 1e-12).
+fn same_grasp(p: &planner::PlannedGrasp, s: &SpatialPlannedGrasp) -> bool {
+    let pose = p.grasp.object_pose;
+    let at = s.position == [pose.x, pose.y, 0.0]
+        && (s.rotation_rpy[2] - pose.phi).abs() < 1e-12
+        && s.rotation_rpy[0] == 0.0
+        && s.rotation_rpy[1] == 0.0;
+    at && s.fingers == ["left", "right"]
+        && s.contacts.iter().zip(&p.grasp.contacts).all(|(a, b)| {
+            (a.point_object[0] - b.point_object[0]).hypot(a.point_object[1] - b.point_object[1]) < 1e-12
+                && a.point_object[2].abs() < 1e-12
+        })
+}
+
+/// The 3-D plan's grasps equal the planar plan's: the same c (1e-9 relative) and angle rank by
+/// rank; the same pose and contacts where the c is not tied, and otherwise one of the planar
+/// grasps it ties (unless its tie reaches past the last reported grasp).
+fn assert_same_grasps(planar: &Plan, spatial: &SpatialPlan) {
+    assert_eq!(spatial.top.len(), planar.top.len());
+    let cs: Vec<f64> = planar.top.iter().map(|g| g.grasp.condition_number).collect();
+    let last = cs.len() - 1;
+    for (i, (p, s)) in planar.top.iter().zip(&spatial.top).enumerate() {
+        let (cp, c3) = (p.grasp.condition_number, s.condition_number);
+        assert!((cp - c3).abs() <= 1e-9 * cp, "rank {}: planar c {cp}, 3-D c {c3}", i + 1);
+        assert!((p.grasp.angle_deg - s.angle_deg).abs() < 1e-7, "rank {}", i + 1);
+        if !tied(&cs, i) {
+            assert!(same_grasp(p, s), "rank {}: {:?} vs {:?}", i + 1, p.grasp.analyze_overrides, s.analyze_overrides);
+        } else if (cs[last] - cp).abs() > 1e-9 * cp {
+            assert!(
+                planar.top.iter().any(|q| (q.grasp.condition_number - cp).abs() <= 1e-9 * cp && same_grasp(q, s)),
+                "rank {}: {:?} is none of the planar grasps it ties",
+                i + 1,
+                s.analyze_overrides
+            );
+        }
+    }
+}
+
+#[test]
+fn the_3d_planner_finds_the_planar_planners_optimum_on_a_reduced_grid() {
+    let (planar_built, settings) = peg(&strings(&REDUCED_PLANAR));
+    let planar =
+        planner::plan(&planar_built.model, &settings, &planar_built.analysis_options(), crate::progress::SILENT)
+            .unwrap();
+    let grid = planner::candidates_for(&planar_built.model, &settings);
+    let spatial = spatial_plan_on(&example(&strings(&REDUCED_SPATIAL)), &grid);
+    let (p, s) = (&planar.counts, &spatial.counts);
+    // Every stage that both planners count the same way.
+    assert_eq!(s.contact_candidates, p.contact_points);
+    assert_eq!(s.distinct_sets + s.contact_candidates, p.pairs);
+    assert_eq!(s.force_closure_sets, p.pairs_force_closure);
+    assert_eq!(s.cone_program_force_closure, 0, "two planar contacts: the exact test decides");
+    assert_eq!(s.poses, p.poses);
+    assert_eq!(s.space, p.force_closure);
+    assert!(s.exhaustive);
+    assert_eq!(s.evaluated, p.force_closure);
+    assert_eq!(s.non_singular, p.non_singular);
+    assert_eq!(s.full_rank, p.non_singular, "no candidate lost between the finger tests and c");
+    assert_eq!(s.precision_direction, p.precision_direction);
+    assert_eq!(s.criterion_kernel, 0, "a planar restriction takes the general path");
+    assert!(p.precision_direction > 0 && !planar.top.is_empty(), "{p:?}");
+    assert_same_grasps(&planar, &spatial);
+    // The 3-D planner's reported grasps are its general analysis: c equal to the search's.
+    for g in &spatial.top {
+        assert!((g.condition_number - g.search_condition_number).abs() <= 1e-12 * g.condition_number);
+    }
+}
+
+#[test]
+fn the_scene_turned_into_a_tilted_plane_plans_the_same_grasps() {
+    // The whole scene (hand, object poses, plane of motion) turned by `r`: force closure is then
+    // decided under the plane seen from the object (`search::object_frame_restriction`), and
+    // every grasp is the flat one turned, with the same c.
+    use nalgebra::Vector3;
+    let rpy = [0.4, -0.7, 1.1];
+    let r = crate::rotation::from_rpy(&Vector3::from(rpy));
+    let v = |p: Vector3<f64>| {
+        let q = r * p;
+        format!("[{:?}, {:?}, {:?}]", q.x, q.y, q.z)
+    };
+    let (planar_built, settings) = peg(&strings(&REDUCED_PLANAR));
+    let grid = planner::candidates_for(&planar_built.model, &settings);
+    let flat = spatial_plan_on(&example(&strings(&REDUCED_SPATIAL)), &grid);
+    let base_rpy = Orientation::of_matrix(&(r * crate::rotation::rot_z(std::f64::consts::FRAC_PI_2))).rpy;
+    let positions: Vec<String> =
+        [-0.01, 0.0, 0.01].iter().flat_map(|&x| [0.06, 0.07].map(|y| v(Vector3::new(x, y, 0.0)))).collect();
+    let mut set = strings(&REDUCED_SPATIAL);
+    set.extend([
+        format!("motion_plane={rpy:?}"),
+        format!("hand.fingers.0.base={}", v(Vector3::new(-0.0152, 0.0, 0.0))),
+        format!("hand.fingers.1.base={}", v(Vector3::new(0.0152, 0.0, 0.0))),
+        format!("hand.fingers.0.base_rotation={base_rpy:?}"),
+        format!("hand.fingers.1.base_rotation={base_rpy:?}"),
+        format!("object.pose.position={}", v(Vector3::new(0.0, 0.06, 0.0))),
+        format!("object.pose.rotation={rpy:?}"),
+        format!("plan.position={{ list = [{}] }}", positions.join(", ")),
+        format!(
+            "plan.orientation={{ kind = \"axis\", axis = {}, range_deg = [-6.1, 6.1], step_deg = 2.0053522829578814 }}",
+            v(Vector3::z())
+        ),
+    ]);
+    let tilted = spatial_plan_on(&example(&set), &grid);
+    let (a, b) = (&flat.counts, &tilted.counts);
+    assert_eq!(
+        (a.force_closure_sets, a.space, a.non_singular, a.precision_direction),
+        (b.force_closure_sets, b.space, b.non_singular, b.precision_direction)
+    );
+    assert_eq!(flat.top.len(), tilted.top.len());
+    assert!(!flat.top.is_empty());
+    let cs: Vec<f64> = flat.top.iter().map(|g| g.condition_number).collect();
+    for (i, (f, t)) in flat.top.iter().zip(&tilted.top).enumerate() {
+        assert!((f.condition_number - t.condition_number).abs() <= 1e-9 * f.condition_number, "rank {}", i + 1);
+        if tied(&cs, i) {
+            continue;
+        }
+        let turned = r * Vector3::from(f.position);
+        assert!((turned - Vector3::from(t.position)).norm() < 1e-12, "rank {}: {turned:?} vs {:?}", i + 1, t.position);
+        for (p, q) in f.contacts.iter().zip(&t.contacts) {
+            assert!(
+                (Vector3::from_column_slice(&p.point_object) - Vector3::from_column_slice(&q.point_object)).norm()
+                    < 1e-12
+            );
+        }
+    }
+}
