@@ -192,6 +192,17 @@ struct PlanArgs {
     /// evaluations (`20000`, sets `plan.budget_evaluations`).
     #[arg(long, value_name = "BUDGET")]
     budget: Option<String>,
+    /// Spatial scenarios: the file a search stopped early writes its checkpoint to. A Ctrl-C
+    /// always writes one (by default `checkpoint.json` in `--out DIR`, else the `--resume` file,
+    /// else `dynshape-plan.checkpoint.json` in the current directory); a search stopped by a
+    /// `--budget` in seconds writes one only to this file.
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Spatial scenarios: continue the search of this checkpoint, written by an interrupted
+    /// `dynshape plan` of the same scenario with the same `--set` overrides and flags (any other
+    /// is refused, exit status 2); the result equals that of the search never interrupted.
+    #[arg(long, value_name = "CHECKPOINT")]
+    resume: Option<PathBuf>,
 }
 
 /// The `[plan]` override of a `--budget` value: `5s` (seconds) or `20000` (evaluations).
@@ -211,6 +222,27 @@ fn budget_override(b: &str) -> Result<String> {
 
 /// Exit status of a run that completed but found the grasp infeasible.
 const EXIT_INFEASIBLE: u8 = 3;
+
+/// Exit status of a plan that a Ctrl-C (SIGINT) stopped after writing its partial result and its
+/// checkpoint: 128 + SIGINT, what a shell reports for a program the signal stopped (a second
+/// Ctrl-C exits at once with the same status, writing nothing more).
+const EXIT_INTERRUPTED: u8 = 130;
+
+/// Set by the first Ctrl-C of a spatial plan ([`install_interrupt_handler`]); the search checks
+/// it between batches of poses.
+static INTERRUPT: dynshape::progress::Cancel = dynshape::progress::Cancel::new();
+
+/// Make Ctrl-C (SIGINT) set [`INTERRUPT`] instead of killing the process; a second Ctrl-C exits at
+/// once with [`EXIT_INTERRUPTED`].
+fn install_interrupt_handler() -> Result<()> {
+    ctrlc::set_handler(|| {
+        if INTERRUPT.is_cancelled() {
+            std::process::exit(i32::from(EXIT_INTERRUPTED));
+        }
+        INTERRUPT.cancel();
+    })
+    .context("cannot install the Ctrl-C handler")
+}
 
 /// Exit status when stdout was closed before the output was written (`dynshape ... | head -1`):
 /// 128 + SIGPIPE, the status a shell reports for a program the signal stopped; no message.
@@ -233,6 +265,7 @@ fn main() -> ExitCode {
     match run() {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::Infeasible) => ExitCode::from(EXIT_INFEASIBLE),
+        Ok(Outcome::Interrupted) => ExitCode::from(EXIT_INTERRUPTED),
         Err(e) if e.is::<StdoutClosed>() => ExitCode::from(EXIT_STDOUT_CLOSED),
         Err(e) if non_finite_output(&e) => {
             note(&format!("error: {e}"));
@@ -308,6 +341,8 @@ enum Outcome {
     Done,
     /// The report was written, but the grasp it describes cannot be realised.
     Infeasible,
+    /// A Ctrl-C stopped the search; the partial result and its checkpoint were written.
+    Interrupted,
 }
 
 fn run() -> Result<Outcome> {
@@ -402,7 +437,7 @@ fn analyze_cmd(source: &str, set: &[String], as_json: bool, out: Option<&Path>) 
 }
 
 fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
-    let PlanArgs { input, top, json: as_json, paper_literal, quiet, out, refine, budget } = args;
+    let PlanArgs { input, top, json: as_json, paper_literal, quiet, out, refine, budget, checkpoint, resume } = args;
     let (top, as_json, paper_literal, quiet, refine, out) =
         (*top, *as_json, *paper_literal, *quiet, *refine, out.as_deref());
     let start = Instant::now();
@@ -417,10 +452,19 @@ fn plan_cmd(args: &PlanArgs) -> Result<Outcome> {
     }
     let (loaded, built) = load_built(source, &overrides)?;
     if built.model.restriction.dimension == dynshape::space::Dimension::Spatial {
-        return spatial_plan_cmd(&loaded, &built, &overrides, (as_json, quiet, out), start);
+        let files = CheckpointFiles { resume: resume.as_deref(), checkpoint: checkpoint.as_deref() };
+        return spatial_plan_cmd(&loaded, &built, &overrides, (as_json, quiet, out), files, start);
     }
     if budget.is_some() {
         anyhow::bail!("--budget applies to spatial scenarios; the planar planner enumerates its whole grid");
+    }
+    if resume.is_some() || checkpoint.is_some() {
+        anyhow::bail!(
+            "{}: --resume and --checkpoint apply to spatial scenarios; the planar planner searches its whole grid \
+             in well under a second (`plan peg`: 0.08 s) and keeps no checkpoint (a Ctrl-C stops it without a \
+             result, exit status 130): run it again without them",
+            loaded.origin
+        );
     }
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
     let settings = scenario::plan_settings(&loaded.scenario, &built.model).map_err(err)?;
@@ -486,31 +530,103 @@ fn emit_plan(
     Ok(())
 }
 
-/// `dynshape plan` on a spatial scenario: the 3-D planner.
+/// The checkpoint files of a spatial plan: the one to resume from, and where to write one.
+struct CheckpointFiles<'a> {
+    resume: Option<&'a Path>,
+    checkpoint: Option<&'a Path>,
+}
+
+/// The default checkpoint file without `--checkpoint`, `--out` or `--resume`, in the current
+/// directory.
+const DEFAULT_CHECKPOINT: &str = "dynshape-plan.checkpoint.json";
+
+/// `dynshape plan` on a spatial scenario: the 3-D planner. A Ctrl-C stops the search between two
+/// batches of poses: the grasps found so far are reported as usual (marked interrupted), a
+/// checkpoint is written, and the exit status is [`EXIT_INTERRUPTED`].
 fn spatial_plan_cmd(
     loaded: &scenario::LoadedScenario,
     built: &scenario::BuiltScenario,
     overrides: &[String],
     (as_json, quiet, out): (bool, bool, Option<&Path>),
+    files: CheckpointFiles<'_>,
     start: Instant,
 ) -> Result<Outcome> {
+    use dynshape::planner::spatial::checkpoint::SpatialCheckpoint;
     let err = |e| anyhow::Error::new(ScenarioError::from_error(&loaded.origin, e));
+    let checkpoint_path: PathBuf = match (files.checkpoint, out, files.resume) {
+        (Some(f), _, _) => f.to_path_buf(),
+        (None, Some(dir), _) => dir.join("checkpoint.json"),
+        (None, None, Some(r)) => r.to_path_buf(),
+        (None, None, None) => PathBuf::from(DEFAULT_CHECKPOINT),
+    };
+    // Every refusal of a checkpoint names its file, the field and the fix (exit status 2).
+    let resume = match files.resume {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read the checkpoint {}", path.display()))?;
+            let ck = SpatialCheckpoint::from_json(&text)
+                .map_err(|e| anyhow::anyhow!("checkpoint {}: {e}", path.display()))?;
+            Some((path, ck))
+        }
+        None => None,
+    };
+    install_interrupt_handler()?;
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
         let b = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
         b.set_style(
-            ProgressStyle::with_template("{spinner} planning {pos}/{len} poses [{elapsed_precise}] {wide_bar}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(
+                "{spinner} planning {pos}/{len} poses [{elapsed_precise}] {wide_bar} Ctrl-C: stop, write a checkpoint",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         b
     };
+    // Without a terminal the bar is not drawn: one line says the same, once the search runs.
+    let said = std::sync::Once::new();
+    let say = !quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr());
     let progress = |u: ProgressUpdate<'_>| {
         bar.set_length(u.total);
         bar.set_position(u.done);
+        if say {
+            said.call_once(|| {
+                note(&format!(
+                    "planning {} poses; Ctrl-C (SIGINT) stops after the current batch and writes the grasps found so far and a checkpoint to {}",
+                    u.total,
+                    checkpoint_path.display()
+                ));
+            });
+        }
     };
-    let result = dynshape::pipeline::plan_spatial_scenario(built, &progress).map_err(err)?;
+    let result =
+        dynshape::pipeline::plan_spatial_scenario_with(built, &progress, &INTERRUPT, resume.as_ref().map(|(_, ck)| ck))
+            .map_err(|e| match &resume {
+                Some((path, _)) if is_checkpoint_error(&e) => anyhow::anyhow!("checkpoint {}: {e}", path.display()),
+                _ => err(e),
+            })?;
     bar.finish_and_clear();
+    if let Some((path, ck)) = &resume {
+        let g = &ck.search.progress;
+        note(&format!(
+            "resumed from {} ({} of {} batches, {} of {} poses done before)",
+            path.display(),
+            g.batches_done,
+            g.batches,
+            g.poses_done,
+            g.poses
+        ));
+    }
+    // The checkpoint before the plan's own output, so that a second Ctrl-C while the figures are
+    // drawn loses nothing of the search.
+    let stopped_early = result.interrupted || (result.stopped_by_time && files.checkpoint.is_some());
+    if stopped_early && let Some(ck) = dynshape::pipeline::spatial_checkpoint(built, &result).map_err(err)? {
+        if let Some(dir) = checkpoint_path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create the directory {}", dir.display()))?;
+        }
+        dynshape::output::write(&checkpoint_path, serde_json::to_string_pretty(&ck)?)
+            .with_context(|| format!("cannot write the checkpoint {}", checkpoint_path.display()))?;
+    }
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
     if let (Some(dir), Some(best)) = (out, result.best()) {
@@ -535,7 +651,29 @@ fn spatial_plan_cmd(
                 .to_string()
         },
     )?;
-    Ok(Outcome::Done)
+    if stopped_early {
+        let g = &result.progress;
+        note(&format!(
+            "{}: {} after {} of {} batches ({} of {} poses, {} of {} candidates); checkpoint written to {}; \
+             run the same command with `--resume {}` to continue",
+            loaded.origin,
+            if result.interrupted { "interrupted" } else { "stopped by the time budget" },
+            g.batches_done,
+            g.batches,
+            g.poses_done,
+            g.poses,
+            g.candidates_done,
+            g.candidates,
+            checkpoint_path.display(),
+            checkpoint_path.display()
+        ));
+    }
+    Ok(if result.interrupted { Outcome::Interrupted } else { Outcome::Done })
+}
+
+/// Whether a library error is about the checkpoint (its field is under `checkpoint`).
+fn is_checkpoint_error(e: &dynshape::Error) -> bool {
+    matches!(e, dynshape::Error::InvalidField { field, .. } if field.starts_with("checkpoint"))
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal, so logs stay clean).

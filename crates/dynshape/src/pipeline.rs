@@ -82,15 +82,65 @@ pub fn plan_spatial_scenario(
     built: &BuiltScenario,
     progress: Progress<'_>,
 ) -> Result<crate::planner::spatial::SpatialPlan, crate::Error> {
+    plan_spatial_scenario_with(built, progress, &NEVER, None)
+}
+
+/// [`plan_spatial_scenario`] that `cancel` stops between two batches of poses (the plan is then
+/// marked `interrupted`, holds the grasps found so far, and [`spatial_checkpoint`] makes its
+/// checkpoint), continuing the search of `resume` when given: a checkpoint of this scenario
+/// (resolved: every default and override) written by this program version
+/// ([`crate::planner::spatial::plan_spatial_with`] for why the result equals the search never
+/// stopped).
+///
+/// # Errors
+/// As [`plan_spatial_scenario`], and a checkpoint of another program version, scenario or
+/// settings (the first field that differs is named, under `checkpoint.`).
+pub fn plan_spatial_scenario_with(
+    built: &BuiltScenario,
+    progress: Progress<'_>,
+    cancel: &Cancel,
+    resume: Option<&crate::planner::spatial::checkpoint::SpatialCheckpoint>,
+) -> Result<crate::planner::spatial::SpatialPlan, crate::Error> {
     let settings = crate::scenario::spatial_plan_settings(built)?;
+    let state = match resume {
+        Some(ck) => Some(ck.state_for(&resolved_text(built)?, crate::report::PROGRAM.version)?),
+        None => None,
+    };
     let geometry = if settings.collisions { Some(built.hand_collision_geometry()?) } else { None };
-    crate::planner::spatial::plan_spatial(
+    crate::planner::spatial::plan_spatial_with(
         &built.model,
         &settings,
         &built.analysis_options(),
         geometry.as_ref(),
         progress,
+        crate::planner::spatial::SearchControl { cancel, resume: state },
     )
+}
+
+/// The resolved scenario as compact JSON text: what identifies a search in its checkpoint.
+fn resolved_text(built: &BuiltScenario) -> Result<String, crate::Error> {
+    serde_json::to_string(&built.resolved).map_err(|e| {
+        crate::Error::invalid("scenario", format!("cannot be written as JSON: {e}"), "report this as a bug")
+    })
+}
+
+/// The checkpoint of `plan`, a plan of `built` that stopped before its last batch (interrupted,
+/// or by `plan.budget_s`); `None` for a complete search.
+///
+/// # Errors
+/// As [`plan_spatial_scenario_with`] (a scenario that cannot be written as JSON: not possible for
+/// one read from TOML).
+pub fn spatial_checkpoint(
+    built: &BuiltScenario,
+    plan: &crate::planner::spatial::SpatialPlan,
+) -> Result<Option<crate::planner::spatial::checkpoint::SpatialCheckpoint>, crate::Error> {
+    let Some(state) = &plan.resume_state else { return Ok(None) };
+    Ok(Some(crate::planner::spatial::checkpoint::SpatialCheckpoint::new(
+        &built.resolved.name,
+        resolved_text(built)?,
+        crate::report::PROGRAM.version,
+        state.clone(),
+    )))
 }
 
 /// A grasp's analysis and the disturbance scatter of its task point.

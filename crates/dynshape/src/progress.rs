@@ -33,7 +33,11 @@ pub const SILENT: Progress<'static> = &|_: ProgressUpdate<'_>| {};
 /// [`crate::simulation::monte_carlo::monte_carlo_cancellable`],
 /// [`crate::sweep::condition_map_cancellable`], [`crate::pipeline::disturbance_scatter_cancellable`])
 /// check it once per unit of work (a pose, a run, a node), skip the units left once it is set, and
-/// then return `None` instead of a result: a cancelled computation has no partial result.
+/// then return `None` instead of a result: a cancelled computation has no partial result. The 3-D
+/// planner ([`crate::planner::spatial::plan_spatial_with`],
+/// [`crate::pipeline::plan_spatial_scenario_with`]) is the exception: it checks the request
+/// between batches of poses and returns the grasps found so far, marked `interrupted`, with the
+/// state to resume from.
 #[derive(Debug, Default)]
 pub struct Cancel(AtomicBool);
 

@@ -188,7 +188,10 @@ pub mod json {
     /// [`crate::planner::spatial::plan_spatial`]): the provenance
     /// ([`super::Provenance::for_plan`]), the best grasp, the top grasps, the stage counts,
     /// whether the time budget stopped the search, the settings, the timings, `elapsed_s` (s) and
-    /// the figures written (empty when none).
+    /// the figures written (empty when none); when a cancellation (Ctrl-C) stopped the search,
+    /// `interrupted`: how far it came ([`crate::planner::spatial::SearchProgress`]: batches,
+    /// poses and candidates done out of how many), the grasps and counts being those of the
+    /// batches done.
     ///
     /// # Errors
     /// As [`analysis`].
@@ -199,7 +202,7 @@ pub mod json {
         figures: &[String],
     ) -> Result<Value, ReportError> {
         check_finite("spatial plan", plan)?;
-        Ok(with_provenance(
+        let mut v = with_provenance(
             provenance,
             json!({
                 "best": plan.best(),
@@ -211,7 +214,12 @@ pub mod json {
                 "elapsed_s": elapsed_s,
                 "figures": figures,
             }),
-        )?)
+        )?;
+        // Only when interrupted, so that a complete plan's JSON is what it always was.
+        if plan.interrupted {
+            v["interrupted"] = json!(plan.progress);
+        }
+        Ok(v)
     }
 
     /// `dynshape plan --json`: the provenance ([`super::Provenance::for_plan`]), the best grasp, the top
@@ -512,6 +520,14 @@ impl Display for SpatialPlanSummary<'_> {
             if p.stopped_by_time { ", stopped by the time budget" } else { "" },
             if c.collisions_checked { "checked" } else { "not checked" }
         )?;
+        if p.interrupted {
+            let g = &p.progress;
+            writeln!(
+                f,
+                "  INTERRUPTED: {} of {} batches, {} of {} poses, {} of {} candidates done; the grasps below are the best so far",
+                g.batches_done, g.batches, g.poses_done, g.poses, g.candidates_done, g.candidates
+            )?;
+        }
         writeln!(f, "  contact sets (pose-independent):")?;
         for (name, n) in [
             ("all", c.contact_sets),

@@ -49,12 +49,21 @@
 //! `plan.seed`. `plan.budget_s` stops the search between fixed batches of poses (then the result
 //! depends on the machine's speed; the evaluation budget alone is deterministic).
 //!
+//! **Interruption and resumption** ([`plan_spatial_with`]): a cancellation flag, checked before
+//! every batch as the time budget is, stops the search with the batches done; the grasps found so
+//! far go through stage 4 as usual and the plan says how far it came ([`SearchProgress`]). Its
+//! [`SearchState`] (the batches done, the summed counts and every survivor of the criterion),
+//! written as a [`checkpoint`], lets the search continue at the next batch: the batches, their
+//! order and each pose's work depend only on the settings and the seed, so the resumed plan equals
+//! the uninterrupted one.
+//!
 //! **Memory**: the candidates and the force-closure sets (8 bytes per set); per pose being
 //! evaluated (one per thread) a cache of [`search::FINGER_CELL_BYTES`] (32) bytes per finger and
 //! candidate and the kernel tables built at that pose ([`search::FINGER_TABLE_BYTES`] (456) bytes
 //! each, at most one per finger and candidate), freed after the pose; the survivors of the
 //! criterion (40 bytes each).
 
+pub mod checkpoint;
 pub mod collision;
 pub mod grasp_collisions;
 pub mod kernel;
@@ -73,6 +82,7 @@ use crate::progress::Progress;
 use crate::system::{ObjectPose, SystemModel};
 pub use grasp_collisions::{GraspClearance, PlanCollisions};
 use search::{Candidate, SearchInput, contact_candidates, finger_regions, grasp_model, reach_m, subset_sets};
+pub use search::{POSE_BATCH, SearchControl, SearchProgress, SearchState, SurvivorRecord};
 pub use space::{Orientation, SpatialPlanSettings, spatial_plan_settings};
 
 /// Relative difference between the search's `c` (the fast kernel) and the general path's within
@@ -253,8 +263,19 @@ pub struct SpatialPlan {
     pub counts: SpatialStageCounts,
     /// Whether `plan.budget_s` stopped the search before it had visited every pose.
     pub stopped_by_time: bool,
+    /// Whether the cancellation flag ([`SearchControl::cancel`]: a front end's Ctrl-C) stopped the
+    /// search before it had visited every pose: `top` and `counts` are then those of the batches
+    /// done, and [`SpatialPlan::resume_state`] continues it.
+    pub interrupted: bool,
+    /// How far the search came: batches, poses and candidates done out of how many.
+    pub progress: SearchProgress,
     /// The best grasps, best first (empty when no candidate survives every stage).
     pub top: Vec<SpatialPlannedGrasp>,
+    /// When the search stopped before its last batch (interrupted, or by `plan.budget_s`): the
+    /// state that [`plan_spatial_with`] resumes from (see [`checkpoint`] for its file). Not part
+    /// of the JSON result.
+    #[serde(skip)]
+    pub resume_state: Option<SearchState>,
 }
 
 impl SpatialPlan {
@@ -306,6 +327,28 @@ pub fn plan_spatial(
     geometry: Option<&HandCollisionGeometry>,
     progress: Progress<'_>,
 ) -> Result<SpatialPlan, Error> {
+    plan_spatial_with(model, settings, options, geometry, progress, SearchControl::none())
+}
+
+/// [`plan_spatial`] that `control.cancel` stops between two batches of [`POSE_BATCH`] poses
+/// (stage 4 then runs on the survivors of the batches done, and the plan is marked
+/// `interrupted`, with its [`SpatialPlan::resume_state`]), and that continues the search of
+/// `control.resume` when given. A search stopped after any batches and resumed, as often as
+/// wanted, gives the plan of the search never stopped (the same grasps, `c` and counts; only the
+/// timings differ), whatever the thread count: the batches are fixed and run in a fixed order,
+/// the counts are sums, and the survivors are ranked by a total order.
+///
+/// # Errors
+/// As [`plan_spatial`], and a `control.resume` state of another search (its space, poses or
+/// survivors do not match: the field `checkpoint.search` is named).
+pub fn plan_spatial_with(
+    model: &SystemModel,
+    settings: &SpatialPlanSettings,
+    options: &AnalysisOptions,
+    geometry: Option<&HandCollisionGeometry>,
+    progress: Progress<'_>,
+    control: SearchControl<'_>,
+) -> Result<SpatialPlan, Error> {
     let start = Instant::now();
     let mut stage = match geometry {
         Some(g) if settings.collisions => Some(PlanCollisions::new(model, g, settings.collision_margin_m)?),
@@ -329,7 +372,7 @@ pub fn plan_spatial(
         reach: &reach,
         fast_kernel: true,
     };
-    let outcome = search::search(&input, progress, start)?;
+    let outcome = search::search(&input, progress, start, control)?;
     let t2 = Instant::now();
 
     // Stage 4, lazily in rank order: the collisions, then the full analysis (grip, friction,
@@ -467,9 +510,18 @@ pub fn plan_spatial(
         setup_s: (t1 - start).as_secs_f64(),
         search_s,
         report_s: t2.elapsed().as_secs_f64(),
-        candidates_per_s: if search_s > 0.0 { c.evaluated as f64 / search_s } else { 0.0 },
+        candidates_per_s: if search_s > 0.0 { outcome.evaluated_here as f64 / search_s } else { 0.0 },
     };
-    Ok(SpatialPlan { settings: settings.clone(), timings, counts, stopped_by_time: outcome.stopped_by_time, top })
+    Ok(SpatialPlan {
+        settings: settings.clone(),
+        timings,
+        counts,
+        stopped_by_time: outcome.stopped_by_time,
+        interrupted: outcome.interrupted,
+        progress: outcome.progress,
+        top,
+        resume_state: outcome.state,
+    })
 }
 #[cfg(test)]
 mod tests;

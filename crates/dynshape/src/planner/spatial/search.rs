@@ -6,6 +6,7 @@ use std::time::Instant;
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use super::kernel::{self, FingerContactTable, MAX_FINGERS, PoseTerms, SQUARE_FINGER_JOINTS, general_criterion};
 use super::space::{ConeAxis, MAX_CONTACT_SETS, SpatialPlanSettings};
@@ -18,7 +19,7 @@ use crate::hand::FingerModel;
 use crate::hand::ik::{check_joint_limits, inverse_kinematics, nearest_posture, rest_posture};
 use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
 use crate::object::{ObjectModel, Shape, SurfacePoint};
-use crate::progress::{Progress, ProgressUpdate};
+use crate::progress::{Cancel, Progress, ProgressUpdate};
 use crate::system::configuration::contact_finger;
 use crate::system::{ContactModel, ObjectPose, StiffnessModel, SystemModel};
 
@@ -434,7 +435,8 @@ impl Survivor {
 }
 
 /// Counts of one pose (or a sum of poses) through the per-candidate stages.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PoseCounts {
     /// Candidates evaluated (force-closure sets at the pose).
     pub evaluated: u64,
@@ -457,7 +459,8 @@ pub struct PoseCounts {
 }
 
 impl PoseCounts {
-    fn add(&mut self, o: &PoseCounts) {
+    /// Add the counts `o` (of other poses).
+    pub fn add(&mut self, o: &PoseCounts) {
         self.evaluated += o.evaluated;
         for (a, b) in self.finger_pass.iter_mut().zip(&o.finger_pass) {
             *a += b;
@@ -742,7 +745,7 @@ pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork
 pub struct SearchOutcome {
     /// Every survivor of the criterion, ranked ([`Survivor::rank_cmp`]).
     pub survivors: Vec<Survivor>,
-    /// Summed counts.
+    /// Summed counts (of the batches done, those of a resumed checkpoint included).
     pub counts: PoseCounts,
     /// Poses visited.
     pub poses_visited: u64,
@@ -750,18 +753,144 @@ pub struct SearchOutcome {
     pub exhaustive: bool,
     /// Whether the time budget stopped the search early.
     pub stopped_by_time: bool,
+    /// Whether the cancellation flag stopped the search early.
+    pub interrupted: bool,
     /// Candidates in the space (poses x force-closure sets).
     pub space: u64,
+    /// How far the search came: batches, poses and candidates done out of how many.
+    pub progress: SearchProgress,
+    /// Candidates evaluated by this call (without those of a resumed checkpoint), for the speed.
+    pub evaluated_here: u64,
+    /// When the search stopped before its last batch (interrupted or out of time): the state it
+    /// resumes from ([`SearchControl::resume`]).
+    pub state: Option<SearchState>,
 }
 
-/// Poses per batch between two looks at the clock (fixed, so the batches do not depend on the
-/// thread count).
-const POSE_BATCH: usize = 8;
+/// How far a search over the poses came, in the units it stops between.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchProgress {
+    /// Batches of [`POSE_BATCH`] poses done (the batches run in a fixed order).
+    pub batches_done: u64,
+    /// Batches in the whole search.
+    pub batches: u64,
+    /// Poses visited.
+    pub poses_done: u64,
+    /// Poses to visit: every pose of the space, or those holding a sampled candidate.
+    pub poses: u64,
+    /// Candidates evaluated.
+    pub candidates_done: u64,
+    /// Candidates to evaluate: the space when enumerated, else `plan.budget_evaluations`.
+    pub candidates: u64,
+}
+
+/// A survivor as a checkpoint stores it: `[pose, subset, set, c bits, angle bits]`, the two
+/// numbers as the bits of their `f64` (`f64::to_bits`), so that a resumed search ranks exactly
+/// the same values (a decimal text may not round-trip through every JSON reader).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SurvivorRecord(pub u32, pub u32, pub u64, pub u64, pub u64);
+
+impl From<&Survivor> for SurvivorRecord {
+    fn from(s: &Survivor) -> Self {
+        SurvivorRecord(s.pose, s.subset, s.set, s.condition_number.to_bits(), s.angle_deg.to_bits())
+    }
+}
+
+/// What a search stopped between two batches holds (the pose-independent work is not kept: it
+/// is redone, deterministically, in a fraction of the search's time): how far it came, the
+/// counts summed over the batches done, and every survivor of the criterion so far (stage 4
+/// may need more than the top K of them, as it drops colliding and infeasible grasps).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchState {
+    /// How far it came.
+    pub progress: SearchProgress,
+    /// Candidates in the space (checked on resume: a changed space is refused).
+    pub space: u64,
+    /// Counts of the batches done.
+    pub counts: PoseCounts,
+    /// The survivors of the criterion found in the batches done, ranked.
+    pub survivors: Vec<SurvivorRecord>,
+}
+
+/// How a search may be stopped and where it starts.
+#[derive(Clone, Copy)]
+pub struct SearchControl<'a> {
+    /// Checked before every batch of poses (as `plan.budget_s`): once set, the search stops with
+    /// the batches done and reports them (`interrupted`).
+    pub cancel: &'a Cancel,
+    /// A state to continue from (a search of the same space stopped after some batches): its
+    /// batches are skipped and its counts and survivors taken over, so that the result equals the
+    /// search that was never stopped.
+    pub resume: Option<&'a SearchState>,
+}
+
+impl SearchControl<'static> {
+    /// Never stopped, from the start.
+    pub fn none() -> Self {
+        SearchControl { cancel: &crate::progress::NEVER, resume: None }
+    }
+}
+
+/// Poses per batch between two looks at the clock and the cancellation flag (fixed, so the
+/// batches do not depend on the thread count).
+pub const POSE_BATCH: usize = 8;
+
+/// The field of a checkpoint's search state that an error names.
+const STATE_FIELD: &str = "checkpoint.search";
+
+/// Check `state` against the search about to run (its space, poses and sets) and turn its
+/// survivors back into [`Survivor`]s.
+fn resume_from(
+    state: &SearchState,
+    expected: &SearchProgress,
+    space: u64,
+    input: &SearchInput<'_>,
+) -> Result<Vec<Survivor>, Error> {
+    let fix =
+        "resume with the checkpoint that this scenario and these overrides wrote, or start afresh without --resume";
+    let p = &state.progress;
+    let mismatch = |what: String| Error::invalid(STATE_FIELD, what, fix);
+    if state.space != space
+        || p.batches != expected.batches
+        || p.poses != expected.poses
+        || p.candidates != expected.candidates
+    {
+        return Err(mismatch(format!(
+            "the checkpoint's search has {} candidates, {} poses in {} batches; this one {space}, {} in {}",
+            state.space, p.poses, p.batches, expected.poses, expected.batches
+        )));
+    }
+    let poses_done = (p.batches_done * POSE_BATCH as u64).min(p.poses);
+    if p.batches_done > p.batches || p.poses_done != poses_done || p.candidates_done != state.counts.evaluated {
+        return Err(mismatch(format!(
+            "inconsistent progress: {} of {} batches, {} poses (expected {poses_done}), {} candidates done but {} counted",
+            p.batches_done, p.batches, p.poses_done, p.candidates_done, state.counts.evaluated
+        )));
+    }
+    let mut out = Vec::with_capacity(state.survivors.len());
+    for (k, r) in state.survivors.iter().enumerate() {
+        let &SurvivorRecord(pose, subset, set, c, a) = r;
+        let known = input.subsets.get(subset as usize).is_some_and(|s| s.closed.binary_search(&set).is_ok());
+        let (c, a) = (f64::from_bits(c), f64::from_bits(a));
+        if (pose as usize) >= input.settings.pose_count() || !known || !c.is_finite() || !a.is_finite() {
+            return Err(mismatch(format!("survivor {k} is not a candidate of this search")));
+        }
+        out.push(Survivor { condition_number: c, angle_deg: a, pose, subset, set });
+    }
+    Ok(out)
+}
 
 /// Search the poses: every candidate when the space fits `budget_evaluations`, else that many
 /// drawn without replacement with `seed`; the poses in a seeded order, rayon over the poses of a
-/// batch, the batches in order.
-pub fn search(input: &SearchInput<'_>, progress: Progress<'_>, start: Instant) -> Result<SearchOutcome, Error> {
+/// batch, the batches in order. `control` may stop the search between two batches and may resume
+/// it from a stopped search's [`SearchState`].
+pub fn search(
+    input: &SearchInput<'_>,
+    progress: Progress<'_>,
+    start: Instant,
+    control: SearchControl<'_>,
+) -> Result<SearchOutcome, Error> {
     let s = input.settings;
     let poses = s.pose_count();
     let per_pose: u64 = input.subsets.iter().map(|x| x.closed.len() as u64).sum();
@@ -835,12 +964,30 @@ pub fn search(input: &SearchInput<'_>, progress: Progress<'_>, start: Instant) -
     }
     let every: PoseWork = vec![None; input.subsets.len()];
     let total = pose_list.len() as u64;
-    let done = std::sync::atomic::AtomicU64::new(0);
-    let mut survivors = Vec::new();
-    let mut counts = PoseCounts::default();
-    let mut visited = 0u64;
-    let mut stopped_by_time = false;
-    for (b, chunk) in pose_list.chunks(POSE_BATCH).enumerate() {
+    let batches = pose_list.len().div_ceil(POSE_BATCH);
+    let mut progress_now = SearchProgress {
+        batches_done: 0,
+        batches: batches as u64,
+        poses_done: 0,
+        poses: total,
+        candidates_done: 0,
+        candidates: if exhaustive { space } else { s.budget_evaluations },
+    };
+    let (mut survivors, mut counts) = match control.resume {
+        Some(state) => (resume_from(state, &progress_now, space, input)?, state.counts),
+        None => (Vec::new(), PoseCounts::default()),
+    };
+    let first = control.resume.map_or(0, |st| st.progress.batches_done as usize);
+    let resumed_evaluated = counts.evaluated;
+    let mut visited = (first * POSE_BATCH).min(pose_list.len()) as u64;
+    let done = std::sync::atomic::AtomicU64::new(visited);
+    let (mut stopped_by_time, mut interrupted) = (false, false);
+    let mut batches_done = first;
+    for (b, chunk) in pose_list.chunks(POSE_BATCH).enumerate().skip(first) {
+        if control.cancel.is_cancelled() {
+            interrupted = true;
+            break;
+        }
         if let Some(limit) = s.budget_s
             && start.elapsed().as_secs_f64() >= limit
         {
@@ -863,7 +1010,28 @@ pub fn search(input: &SearchInput<'_>, progress: Progress<'_>, start: Instant) -
             counts.add(&c);
             visited += 1;
         }
+        batches_done = b + 1;
     }
     survivors.sort_by(Survivor::rank_cmp);
-    Ok(SearchOutcome { survivors, counts, poses_visited: visited, exhaustive, stopped_by_time, space })
+    progress_now.batches_done = batches_done as u64;
+    progress_now.poses_done = visited;
+    progress_now.candidates_done = counts.evaluated;
+    let state = (batches_done < batches).then(|| SearchState {
+        progress: progress_now,
+        space,
+        counts,
+        survivors: survivors.iter().map(SurvivorRecord::from).collect(),
+    });
+    Ok(SearchOutcome {
+        survivors,
+        counts,
+        poses_visited: visited,
+        exhaustive,
+        stopped_by_time,
+        interrupted,
+        space,
+        progress: progress_now,
+        evaluated_here: counts.evaluated - resumed_evaluated,
+        state,
+    })
 }

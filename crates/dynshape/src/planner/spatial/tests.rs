@@ -624,3 +624,182 @@ fn within_m_limits_each_finger_to_a_patch_about_its_nominal_contact() {
         );
     }
 }
+
+/// The reduced space at nine positions: 18 poses, three batches of [`POSE_BATCH`].
+fn batched(extra: &[&str]) -> (scenario::LoadedScenario, scenario::BuiltScenario, SpatialPlanSettings) {
+    let mut set = vec![
+        "plan.position={ list = [[0.0, 0.0, 0.097], [0.002, 0.0, 0.097], [-0.002, 0.0, 0.097], [0.0, 0.002, 0.097], \
+         [0.0, -0.002, 0.097], [0.002, 0.002, 0.097], [-0.002, -0.002, 0.097], [0.0, 0.0, 0.095], [0.0, 0.0, 0.099]] }",
+    ];
+    set.extend_from_slice(extra);
+    reduced(&set)
+}
+
+/// Candidates in the space of `settings`, from a search cancelled before its first batch.
+fn spatial_space(built: &scenario::BuiltScenario, settings: &SpatialPlanSettings) -> u64 {
+    let cancel = crate::progress::Cancel::new();
+    cancel.cancel();
+    let geometry = built.hand_collision_geometry().unwrap();
+    let control = SearchControl { cancel: &cancel, resume: None };
+    let p = plan_spatial_with(
+        &built.model,
+        settings,
+        &built.analysis_options(),
+        Some(&geometry),
+        crate::progress::SILENT,
+        control,
+    );
+    p.unwrap().counts.space
+}
+
+/// `plan_spatial_with` from `resume`, the cancellation set once the progress says `stop_after`
+/// poses are done (the last pose of a batch, so the search stops after that batch).
+fn plan_stopped(
+    built: &scenario::BuiltScenario,
+    settings: &SpatialPlanSettings,
+    resume: Option<&SearchState>,
+    stop_after: Option<u64>,
+) -> Result<SpatialPlan, Error> {
+    let cancel = crate::progress::Cancel::new();
+    let progress = |u: crate::progress::ProgressUpdate<'_>| {
+        if stop_after.is_some_and(|n| u.done >= n) {
+            cancel.cancel();
+        }
+    };
+    let geometry = built.hand_collision_geometry().unwrap();
+    let control = SearchControl { cancel: &cancel, resume };
+    plan_spatial_with(&built.model, settings, &built.analysis_options(), Some(&geometry), &progress, control)
+}
+
+/// The result without the timings: the grasps and every count.
+fn result_key(p: &SpatialPlan) -> String {
+    serde_json::to_string(&(&p.top, &p.counts, p.stopped_by_time, p.interrupted, &p.progress)).unwrap()
+}
+
+/// A state through its JSON text, as a checkpoint file carries it.
+fn through_json(s: &SearchState) -> SearchState {
+    serde_json::from_str(&serde_json::to_string(s).unwrap()).unwrap()
+}
+
+#[test]
+fn an_interrupted_search_resumed_equals_the_search_never_interrupted_whatever_the_thread_count() {
+    let (_, built, settings) = batched(&[]);
+    let full = plan_of(&built, &settings);
+    assert_eq!((full.progress.batches, full.progress.poses), (3, 18));
+    assert!(!full.interrupted && full.resume_state.is_none() && full.best().is_some());
+    let per_pose = full.counts.force_closure_sets;
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            // Stopped after the first batch: the counts are those of its 8 poses, the grasps the
+            // best among them.
+            let a = plan_stopped(&built, &settings, None, Some(8)).unwrap();
+            assert!(a.interrupted && !a.stopped_by_time);
+            let g = a.progress;
+            assert_eq!((g.batches_done, g.batches, g.poses_done, g.poses), (1, 3, 8, 18));
+            assert_eq!((a.counts.poses_visited, a.counts.evaluated), (8, 8 * per_pose));
+            assert_eq!((g.candidates_done, g.candidates), (8 * per_pose, full.counts.space));
+            assert!(a.counts.precision_direction <= full.counts.precision_direction);
+            assert!(a.top.iter().all(|t| t.analysis.feasible));
+            if let (Some(x), Some(y)) = (a.best(), full.best()) {
+                assert!(x.condition_number <= y.condition_number);
+            }
+            let state = through_json(a.resume_state.as_ref().unwrap());
+            assert_eq!(&state, a.resume_state.as_ref().unwrap(), "the state survives its JSON text bit for bit");
+            assert_eq!(state.survivors.len() as u64, a.counts.precision_direction);
+            // Stopped again after one more batch, then run to the end.
+            let b = plan_stopped(&built, &settings, Some(&state), Some(16)).unwrap();
+            assert!(b.interrupted);
+            assert_eq!((b.progress.batches_done, b.progress.poses_done), (2, 16));
+            let c =
+                plan_stopped(&built, &settings, Some(&through_json(b.resume_state.as_ref().unwrap())), None).unwrap();
+            assert!(c.resume_state.is_none());
+            assert_eq!(result_key(&c), result_key(&full), "{threads} thread(s)");
+        });
+    }
+}
+
+#[test]
+fn a_sampled_search_stopped_at_once_and_resumed_equals_the_search_never_stopped() {
+    let (_, built, settings) = batched(&[]);
+    let space = spatial_space(&built, &settings);
+    let budget = space / 4;
+    let (_, built, settings) = batched(&[&format!("plan.budget_evaluations={budget}"), "plan.seed=3"]);
+    let full = plan_of(&built, &settings);
+    assert!(!full.counts.exhaustive && full.progress.batches >= 2, "{:?}", full.progress);
+    assert_eq!(full.counts.evaluated, budget);
+    // Cancelled before the first batch: nothing done, nothing found.
+    let cancel = crate::progress::Cancel::new();
+    cancel.cancel();
+    let geometry = built.hand_collision_geometry().unwrap();
+    let control = SearchControl { cancel: &cancel, resume: None };
+    let none = plan_spatial_with(
+        &built.model,
+        &settings,
+        &built.analysis_options(),
+        Some(&geometry),
+        crate::progress::SILENT,
+        control,
+    )
+    .unwrap();
+    assert!(none.interrupted && none.top.is_empty());
+    assert_eq!((none.progress.batches_done, none.counts.evaluated, none.progress.candidates), (0, 0, budget));
+    let half = plan_stopped(&built, &settings, none.resume_state.as_ref(), Some(8)).unwrap();
+    assert_eq!(half.progress.batches_done, 1);
+    let rest = plan_stopped(&built, &settings, half.resume_state.as_ref(), None).unwrap();
+    assert_eq!(result_key(&rest), result_key(&full));
+}
+
+#[test]
+fn a_state_of_another_search_is_refused_naming_the_checkpoint() {
+    let (_, built, settings) = batched(&[]);
+    let a = plan_stopped(&built, &settings, None, Some(8)).unwrap();
+    let state = a.resume_state.unwrap();
+    let refused = |s: &SearchState| plan_stopped(&built, &settings, Some(s), None).unwrap_err().to_string();
+    let mut other = state.clone();
+    other.space += 1;
+    assert!(refused(&other).contains("checkpoint.search"));
+    let mut other = state.clone();
+    other.progress.batches_done = 2;
+    assert!(refused(&other).contains("inconsistent progress"));
+    let mut other = state.clone();
+    other.survivors.push(SurvivorRecord(0, 0, u64::MAX, 1f64.to_bits(), 0f64.to_bits()));
+    assert!(refused(&other).contains("survivor"));
+    // Another space: the coarser candidates of the reduced space at two poses.
+    let (_, built2, settings2) = reduced(&[]);
+    let e = plan_stopped(&built2, &settings2, Some(&state), None).unwrap_err().to_string();
+    assert!(e.contains("checkpoint.search") && e.contains("fix"), "{e}");
+}
+
+#[test]
+fn the_pipeline_refuses_the_checkpoint_of_other_settings_naming_the_field() {
+    use crate::planner::spatial::checkpoint::SpatialCheckpoint;
+    let (_, built, _) = batched(&[]);
+    let cancel = crate::progress::Cancel::new();
+    cancel.cancel();
+    let stopped = crate::pipeline::plan_spatial_scenario_with(&built, crate::progress::SILENT, &cancel, None).unwrap();
+    let ck = crate::pipeline::spatial_checkpoint(&built, &stopped).unwrap().expect("a stopped search has a checkpoint");
+    let ck = SpatialCheckpoint::from_json(&serde_json::to_string(&ck).unwrap()).unwrap();
+    let resumed = crate::pipeline::plan_spatial_scenario_with(
+        &built,
+        crate::progress::SILENT,
+        &crate::progress::NEVER,
+        Some(&ck),
+    )
+    .unwrap();
+    assert_eq!(
+        result_key(&resumed),
+        result_key(&crate::pipeline::plan_spatial_scenario(&built, crate::progress::SILENT).unwrap())
+    );
+    assert!(crate::pipeline::spatial_checkpoint(&built, &resumed).unwrap().is_none());
+    let (_, other, _) = batched(&["plan.seed=2"]);
+    let e = crate::pipeline::plan_spatial_scenario_with(
+        &other,
+        crate::progress::SILENT,
+        &crate::progress::NEVER,
+        Some(&ck),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("checkpoint.resolved_scenario.plan.seed") && e.contains("was 1, is 2"), "{e}");
+}
