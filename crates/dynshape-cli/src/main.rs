@@ -621,10 +621,11 @@ fn spatial_plan_cmd(
     // drawn loses nothing of the search.
     let stopped_early = result.interrupted || (result.stopped_by_time && files.checkpoint.is_some());
     if stopped_early && let Some(ck) = dynshape::pipeline::spatial_checkpoint(built, &result).map_err(err)? {
+        // Compact: one survivor is about 60 bytes so, 150 pretty-printed.
         if let Some(dir) = checkpoint_path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("cannot create the directory {}", dir.display()))?;
         }
-        dynshape::output::write(&checkpoint_path, serde_json::to_string_pretty(&ck)?)
+        dynshape::output::write(&checkpoint_path, serde_json::to_string(&ck)?)
             .with_context(|| format!("cannot write the checkpoint {}", checkpoint_path.display()))?;
     }
     let elapsed = start.elapsed().as_secs_f64();
