@@ -361,7 +361,7 @@ fn run_unguarded(case: &Case, round_trip: bool) -> Verdict {
                 Err(e) => Verdict::new(Class::InputError, e.to_string()),
             }
         }
-        Command::Plan if built.model.restriction.dimension == crate::space::Dimension::Spatial => {
+        Command::Plan if built.resolved.dimension == crate::space::Dimension::Spatial => {
             match crate::pipeline::plan_spatial_scenario(&built, crate::progress::SILENT) {
                 Ok(p) => match non_finite(&p) {
                     Some(bad) => Verdict::new(Class::NonFinite, bad),
