@@ -182,10 +182,11 @@ struct PlanArgs {
     /// 7(b)-10(b)) into this directory, with the plan's JSON.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Refine the best grid grasps by a continuous local search over the pose and the contacts
-    /// along their faces (sets `plan.refine_starts`; `--refine` alone refines the best 3, or
-    /// `plan.top_k` if fewer; `--refine=N` asks for N, at most `plan.top_k`). The budget per start
-    /// is `plan.refine_evaluations`.
+    /// Refine the best grasps by a continuous local search over the pose and the contacts (planar:
+    /// along their faces; spatial: sliding on the mesh, the pose within its continuous set), every
+    /// feasibility test a constraint (sets `plan.refine_starts`; `--refine` alone refines the best
+    /// 3, or `plan.top_k` if fewer; `--refine=N` asks for N, at most `plan.top_k`). The budget per
+    /// start is `plan.refine_evaluations`.
     #[arg(long, value_name = "STARTS", num_args = 0..=1, require_equals = true)]
     refine: Option<Option<usize>>,
     /// Spatial scenarios: the search's budget, seconds (`5s`, sets `plan.budget_s`) or candidate

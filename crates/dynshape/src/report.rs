@@ -187,8 +187,9 @@ pub mod json {
     /// `dynshape plan --json` of a spatial scenario (the 3-D planner,
     /// [`crate::planner::spatial::plan_spatial`]): the provenance
     /// ([`super::Provenance::for_plan`]), the best grasp, the top grasps, the stage counts,
-    /// whether the time budget stopped the search, the settings, the timings, `elapsed_s` (s) and
-    /// the figures written (empty when none).
+    /// whether the time budget stopped the search, the settings, the timings, `elapsed_s` (s),
+    /// the figures written (empty when none) and, with `plan.refine_starts > 0`, `refined`: the
+    /// continuous refinement ([`crate::planner::spatial::refine`]).
     ///
     /// # Errors
     /// As [`analysis`].
@@ -199,19 +200,21 @@ pub mod json {
         figures: &[String],
     ) -> Result<Value, ReportError> {
         check_finite("spatial plan", plan)?;
-        Ok(with_provenance(
-            provenance,
-            json!({
-                "best": plan.best(),
-                "top": plan.top,
-                "counts": plan.counts,
-                "stopped_by_time": plan.stopped_by_time,
-                "settings": plan.settings,
-                "timings": plan.timings,
-                "elapsed_s": elapsed_s,
-                "figures": figures,
-            }),
-        )?)
+        let mut v = json!({
+            "best": plan.best(),
+            "top": plan.top,
+            "counts": plan.counts,
+            "stopped_by_time": plan.stopped_by_time,
+            "settings": plan.settings,
+            "timings": plan.timings,
+            "elapsed_s": elapsed_s,
+            "figures": figures,
+        });
+        // Only when asked for, so that a plan without refinement keeps its JSON.
+        if let Some(r) = &plan.refined {
+            v["refined"] = json!(r);
+        }
+        Ok(with_provenance(provenance, v)?)
     }
 
     /// `dynshape plan --json`: the provenance ([`super::Provenance::for_plan`]), the best grasp, the top
@@ -574,10 +577,61 @@ impl Display for SpatialPlanSummary<'_> {
                 let best =
                     AnalysisSummary { origin: "the best grasp", analysis: &b.analysis, elapsed_s: self.elapsed_s };
                 write!(f, "{best}")?;
+                if let Some(r) = &p.refined {
+                    write!(f, "{}", SpatialRefinementSummary(r))?;
+                }
             }
         }
         if !self.figures.is_empty() {
             writeln!(f, "  figures: {}", self.figures.join(", "))?;
+        }
+        Ok(())
+    }
+}
+
+/// The table of a 3-D plan's refined grasps (part of [`SpatialPlanSummary`]).
+#[derive(Debug, Clone, Copy)]
+pub struct SpatialRefinementSummary<'a>(pub &'a crate::planner::spatial::SpatialRefinement);
+
+impl Display for SpatialRefinementSummary<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let r = self.0;
+        writeln!(
+            f,
+            "  refined continuously: {} grasps (compass search over {} variables, at most {} trial points each) in {:.3} s",
+            r.grasps.len(),
+            r.grasps.first().map_or(0, |g| g.variables.len()),
+            r.settings.max_evaluations,
+            r.time_s
+        )?;
+        writeln!(
+            f,
+            "  start  start c  refined c  gain/%  angle/deg  shift: position/mm  rotation/deg  contacts/mm     tried  accepted"
+        )?;
+        for g in &r.grasps {
+            let pos_mm = 1e3 * g.position_shift_m.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let cs = g.contact_shift_m.iter().map(|v| format!("{:.2}", 1e3 * v)).collect::<Vec<_>>().join("/");
+            writeln!(
+                f,
+                "  {:>5} {:>8.4} {:>10.4} {:>7.3} {:>10.3} {:>19.2} {:>13.2}  {cs:<14} {:>6} {:>9}{}",
+                g.start_rank,
+                g.start_condition_number,
+                g.condition_number,
+                100.0 * g.improvement,
+                g.grasp.angle_deg,
+                pos_mm,
+                g.rotation_change_deg,
+                g.counts.tried,
+                g.counts.accepted,
+                if g.converged { "" } else { "  [budget spent]" }
+            )?;
+        }
+        if let Some(b) = r.best_grasp() {
+            writeln!(
+                f,
+                "  best refined grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
+                b.grasp.analyze_overrides.join("' --set '")
+            )?;
         }
         Ok(())
     }

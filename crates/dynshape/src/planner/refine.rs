@@ -80,6 +80,11 @@ impl RefineSettings {
         }
         Ok(RefineSettings { starts, max_evaluations })
     }
+
+    /// Whether no grasp is refined (`starts == 0`).
+    pub fn is_off(&self) -> bool {
+        self.starts == 0
+    }
 }
 
 /// One grid grasp and its refinement.

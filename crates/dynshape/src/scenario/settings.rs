@@ -239,16 +239,19 @@ pub fn spatial_plan_settings(built: &BuiltScenario) -> Result<SpatialPlanSetting
     let settings =
         crate::planner::spatial::spatial_plan_settings(spec, &built.model, &built.pose, s.grasp.mu, clearance)?;
     // The search's work: its evaluations (each a placement, inverse kinematics and the
-    // criterion); its memory: the poses times the finger subsets (issue 12).
+    // criterion) and the refinement's trial points (the same work each, at most); its memory:
+    // the poses times the finger subsets (issue 12).
     let spaces = budget::product(&[settings.pose_count() as u64, settings.finger_subsets.len() as u64]);
+    let trials = budget::product(&[settings.refine.starts as u64, settings.refine.max_evaluations as u64]);
+    let evaluations = trials.and_then(|t| t.checked_add(settings.budget_evaluations));
     let estimate = Estimate {
-        work: settings.budget_evaluations.checked_mul(budget::cost::SPATIAL_EVALUATION),
+        work: evaluations.and_then(|n| n.checked_mul(budget::cost::SPATIAL_EVALUATION)),
         bytes: spaces.and_then(|n| n.checked_mul(budget::cost::SPATIAL_POSE_BYTES)),
     };
     s.limits.budget().check(
         "plan.budget_evaluations",
         estimate,
-        "give a smaller plan.budget_evaluations or a coarser plan.position / plan.orientation grid",
+        "give a smaller plan.budget_evaluations (or fewer plan.refine_starts x plan.refine_evaluations) or a coarser plan.position / plan.orientation grid",
     )?;
     Ok(settings)
 }

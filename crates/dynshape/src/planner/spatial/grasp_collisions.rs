@@ -149,20 +149,35 @@ impl<'a> PlanCollisions<'a> {
     /// # Panics
     /// If [`PlanCollisions::prepare`] was not given this grasp (a bug of the caller).
     pub fn grasp(&self, pose: u32, fingers: &[usize], contacts: &[u32]) -> Option<GraspClearance> {
+        let entries: Vec<&FingerEntry> =
+            fingers.iter().zip(contacts).map(|(&f, &k)| &self.fingers[&(pose, f as u32, k)]).collect();
+        self.least(self.palm_object[&pose], fingers, &entries)
+    }
+
+    /// [`PlanCollisions::grasp`] of any grasp, uncached: the fingers `fingers` (model indices) on
+    /// the contacts `contacts` (one per finger, anywhere on the surface) with the object at
+    /// `pose` (the continuous refinement's trial points).
+    pub fn grasp_at(&self, pose: &ObjectPose, fingers: &[usize], contacts: &[&Candidate]) -> Option<GraspClearance> {
+        let entries: Vec<FingerEntry> =
+            fingers.iter().zip(contacts).map(|(&f, c)| self.finger_entry(f, c, pose)).collect();
+        let refs: Vec<&FingerEntry> = entries.iter().collect();
+        self.least(self.hand.palm_object_clearance(&self.object, pose), fingers, &refs)
+    }
+
+    /// The least clearance of a grasp from its palm-object clearance (m) and its finger entries.
+    fn least(&self, palm_object: f64, fingers: &[usize], entries: &[&FingerEntry]) -> Option<GraspClearance> {
         let mut least: Option<(f64, Body, Body)> = None;
         let mut take = |v: f64, a: Body, b: Body| {
             if (v.is_finite() || v == f64::NEG_INFINITY) && least.is_none_or(|(l, ..)| v < l) {
                 least = Some((v, a, b));
             }
         };
-        take(self.palm_object[&pose], Body::Palm, Body::Object);
-        let entries: Vec<&FingerEntry> =
-            fingers.iter().zip(contacts).map(|(&f, &k)| &self.fingers[&(pose, f as u32, k)]).collect();
-        for (&f, e) in fingers.iter().zip(&entries) {
+        take(palm_object, Body::Palm, Body::Object);
+        for (&f, e) in fingers.iter().zip(entries) {
             take(e.least.0, Body::Finger(f), e.least.1);
         }
-        for (a, (&fa, ea)) in fingers.iter().zip(&entries).enumerate() {
-            for (&fb, eb) in fingers.iter().zip(&entries).skip(a + 1) {
+        for (a, (&fa, ea)) in fingers.iter().zip(entries).enumerate() {
+            for (&fb, eb) in fingers.iter().zip(entries).skip(a + 1) {
                 if let (Some(pa), Some(pb)) = (&ea.placed, &eb.placed) {
                     take(placed_pair_clearance(pa, pb), Body::Finger(fa), Body::Finger(fb));
                 }

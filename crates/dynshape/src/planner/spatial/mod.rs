@@ -37,6 +37,10 @@
 //!    re-evaluation of the criterion: a reported grasp's `c` and angle are the general path's,
 //!    equal to `analyze` with its overrides.
 //!
+//! 5. with `plan.refine_starts > 0`, beyond the discrete space: the best reported grasps refined
+//!    by a continuous local search over the pose and the contacts sliding on the surface, every
+//!    test above a constraint ([`refine`]), reported beside them in [`SpatialPlan::refined`].
+//!
 //! The survivors of stage 3 are ranked by `c`, largest first, ties by pose, subset and set
 //! index: a total order, so the result does not depend on the thread count. With gravity the
 //! kernel's `c` differs from the general path's by the error of the latter's finite-difference
@@ -58,6 +62,7 @@
 pub mod collision;
 pub mod grasp_collisions;
 pub mod kernel;
+pub mod refine;
 pub mod search;
 pub mod space;
 
@@ -72,6 +77,7 @@ use crate::hand::collision::HandCollisionGeometry;
 use crate::progress::Progress;
 use crate::system::{ObjectPose, SystemModel};
 pub use grasp_collisions::{GraspClearance, PlanCollisions};
+pub use refine::{SpatialRefinedGrasp, SpatialRefinement};
 use search::{Candidate, SearchInput, contact_candidates, finger_regions, grasp_model, reach_m, subset_sets};
 pub use space::{Orientation, SpatialPlanSettings, spatial_plan_settings};
 
@@ -255,6 +261,10 @@ pub struct SpatialPlan {
     pub stopped_by_time: bool,
     /// The best grasps, best first (empty when no candidate survives every stage).
     pub top: Vec<SpatialPlannedGrasp>,
+    /// The continuous refinement of the best grasps (`plan.refine_starts > 0`, [`refine`]); not in
+    /// the JSON when off.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refined: Option<refine::SpatialRefinement>,
 }
 
 impl SpatialPlan {
@@ -289,6 +299,77 @@ fn overrides(position: [f64; 3], rpy: [f64; 3], fingers: &[String], contacts: &[
         format!("grasp.fingers=[{}]", names.join(", ")),
         format!("grasp.contacts=[{}]", cs.join(", ")),
     ]
+}
+
+/// The object pose of a position (m, hand frame) and an orientation, exactly as `analyze` builds
+/// it from `object.pose.position` and `object.pose.rotation`.
+pub fn object_pose(position: [f64; 3], orientation: Orientation) -> ObjectPose {
+    ObjectPose { position: nalgebra::Vector3::from(position), rotation: orientation.rotation() }
+}
+
+/// The full analysis ([`analyze`]) of the fingers `fingers` (model indices) on `contacts` (friction
+/// `mu`) with the object at `position` and `orientation`: what `analyze` of the grasp's overrides
+/// computes.
+pub fn analyze_grasp(
+    model: &SystemModel,
+    mu: f64,
+    fingers: &[usize],
+    contacts: &[&Candidate],
+    position: [f64; 3],
+    orientation: Orientation,
+    options: &AnalysisOptions,
+) -> Analysis {
+    analyze(&grasp_model(model, fingers, contacts, mu), &object_pose(position, orientation), options)
+}
+
+/// Whether an analysed grasp passes stage 4's grip test and the criterion: feasible (force
+/// closure, the grip within the friction cones and the effort limits) and the precision axis or
+/// plane within tolerance.
+pub fn grasp_holds(analysis: &Analysis) -> bool {
+    analysis.feasible && analysis.precision_within_tolerance == Some(true)
+}
+
+/// The reported form of a grasp analysed by [`analyze_grasp`]: `search` holds the search's `c`
+/// and angle (the reported ones are the analysis'), `collisions` its collision verdict and least
+/// clearance; the rank is 0 (set by the caller).
+pub fn planned_grasp(
+    model: &SystemModel,
+    fingers: &[usize],
+    contacts: &[&Candidate],
+    (position, orientation): ([f64; 3], Orientation),
+    (search_c, search_angle_deg): (f64, f64),
+    (verdict, clearance): (CollisionVerdict, Option<GraspClearance>),
+    analysis: Analysis,
+) -> SpatialPlannedGrasp {
+    let pose = object_pose(position, orientation);
+    let names: Vec<String> = fingers.iter().map(|&f| model.hand.fingers[f].name.clone()).collect();
+    let planned = contacts
+        .iter()
+        .zip(&names)
+        .map(|(c, f)| SpatialPlannedContact {
+            finger: f.clone(),
+            face: c.surface.face,
+            uv: c.uv,
+            point_object: vec3(&c.surface.point),
+            normal_object: vec3(&c.surface.normal),
+            position: vec3(&pose.transform_point(&c.surface.point)),
+            edge_clearance_m: c.edge_clearance_m,
+        })
+        .collect();
+    SpatialPlannedGrasp {
+        rank: 0,
+        condition_number: analysis.condition_number.unwrap_or(search_c),
+        angle_deg: analysis.precision_subspace_angle_deg.unwrap_or(search_angle_deg),
+        search_condition_number: search_c,
+        position,
+        rotation_rpy: orientation.rpy,
+        analyze_overrides: overrides(position, orientation.rpy, &names, contacts),
+        fingers: names,
+        contacts: planned,
+        collisions: verdict,
+        clearance,
+        analysis,
+    }
 }
 
 /// Search `settings`' space for the grasps of `model` that best satisfy the criterion, re-analysing
@@ -371,39 +452,18 @@ pub fn plan_spatial(
                     return Stage4::Colliding;
                 }
                 let cs: Vec<&Candidate> = idx.iter().map(|&i| &candidates[i as usize]).collect();
-                let gm = grasp_model(model, &sub.fingers, &cs, settings.mu);
-                let pose = settings.pose(s.pose as usize);
-                let analysis = analyze(&gm, &pose, options);
-                let holds = analysis.feasible && analysis.precision_within_tolerance == Some(true);
                 let (position, orientation) = settings.pose_parts(s.pose as usize);
-                let fingers: Vec<String> = sub.fingers.iter().map(|&f| model.hand.fingers[f].name.clone()).collect();
-                let contacts = cs
-                    .iter()
-                    .zip(&fingers)
-                    .map(|(c, f)| SpatialPlannedContact {
-                        finger: f.clone(),
-                        face: c.surface.face,
-                        uv: c.uv,
-                        point_object: vec3(&c.surface.point),
-                        normal_object: vec3(&c.surface.normal),
-                        position: vec3(&pose.transform_point(&c.surface.point)),
-                        edge_clearance_m: c.edge_clearance_m,
-                    })
-                    .collect();
-                let grasp = SpatialPlannedGrasp {
-                    rank: 0,
-                    condition_number: analysis.condition_number.unwrap_or(s.condition_number),
-                    angle_deg: analysis.precision_subspace_angle_deg.unwrap_or(s.angle_deg),
-                    search_condition_number: s.condition_number,
-                    position,
-                    rotation_rpy: orientation.rpy,
-                    analyze_overrides: overrides(position, orientation.rpy, &fingers, &cs),
-                    fingers,
-                    contacts,
-                    collisions: verdict,
-                    clearance,
+                let analysis = analyze_grasp(model, settings.mu, &sub.fingers, &cs, position, orientation, options);
+                let holds = grasp_holds(&analysis);
+                let grasp = planned_grasp(
+                    model,
+                    &sub.fingers,
+                    &cs,
+                    (position, orientation),
+                    (s.condition_number, s.angle_deg),
+                    (verdict, clearance),
                     analysis,
-                };
+                );
                 Stage4::Analysed(Box::new(grasp), holds)
             })
             .collect();
@@ -469,7 +529,17 @@ pub fn plan_spatial(
         report_s: t2.elapsed().as_secs_f64(),
         candidates_per_s: if search_s > 0.0 { c.evaluated as f64 / search_s } else { 0.0 },
     };
-    Ok(SpatialPlan { settings: settings.clone(), timings, counts, stopped_by_time: outcome.stopped_by_time, top })
+    // Beyond the discrete space: the best grasps refined continuously (its own time_s).
+    let refined =
+        (!settings.refine.is_off()).then(|| refine::refine_spatial(model, settings, options, stage.as_ref(), &top));
+    Ok(SpatialPlan {
+        settings: settings.clone(),
+        timings,
+        counts,
+        stopped_by_time: outcome.stopped_by_time,
+        top,
+        refined,
+    })
 }
 #[cfg(test)]
 mod tests;

@@ -69,27 +69,11 @@ pub fn finger_regions(
     settings: &SpatialPlanSettings,
     candidates: &[Candidate],
 ) -> Result<Vec<Vec<u32>>, Error> {
-    let r0 = settings.nominal_orientation.rotation();
-    let p0 = Vector3::from(settings.nominal_position);
-    let cos = settings.normal_cone_deg.to_radians().cos();
     let mut out = Vec::with_capacity(model.hand.fingers.len());
     for (i, f) in model.hand.fingers.iter().enumerate() {
-        let dir = match (settings.towards, model.contacts.get(i)) {
-            (ConeAxis::NominalContact, Some(c)) => c.surface.normal,
-            _ => (r0.transpose() * (f.base_position - p0)).normalize(),
-        };
-        let facing: Vec<u32> = (0..candidates.len() as u32)
-            .filter(|&k| candidates[k as usize].surface.normal.dot(&dir) >= cos - 1e-12)
-            .collect();
-        let limit = settings.contact_within_m.as_ref().and_then(|w| Some((w.get(i)?, model.contacts.get(i)?)));
-        let region: Vec<u32> = match limit {
-            Some((&radius, nominal)) => facing
-                .iter()
-                .copied()
-                .filter(|&k| (candidates[k as usize].surface.point - nominal.surface.point).norm() <= radius)
-                .collect(),
-            None => facing.clone(),
-        };
+        let r = FingerRegion::new(model, settings, i);
+        let facing: Vec<u32> = (0..candidates.len() as u32).filter(|&k| r.faces(&candidates[k as usize])).collect();
+        let region: Vec<u32> = facing.iter().copied().filter(|&k| r.near(&candidates[k as usize])).collect();
         let used = settings.finger_subsets.iter().any(|s| s.contains(&i));
         if used && region.is_empty() {
             let (field, fix) = if facing.is_empty() {
@@ -111,6 +95,52 @@ pub fn finger_regions(
         out.push(region);
     }
     Ok(out)
+}
+
+/// The part of the surface a finger may touch (object frame): the outward normal within
+/// `plan.contacts.normal_cone_deg` of the finger's direction and, with `plan.contacts.within_m`,
+/// within that distance of its nominal contact. [`finger_regions`] keeps the candidates in it; the
+/// continuous refinement keeps its sliding contacts in it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FingerRegion {
+    /// The cone's axis: from the nominal centre of mass towards the finger's base, or the normal
+    /// at its nominal contact (`plan.contacts.towards`), object frame, unit.
+    pub direction: Vector3<f64>,
+    /// Cosine of the cone's half-angle.
+    pub cos_cone: f64,
+    /// The nominal contact (object frame, m) and the largest distance from it (m).
+    pub within: Option<(Vector3<f64>, f64)>,
+}
+
+impl FingerRegion {
+    /// The region of finger `i` of `model` under `settings`.
+    pub fn new(model: &SystemModel, settings: &SpatialPlanSettings, i: usize) -> Self {
+        let r0 = settings.nominal_orientation.rotation();
+        let p0 = Vector3::from(settings.nominal_position);
+        let f = &model.hand.fingers[i];
+        let direction = match (settings.towards, model.contacts.get(i)) {
+            (ConeAxis::NominalContact, Some(c)) => c.surface.normal,
+            _ => (r0.transpose() * (f.base_position - p0)).normalize(),
+        };
+        let within =
+            settings.contact_within_m.as_ref().and_then(|w| Some((model.contacts.get(i)?.surface.point, *w.get(i)?)));
+        FingerRegion { direction, cos_cone: settings.normal_cone_deg.to_radians().cos(), within }
+    }
+
+    /// Whether `c`'s outward normal lies in the finger's normal cone.
+    pub fn faces(&self, c: &Candidate) -> bool {
+        c.surface.normal.dot(&self.direction) >= self.cos_cone - 1e-12
+    }
+
+    /// Whether `c` lies within `within_m` of the nominal contact (always, without a limit).
+    pub fn near(&self, c: &Candidate) -> bool {
+        self.within.is_none_or(|(p, radius)| (c.surface.point - p).norm() <= radius)
+    }
+
+    /// Whether `c` lies in the region.
+    pub fn contains(&self, c: &Candidate) -> bool {
+        self.faces(c) && self.near(c)
+    }
 }
 
 /// A cheap necessary test of force closure (forces alone): if one direction `d` has

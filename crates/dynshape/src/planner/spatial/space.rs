@@ -7,6 +7,7 @@ use serde::Serialize;
 
 use crate::error::Error;
 use crate::object::Shape;
+use crate::planner::refine::{MAX_REFINE_EVALUATIONS, RefineSettings};
 use crate::planner::search_space::grid_nodes;
 use crate::rotation::{axis_angle, from_rpy};
 use crate::scenario::schema::{ContactRegionSpec, OrientationSpec, PlanSpec, PositionSpec, WithinSpec};
@@ -102,6 +103,92 @@ pub struct SpatialPlanSettings {
     pub collisions: bool,
     /// Penetration accepted by the collision stage, m (`plan.collision_margin`).
     pub collision_margin_m: f64,
+    /// The continuous refinement of the best grasps ([`super::refine`], `plan.refine_starts`,
+    /// `plan.refine_evaluations`); not in the JSON when off (the resolved scenario records it).
+    #[serde(skip_serializing_if = "RefineSettings::is_off")]
+    pub refine: RefineSettings,
+    /// The positions as a continuous set for the refinement (not in the JSON: the resolved
+    /// scenario's `plan.position` says it).
+    #[serde(skip)]
+    pub position_freedom: PositionFreedom,
+    /// The orientations as a continuous set for the refinement (not in the JSON).
+    #[serde(skip)]
+    pub orientation_freedom: OrientationFreedom,
+    /// Per orientation (same order as `orientations`), its coordinates in `orientation_freedom`:
+    /// `[a, 0, 0]` for an axis (rad), `[w1, w2, spin]` for a cone (rad); zeros when fixed.
+    #[serde(skip)]
+    pub orientation_coordinates: Vec<[f64; 3]>,
+}
+
+/// The object positions of a search as a continuous set (the refinement's bounds).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum PositionFreedom {
+    /// A list of positions (or the nominal one): the refinement keeps each grasp's position.
+    #[default]
+    Fixed,
+    /// A box: each coordinate within `[lower, upper]` (the extent of the grid's nodes, m), with
+    /// the grid's `step` (m) as the refinement's first step; an axis with one node stays fixed.
+    Box {
+        /// Smallest node per axis, m.
+        lower: [f64; 3],
+        /// Largest node per axis, m.
+        upper: [f64; 3],
+        /// The grid's step, m.
+        step: f64,
+    },
+}
+
+/// The object orientations of a search as a continuous set (the refinement's bounds).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum OrientationFreedom {
+    /// `kind = "fixed"` (or none): the refinement keeps the orientation.
+    #[default]
+    Fixed,
+    /// `kind = "axis"`: `Rot(axis, a) R0`, `a` within `range_rad`; first step `step_rad`.
+    Axis {
+        /// Unit axis, hand frame.
+        axis: [f64; 3],
+        /// The nominal rotation `R0` (object to hand frame).
+        nominal: Matrix3<f64>,
+        /// `[lower, upper]`, rad.
+        range_rad: [f64; 2],
+        /// First step, rad (0 when the range is one angle).
+        step_rad: f64,
+    },
+    /// `kind = "cone"`: `Rot(w) R0 Rot(axis, spin)` with the tilt's rotation vector
+    /// `w = w1 e1 + w2 e2` (hand frame, normal to the nominal axis direction), `|w| <= cone_rad`,
+    /// `spin` within `spin_rad`; first step `step_rad` (the grid's resolution, or the mean spacing
+    /// of the seeded samples).
+    Cone {
+        /// The object's axis, shape frame (unit).
+        axis: [f64; 3],
+        /// The nominal rotation `R0`.
+        nominal: Matrix3<f64>,
+        /// The two tilt directions `e1`, `e2`, hand frame (unit, normal to `R0 axis`).
+        tilt_axes: [[f64; 3]; 2],
+        /// Half-angle of the cone, rad.
+        cone_rad: f64,
+        /// `[lower, upper]` spin, rad.
+        spin_rad: [f64; 2],
+        /// First step, rad.
+        step_rad: f64,
+    },
+}
+
+impl OrientationFreedom {
+    /// The rotation (object to hand frame) at coordinates `x` (see
+    /// [`SpatialPlanSettings::orientation_coordinates`]); `None` when fixed.
+    pub fn rotation(&self, x: &[f64; 3]) -> Option<Matrix3<f64>> {
+        match self {
+            OrientationFreedom::Fixed => None,
+            OrientationFreedom::Axis { axis, nominal, .. } => Some(axis_angle(&Vector3::from(*axis), x[0]) * nominal),
+            OrientationFreedom::Cone { axis, nominal, tilt_axes, .. } => {
+                let w = Vector3::from(tilt_axes[0]) * x[0] + Vector3::from(tilt_axes[1]) * x[1];
+                let tilt = if w.norm() > 0.0 { axis_angle(&w, w.norm()) } else { Matrix3::identity() };
+                Some(tilt * nominal * axis_angle(&Vector3::from(*axis), x[2]))
+            }
+        }
+    }
 }
 
 impl SpatialPlanSettings {
@@ -152,8 +239,8 @@ fn unit_axis(v: &[f64], field: &str) -> Result<Vector3<f64>, Error> {
     }
 }
 
-fn positions(spec: Option<&PositionSpec>, nominal: [f64; 3]) -> Result<Vec<[f64; 3]>, Error> {
-    let Some(p) = spec else { return Ok(vec![nominal]) };
+fn positions(spec: Option<&PositionSpec>, nominal: [f64; 3]) -> Result<(Vec<[f64; 3]>, PositionFreedom), Error> {
+    let Some(p) = spec else { return Ok((vec![nominal], PositionFreedom::Fixed)) };
     match (&p.range_box, p.step, &p.list) {
         (Some(b), step, None) => {
             let [bx, by, bz] = b.as_slice() else {
@@ -184,10 +271,17 @@ fn positions(spec: Option<&PositionSpec>, nominal: [f64; 3]) -> Result<Vec<[f64;
                     }
                 }
             }
-            Ok(out)
+            let lower = std::array::from_fn(|k| axes[k][0]);
+            let upper = std::array::from_fn(|k| axes[k][axes[k].len() - 1]);
+            Ok((out, PositionFreedom::Box { lower, upper, step }))
         }
         (None, None, Some(list)) if !list.is_empty() => {
-            list.iter().enumerate().map(|(k, v)| vec3(v, &format!("plan.position.list.{k}"), "m")).collect()
+            let out = list
+                .iter()
+                .enumerate()
+                .map(|(k, v)| vec3(v, &format!("plan.position.list.{k}"), "m"))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok((out, PositionFreedom::Fixed))
         }
         (None, _, Some(_)) => Err(Error::invalid(
             "plan.position.list",
@@ -217,8 +311,13 @@ fn range_deg(v: &Option<Vec<f64>>, field: &str, default: [f64; 2]) -> Result<[f6
     }
 }
 
-fn orientations(spec: Option<&OrientationSpec>, nominal: &Matrix3<f64>, seed: u64) -> Result<Vec<Orientation>, Error> {
-    let Some(o) = spec else { return Ok(vec![Orientation::of_matrix(nominal)]) };
+/// The orientations of a search, their continuous set and each one's coordinates in it.
+type Orientations = (Vec<Orientation>, OrientationFreedom, Vec<[f64; 3]>);
+
+fn orientations(spec: Option<&OrientationSpec>, nominal: &Matrix3<f64>, seed: u64) -> Result<Orientations, Error> {
+    let Some(o) = spec else {
+        return Ok((vec![Orientation::of_matrix(nominal)], OrientationFreedom::Fixed, vec![[0.0; 3]]));
+    };
     let only = |allowed: &[&str]| -> Result<(), Error> {
         let given = [
             ("axis", o.axis.is_some()),
@@ -243,23 +342,29 @@ fn orientations(spec: Option<&OrientationSpec>, nominal: &Matrix3<f64>, seed: u6
             None => Ok(()),
         }
     };
-    let out: Vec<Matrix3<f64>> = match o.kind.as_str() {
+    let (out, freedom, coordinates): (Vec<Matrix3<f64>>, OrientationFreedom, Vec<[f64; 3]>) = match o.kind.as_str() {
         "fixed" => {
             only(&[])?;
-            vec![*nominal]
+            (vec![*nominal], OrientationFreedom::Fixed, vec![[0.0; 3]])
         }
         "axis" => {
             only(&["axis", "range_deg", "step_deg"])?;
             let axis = unit_axis(o.axis.as_deref().unwrap_or(&[0.0, 0.0, 1.0]), "plan.orientation.axis")?;
             let range = range_deg(&o.range_deg, "plan.orientation.range_deg", [0.0, 0.0])?;
-            let angles = grid_nodes(
-                &range,
-                o.step_deg.unwrap_or(0.0),
-                "plan.orientation.range_deg",
-                "plan.orientation.step_deg",
-                "deg",
-            )?;
-            angles.iter().map(|a| axis_angle(&axis, a.to_radians()) * nominal).collect()
+            let step = o.step_deg.unwrap_or(0.0);
+            let angles = grid_nodes(&range, step, "plan.orientation.range_deg", "plan.orientation.step_deg", "deg")?;
+            let (lo, hi) = (angles[0].to_radians(), angles[angles.len() - 1].to_radians());
+            let freedom = OrientationFreedom::Axis {
+                axis: [axis.x, axis.y, axis.z],
+                nominal: *nominal,
+                range_rad: [lo, hi],
+                step_rad: if hi > lo { step.to_radians() } else { 0.0 },
+            };
+            (
+                angles.iter().map(|a| axis_angle(&axis, a.to_radians()) * nominal).collect(),
+                freedom,
+                angles.iter().map(|a| [a.to_radians(), 0.0, 0.0]).collect(),
+            )
         }
         "cone" => {
             only(&["axis", "cone_deg", "resolution_deg", "spin_deg", "sampling", "samples"])?;
@@ -283,7 +388,7 @@ fn orientations(spec: Option<&OrientationSpec>, nominal: &Matrix3<f64>, seed: u6
             ));
         }
     };
-    Ok(out.iter().map(Orientation::of_matrix).collect())
+    Ok((out.iter().map(Orientation::of_matrix).collect(), freedom, coordinates))
 }
 
 /// Orientations keeping the object's `axis` (object frame) within `cone` degrees of `nominal axis`.
@@ -294,7 +399,7 @@ fn cone_orientations(
     cone: f64,
     spin: [f64; 2],
     seed: u64,
-) -> Result<Vec<Matrix3<f64>>, Error> {
+) -> Result<(Vec<Matrix3<f64>>, OrientationFreedom, Vec<[f64; 3]>), Error> {
     let d0 = nominal * axis;
     // Two unit vectors normal to d0: the tilt axes at azimuth 0 and 90 degrees.
     let helper = if d0.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
@@ -304,6 +409,20 @@ fn cone_orientations(
         let (s, c) = azimuth_deg.to_radians().sin_cos();
         let tilt_axis = e1 * c + e2 * s;
         axis_angle(&tilt_axis, tilt_deg.to_radians()) * nominal * axis_angle(axis, spin_deg.to_radians())
+    };
+    // The same orientation's coordinates in the continuous set: w = tilt (c e1 + s e2), spin.
+    let coordinates_at = |tilt_deg: f64, azimuth_deg: f64, spin_deg: f64| {
+        let (s, c) = azimuth_deg.to_radians().sin_cos();
+        let t = tilt_deg.to_radians();
+        [t * c, t * s, spin_deg.to_radians()]
+    };
+    let freedom = |step_deg: f64| OrientationFreedom::Cone {
+        axis: [axis.x, axis.y, axis.z],
+        nominal: *nominal,
+        tilt_axes: [[e1.x, e1.y, e1.z], [e2.x, e2.y, e2.z]],
+        cone_rad: cone.to_radians(),
+        spin_rad: [spin[0].to_radians(), spin[1].to_radians()],
+        step_rad: step_deg.to_radians(),
     };
     match o.sampling.as_deref().unwrap_or("grid") {
         "grid" => {
@@ -325,6 +444,7 @@ fn cone_orientations(
                 ));
             }
             let mut out = Vec::new();
+            let mut coordinates = Vec::new();
             for k in 0..=tilts {
                 let tilt = k as f64 * res;
                 // Neighbouring azimuths about `res` apart on the circle of radius sin(tilt).
@@ -333,6 +453,7 @@ fn cone_orientations(
                 for a in 0..azimuths {
                     for &s in &spins {
                         out.push(at(tilt, 360.0 * a as f64 / azimuths as f64, s));
+                        coordinates.push(coordinates_at(tilt, 360.0 * a as f64 / azimuths as f64, s));
                     }
                 }
                 if out.len() > MAX_POSES {
@@ -343,7 +464,7 @@ fn cone_orientations(
                     ));
                 }
             }
-            Ok(out)
+            Ok((out, freedom(res), coordinates))
         }
         "seeded" => {
             if o.resolution_deg.is_some() {
@@ -364,14 +485,19 @@ fn cone_orientations(
             // Uniform on the spherical cap: cos(tilt) uniform in [cos(cone), 1].
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let cos_cone = cone.to_radians().cos();
-            Ok((0..n)
-                .map(|_| {
-                    let ct: f64 = 1.0 - rng.random::<f64>() * (1.0 - cos_cone);
-                    let az: f64 = 360.0 * rng.random::<f64>();
-                    let sp: f64 = spin[0] + (spin[1] - spin[0]) * rng.random::<f64>();
-                    at(ct.clamp(-1.0, 1.0).acos().to_degrees(), az, sp)
-                })
-                .collect())
+            let (mut out, mut coordinates) = (Vec::with_capacity(n), Vec::with_capacity(n));
+            for _ in 0..n {
+                let ct: f64 = 1.0 - rng.random::<f64>() * (1.0 - cos_cone);
+                let az: f64 = 360.0 * rng.random::<f64>();
+                let sp: f64 = spin[0] + (spin[1] - spin[0]) * rng.random::<f64>();
+                let tilt = ct.clamp(-1.0, 1.0).acos().to_degrees();
+                out.push(at(tilt, az, sp));
+                coordinates.push(coordinates_at(tilt, az, sp));
+            }
+            // The refinement's first step: the mean spacing of n points on the cap (area about
+            // pi cone^2), at least a tenth of a degree.
+            let spacing = (cone * (std::f64::consts::PI / n as f64).sqrt()).max(0.1);
+            Ok((out, freedom(spacing), coordinates))
         }
         other => Err(Error::invalid(
             "plan.orientation.sampling",
@@ -483,6 +609,26 @@ fn contact_region(
     Ok((spacing, clearance.max(mesh_edge_clearance_m), cone, towards))
 }
 
+/// `plan.refine_starts` (at most `plan.top_k`) and `plan.refine_evaluations`, validated.
+fn refine_settings(spec: &PlanSpec) -> Result<RefineSettings, Error> {
+    if spec.refine_starts > spec.top_k {
+        return Err(Error::invalid(
+            "plan.refine_starts",
+            format!("{} starts, but only plan.top_k = {} grasps are reported", spec.refine_starts, spec.top_k),
+            "give at most plan.top_k starts, or raise plan.top_k",
+        ));
+    }
+    let n = spec.refine_evaluations;
+    if !(1..=MAX_REFINE_EVALUATIONS).contains(&n) {
+        return Err(Error::invalid(
+            "plan.refine_evaluations",
+            format!("must lie in [1, {MAX_REFINE_EVALUATIONS}], got {n}"),
+            "give the trial points allowed per refined grasp",
+        ));
+    }
+    Ok(RefineSettings { starts: spec.refine_starts, max_evaluations: n })
+}
+
 /// `plan.contacts.within_m`, validated: one radius per finger (hand order), m.
 fn within(spec: Option<&WithinSpec>, model: &SystemModel) -> Result<Option<Vec<f64>>, Error> {
     let field = "plan.contacts.within_m";
@@ -543,7 +689,6 @@ pub fn spatial_plan_settings(
         ("angle_tolerance_deg", spec.angle_tolerance_deg != planar.angle_tolerance_deg),
         ("link_radius", spec.link_radius != planar.link_radius),
         ("paper_literal", spec.paper_literal),
-        ("refine_starts", spec.refine_starts != 0),
     ];
     if let Some((name, _)) = planar_only.iter().find(|(_, set)| *set) {
         return Err(Error::invalid(
@@ -595,9 +740,12 @@ pub fn spatial_plan_settings(
     let (contact_spacing_m, edge_clearance_m, normal_cone_deg, towards) =
         contact_region(spec.contacts.as_ref(), mesh_edge_clearance_m)?;
     let contact_within_m = within(spec.contacts.as_ref().and_then(|c| c.within_m.as_ref()), model)?;
+    let (positions, position_freedom) = positions(spec.position.as_ref(), nominal_position)?;
+    let (orientations, orientation_freedom, orientation_coordinates) =
+        orientations(spec.orientation.as_ref(), &nominal.rotation, seed)?;
     let settings = SpatialPlanSettings {
-        positions: positions(spec.position.as_ref(), nominal_position)?,
-        orientations: orientations(spec.orientation.as_ref(), &nominal.rotation, seed)?,
+        positions,
+        orientations,
         finger_subsets: finger_subsets(spec, &names)?,
         finger_names: names,
         contact_spacing_m,
@@ -617,6 +765,10 @@ pub fn spatial_plan_settings(
         nominal_orientation: Orientation::of_matrix(&nominal.rotation),
         collisions: spec.collisions.unwrap_or(true),
         collision_margin_m: super::collision::collision_margin_m(spec.collision_margin, "plan.collision_margin")?,
+        refine: refine_settings(spec)?,
+        position_freedom,
+        orientation_freedom,
+        orientation_coordinates,
     };
     if settings.pose_count() > MAX_POSES {
         return Err(Error::invalid(
@@ -663,7 +815,11 @@ mod tests {
         };
         let nominal = from_rpy(&Vector3::new(0.1, 0.2, 0.3));
         let d0 = nominal * Vector3::z();
-        let all = orientations(Some(&spec), &nominal, 1).unwrap();
+        let (all, freedom, coordinates) = orientations(Some(&spec), &nominal, 1).unwrap();
+        // The continuous set's coordinates give back every orientation of the grid.
+        for (o, x) in all.iter().zip(&coordinates) {
+            assert!((freedom.rotation(x).unwrap() - o.rotation()).amax() < 1e-12, "{x:?}");
+        }
         // 1 + round(360 sin 10 / 10) + round(360 sin 20 / 10) = 1 + 6 + 12.
         assert_eq!(all.len(), 19);
         let mut widest: f64 = 0.0;
@@ -676,9 +832,31 @@ mod tests {
         assert!((widest - 20.0).abs() < 1e-9);
         let seeded =
             OrientationSpec { sampling: Some("seeded".into()), samples: Some(50), resolution_deg: None, ..spec };
-        let a = orientations(Some(&seeded), &nominal, 7).unwrap();
-        assert_eq!(a, orientations(Some(&seeded), &nominal, 7).unwrap());
-        assert_ne!(a, orientations(Some(&seeded), &nominal, 8).unwrap());
+        let (a, freedom, coordinates) = orientations(Some(&seeded), &nominal, 7).unwrap();
+        assert_eq!(a, orientations(Some(&seeded), &nominal, 7).unwrap().0);
+        assert_ne!(a, orientations(Some(&seeded), &nominal, 8).unwrap().0);
+        for (o, x) in a.iter().zip(&coordinates) {
+            assert!((freedom.rotation(x).unwrap() - o.rotation()).amax() < 1e-12, "{x:?}");
+            assert!(x[0].hypot(x[1]) <= 20f64.to_radians() + 1e-12);
+        }
+        // About an axis: the angle is the coordinate.
+        let about = OrientationSpec {
+            kind: "axis".into(),
+            axis: Some(vec![0.0, 1.0, 0.0]),
+            range_deg: Some(vec![-30.0, 30.0]),
+            step_deg: Some(15.0),
+            cone_deg: None,
+            resolution_deg: None,
+            spin_deg: None,
+            sampling: None,
+            samples: None,
+        };
+        let (a, freedom, coordinates) = orientations(Some(&about), &nominal, 1).unwrap();
+        assert_eq!(a.len(), 5);
+        assert!(matches!(freedom, OrientationFreedom::Axis { step_rad, .. } if step_rad == 15f64.to_radians()));
+        for (o, x) in a.iter().zip(&coordinates) {
+            assert!((freedom.rotation(x).unwrap() - o.rotation()).amax() < 1e-12, "{x:?}");
+        }
         assert!(a.iter().all(|o| (o.rotation() * Vector3::z()).dot(&d0) >= 20f64.to_radians().cos() - 1e-12));
     }
 
