@@ -591,10 +591,11 @@ pub struct PlanSpec {
     /// singular configuration), at least 1e-6 (the analysis' own limit). Default 0.05.
     #[serde(default = "default_plan_min_ratio")]
     pub min_jacobian_ratio: f64,
-    /// Continuous refinement beyond the grid ([`crate::planner::refine`]): how many of the best
-    /// grid grasps (best first, at most `top_k`) start a local search over the pose and the two
-    /// contacts' positions along their faces, under every feasibility test and the criterion.
-    /// Default 0 (no refinement).
+    /// Continuous refinement beyond the grid ([`crate::planner::refine`]; spatial:
+    /// [`crate::planner::spatial::refine`]): how many of the best grasps (best first, at most
+    /// `top_k`) start a local search over the pose and the contacts (planar: along their faces;
+    /// spatial: sliding on the mesh), under every feasibility test and the criterion. Default 0
+    /// (no refinement).
     #[serde(default)]
     pub refine_starts: usize,
     /// Hard budget of the refinement: evaluations of candidate grasps per start, in [1, 1e6].

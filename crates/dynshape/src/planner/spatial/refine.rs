@@ -492,8 +492,8 @@ impl Compass<'_, '_> {
         let n = self.problem.variables.len();
         loop {
             let mut improved = false;
-            for k in 0..n {
-                if step[k] == 0.0 {
+            for (k, &h) in step.iter().enumerate().take(n) {
+                if h == 0.0 {
                     continue;
                 }
                 let v = self.problem.variables[k];
@@ -501,11 +501,11 @@ impl Compass<'_, '_> {
                     if self.spent() {
                         return false;
                     }
-                    if self.step(state, v, sign * step[k]) {
+                    if self.step(state, v, sign * h) {
                         self.signs[k] = sign;
                         improved = true;
                         // The same move again while it pays.
-                        while !self.spent() && self.step(state, v, sign * step[k]) {}
+                        while !self.spent() && self.step(state, v, sign * h) {}
                         break;
                     }
                 }

@@ -313,6 +313,8 @@ fn range_deg(v: &Option<Vec<f64>>, field: &str, default: [f64; 2]) -> Result<[f6
 
 /// The orientations of a search, their continuous set and each one's coordinates in it.
 type Orientations = (Vec<Orientation>, OrientationFreedom, Vec<[f64; 3]>);
+/// [`Orientations`] as rotation matrices.
+type OrientationMatrices = (Vec<Matrix3<f64>>, OrientationFreedom, Vec<[f64; 3]>);
 
 fn orientations(spec: Option<&OrientationSpec>, nominal: &Matrix3<f64>, seed: u64) -> Result<Orientations, Error> {
     let Some(o) = spec else {
@@ -342,7 +344,7 @@ fn orientations(spec: Option<&OrientationSpec>, nominal: &Matrix3<f64>, seed: u6
             None => Ok(()),
         }
     };
-    let (out, freedom, coordinates): (Vec<Matrix3<f64>>, OrientationFreedom, Vec<[f64; 3]>) = match o.kind.as_str() {
+    let (out, freedom, coordinates): OrientationMatrices = match o.kind.as_str() {
         "fixed" => {
             only(&[])?;
             (vec![*nominal], OrientationFreedom::Fixed, vec![[0.0; 3]])
@@ -399,7 +401,7 @@ fn cone_orientations(
     cone: f64,
     spin: [f64; 2],
     seed: u64,
-) -> Result<(Vec<Matrix3<f64>>, OrientationFreedom, Vec<[f64; 3]>), Error> {
+) -> Result<OrientationMatrices, Error> {
     let d0 = nominal * axis;
     // Two unit vectors normal to d0: the tilt axes at azimuth 0 and 90 degrees.
     let helper = if d0.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
