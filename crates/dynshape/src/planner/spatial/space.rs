@@ -853,10 +853,10 @@ mod tests {
             sampling: None,
             samples: None,
         };
-        let (a, freedom, coordinates) = orientations(Some(&about), &nominal, 1).unwrap();
-        assert_eq!(a.len(), 5);
+        let (turns, freedom, coordinates) = orientations(Some(&about), &nominal, 1).unwrap();
+        assert_eq!(turns.len(), 5);
         assert!(matches!(freedom, OrientationFreedom::Axis { step_rad, .. } if step_rad == 15f64.to_radians()));
-        for (o, x) in a.iter().zip(&coordinates) {
+        for (o, x) in turns.iter().zip(&coordinates) {
             assert!((freedom.rotation(x).unwrap() - o.rotation()).amax() < 1e-12, "{x:?}");
         }
         assert!(a.iter().all(|o| (o.rotation() * Vector3::z()).dot(&d0) >= 20f64.to_radians().cos() - 1e-12));
