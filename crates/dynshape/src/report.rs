@@ -191,7 +191,8 @@ pub mod json {
     /// the figures written (empty when none); when a cancellation (Ctrl-C) stopped the search,
     /// `interrupted`: how far it came ([`crate::planner::spatial::SearchProgress`]: batches,
     /// poses and candidates done out of how many), the grasps and counts being those of the
-    /// batches done.
+    /// batches done; with `plan.refine_starts > 0`, `refined`: the continuous refinement
+    /// ([`crate::planner::spatial::refine`]).
     ///
     /// # Errors
     /// As [`analysis`].
@@ -215,9 +216,13 @@ pub mod json {
                 "figures": figures,
             }),
         )?;
-        // Only when interrupted, so that a complete plan's JSON is what it always was.
+        // Only when interrupted, or asked for, so that a complete plan without refinement keeps
+        // the JSON it always had.
         if plan.interrupted {
             v["interrupted"] = json!(plan.progress);
+        }
+        if let Some(r) = &plan.refined {
+            v["refined"] = json!(r);
         }
         Ok(v)
     }
@@ -590,10 +595,61 @@ impl Display for SpatialPlanSummary<'_> {
                 let best =
                     AnalysisSummary { origin: "the best grasp", analysis: &b.analysis, elapsed_s: self.elapsed_s };
                 write!(f, "{best}")?;
+                if let Some(r) = &p.refined {
+                    write!(f, "{}", SpatialRefinementSummary(r))?;
+                }
             }
         }
         if !self.figures.is_empty() {
             writeln!(f, "  figures: {}", self.figures.join(", "))?;
+        }
+        Ok(())
+    }
+}
+
+/// The table of a 3-D plan's refined grasps (part of [`SpatialPlanSummary`]).
+#[derive(Debug, Clone, Copy)]
+pub struct SpatialRefinementSummary<'a>(pub &'a crate::planner::spatial::SpatialRefinement);
+
+impl Display for SpatialRefinementSummary<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let r = self.0;
+        writeln!(
+            f,
+            "  refined continuously: {} grasps (compass search over {} variables, at most {} trial points each) in {:.3} s",
+            r.grasps.len(),
+            r.grasps.first().map_or(0, |g| g.variables.len()),
+            r.settings.max_evaluations,
+            r.time_s
+        )?;
+        writeln!(
+            f,
+            "  start  start c  refined c  gain/%  angle/deg  shift: position/mm  rotation/deg  contacts/mm     tried  accepted"
+        )?;
+        for g in &r.grasps {
+            let pos_mm = 1e3 * g.position_shift_m.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let cs = g.contact_shift_m.iter().map(|v| format!("{:.2}", 1e3 * v)).collect::<Vec<_>>().join("/");
+            writeln!(
+                f,
+                "  {:>5} {:>8.4} {:>10.4} {:>7.3} {:>10.3} {:>19.2} {:>13.2}  {cs:<14} {:>6} {:>9}{}",
+                g.start_rank,
+                g.start_condition_number,
+                g.condition_number,
+                100.0 * g.improvement,
+                g.grasp.angle_deg,
+                pos_mm,
+                g.rotation_change_deg,
+                g.counts.tried,
+                g.counts.accepted,
+                if g.converged { "" } else { "  [budget spent]" }
+            )?;
+        }
+        if let Some(b) = r.best_grasp() {
+            writeln!(
+                f,
+                "  best refined grasp, analysed: `dynshape analyze <scenario> --set '{}'`",
+                b.grasp.analyze_overrides.join("' --set '")
+            )?;
         }
         Ok(())
     }
