@@ -40,6 +40,12 @@ pub mod cost {
     /// (one doubling of the covariance sum, `accuracy::covariance::periodic_sum`: four products of
     /// matrices of the reduced state, for each of the analysis' and the simulation's linear models).
     pub const PREDICTION_DOUBLING: u64 = 20_000;
+    /// The force-closure decision of one contact set of the 3-D planner by a closed form (three
+    /// contacts in space, two in a plane).
+    pub const EXACT_CLOSURE_SET: u64 = 1_000;
+    /// The force-closure decision of one contact set of more than three contacts: a cone program
+    /// (about 0.2 ms per set on the Allegro's four fingers).
+    pub const CONE_PROGRAM_SET: u64 = 200_000;
     /// One pair of polygon vertices (the simplicity test of a polygon compares every edge pair).
     pub const POLYGON_VERTEX_PAIR: u64 = 10;
     /// Bytes per polygon vertex (the vertex, its edge, normal and the derived tables).

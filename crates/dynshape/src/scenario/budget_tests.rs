@@ -301,3 +301,41 @@ fn the_spatial_search_is_counted_before_it_runs() {
         .expect("loads");
     assert!(super::spatial_plan_settings(&build(&s.scenario).expect("builds")).is_ok());
 }
+
+/// The 3-D plan of `name` under `overrides`: its error's field, or `None` when it plans.
+fn spatial_plan_error_field(name: &str, overrides: &[&str]) -> Option<String> {
+    let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let s = load(name, &ov).expect("loads");
+    let b = build(&s.scenario).expect("builds");
+    crate::pipeline::plan_spatial_scenario(&b, crate::progress::SILENT).err().map(|e| field_of(&e))
+}
+
+#[test]
+fn a_vanishing_mesh_contact_spacing_is_refused_not_a_hang() {
+    // Found by the 10^6-case fuzz run: the divisions of a triangle at a spacing of 5e-324 m
+    // passed usize and their count wrapped under the sampler's cap; the search never ended.
+    for spacing in ["5e-324", "1e-300", "1e-9"] {
+        let field = spatial_plan_error_field(
+            "trifinger_peg",
+            &[
+                "plan.orientation={kind=\"fixed\"}",
+                "plan.budget_evaluations=50",
+                &format!("plan.contacts.spacing={spacing}"),
+            ],
+        );
+        assert_eq!(field.as_deref(), Some("plan.contacts"), "{spacing}");
+    }
+}
+
+#[test]
+fn four_finger_closure_programs_count_in_the_budget() {
+    // Found by the fuzz run: the Allegro's four-finger subset is 83,000 cone programs (8 s), not
+    // in the work estimate; under a limit of 1e9 units it is refused before any is solved.
+    let tiny = ["plan.orientation={kind=\"fixed\"}", "plan.budget_evaluations=50", "plan.finger_subsets=4"];
+    let limited: Vec<&str> = tiny.iter().copied().chain(["limits.max_work=1000000000"]).collect();
+    assert_eq!(spatial_plan_error_field("allegro_sugar_box", &limited).as_deref(), Some("plan.finger_subsets"));
+    // Three-finger subsets have the closed form: the same limit passes.
+    let three: Vec<&str> =
+        limited.iter().map(|s| if s.ends_with("=4") { "plan.finger_subsets=3" } else { s }).collect();
+    assert_eq!(spatial_plan_error_field("allegro_sugar_box", &three), None);
+}

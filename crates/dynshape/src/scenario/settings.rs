@@ -255,8 +255,9 @@ pub fn spatial_plan_settings(built: &BuiltScenario) -> Result<SpatialPlanSetting
         ),
         None => None,
     };
-    let settings =
+    let mut settings =
         crate::planner::spatial::spatial_plan_settings(spec, &built.model, &built.pose, s.grasp.mu, clearance, listed)?;
+    settings.work_budget = s.limits.budget();
     // The search's work: its evaluations (each a placement, inverse kinematics and the
     // criterion) and the refinement's trial points (the same work each, at most); its memory:
     // the poses times the finger subsets (issue 12).

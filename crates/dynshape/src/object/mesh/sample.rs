@@ -65,23 +65,30 @@ pub(super) fn sample_surface(mesh: &TriMesh, spacing_m: f64, clearance_m: f64) -
     let step = spacing_m / 4.0;
     // Subdivisions of each triangle: every sub-triangle's edges are at most `step` long, so every
     // point of the triangle is within `step` of a grid node.
-    let divisions: Vec<usize> = mesh
+    // Counted in f64 first: a spacing of 1e-300 m gives divisions past usize, whose count
+    // `(n + 1)(n + 2) / 2` would wrap and slip under the cap.
+    let divisions_f: Vec<f64> = mesh
         .triangles()
         .iter()
         .map(|t| {
             let [a, b, c] = t.map(|i| mesh.vertices()[i]);
             let longest = (b - a).norm().max((c - b).norm()).max((a - c).norm());
-            (longest / step).ceil().max(1.0) as usize
+            (longest / step).ceil().max(1.0)
         })
         .collect();
-    let total: f64 = divisions.iter().map(|&n| ((n + 1) * (n + 2) / 2) as f64).sum();
-    if total > MAX_SAMPLE_CANDIDATES as f64 {
+    let total: f64 = divisions_f.iter().map(|&n| (n + 1.0) * (n + 2.0) / 2.0).sum();
+    if total.is_nan() || total > MAX_SAMPLE_CANDIDATES as f64 {
         return Err(Error::invalid(
             "spacing_m",
-            format!("{spacing_m} m would need {total:.3e} candidate points (more than {MAX_SAMPLE_CANDIDATES})"),
+            format!(
+                "{} m would need {total:.3e} candidate points (more than {MAX_SAMPLE_CANDIDATES})",
+                crate::error::num(spacing_m)
+            ),
             "give a larger spacing",
         ));
     }
+    // Each below the cap, so exact as integers.
+    let divisions: Vec<usize> = divisions_f.iter().map(|&n| n as usize).collect();
     let edges_near = EdgeGrid::new(&mesh.sharp_edges(), clearance_m);
     let cell = |p: &Vector3<f64>| (p / spacing_m).map(|c| c.floor() as i64);
     let mut grid: FxHashMap<Vector3<i64>, Vec<usize>> = FxHashMap::default();

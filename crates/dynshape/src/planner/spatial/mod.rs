@@ -94,6 +94,25 @@ use search::{
 pub use search::{POSE_BATCH, SearchControl, SearchProgress, SearchState, SurvivorRecord};
 pub use space::{Orientation, SpatialPlanSettings, spatial_plan_settings};
 
+/// The force-closure decisions of every subset's contact sets against the scenario's work budget:
+/// three contacts in space (or two in a plane) have an exact closed-form test, more take a cone
+/// program each (about 0.2 ms: the Allegro's four fingers give 83,000 of them, 8 s).
+fn check_closure_work(settings: &SpatialPlanSettings, regions: &[Vec<u32>]) -> Result<(), Error> {
+    use crate::budget::{Estimate, cost, product};
+    let mut work = Some(0u64);
+    for subset in &settings.finger_subsets {
+        let sets = product(&subset.iter().map(|&f| regions[f].len() as u64).collect::<Vec<_>>());
+        let per_set = if subset.len() <= 3 { cost::EXACT_CLOSURE_SET } else { cost::CONE_PROGRAM_SET };
+        work = work.zip(sets.and_then(|n| n.checked_mul(per_set))).and_then(|(a, b)| a.checked_add(b));
+    }
+    settings.work_budget.check(
+        "plan.finger_subsets",
+        Estimate { work, bytes: Some(0) },
+        "give subsets of at most three fingers (their force closure has a closed form), or a larger \
+         plan.contacts.spacing, or a narrower normal_cone_deg",
+    )
+}
+
 /// Relative difference between the search's `c` (the fast kernel) and the general path's within
 /// which stage 4 re-evaluates survivors beyond the `top_k`-th. The general path's stiffness is a
 /// finite difference; the kernel's tests bound the difference of `c` by `1e-5` and the top 5 of
@@ -441,6 +460,7 @@ pub fn plan_spatial_with(
     let candidates = contact_candidates(&model.object, settings)?;
     let regions = finger_regions(model, settings, &candidates)?;
     let closure_restriction = object_frame_restriction(model, &settings.nominal_orientation.rotation());
+    check_closure_work(settings, &regions)?;
     let subsets = settings
         .finger_subsets
         .iter()

@@ -133,6 +133,12 @@ pub struct SpatialPlanSettings {
     /// `[a, 0, 0]` for an axis (rad), `[w1, w2, spin]` for a cone (rad); zeros when fixed.
     #[serde(skip)]
     pub orientation_coordinates: Vec<[f64; 3]>,
+    /// The scenario's work budget (`limits`, [`crate::budget`]): the force-closure decisions of
+    /// the contact sets are checked against it once the finger regions are known (a set of more
+    /// than three contacts takes a cone program). Not in the JSON (the resolved scenario records
+    /// the limits).
+    #[serde(skip)]
+    pub work_budget: crate::budget::WorkBudget,
 }
 
 /// The object positions of a search as a continuous set (the refinement's bounds).
@@ -832,6 +838,7 @@ pub fn spatial_plan_settings(
         position_freedom,
         orientation_freedom,
         orientation_coordinates,
+        work_budget: crate::budget::WorkBudget::default(),
     };
     if let Some(n) = model.restriction.plane_normal() {
         // Force closure is decided once in the object frame, under the plane seen from the object
