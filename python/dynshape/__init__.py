@@ -40,6 +40,7 @@ __all__ = [
     "Reason",
     "Scenario",
     "ScenarioError",
+    "SpatialGrasp",
     "Simulation",
     "builtins",
     "__version__",
@@ -471,11 +472,61 @@ class Grasp:
 
 
 @dataclass(frozen=True)
+class SpatialGrasp:
+    """One grasp planned by the 3-D planner (a spatial scenario's ``plan``)."""
+
+    #: Rank among the grasps found (1 = best).
+    rank: int
+    #: Condition number c of eq. (13), re-evaluated by the full analysis.
+    condition_number: float
+    #: Angle between the precision axis or plane and the smallest singular vectors, degrees.
+    angle_deg: float
+    #: Centre-of-mass position of the object, hand frame, m, shape (3,).
+    position: np.ndarray
+    #: Object orientation as roll, pitch, yaw, rad, shape (3,).
+    rotation_rpy: np.ndarray
+    #: The touching fingers, in contact order.
+    fingers: List[str]
+    #: Contact positions, hand frame, m, shape (k, 3); and on the object, object frame, m.
+    contact_positions: np.ndarray
+    contact_points_object: np.ndarray
+    #: The overrides that set the scenario to this grasp (``dynshape analyze --set ...``).
+    overrides: Dict[str, str]
+    #: The planner's analysis of the grasp.
+    analysis: Analysis
+    #: Smallest clearance between the hand's links, the object and the palm (``None`` without the
+    #: collision stage).
+    clearance: Optional[Dict[str, Any]]
+
+    @classmethod
+    def _from_dict(cls, d: Dict[str, Any]) -> "SpatialGrasp":
+        return cls(
+            rank=int(d["rank"]),
+            condition_number=float(d["condition_number"]),
+            angle_deg=float(d["angle_deg"]),
+            position=_f64(d["position"]),
+            rotation_rpy=_f64(d["rotation_rpy"]),
+            fingers=list(d["fingers"]),
+            contact_positions=_f64([c["position"] for c in d["contacts"]]),
+            contact_points_object=_f64([c["point_object"] for c in d["contacts"]]),
+            overrides=dict(o.split("=", 1) for o in d["analyze_overrides"]),
+            analysis=Analysis._from_dict(d["analysis"]),
+            clearance=d.get("clearance"),
+        )
+
+
+def _grasp_from_dict(d: Dict[str, Any]) -> Union["Grasp", SpatialGrasp]:
+    """A planar planner's grasp, or the 3-D planner's (which gives a ``position``)."""
+    return SpatialGrasp._from_dict(d) if "position" in d else Grasp._from_dict(d)
+
+
+@dataclass(frozen=True)
 class Plan:
     """A planned grasp (``dynshape plan``): the best grasps of the grid search, best first."""
 
-    #: The best grasps, best first (empty when no candidate survives every stage).
-    top: List[Grasp]
+    #: The best grasps, best first (empty when no candidate survives every stage): ``Grasp`` of
+    #: the planar planner, ``SpatialGrasp`` of the 3-D planner.
+    top: List[Union[Grasp, SpatialGrasp]]
     #: Candidates left after each stage of the search.
     counts: Dict[str, Any]
     #: The scenario the plan ran on (to analyse a grasp: ``plan.scenario_of(plan.best)``).
@@ -483,7 +534,7 @@ class Plan:
     _dict: Dict[str, Any] = field(repr=False)
 
     @property
-    def best(self) -> Optional[Grasp]:
+    def best(self) -> Optional[Union[Grasp, SpatialGrasp]]:
         """The best grasp, if any."""
         return self.top[0] if self.top else None
 
@@ -497,7 +548,7 @@ class Plan:
         """The figures written with ``out=`` (empty without)."""
         return _figures(self._dict.get("figures"))
 
-    def scenario_of(self, grasp: Grasp) -> "Scenario":
+    def scenario_of(self, grasp: Union[Grasp, SpatialGrasp]) -> "Scenario":
         """The scenario set to ``grasp`` (its object pose and contacts)."""
         return self.scenario.with_overrides(grasp.overrides)
 
@@ -632,8 +683,9 @@ class Scenario:
         progress: ProgressArg = None,
     ) -> Plan:
         """Plan a grasp (``dynshape plan``, the paper's Section V) over the scenario's ``[plan]``
-        grid: the ``top`` best grasps (``plan.top_k``); ``paper_literal`` drops the collision
-        checks; ``refine=True`` refines the best 3 grid grasps by a continuous local search,
+        grid (a spatial scenario: the 3-D planner over its poses, finger subsets and mesh
+        contacts, its grasps ``SpatialGrasp``): the ``top`` best grasps (``plan.top_k``);
+        ``paper_literal`` drops the collision checks; ``refine=True`` refines the best 3 grid grasps by a continuous local search,
         ``refine=n`` the best n, with ``budget`` evaluations per start
         (``plan.refine_evaluations``). With ``out``, the best grasp and its scatter are drawn."""
         ov = list(self._overrides)
@@ -649,7 +701,7 @@ class Scenario:
         )
         d = json.loads(text)
         return Plan(
-            top=[Grasp._from_dict(g) for g in d["top"]],
+            top=[_grasp_from_dict(g) for g in d["top"]],
             counts=d["counts"],
             scenario=Scenario(self._origin, self._text, d["overrides"]),
             _dict=d,

@@ -120,6 +120,22 @@ def test_plan_with_refinement_and_paper_literal_equals_the_cli():
     assert p.refined is not None
 
 
+def test_a_spatial_plan_equals_the_cli_and_its_best_grasp_reanalyses():
+    fast = {"plan.budget_evaluations": 2000}
+    s = dynshape.Scenario.builtin("trifinger_peg").with_overrides(fast)
+    p = s.plan(top=2)
+    expected = cli_json("plan", "trifinger_peg", *sets(fast), "--top", "2", "--quiet")
+    assert without_times(p.to_dict()) == without_times(expected)
+    assert isinstance(p.best, dynshape.SpatialGrasp) and len(p.top) == 2
+    assert p.best.condition_number == expected["best"]["condition_number"]
+    assert p.best.position.shape == (3,) and p.best.contact_positions.shape == (3, 3)
+    assert p.best.fingers == expected["best"]["fingers"]
+    # Through its overrides, `analyze` gives the grasp the planner reported.
+    a = p.scenario_of(p.best).analyze()
+    assert a.feasible
+    assert a.condition_number == pytest.approx(p.best.condition_number, rel=1e-9)
+
+
 def test_simulate_equals_the_cli_and_gives_the_samples():
     s = dynshape.Scenario.builtin("hexagon").with_overrides({"disturbance.horizon_s": 0.002})
     sim = s.simulate(runs=12, seed=5)

@@ -331,6 +331,11 @@ fn plan(
     let request = PlanRequest { top, paper_literal, refine };
     let overrides = request.overrides(origin, text, &overrides).map_err(|e| scenario_error(py, &e))?;
     let (loaded, built) = load_built(py, origin, text, &overrides)?;
+    // By the scenario's dimension, as the CLI: a spatial scenario (with or without a
+    // `motion_plane`) is the 3-D planner's.
+    if built.resolved.dimension == dynshape::space::Dimension::Spatial {
+        return plan_spatial(py, (origin, text, &overrides), (&loaded, &built), out, progress, start);
+    }
     let settings = scenario::plan_settings(&loaded.scenario, &built.model).map_err(|e| invalid(py, origin, e))?;
     let refine_settings = scenario::refine_settings(&loaded.scenario).map_err(|e| invalid(py, origin, e))?;
     let options = built.analysis_options();
@@ -358,6 +363,51 @@ fn plan(
             .map_err(figure_error)?;
     }
     let v = report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures)
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    if let Some(dir) = out {
+        write_json(Path::new(dir), "plan.json", &v)?;
+    }
+    json_text(&v)
+}
+
+/// [`plan`] of a spatial scenario: the 3-D planner (`dynshape plan` of `trifinger_peg`), its JSON
+/// as the CLI's. A Ctrl-C stops the search and raises `KeyboardInterrupt` (the CLI writes a
+/// checkpoint instead; here nothing is written).
+fn plan_spatial(
+    py: Python<'_>,
+    (origin, text, overrides): (&str, &str, &[String]),
+    (loaded, built): (&LoadedScenario, &BuiltScenario),
+    out: Option<&str>,
+    progress: Option<&Bound<'_, PyAny>>,
+    start: Instant,
+) -> PyResult<String> {
+    let result = run_interruptible(py, progress, |p, cancel| {
+        match dynshape::pipeline::plan_spatial_scenario_with(built, p, cancel, None) {
+            Ok(plan) if plan.interrupted => None,
+            other => Some(other),
+        }
+    })?
+    .map_err(|e| invalid(py, origin, e))?;
+    let mut figures = Vec::new();
+    if let (Some(dir), Some(best)) = (out, result.best()) {
+        // The best grasp as the scenario with the grasp's overrides, simulated and drawn in 3-D.
+        let mut ov = overrides.to_vec();
+        ov.extend(best.analyze_overrides.iter().cloned());
+        let (_, b) = load_built(py, origin, text, &ov)?;
+        let pair = py
+            .detach(|| disturbance_scatter(&b, dynshape::progress::SILENT))
+            .map_err(|e| PyRuntimeError::new_err(format!("{origin}: the best grasp: {e}")))?;
+        let name = &built.resolved.name;
+        let titles = (
+            format!("{name}: best grasp"),
+            format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
+        );
+        figures = pair
+            .draw(&b.model, Path::new(dir), ("best_grasp", "best_scatter"), (&titles.0, &titles.1))
+            .map_err(figure_error)?;
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    let v = report::json::spatial_plan(&Provenance::for_plan(loaded, built), &result, elapsed, &figures)
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     if let Some(dir) = out {
         write_json(Path::new(dir), "plan.json", &v)?;
