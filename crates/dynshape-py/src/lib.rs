@@ -346,21 +346,8 @@ fn plan(
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
     if let (Some(dir), Some(best)) = (out, result.best()) {
-        // The best grasp as the scenario with the grasp's overrides, simulated and drawn.
-        let mut ov = overrides.clone();
-        ov.extend(best.grasp.analyze_overrides.iter().cloned());
-        let (_, b) = load_built(py, origin, text, &ov)?;
-        let pair = py
-            .detach(|| disturbance_scatter(&b, dynshape::progress::SILENT))
-            .map_err(|e| PyRuntimeError::new_err(format!("{origin}: the best grasp: {e}")))?;
-        let name = &built.resolved.name;
-        let titles = (
-            format!("{name}: best grasp"),
-            format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
-        );
-        figures = pair
-            .draw(&b.model, Path::new(dir), ("best_grasp", "best_scatter"), (&titles.0, &titles.1))
-            .map_err(figure_error)?;
+        figures =
+            draw_best_grasp(py, (origin, text, &overrides), &best.grasp.analyze_overrides, &built.resolved.name, dir)?;
     }
     let v = report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures)
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
@@ -368,6 +355,29 @@ fn plan(
         write_json(Path::new(dir), "plan.json", &v)?;
     }
     json_text(&v)
+}
+
+/// A plan's best grasp (the scenario with the grasp's `analyze_overrides` after `overrides`),
+/// simulated and drawn into `dir` (`best_grasp`, `best_scatter`; in 3-D for a spatial scenario):
+/// the figures written.
+fn draw_best_grasp(
+    py: Python<'_>,
+    (origin, text, overrides): (&str, &str, &[String]),
+    grasp_overrides: &[String],
+    name: &str,
+    dir: &str,
+) -> PyResult<Vec<String>> {
+    let mut ov = overrides.to_vec();
+    ov.extend(grasp_overrides.iter().cloned());
+    let (_, b) = load_built(py, origin, text, &ov)?;
+    let pair = py
+        .detach(|| disturbance_scatter(&b, dynshape::progress::SILENT))
+        .map_err(|e| PyRuntimeError::new_err(format!("{origin}: the best grasp: {e}")))?;
+    let titles = (
+        format!("{name}: best grasp"),
+        format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
+    );
+    pair.draw(&b.model, Path::new(dir), ("best_grasp", "best_scatter"), (&titles.0, &titles.1)).map_err(figure_error)
 }
 
 /// [`plan`] of a spatial scenario: the 3-D planner (`dynshape plan` of `trifinger_peg`), its JSON
@@ -390,21 +400,7 @@ fn plan_spatial(
     .map_err(|e| invalid(py, origin, e))?;
     let mut figures = Vec::new();
     if let (Some(dir), Some(best)) = (out, result.best()) {
-        // The best grasp as the scenario with the grasp's overrides, simulated and drawn in 3-D.
-        let mut ov = overrides.to_vec();
-        ov.extend(best.analyze_overrides.iter().cloned());
-        let (_, b) = load_built(py, origin, text, &ov)?;
-        let pair = py
-            .detach(|| disturbance_scatter(&b, dynshape::progress::SILENT))
-            .map_err(|e| PyRuntimeError::new_err(format!("{origin}: the best grasp: {e}")))?;
-        let name = &built.resolved.name;
-        let titles = (
-            format!("{name}: best grasp"),
-            format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
-        );
-        figures = pair
-            .draw(&b.model, Path::new(dir), ("best_grasp", "best_scatter"), (&titles.0, &titles.1))
-            .map_err(figure_error)?;
+        figures = draw_best_grasp(py, (origin, text, overrides), &best.analyze_overrides, &built.resolved.name, dir)?;
     }
     let elapsed = start.elapsed().as_secs_f64();
     let v = report::json::spatial_plan(&Provenance::for_plan(loaded, built), &result, elapsed, &figures)
