@@ -15,7 +15,8 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use dynshape::planner::spatial::kernel::{FingerContactTable, PoseTerms, evaluate};
+use dynshape::planner::Isa;
+use dynshape::planner::spatial::kernel::{FingerContactTable, PoseTerms};
 use dynshape::scenario;
 use dynshape::system::configuration::configure;
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
@@ -105,6 +106,9 @@ fn main() {
         mhz,
         load_average()
     );
+    // The path the planner takes here (`DYNSHAPE_ISA` forces one), and the baseline for comparison.
+    let detected = Isa::detect().expect("DYNSHAPE_ISA names a path this CPU runs");
+    let isas: Vec<Isa> = if detected == Isa::baseline() { vec![detected] } else { vec![detected, Isa::baseline()] };
     for (label, overrides, gravity) in [
         ("trifinger_peg (gravity)", vec![], true),
         ("trifinger_peg without gravity", vec!["gravity=[0.0, 0.0, 0.0]".to_string()], false),
@@ -140,15 +144,15 @@ fn main() {
         }
         let per_run: usize =
             std::env::var("DYNSHAPE_BENCH_CANDIDATES").ok().and_then(|v| v.parse().ok()).unwrap_or(2_000_000);
-        let eval = |i: usize| -> f64 {
-            let (terms, t) = &sets[i % sets.len()];
-            let refs = [&t[0], &t[1], &t[2]];
-            match evaluate(black_box(terms), black_box(&refs)) {
-                Ok(c) => c.condition_number.unwrap_or(0.0) + c.precision_angle_deg.unwrap_or(0.0),
-                Err(_) => 0.0,
-            }
-        };
-        for parallel in [false, true] {
+        for (isa, parallel) in isas.iter().flat_map(|&isa| [(isa, false), (isa, true)]) {
+            let eval = |i: usize| -> f64 {
+                let (terms, t) = &sets[i % sets.len()];
+                let refs = [&t[0], &t[1], &t[2]];
+                match isa.spatial_evaluate(black_box(terms), black_box(&refs)) {
+                    Ok(c) => c.condition_number.unwrap_or(0.0) + c.precision_angle_deg.unwrap_or(0.0),
+                    Err(_) => 0.0,
+                }
+            };
             let mut rates = Vec::new();
             let mut cpu_rates = Vec::new();
             let mut checksum = 0.0;
@@ -170,10 +174,11 @@ fn main() {
             let worst = rates[rates.len() - 1];
             let cpu_best = cpu_rates[0];
             println!(
-                "{label}, {}: wall clock best {:.3e} candidates/s, median {:.3e}, worst {:.3e} over {runs} runs of \
+                "{label}, {} path, {}: wall clock best {:.3e} candidates/s, median {:.3e}, worst {:.3e} over {runs} runs of \
                  {per_run}; per CPU-second best {:.3e} (x {cores} cores = {:.3e}/s on an idle machine); \
                  {flops:.0} flops/candidate -> {:.2} GFlop/s per core = {:.2}% of the peak per core; load average {} \
                  (checksum {:.6e})",
+                isa.name(),
                 if parallel { "all threads" } else { "1 thread" },
                 best,
                 median,

@@ -1,10 +1,12 @@
-//! The instruction set of the planner's two hot loops ([`kernel::finger_table`] and
-//! [`search::gram_block`]), chosen at run time: the one place that decides.
+//! The instruction set of the planners' hot loops (the planar [`kernel::finger_table`] and
+//! [`search::gram_block`], the spatial [`spatial_kernel::evaluate`] and
+//! [`spatial_kernel::evaluate_screened`]), chosen at run time: the one place that decides.
 //!
 //! Why: the program is built for the target's baseline (plain x86-64, SSE2, on x86-64), so the
-//! release binary runs on every x86-64 CPU. The two loops are plain element-wise arithmetic that
-//! the compiler vectorises, so they are compiled three times, and [`Isa::detect`] picks the widest
-//! copy whose every compiled-in feature the CPU reports ([`is_x86_feature_detected!`]):
+//! release binary runs on every x86-64 CPU. The loops are plain arithmetic on small fixed-size
+//! arrays that the compiler vectorises (the spatial kernel's rows of six: three SSE2 registers,
+//! or one AVX2 register and a half), so they are compiled three times, and [`Isa::detect`] picks
+//! the widest copy whose every compiled-in feature the CPU reports ([`is_x86_feature_detected!`]):
 //!
 //! | path       | compiled with                                   | lanes (`f64`) |
 //! |------------|-------------------------------------------------|---------------|
@@ -14,10 +16,11 @@
 //!
 //! The results are bit-identical on every path: every lane performs the scalar kernel's
 //! operations in its order, and IEEE add, multiply, divide and square root are exactly rounded
-//! whatever the vector width. The kernel's fused multiply-adds are explicit ([`f64::mul_add`]; Rust
-//! never fuses `a * b + c` by itself): with FMA they are one instruction, on the SSE2 baseline a
-//! call to the C library's `fma`, which is correctly rounded too (same bits, slower). A test
-//! compares each path this CPU runs with the baseline on the built-in peg.
+//! whatever the vector width. The planar kernel's fused multiply-adds are explicit
+//! ([`f64::mul_add`]; Rust never fuses `a * b + c` by itself): with FMA they are one instruction,
+//! on the SSE2 baseline a call to the C library's `fma`, which is correctly rounded too (same
+//! bits, slower); the spatial kernel has none. Tests compare each path this CPU runs with the
+//! baseline on the built-in peg (planar) and on random trifinger candidates (spatial).
 //!
 //! `DYNSHAPE_ISA=baseline|avx2|avx512` in the environment forces a path (for comparisons and
 //! timings). A forced path this CPU cannot run, or an unknown name, is an error naming the
@@ -33,7 +36,14 @@
 
 use super::kernel::{self, FingerTable, PlanarFinger, PoseFrame};
 use super::search::{self, GramOut, PairBlock};
+use super::spatial::kernel::{self as spatial_kernel, Criterion, FingerContactTable, KernelError, PoseTerms, Screened};
 use crate::error::Error;
+
+/// Every path this CPU runs, narrowest first (for the tests that compare them).
+#[cfg(test)]
+pub(crate) fn paths_this_cpu_runs() -> Vec<Isa> {
+    Path::ALL.into_iter().filter_map(Isa::checked).collect()
+}
 
 /// The environment variable that forces a path.
 const ISA_VARIABLE: &str = "DYNSHAPE_ISA";
@@ -185,7 +195,7 @@ impl Isa {
     }
 
     /// [`search::gram_block`] on this instruction set.
-    pub fn gram_block(self, frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
+    pub(crate) fn gram_block(self, frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
         match self.path {
             Path::Baseline => search::gram_block::<BASELINE_LANES>(frame, block, out),
             // SAFETY (both): as in `finger_table`.
@@ -197,6 +207,73 @@ impl Isa {
             Path::Avx2 | Path::Avx512 => unreachable!("`checked` refuses x86 paths on other targets"),
         }
     }
+
+    /// [`spatial_kernel::evaluate`] (the spatial criterion of one candidate) on this instruction
+    /// set.
+    ///
+    /// # Errors
+    /// As [`spatial_kernel::evaluate`].
+    pub fn spatial_evaluate(self, pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
+        match self.path {
+            Path::Baseline => spatial_kernel::evaluate(pose, fingers),
+            // SAFETY (both): as in `finger_table`.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 => unsafe { spatial_evaluate_avx2(pose, fingers) },
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => unsafe { spatial_evaluate_avx512(pose, fingers) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Path::Avx2 | Path::Avx512 => unreachable!("`checked` refuses x86 paths on other targets"),
+        }
+    }
+
+    /// [`spatial_kernel::evaluate_screened`] (as the spatial planner calls the kernel) on this
+    /// instruction set.
+    ///
+    /// # Errors
+    /// As [`spatial_kernel::evaluate_screened`].
+    pub fn spatial_evaluate_screened(
+        self,
+        pose: &PoseTerms,
+        fingers: &[&FingerContactTable],
+    ) -> Result<Screened, KernelError> {
+        match self.path {
+            Path::Baseline => spatial_kernel::evaluate_screened(pose, fingers),
+            // SAFETY (both): as in `finger_table`.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 => unsafe { spatial_evaluate_screened_avx2(pose, fingers) },
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => unsafe { spatial_evaluate_screened_avx512(pose, fingers) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Path::Avx2 | Path::Avx512 => unreachable!("`checked` refuses x86 paths on other targets"),
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn spatial_evaluate_avx2(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
+    spatial_kernel::evaluate(pose, fingers)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn spatial_evaluate_screened_avx2(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Screened, KernelError> {
+    spatial_kernel::evaluate_screened(pose, fingers)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
+fn spatial_evaluate_avx512(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
+    spatial_kernel::evaluate(pose, fingers)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
+fn spatial_evaluate_screened_avx512(
+    pose: &PoseTerms,
+    fingers: &[&FingerContactTable],
+) -> Result<Screened, KernelError> {
+    spatial_kernel::evaluate_screened(pose, fingers)
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -62,6 +62,9 @@ mod tests;
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
 
+pub use isa::Isa;
+#[cfg(test)]
+pub(crate) use isa::paths_this_cpu_runs as isa_paths_this_cpu_runs;
 pub use search_space::{ContactCandidate, PlanSettings};
 
 use crate::analysis::{Analysis, AnalysisOptions, analyze};

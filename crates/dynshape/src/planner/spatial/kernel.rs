@@ -538,7 +538,8 @@ pub fn stiffness_and_gram_root(
     if nf == 0 || nf > MAX_FINGERS {
         return Err(KernelError::FingerCount(nf));
     }
-    let r = reduce(pose, fingers)?;
+    let mut r = Reduced::ZERO;
+    reduce(pose, fingers, &mut r)?;
     let x = Matrix6::from_fn(|i, j| r.x[i][j]);
     let k = if r.one_block {
         Matrix6::zeros()
@@ -555,17 +556,24 @@ pub fn stiffness_and_gram_root(
 /// Cholesky factor `L` (rows, lower triangle; zeros above) of a packed symmetric positive
 /// definite 6 x 6 matrix, and the reciprocals of its diagonal; `None` when a pivot is not
 /// positive (or not finite).
-#[inline(always)]
+#[cfg(test)]
 fn cholesky6(a: &PackedSym6) -> Option<(Rows6, [f64; 6])> {
-    let mut l = [[0.0; 6]; 6];
-    let mut inv = [0.0; 6];
+    let (mut l, mut inv) = ([[0.0; 6]; 6], [0.0; 6]);
+    cholesky6_into(a, &mut l, &mut inv).then_some((l, inv))
+}
+
+/// [`cholesky6`] into `l` (whose upper triangle must be zero) and `inv`, in place (returning the
+/// factor by value cost a copy of it per candidate); `false` when a pivot is not positive (or
+/// not finite).
+#[inline(always)]
+fn cholesky6_into(a: &PackedSym6, l: &mut Rows6, inv: &mut [f64; 6]) -> bool {
     for j in 0..6 {
         let mut d = a[packed(j, j)];
         for k in 0..j {
             d -= l[j][k] * l[j][k];
         }
         if !(d > 0.0 && d.is_finite()) {
-            return None;
+            return false;
         }
         let ljj = d.sqrt();
         l[j][j] = ljj;
@@ -578,7 +586,7 @@ fn cholesky6(a: &PackedSym6) -> Option<(Rows6, [f64; 6])> {
             l[i][j] = v * inv[j];
         }
     }
-    Some((l, inv))
+    true
 }
 
 /// What a candidate reduces to before its singular structure: the square root `X` of `Q`
@@ -600,11 +608,24 @@ struct Reduced {
     lm: (Rows6, [f64; 6]),
 }
 
+impl Reduced {
+    /// All zeros: [`reduce`] fills it in place (about 1.2 kB: returned by value, its copies were
+    /// a tenth of the kernel's time).
+    const ZERO: Reduced = Reduced {
+        x: [[0.0; 6]; 6],
+        a: [[0.0; 6]; 6],
+        stiffness_is_zero: false,
+        one_block: false,
+        kw: [[0.0; 6]; 6],
+        lm: ([[0.0; 6]; 6], [0.0; 6]),
+    };
+}
+
 /// The reduction of a candidate (see [`Reduced`]): the sums over the fingers, two 6 x 6
 /// Cholesky factorisations, the root `X`, and with gravity the rest force `f0 = W+ g_O` (by a
 /// 3 x 3 Schur complement of `W W^T`), `K_w` and `A'`. Fixed-size arrays on the stack.
 #[inline(always)]
-fn reduce(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Reduced, KernelError> {
+fn reduce(pose: &PoseTerms, fingers: &[&FingerContactTable], r: &mut Reduced) -> Result<(), KernelError> {
     let mut m = [0.0; 21];
     for i in 0..6 {
         for j in 0..=i {
@@ -618,8 +639,14 @@ fn reduce(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Reduced, 
             s[e] += t.wrench_compliance[e];
         }
     }
-    let (lm, lm_inv) = cholesky6(&m).ok_or(KernelError::SingularInertia)?;
-    let (ls, ls_inv) = cholesky6(&s).ok_or(KernelError::RankDeficientGrasp)?;
+    let (lm, lm_inv) = (&mut r.lm.0, &mut r.lm.1);
+    if !cholesky6_into(&m, lm, lm_inv) {
+        return Err(KernelError::SingularInertia);
+    }
+    let (mut ls, mut ls_inv) = ([[0.0; 6]; 6], [0.0; 6]);
+    if !cholesky6_into(&s, &mut ls, &mut ls_inv) {
+        return Err(KernelError::RankDeficientGrasp);
+    }
     // X = L_M^-T (L_M^-1 L_S): the inner product is lower triangular (column j from row j).
     let mut y = [[0.0; 6]; 6];
     for j in 0..6 {
@@ -631,7 +658,7 @@ fn reduce(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Reduced, 
             y[i][j] = v * lm_inv[i];
         }
     }
-    let mut x = [[0.0; 6]; 6];
+    let x = &mut r.x;
     for i in (0..6).rev() {
         let mut row = y[i];
         for k in i + 1..6 {
@@ -645,22 +672,17 @@ fn reduce(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Reduced, 
         }
         x[i] = row;
     }
-    let zero6 = [[0.0; 6]; 6];
     if pose.gravity_is_zero || pose.first_block_only {
-        // One block of N: K is not needed (nor computed); with gravity it is not zero.
-        return Ok(Reduced {
-            x,
-            a: zero6,
-            stiffness_is_zero: pose.gravity_is_zero,
-            one_block: true,
-            kw: zero6,
-            lm: (lm, lm_inv),
-        });
+        // One block of N: K is not needed (nor computed); with gravity it is not zero. `a` and
+        // `kw` stay zero.
+        r.stiffness_is_zero = pose.gravity_is_zero;
+        r.one_block = true;
+        return Ok(());
     }
-    let kw = stiffness_wrench(pose, fingers)?;
-    let stiffness_is_zero = kw.iter().all(|r| r.iter().all(|v| *v == 0.0));
+    stiffness_wrench(pose, fingers, &mut r.kw)?;
+    let stiffness_is_zero = r.kw.iter().all(|row| row.iter().all(|v| *v == 0.0));
     // A' = L_S^-1 (-s K_w X), by forward substitution on the rows.
-    let mut a = [[0.0; 6]; 6];
+    let (kw, x, a) = (&r.kw, &r.x, &mut r.a);
     let ms = -pose.block_scale;
     for i in 0..6 {
         let mut row = [0.0; 6];
@@ -681,7 +703,9 @@ fn reduce(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Reduced, 
         }
         a[i] = row;
     }
-    Ok(Reduced { x, a, stiffness_is_zero, one_block: stiffness_is_zero, kw, lm: (lm, lm_inv) })
+    r.stiffness_is_zero = stiffness_is_zero;
+    r.one_block = stiffness_is_zero;
+    Ok(())
 }
 
 /// `K_w = W J^-T G = sum_i W_i S_i W_i^T - [0 0; 0 Gamma]` (module doc), rows, from the rest
@@ -693,8 +717,9 @@ fn reduce(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Reduced, 
 /// - d_i d_i^T)` with `d_i = rho_i - rho_bar` about the contacts' centroid `rho_bar`
 /// (computed from the centred `d_i`, which keeps `H` accurate when the contacts are far from the
 /// centre of mass). Then `f0_i = W_i^T y = y_f - rho_i x y_w`.
+/// Added into `kw`, which must be zero on entry.
 #[inline(always)]
-fn stiffness_wrench(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Rows6, KernelError> {
+fn stiffness_wrench(pose: &PoseTerms, fingers: &[&FingerContactTable], kw: &mut Rows6) -> Result<(), KernelError> {
     let n = fingers.len() as f64;
     let mut centroid = Vector3::zeros();
     for t in fingers {
@@ -710,7 +735,6 @@ fn stiffness_wrench(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result
     let gw = Vector3::new(pose.gravity_wrench[3], pose.gravity_wrench[4], pose.gravity_wrench[5]);
     let yw = Cholesky::new(h).ok_or(KernelError::RankDeficientGrasp)?.solve(&(gw - centroid.cross(&gf)));
     let yf = gf / n + centroid.cross(&yw);
-    let mut kw = [[0.0; 6]; 6];
     let mut gamma = Matrix3::zeros();
     for t in fingers {
         // W_i^T y = y_f - rho x y_w.
@@ -719,7 +743,7 @@ fn stiffness_wrench(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result
             + t.jacobian_curvature[0] * f0.x
             + t.jacobian_curvature[1] * f0.y
             + t.jacobian_curvature[2] * f0.z;
-        add_sandwich(&mut kw, &t.rho, &s);
+        add_sandwich(kw, &t.rho, &s);
         gamma += t.rho * f0.transpose() - Matrix3::identity() * t.rho.dot(&f0);
     }
     for i in 0..3 {
@@ -727,7 +751,7 @@ fn stiffness_wrench(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result
             kw[3 + i][3 + j] -= gamma[(i, j)];
         }
     }
-    Ok(kw)
+    Ok(())
 }
 
 /// `out += W_i S W_i^T` for `W_i = [I; [rho]x]` (as [`sandwich`], on rows): `[S, S [rho]x^T;
@@ -1155,13 +1179,15 @@ fn singular_values_2x2(m: &nalgebra::Matrix2<f64>) -> (f64, f64) {
 /// # Errors
 /// [`KernelError::FingerCount`] for an empty or too long list, [`KernelError::SingularInertia`],
 /// [`KernelError::RankDeficientGrasp`] (with gravity: the contacts cannot hold every wrench).
-#[inline]
+// Always inlined: [`crate::planner::Isa::spatial_evaluate`] compiles it once per instruction set.
+#[inline(always)]
 pub fn evaluate(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
     let nf = fingers.len();
     if nf == 0 || nf > MAX_FINGERS {
         return Err(KernelError::FingerCount(nf));
     }
-    let r = reduce(pose, fingers)?;
+    let mut r = Reduced::ZERO;
+    reduce(pose, fingers, &mut r)?;
     let nq = SQUARE_FINGER_JOINTS * nf;
     Ok(match pose.output_dim {
         6 => {
@@ -1195,13 +1221,15 @@ pub enum Screened {
 ///
 /// # Errors
 /// As [`evaluate`].
-#[inline]
+// Always inlined, as `evaluate`.
+#[inline(always)]
 pub fn evaluate_screened(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Screened, KernelError> {
     let nf = fingers.len();
     if nf == 0 || nf > MAX_FINGERS {
         return Err(KernelError::FingerCount(nf));
     }
-    let r = reduce(pose, fingers)?;
+    let mut r = Reduced::ZERO;
+    reduce(pose, fingers, &mut r)?;
     let nq = SQUARE_FINGER_JOINTS * nf;
     Ok(match pose.output_dim {
         6 => {

@@ -396,9 +396,10 @@ fn the_block_step_in_root_coordinates_gives_the_direct_gram_matrix() {
 /// The screen of `evaluate_screened` against the full kernel on thousands of (candidate,
 /// precision subspace, tolerance) triples, the tolerances placed around each candidate's own
 /// angle: it never rejects a candidate the full kernel accepts (and otherwise returns the full
-/// kernel's criterion bit for bit), and it does reject many.
+/// kernel's criterion bit for bit), and it does reject many. Every instruction set this CPU runs
+/// (`planner/isa.rs`) gives the same results, bit for bit.
 #[test]
-fn the_screen_never_rejects_a_candidate_the_full_kernel_accepts() {
+fn the_screen_never_rejects_a_candidate_the_full_kernel_accepts_on_every_instruction_set() {
     use crate::system::configuration::configure;
     let b = built("trifinger_peg");
     let options = b.analysis_options();
@@ -430,6 +431,10 @@ fn the_screen_never_rejects_a_candidate_the_full_kernel_accepts() {
         }
     }
     assert!(sets[0].0.screen, "the built-in's plane is screened");
+    let paths: Vec<crate::planner::Isa> = crate::planner::isa_paths_this_cpu_runs()
+        .into_iter()
+        .filter(|&p| p != crate::planner::Isa::baseline())
+        .collect();
     let (mut checked, mut rejected, mut accepted) = (0usize, 0usize, 0usize);
     for (si, (terms, own)) in sets.iter().enumerate() {
         // The set's own fingers, and fingers taken from other sets (other lever arms and
@@ -471,6 +476,17 @@ fn the_screen_never_rejects_a_candidate_the_full_kernel_accepts() {
                     t.screen_sin2 = tol.to_radians().sin().powi(2);
                     let full = evaluate(&t, refs).unwrap();
                     checked += 1;
+                    // Every instruction set this CPU runs gives the baseline's results (no fused
+                    // multiply-adds in the kernel; IEEE operations round the same at any width).
+                    for isa in &paths {
+                        assert_eq!(isa.spatial_evaluate(&t, refs).unwrap(), full, "{}", isa.name());
+                        assert_eq!(
+                            isa.spatial_evaluate_screened(&t, refs).unwrap(),
+                            evaluate_screened(&t, refs).unwrap(),
+                            "{}",
+                            isa.name()
+                        );
+                    }
                     match evaluate_screened(&t, refs).unwrap() {
                         Screened::OutsideTolerance => {
                             rejected += 1;

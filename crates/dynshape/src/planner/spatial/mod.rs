@@ -83,6 +83,7 @@ use serde::Serialize;
 use crate::analysis::{Analysis, AnalysisOptions, analyze};
 use crate::error::Error;
 use crate::hand::collision::HandCollisionGeometry;
+use crate::planner::Isa;
 use crate::progress::Progress;
 use crate::system::{ObjectPose, SystemModel};
 pub use grasp_collisions::{GraspClearance, PlanCollisions};
@@ -278,6 +279,9 @@ pub struct SpatialPlanTimings {
     pub report_s: f64,
     /// Candidates evaluated per second of `search_s`.
     pub candidates_per_s: f64,
+    /// The criterion kernel's instruction set (`"baseline"`, `"avx2"` or `"avx512"`: the same
+    /// results on every one; `DYNSHAPE_ISA` forces one, see `planner/isa.rs`).
+    pub instruction_set: &'static str,
 }
 
 /// The result of a 3-D search.
@@ -453,6 +457,7 @@ pub fn plan_spatial_with(
     control: SearchControl<'_>,
 ) -> Result<SpatialPlan, Error> {
     let start = Instant::now();
+    let isa = Isa::detect()?;
     let mut stage = match geometry {
         Some(g) if settings.collisions => Some(PlanCollisions::new(model, g, settings.collision_margin_m)?),
         _ => None,
@@ -476,6 +481,7 @@ pub fn plan_spatial_with(
         subsets: &subsets,
         reach: &reach,
         fast_kernel: true,
+        isa,
     };
     let outcome = search::search(&input, progress, start, control)?;
     let t2 = Instant::now();
@@ -595,6 +601,7 @@ pub fn plan_spatial_with(
         search_s,
         report_s: t2.elapsed().as_secs_f64(),
         candidates_per_s: if search_s > 0.0 { outcome.evaluated_here as f64 / search_s } else { 0.0 },
+        instruction_set: isa.name(),
     };
     // Beyond the discrete space: the best grasps refined continuously (its own time_s).
     let refined =

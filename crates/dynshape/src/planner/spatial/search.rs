@@ -8,9 +8,7 @@ use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::kernel::{
-    self, FingerContactTable, MAX_FINGERS, PoseTerms, SQUARE_FINGER_JOINTS, Screened, general_criterion,
-};
+use super::kernel::{FingerContactTable, MAX_FINGERS, PoseTerms, SQUARE_FINGER_JOINTS, Screened, general_criterion};
 use super::space::{ConeAxis, MAX_CONTACT_SETS, SpatialPlanSettings};
 use crate::analysis::AnalysisOptions;
 use crate::error::{Error, Infeasibility};
@@ -21,6 +19,7 @@ use crate::hand::FingerModel;
 use crate::hand::ik::{check_joint_limits, inverse_kinematics, nearest_posture, rest_posture};
 use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
 use crate::object::{ObjectModel, Shape, SurfacePoint};
+use crate::planner::Isa;
 use crate::progress::{Cancel, Progress, ProgressUpdate};
 use crate::space::{Dimension, Restriction};
 use crate::system::configuration::contact_finger;
@@ -601,6 +600,8 @@ pub struct SearchInput<'a> {
     /// Whether the criterion may take the fast kernel (`false`: every candidate through the
     /// general path, for the tests and the benchmark's comparison).
     pub fast_kernel: bool,
+    /// The kernel's instruction set (bit-identical results on every one, see `planner/isa.rs`).
+    pub isa: Isa,
 }
 
 /// The candidates to evaluate at one pose: per subset, the indices into its `closed` list;
@@ -802,7 +803,7 @@ pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork
                     for (r, &i) in refs.iter_mut().zip(&idx_tables) {
                         *r = &cache.tables[i as usize];
                     }
-                    match kernel::evaluate_screened(t, &refs[..idx_tables.len()]) {
+                    match input.isa.spatial_evaluate_screened(t, &refs[..idx_tables.len()]) {
                         Ok(Screened::Evaluated(c)) => fast = Some(c),
                         Ok(Screened::OutsideTolerance) => {
                             // N N^T proves a finite c and an angle beyond the tolerance: counted

@@ -476,6 +476,7 @@ fn the_fast_kernel_and_the_general_path_give_the_same_survivors_and_counts() {
         subsets: &inp.subsets,
         reach: &inp.reach,
         fast_kernel,
+        isa: crate::planner::Isa::baseline(),
     };
     let (fast, general) = (input(true), input(false));
     let every = vec![None; inp.subsets.len()];
