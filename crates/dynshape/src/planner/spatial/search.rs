@@ -775,7 +775,10 @@ pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork
             for (k, &f) in sub.fingers.iter().enumerate() {
                 let st = cache.stage(input, &kernel_fingers, f, idx[k] as usize, &pose, &mut counts);
                 worst = worst.min(st);
-                if worst != FingerStage::Pass {
+                // A candidate passes stage k when all its fingers do, so the other fingers are
+                // tested after a failure too (their verdicts are cached per pose), unless none
+                // can make it worse.
+                if worst == FingerStage::Unreachable {
                     break;
                 }
             }

@@ -804,3 +804,57 @@ fn the_pipeline_refuses_the_checkpoint_of_other_settings_naming_the_field() {
     .to_string();
     assert!(e.contains("checkpoint.resolved_scenario.plan.seed") && e.contains("was 1, is 2"), "{e}");
 }
+
+#[test]
+fn the_per_finger_stage_counts_are_those_of_every_finger_not_the_first_failing_one() {
+    // A candidate passes a finger stage when all its fingers do: the counts equal a recount over
+    // every (pose, force-closure set) with each finger's own verdict, the candidate's the worst.
+    // A wide space, so that candidates fail at different stages on different fingers.
+    let (_, built, settings) = reduced(&[
+        "plan.position={ box = [[-0.12, 0.12], [-0.12, 0.12], [0.03, 0.27]], step = 0.12 }",
+        "plan.contacts={ spacing = 0.012, normal_cone_deg = 90.0 }",
+        "plan.orientation={ kind = \"fixed\" }",
+        "plan.collisions=false",
+    ]);
+    let plan = plan_of(&built, &settings);
+    assert!(plan.counts.exhaustive);
+    let inp = inputs(&built.model, &settings);
+    let mut pass = [0u64; search::FINGER_STAGES];
+    let mut mixed = 0u64;
+    for p in 0..settings.pose_count() {
+        let pose = settings.pose(p);
+        for sub in &inp.subsets {
+            for &set in &sub.closed {
+                let idx = sub.decode(set);
+                let stages: Vec<search::FingerStage> = sub
+                    .fingers
+                    .iter()
+                    .zip(&idx)
+                    .map(|(&f, &k)| {
+                        search::finger_stage(
+                            &built.model,
+                            f,
+                            inp.reach[f],
+                            &inp.candidates[k as usize],
+                            &pose,
+                            settings.min_jacobian_ratio,
+                        )
+                    })
+                    .collect();
+                let worst = *stages.iter().min().unwrap();
+                // The first failing finger's verdict differs from the worst.
+                let first = stages.iter().copied().find(|s| *s != search::FingerStage::Pass).unwrap_or(worst);
+                mixed += u64::from(first != worst);
+                for (k, slot) in pass.iter_mut().enumerate() {
+                    if worst as usize > k {
+                        *slot += 1;
+                    }
+                }
+            }
+        }
+    }
+    let c = &plan.counts;
+    assert_eq!([c.reachable, c.inverse_kinematics, c.joint_limits, c.non_singular], pass);
+    assert!(mixed > 0, "the space has candidates whose first failing finger is not the worst");
+    assert!(pass[0] > pass[3] && pass[3] > 0, "{pass:?}");
+}
