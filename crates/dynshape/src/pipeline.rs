@@ -39,6 +39,7 @@ pub fn analyze_scenario(built: &BuiltScenario) -> Result<crate::analysis::Analys
         &crate::hand::collision::CollisionOptions::default(),
         PLANAR_COLLISION_THICKNESS_M,
         margin,
+        spec.distal_link.unwrap_or_default(),
     )?;
     let least = crate::planner::spatial::grasp_collisions::least_of_report(&built.model, &report, margin);
     if let Some(l) = least.as_ref().filter(|l| l.colliding) {

@@ -475,6 +475,11 @@ pub struct AnalysisSpec {
     /// `-collision_margin` is a collision; a negative margin demands that much gap). Default 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub collision_margin: Option<f64>,
+    /// With `check_collisions`: what the last link of a finger may touch on the object, as
+    /// `plan.distal_link` (`"clear_of_object_but_tip"`, default, or `"may_lie_on_contact_face"`);
+    /// give both the same value so that a planned grasp re-analyses to the plan's verdict.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distal_link: Option<crate::planner::spatial::collision::DistalLinkRule>,
 }
 
 /// The joint-torque disturbance `d` of eq. (3).
@@ -654,6 +659,14 @@ pub struct PlanSpec {
     /// gap). Default 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub collision_margin: Option<f64>,
+    /// Spatial only: what the last link of a finger may touch on the object in the collision
+    /// test ([`crate::planner::spatial::collision::DistalLinkRule`]): `"clear_of_object_but_tip"`
+    /// (default: the link keeps clear of the whole object but its last `max(tip radius, 2 link
+    /// radii)`) or `"may_lie_on_contact_face"` (the planar planner's rule: it may lie on the
+    /// contact's own face, keeps clear of every other face and starts strictly outside the
+    /// contact's plane).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distal_link: Option<crate::planner::spatial::collision::DistalLinkRule>,
 }
 
 /// The object's centre-of-mass positions of a spatial search, hand frame, m: either `box` (three
@@ -830,6 +843,7 @@ impl Default for PlanSpec {
             max_candidates: None,
             collisions: None,
             collision_margin: None,
+            distal_link: None,
         }
     }
 }

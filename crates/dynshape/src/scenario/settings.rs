@@ -175,6 +175,7 @@ fn plan_grid(spec: &PlanSpec, object: &ObjectModel) -> Result<PlanSettings, Erro
         ("max_candidates", spec.max_candidates.is_some()),
         ("collisions", spec.collisions.is_some()),
         ("collision_margin", spec.collision_margin.is_some()),
+        ("distal_link", spec.distal_link.is_some()),
     ];
     if let Some((name, _)) = spatial_only.iter().find(|(_, set)| *set) {
         return Err(Error::invalid(

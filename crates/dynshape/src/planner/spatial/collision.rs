@@ -31,6 +31,10 @@
 //!   link of radius `r` reaching the surface at an angle `theta` from the normal clears it from
 //!   `r / cos(theta)` behind the tip, so the rule admits links up to 60 degrees from the normal
 //!   with a point tip, and every link up to grazing behind a tip sphere at least as thick;
+//!   under [`DistalLinkRule::MayLieOnContactFace`] (`plan.distal_link`, `analysis.distal_link`)
+//!   the last link's capsule is instead tested whole, against every triangle but those of the
+//!   contact's own face, and must start strictly on the outer side of the contact's plane (the
+//!   planar planner's rule, [`crate::planner::collision`], in 3-D; see the enum);
 //! - adjacent links of one finger, against each other; the first link of every finger against
 //!   the palm (they share a joint), and the first links of two fingers against each other: they
 //!   are mounted on the palm side by side, and a URDF's finger bases may meet at a hub (the
@@ -48,7 +52,7 @@ use crate::hand::HandModel;
 use crate::hand::collision::{CollisionPrimitive, HandCollisionGeometry, LinkGeometrySource};
 use crate::hand::kinematics::forward_kinematics;
 use crate::object::mesh::closest_on_triangle;
-use crate::object::{MeshSource, ObjectModel, Polyhedron, Shape, TriMesh};
+use crate::object::{MeshSource, ObjectModel, Polyhedron, Shape, SurfacePoint, TriMesh};
 use crate::system::ObjectPose;
 
 /// Largest accepted `|collision margin|`, m: a plausibility bound (a margin beyond the size of a
@@ -72,6 +76,48 @@ pub fn collision_margin_m(margin: Option<f64>, field: &str) -> Result<f64, Error
         ))
     }
 }
+
+/// What the last link of a finger may touch on the object (`plan.distal_link`,
+/// `analysis.distal_link`). Only the link's capsules that end at the fingertip point are concerned;
+/// the fingertip sphere is exempt under both rules, every other piece is tested whole.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DistalLinkRule {
+    /// The default: the capsule is tested against the whole object without its last
+    /// `max(tip_radius, 2 link radius)` (the module documentation's exemption): any link up to 60
+    /// degrees from the contact normal, whatever the face.
+    #[default]
+    ClearOfObjectButTip,
+    /// The planar planner's rule ([`crate::planner::collision`]) in 3-D: the capsule may lie on
+    /// the contact's own face (the fingertip pad pressed on it, at most its radius deep), but must
+    /// keep its clearance from every other triangle of the mesh, and its start (the last joint)
+    /// must lie strictly on the outer side of the contact's plane. The *own face* is every
+    /// triangle in the contact's plane with the contact's outward normal (within
+    /// [`CONTACT_FACE_TOLERANCE_M`]).
+    ///
+    /// Why the segment (the capsule's core) then stays outside the object: it runs from a point
+    /// strictly on the outer side of the contact plane to the fingertip, so it meets that plane
+    /// at the fingertip at most, and none of the exempt triangles elsewhere. Leaving the fingertip
+    /// it enters the outer half-space, outside the object near a contact inside its face; to
+    /// enter the object anywhere else it would have to cross the surface at a point off the
+    /// contact plane, on a tested triangle, at distance 0 from it, which the clearance test
+    /// refuses. In the plane this is the planar planner's argument (the link meets the contact
+    /// face's line only at the fingertip; crossing any other edge puts it at distance 0 from
+    /// that edge).
+    MayLieOnContactFace,
+}
+
+impl DistalLinkRule {
+    /// Whether this is the default rule (the resolved scenario and the JSON leave it out).
+    pub fn is_default(&self) -> bool {
+        *self == DistalLinkRule::default()
+    }
+}
+
+/// Tolerance of "in the contact's plane" for [`DistalLinkRule::MayLieOnContactFace`], m: every
+/// vertex of an exempt triangle within this distance of the plane (1 nm, as the mesh's inside
+/// test), its unit normal within `1e-9` of the contact's.
+pub const CONTACT_FACE_TOLERANCE_M: f64 = 1e-9;
 
 /// The core of a swept sphere, in some frame, m.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -370,6 +416,27 @@ impl ObjectCollision {
     /// is at least that (the bounding-volume descent stops there; `f64::INFINITY` for the exact
     /// value).
     pub fn clearance(&self, volume: &SweptSphere, limit_m: f64) -> f64 {
+        self.clearance_beside(volume, None, limit_m)
+    }
+
+    /// [`ObjectCollision::clearance`] without the triangles of the contact face through `plane`
+    /// (a point and the unit outward normal, object frame): those in the plane with that normal
+    /// ([`CONTACT_FACE_TOLERANCE_M`]). `None`: every triangle.
+    pub fn clearance_beside(
+        &self,
+        volume: &SweptSphere,
+        plane: Option<(&Vector3<f64>, &Vector3<f64>)>,
+        limit_m: f64,
+    ) -> f64 {
+        let on_plane = |t: &[Vector3<f64>; 3]| {
+            plane.is_some_and(|(p, n)| {
+                let tn = (t[1] - t[0]).cross(&(t[2] - t[0]));
+                let len = tn.norm();
+                len > 0.0
+                    && tn.dot(n) >= (1.0 - 1e-9) * len
+                    && t.iter().all(|v| (v - p).dot(n).abs() <= CONTACT_FACE_TOLERANCE_M)
+            })
+        };
         let (c, r) = volume.core.bounding_ball();
         let far = c.norm() - r - self.bounding_radius - volume.radius;
         if far >= limit_m {
@@ -378,7 +445,9 @@ impl ObjectCollision {
         let reach = limit_m + volume.radius;
         let (lo, hi) = volume.core.bounds();
         let limit2 = if reach.is_finite() { reach * reach } else { f64::INFINITY };
-        let d2 = self.mesh.min_distance2_near(&lo, &hi, limit2, &mut |t| core_triangle_distance2(&volume.core, t));
+        let d2 = self.mesh.min_distance2_near(&lo, &hi, limit2, &mut |t| {
+            if on_plane(t) { f64::INFINITY } else { core_triangle_distance2(&volume.core, t) }
+        });
         if d2 >= limit2 {
             // Farther than the limit from the surface: outside, or deep inside.
             if self.mesh.contains(&volume.core.a_point()) {
@@ -405,6 +474,11 @@ struct LinkVolumes {
     all: Vec<SweptSphere>,
     /// The pieces tested against the object (the fingertip exemption applied).
     against_object: Vec<SweptSphere>,
+    /// Under [`DistalLinkRule::MayLieOnContactFace`]: the pieces tested whole against the object
+    /// (all but the capsules ending at the fingertip point, and the fingertip sphere).
+    whole_against_object: Vec<SweptSphere>,
+    /// The capsules ending at the fingertip point, untrimmed (last link only).
+    tip_capsules: Vec<SweptSphere>,
 }
 
 /// The constant collision model of a hand: per finger and link, swept spheres in the link frame;
@@ -416,6 +490,7 @@ pub struct HandCollisionModel {
     /// Per finger, per link.
     links: Vec<Vec<LinkVolumes>>,
     palm: Vec<SweptSphere>,
+    distal_link: DistalLinkRule,
 }
 
 /// A finger's swept spheres placed at joint angles, hand frame.
@@ -425,6 +500,18 @@ pub struct PlacedFinger {
     pub links: Vec<Vec<SweptSphere>>,
     /// Per link: the pieces tested against the object.
     pub against_object: Vec<Vec<SweptSphere>>,
+    /// Under [`DistalLinkRule::MayLieOnContactFace`] (else `None`): the pieces of that rule.
+    pub on_contact_face: Option<OnContactFace>,
+}
+
+/// A placed finger's pieces under [`DistalLinkRule::MayLieOnContactFace`], hand frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnContactFace {
+    /// Per link: the pieces tested whole against the object.
+    pub whole: Vec<Vec<SweptSphere>>,
+    /// The last link's capsules ending at the fingertip point: tested against every triangle
+    /// but the contact face's, and their start must lie on the outer side of the contact plane.
+    pub tip_capsules: Vec<SweptSphere>,
 }
 
 /// A clearance (m) in JSON: `null` when infinite (no geometry to test), which JSON cannot hold.
@@ -496,6 +583,12 @@ impl HandCollisionModel {
             for (j, lc) in g.links.iter().enumerate() {
                 let mut all: Vec<SweptSphere> = lc.primitives.iter().map(SweptSphere::of_primitive).collect();
                 let mut against_object = all.clone();
+                let ends_at_tip = |v: &SweptSphere| matches!(v.core, Core::Segment(_, b) if (b - tip).norm() <= 1e-12);
+                let (tip_capsules, whole_against_object): (Vec<SweptSphere>, Vec<SweptSphere>) = if j + 1 == n {
+                    all.iter().copied().partition(|v| ends_at_tip(v))
+                } else {
+                    (Vec::new(), all.clone())
+                };
                 if j + 1 == n {
                     against_object = against_object
                         .into_iter()
@@ -515,12 +608,29 @@ impl HandCollisionModel {
                         all.push(SweptSphere::of_primitive(t));
                     }
                 }
-                per_link.push(LinkVolumes { all, against_object });
+                per_link.push(LinkVolumes { all, against_object, whole_against_object, tip_capsules });
             }
             links.push(per_link);
         }
         let palm = geometry.palm.iter().map(SweptSphere::of_primitive).collect();
-        Ok(HandCollisionModel { hand: hand.clone(), geometry: geometry.clone(), links, palm })
+        Ok(HandCollisionModel {
+            hand: hand.clone(),
+            geometry: geometry.clone(),
+            links,
+            palm,
+            distal_link: DistalLinkRule::default(),
+        })
+    }
+
+    /// The model with the last links tested under `rule` against the object.
+    pub fn with_distal_link(mut self, rule: DistalLinkRule) -> Self {
+        self.distal_link = rule;
+        self
+    }
+
+    /// The rule of the last links against the object.
+    pub fn distal_link(&self) -> DistalLinkRule {
+        self.distal_link
     }
 
     /// The geometry the model was built from.
@@ -540,9 +650,14 @@ impl HandCollisionModel {
             vs.iter().map(|v| v.transformed(&kin.link_rotations[j], &kin.joint_origins[j])).collect()
         };
         let lv = &self.links[finger];
+        let on_contact_face = (self.distal_link == DistalLinkRule::MayLieOnContactFace).then(|| OnContactFace {
+            whole: lv.iter().enumerate().map(|(j, l)| place(&l.whole_against_object, j)).collect(),
+            tip_capsules: lv.iter().enumerate().flat_map(|(j, l)| place(&l.tip_capsules, j)).collect(),
+        });
         PlacedFinger {
             links: lv.iter().enumerate().map(|(j, l)| place(&l.all, j)).collect(),
             against_object: lv.iter().enumerate().map(|(j, l)| place(&l.against_object, j)).collect(),
+            on_contact_face,
         }
     }
 
@@ -599,10 +714,27 @@ impl HandCollisionModel {
         pose: &ObjectPose,
         tolerance_m: f64,
     ) -> CollisionReport {
+        self.report_at_contacts(joint_angles, None, object, pose, tolerance_m)
+    }
+
+    /// [`HandCollisionModel::report`] with the fingers' contacts (object frame, one per finger),
+    /// which [`DistalLinkRule::MayLieOnContactFace`] needs; without them (`None`, or a finger
+    /// without its entry) a finger's last link is tested under the default rule.
+    pub fn report_at_contacts(
+        &self,
+        joint_angles: &[Vec<f64>],
+        contacts: Option<&[SurfacePoint]>,
+        object: &ObjectCollision,
+        pose: &ObjectPose,
+        tolerance_m: f64,
+    ) -> CollisionReport {
         let placed: Vec<PlacedFinger> =
             (0..self.hand.fingers.len()).map(|i| self.place(i, joint_angles.get(i).map_or(&[][..], |q| q))).collect();
-        let object_clearance_m: Vec<f64> =
-            placed.iter().map(|p| placed_object_clearance(p, object, pose, f64::INFINITY)).collect();
+        let object_clearance_m: Vec<f64> = placed
+            .iter()
+            .enumerate()
+            .map(|(i, p)| placed_object_clearance_at(p, contacts.and_then(|c| c.get(i)), object, pose, f64::INFINITY))
+            .collect();
         let mut finger_pairs = Vec::new();
         for i in 0..placed.len() {
             for k in i + 1..placed.len() {
@@ -642,7 +774,8 @@ impl HandCollisionModel {
 /// Every collision test of a scenario's grasp: the hand's geometry from the scenario
 /// ([`crate::scenario::build::hand_collision_geometry`]), the object at the built pose, the joint
 /// angles per finger (rad; e.g. [`crate::analysis::Analysis::joint_angles`]). A planar object is
-/// tested as a prism of `planar_thickness_m` (m).
+/// tested as a prism of `planar_thickness_m` (m). The last links are tested under `distal_link`
+/// at the scenario's contacts (`built.model.contacts`, one per finger).
 ///
 /// # Errors
 /// The URDF cannot be read, or a planar object without a positive thickness.
@@ -653,11 +786,13 @@ pub fn scenario_grasp_collisions(
     options: &crate::hand::collision::CollisionOptions,
     planar_thickness_m: f64,
     tolerance_m: f64,
+    distal_link: DistalLinkRule,
 ) -> Result<CollisionReport, Error> {
     let g = crate::scenario::build::hand_collision_geometry(scenario, &built.model.hand, options)?;
-    let m = HandCollisionModel::new(&built.model.hand, &g)?;
+    let m = HandCollisionModel::new(&built.model.hand, &g)?.with_distal_link(distal_link);
     let o = ObjectCollision::new(&built.model.object, planar_thickness_m)?;
-    Ok(m.report(joint_angles, &o, &built.pose, tolerance_m))
+    let contacts: Vec<SurfacePoint> = built.model.contacts.iter().map(|c| c.surface).collect();
+    Ok(m.report_at_contacts(joint_angles, Some(&contacts), &o, &built.pose, tolerance_m))
 }
 
 /// Least clearance (m) of swept spheres (hand frame) to the object at `pose`, capped at `limit_m`.
@@ -672,9 +807,40 @@ fn volumes_object_clearance(vs: &[SweptSphere], object: &ObjectCollision, pose: 
 }
 
 /// Least clearance (m) of a placed finger's object-tested pieces to the object, capped at
-/// `limit_m`.
+/// `limit_m`, under the default [`DistalLinkRule`].
 pub fn placed_object_clearance(p: &PlacedFinger, object: &ObjectCollision, pose: &ObjectPose, limit_m: f64) -> f64 {
     p.against_object.iter().fold(limit_m, |best, l| best.min(volumes_object_clearance(l, object, pose, best)))
+}
+
+/// Least clearance (m) of a placed finger on `contact` (object frame) to the object, capped at
+/// `limit_m`: under [`DistalLinkRule::MayLieOnContactFace`] (when the finger was placed under it
+/// and the contact is given) the whole pieces and the fingertip capsules beside the contact face,
+/// a capsule starting on or behind the contact plane counting `-radius` (its core enters the
+/// object at the fingertip); otherwise [`placed_object_clearance`].
+pub fn placed_object_clearance_at(
+    p: &PlacedFinger,
+    contact: Option<&SurfacePoint>,
+    object: &ObjectCollision,
+    pose: &ObjectPose,
+    limit_m: f64,
+) -> f64 {
+    let (Some(rule), Some(contact)) = (&p.on_contact_face, contact) else {
+        return placed_object_clearance(p, object, pose, limit_m);
+    };
+    let mut best = rule.whole.iter().fold(limit_m, |best, l| best.min(volumes_object_clearance(l, object, pose, best)));
+    let to_object = pose.rotation.transpose();
+    let shift = -(to_object * pose.position);
+    let plane = (&contact.point, &contact.normal);
+    for v in &rule.tip_capsules {
+        let v = v.transformed(&to_object, &shift);
+        let Core::Segment(start, _) = v.core else { continue };
+        if (start - contact.point).dot(&contact.normal) <= 0.0 {
+            best = best.min(-v.radius);
+        } else {
+            best = best.min(object.clearance_beside(&v, Some(plane), best));
+        }
+    }
+    best
 }
 
 /// Least clearance (m) between two sets of swept spheres (one frame), with a bounding-ball test

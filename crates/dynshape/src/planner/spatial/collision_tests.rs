@@ -398,8 +398,16 @@ fn the_allegro_sugar_box_grasp_is_collision_free_and_a_shifted_box_is_not() {
     // The scenario-level call gives the same report.
     let loaded = crate::scenario::load("allegro_sugar_box", &[]).unwrap();
     let built = crate::scenario::build::build(&loaded.scenario).unwrap();
-    let whole =
-        scenario_grasp_collisions(&loaded.scenario, &built, &q, &CollisionOptions::default(), 0.0, 1e-6).unwrap();
+    let whole = scenario_grasp_collisions(
+        &loaded.scenario,
+        &built,
+        &q,
+        &CollisionOptions::default(),
+        0.0,
+        1e-6,
+        DistalLinkRule::default(),
+    )
+    .unwrap();
     assert_eq!(whole, r);
     // Fingers clear of the box, of each other and of the palm.
     assert!(r.object.iter().all(|&b| !b) && r.fingers.is_empty(), "{r:?}");
@@ -465,4 +473,161 @@ fn a_finger_subset_gets_each_finger_s_own_geometry() {
     let third = all_names.iter().position(|n| n != "index" && n != "middle" && n != "thumb").unwrap();
     assert_ne!(all.fingers[thumb], all.fingers[third], "the test tells the fingers apart");
     assert_eq!(subset.palm, all.palm);
+}
+
+/// A placed finger of a proximal capsule (`base` to `elbow`; none without `base`) and a distal
+/// capsule (`elbow` to `tip`), object frame = hand frame, for the object tests of both
+/// [`DistalLinkRule`]s: `against_object` the default rule's pieces (the distal capsule less its
+/// last 2 r).
+fn placed_links(base: Option<Vector3<f64>>, elbow: Vector3<f64>, tip: Vector3<f64>, radius: f64) -> PlacedFinger {
+    let proximal: Vec<SweptSphere> =
+        base.map(|b| SweptSphere { core: Core::Segment(b, elbow), radius }).into_iter().collect();
+    let distal = SweptSphere { core: Core::Segment(elbow, tip), radius };
+    let len = (tip - elbow).norm();
+    let exempt = 2.0 * radius;
+    let trimmed: Vec<SweptSphere> = (len > exempt)
+        .then(|| SweptSphere { core: Core::Segment(elbow, elbow + (tip - elbow) * ((len - exempt) / len)), radius })
+        .into_iter()
+        .collect();
+    PlacedFinger {
+        links: vec![proximal.clone(), vec![distal]],
+        against_object: vec![proximal.clone(), trimmed],
+        on_contact_face: Some(OnContactFace { whole: vec![proximal, vec![]], tip_capsules: vec![distal] }),
+    }
+}
+
+#[test]
+fn the_contact_face_rule_is_the_planar_planners_rule_for_every_link_direction() {
+    // The planar planner's rules on an L-shaped outline (planner/collision.rs: the distal link
+    // may lie on its contact's face, keeps > r from every other edge, the elbow strictly outside
+    // the face's line) against the prism of the outline under `MayLieOnContactFace`: the same
+    // verdict for every elbow direction, grazing ones included (where the default rule, which
+    // exempts only the last 2 r, refuses links lying on the face).
+    use crate::planner::collision::ObjectOutline;
+    let v2 = Vector2::new;
+    let l = crate::object::Polygon::new(
+        vec![v2(-0.04, -0.04), v2(0.04, -0.04), v2(0.04, 0.0), v2(0.0, 0.0), v2(0.0, 0.04), v2(-0.04, 0.04)],
+        "l",
+    )
+    .unwrap();
+    let outline = ObjectOutline::new(&l);
+    let object = ObjectCollision::new(
+        &ObjectModel { mass: 1.0, inertia: Matrix3::identity(), shape: Shape::Polygon(l.clone()) },
+        0.02,
+    )
+    .unwrap();
+    let pose = ObjectPose { position: Vector3::zeros(), rotation: Matrix3::identity() };
+    let radius = 0.004;
+    let to3 = |p: Vector2<f64>| Vector3::new(p.x, p.y, 0.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut cases, mut free, mut grazing_free, mut default_refuses) = (0, 0, 0, 0);
+    for _ in 0..6000 {
+        let face = rng.random_range(0..l.face_count());
+        let (a, b) = l.face_ends(face).unwrap();
+        // Outward normal of a counter-clockwise outline's edge.
+        let normal = v2((b - a).y, -(b - a).x).normalize();
+        let tip = a + (b - a) * rng.random_range(0.05..0.95);
+        let elbow = v2(rng.random_range(-0.12..0.12), rng.random_range(-0.12..0.12));
+        let base = v2(rng.random_range(-0.15..0.15), rng.random_range(-0.15..0.15));
+        if (elbow - tip).norm() < 3.0 * radius {
+            continue;
+        }
+        cases += 1;
+        let planar = outline.finger_collides(base, elbow, tip, face, normal, radius);
+        let placed = placed_links(Some(to3(base)), to3(elbow), to3(tip), radius);
+        let contact = SurfacePoint { face, point: to3(tip), normal: to3(normal) };
+        let c = placed_object_clearance_at(&placed, Some(&contact), &object, &pose, f64::INFINITY);
+        // Random draws do not land on the boundary (touching: planar collision, spatial not).
+        assert_eq!(planar, c < 0.0, "face {face} base {base:?} elbow {elbow:?} tip {tip:?}: clearance {c}");
+        if !planar {
+            free += 1;
+            let d = (elbow - tip).normalize();
+            if d.dot(&normal) < 0.5 {
+                grazing_free += 1;
+            }
+            if placed_object_clearance(&placed, &object, &pose, f64::INFINITY) < 0.0 {
+                default_refuses += 1;
+            }
+        }
+    }
+    assert!(
+        cases > 5000 && free > 100 && grazing_free > 20 && default_refuses > 10,
+        "{cases} {free} {grazing_free} {default_refuses}"
+    );
+}
+
+#[test]
+fn a_distal_link_accepted_on_its_contact_face_keeps_its_core_outside_the_object() {
+    // The soundness argument of `MayLieOnContactFace` on the peg's prism (non-convex: the
+    // shoulders and the cone): random segments from anywhere to a random point of a random
+    // triangle; every one the rule accepts has its core outside the mesh (sampled), and the rule
+    // accepts some that the default rule refuses.
+    let built = crate::scenario::build(
+        &crate::scenario::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/peg_planar_as_3d.toml"), &[])
+            .unwrap()
+            .scenario,
+    )
+    .unwrap();
+    let object = ObjectCollision::new(&built.model.object, 0.0).unwrap();
+    let mesh = object.mesh().clone();
+    let pose = ObjectPose { position: Vector3::zeros(), rotation: Matrix3::identity() };
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (mut accepted, mut only_on_face) = (0, 0);
+    for _ in 0..3000 {
+        let t = rng.random_range(0..mesh.triangles().len());
+        let [a, b, c] = mesh.triangles()[t].map(|i| mesh.vertices()[i]);
+        let (u, v) = (rng.random_range(0.05..0.9), rng.random_range(0.05..0.9));
+        let (u, v) = if u + v > 0.95 { (0.95 - v, 0.95 - u) } else { (u, v) };
+        let tip = a + (b - a) * u + (c - a) * v;
+        let normal = mesh.normal(t).unwrap();
+        let elbow = tip + random_point(&mut rng, 0.04);
+        // A positive radius: a core of radius 0 that meets the surface has clearance 0 (touching).
+        let radius = [0.001, 0.002, 0.004][rng.random_range(0..3)];
+        let placed = placed_links(None, elbow, tip, radius);
+        let contact = SurfacePoint { face: t, point: tip, normal };
+        let clearance = placed_object_clearance_at(&placed, Some(&contact), &object, &pose, f64::INFINITY);
+        if clearance < 0.0 {
+            continue;
+        }
+        accepted += 1;
+        for p in sample_segment(&elbow, &tip, 400).iter().take(400) {
+            assert!(!mesh.contains(p), "{p:?} of {elbow:?} -> {tip:?} (triangle {t}) inside, clearance {clearance}");
+        }
+        if placed_object_clearance(&placed, &object, &pose, f64::INFINITY) < 0.0 {
+            only_on_face += 1;
+        }
+    }
+    assert!(accepted > 300 && only_on_face > 20, "{accepted} {only_on_face}");
+}
+
+#[test]
+fn a_distal_link_in_the_contact_plane_or_near_another_face_collides() {
+    // A cube of 8 cm, contact at the centre of its +x face, a distal capsule of 4 mm: started
+    // 1 um outside the face's plane, 3 cm away along y (lying on the face): accepted by the
+    // contact-face rule with the clearance of the nearest other face (+y, 1 cm from its start),
+    // refused by the default rule (it sinks 4 mm into the face); started in the plane: -radius;
+    // reaching a contact 6 mm (2 mm) from the +y face, from outside: clearance 6 mm (2 mm) less
+    // the radius.
+    let object = ObjectCollision::new(&cube_object(0.08), 0.0).unwrap();
+    let pose = ObjectPose { position: Vector3::zeros(), rotation: Matrix3::identity() };
+    let v = Vector3::new;
+    let r = 0.004;
+    let contact = SurfacePoint { face: 0, point: v(0.04, 0.0, 0.0), normal: Vector3::x() };
+    let on_face = placed_links(None, v(0.04 + 1e-6, 0.03, 0.0), contact.point, r);
+    let c = placed_object_clearance_at(&on_face, Some(&contact), &object, &pose, f64::INFINITY);
+    assert!((c - (0.01 - r)).abs() < 1e-9, "{c}");
+    assert!(placed_object_clearance(&on_face, &object, &pose, f64::INFINITY) < -0.0039);
+    // Without the contact, the default rule.
+    assert_eq!(
+        placed_object_clearance_at(&on_face, None, &object, &pose, f64::INFINITY),
+        placed_object_clearance(&on_face, &object, &pose, f64::INFINITY)
+    );
+    let in_plane = placed_links(None, v(0.04, 0.03, 0.0), contact.point, r);
+    assert_eq!(placed_object_clearance_at(&in_plane, Some(&contact), &object, &pose, f64::INFINITY), -r);
+    for (y, gap) in [(0.034, 0.006), (0.038, 0.002)] {
+        let near_edge = SurfacePoint { face: 0, point: v(0.04, y, 0.0), normal: Vector3::x() };
+        let reaching = placed_links(None, v(0.05, 0.0, 0.0), near_edge.point, r);
+        let c = placed_object_clearance_at(&reaching, Some(&near_edge), &object, &pose, f64::INFINITY);
+        assert!((c - (gap - r)).abs() < 1e-12, "{y}: {c}");
+    }
 }

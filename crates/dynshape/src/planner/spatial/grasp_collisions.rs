@@ -21,7 +21,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::collision::{
-    HandCollisionModel, ObjectCollision, PlacedFinger, placed_object_clearance, placed_pair_clearance,
+    DistalLinkRule, HandCollisionModel, ObjectCollision, PlacedFinger, placed_object_clearance_at,
+    placed_pair_clearance,
 };
 use super::search::Candidate;
 use crate::error::Error;
@@ -89,15 +90,20 @@ pub fn placement_angles(model: &SystemModel, i: usize, c: &Candidate, pose: &Obj
 
 impl<'a> PlanCollisions<'a> {
     /// The stage for `model` (the whole hand) with the hand's collision `geometry` (e.g.
-    /// [`crate::scenario::build::hand_collision_geometry`]) and the accepted penetration
-    /// `margin_m` (m).
+    /// [`crate::scenario::build::hand_collision_geometry`]), the accepted penetration `margin_m`
+    /// (m) and the rule of the last links against the object (`plan.distal_link`).
     ///
     /// # Errors
     /// A geometry that does not match the hand, or an object surface the mesh checks refuse.
-    pub fn new(model: &'a SystemModel, geometry: &HandCollisionGeometry, margin_m: f64) -> Result<Self, Error> {
+    pub fn new(
+        model: &'a SystemModel,
+        geometry: &HandCollisionGeometry,
+        margin_m: f64,
+        distal_link: DistalLinkRule,
+    ) -> Result<Self, Error> {
         Ok(PlanCollisions {
             model,
-            hand: HandCollisionModel::new(&model.hand, geometry)?,
+            hand: HandCollisionModel::new(&model.hand, geometry)?.with_distal_link(distal_link),
             object: ObjectCollision::new(&model.object, 0.0)?,
             margin_m,
             fingers: BTreeMap::new(),
@@ -131,7 +137,8 @@ impl<'a> PlanCollisions<'a> {
             return FingerEntry { placed: None, least: (f64::NEG_INFINITY, Body::Object) };
         };
         let placed = self.hand.place(f, &q);
-        let mut least = (placed_object_clearance(&placed, &self.object, pose, f64::INFINITY), Body::Object);
+        let mut least =
+            (placed_object_clearance_at(&placed, Some(&c.surface), &self.object, pose, f64::INFINITY), Body::Object);
         for (value, body) in
             [(self.hand.self_clearance(f, &q), Body::Finger(f)), (self.hand.palm_clearance(f, &q), Body::Palm)]
         {

@@ -454,7 +454,9 @@ pub fn plan_spatial_with(
 ) -> Result<SpatialPlan, Error> {
     let start = Instant::now();
     let mut stage = match geometry {
-        Some(g) if settings.collisions => Some(PlanCollisions::new(model, g, settings.collision_margin_m)?),
+        Some(g) if settings.collisions => {
+            Some(PlanCollisions::new(model, g, settings.collision_margin_m, settings.distal_link)?)
+        }
         _ => None,
     };
     let candidates = contact_candidates(&model.object, settings)?;

@@ -92,7 +92,14 @@ fn spatial_plan_on(built: &BuiltScenario, grid: &[planner::ContactCandidate]) ->
         })
         .collect();
     s.contact_list = Some(kept);
-    plan_spatial(&built.model, &s, &built.analysis_options(), None, crate::progress::SILENT).unwrap()
+    plan_example(built, &s)
+}
+
+/// The 3-D plan of the example with the settings `s`: with the hand's collision geometry under
+/// `plan.collisions`, as `dynshape plan`.
+fn plan_example(built: &BuiltScenario, s: &SpatialPlanSettings) -> SpatialPlan {
+    let geometry = if s.collisions { Some(built.hand_collision_geometry().unwrap()) } else { None };
+    plan_spatial(&built.model, s, &built.analysis_options(), geometry.as_ref(), crate::progress::SILENT).unwrap()
 }
 
 /// Whether `cs[i]` ties another of `cs` within 1e-9 relative (the peg and the hand are mirror
@@ -224,5 +231,137 @@ fn the_scene_turned_into_a_tilted_plane_plans_the_same_grasps() {
                     < 1e-12
             );
         }
+    }
+}
+
+/// The reduced grid of both planners with the collision tests on (the example's
+/// `plan.distal_link = "may_lie_on_contact_face"`, the planar planner's rule), holding `plan
+/// peg`'s optimum pose (x = 0, y = 0.08 m, phi = 0): 3 x 2 centre-of-mass positions, 7
+/// orientations, contacts every 2 mm. Every grasp is reported (`top_k` past the survivors), so
+/// that the 3-D planner's collision stage, lazy in rank order, tests every survivor of its
+/// criterion.
+const REDUCED_PLANAR_COLLISIONS: [&str; 6] = [
+    "plan.x=[-0.01, 0.01]",
+    "plan.y=[0.069, 0.081]",
+    "plan.phi=[-0.105, 0.105]",
+    "plan.contact_step=0.002",
+    "plan.top_k=1000",
+    "plan.angle_tolerance_deg=5.0",
+];
+
+const REDUCED_SPATIAL_COLLISIONS: [&str; 3] = [
+    "plan.position={ box = [[-0.01, 0.01], [0.069, 0.081], [0.0, 0.0]], step = 0.01 }",
+    "plan.orientation={ kind = \"axis\", axis = [0.0, 0.0, 1.0], range_deg = [-6.1, 6.1], step_deg = 2.0053522829578814 }",
+    "plan.top_k=1000",
+];
+
+/// The counts of the two planners with collisions that can be compared. The stages are ordered
+/// differently: the planar planner tests the fingers against the object per (pose, finger,
+/// contact) before the criterion and the fingers against each other after it, the 3-D planner
+/// every collision after the criterion. The candidates before any collision test (non-singular)
+/// and those that pass the criterion and every collision test are the same sets.
+fn assert_comparable_counts_with_collisions(planar: &Plan, spatial: &SpatialPlan) {
+    let (p, s) = (&planar.counts, &spatial.counts);
+    assert!(p.collisions_checked && s.collisions_checked);
+    assert_eq!(s.poses, p.poses);
+    assert_eq!(s.space, p.force_closure);
+    assert_eq!(s.non_singular, p.non_singular);
+    assert_eq!(s.collision_tested, s.precision_direction, "every survivor of the criterion tested");
+    assert_eq!(s.collision_free, p.finger_collision_free);
+    assert!(s.collision_free < s.precision_direction, "the collision test refuses some: {s:?}");
+    assert!(p.object_collision_free < p.non_singular);
+    assert_eq!(
+        (s.grip_tested, s.grip_holds, s.reported as u64),
+        (s.collision_free, s.collision_free, s.collision_free)
+    );
+    assert_eq!(planar.top.len() as u64, p.finger_collision_free);
+}
+
+#[test]
+fn with_collisions_the_3d_planner_finds_the_planar_planners_grasps_on_a_reduced_grid() {
+    let (planar_built, settings) = peg(&strings(&REDUCED_PLANAR_COLLISIONS));
+    assert!(!settings.paper_literal);
+    let planar =
+        planner::plan(&planar_built.model, &settings, &planar_built.analysis_options(), crate::progress::SILENT)
+            .unwrap();
+    let grid = planner::candidates_for(&planar_built.model, &settings);
+    let spatial = spatial_plan_on(&example(&strings(&REDUCED_SPATIAL_COLLISIONS)), &grid);
+    assert_comparable_counts_with_collisions(&planar, &spatial);
+    assert!(spatial.top.len() >= 5, "{}", spatial.top.len());
+    // Every reported grasp, rank by rank.
+    assert_same_grasps(&planar, &spatial);
+    assert!(spatial.top.iter().all(|g| g.clearance.as_ref().is_some_and(|c| c.min_clearance_m >= 0.0)));
+    assert!(spatial.top.iter().any(|g| g.position == [0.0, 0.08, 0.0]));
+    // Under the default rule (the last 8 mm of the distal link exempt, whatever the face) the
+    // 3-D planner refuses some of the planar planner's grasps: links closer than 60 degrees to
+    // their faces.
+    let mut set = strings(&REDUCED_SPATIAL_COLLISIONS);
+    set.push("plan.distal_link=\"clear_of_object_but_tip\"".into());
+    let default = spatial_plan_on(&example(&set), &grid);
+    assert_eq!(default.counts.precision_direction, spatial.counts.precision_direction);
+    assert!(default.counts.collision_free < spatial.counts.collision_free, "{:?}", default.counts);
+}
+
+#[test]
+fn with_collisions_the_3d_planner_finds_plan_pegs_optimum_at_its_pose_on_the_full_contact_grid() {
+    // The optimum pose of `plan peg` (its Section V grid, collisions on: c = 1.2700 at x = 0,
+    // y = 0.08 m, phi = 0, contacts 9.5 mm along face 6 and 50.5 mm along face 1) alone, with the
+    // whole contact grid (every 0.5 mm): the same grasps, rank by rank, and the same optimum.
+    let (planar_built, settings) =
+        peg(&strings(&["plan.x=[0.0, 0.0]", "plan.y=[0.08, 0.08]", "plan.phi=[0.0, 0.0]", "plan.top_k=1000"]));
+    let planar =
+        planner::plan(&planar_built.model, &settings, &planar_built.analysis_options(), crate::progress::SILENT)
+            .unwrap();
+    let built = example(&strings(&[
+        "plan.position={ list = [[0.0, 0.08, 0.0]] }",
+        "plan.orientation={ kind = \"fixed\" }",
+        "plan.top_k=1000",
+    ]));
+    let s = scenario::spatial_plan_settings(&built).unwrap();
+    let spatial = plan_example(&built, &s);
+    assert_eq!(spatial.counts.contact_candidates, 265);
+    assert_comparable_counts_with_collisions(&planar, &spatial);
+    assert_same_grasps(&planar, &spatial);
+    let best = &spatial.top[0];
+    assert!((best.condition_number - 1.270_006_928_298_25).abs() < 1e-9, "{}", best.condition_number);
+    let p = &planar.top[0].grasp;
+    assert_eq!(p.analyze_overrides[2], "grasp.contacts=[{ face = 6, s = 0.0095 }, { face = 1, s = 0.0505 }]");
+    assert!(same_grasp(&planar.top[0], best));
+}
+
+#[test]
+fn plan_pegs_optimum_reanalysed_in_the_example_is_free_under_the_planar_rule_only() {
+    // `plan peg`'s optimum in the example, analysed with `analysis.check_collisions = true`:
+    // under the example's rule (`analysis.distal_link = "may_lie_on_contact_face"`) collision
+    // free, its least clearance the proximal link's to the bottom corner (0.79 mm); under the
+    // default rule infeasible: each distal link reaches its side face at an angle
+    // `alpha = |q0 + q1|` from the face (the links along +y at zero angles, the faces along y),
+    // so its capsule 2 r behind the tip is `2 r sin(alpha)` from the face, and sinks
+    // `r - 2 r sin(alpha)` into it.
+    let grasp = [
+        "object.pose.position=[0.0, 0.08, 0.0]",
+        "grasp.contacts=[{ point = [-0.02, 0.0505, 0.0] }, { point = [0.02, 0.0505, 0.0] }]",
+        "analysis.check_collisions=true",
+    ];
+    let free = crate::pipeline::analyze_scenario(&example(&strings(&grasp))).unwrap();
+    assert!(free.feasible, "{:?}", free.reasons);
+    assert!((free.condition_number.unwrap() - 1.270_006_928_298_25).abs() < 1e-9);
+    let least = free.collisions.as_ref().unwrap().least.clone().unwrap();
+    assert!((0.0007..0.0009).contains(&least.min_clearance_m), "{least:?}");
+    let mut set = strings(&grasp);
+    set.push("analysis.distal_link=\"clear_of_object_but_tip\"".into());
+    let refused = crate::pipeline::analyze_scenario(&example(&set)).unwrap();
+    assert!(!refused.feasible);
+    let r = 0.004;
+    let report = &refused.collisions.as_ref().unwrap().report;
+    for (i, q) in refused.joint_angles.as_ref().unwrap().iter().enumerate() {
+        let alpha = (q[0] + q[1]).abs();
+        let expected = 2.0 * r * alpha.sin() - r;
+        assert!(
+            (report.object_clearance_m[i] - expected).abs() < 1e-12,
+            "{i}: {:?} vs {expected}",
+            report.object_clearance_m
+        );
+        assert!((-0.0022..-0.0020).contains(&expected), "{expected}");
     }
 }

@@ -41,7 +41,7 @@ fn refine_these(
     let mut s = settings.clone();
     s.refine = RefineSettings { starts: starts.len(), max_evaluations: budget };
     let geometry = built.hand_collision_geometry().unwrap();
-    let stage = PlanCollisions::new(&built.model, &geometry, s.collision_margin_m).unwrap();
+    let stage = PlanCollisions::new(&built.model, &geometry, s.collision_margin_m, s.distal_link).unwrap();
     refine_spatial_with(&built.model, &s, &built.analysis_options(), Some(&stage), starts, freedom)
 }
 
@@ -75,7 +75,16 @@ fn check_refined(
     // The collisions through the scenario's own geometry, at the analysis' joint angles.
     let q = a.joint_angles.clone().unwrap();
     let options = crate::hand::collision::CollisionOptions::default();
-    let r = collision::scenario_grasp_collisions(&s, &b, &q, &options, 0.0, settings.collision_margin_m).unwrap();
+    let r = collision::scenario_grasp_collisions(
+        &s,
+        &b,
+        &q,
+        &options,
+        0.0,
+        settings.collision_margin_m,
+        settings.distal_link,
+    )
+    .unwrap();
     assert!(r.collision_free, "{what}: {r:?}");
     // The contacts: on the surface as analyze builds them, clear of the sharp edges, in their
     // fingers' regions, force closure by the search's own test; each finger passes its tests.

@@ -118,6 +118,10 @@ pub struct SpatialPlanSettings {
     pub collisions: bool,
     /// Penetration accepted by the collision stage, m (`plan.collision_margin`).
     pub collision_margin_m: f64,
+    /// What the last links may touch on the object (`plan.distal_link`); not in the JSON when
+    /// the default.
+    #[serde(skip_serializing_if = "super::collision::DistalLinkRule::is_default")]
+    pub distal_link: super::collision::DistalLinkRule,
     /// The continuous refinement of the best grasps ([`super::refine`], `plan.refine_starts`,
     /// `plan.refine_evaluations`); not in the JSON when off (the resolved scenario records it).
     #[serde(skip_serializing_if = "RefineSettings::is_off")]
@@ -834,6 +838,7 @@ pub fn spatial_plan_settings(
         nominal_orientation: Orientation::of_matrix(&nominal.rotation),
         collisions: spec.collisions.unwrap_or(true),
         collision_margin_m: super::collision::collision_margin_m(spec.collision_margin, "plan.collision_margin")?,
+        distal_link: spec.distal_link.unwrap_or_default(),
         refine: refine_settings(spec)?,
         position_freedom,
         orientation_freedom,

@@ -124,7 +124,9 @@ fn scenario_collisions(
     let a = analyze(&b.model, &b.pose, &b.analysis_options());
     let q = a.joint_angles.clone().expect("a feasible grasp has joint angles");
     let options = crate::hand::collision::CollisionOptions::default();
-    let r = collision::scenario_grasp_collisions(&s, &b, &q, &options, 0.0, margin_m).unwrap();
+    let r =
+        collision::scenario_grasp_collisions(&s, &b, &q, &options, 0.0, margin_m, collision::DistalLinkRule::default())
+            .unwrap();
     (a, r, b)
 }
 
