@@ -270,10 +270,7 @@ fn assert_comparable_counts_with_collisions(planar: &Plan, spatial: &SpatialPlan
     assert_eq!(s.collision_free, p.finger_collision_free);
     assert!(s.collision_free < s.precision_direction, "the collision test refuses some: {s:?}");
     assert!(p.object_collision_free < p.non_singular);
-    assert_eq!(
-        (s.grip_tested, s.grip_holds, s.reported as u64),
-        (s.collision_free, s.collision_free, s.collision_free)
-    );
+    assert_eq!((s.grip_tested, s.grip_holds, s.reported), (s.collision_free, s.collision_free, s.collision_free));
     assert_eq!(planar.top.len() as u64, p.finger_collision_free);
 }
 
