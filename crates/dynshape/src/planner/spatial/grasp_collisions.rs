@@ -12,6 +12,9 @@
 //! The fingers of the hand that take no part in the grasp are not tested: as in `analyze` of the
 //! grasp's overrides (`grasp.fingers`), the hand then holds only the grasping fingers.
 //!
+//! The last links are tested under `plan.distal_link` ([`DistalLinkRule`]): the candidate's
+//! contact (object frame) gives the contact face the planar planner's rule exempts.
+//!
 //! A clearance below `-margin` is a collision. The caches fill per batch of candidates, in
 //! parallel, before the batch's verdicts: the verdicts do not depend on the thread count.
 

@@ -27,7 +27,8 @@
 //! 4. lazily, in rank order, only until `top_k` grasps are accepted: first the collisions
 //!    ([`collision_stage`], `plan.collisions`, default on: the grasp's finger links against the
 //!    object, each other and the palm, the palm against the object, a clearance below
-//!    `-plan.collision_margin` m is a collision; see [`grasp_collisions`] for the caches), then the
+//!    `-plan.collision_margin` m is a collision, the last links under `plan.distal_link`; see
+//!    [`grasp_collisions`] for the caches), then the
 //!    grip force that holds the object at rest within the friction cones and the effort limits
 //!    (the full analysis, [`crate::analysis::analyze`], must find the grasp feasible). The
 //!    collision test comes after the criterion because it costs more than the criterion (mesh

@@ -362,3 +362,23 @@ fn plan_pegs_optimum_reanalysed_in_the_example_is_free_under_the_planar_rule_onl
         assert!((-0.0022..-0.0020).contains(&expected), "{expected}");
     }
 }
+
+#[test]
+fn the_distal_link_rule_is_a_3d_field_with_named_values() {
+    // The planar planner has its own rule (the one `may_lie_on_contact_face` writes in 3-D): the
+    // field is refused there, naming it; an unknown value names the field and the values.
+    let loaded = load("peg", &strings(&["plan.distal_link=\"may_lie_on_contact_face\""])).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    let e = scenario::plan_settings(&loaded.scenario, &built.model).unwrap_err().to_string();
+    assert!(e.contains("plan.distal_link") && e.contains("3-D planner"), "{e}");
+    let e = load(EXAMPLE, &strings(&["plan.distal_link=\"sideways\""])).unwrap_err().to_string();
+    assert!(e.contains("plan.distal_link") && e.contains("may_lie_on_contact_face"), "{e}");
+    // The example's rule reaches the settings; the default is left out of their JSON.
+    let s = scenario::spatial_plan_settings(&example(&[])).unwrap();
+    assert_eq!(s.distal_link, collision::DistalLinkRule::MayLieOnContactFace);
+    let default = example(&strings(&["plan.distal_link=\"clear_of_object_but_tip\""]));
+    let d = scenario::spatial_plan_settings(&default).unwrap();
+    assert!(d.distal_link.is_default());
+    assert!(!serde_json::to_string(&d).unwrap().contains("distal_link"));
+    assert!(serde_json::to_string(&s).unwrap().contains("\"distal_link\":\"may_lie_on_contact_face\""));
+}
