@@ -12,6 +12,9 @@
 //! The fingers of the hand that take no part in the grasp are not tested: as in `analyze` of the
 //! grasp's overrides (`grasp.fingers`), the hand then holds only the grasping fingers.
 //!
+//! The last links are tested under `plan.distal_link` ([`DistalLinkRule`]): the candidate's
+//! contact (object frame) gives the contact face the planar planner's rule exempts.
+//!
 //! A clearance below `-margin` is a collision. The caches fill per batch of candidates, in
 //! parallel, before the batch's verdicts: the verdicts do not depend on the thread count.
 
@@ -21,7 +24,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::collision::{
-    HandCollisionModel, ObjectCollision, PlacedFinger, placed_object_clearance, placed_pair_clearance,
+    DistalLinkRule, HandCollisionModel, ObjectCollision, PlacedFinger, placed_object_clearance_at,
+    placed_pair_clearance,
 };
 use super::search::Candidate;
 use crate::error::Error;
@@ -89,15 +93,20 @@ pub fn placement_angles(model: &SystemModel, i: usize, c: &Candidate, pose: &Obj
 
 impl<'a> PlanCollisions<'a> {
     /// The stage for `model` (the whole hand) with the hand's collision `geometry` (e.g.
-    /// [`crate::scenario::build::hand_collision_geometry`]) and the accepted penetration
-    /// `margin_m` (m).
+    /// [`crate::scenario::build::hand_collision_geometry`]), the accepted penetration `margin_m`
+    /// (m) and the rule of the last links against the object (`plan.distal_link`).
     ///
     /// # Errors
     /// A geometry that does not match the hand, or an object surface the mesh checks refuse.
-    pub fn new(model: &'a SystemModel, geometry: &HandCollisionGeometry, margin_m: f64) -> Result<Self, Error> {
+    pub fn new(
+        model: &'a SystemModel,
+        geometry: &HandCollisionGeometry,
+        margin_m: f64,
+        distal_link: DistalLinkRule,
+    ) -> Result<Self, Error> {
         Ok(PlanCollisions {
             model,
-            hand: HandCollisionModel::new(&model.hand, geometry)?,
+            hand: HandCollisionModel::new(&model.hand, geometry)?.with_distal_link(distal_link),
             object: ObjectCollision::new(&model.object, 0.0)?,
             margin_m,
             fingers: BTreeMap::new(),
@@ -131,7 +140,8 @@ impl<'a> PlanCollisions<'a> {
             return FingerEntry { placed: None, least: (f64::NEG_INFINITY, Body::Object) };
         };
         let placed = self.hand.place(f, &q);
-        let mut least = (placed_object_clearance(&placed, &self.object, pose, f64::INFINITY), Body::Object);
+        let mut least =
+            (placed_object_clearance_at(&placed, Some(&c.surface), &self.object, pose, f64::INFINITY), Body::Object);
         for (value, body) in
             [(self.hand.self_clearance(f, &q), Body::Finger(f)), (self.hand.palm_clearance(f, &q), Body::Palm)]
         {
