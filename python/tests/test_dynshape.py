@@ -121,7 +121,8 @@ def test_plan_with_refinement_and_paper_literal_equals_the_cli():
 
 
 def test_a_spatial_plan_equals_the_cli_and_its_best_grasp_reanalyses():
-    fast = {"plan.budget_evaluations": 2000}
+    # 2000 of the default space's candidates, the best two refined (the built-in refines its five).
+    fast = {"plan.budget_evaluations": 2000, "plan.refine_starts": 2, "plan.refine_evaluations": 300}
     s = dynshape.Scenario.builtin("trifinger_peg").with_overrides(fast)
     p = s.plan(top=2)
     expected = cli_json("plan", "trifinger_peg", *sets(fast), "--top", "2", "--quiet")

@@ -36,6 +36,29 @@ fn result(v: &serde_json::Value) -> serde_json::Value {
     serde_json::json!({ "best": v["best"], "top": v["top"], "counts": v["counts"], "settings": v["settings"] })
 }
 
+/// A restricted `trifinger_peg` space, cheap in a debug build: the built-in's former default
+/// (27 positions 5 mm apart x 7 orientations, contacts 6 mm apart: 189 poses x 397 force-closure
+/// sets, 75,033 candidates in 24 batches, enumerated), without the refinement. The built-in's own
+/// default (10^9 candidates, 100,000 sampled, then refined) takes minutes unoptimised; this one
+/// still takes long enough in debug for a SIGINT to arrive mid-search.
+const RESTRICTED: [&str; 10] = [
+    "--set",
+    "plan.position={ box = [[-0.005, 0.005], [-0.005, 0.005], [0.09, 0.1]], step = 0.005 }",
+    "--set",
+    "plan.orientation={ kind = \"cone\", axis = [0.0, 0.0, 1.0], cone_deg = 10.0, resolution_deg = 10.0 }",
+    "--set",
+    "plan.contacts.spacing=0.006",
+    "--set",
+    "plan.budget_evaluations=100000",
+    "--set",
+    "plan.refine_starts=0",
+];
+
+/// `dynshape plan trifinger_peg` on [`RESTRICTED`] with `args` after it.
+fn plan_args<'a>(args: &[&'a str]) -> Vec<&'a str> {
+    [&["plan", "trifinger_peg"][..], &RESTRICTED[..], args].concat()
+}
+
 fn path_str(p: &Path) -> &str {
     p.to_str().expect("a UTF-8 temporary path")
 }
@@ -45,7 +68,7 @@ fn a_sigint_writes_the_plan_so_far_and_a_checkpoint_that_resumes_to_the_uninterr
     let dir = temp_dir("sigint");
     let ck = dir.join("ck.json");
     let mut child = dynshape()
-        .args(["plan", "trifinger_peg", "--json", "--checkpoint", path_str(&ck)])
+        .args(plan_args(&["--json", "--checkpoint", path_str(&ck)]))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -85,7 +108,7 @@ fn a_sigint_writes_the_plan_so_far_and_a_checkpoint_that_resumes_to_the_uninterr
 
     // Resumed on one thread, it ends as the search never interrupted (on every thread).
     let resumed = dynshape()
-        .args(["plan", "trifinger_peg", "--json", "--quiet", "--resume", path_str(&ck)])
+        .args(plan_args(&["--json", "--quiet", "--resume", path_str(&ck)]))
         .env("RAYON_NUM_THREADS", "1")
         .output()
         .expect("the binary runs");
@@ -93,7 +116,7 @@ fn a_sigint_writes_the_plan_so_far_and_a_checkpoint_that_resumes_to_the_uninterr
     assert!(text(&resumed.stderr).contains(&format!("resumed from {}", ck.display())));
     let resumed = json(&resumed);
     assert!(resumed.get("interrupted").is_none());
-    let full = run(&["plan", "trifinger_peg", "--json", "--quiet"]);
+    let full = run(&plan_args(&["--json", "--quiet"]));
     assert_eq!(full.status.code(), Some(0), "{}", text(&full.stderr));
     assert_eq!(result(&resumed), result(&json(&full)));
     let _ = std::fs::remove_dir_all(&dir);
@@ -105,7 +128,7 @@ fn a_checkpoint_of_another_search_or_file_is_refused_with_exit_status_2_naming_t
     let ck = dir.join("ck.json");
     // A time budget too short for one batch stops the search before it starts: with --checkpoint
     // it writes one (exit 0, it was not interrupted).
-    let budget = ["plan", "trifinger_peg", "--quiet", "--budget", "0.000001s"];
+    let budget = plan_args(&["--quiet", "--budget", "0.000001s"]);
     let o = run(&[&budget[..], &["--json", "--checkpoint", path_str(&ck)]].concat());
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
     assert_eq!(json(&o)["stopped_by_time"], true);

@@ -1,15 +1,20 @@
-//! Benchmark of the 3-D planner on the built-in `trifinger_peg` with its default `[plan]` space
-//! (189 poses, 397 force-closure contact sets, 75,033 candidates, all enumerated by its budget of
-//! 100,000 evaluations):
+//! Benchmark of the 3-D planner on the built-in `trifinger_peg` with its default `[plan]` space,
+//! the issue's (10) figures of speed and convergence. The space: 34,749 poses (891 positions
+//! 2.5 mm apart x 39 orientations within 15 deg, 5 deg apart) x 30,300 force-closure contact sets
+//! (candidates 3 mm apart) = 1,052,894,700 candidates, of which the default budget draws 100,000
+//! with `plan.seed`; the five reported grasps are then refined continuously (`refine_starts = 5`).
+//! The plan's best `c` below is the larger of the discrete search's best and the best refined
+//! grasp (the refinement never lowers a start's `c`); the discrete search's own is shown beside it.
 //!
-//! * (a) the whole default search (`dynshape plan trifinger_peg`, library call): wall time, the
-//!   split setup / search / report, candidates per second of the search, the best `c` and angle,
-//!   and how many candidates took the fast kernel and the general path;
-//! * (b) the `--budget 5s` equivalent (`plan.budget_s = 5`): its best `c` relative to (a)'s;
-//! * (c) the 10x convergence: best `c` at 10 times the default budget (1,000,000 evaluations)
-//!   against (a): relative difference (the issue asks <= 2 %);
-//! * (d) five seeds (1..5), each drawing 20,000 of the candidates (about a quarter of the space):
-//!   the best `c` of each and their spread, the sampled regime of larger spaces.
+//! * (a) the whole default plan (`dynshape plan trifinger_peg`, library call): wall time (the
+//!   issue asks <= 60 s on 2 cores), the split setup / search / report / refinement, candidates per
+//!   second of the search, the best `c` and angle, and how many candidates took the fast kernel;
+//! * (b) `--budget 5s` (`plan.budget_s = 5`): its best `c` relative to (a)'s, b/a (the issue asks
+//!   >= 90 %);
+//! * (c) 10 times the default budget (1,000,000 evaluations): (c_10x - c_a) / c_10x (the issue
+//!   asks <= 2 %);
+//! * (d) five seeds (`plan.seed` = 1..5) at the default budget: each best `c` and their spread
+//!   (max - min) / max.
 //!
 //! `cargo bench -p dynshape --bench plan_spatial` (release profile). `DYNSHAPE_BENCH_PARTS`
 //! selects the parts (default `a,b,c,d`; e.g. `a,b`); `DYNSHAPE_BENCH_RUNS` the runs of (a)
@@ -31,14 +36,30 @@ fn load_average() -> String {
 fn run(overrides: &[String]) -> (SpatialPlan, f64) {
     let loaded = scenario::load("trifinger_peg", overrides).expect("built-in trifinger_peg");
     let built = scenario::build(&loaded.scenario).expect("builds");
-    // As `dynshape plan`: the scenario's settings and, under `plan.collisions`, its collision geometry.
+    // As `dynshape plan`: the scenario's settings and, under `plan.collisions`, its collision
+    // geometry, then the refinement of `plan.refine_starts` grasps.
     let t = Instant::now();
     let plan = dynshape::pipeline::plan_spatial_scenario(&built, dynshape::progress::SILENT).expect("plan");
     (plan, t.elapsed().as_secs_f64())
 }
 
-fn best_c(p: &SpatialPlan) -> f64 {
-    p.best().map_or(f64::NAN, |b| b.condition_number)
+/// The discrete search's best `c` and angle (deg).
+fn discrete(p: &SpatialPlan) -> (f64, f64) {
+    p.best().map_or((f64::NAN, f64::NAN), |b| (b.condition_number, b.angle_deg))
+}
+
+/// The plan's best `c` and angle (deg): the best refined grasp when the refinement ran and found
+/// one, else the discrete search's.
+fn best(p: &SpatialPlan) -> (f64, f64) {
+    let refined = p.refined.as_ref().and_then(|r| r.best_grasp()).map(|g| (g.condition_number, g.grasp.angle_deg));
+    match refined {
+        Some(r) if r.0 >= discrete(p).0 => r,
+        _ => discrete(p),
+    }
+}
+
+fn refine_s(p: &SpatialPlan) -> f64 {
+    p.refined.as_ref().map_or(0.0, |r| r.time_s)
 }
 
 fn main() {
@@ -52,27 +73,32 @@ fn main() {
         let mut times = Vec::new();
         for _ in 0..runs {
             let (p, wall) = run(&[]);
-            times.push((wall, p.timings));
+            times.push((wall, p.timings, refine_s(&p)));
             reference = Some(p);
         }
         times.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let (best, t) = times[0];
+        let (fastest, t, refine) = times[0];
         let median = times[times.len() / 2].0;
         let Some(p) = reference.as_ref() else { return };
         let c = &p.counts;
         println!(
-            "(a) default search: best {best:.3} s, median {median:.3} s over {runs} runs (setup {:.3} s, search {:.3} s, \
-             report {:.3} s); load average {}",
+            "(a) default plan: best {fastest:.3} s, median {median:.3} s over {runs} runs (setup {:.3} s, search {:.3} s, \
+             report {:.3} s, refinement {refine:.3} s); issue: <= 60 s: {}; load average {}",
             t.setup_s,
             t.search_s,
             t.report_s,
+            if median <= 60.0 { "yes" } else { "NO" },
             load_average()
         );
         println!(
-            "    {} of {} candidates evaluated: {:.3e} candidates/s of search; criterion: {} through the kernel \
-             ({} finger tables), {} through the general path; {} grasps re-analysed, {} reported",
-            c.evaluated,
+            "    {} poses x {} force-closure sets = {} candidates, {} ({}) evaluated: {:.3e} candidates/s of search; \
+             criterion: {} through the kernel ({} finger tables), {} through the general path; {} grasps re-analysed, \
+             {} reported",
+            c.poses,
+            c.force_closure_sets,
             c.space,
+            c.evaluated,
+            if c.exhaustive { "the whole space" } else { "sampled" },
             c.evaluated as f64 / t.search_s,
             c.criterion_kernel,
             c.kernel_tables,
@@ -80,53 +106,68 @@ fn main() {
             c.grip_tested,
             c.reported
         );
-        if let Some(b) = p.best() {
-            println!(
-                "    best c = {:.6} (search's c {:.6}), angle {:.4} deg",
-                b.condition_number, b.search_condition_number, b.angle_deg
-            );
+        let (dc, da) = discrete(p);
+        let (bc, ba) = best(p);
+        println!("    best c = {bc:.6}, angle {ba:.4} deg (discrete search's best: c = {dc:.6}, angle {da:.4} deg)");
+        if let Some(r) = &p.refined {
+            let tried: u64 = r.grasps.iter().map(|g| g.counts.tried).sum();
+            let converged = r.grasps.iter().filter(|g| g.converged).count();
+            println!("    refinement: {} starts, {tried} trial grasps, {converged} converged", r.grasps.len());
         }
     }
-    let reference_c = reference.as_ref().map_or(f64::NAN, best_c);
+    let (reference_c, reference_discrete) =
+        reference.as_ref().map_or((f64::NAN, f64::NAN), |p| (best(p).0, discrete(p).0));
     if part("b") {
         let (p, wall) = run(&["plan.budget_s=5.0".into()]);
-        let c = best_c(&p);
+        let (c, dc) = (best(&p).0, discrete(&p).0);
         println!(
-            "(b) budget 5 s: {wall:.3} s, {} evaluated{}; best c = {c:.6}, {:.3} % of (a)'s; load average {}",
+            "(b) budget 5 s: {wall:.3} s (refinement {:.3} s), {} evaluated{}; best c = {c:.6} (discrete {dc:.6}); \
+             b/a = {:.3} % (discrete {:.3} %); issue: >= 90 %: {}; load average {}",
+            refine_s(&p),
             p.counts.evaluated,
             if p.stopped_by_time { ", stopped by the time budget" } else { "" },
             100.0 * c / reference_c,
+            100.0 * dc / reference_discrete,
+            if c >= 0.9 * reference_c { "yes" } else { "NO" },
             load_average()
         );
     }
     if part("c") {
-        let (p, wall) = run(&["plan.budget_evaluations=1000000".into()]);
-        let c = best_c(&p);
+        // 10x the default's `plan.budget_evaluations` (100,000).
+        let budget = 10 * reference.as_ref().map_or(0, |p| p.settings.budget_evaluations);
+        let (p, wall) = run(&[format!("plan.budget_evaluations={budget}")]);
+        let (c, dc) = (best(&p).0, discrete(&p).0);
+        let gap = (c - reference_c) / c;
         println!(
-            "(c) budget 1,000,000 evaluations, 10x the default ({}): {wall:.3} s, {} evaluated; best c = {c:.6}; \
-             (c_10x - c_default) / c_10x = {:.3e}; load average {}",
+            "(c) budget {budget} evaluations, 10x the default ({}): {wall:.3} s, {} evaluated; best c = {c:.6} \
+             (discrete {dc:.6}); (c_10x - c_a) / c_10x = {gap:.3e} (discrete {:.3e}); issue: <= 2 %: {}; load average {}",
             if p.counts.exhaustive { "the whole space" } else { "sampled" },
             p.counts.evaluated,
-            (c - reference_c) / c,
+            (dc - reference_discrete) / dc,
+            if gap <= 0.02 { "yes" } else { "NO" },
             load_average()
         );
     }
     if part("d") {
         let mut cs = Vec::new();
+        let mut ds = Vec::new();
         for seed in 1..=5u64 {
-            // 20000 evaluations: a sample of about a quarter of the built-in space, which the
-            // default budget enumerates whole.
-            let (p, wall) = run(&[format!("plan.seed={seed}"), "plan.budget_evaluations=20000".into()]);
-            let c = best_c(&p);
-            let angle = p.best().map_or(f64::NAN, |b| b.angle_deg);
-            println!("(d) seed {seed}: best c = {c:.6}, angle {angle:.4} deg ({wall:.3} s)");
+            let (p, wall) = run(&[format!("plan.seed={seed}")]);
+            let ((c, angle), (dc, _)) = (best(&p), discrete(&p));
+            println!("(d) seed {seed}: best c = {c:.6}, angle {angle:.4} deg (discrete {dc:.6}) ({wall:.3} s)");
             cs.push(c);
+            ds.push(dc);
         }
-        let (lo, hi) = cs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &c| (l.min(c), h.max(c)));
-        let mean = cs.iter().sum::<f64>() / cs.len() as f64;
+        let stats = |v: &[f64]| {
+            let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &c| (l.min(c), h.max(c)));
+            (lo, hi, v.iter().sum::<f64>() / v.len() as f64)
+        };
+        let ((lo, hi, mean), (dlo, dhi, _)) = (stats(&cs), stats(&ds));
         println!(
-            "(d) five seeds, 20000 evaluations each: min {lo:.6}, max {hi:.6}, mean {mean:.6}; spread (max - min) / max = {:.3e}; load average {}",
+            "(d) five seeds at the default budget: min {lo:.6}, max {hi:.6}, mean {mean:.6}; spread (max - min) / max = \
+             {:.3e} (discrete: {dlo:.6} to {dhi:.6}, {:.3e}); load average {}",
             (hi - lo) / hi,
+            (dhi - dlo) / dhi,
             load_average()
         );
     }

@@ -80,9 +80,10 @@ pub const TINY_PLAN: &[&str] =
 
 /// A small 3-D search: the nominal orientation, 50 candidates drawn from the scenario's
 /// positions and contact sets (exact force closure of every set, the per-pose tables, collisions
-/// and the grip of the best), one grasp reported.
+/// and the grip of the best), one grasp reported and not refined (a built-in may refine its
+/// reported grasps by default: `trifinger_peg` its five, more than the one kept here).
 pub const TINY_SPATIAL_PLAN: &[&str] =
-    &["plan.orientation={kind=\"fixed\"}", "plan.budget_evaluations=50", "plan.top_k=1"];
+    &["plan.orientation={kind=\"fixed\"}", "plan.budget_evaluations=50", "plan.top_k=1", "plan.refine_starts=0"];
 
 /// Whether the built-in scenario `name` is spatial (its 3-D planner takes [`TINY_SPATIAL_PLAN`]).
 fn is_spatial(name: &str) -> bool {

@@ -292,14 +292,19 @@ fn urdf_and_mesh_files_are_counted_before_they_are_parsed() {
 
 #[test]
 fn the_spatial_search_is_counted_before_it_runs() {
-    // 20,000 evaluations of about 0.5 ms: 1e10 units, past a limit of 1e9.
-    let s = load("trifinger_peg", &["limits.max_work=1000000000".into()]).expect("loads");
-    let b = build(&s.scenario).expect("builds");
-    let e = super::spatial_plan_settings(&b).map(|_| ()).expect_err("refused");
+    // The default: 100,000 evaluations of about 0.5 ms and 5 x 5,000 refinement trials, 6.25e10
+    // units, past a limit of 1e9.
+    let settings = |set: &[&str]| {
+        let ov: Vec<String> = ["limits.max_work=1000000000"].iter().chain(set).map(|s| s.to_string()).collect();
+        super::spatial_plan_settings(&build(&load("trifinger_peg", &ov).expect("loads").scenario).expect("builds"))
+    };
+    let e = settings(&[]).map(|_| ()).expect_err("refused");
     assert_eq!(field_of(&e), "plan.budget_evaluations", "{e}");
-    let s = load("trifinger_peg", &["limits.max_work=1000000000".into(), "plan.budget_evaluations=1000".into()])
-        .expect("loads");
-    assert!(super::spatial_plan_settings(&build(&s.scenario).expect("builds")).is_ok());
+    // 1,000 evaluations fit (5e8 units), but not with the refinement's 25,000 trials (1.3e10).
+    let e = settings(&["plan.budget_evaluations=1000"]).map(|_| ()).expect_err("refused");
+    assert_eq!(field_of(&e), "plan.budget_evaluations", "{e}");
+    assert!(settings(&["plan.budget_evaluations=1000", "plan.refine_starts=0"]).is_ok());
+    assert!(settings(&["plan.budget_evaluations=1000", "plan.refine_starts=1", "plan.refine_evaluations=900"]).is_ok());
 }
 
 /// The 3-D plan of `name` under `overrides`: its error's field, or `None` when it plans.

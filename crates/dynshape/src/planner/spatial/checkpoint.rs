@@ -13,8 +13,8 @@
 //! program or of the format, or for another scenario or other settings: a resumed search must be
 //! the same search, or its result would silently mix two.
 //!
-//! Size: about 60 bytes of JSON per survivor of the criterion (the survivors of
-//! `plan trifinger_peg`'s whole space are counted by `counts.precision_direction`).
+//! Size: about 60 bytes of JSON per survivor of the criterion, counted by
+//! `counts.precision_direction` (`plan trifinger_peg`: 638 of its 100,000 samples, about 40 kB).
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;

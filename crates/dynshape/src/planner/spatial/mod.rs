@@ -65,7 +65,13 @@
 //! evaluated (one per thread) a cache of [`search::FINGER_CELL_BYTES`] (32) bytes per finger and
 //! candidate and the kernel tables built at that pose ([`search::FINGER_TABLE_BYTES`] (648) bytes
 //! each, at most one per finger and candidate), freed after the pose; the survivors of the
-//! criterion (40 bytes each).
+//! criterion (40 bytes each); and, when sampled, the drawn candidates: their indices while they
+//! are drawn (a `BTreeSet<u64>`) and, grouped by pose, 4 bytes each plus a list per subset and
+//! pose holding one. So a sampled search's memory grows with its budget, not with the space:
+//! `plan trifinger_peg`'s 10^9 candidates (34,749 poses x 30,300 sets of 200 candidates), of which
+//! it samples 100,000, take a maximum resident set of 15 MB, and 1,000,000 samples 28 MB (about
+//! 14 bytes per sample; `/usr/bin/time -v dynshape plan trifinger_peg --quiet`, with
+//! `--set plan.budget_evaluations=1000000`).
 
 pub mod checkpoint;
 pub mod collision;

@@ -17,6 +17,8 @@ fn reduced(extra: &[&str]) -> (scenario::LoadedScenario, scenario::BuiltScenario
         "plan.orientation={ kind = \"axis\", axis = [1.0, 0.0, 0.0], range_deg = [0.0, 10.0], step_deg = 10.0 }".into(),
         "plan.contacts={ spacing = 0.008, normal_cone_deg = 30.0, towards = \"nominal_contact\" }".into(),
         "plan.top_k=3".into(),
+        // The built-in refines its five reported grasps; `extra` asks for a refinement here.
+        "plan.refine_starts=0".into(),
     ];
     set.extend(extra.iter().map(|s| s.to_string()));
     let loaded = load("trifinger_peg", &set).unwrap();

@@ -14,6 +14,8 @@ fn reduced(extra: &[&str]) -> (scenario::LoadedScenario, scenario::BuiltScenario
         "plan.orientation={ kind = \"axis\", axis = [1.0, 0.0, 0.0], range_deg = [0.0, 10.0], step_deg = 10.0 }".into(),
         "plan.contacts={ spacing = 0.008, normal_cone_deg = 30.0, towards = \"nominal_contact\" }".into(),
         "plan.top_k=3".into(),
+        // The built-in refines its five reported grasps; these tests plan the discrete search.
+        "plan.refine_starts=0".into(),
     ];
     set.extend(extra.iter().map(|s| s.to_string()));
     let loaded = load("trifinger_peg", &set).unwrap();
@@ -543,9 +545,10 @@ fn the_plan_counts_the_criterion_paths_and_reports_the_general_c() {
 fn the_cheap_force_closure_tests_agree_with_the_cone_program_on_the_built_ins() {
     use crate::grasp::force_closure::{force_closure, three_contact_margin};
     use crate::grasp::friction::ContactFrame;
-    // Every set of trifinger_peg, every 7th of allegro_sugar_box (its 20502 cone programs take
-    // a minute in a debug build).
-    for (name, stride) in [("trifinger_peg", 1), ("allegro_sugar_box", 7)] {
+    // Every 70th set of trifinger_peg (4,108 of its 287,496: one cone program each, all of them
+    // would take a quarter of an hour in a debug build), every 7th of allegro_sugar_box (its 20502
+    // cone programs take a minute in a debug build).
+    for (name, stride) in [("trifinger_peg", 70), ("allegro_sugar_box", 7)] {
         let loaded = load(name, &[]).unwrap();
         let built = build(&loaded.scenario).unwrap();
         let settings = scenario::spatial_plan_settings(&built).unwrap();
