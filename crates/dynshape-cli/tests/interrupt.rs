@@ -39,8 +39,9 @@ fn result(v: &serde_json::Value) -> serde_json::Value {
 /// A restricted `trifinger_peg` space, cheap in a debug build: the built-in's former default
 /// (27 positions 5 mm apart x 7 orientations, contacts 6 mm apart: 189 poses x 397 force-closure
 /// sets, 75,033 candidates in 24 batches, enumerated), without the refinement. The built-in's own
-/// default (10^9 candidates, 100,000 sampled, then refined) takes minutes unoptimised; this one
-/// still takes long enough in debug for a SIGINT to arrive mid-search.
+/// default (10^9 candidates, 100,000 sampled, then refined) takes 10 CPU-seconds in release and
+/// far more in a debug build; this one still takes long enough there (24 batches) for a SIGINT
+/// to arrive mid-search, which the test asserts.
 const RESTRICTED: [&str; 10] = [
     "--set",
     "plan.position={ box = [[-0.005, 0.005], [-0.005, 0.005], [0.09, 0.1]], step = 0.005 }",

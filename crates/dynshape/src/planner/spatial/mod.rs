@@ -69,9 +69,12 @@
 //! are drawn (a `BTreeSet<u64>`) and, grouped by pose, 4 bytes each plus a list per subset and
 //! pose holding one. So a sampled search's memory grows with its budget, not with the space:
 //! `plan trifinger_peg`'s 10^9 candidates (34,749 poses x 30,300 sets of 200 candidates), of which
-//! it samples 100,000, take a maximum resident set of 15 MB, and 1,000,000 samples 28 MB (about
-//! 14 bytes per sample; `/usr/bin/time -v dynshape plan trifinger_peg --quiet`, with
-//! `--set plan.budget_evaluations=1000000`).
+//! it samples 100,000, take a maximum resident set of 15 MB, 1,000,000 samples 28 MB and
+//! 10,000,000 samples 217 MB (14 to 21 bytes per sample; `/usr/bin/time -v dynshape plan
+//! trifinger_peg --quiet`, with `--set plan.budget_evaluations=N` and, past 2e6, `--max-work`).
+//! The default work limit (1e12 units at 5e5 per evaluation) caps the budget at 2e6 samples, some
+//! 45 MB; the memory estimate checked against `limits.max_memory_bytes` counts the poses, not the
+//! samples.
 
 pub mod checkpoint;
 pub mod collision;
