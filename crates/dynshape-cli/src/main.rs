@@ -165,7 +165,8 @@ struct PlanArgs {
     /// `l_shape_x`, `l_shape_y`).
     #[command(flatten)]
     input: ScenarioArgs,
-    /// Number of grasps to report (sets `plan.top_k`).
+    /// Number of grasps to report (sets `plan.top_k`; without `--refine`, a scenario file's
+    /// `plan.refine_starts` above K is lowered to K).
     #[arg(long, value_name = "K")]
     top: Option<usize>,
     /// Print one JSON object on stdout instead of the readable summary.

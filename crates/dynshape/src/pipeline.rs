@@ -344,11 +344,12 @@ impl PlanRequest {
     /// `overrides` followed by the request's own, so that the resolved scenario of the result
     /// records them: `plan.top_k`, `plan.paper_literal`, then `plan.refine_starts` (which, for
     /// [`RefineRequest::Default`], depends on `plan.top_k` after every other override of the
-    /// scenario `text` read from `origin`).
+    /// scenario `text` read from `origin`; without a refinement request, a `top` below the
+    /// scenario file's `refine_starts` lowers it to `top`).
     ///
     /// # Errors
-    /// The scenario with the overrides cannot be read (only when a refinement is asked for; the
-    /// caller reads it anyway).
+    /// The scenario with the overrides cannot be read (only when a refinement or `top` is asked
+    /// for; the caller reads it anyway).
     pub fn overrides(&self, origin: &str, text: &str, overrides: &[String]) -> Result<Vec<String>, ScenarioError> {
         let mut all = overrides.to_vec();
         if let Some(k) = self.top {
@@ -360,6 +361,16 @@ impl PlanRequest {
         if let Some(request) = self.refine {
             let before = crate::scenario::parse(origin, text, &all)?;
             all.push(request.override_for(&before));
+        } else if let Some(k) = self.top {
+            // A `--top K` below the scenario file's own `refine_starts` (trifinger_peg refines its
+            // 5 reported grasps) refines the K reported; a `refine_starts` the user set with
+            // `--set` is never lowered (more starts than K stays an error naming it).
+            let user_set = overrides.iter().any(|o| o.trim_start().starts_with("plan.refine_starts"));
+            let before = crate::scenario::parse(origin, text, &all)?;
+            let starts = before.plan.as_ref().map_or(0, |p| p.refine_starts);
+            if !user_set && starts > k {
+                all.push(format!("plan.refine_starts={k}"));
+            }
         }
         Ok(all)
     }
@@ -369,6 +380,24 @@ impl PlanRequest {
 mod tests {
     use super::*;
     use crate::scenario;
+
+    #[test]
+    fn a_top_below_the_scenario_files_refine_starts_lowers_them_but_never_a_users_number() {
+        let (origin, text) = scenario::read("trifinger_peg").unwrap();
+        let starts = |top: Option<usize>, set: &[&str]| {
+            let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+            let all = PlanRequest { top, ..Default::default() }.overrides(&origin, &text, &set).unwrap();
+            let scenario = scenario::parse(&origin, &text, &all).unwrap();
+            (scenario.plan.unwrap().refine_starts, all)
+        };
+        let file = starts(None, &[]).0;
+        assert!(file > 2, "trifinger_peg refines {file} grasps");
+        assert_eq!(starts(Some(2), &[]).0, 2);
+        assert_eq!(starts(Some(file + 3), &[]).0, file);
+        // A number given on the command line stays, and is refused later if above K.
+        let (n, all) = starts(Some(2), &["plan.refine_starts=4"]);
+        assert_eq!((n, all.last().map(String::as_str)), (4, Some("plan.top_k=2")));
+    }
     use crate::simulation::monte_carlo::monte_carlo;
 
     #[test]
