@@ -667,6 +667,13 @@ pub struct PlanSpec {
     /// contact's plane).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distal_link: Option<crate::planner::spatial::collision::DistalLinkRule>,
+    /// Spatial only: how a sampled search (a space beyond `budget_evaluations`) draws its
+    /// candidates: this many contact sets at each of `ceil(budget / n)` poses drawn with `seed`
+    /// (the candidates of one pose share its finger tests and tables, so a sample runs near the
+    /// enumeration's speed), >= 1. Default: none, every candidate of the space equally likely
+    /// (about one per pose on a large space).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sets_per_sampled_pose: Option<u64>,
 }
 
 /// The object's centre-of-mass positions of a spatial search, hand frame, m: either `box` (three
@@ -844,6 +851,7 @@ impl Default for PlanSpec {
             collisions: None,
             collision_margin: None,
             distal_link: None,
+            sets_per_sampled_pose: None,
         }
     }
 }

@@ -176,6 +176,7 @@ fn plan_grid(spec: &PlanSpec, object: &ObjectModel) -> Result<PlanSettings, Erro
         ("collisions", spec.collisions.is_some()),
         ("collision_margin", spec.collision_margin.is_some()),
         ("distal_link", spec.distal_link.is_some()),
+        ("sets_per_sampled_pose", spec.sets_per_sampled_pose.is_some()),
     ];
     if let Some((name, _)) = spatial_only.iter().find(|(_, set)| *set) {
         return Err(Error::invalid(

@@ -1005,8 +1005,22 @@ fn resume_from(
     Ok(out)
 }
 
+/// `k` distinct integers of `[0, n)` drawn uniformly with `rng` (Floyd's algorithm: `k` draws
+/// whatever `n`), ascending. `k <= n`.
+fn floyd_sample(rng: &mut ChaCha8Rng, n: u64, k: u64) -> BTreeSet<u64> {
+    let mut drawn = BTreeSet::new();
+    for j in n - k..n {
+        let t = rng.random_range(0..=j);
+        if !drawn.insert(t) {
+            drawn.insert(j);
+        }
+    }
+    drawn
+}
+
 /// Search the poses: every candidate when the space fits `budget_evaluations`, else that many
-/// drawn without replacement with `seed`; the poses in a seeded order, rayon over the poses of a
+/// drawn without replacement with `seed` (uniformly, or `sets_per_sampled_pose` at each of
+/// fewer poses); the poses in a seeded order, rayon over the poses of a
 /// batch, the batches in order. `control` may stop the search between two batches and may resume
 /// it from a stopped search's [`SearchState`].
 pub fn search(
@@ -1036,27 +1050,10 @@ pub fn search(
         pose_list = (0..poses).collect();
     } else {
         let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-        let mut drawn = BTreeSet::new();
-        // Floyd's algorithm: `budget` distinct indices of [0, space), uniformly.
         let budget = s.budget_evaluations;
-        for j in space - budget..space {
-            let t = rng.random_range(0..=j);
-            if !drawn.insert(t) {
-                drawn.insert(j);
-            }
-        }
-        let mut current: Option<(usize, PoseWork)> = None;
-        for t in drawn {
-            let p = (t / per_pose) as usize;
-            let mut r = t % per_pose;
-            if current.as_ref().is_none_or(|(q, _)| *q != p) {
-                if let Some((q, w)) = current.take() {
-                    pose_list.push(q);
-                    work.push(w);
-                }
-                current = Some((p, vec![Some(Vec::new()); input.subsets.len()]));
-            }
-            let Some((_, w)) = current.as_mut() else { continue };
+        // The set index `r` of a pose's candidates ([0, per_pose), the subsets in order) into its
+        // subset's list of `w`.
+        let place = |w: &mut PoseWork, mut r: u64| {
             for (si, sub) in input.subsets.iter().enumerate() {
                 let n = sub.closed.len() as u64;
                 if r < n {
@@ -1067,10 +1064,46 @@ pub fn search(
                 }
                 r -= n;
             }
-        }
-        if let Some((q, w)) = current {
-            pose_list.push(q);
-            work.push(w);
+        };
+        match s.sets_per_sampled_pose {
+            None => {
+                // `budget` distinct candidates of [0, space), uniformly, grouped by pose.
+                let mut current: Option<(usize, PoseWork)> = None;
+                for t in floyd_sample(&mut rng, space, budget) {
+                    let p = (t / per_pose) as usize;
+                    if current.as_ref().is_none_or(|(q, _)| *q != p) {
+                        if let Some((q, w)) = current.take() {
+                            pose_list.push(q);
+                            work.push(w);
+                        }
+                        current = Some((p, vec![Some(Vec::new()); input.subsets.len()]));
+                    }
+                    if let Some((_, w)) = current.as_mut() {
+                        place(w, t % per_pose);
+                    }
+                }
+                if let Some((q, w)) = current {
+                    pose_list.push(q);
+                    work.push(w);
+                }
+            }
+            Some(m) => {
+                // Poses first, then `m` distinct sets at each (as many poses as the budget needs;
+                // more sets a pose when the poses run out), `budget` candidates in all.
+                let m = m.min(per_pose).max(budget.div_ceil(poses as u64));
+                let visited = budget.div_ceil(m);
+                let mut left = budget;
+                for p in floyd_sample(&mut rng, poses as u64, visited) {
+                    let n = m.min(left);
+                    left -= n;
+                    let mut w: PoseWork = vec![Some(Vec::new()); input.subsets.len()];
+                    for r in floyd_sample(&mut rng, per_pose, n) {
+                        place(&mut w, r);
+                    }
+                    pose_list.push(p as usize);
+                    work.push(w);
+                }
+            }
         }
     }
     // Visit the poses in a seeded random order (Fisher-Yates), so that a search stopped by its

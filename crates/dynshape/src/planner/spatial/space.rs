@@ -108,6 +108,10 @@ pub struct SpatialPlanSettings {
     pub budget_evaluations: u64,
     /// Seed of the sampling.
     pub seed: u64,
+    /// Contact sets drawn at each sampled pose (`plan.sets_per_sampled_pose`); `None`: every
+    /// candidate of the space equally likely. Not in the JSON when `None`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sets_per_sampled_pose: Option<u64>,
     /// Guard on the size of the space.
     pub max_candidates: u64,
     /// The nominal pose's position (`object.pose.position`), m: the normal cones point from it.
@@ -806,6 +810,13 @@ pub fn spatial_plan_settings(
             "give the largest accepted space size",
         ));
     }
+    if spec.sets_per_sampled_pose == Some(0) {
+        return Err(Error::invalid(
+            "plan.sets_per_sampled_pose",
+            "must be at least 1",
+            "give the number of contact sets to draw at each sampled pose (e.g. 1000), or drop it",
+        ));
+    }
     let seed = spec.seed.unwrap_or(DEFAULT_SEED);
     let names: Vec<String> = model.hand.fingers.iter().map(|f| f.name.clone()).collect();
     let nominal_position = [nominal.position.x, nominal.position.y, nominal.position.z];
@@ -833,6 +844,7 @@ pub fn spatial_plan_settings(
         budget_s: spec.budget_s,
         budget_evaluations,
         seed,
+        sets_per_sampled_pose: spec.sets_per_sampled_pose,
         max_candidates,
         nominal_position,
         nominal_orientation: Orientation::of_matrix(&nominal.rotation),
