@@ -233,6 +233,51 @@ fn a_sampled_search_is_seeded_and_finds_only_grasps_of_the_whole_space() {
 }
 
 #[test]
+fn a_search_sampled_pose_by_pose_draws_its_sets_at_few_poses_and_is_seeded() {
+    // `plan.sets_per_sampled_pose`: `ceil(budget / n)` poses, `n` distinct sets at each (the last
+    // the remainder), the same result for a seed whatever the thread count, and only grasps of
+    // the whole space.
+    let (_, built, settings) = reduced(&[]);
+    let all = plan_of(&built, &settings);
+    let per_pose = all.counts.space / all.counts.poses;
+    let (n, budget) = (per_pose / 4, all.counts.space / 3);
+    let set = [format!("plan.budget_evaluations={budget}"), format!("plan.sets_per_sampled_pose={n}")];
+    let (_, built, sampled) = reduced(&[&set[0], &set[1]]);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| plan_of(&built, &sampled))
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(!a.counts.exhaustive);
+    assert_eq!(a.counts.evaluated, budget);
+    // Every pose of the reduced space is drawn (n is a quarter of a pose's sets, the budget a
+    // third of the space), so more sets go to each.
+    let m = n.max(budget.div_ceil(all.counts.poses));
+    assert_eq!(a.counts.poses_visited, budget.div_ceil(m));
+    assert_eq!(
+        serde_json::to_string(&(&a.top, &a.counts)).unwrap(),
+        serde_json::to_string(&(&b.top, &b.counts)).unwrap()
+    );
+    for g in &a.top {
+        assert!(g.condition_number <= all.best().unwrap().condition_number);
+    }
+    // Fewer poses than the space holds: n sets at each of ceil(budget / n).
+    let small = [format!("plan.budget_evaluations={}", 2 * n + 1), format!("plan.sets_per_sampled_pose={n}")];
+    let four =
+        "plan.position={ list = [[0.0, 0.0, 0.097], [0.002, 0.0, 0.097], [0.0, 0.002, 0.097], [0.002, 0.002, 0.097]] }";
+    let (_, built, few) = reduced(&[four, &small[0], &small[1]]);
+    assert!(n >= 1 && few.pose_count() == 8);
+    let c = plan_of(&built, &few);
+    assert_eq!((c.counts.evaluated, c.counts.poses_visited), (2 * n + 1, 3));
+    let (_, built, uniform) = reduced(&[four, &small[0]]);
+    assert!(plan_of(&built, &uniform).counts.poses_visited > 3, "uniform sampling spreads over the poses");
+    // Zero sets is refused, naming the field.
+    let loaded = load("trifinger_peg", &["plan.sets_per_sampled_pose=0".to_string()]).unwrap();
+    let e = scenario::spatial_plan_settings(&build(&loaded.scenario).unwrap()).unwrap_err().to_string();
+    assert!(e.contains("plan.sets_per_sampled_pose"), "{e}");
+}
+
+#[test]
 fn the_finger_table_places_fingers_as_the_analysis_does() {
     // A candidate that passes every finger test is placed by `configure` with the same angles.
     let (_, built, settings) = reduced(&[]);
