@@ -87,27 +87,25 @@
 //!
 //! # Speed
 //!
-//! In the planner ([`super::search::evaluate_pose`]) the kernel is no longer the search's cost:
-//! on `plan trifinger_peg` (20,000 candidates, 15,852 reaching the criterion) the search takes
-//! about 1 s on the shared 2-core machine: 46 % the finger tests (inverse kinematics most of it),
-//! 38 % the 8,247 tables (two thirds of that the gravity-torque difference), the kernel itself
-//! about 15 % (sampled profile, load average 6.5).
+//! In the planner ([`super::search::evaluate_pose`]) the kernel is not the search's main cost
+//! when the candidates of a pose are few (a uniformly sampled search): there the finger tests
+//! (inverse kinematics) and the tables (two thirds of them the gravity-torque difference) of each
+//! pose dominate. Enumerating, or sampling with `plan.sets_per_sampled_pose`, shares them.
 //!
 //! `cargo bench -p dynshape --bench plan_spatial_kernel` on trifinger_peg (3 fingers, gravity,
-//! 9 blocks of `N`, [`evaluate`] without the screen), on this project's shared 2-core machine
-//! (AMD EPYC, AVX2 and FMA, 2.45 GHz; load average 11): 5.4e5 to 5.6e5 candidates per CPU-second,
-//! so 1.1e6/s for two idle cores, the 10^6 (the wall clock at that load: 2.2e5/s). The
-//! same bench on the previous kernel (nalgebra `Cholesky` and triangular solves on `Matrix6`,
-//! two products per block) at load 9: 2.7e5 per CPU-second; its profile (`perf record -g` on
-//! the bench binary): 30 % nalgebra's triangular solves, 10 % its Cholesky, 4.5 % `memmove` of
-//! matrices, the rest the inlined block loop, sums and Jacobi. Now: about 5.4 kflop per
-//! candidate (counted by hand in the bench: the block loop 2.4 kflop, the gravity terms and `A'`
-//! 1.5, the Jacobi 0.7, the reductions 0.8; 7.8 kflop before), 3 GFlop/s per core, 7.5 % of the
-//! machine's AVX2 FMA peak (39 GFlop/s a core; the kernel is compiled for the SSE2 baseline,
-//! whose two lanes without FMA reach a quarter of that): bound by latency (the Cholesky pivots,
-//! the Jacobi rotations' square roots and divisions) and by copies of the fixed-size arrays
-//! (`memmove` is 10 % of the new profile), not by the arithmetic. Without gravity (one block)
-//! 1.6 kflop and 0.85e6 to 1.0e6 per CPU-second (6e5 before).
+//! 9 blocks of `N`, [`evaluate`] without the screen) on the project's 2-core machine (AMD EPYC,
+//! AVX2 and FMA, 2.45 GHz), lightly loaded (load average 1.5 to 2, the bench included), 7 runs
+//! of 2e6 candidates: on the AVX2 copy ([`crate::planner::Isa`]) 2 threads best 1.22e6, median
+//! 1.07e6, worst 0.98e6 candidates/s, 1 thread 6.3e5; on the SSE2 baseline copy 1.00e6 / 0.94e6
+//! / 0.87e6 (bit-identical results). Without gravity (one block of `N`, 1.6 kflop) 2.07e6 / 2.02e6
+//! (AVX2). About 5.4 kflop per candidate (counted by hand in the bench: the block loop 2.4 kflop,
+//! the gravity terms and `A'` 1.5, the Jacobi 0.7, the reductions 0.8), 3.4 GFlop/s per core,
+//! 8.8 % of the machine's AVX2 FMA peak: bound by latency (the Cholesky pivots, the Jacobi
+//! rotations' square roots and divisions), not by the arithmetic. History: nalgebra's generic
+//! Cholesky and triangular solves on `Matrix6` with two products per block ran 2.7e5 per
+//! CPU-second (40 % of the profile in those solves); the fixed-size rewrite 5.2e5; filling
+//! `Reduced` in place instead of returning it (its by-value copies were 11 % of the profile,
+//! `memmove`, now under 2 %) and the AVX2 copy give the figures above.
 //!
 //! # Scope and the general path
 //!
