@@ -634,8 +634,9 @@ fn spatial_plan_cmd(
     }
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
-    if let (Some(dir), Some(best)) = (out, result.best()) {
-        // The best grasp as the scenario with the grasp's overrides, simulated and drawn in 3-D.
+    if let (Some(dir), Some((best, refined))) = (out, result.best_overall()) {
+        // The best grasp (refined, when the refinement beat the grid) as the scenario with the
+        // grasp's overrides, simulated and drawn in 3-D.
         let mut ov = overrides.to_vec();
         ov.extend(best.analyze_overrides.iter().cloned());
         let s = scenario::parse(&loaded.origin, &loaded.text, &ov)?;
@@ -643,7 +644,7 @@ fn spatial_plan_cmd(
         let pair = disturbance_scatter(&b, dynshape::progress::SILENT)?;
         let name = &built.resolved.name;
         let titles = (
-            format!("{name}: best grasp"),
+            format!("{name}: best {}grasp", if refined { "refined " } else { "" }),
             format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
         );
         figures = pair.draw(&b.model, dir, ("best_grasp", "best_scatter"), (&titles.0, &titles.1))?;

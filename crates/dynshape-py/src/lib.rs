@@ -346,8 +346,13 @@ fn plan(
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
     if let (Some(dir), Some(best)) = (out, result.best()) {
-        figures =
-            draw_best_grasp(py, (origin, text, &overrides), &best.grasp.analyze_overrides, &built.resolved.name, dir)?;
+        figures = draw_best_grasp(
+            py,
+            (origin, text, &overrides),
+            &best.grasp.analyze_overrides,
+            (&built.resolved.name, "best grasp"),
+            dir,
+        )?;
     }
     let v = report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures)
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
@@ -364,7 +369,7 @@ fn draw_best_grasp(
     py: Python<'_>,
     (origin, text, overrides): (&str, &str, &[String]),
     grasp_overrides: &[String],
-    name: &str,
+    (name, label): (&str, &str),
     dir: &str,
 ) -> PyResult<Vec<String>> {
     let mut ov = overrides.to_vec();
@@ -374,7 +379,7 @@ fn draw_best_grasp(
         .detach(|| disturbance_scatter(&b, dynshape::progress::SILENT))
         .map_err(|e| PyRuntimeError::new_err(format!("{origin}: the best grasp: {e}")))?;
     let titles = (
-        format!("{name}: best grasp"),
+        format!("{name}: {label}"),
         format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
     );
     pair.draw(&b.model, Path::new(dir), ("best_grasp", "best_scatter"), (&titles.0, &titles.1)).map_err(figure_error)
@@ -399,8 +404,16 @@ fn plan_spatial(
     })?
     .map_err(|e| invalid(py, origin, e))?;
     let mut figures = Vec::new();
-    if let (Some(dir), Some(best)) = (out, result.best()) {
-        figures = draw_best_grasp(py, (origin, text, overrides), &best.analyze_overrides, &built.resolved.name, dir)?;
+    // The best refined grasp when the refinement beat the grid, as the CLI's `--out`.
+    if let (Some(dir), Some((best, refined))) = (out, result.best_overall()) {
+        let label = if refined { "best refined grasp" } else { "best grasp" };
+        figures = draw_best_grasp(
+            py,
+            (origin, text, overrides),
+            &best.analyze_overrides,
+            (&built.resolved.name, label),
+            dir,
+        )?;
     }
     let elapsed = start.elapsed().as_secs_f64();
     let v = report::json::spatial_plan(&Provenance::for_plan(loaded, built), &result, elapsed, &figures)

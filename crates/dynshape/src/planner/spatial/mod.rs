@@ -329,6 +329,16 @@ impl SpatialPlan {
     pub fn best(&self) -> Option<&SpatialPlannedGrasp> {
         self.top.first()
     }
+
+    /// The best grasp found at all, as `--out` draws it: the best refined grasp when the
+    /// refinement beat the discrete search's best, else that best; and whether it is refined.
+    pub fn best_overall(&self) -> Option<(&SpatialPlannedGrasp, bool)> {
+        let best = self.best()?;
+        match self.refined.as_ref().and_then(|r| r.best_grasp()) {
+            Some(r) if r.condition_number > best.condition_number => Some((&r.grasp, true)),
+            _ => Some((best, false)),
+        }
+    }
 }
 
 /// A candidate through stage 4: colliding (not analysed), or analysed and whether it holds.

@@ -908,3 +908,21 @@ fn the_per_finger_stage_counts_are_those_of_every_finger_not_the_first_failing_o
     assert!(mixed > 0, "the space has candidates whose first failing finger is not the worst");
     assert!(pass[0] > pass[3] && pass[3] > 0, "{pass:?}");
 }
+
+#[test]
+fn the_best_overall_grasp_is_the_refined_one_when_it_beats_the_grid() {
+    // What `--out` draws: the refinement's best when it improved on the grid's best.
+    let (_, built, settings) = reduced(&["plan.refine_starts=1", "plan.refine_evaluations=300"]);
+    let plan = plan_of(&built, &settings);
+    let grid = plan.best().unwrap().condition_number;
+    let refined = plan.refined.as_ref().and_then(|r| r.best_grasp()).unwrap();
+    assert!(refined.condition_number > grid, "the refinement improves the reduced space's best");
+    let (g, is_refined) = plan.best_overall().unwrap();
+    assert!(is_refined);
+    assert_eq!(g.condition_number, refined.condition_number);
+    // Without a refinement, the grid's best.
+    let (_, built, settings) = reduced(&[]);
+    let plan = plan_of(&built, &settings);
+    let (g, is_refined) = plan.best_overall().unwrap();
+    assert!(!is_refined && g.condition_number == plan.best().unwrap().condition_number);
+}
