@@ -532,12 +532,8 @@ pub fn stiffness_and_gram_root(
     pose: &PoseTerms,
     fingers: &[&FingerContactTable],
 ) -> Result<(Matrix6<f64>, Matrix6<f64>, bool), KernelError> {
-    let nf = fingers.len();
-    if nf == 0 || nf > MAX_FINGERS {
-        return Err(KernelError::FingerCount(nf));
-    }
     let mut r = Reduced::ZERO;
-    reduce(pose, fingers, &mut r)?;
+    reduce_candidate(pose, fingers, &mut r)?;
     let x = Matrix6::from_fn(|i, j| r.x[i][j]);
     let k = if r.one_block {
         Matrix6::zeros()
@@ -1171,6 +1167,19 @@ fn singular_values_2x2(m: &nalgebra::Matrix2<f64>) -> (f64, f64) {
     (smax, smin)
 }
 
+/// The checks and the reduction shared by [`evaluate`], [`evaluate_screened`] and
+/// [`stiffness_and_gram_root`]: `r` filled by
+/// [`reduce`], and the joint count `n_q` (the blocks of `N`).
+#[inline(always)]
+fn reduce_candidate(pose: &PoseTerms, fingers: &[&FingerContactTable], r: &mut Reduced) -> Result<usize, KernelError> {
+    let nf = fingers.len();
+    if nf == 0 || nf > MAX_FINGERS {
+        return Err(KernelError::FingerCount(nf));
+    }
+    reduce(pose, fingers, r)?;
+    Ok(SQUARE_FINGER_JOINTS * nf)
+}
+
 /// The criterion of one candidate: `fingers[i]` is finger `i`'s table at its contact (every finger
 /// of the model, in order), all at the pose of `pose`.
 ///
@@ -1180,13 +1189,8 @@ fn singular_values_2x2(m: &nalgebra::Matrix2<f64>) -> (f64, f64) {
 // Always inlined: [`crate::planner::Isa::spatial_evaluate`] compiles it once per instruction set.
 #[inline(always)]
 pub fn evaluate(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
-    let nf = fingers.len();
-    if nf == 0 || nf > MAX_FINGERS {
-        return Err(KernelError::FingerCount(nf));
-    }
     let mut r = Reduced::ZERO;
-    reduce(pose, fingers, &mut r)?;
-    let nq = SQUARE_FINGER_JOINTS * nf;
+    let nq = reduce_candidate(pose, fingers, &mut r)?;
     Ok(match pose.output_dim {
         6 => {
             let (gram, f0, blocks) = gram_matrix::<6>(pose, &r, nq);
@@ -1222,13 +1226,8 @@ pub enum Screened {
 // Always inlined, as `evaluate`.
 #[inline(always)]
 pub fn evaluate_screened(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Screened, KernelError> {
-    let nf = fingers.len();
-    if nf == 0 || nf > MAX_FINGERS {
-        return Err(KernelError::FingerCount(nf));
-    }
     let mut r = Reduced::ZERO;
-    reduce(pose, fingers, &mut r)?;
-    let nq = SQUARE_FINGER_JOINTS * nf;
+    let nq = reduce_candidate(pose, fingers, &mut r)?;
     Ok(match pose.output_dim {
         6 => {
             let (gram, f0, blocks) = gram_matrix::<6>(pose, &r, nq);
