@@ -228,6 +228,8 @@ class Analysis:
     normal_forces: np.ndarray
     tangential_forces: np.ndarray
     friction_margins: np.ndarray
+    #: The object's mass, kg: as given, or computed from its density and volume.
+    object_mass_kg: float
     #: Object position (m) and task point (m), hand frame.
     object_position: np.ndarray
     task_point: np.ndarray
@@ -288,6 +290,7 @@ class Analysis:
             normal_forces=fr[0],
             tangential_forces=fr[1],
             friction_margins=fr[2],
+            object_mass_kg=float(d["object_mass_kg"]),
             object_position=_f64(d.get("object_position")),
             task_point=_f64(d.get("task_point")),
             predicted_covariance=cov("white_noise"),

@@ -136,7 +136,7 @@ fn map_writes_its_figure_and_nodes() {
 
 #[test]
 fn map_exits_0_with_a_feasible_node_and_3_with_none() {
-    // Issue 12: infeasible nodes are reported in the map; exit 3 only when no node is feasible.
+    // Infeasible nodes are reported in the map; exit 3 only when no node is feasible.
     let axes = ["--x", "grasp.mu", "--y", "grasp.internal_force", "--y-range", "10:10:1", "--json"];
     let some = dynshape(&[&["map", "hexagon", "--x-range", "0:0.5:0.5"][..], &axes].concat());
     assert_eq!(some.status.code(), Some(0), "{}", stderr(&some));
@@ -340,15 +340,16 @@ fn analyze_and_simulate_write_the_three_dimensional_figures_of_a_spatial_scenari
 fn a_closed_stdout_ends_the_run_quietly_with_status_141() {
     use std::process::Stdio;
     for args in [&["analyze", "hexagon", "--json"][..], &["analyze", "three_finger_prism"][..]] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_dynshape"))
+        // The reader goes away before the child can write anything, as `| head -0` would: the
+        // pipe's read end is closed before the spawn, so every write of the child fails.
+        let (reader, writer) = std::io::pipe().expect("a pipe");
+        drop(reader);
+        let o = Command::new(env!("CARGO_BIN_EXE_dynshape"))
             .args(args)
-            .stdout(Stdio::piped())
+            .stdout(writer)
             .stderr(Stdio::piped())
-            .spawn()
+            .output()
             .expect("the binary runs");
-        // The reader goes away before anything is written, as `| head -0` would.
-        drop(child.stdout.take());
-        let o = child.wait_with_output().expect("the binary ends");
         assert_eq!(o.status.code(), Some(141), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).is_empty(), "{args:?}: nothing on stderr, no panic: {}", stderr(&o));
     }
@@ -387,7 +388,7 @@ fn an_os_error_is_said_once() {
     std::fs::remove_dir_all(&dir).expect("clean up");
 }
 
-/// Issue 12 (part A): every case exits 2 (bad input, naming the field) or 3 (infeasible), fast:
+/// Every case exits 2 (bad input, naming the field) or 3 (infeasible), fast:
 /// each is refused before any heavy work, so none of these allocates or runs for long.
 #[test]
 fn oversized_and_overflowing_inputs_exit_2_naming_the_field() {

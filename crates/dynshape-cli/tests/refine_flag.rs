@@ -33,7 +33,7 @@ fn refine_alone_asks_for_three_starts_or_every_grasp_kept() {
 #[test]
 fn an_explicit_number_of_starts_is_used_or_rejected() {
     assert_eq!(refine_starts(&plan(&["--top", "4", "--refine=4"])), (4, 4));
-    // `--refine=3` with two grasps kept used to be lowered to 2 without a word.
+    // `--refine=3` with two grasps kept is refused, never lowered to 2.
     for args in [["--top", "2", "--refine=3"], ["--top", "2", "--set=plan.refine_starts=3"]] {
         let out = plan(&args);
         assert_eq!(out.status.code(), Some(2), "bad input: {args:?}");

@@ -1,6 +1,6 @@
 //! `dynshape._native`: the Rust library inside CPython. Glue only, as the CLI: read a scenario
-//! (origin, TOML text, overrides), call the library, and hand the result back as the same JSON text
-//! the CLI prints (`report::json`); the Python package (`python/dynshape`) decodes it into numpy
+//! (origin, TOML text, overrides), call the command of `dynshape::pipeline`, and hand the result back
+//! as the same JSON text the CLI prints; the Python package (`python/dynshape`) decodes it into numpy
 //! arrays and typed results.
 //!
 //! Long calls (simulate, map, plan) run on a worker thread with the GIL released; the calling thread
@@ -8,25 +8,18 @@
 //! caller's thread) and polls for signals, so that Ctrl-C cancels the computation
 //! ([`dynshape::progress::Cancel`]) and raises `KeyboardInterrupt`.
 //!
-//! One entry point per front-end command; a new planner (the 3-D one) is one more `#[pyfunction]`
-//! here calling [`run_interruptible`], and one method in `python/dynshape/__init__.py`.
+//! One entry point per command of [`dynshape::pipeline`], which makes every decision (the planner
+//! by the scenario's dimension, the work-budget checks, the figures, the JSON); here the arguments
+//! become its request and its result the JSON text.
 
-use std::path::Path;
+use std::path::PathBuf;
 use std::sync::{Condvar, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use dynshape::analysis::{analysis_data, analyze as analyze_grasp};
-use dynshape::figures::from_analysis::map_data;
-use dynshape::figures::map_figure;
-use dynshape::pipeline::{
-    PlanRequest, RefineRequest, disturbance_scatter, disturbance_scatter_cancellable, draw_grasp,
-};
-use dynshape::planner;
+use dynshape::pipeline::{self, CommandError, CommandResult, Hooks, Input, Outcome, RefineRequest, Simulation, Source};
 use dynshape::progress::{Cancel, Progress, ProgressUpdate};
-use dynshape::report::{self, Provenance};
-use dynshape::scenario::{self, BuiltScenario, LoadedScenario, ScenarioError, builtin};
-use dynshape::simulation::SimulationError;
-use dynshape::sweep::{SweepAxis, condition_map_cancellable};
+use dynshape::report;
+use dynshape::scenario::{self, ScenarioError, builtin};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError};
 use pyo3::prelude::*;
 
@@ -49,28 +42,6 @@ fn scenario_error(py: Python<'_>, e: &ScenarioError) -> PyErr {
 /// A `ScenarioError` for a library error of the scenario `origin`.
 fn invalid(py: Python<'_>, origin: &str, e: dynshape::Error) -> PyErr {
     scenario_error(py, &ScenarioError::from_error(origin, e))
-}
-
-/// The scenario `(origin, text)` with `overrides`, read and built as the CLI reads a file.
-fn load_built(
-    py: Python<'_>,
-    origin: &str,
-    text: &str,
-    overrides: &[String],
-) -> PyResult<(LoadedScenario, BuiltScenario)> {
-    let scenario = scenario::parse(origin, text, overrides).map_err(|e| scenario_error(py, &e))?;
-    let built = scenario::build(&scenario).map_err(|e| invalid(py, origin, e))?;
-    let loaded =
-        LoadedScenario { origin: origin.to_string(), scenario, overrides: overrides.to_vec(), text: text.to_string() };
-    Ok((loaded, built))
-}
-
-fn json_text(v: &serde_json::Value) -> PyResult<String> {
-    serde_json::to_string(v).map_err(|e| PyRuntimeError::new_err(format!("cannot write the result as JSON: {e}")))
-}
-
-fn figure_error(e: impl std::fmt::Display) -> PyErr {
-    PyOSError::new_err(format!("cannot write the figures: {e}"))
 }
 
 /// Run `work` on a worker thread with the GIL released; forward its progress to `callback`
@@ -181,42 +152,53 @@ fn json_to_toml(py: Python<'_>, origin: &str, json: &str) -> PyResult<String> {
     toml::to_string(&table).map_err(|e| not_a_table(e.to_string()))
 }
 
-/// `dynshape analyze --json [--out out]`: the JSON text, and whether the grasp is feasible.
+/// The Python exception of a command's error: `ScenarioError` for a bad scenario, field or
+/// request, `OSError` for a file that cannot be written, `RuntimeError` for anything else.
+fn command_error(py: Python<'_>, e: CommandError) -> PyErr {
+    match e {
+        CommandError::Scenario(e) => scenario_error(py, &e),
+        CommandError::Figure(e) => PyOSError::new_err(format!("cannot write the figures: {e}")),
+        e @ CommandError::Io { .. } => PyOSError::new_err(pipeline::error_text(&e)),
+        e => PyRuntimeError::new_err(pipeline::error_text(&e)),
+    }
+}
+
+/// The scenario `(origin, text)` with `overrides`, as a command's input.
+fn input(origin: &str, text: &str, overrides: Vec<String>) -> Input {
+    Input { source: Source::Text { origin: origin.into(), text: text.into() }, overrides }
+}
+
+/// Run `command` with the GIL released ([`run_interruptible`]): its JSON text, or `None` for an
+/// infeasible outcome without JSON.
+fn run_command<T: Send>(
+    py: Python<'_>,
+    progress: Option<&Bound<'_, PyAny>>,
+    command: impl FnOnce(Hooks<'_>) -> Result<CommandResult<T>, CommandError> + Send,
+) -> PyResult<CommandResult<T>> {
+    run_interruptible(py, progress, |p, cancel| match command(Hooks { progress: p, cancel, note: &|_: &str| {} }) {
+        Ok(done) if done.outcome == Outcome::Interrupted => None,
+        other => Some(other),
+    })?
+    .map_err(|e| command_error(py, e))
+}
+
+/// The JSON text of a command's result.
+fn json_of<T>(done: &CommandResult<T>) -> PyResult<String> {
+    let v = done.json.as_ref().ok_or_else(|| PyRuntimeError::new_err("the command made no JSON (a bug)"))?;
+    serde_json::to_string(v).map_err(|e| PyRuntimeError::new_err(format!("cannot write the result as JSON: {e}")))
+}
+
+/// `dynshape analyze --json [--out out]`: the JSON text.
 #[pyfunction]
 #[pyo3(signature = (origin, text, overrides, out=None))]
 fn analyze(py: Python<'_>, origin: &str, text: &str, overrides: Vec<String>, out: Option<&str>) -> PyResult<String> {
-    let start = Instant::now();
-    let (loaded, built) = load_built(py, origin, text, &overrides)?;
-    let options = built.analysis_options();
-    let a = py.detach(|| analyze_grasp(&built.model, &built.pose, &options));
-    let elapsed = start.elapsed().as_secs_f64();
-    let mut figures = Vec::new();
-    if let Some(dir) = out {
-        // Only a feasible grasp has a configuration to draw.
-        if let Ok(data) = analysis_data(&built.model, &built.pose, &options) {
-            let title = format!("{}: grasp", built.resolved.name);
-            figures = draw_grasp(&built.model, &data, Path::new(dir), "grasp", &title).map_err(figure_error)?;
-        }
-    }
-    let written = out.map(|_| figures.as_slice());
-    let v = report::json::analysis(&Provenance::new(&loaded, &built), &a, elapsed, written)
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    if let Some(dir) = out {
-        write_json(Path::new(dir), "analysis.json", &v)?;
-    }
-    json_text(&v)
+    let request =
+        pipeline::AnalyzeRequest { input: input(origin, text, overrides), json: true, out: out.map(PathBuf::from) };
+    json_of(&run_command(py, None, |_| pipeline::analyze(&request))?)
 }
 
-fn write_json(dir: &Path, name: &str, v: &serde_json::Value) -> PyResult<()> {
-    let path = dir.join(name);
-    let text = serde_json::to_string_pretty(v).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    std::fs::create_dir_all(dir)
-        .and_then(|()| std::fs::write(&path, text))
-        .map_err(|e| PyOSError::new_err(format!("cannot write {}: {e}", path.display())))
-}
-
-/// `dynshape simulate --json [--out out]`: the JSON text; `None` when the grasp cannot be
-/// realised at the starting pose, with the reason as the second element.
+/// `dynshape simulate --json [--out out]`: the JSON text; `None` when the grasp is infeasible,
+/// with the reasons as the second element.
 #[pyfunction]
 #[pyo3(signature = (origin, text, overrides, out=None, progress=None))]
 fn simulate(
@@ -227,37 +209,23 @@ fn simulate(
     out: Option<&str>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(Option<String>, Option<String>)> {
-    let start = Instant::now();
-    let (loaded, built) = load_built(py, origin, text, &overrides)?;
-    let result =
-        run_interruptible(py, progress, |p, cancel| match disturbance_scatter_cancellable(&built, p, cancel) {
-            Ok(None) => None,
-            Ok(Some(pair)) => Some(Ok(pair)),
-            Err(e) => Some(Err(e)),
-        })?;
-    let pair = match result {
-        Ok(pair) => pair,
-        Err(SimulationError::Infeasible(why)) => return Ok((None, Some(why.to_string()))),
-        Err(SimulationError::Invalid(e)) => return Err(invalid(py, &loaded.origin, e)),
-        Err(e) => return Err(PyRuntimeError::new_err(format!("{}: {e}", loaded.origin))),
+    let input = input(origin, text, overrides);
+    let request = pipeline::SimulateRequest {
+        input,
+        runs: None,
+        seed: None,
+        json: false,
+        out: out.map(PathBuf::from),
+        write_runs: None,
     };
-    let figures = match out {
-        Some(dir) => {
-            let name = &built.resolved.name;
-            let titles = (format!("{name}: grasp"), format!("{name}: task-point scatter"));
-            let files = pair.draw(&built.model, Path::new(dir), ("grasp", "scatter"), (&titles.0, &titles.1));
-            Some(files.map_err(figure_error)?)
+    let done = run_command(py, progress, |hooks| pipeline::simulate(&request, hooks))?;
+    match &done.value {
+        Simulation::Infeasible(reasons) => {
+            let why: Vec<&str> = reasons.iter().map(|r| r.message.as_str()).collect();
+            Ok((None, Some(why.join("; "))))
         }
-        None => None,
-    };
-    let elapsed = start.elapsed().as_secs_f64();
-    let provenance = Provenance::new(&loaded, &built);
-    let v = report::json::simulation(&provenance, &pair.monte_carlo, figures.as_deref(), None, elapsed)
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    if let Some(dir) = out {
-        write_json(Path::new(dir), "simulate.json", &v)?;
+        _ => Ok((Some(json_of(&done)?), None)),
     }
-    Ok((Some(json_text(&v)?), None))
 }
 
 /// `dynshape map --json [--out out]`: the map of two scenario fields `x`, `y` over `x_range`,
@@ -277,41 +245,19 @@ fn condition_map(
     out: Option<&str>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<String> {
-    let start = Instant::now();
-    let (loaded, built) = load_built(py, origin, text, &overrides)?;
-    let xa = SweepAxis::parse(x, x_range, "x_range").map_err(|e| invalid(py, origin, e))?;
-    let ya = SweepAxis::parse(y, y_range, "y_range").map_err(|e| invalid(py, origin, e))?;
-    let nodes = run_interruptible(py, progress, |p, cancel| {
-        condition_map_cancellable(&loaded.origin, &loaded.text, &overrides, &xa, &ya, p, cancel).transpose()
-    })?
-    .map_err(|e| scenario_error(py, &e))?;
-    let figures = match out {
-        Some(dir) => {
-            let md = map_data(
-                &nodes,
-                &xa,
-                &ya,
-                (&format!("{} [m]", xa.field), &format!("{} [m]", ya.field)),
-                1.0,
-                &format!("{}: max singular vector and c", built.resolved.name),
-            );
-            let p = map_figure(&md, Path::new(dir), "map").map_err(figure_error)?;
-            Some(vec![p.svg.display().to_string(), p.png.display().to_string()])
-        }
-        None => None,
+    let axis = |field: &str, range: &str, flag: &str| pipeline::AxisRequest {
+        field: field.into(),
+        range: range.into(),
+        flag: flag.into(),
     };
-    let provenance = Provenance::new(&loaded, &built);
-    let v = report::json::map(&provenance, [&xa, &ya], &nodes, figures.as_deref(), start.elapsed().as_secs_f64())
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    if let Some(dir) = out {
-        write_json(Path::new(dir), "map.json", &v)?;
-    }
-    json_text(&v)
+    let axes = [axis(x, x_range, "x_range"), axis(y, y_range, "y_range")];
+    let request = pipeline::MapRequest { input: input(origin, text, overrides), axes, out: out.map(PathBuf::from) };
+    json_of(&run_command(py, progress, |hooks| pipeline::map(&request, hooks))?)
 }
 
 /// `dynshape plan --json [--top K] [--paper-literal] [--refine[=N]] [--out out]`, with
 /// `refine = (asked, starts)`: `(false, _)` no refinement, `(true, None)` `--refine`, `(true, Some(n))`
-/// `--refine=n`.
+/// `--refine=n`. A Ctrl-C stops the search and raises `KeyboardInterrupt` (nothing is written).
 #[pyfunction]
 #[pyo3(signature = (origin, text, overrides, top=None, paper_literal=false, refine=(false, None), out=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
@@ -326,102 +272,18 @@ fn plan(
     out: Option<&str>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<String> {
-    let start = Instant::now();
     let refine = refine.0.then(|| refine.1.map_or(RefineRequest::Default, RefineRequest::Starts));
-    let request = PlanRequest { top, paper_literal, refine };
-    let overrides = request.overrides(origin, text, &overrides).map_err(|e| scenario_error(py, &e))?;
-    let (loaded, built) = load_built(py, origin, text, &overrides)?;
-    // By the scenario's dimension, as the CLI: a spatial scenario (with or without a
-    // `motion_plane`) is the 3-D planner's.
-    if built.resolved.dimension == dynshape::space::Dimension::Spatial {
-        return plan_spatial(py, (origin, text, &overrides), (&loaded, &built), out, progress, start);
-    }
-    let settings = scenario::plan_settings(&loaded.scenario, &built.model).map_err(|e| invalid(py, origin, e))?;
-    let refine_settings = scenario::refine_settings(&loaded.scenario).map_err(|e| invalid(py, origin, e))?;
-    let options = built.analysis_options();
-    let result = run_interruptible(py, progress, |p, cancel| {
-        planner::plan_and_refine_cancellable(&built.model, &settings, &refine_settings, &options, p, cancel).transpose()
-    })?
-    .map_err(|e| invalid(py, origin, e))?;
-    let elapsed = start.elapsed().as_secs_f64();
-    let mut figures = Vec::new();
-    if let (Some(dir), Some(best)) = (out, result.best()) {
-        figures = draw_best_grasp(
-            py,
-            (origin, text, &overrides),
-            &best.grasp.analyze_overrides,
-            (&built.resolved.name, "best grasp"),
-            dir,
-        )?;
-    }
-    let v = report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures)
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    if let Some(dir) = out {
-        write_json(Path::new(dir), "plan.json", &v)?;
-    }
-    json_text(&v)
-}
-
-/// A plan's best grasp (the scenario with the grasp's `analyze_overrides` after `overrides`),
-/// simulated and drawn into `dir` (`best_grasp`, `best_scatter`; in 3-D for a spatial scenario):
-/// the figures written.
-fn draw_best_grasp(
-    py: Python<'_>,
-    (origin, text, overrides): (&str, &str, &[String]),
-    grasp_overrides: &[String],
-    (name, label): (&str, &str),
-    dir: &str,
-) -> PyResult<Vec<String>> {
-    let mut ov = overrides.to_vec();
-    ov.extend(grasp_overrides.iter().cloned());
-    let (_, b) = load_built(py, origin, text, &ov)?;
-    let pair = py
-        .detach(|| disturbance_scatter(&b, dynshape::progress::SILENT))
-        .map_err(|e| PyRuntimeError::new_err(format!("{origin}: the best grasp: {e}")))?;
-    let titles = (
-        format!("{name}: {label}"),
-        format!("{name}: task point after the disturbance, {} runs", pair.monte_carlo.completed_runs),
-    );
-    pair.draw(&b.model, Path::new(dir), ("best_grasp", "best_scatter"), (&titles.0, &titles.1)).map_err(figure_error)
-}
-
-/// [`plan`] of a spatial scenario: the 3-D planner (`dynshape plan` of `trifinger_peg`), its JSON
-/// as the CLI's. A Ctrl-C stops the search and raises `KeyboardInterrupt` (the CLI writes a
-/// checkpoint instead; here nothing is written).
-fn plan_spatial(
-    py: Python<'_>,
-    (origin, text, overrides): (&str, &str, &[String]),
-    (loaded, built): (&LoadedScenario, &BuiltScenario),
-    out: Option<&str>,
-    progress: Option<&Bound<'_, PyAny>>,
-    start: Instant,
-) -> PyResult<String> {
-    let result = run_interruptible(py, progress, |p, cancel| {
-        match dynshape::pipeline::plan_spatial_scenario_with(built, p, cancel, None) {
-            Ok(plan) if plan.interrupted => None,
-            other => Some(other),
-        }
-    })?
-    .map_err(|e| invalid(py, origin, e))?;
-    let mut figures = Vec::new();
-    // The best refined grasp when the refinement beat the grid, as the CLI's `--out`.
-    if let (Some(dir), Some((best, refined))) = (out, result.best_overall()) {
-        let label = if refined { "best refined grasp" } else { "best grasp" };
-        figures = draw_best_grasp(
-            py,
-            (origin, text, overrides),
-            &best.analyze_overrides,
-            (&built.resolved.name, label),
-            dir,
-        )?;
-    }
-    let elapsed = start.elapsed().as_secs_f64();
-    let v = report::json::spatial_plan(&Provenance::for_plan(loaded, built), &result, elapsed, &figures)
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    if let Some(dir) = out {
-        write_json(Path::new(dir), "plan.json", &v)?;
-    }
-    json_text(&v)
+    let request = pipeline::PlanRequest {
+        input: input(origin, text, overrides),
+        flags: pipeline::PlanFlags { top, paper_literal, refine },
+        budget: None,
+        json: true,
+        out: out.map(PathBuf::from),
+        checkpoint: None,
+        resume: None,
+        keep_interrupted: false,
+    };
+    json_of(&run_command(py, progress, |hooks| pipeline::plan(&request, hooks))?)
 }
 
 /// Test hook of the interruption machinery: sleeps `seconds` in steps of 10 ms on the worker

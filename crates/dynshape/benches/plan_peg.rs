@@ -10,7 +10,7 @@
 
 use std::time::Instant;
 
-use dynshape::planner;
+use dynshape::planner::planar as planner;
 use dynshape::scenario;
 
 fn main() {

@@ -1,18 +1,18 @@
 //! Benchmark of the 3-D planner on the built-in `trifinger_peg` with its default `[plan]` space,
-//! the issue's (10) figures of speed and convergence. The space: 34,749 poses (891 positions
+//! its figures of speed and convergence. The space: 34,749 poses (891 positions
 //! 2.5 mm apart x 39 orientations within 15 deg, 5 deg apart) x 30,300 force-closure contact sets
 //! (candidates 3 mm apart) = 1,052,894,700 candidates, of which the default budget draws 100,000
 //! with `plan.seed`; the five reported grasps are then refined continuously (`refine_starts = 5`).
 //! The plan's best `c` below is the larger of the discrete search's best and the best refined
 //! grasp (the refinement never lowers a start's `c`); the discrete search's own is shown beside it.
 //!
-//! * (a) the whole default plan (`dynshape plan trifinger_peg`, library call): wall time (the
-//!   issue asks <= 60 s on 2 cores), the split setup / search / report / refinement, candidates per
+//! * (a) the whole default plan (`dynshape plan trifinger_peg`, library call): wall time (target:
+//!   at most 60 s on 2 cores), the split setup / search / report / refinement, candidates per
 //!   second of the search, the best `c` and angle, and how many candidates took the fast kernel;
-//! * (b) `--budget 5s` (`plan.budget_s = 5`): its best `c` relative to (a)'s, b/a (the issue asks
-//!   >= 90 %);
-//! * (c) 10 times the default budget (1,000,000 evaluations): (c_10x - c_a) / c_10x (the issue
-//!   asks <= 2 %);
+//! * (b) `--budget 5s` (`plan.budget_s = 5`): its best `c` relative to (a)'s, b/a (target:
+//!   at least 90 %);
+//! * (c) 10 times the default budget (1,000,000 evaluations): (c_10x - c_a) / c_10x (target:
+//!   at most 2 %);
 //! * (d) five seeds (`plan.seed` = 1..5) at the default budget: each best `c` and their spread
 //!   (max - min) / max.
 //!
@@ -83,7 +83,7 @@ fn main() {
         let c = &p.counts;
         println!(
             "(a) default plan: best {fastest:.3} s, median {median:.3} s over {runs} runs (setup {:.3} s, search {:.3} s, \
-             report {:.3} s, refinement {refine:.3} s); issue: <= 60 s: {}; load average {}",
+             report {:.3} s, refinement {refine:.3} s); target <= 60 s: {}; load average {}",
             t.setup_s,
             t.search_s,
             t.report_s,
@@ -122,7 +122,7 @@ fn main() {
         let (c, dc) = (best(&p).0, discrete(&p).0);
         println!(
             "(b) budget 5 s: {wall:.3} s (refinement {:.3} s), {} evaluated{}; best c = {c:.6} (discrete {dc:.6}); \
-             b/a = {:.3} % (discrete {:.3} %); issue: >= 90 %: {}; load average {}",
+             b/a = {:.3} % (discrete {:.3} %); target >= 90 %: {}; load average {}",
             refine_s(&p),
             p.counts.evaluated,
             if p.stopped_by_time { ", stopped by the time budget" } else { "" },
@@ -140,7 +140,7 @@ fn main() {
         let gap = (c - reference_c) / c;
         println!(
             "(c) budget {budget} evaluations, 10x the default ({}): {wall:.3} s, {} evaluated; best c = {c:.6} \
-             (discrete {dc:.6}); (c_10x - c_a) / c_10x = {gap:.3e} (discrete {:.3e}); issue: <= 2 %: {}; load average {}",
+             (discrete {dc:.6}); (c_10x - c_a) / c_10x = {gap:.3e} (discrete {:.3e}); target <= 2 %: {}; load average {}",
             if p.counts.exhaustive { "the whole space" } else { "sampled" },
             p.counts.evaluated,
             (dc - reference_discrete) / dc,

@@ -1,4 +1,4 @@
-//! The long-running mutation fuzzer (issue 12): cases generated around every built-in scenario
+//! The long-running mutation fuzzer: cases generated around every built-in scenario
 //! by `dynshape::fuzzing` (values pushed to extremes, swapped types, deleted and duplicated fields,
 //! long arrays; mutated URDF and mesh files), run in-process under `catch_unwind` with a watchdog
 //! time limit per case, counted per class, with the first reproducers of every bad class.

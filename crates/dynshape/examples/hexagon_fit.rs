@@ -29,7 +29,7 @@ use std::time::Instant;
 
 use dynshape::analysis::{Analysis, analyze};
 use dynshape::hand::kinematics::forward_kinematics;
-use dynshape::planner;
+use dynshape::planner::planar as planner;
 use dynshape::scenario::{self, BuiltScenario};
 
 /// The paper's two configurations: (yc1, yc2) in m and the reported c.

@@ -10,6 +10,7 @@ use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, w
 use crate::accuracy::linearization::{LinearModel, linearize};
 use crate::accuracy::output_controllability::{NConvention, OutputControllability, output_controllability};
 use crate::accuracy::precision::{precision_subspace, precision_subspace_angle_deg};
+use crate::collision::{CollisionReport, CollisionSettings, GraspClearance, least_of_report};
 use crate::error::Infeasibility;
 use crate::grasp::force_closure::{ForceClosure, force_closure};
 use crate::grasp::friction::{ContactFrame, FrictionState};
@@ -33,7 +34,7 @@ pub const PAPER_HORIZON_S: f64 = 0.01;
 pub const DEFAULT_SAMPLE_PERIOD_S: f64 = 1e-5;
 
 /// Settings of an analysis.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AnalysisOptions {
     /// Weighting of the blocks of `N`.
     pub convention: NConvention,
@@ -45,6 +46,18 @@ pub struct AnalysisOptions {
     pub horizon_s: f64,
     /// Period over which a white-noise draw is held, s.
     pub sample_period_s: f64,
+    /// The collision test of the grasp at its joint angles (`analysis.check_collisions`); `None`:
+    /// no test.
+    #[serde(skip)]
+    pub collisions: Option<CollisionSettings>,
+}
+
+impl AnalysisOptions {
+    /// These settings without the collision test: the planners test their candidates' collisions
+    /// themselves, on models of a subset of the hand's fingers.
+    pub fn without_collisions(&self) -> AnalysisOptions {
+        AnalysisOptions { collisions: None, ..self.clone() }
+    }
 }
 
 impl Default for AnalysisOptions {
@@ -55,6 +68,7 @@ impl Default for AnalysisOptions {
             variance: PAPER_DISTURBANCE_VARIANCE_N2M2,
             horizon_s: PAPER_HORIZON_S,
             sample_period_s: DEFAULT_SAMPLE_PERIOD_S,
+            collisions: None,
         }
     }
 }
@@ -174,6 +188,8 @@ pub struct Analysis {
     pub infeasibility: Option<Infeasibility>,
     /// Planar or spatial.
     pub dimension: Dimension,
+    /// The object's mass, kg: as given, or computed from its density and volume.
+    pub object_mass_kg: f64,
     /// Object pose: centre of mass, m, and rotation (planar: `[phi]` rad; spatial: row-major 3x3).
     pub object_position: Vec<f64>,
     /// Object orientation.
@@ -250,8 +266,8 @@ pub struct Analysis {
     /// ([`crate::grasp::grip`]). Not written when absent (the paper's rule).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grip: Option<GripReport>,
-    /// Under `analysis.check_collisions = true`: the collision tests of the grasp
-    /// ([`crate::pipeline::analyze_scenario`]). Not written when absent.
+    /// With [`AnalysisOptions::collisions`]: the collision tests of the grasp at its joint angles.
+    /// Not written when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub collisions: Option<CollisionCheck>,
 }
@@ -259,11 +275,10 @@ pub struct Analysis {
 /// The collision tests of an analysed grasp (signed clearances, m).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CollisionCheck {
-    /// Every test ([`crate::planner::spatial::collision::CollisionReport`]; fingers in contact
-    /// order, verdicts at the margin).
-    pub report: crate::planner::spatial::collision::CollisionReport,
+    /// Every test (fingers in contact order, verdicts at the margin).
+    pub report: CollisionReport,
     /// The least clearance and its two bodies (`None` when no pair of bodies has geometry).
-    pub least: Option<crate::planner::spatial::GraspClearance>,
+    pub least: Option<GraspClearance>,
 }
 
 /// How one finger's posture was chosen (it changes `c`: a redundant finger can reach its contact
@@ -472,8 +487,63 @@ pub fn analysis_data(
     Ok(AnalysisData { config, system, equilibrium: eq, linear, controllability })
 }
 
-/// Analyse the grasp of `model` with the object at `pose`.
+/// Analyse the grasp of `model` with the object at `pose`; with [`AnalysisOptions::collisions`]
+/// also the collision tests of the grasp at the analysed joint angles, in
+/// [`Analysis::collisions`], where a penetration beyond the accepted margin makes the grasp
+/// infeasible, with the reason. A grasp that cannot be placed has no collision tests (its
+/// reasons say why).
 pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions) -> Analysis {
+    analyze_with_data(model, pose, options).0
+}
+
+/// [`analyze`], and the intermediate results behind it when the grasp could be placed (for a
+/// caller that also draws or simulates the grasp without computing it again).
+pub fn analyze_with_data(
+    model: &SystemModel,
+    pose: &ObjectPose,
+    options: &AnalysisOptions,
+) -> (Analysis, Option<AnalysisData>) {
+    let (mut a, data) = analyze_accuracy(model, pose, options);
+    if let (Some(settings), Some(q)) = (&options.collisions, &a.joint_angles) {
+        let report = settings.report(model, pose, q);
+        let least = least_of_report(model, &report, settings.margin_m);
+        if let Some(l) = least.as_ref().filter(|l| l.colliding) {
+            a.feasible = false;
+            a.reasons.push(collision_reason(l, settings.margin_m));
+        }
+        a.collisions = Some(CollisionCheck { report, least });
+    }
+    (a, data)
+}
+
+/// The reason a grasp whose least clearance is `least` collides at the margin `margin_m` (m).
+fn collision_reason(least: &GraspClearance, margin_m: f64) -> Reason {
+    let [a, b] = &least.between;
+    Reason::new(
+        if least.min_clearance_m < 0.0 {
+            format!(
+                "{a} and {b} penetrate by {:.3} mm, more than the accepted {:.3} mm",
+                -least.min_clearance_m * 1e3,
+                margin_m * 1e3
+            )
+        } else {
+            format!(
+                "{a} and {b} are {:.3} mm apart, less than the gap of {:.3} mm that analysis.collision_margin demands",
+                least.min_clearance_m * 1e3,
+                -margin_m * 1e3
+            )
+        },
+        "grasp.contacts",
+        "move the contacts or the object (object.pose), or accept the penetration with analysis.collision_margin (m)",
+    )
+}
+
+/// The analysis of Section III without the collision tests.
+fn analyze_accuracy(
+    model: &SystemModel,
+    pose: &ObjectPose,
+    options: &AnalysisOptions,
+) -> (Analysis, Option<AnalysisData>) {
     let r = &model.restriction;
     let frames = contact_frames_at(model, pose);
     let fc = force_closure(&frames, &pose.position, r);
@@ -499,6 +569,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         reasons: Vec::new(),
         infeasibility: None,
         dimension: r.dimension,
+        object_mass_kg: model.object.mass,
         object_position: report_vec(r, &pose.position),
         object_rotation: rot,
         joint_angles: None,
@@ -547,7 +618,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
             reasons.push(Reason::from(&e));
             out.infeasibility = Some(e);
             out.reasons = reasons;
-            return out;
+            return (out, None);
         }
     };
     let eq = &data.equilibrium;
@@ -667,7 +738,7 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
         reasons.push(Reason::from(&Infeasibility::PredictionOverflow { horizon_s: options.horizon_s }));
         out.feasible = false;
         out.reasons = reasons;
-        return out;
+        return (out, Some(data));
     }
     out.prediction = Some(Prediction {
         variance: options.variance,
@@ -678,5 +749,5 @@ pub fn analyze(model: &SystemModel, pose: &ObjectPose, options: &AnalysisOptions
     });
     out.feasible = reasons.is_empty();
     out.reasons = reasons;
-    out
+    (out, Some(data))
 }

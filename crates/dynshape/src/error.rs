@@ -202,7 +202,7 @@ pub enum Infeasibility {
         contact: usize,
     },
     /// The grip-force program of [`crate::grasp::grip`] could not be solved (no optimum, or a
-    /// grip force the internal forces cannot reach); the paper's pairwise squeeze was used instead.
+    /// grip force the internal forces cannot reach); the paper's pairwise squeeze is used instead.
     #[error("the max-margin internal force could not be computed: {reason}")]
     GripProgramFailed {
         /// Why.
@@ -243,7 +243,8 @@ impl Infeasibility {
             Infeasibility::Unreachable { finger, .. }
             | Infeasibility::IkNotConverged { finger, .. }
             | Infeasibility::OffPlane { finger, .. } => format!("grasp.contacts.{finger}"),
-            Infeasibility::JointLimit { finger, joint, .. } => format!("hand.fingers.{finger}.links.{joint}.limits"),
+            // The contact is what every hand lets the user move; a URDF hand's limits are its file's.
+            Infeasibility::JointLimit { finger, .. } => format!("grasp.contacts.{finger}"),
             Infeasibility::SingularJacobian { finger, .. } => format!("grasp.contacts.{finger}"),
             Infeasibility::NonSquareJacobian { finger, .. } => format!("hand.fingers.{finger}.links"),
             Infeasibility::SlipsAtRest { contact, .. } => format!("grasp.contacts.{contact}"),
@@ -265,14 +266,14 @@ impl Infeasibility {
     pub fn fix(&self) -> String {
         match self {
             Infeasibility::Unreachable { finger, .. } | Infeasibility::IkNotConverged { finger, .. } => format!(
-                "move contact {finger}, the object pose (object.pose) or the base of finger {finger} (hand.fingers.{finger}.base) so the contact lies within the finger's reach"
+                "move contact {finger} or the object (object.pose) so the contact lies within finger {finger}'s reach, or mount the finger nearer: hand.fingers.{finger}.base for a hand of links, hand.root_pose for a URDF hand (whose fingers keep the file's bases)"
             ),
             Infeasibility::OffPlane { finger, .. } => {
                 format!("put contact {finger} in the plane of motion of finger {finger}")
             }
-            Infeasibility::JointLimit { .. } => {
-                "widen the joint limits, choose the other elbow branch, or move the contact".into()
-            }
+            Infeasibility::JointLimit { finger, joint, .. } => format!(
+                "move contact {finger} or the object (object.pose) so that finger {finger} reaches it with joint {joint} within its limits; or take the other elbow branch (hand.fingers.{finger}.elbow); or widen the limits (hand.fingers.{finger}.links.{joint}.limits for a hand of links, the joint's <limit> in a URDF hand's file)"
+            ),
             Infeasibility::SingularJacobian { finger, .. } => format!(
                 "move contact {finger} away from the posture where finger {finger} is fully stretched or folded"
             ),

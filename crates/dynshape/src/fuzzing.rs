@@ -103,8 +103,8 @@ fn is_spatial(name: &str) -> bool {
 
 /// Fragments of overrides (`path=value` text) of defects known but not yet fixed: a bad verdict
 /// of a case with a matching override is counted apart as known open, and the property tests do
-/// not generate such cases. Empty: every fragment of issue 12 (gravity bounds, the disturbance
-/// and step budgets, the plan grid budget, the seed range) is fixed; the fuzzer's
+/// not generate such cases. Empty: no such defect is known (gravity bounds, the disturbance and
+/// step budgets, the plan grid budget and the seed range are all checked); the fuzzer's
 /// `--known-open` adds fragments for one run.
 pub const KNOWN_OPEN: &[&str] = &[];
 
@@ -376,7 +376,12 @@ fn run_unguarded(case: &Case, round_trip: bool) -> Verdict {
                 Ok(s) => s,
                 Err(e) => return Verdict::new(Class::InputError, e.to_string()),
             };
-            match crate::planner::plan(&built.model, &settings, &built.analysis_options(), crate::progress::SILENT) {
+            match crate::planner::planar::plan(
+                &built.model,
+                &settings,
+                &built.analysis_options(),
+                crate::progress::SILENT,
+            ) {
                 Ok(p) => match non_finite(&p) {
                     Some(bad) => Verdict::new(Class::NonFinite, bad),
                     None => Verdict::new(Class::Ok, ""),
@@ -750,4 +755,5 @@ pub fn run_asset_case(case: &AssetCase) -> Verdict {
 }
 
 #[cfg(test)]
+#[path = "fuzzing_tests.rs"]
 mod tests;

@@ -29,7 +29,7 @@ pub const SILENT: Progress<'static> = &|_: ProgressUpdate<'_>| {};
 
 /// A request to stop a long computation early, made from another thread (a front end's Ctrl-C).
 ///
-/// The cancellable entry points ([`crate::planner::plan_and_refine_cancellable`],
+/// The cancellable entry points ([`crate::planner::planar::plan_and_refine_cancellable`],
 /// [`crate::simulation::monte_carlo::monte_carlo_cancellable`],
 /// [`crate::sweep::condition_map_cancellable`], [`crate::pipeline::disturbance_scatter_cancellable`])
 /// check it once per unit of work (a pose, a run, a node), skip the units left once it is set, and

@@ -1,4 +1,4 @@
-//! The built-in scenarios with real hands and real objects (issue 9): the TriFingerPro holding
+//! The built-in scenarios with real hands and real objects: the TriFingerPro holding
 //! the Factory 16 mm peg, and the Allegro hand holding the YCB sugar box. They check what a user
 //! of these scenarios relies on: the grasp is feasible (reachable, within the joint and effort
 //! limits, held at rest by the grip-force optimum), the reported Jacobians and mass matrix are

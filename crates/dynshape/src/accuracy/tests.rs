@@ -117,7 +117,7 @@ fn moving_the_whole_scene_moves_the_singular_vectors() {
         let r = random_rotation(&mut g);
         let t = Vector3::new(0.01, -0.02, 0.03);
         let (m2, p2) = moved(&model, &pose, &r, &t, Restriction::spatial());
-        let opts = AnalysisOptions { convention: NConvention::TimeScaled { time_unit_s: 0.01 }, ..options };
+        let opts = AnalysisOptions { convention: NConvention::TimeScaled { time_unit_s: 0.01 }, ..options.clone() };
         assert_same_structure(&structure(&model, &pose, &opts), &structure(&m2, &p2, &opts), &r, "spatial");
     }
 }
@@ -257,8 +257,8 @@ fn singular_values_by_gram(n: &DMatrix<f64>) -> Vec<f64> {
 
 #[test]
 fn three_finger_prism_regression() {
-    // nalgebra 0.35's svd(true, false) gave 1139.317, 577.559, 234.830 and c = 4.851659 here
-    // (nalgebra issue #1172); N itself was right. Reference values: numpy, nalgebra's
+    // nalgebra 0.35's svd(true, false) gives 1139.317, 577.559, 234.830 and c = 4.851659 here
+    // (nalgebra issue #1172); N itself is right. Reference values: numpy, nalgebra's
     // svd(false, false) and sqrt(eig(N N^T)) on the same N.
     let built = prism(&[]);
     assert_eq!(built.analysis_options().convention, NConvention::TimeScaled { time_unit_s: 0.01 });
@@ -290,7 +290,7 @@ fn three_finger_prism_regression() {
 #[test]
 fn three_finger_prism_time_unit_scan_is_smooth() {
     // 200 time units from 1e-3 to 1e-1 s, log-spaced (ratio r = 100^(1/199), h = ln r). The
-    // wrong SVD jumped at 0.0100-0.0123, 0.022 and 0.028 s by up to 2e-4 in c.
+    // wrong SVD (nalgebra's) jumps at 0.0100-0.0123, 0.022 and 0.028 s by up to 2e-4 in c.
     let built = prism(&[]);
     let data = analysis_data(&built.model, &built.pose, &built.analysis_options()).expect("feasible");
     let nq = data.linear.input_map.ncols();
@@ -309,7 +309,7 @@ fn three_finger_prism_time_unit_scan_is_smooth() {
         assert_eq!(oc.matrix.ncols(), nq * nq);
         let svd = crate::linalg::svd(&oc.matrix).expect("finite N");
         assert_eq!(svd.singular_values, oc.singular_values);
-        // Against the independent route at every point (the wrong SVD was off by 2.6e-4 relative).
+        // Against the independent route at every point (nalgebra's wrong SVD is off by 2.6e-4 relative).
         let by_gram = singular_values_by_gram(&oc.matrix);
         let smax = oc.singular_values[0];
         for (s, g) in oc.singular_values.iter().zip(&by_gram) {

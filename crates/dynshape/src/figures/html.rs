@@ -1,4 +1,4 @@
-//! A self-contained interactive 3-D view of a [`SpatialScene`] (issue 9, item 7): one HTML file
+//! A self-contained interactive 3-D view of a [`SpatialScene`]: one HTML file
 //! with the geometry embedded as JSON and inline JavaScript drawing it on a canvas (drag to rotate,
 //! wheel to zoom, buttons for the figure's four views). It needs no network access: no external
 //! script, style sheet, font or image.

@@ -1,4 +1,4 @@
-//! The spatial Monte Carlo scatter (issue 9, item 7): the task point's final displacements
+//! The spatial Monte Carlo scatter: the task point's final displacements
 //! projected on the three principal planes of the covariance the linear model predicts, with the
 //! predicted and the measured 1-sigma and 2-sigma ellipses.
 //!

@@ -1,4 +1,4 @@
-//! The spatial grasp figure (issue 9, item 7): the hand, the object's surface, the contacts with
+//! The spatial grasp figure: the hand, the object's surface, the contacts with
 //! their friction cones and the singular vectors of `N` at the task point, in three orthographic
 //! views of the hand frame (front x-z, side y-z, top x-y) and one oblique (axonometric) view.
 //!
@@ -32,9 +32,9 @@ pub const SPATIAL_FIGURE_SIZE_PX: (u32, u32) = (1800, 1400);
 /// Metres to millimetres.
 const MM: f64 = 1000.0;
 /// Front-facing triangles drawn per view at most; a larger surface is simplified by vertex
-/// clustering before drawing. Measured on the YCB sugar box scan (16384 triangles, drawn as
-/// 10240): 0.35 s for the SVG and the PNG, SVG 4.3 MB, PNG 0.3 MB; a 600-pixel panel cannot
-/// resolve more.
+/// clustering before drawing. The YCB sugar box scan (16384 triangles, drawn as 10240) gives an
+/// SVG of 4.3 MB and a PNG of 0.3 MB (its drawing time: docs/performance.md); a 600-pixel panel
+/// cannot resolve more.
 pub const MAX_DRAWN_TRIANGLES: usize = 6000;
 /// Two neighbouring triangles whose normals differ by more than this are separated by a drawn
 /// edge (a crease of the object); flatter neighbours (a polygon face's triangulation, a scanned

@@ -1,5 +1,5 @@
 //! Grip forces for any number of contacts: the internal force that holds the object at rest with
-//! the largest friction margin for a given grip force (issue 9, item 4).
+//! the largest friction margin for a given grip force.
 //!
 //! At rest, eq. (5) with zero acceleration gives the contact forces (forces of the fingers on the
 //! object, restricted coordinates, N)

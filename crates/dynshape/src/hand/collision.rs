@@ -118,6 +118,10 @@ pub struct HandCollisionGeometry {
     pub palm: Vec<CollisionPrimitive>,
 }
 
+/// Radius of the capsule of a link without collision geometry, m: the paper's planar planner's
+/// link radius (4 mm).
+pub const DEFAULT_LINK_RADIUS_M: f64 = 0.004;
+
 /// Radii of the capsules that stand in for missing geometry.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CollisionOptions {
@@ -131,7 +135,7 @@ pub struct CollisionOptions {
 
 impl Default for CollisionOptions {
     fn default() -> Self {
-        CollisionOptions { link_radius_m: crate::planner::search_space::paper::LINK_RADIUS_M, mesh_link_radius_m: None }
+        CollisionOptions { link_radius_m: DEFAULT_LINK_RADIUS_M, mesh_link_radius_m: None }
     }
 }
 

@@ -2,10 +2,15 @@
 //!
 //! A 2-joint finger with parallel axes (perpendicular to its links) moves in a plane and has the
 //! closed-form two-link solution; its two postures are told apart by [`FingerModel::elbow`], the
-//! sign of the last joint angle. Any other finger (the 3-joint spatial finger: abduction, then two
-//! parallel flexion joints) is solved numerically by Levenberg-Marquardt on the fingertip
-//! position, with the last joint kept on the elbow branch. Targets are in the hand frame (m);
-//! angles are returned wrapped to `(-pi, pi]`.
+//! sign of the last joint angle. A 3-joint finger made of an abduction joint and two parallel
+//! flexion joints (the TriFinger's, the paper's spatial finger) has a closed form too (module
+//! `abduction_flexion`): up to four solutions, of which those on the elbow branch are kept. Any
+//! other finger is solved numerically by Levenberg-Marquardt on the fingertip position from a
+//! grid of seeds, with the last joint kept on the elbow branch; when the first solution found
+//! lies outside the joint limits, every seed runs, and each seed with its base joint turned by
+//! pi. Where several solutions lie on the branch, the finger takes the one [`SOLUTION_RULE`]
+//! names. Targets are in the hand frame (m); angles are returned wrapped to
+//! `(-pi, pi]`, unless a joint's limits hold the angle only outside that interval.
 
 use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
 
@@ -14,6 +19,12 @@ use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
 use crate::hand::{ElbowBranch, FingerModel};
 
 use std::f64::consts::PI;
+
+mod abduction_flexion;
+#[cfg(test)]
+mod exhaustive_tests;
+
+use abduction_flexion::AbductionFlexion;
 
 /// Distance a target may lie off a planar finger's plane of motion, m.
 pub const OFF_PLANE_TOLERANCE_M: f64 = 1e-9;
@@ -29,11 +40,19 @@ const AXIS_TOLERANCE: f64 = 1e-12;
 const REACH_SLACK_M: f64 = 1e-12;
 /// Levenberg-Marquardt iterations per seed.
 const MAX_ITERATIONS: usize = 200;
+/// Levenberg-Marquardt kept within the limits stops when this many iterations in a row each
+/// leave more than [`STALL_RATIO`] of the residual while it is above [`IK_ACCEPT_RESIDUAL_M`]:
+/// converging iterations shrink the residual by orders of magnitude, a start pinned at a limit
+/// far from the target barely moves it.
+const STALL_ITERATIONS: usize = 8;
+/// See [`STALL_ITERATIONS`].
+const STALL_RATIO: f64 = 0.95;
 
 /// Joint angles that put the fingertip on a target.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IkSolution {
-    /// Joint angles, rad, dim dof, each in `(-pi, pi]`.
+    /// Joint angles, rad, dim dof, each in `(-pi, pi]` (or the turn of it within the joint's
+    /// limits where those lie outside that interval).
     pub q: Vec<f64>,
     /// Distance between the fingertip at `q` and the target, m.
     pub residual_m: f64,
@@ -45,27 +64,159 @@ pub fn wrap_angle(a: f64) -> f64 {
     if w > PI { w - 2.0 * PI } else { w }
 }
 
+/// How a finger is placed when several joint-angle solutions on its elbow branch reach the
+/// target (the abduction + flexion finger has up to two, a general chain more).
+pub const SOLUTION_RULE: &str = "among the solutions on the elbow branch: the one Levenberg-Marquardt reaches from its fixed \
+     seeds (ordered from the middle of the limits outwards) when it lies within every joint limit; else one within every \
+     joint limit, the nearest to the middle of the limits (least |q - q_mid|^2, rad^2; 0 for an unlimited side); when none \
+     is within the limits, the one least outside them (sum of the excesses, rad)";
+
 /// Joint angles (rad) that put the fingertip of `finger` (index `finger_index`, for reports) on
 /// `target` (m, hand frame), on the finger's elbow branch.
 ///
-/// Planar 2-joint fingers use the closed form and ignore `seed`; others start Levenberg-Marquardt
-/// from `seed` (rad, dim dof) or, without one, from a few fixed seeds on the elbow branch.
+/// Planar 2-joint fingers use the closed form and ignore `seed`. Without a seed, abduction +
+/// flexion fingers use their closed form (Levenberg-Marquardt from the fixed seeds only to pick
+/// between two solutions within the limits), other fingers Levenberg-Marquardt from a fixed grid
+/// of seeds, and the finger takes the solution [`SOLUTION_RULE`] names. The caller checks the
+/// limits: a result outside them means that no solution on the branch (closed form) or none
+/// that the seeds reach (numeric) is within them. With a seed (rad, dim dof; continuation from a
+/// nearby configuration), Levenberg-Marquardt from that seed alone.
 ///
 /// # Errors
 /// [`Infeasibility::OffPlane`] for a planar finger's target more than
 /// [`OFF_PLANE_TOLERANCE_M`] off its plane; [`Infeasibility::Unreachable`] when the target is out
-/// of reach; [`Infeasibility::IkNotConverged`] when the numeric solver ends with a residual above
-/// [`IK_ACCEPT_RESIDUAL_M`].
+/// of reach; [`Infeasibility::IkNotConverged`] when no solution on the branch reaches the target
+/// to [`IK_ACCEPT_RESIDUAL_M`].
 pub fn inverse_kinematics(
     finger: &FingerModel,
     finger_index: usize,
     target: &Vector3<f64>,
     seed: Option<&[f64]>,
 ) -> Result<IkSolution, Infeasibility> {
-    match planar_normal(finger) {
-        Some((normal, sign)) => planar_ik(finger, finger_index, target, &normal, sign),
-        None => numeric_ik(finger, finger_index, target, seed),
+    if let Some((normal, sign)) = planar_normal(finger) {
+        return planar_ik(finger, finger_index, target, &normal, sign);
     }
+    if seed.is_none()
+        && let Some(chain) = AbductionFlexion::of(finger)
+    {
+        check_reach(finger, finger_index, target)?;
+        let solutions: Vec<IkSolution> = chain
+            .solutions(target)
+            .into_iter()
+            .filter(|q| on_branch(q[2], finger.elbow))
+            .map(|q| polish(finger, target, q.to_vec()))
+            .collect();
+        let inside = solutions.iter().filter(|s| accepted_within_limits(finger, s)).count();
+        if inside >= 2 {
+            // Both abduction roots within the limits (wide limits, as the paper's finger has):
+            // the rule's first choice is the numeric solver's, so that a finger is placed alike
+            // whichever solver its structure selects.
+            let (mut tried, first) = from_default_seeds(finger, target, &default_seeds(finger));
+            if let Some(b) = first
+                && accepted_within_limits(finger, &tried[b])
+            {
+                return Ok(tried.swap_remove(b));
+            }
+        }
+        if let Some(sol) = choose_solution(finger, solutions) {
+            return Ok(sol);
+        }
+        // Nothing on the branch within rounding of the closed form's bounds: the numeric solver
+        // decides (and reports the residual it reaches).
+    }
+    numeric_ik(finger, finger_index, target, seed)
+}
+
+/// Whether a last joint angle `q` (rad, in `(-pi, pi]`) lies on the elbow branch ([`project`]'s
+/// intervals: 0 lies on both).
+fn on_branch(q: f64, elbow: ElbowBranch) -> bool {
+    match elbow {
+        ElbowBranch::Positive => q >= 0.0,
+        ElbowBranch::Negative => q <= 0.0,
+    }
+}
+
+/// Levenberg-Marquardt from a closed-form solution `q` (rad) down to machine precision, kept
+/// only when it lowers the residual (m).
+fn polish(finger: &FingerModel, target: &Vector3<f64>, q: Vec<f64>) -> IkSolution {
+    let residual_m = (forward_kinematics(finger, &q).tip - target).norm();
+    let exact = IkSolution { q, residual_m };
+    if residual_m <= IK_POLISH_RESIDUAL_M {
+        return exact;
+    }
+    let polished = levenberg_marquardt(finger, target, &exact.q);
+    if polished.residual_m < exact.residual_m { polished } else { exact }
+}
+
+/// Joint angle `a` (rad, in `(-pi, pi]`) moved by a multiple of 2 pi into `[lower, upper]` when
+/// `a` lies outside and a turn of it lies inside; else `a`.
+fn into_limits(a: f64, (lower, upper): (f64, f64)) -> f64 {
+    let turns = if a < lower {
+        ((lower - a) / (2.0 * PI)).ceil()
+    } else if a > upper {
+        -((a - upper) / (2.0 * PI)).ceil()
+    } else {
+        return a;
+    };
+    let moved = a + turns * 2.0 * PI;
+    if turns.is_finite() && (lower..=upper).contains(&moved) { moved } else { a }
+}
+
+/// Whether `sol` reaches its target to [`IK_ACCEPT_RESIDUAL_M`] with every joint within its
+/// limits (an angle a turn of which lies within them counts, as [`choose_solution`] turns it).
+fn accepted_within_limits(finger: &FingerModel, sol: &IkSolution) -> bool {
+    within(sol.residual_m, IK_ACCEPT_RESIDUAL_M)
+        && sol.q.iter().zip(&finger.links).all(|(&a, l)| (l.limits.0..=l.limits.1).contains(&into_limits(a, l.limits)))
+}
+
+/// Levenberg-Marquardt from `seeds` in order until one reaches [`IK_TARGET_RESIDUAL_M`]: every
+/// result, and the index of the first of the smallest residual (`None` without seeds).
+fn from_default_seeds(
+    finger: &FingerModel,
+    target: &Vector3<f64>,
+    seeds: &[Vec<f64>],
+) -> (Vec<IkSolution>, Option<usize>) {
+    let mut solutions: Vec<IkSolution> = Vec::with_capacity(seeds.len());
+    let mut first: Option<usize> = None;
+    for s in seeds {
+        let sol = levenberg_marquardt(finger, target, s);
+        if first.is_none_or(|b| sol.residual_m < solutions[b].residual_m) {
+            first = Some(solutions.len());
+        }
+        let done = sol.residual_m <= IK_TARGET_RESIDUAL_M;
+        solutions.push(sol);
+        if done {
+            break;
+        }
+    }
+    (solutions, first)
+}
+
+/// The solution [`SOLUTION_RULE`] names among `solutions` (each on the elbow branch) that reach
+/// the target to [`IK_ACCEPT_RESIDUAL_M`]; `None` when none does. Ties go to the first.
+fn choose_solution(finger: &FingerModel, solutions: impl IntoIterator<Item = IkSolution>) -> Option<IkSolution> {
+    let mid = rest_posture(finger, None);
+    let excess = |q: &[f64]| -> f64 {
+        q.iter().zip(&finger.links).map(|(a, l)| (l.limits.0 - a).max(a - l.limits.1).max(0.0)).sum()
+    };
+    let distance = |q: &[f64]| -> f64 { q.iter().zip(&mid).map(|(a, m)| (a - m) * (a - m)).sum() };
+    let mut best: Option<(f64, f64, IkSolution)> = None;
+    for mut sol in solutions {
+        if !within(sol.residual_m, IK_ACCEPT_RESIDUAL_M) {
+            continue;
+        }
+        for (a, l) in sol.q.iter_mut().zip(&finger.links) {
+            *a = into_limits(*a, l.limits);
+        }
+        let key = (excess(&sol.q), distance(&sol.q));
+        if key.0.is_nan() || key.1.is_nan() {
+            continue;
+        }
+        if best.as_ref().is_none_or(|(e, d, _)| key.0 < *e || (key.0 == *e && key.1 < *d)) {
+            best = Some((key.0, key.1, sol));
+        }
+    }
+    best.map(|(_, _, sol)| sol)
 }
 
 /// For a 2-joint finger whose axes are parallel and perpendicular to the links: the unit normal
@@ -193,16 +344,48 @@ fn default_seeds(finger: &FingerModel) -> Vec<Vec<f64>> {
     seeds
 }
 
-/// Levenberg-Marquardt from one seed: returns the best configuration found and its residual.
+/// The set Levenberg-Marquardt keeps its iterates in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Keep {
+    /// Angles wrapped to `(-pi, pi]`, the last joint on the elbow branch ([`project`]).
+    Branch,
+    /// Every joint within its limits (angles not wrapped).
+    Limits,
+}
+
+impl Keep {
+    fn apply(self, finger: &FingerModel, q: &mut [f64]) {
+        match self {
+            Keep::Branch => project(q, finger.elbow),
+            Keep::Limits => clamp_into_limits(finger, q),
+        }
+    }
+}
+
+/// Every angle of `q` (rad) clamped into its joint's limits.
+fn clamp_into_limits(finger: &FingerModel, q: &mut [f64]) {
+    for (a, l) in q.iter_mut().zip(&finger.links) {
+        *a = a.clamp(l.limits.0, l.limits.1);
+    }
+}
+
+/// Levenberg-Marquardt from one seed, the iterates kept on the elbow branch: returns the best
+/// configuration found and its residual.
 fn levenberg_marquardt(finger: &FingerModel, target: &Vector3<f64>, seed: &[f64]) -> IkSolution {
+    levenberg_marquardt_in(finger, target, seed, Keep::Branch)
+}
+
+/// Levenberg-Marquardt from one seed with the iterates kept in `keep`.
+fn levenberg_marquardt_in(finger: &FingerModel, target: &Vector3<f64>, seed: &[f64], keep: Keep) -> IkSolution {
     let n = finger.dof();
     let mut q: Vec<f64> = (0..n).map(|j| seed.get(j).copied().unwrap_or(0.0)).collect();
-    project(&mut q, finger.elbow);
+    keep.apply(finger, &mut q);
     let mut kin = forward_kinematics(finger, &q);
     let mut err = target - kin.tip;
     // Damping in m^2 (the units of J J^T), started at a fraction of the link lengths squared.
     let scale: f64 = segment_lengths(finger).iter().map(|l| l * l).sum();
     let mut lambda = 1e-3 * scale.max(f64::MIN_POSITIVE);
+    let mut stalled = 0;
     for _ in 0..MAX_ITERATIONS {
         // Polish past the target residual: finite differences over the object pose (the
         // linearisation's G) divide IK errors by a micrometre step.
@@ -220,10 +403,11 @@ fn levenberg_marquardt(finger: &FingerModel, target: &Vector3<f64>, seed: &[f64]
             };
             let step = jac.transpose() * chol.solve(&err);
             let mut candidate: Vec<f64> = q.iter().zip(step.iter()).map(|(a, s)| a + s).collect();
-            project(&mut candidate, finger.elbow);
+            keep.apply(finger, &mut candidate);
             let cand_kin = forward_kinematics(finger, &candidate);
             let cand_err = target - cand_kin.tip;
             if cand_err.norm() < err.norm() {
+                stalled = if cand_err.norm() > STALL_RATIO * err.norm() { stalled + 1 } else { 0 };
                 q = candidate;
                 kin = cand_kin;
                 err = cand_err;
@@ -233,7 +417,10 @@ fn levenberg_marquardt(finger: &FingerModel, target: &Vector3<f64>, seed: &[f64]
             }
             lambda *= 10.0;
         }
-        if !improved {
+        // Kept in the limits, a target outside the limited workspace pins joints at their
+        // limits and the residual creeps down towards a nonzero minimum; the search over a grid
+        // of starts (contact_starts_within_limits) would spend every iteration on it.
+        if !improved || (keep == Keep::Limits && stalled >= STALL_ITERATIONS && err.norm() > IK_ACCEPT_RESIDUAL_M) {
             break;
         }
     }
@@ -263,14 +450,9 @@ fn segment_lengths(finger: &FingerModel) -> Vec<f64> {
     segments
 }
 
-/// Numeric inverse kinematics: Levenberg-Marquardt from `seed` or from the default seeds, keeping
-/// the best result.
-fn numeric_ik(
-    finger: &FingerModel,
-    finger_index: usize,
-    target: &Vector3<f64>,
-    seed: Option<&[f64]>,
-) -> Result<IkSolution, Infeasibility> {
+/// [`Infeasibility::Unreachable`] when `target` (m) lies beyond the sum of the finger's fixed
+/// segment lengths from its base.
+fn check_reach(finger: &FingerModel, finger_index: usize, target: &Vector3<f64>) -> Result<(), Infeasibility> {
     let distance = (target - finger.base_position).norm();
     let lengths = segment_lengths(finger).into_iter();
     let max_reach: f64 = lengths.clone().sum();
@@ -286,26 +468,57 @@ fn numeric_ik(
             max_reach_m: max_reach,
         });
     }
-    let seeds = match seed {
-        Some(s) => vec![s.to_vec()],
-        None => default_seeds(finger),
-    };
-    let mut best: Option<IkSolution> = None;
-    for s in &seeds {
-        let sol = levenberg_marquardt(finger, target, s);
-        let better = best.as_ref().is_none_or(|b| sol.residual_m < b.residual_m);
-        if better {
-            best = Some(sol);
-        }
-        if best.as_ref().is_some_and(|b| b.residual_m <= IK_TARGET_RESIDUAL_M) {
-            break;
-        }
+    Ok(())
+}
+
+/// `seeds` with the base joint turned by pi (wrapped to `(-pi, pi]`): where an abduction joint
+/// leads the chain, its other root reaches the same target, and Levenberg-Marquardt from the
+/// default seeds alone may never reach that basin.
+fn base_turned(seeds: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    seeds
+        .iter()
+        .map(|s| {
+            let mut f = s.clone();
+            if let Some(first) = f.first_mut() {
+                *first = wrap_angle(*first + PI);
+            }
+            f
+        })
+        .collect()
+}
+
+/// Numeric inverse kinematics: Levenberg-Marquardt from `seed` alone; without one, from the
+/// [`default_seeds`] in order until one reaches [`IK_TARGET_RESIDUAL_M`], and that solution (or
+/// the closest) when it is within the joint limits. Otherwise the remaining default seeds and
+/// every default seed with its base joint turned ([`base_turned`]) run too, and [`SOLUTION_RULE`] chooses among every converged result: the search
+/// over every branch costs only where the first solution is refused.
+fn numeric_ik(
+    finger: &FingerModel,
+    finger_index: usize,
+    target: &Vector3<f64>,
+    seed: Option<&[f64]>,
+) -> Result<IkSolution, Infeasibility> {
+    check_reach(finger, finger_index, target)?;
+    let not_converged = |residual_m: f64| Infeasibility::IkNotConverged { finger: finger_index, residual_m };
+    if let Some(seed) = seed {
+        let sol = levenberg_marquardt(finger, target, seed);
+        return if within(sol.residual_m, IK_ACCEPT_RESIDUAL_M) { Ok(sol) } else { Err(not_converged(sol.residual_m)) };
     }
-    match best {
-        Some(sol) if sol.residual_m <= IK_ACCEPT_RESIDUAL_M => Ok(sol),
-        Some(sol) => Err(Infeasibility::IkNotConverged { finger: finger_index, residual_m: sol.residual_m }),
-        None => Err(Infeasibility::IkNotConverged { finger: finger_index, residual_m: distance }),
+    let seeds = default_seeds(finger);
+    let (mut solutions, first) = from_default_seeds(finger, target, &seeds);
+    if let Some(b) = first
+        && within(solutions[b].residual_m, IK_ACCEPT_RESIDUAL_M)
+        && check_joint_limits(finger, finger_index, &solutions[b].q).is_ok()
+    {
+        return Ok(solutions.swap_remove(b));
     }
+    let tried = solutions.len();
+    let rest = seeds[tried..].iter().cloned().chain(base_turned(&seeds));
+    solutions.extend(rest.map(|s| levenberg_marquardt(finger, target, &s)));
+    let closest = solutions.iter().map(|s| s.residual_m).fold(f64::INFINITY, f64::min);
+    choose_solution(finger, solutions).ok_or_else(|| {
+        not_converged(if closest.is_finite() { closest } else { (target - finger.base_position).norm() })
+    })
 }
 
 /// Contact residual at which the posture rule and the projection onto a contact stop, m.
@@ -435,6 +648,12 @@ pub fn project_onto_contact(
 /// `q_rest - q` at most [`POSTURE_STATIONARITY_RAD`]: a local minimum of the distance to rest.
 /// Angles are not wrapped (the distance to rest is measured on the real line).
 ///
+/// When that descent from `rest` ends outside the limits or fails, it is run again from each
+/// distinct contact configuration within the limits that Levenberg-Marquardt kept in the limits
+/// reaches from a grid of seeds inside them (joint `k` at 1/4, 1/2 and 3/4 of its range), and the
+/// result nearest to `rest` is taken: a target reached within the limits is not refused because
+/// the descent from `rest` met the limits on the far side of the self-motion.
+///
 /// # Errors
 /// [`Infeasibility::PostureNotConverged`] when no start reaches the contact to
 /// [`IK_ACCEPT_RESIDUAL_M`] or the iteration does not become stationary;
@@ -446,15 +665,80 @@ pub fn nearest_posture(
     target: &Vector3<f64>,
     rest: &[f64],
 ) -> Result<IkSolution, Infeasibility> {
-    let n = finger.dof();
-    let clamp = |q: &mut [f64]| {
-        for (a, l) in q.iter_mut().zip(&finger.links) {
-            *a = a.clamp(l.limits.0, l.limits.1);
+    let first = posture_from_rest(finger, finger_index, basis, target, rest);
+    match &first {
+        Ok(sol) if check_joint_limits(finger, finger_index, &sol.q).is_ok() => return first,
+        Err(Infeasibility::Unreachable { .. }) => return first,
+        _ => {}
+    }
+    let distance = |q: &[f64]| q.iter().zip(rest).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
+    let mut best: Option<(f64, IkSolution)> = None;
+    for start in contact_starts_within_limits(finger, target) {
+        let all = vec![true; finger.dof()];
+        let mut q = start;
+        let residual = project_onto_contact(finger, basis, target, &mut q, &all);
+        let Ok(sol) = descend_to_rest(finger, finger_index, basis, target, rest, q, residual) else { continue };
+        if check_joint_limits(finger, finger_index, &sol.q).is_err() {
+            continue;
         }
-    };
+        let d = distance(&sol.q);
+        if best.as_ref().is_none_or(|(b, _)| d < *b) {
+            best = Some((d, sol));
+        }
+    }
+    best.map_or(first, |(_, sol)| Ok(sol))
+}
+
+/// Distinct configurations within the limits that put the fingertip on `target` (m, to
+/// [`IK_ACCEPT_RESIDUAL_M`]): Levenberg-Marquardt kept in the limits from every point of the grid
+/// at 1/4, 1/2 and 3/4 of each joint's range (of `[-pi, pi]` where a side is unlimited), in grid
+/// order; results within 1e-6 rad of an earlier one are left out.
+fn contact_starts_within_limits(finger: &FingerModel, target: &Vector3<f64>) -> Vec<Vec<f64>> {
+    const FRACTIONS: [f64; 3] = [0.5, 0.25, 0.75];
+    let ranges: Vec<(f64, f64)> = finger
+        .links
+        .iter()
+        .map(|l| {
+            let lo = if l.limits.0.is_finite() { l.limits.0 } else { -PI };
+            let hi = if l.limits.1.is_finite() { l.limits.1 } else { PI };
+            (lo, hi.max(lo))
+        })
+        .collect();
+    let mut grid: Vec<Vec<f64>> = vec![Vec::new()];
+    for &(lo, hi) in &ranges {
+        grid = grid
+            .into_iter()
+            .flat_map(|g| FRACTIONS.iter().map(move |f| [g.clone(), vec![lo + f * (hi - lo)]].concat()))
+            .collect();
+    }
+    let mut starts: Vec<Vec<f64>> = Vec::new();
+    for seed in &grid {
+        let sol = levenberg_marquardt_in(finger, target, seed, Keep::Limits);
+        if !within(sol.residual_m, IK_ACCEPT_RESIDUAL_M) {
+            continue;
+        }
+        let distinct = starts.iter().all(|s| s.iter().zip(&sol.q).any(|(a, b)| (a - b).abs() > 1e-6));
+        if distinct {
+            starts.push(sol.q);
+        }
+    }
+    starts
+}
+
+/// The posture rule's descent from `rest` (clamped into the limits), or from the best numeric
+/// solution when the projection from `rest` stalls ([`nearest_posture`]).
+fn posture_from_rest(
+    finger: &FingerModel,
+    finger_index: usize,
+    basis: &Matrix3xX<f64>,
+    target: &Vector3<f64>,
+    rest: &[f64],
+) -> Result<IkSolution, Infeasibility> {
+    let n = finger.dof();
+    let clamp = |q: &mut [f64]| clamp_into_limits(finger, q);
     let mut q: Vec<f64> = (0..n).map(|k| rest.get(k).copied().unwrap_or(0.0)).collect();
     clamp(&mut q);
-    let mut free = vec![true; n];
+    let free = vec![true; n];
     let mut residual = project_onto_contact(finger, basis, target, &mut q, &free);
     if !within(residual, IK_ACCEPT_RESIDUAL_M) {
         // Far from rest the projection can stall; start from the best numeric solution instead.
@@ -480,6 +764,23 @@ pub fn nearest_posture(
             residual = project_onto_contact(finger, basis, target, &mut q, &free);
         }
     }
+    descend_to_rest(finger, finger_index, basis, target, rest, q, residual)
+}
+
+/// From `q` (rad) on the contact to `residual` (m), the posture rule's alternation of steps
+/// towards `rest` within the self-motion and projections onto the contact ([`nearest_posture`]).
+fn descend_to_rest(
+    finger: &FingerModel,
+    finger_index: usize,
+    basis: &Matrix3xX<f64>,
+    target: &Vector3<f64>,
+    rest: &[f64],
+    mut q: Vec<f64>,
+    mut residual: f64,
+) -> Result<IkSolution, Infeasibility> {
+    let n = finger.dof();
+    let clamp = |q: &mut [f64]| clamp_into_limits(finger, q);
+    let mut free = vec![true; n];
     let distance = |q: &[f64]| q.iter().zip(rest).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
     // None until the first self-motion step measures it (a reported number must be finite).
     let mut stationarity = None;
@@ -556,11 +857,96 @@ pub fn nearest_posture(
             break;
         }
     }
+    // Where the distance to rest is nearly flat along the self-motion the alternation above
+    // converges only linearly, with a rate near 1: Newton's method on the optimality conditions
+    // finishes from where it stopped.
+    if within(residual, IK_ACCEPT_RESIDUAL_M)
+        && let Some(sol) = newton_to_stationary(finger, basis, target, rest, q, &free)
+    {
+        return Ok(sol);
+    }
     Err(Infeasibility::PostureNotConverged {
         finger: finger_index,
         residual_m: residual,
         stationarity_rad: stationarity,
     })
+}
+
+/// Newton iterations of [`newton_to_stationary`].
+const NEWTON_MAX_ITERATIONS: usize = 30;
+/// Joint step of the finite differences of `J^T lambda` in [`newton_to_stationary`], rad.
+const NEWTON_HESSIAN_STEP_RAD: f64 = 1e-6;
+
+/// Newton's method on the first-order conditions of `min |q - q_rest|^2 / 2` subject to the
+/// contact, over the free joints: `(q - q_rest) + J^T lambda = 0` with `lambda` the least-squares
+/// multipliers, and `basis^T (tip(q) - target) = 0`. The Hessian of `lambda^T tip` is taken by
+/// central differences of `J^T lambda`; after each step `q` is projected back onto the contact.
+/// `Some` when it ends within the free joints' limits on the contact to [`POSTURE_RESIDUAL_M`],
+/// stationary to [`POSTURE_STATIONARITY_RAD`].
+fn newton_to_stationary(
+    finger: &FingerModel,
+    basis: &Matrix3xX<f64>,
+    target: &Vector3<f64>,
+    rest: &[f64],
+    mut q: Vec<f64>,
+    free: &[bool],
+) -> Option<IkSolution> {
+    let n = finger.dof();
+    let cols: Vec<usize> = (0..n).filter(|&k| free[k]).collect();
+    let (m, d) = (cols.len(), basis.ncols());
+    let rest_of = |k: usize| rest.get(k).copied().unwrap_or(0.0);
+    for _ in 0..NEWTON_MAX_ITERATIONS {
+        let (e, j, residual) = restricted_error_and_jacobian(finger, basis, target, &q);
+        let jf = free_columns(&j, free);
+        let offset = DVector::from_iterator(m, cols.iter().map(|&k| q[k] - rest_of(k)));
+        let z = crate::linalg::null_space(&jf, PSEUDO_INVERSE_TOL).ok()?;
+        let stationarity = (z.transpose() * &offset).norm();
+        if residual <= POSTURE_RESIDUAL_M && stationarity <= POSTURE_STATIONARITY_RAD {
+            let inside = cols.iter().all(|&k| (finger.links[k].limits.0..=finger.links[k].limits.1).contains(&q[k]));
+            return inside.then_some(IkSolution { q, residual_m: residual });
+        }
+        let pinv = crate::linalg::pseudo_inverse(&jf.transpose(), PSEUDO_INVERSE_TOL).ok()?;
+        let lambda = -(pinv * &offset);
+        let gradient_of = |qq: &[f64]| -> DVector<f64> {
+            let (_, jj, _) = restricted_error_and_jacobian(finger, basis, target, qq);
+            free_columns(&jj, free).transpose() * &lambda
+        };
+        let mut kkt = DMatrix::zeros(m + d, m + d);
+        for (c, &k) in cols.iter().enumerate() {
+            let (mut plus, mut minus) = (q.clone(), q.clone());
+            plus[k] += NEWTON_HESSIAN_STEP_RAD;
+            minus[k] -= NEWTON_HESSIAN_STEP_RAD;
+            let column = (gradient_of(&plus) - gradient_of(&minus)) / (2.0 * NEWTON_HESSIAN_STEP_RAD);
+            for r in 0..m {
+                kkt[(r, c)] = column[r];
+            }
+            kkt[(c, c)] += 1.0;
+        }
+        for r in 0..m {
+            for c in r + 1..m {
+                let s = 0.5 * (kkt[(r, c)] + kkt[(c, r)]);
+                kkt[(r, c)] = s;
+                kkt[(c, r)] = s;
+            }
+        }
+        kkt.view_mut((0, m), (m, d)).copy_from(&jf.transpose());
+        kkt.view_mut((m, 0), (d, m)).copy_from(&jf);
+        let mut rhs = DVector::zeros(m + d);
+        rhs.rows_mut(0, m).copy_from(&-(&offset + jf.transpose() * &lambda));
+        rhs.rows_mut(m, d).copy_from(&e);
+        let step = kkt.lu().solve(&rhs)?;
+        if !step.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        for (c, &k) in cols.iter().enumerate() {
+            q[k] += step[c].clamp(-PROJECTION_MAX_STEP_RAD, PROJECTION_MAX_STEP_RAD);
+        }
+        let r = project_onto_contact(finger, basis, target, &mut q, free);
+        if !within(r, IK_ACCEPT_RESIDUAL_M) {
+            return None;
+        }
+    }
+    None
 }
 
 /// Checks every joint angle `q` (rad, dim dof) against its limits.

@@ -31,7 +31,7 @@
 //!
 //! A link on a finger without `<inertial>` is an error naming it, unless the caller opts into
 //! [`MissingInertia::Zero`] (massless, documented in the scenario). Inertias of the links used are
-//! checked as every scenario inertia is ([`crate::scenario::build::inertia_tensor`]: symmetric
+//! checked as every scenario inertia is ([`crate::linalg::inertia_tensor`]: symmetric
 //! positive semi-definite, triangle inequality).
 
 use std::collections::BTreeMap;
@@ -611,16 +611,13 @@ impl UrdfTree {
                 }
             };
             let t = &i.inertia;
-            crate::scenario::build::inertia_tensor(
-                &[t[(0, 0)], t[(1, 1)], t[(2, 2)], t[(0, 1)], t[(0, 2)], t[(1, 2)]],
-                "",
-            )
-            .map_err(|e| {
-                let reason = match e {
-                    Error::InvalidField { reason, .. } | Error::Geometry { reason, .. } => reason,
-                };
-                bad(format!("link `{name}`: <inertia> is not a rigid body's: {reason}"), "fix the link's <inertia>")
-            })?;
+            crate::linalg::inertia_tensor(&[t[(0, 0)], t[(1, 1)], t[(2, 2)], t[(0, 1)], t[(0, 2)], t[(1, 2)]], "")
+                .map_err(|e| {
+                    let reason = match e {
+                        Error::InvalidField { reason, .. } | Error::Geometry { reason, .. } => reason,
+                    };
+                    bad(format!("link `{name}`: <inertia> is not a rigid body's: {reason}"), "fix the link's <inertia>")
+                })?;
             parts.push((i.mass, pose.position + pose.rotation * i.com, pose.rotation * t * pose.rotation.transpose()));
         }
         Ok(combine_rigid_bodies(&parts))

@@ -15,7 +15,7 @@ pub const MAX_SWEEPS: usize = 60;
 
 /// A column of `W = G V_G` (scaled so that the largest entry of `G` lies in `[1, 2)`) with a norm
 /// below this is treated as zero: its square is near the underflow threshold, so its direction
-/// (and its orthogonality to the others) is no longer computed reliably.
+/// (and its orthogonality to the others) cannot be computed reliably.
 const NEGLIGIBLE_COLUMN_NORM: f64 = 1e-140;
 
 fn dot(x: &[f64], y: &[f64]) -> f64 {

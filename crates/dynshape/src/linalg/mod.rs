@@ -14,10 +14,10 @@
 //!   dispatch and no threads, so the bits are the same on every instruction set and thread count
 //!   (faer, the obvious crate, dispatches SIMD at run time and parallelises with rayon).
 //! - *Small*: our matrices are at most about 6 x a few hundred, where Jacobi costs microseconds.
-//! - *Cheap to build*: faer would add 60-110 s to a clean build on a two-core machine.
+//! - *Cheap to build*: faer would lengthen a clean build by minutes (docs/performance.md).
 //!
 //! nalgebra's `symmetric_eigen` (a different algorithm: tridiagonalisation and implicit symmetric
-//! QR) was not reported wrong and is kept for the covariance's principal axes; the tests check it
+//! QR) is not reported wrong and is kept for the covariance's principal axes; the tests check it
 //! against this SVD.
 //!
 //! # Algorithm
@@ -38,7 +38,9 @@ mod jacobi;
 #[cfg(test)]
 mod tests;
 
-use nalgebra::{DMatrix, Dim, Matrix, RawStorage};
+use nalgebra::{DMatrix, Dim, Matrix, Matrix3, RawStorage, Vector3};
+
+use crate::error::Error;
 
 pub use jacobi::MAX_SWEEPS;
 
@@ -197,4 +199,48 @@ pub fn orthonormal_complement(q: &DMatrix<f64>) -> DMatrix<f64> {
     basis.columns_mut(0, r).copy_from(&q.columns(0, r));
     jacobi::complete_columns(&mut basis, r);
     basis.columns(r, n - r).into_owned()
+}
+
+/// An inertia tensor given as numbers (kg m^2, about the body's centre of mass, body frame):
+/// 3 values are the principal moments `[ixx, iyy, izz]` along the frame's axes, 6 values
+/// `[ixx, iyy, izz, ixy, ixz, iyz]` the tensor's entries (as URDF's `<inertia>` attributes, so
+/// `ixy = -∫ x y dm`). The tensor must be symmetric positive semi-definite and its principal moments
+/// must satisfy the triangle inequality (each at most the sum of the other two), as every rigid
+/// body's do; a thin rod's `[0, I, I]` is allowed.
+pub fn inertia_tensor(v: &[f64], field: &str) -> Result<Matrix3<f64>, Error> {
+    let t = match *v {
+        [ixx, iyy, izz] => Matrix3::from_diagonal(&Vector3::new(ixx, iyy, izz)),
+        [ixx, iyy, izz, ixy, ixz, iyz] => Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz),
+        _ => {
+            return Err(Error::invalid(
+                field,
+                format!("an inertia needs 3 or 6 values, got {}", v.len()),
+                "give [ixx, iyy, izz] (principal moments) or [ixx, iyy, izz, ixy, ixz, iyz], kg m^2",
+            ));
+        }
+    };
+    if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+        return Err(Error::invalid(field, format!("inertia entry {x} is not finite"), "give finite values in kg m^2"));
+    }
+    let moments = nalgebra::SymmetricEigen::new(t).eigenvalues;
+    let scale = moments.amax();
+    let tol = 1e-9 * scale;
+    let (lo, sum) = (moments.min(), moments.sum());
+    if lo < -tol {
+        return Err(Error::invalid(
+            field,
+            format!("the inertia tensor has a negative principal moment ({lo:e} kg m^2)"),
+            "give the tensor about the centre of mass with non-negative principal moments",
+        ));
+    }
+    if let Some(m) = moments.iter().find(|m| **m > sum - **m + tol) {
+        return Err(Error::invalid(
+            field,
+            format!(
+                "the principal moments {moments:?} violate the triangle inequality: {m:e} exceeds the sum of the other two"
+            ),
+            "check the values (a rigid body's moments satisfy I_a <= I_b + I_c), and that products of inertia are tensor entries",
+        ));
+    }
+    Ok(t)
 }

@@ -90,7 +90,7 @@ fn rel(a: f64, b: f64) -> f64 {
 
 #[test]
 fn all_ones_matrices_have_one_singular_value_sqrt_lk() {
-    // nalgebra 0.35's svd(true, _) fails on 231 of these 841 shapes (issue #1172).
+    // nalgebra 0.35's svd(true, _) fails on 231 of these 841 shapes (nalgebra issue #1172).
     for l in 2..=30 {
         for k in 2..=30 {
             let a = DMatrix::from_element(l, k, 1.0);

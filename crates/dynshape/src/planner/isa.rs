@@ -1,5 +1,5 @@
 //! The instruction set of the planners' hot loops (the planar [`kernel::finger_table`] and
-//! [`search::gram_block`], the spatial [`spatial_kernel::evaluate`] and
+//! [`kernel::gram_block`], the spatial [`spatial_kernel::evaluate`] and
 //! [`spatial_kernel::evaluate_screened`]), chosen at run time: the one place that decides.
 //!
 //! Why: the program is built for the target's baseline (plain x86-64, SSE2, on x86-64), so the
@@ -34,8 +34,7 @@
 
 #![allow(unsafe_code)]
 
-use super::kernel::{self, FingerTable, PlanarFinger, PoseFrame};
-use super::search::{self, GramOut, PairBlock};
+use super::planar::kernel::{self, FingerTable, GramOut, PairBlock, PlanarFinger, PoseFrame};
 use super::spatial::kernel::{self as spatial_kernel, Criterion, FingerContactTable, KernelError, PoseTerms, Screened};
 use crate::error::Error;
 
@@ -103,6 +102,54 @@ impl Path {
     }
 }
 
+/// Calls the copy of `$name` that `$isa`'s path selects (one module per path, made by
+/// [`compiled_copies!`]).
+macro_rules! on_path {
+    ($isa:ident, $name:ident($($arg:expr),*)) => {
+        match $isa.path {
+            Path::Baseline => baseline::$name($($arg),*),
+            // SAFETY (both): an `Isa` on this path is only made by `checked`, after the CPU
+            // reported every feature the copy is compiled with.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 => unsafe { avx2::$name($($arg),*) },
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => unsafe { avx512::$name($($arg),*) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Path::Avx2 | Path::Avx512 => unreachable!("`checked` refuses x86 paths on other targets"),
+        }
+    };
+}
+/// One module per path (`baseline`, `avx2`, `avx512`) holding a copy of each hot loop compiled
+/// with the path's `#[target_feature]` (the baseline with none); `LANES` in a body is the path's
+/// lane count. Each body is written once here, so the copies cannot drift apart.
+macro_rules! compiled_copies {
+    ($(fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block)*) => {
+        mod baseline {
+            use super::*;
+            #[allow(dead_code)]
+            const LANES: usize = BASELINE_LANES;
+            $(#[inline]
+            pub(super) fn $name($($arg: $ty),*) $(-> $ret)? $body)*
+        }
+        #[cfg(target_arch = "x86_64")]
+        mod avx2 {
+            use super::*;
+            #[allow(dead_code)]
+            const LANES: usize = AVX2_LANES;
+            $(#[target_feature(enable = "avx2,fma")]
+            pub(super) fn $name($($arg: $ty),*) $(-> $ret)? $body)*
+        }
+        #[cfg(target_arch = "x86_64")]
+        mod avx512 {
+            use super::*;
+            #[allow(dead_code)]
+            const LANES: usize = AVX512_LANES;
+            $(#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
+            pub(super) fn $name($($arg: $ty),*) $(-> $ret)? $body)*
+        }
+    };
+}
+
 /// Which copy of the hot loops runs. Only [`Isa::baseline`] and [`Isa::checked`] make one, so
 /// holding an `Isa` proves that its copy runs on this CPU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,9 +162,9 @@ const BASELINE_LANES: usize = 2;
 /// Lanes of the AVX2 copy: one AVX2 register of `f64`.
 #[cfg(target_arch = "x86_64")]
 const AVX2_LANES: usize = 4;
-/// Lanes of the AVX-512 copy ([`search::MAX_LANES`] is the largest of the three).
+/// Lanes of the AVX-512 copy ([`kernel::MAX_LANES`] is the largest of the three).
 #[cfg(target_arch = "x86_64")]
-const AVX512_LANES: usize = search::MAX_LANES;
+const AVX512_LANES: usize = kernel::MAX_LANES;
 
 impl Isa {
     /// The path `DYNSHAPE_ISA` asks for, or else the widest this CPU runs.
@@ -181,31 +228,12 @@ impl Isa {
         min_ratio: f64,
         out: &mut FingerTable,
     ) {
-        match self.path {
-            Path::Baseline => kernel::finger_table(f, px, py, frame, min_ratio, out),
-            // SAFETY (both): an `Isa` on this path is only made by `checked`, after the CPU reported
-            // every feature the copy is compiled with.
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx2 => unsafe { finger_table_avx2(f, px, py, frame, min_ratio, out) },
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe { finger_table_avx512(f, px, py, frame, min_ratio, out) },
-            #[cfg(not(target_arch = "x86_64"))]
-            Path::Avx2 | Path::Avx512 => unreachable!("`checked` refuses x86 paths on other targets"),
-        }
+        on_path!(self, finger_table(f, px, py, frame, min_ratio, out))
     }
 
-    /// [`search::gram_block`] on this instruction set.
+    /// [`kernel::gram_block`] on this instruction set.
     pub(crate) fn gram_block(self, frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
-        match self.path {
-            Path::Baseline => search::gram_block::<BASELINE_LANES>(frame, block, out),
-            // SAFETY (both): as in `finger_table`.
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx2 => unsafe { gram_block_avx2(frame, block, out) },
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe { gram_block_avx512(frame, block, out) },
-            #[cfg(not(target_arch = "x86_64"))]
-            Path::Avx2 | Path::Avx512 => unreachable!("`checked` refuses x86 paths on other targets"),
-        }
+        on_path!(self, gram_block(frame, block, out))
     }
 
     /// [`spatial_kernel::evaluate`] (the spatial criterion of one candidate) on this instruction
@@ -214,16 +242,7 @@ impl Isa {
     /// # Errors
     /// As [`spatial_kernel::evaluate`].
     pub fn spatial_evaluate(self, pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
-        match self.path {
-            Path::Baseline => spatial_kernel::evaluate(pose, fingers),
-            // SAFETY (both): as in `finger_table`.
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx2 => unsafe { spatial_evaluate_avx2(pose, fingers) },
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe { spatial_evaluate_avx512(pose, fingers) },
-            #[cfg(not(target_arch = "x86_64"))]
-            Path::Avx2 | Path::Avx512 => unreachable!("`checked` refuses x86 paths on other targets"),
-        }
+        on_path!(self, spatial_evaluate(pose, fingers))
     }
 
     /// [`spatial_kernel::evaluate_screened`] (as the spatial planner calls the kernel) on this
@@ -236,82 +255,30 @@ impl Isa {
         pose: &PoseTerms,
         fingers: &[&FingerContactTable],
     ) -> Result<Screened, KernelError> {
-        match self.path {
-            Path::Baseline => spatial_kernel::evaluate_screened(pose, fingers),
-            // SAFETY (both): as in `finger_table`.
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx2 => unsafe { spatial_evaluate_screened_avx2(pose, fingers) },
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe { spatial_evaluate_screened_avx512(pose, fingers) },
-            #[cfg(not(target_arch = "x86_64"))]
-            Path::Avx2 | Path::Avx512 => unreachable!("`checked` refuses x86 paths on other targets"),
-        }
+        on_path!(self, spatial_evaluate_screened(pose, fingers))
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn spatial_evaluate_avx2(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
-    spatial_kernel::evaluate(pose, fingers)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn spatial_evaluate_screened_avx2(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Screened, KernelError> {
-    spatial_kernel::evaluate_screened(pose, fingers)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
-fn spatial_evaluate_avx512(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
-    spatial_kernel::evaluate(pose, fingers)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
-fn spatial_evaluate_screened_avx512(
-    pose: &PoseTerms,
-    fingers: &[&FingerContactTable],
-) -> Result<Screened, KernelError> {
-    spatial_kernel::evaluate_screened(pose, fingers)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn finger_table_avx2(
-    f: &PlanarFinger,
-    px: &[f64],
-    py: &[f64],
-    frame: &PoseFrame,
-    min_ratio: f64,
-    out: &mut FingerTable,
-) {
-    kernel::finger_table(f, px, py, frame, min_ratio, out);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn gram_block_avx2(frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
-    search::gram_block::<AVX2_LANES>(frame, block, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
-fn finger_table_avx512(
-    f: &PlanarFinger,
-    px: &[f64],
-    py: &[f64],
-    frame: &PoseFrame,
-    min_ratio: f64,
-    out: &mut FingerTable,
-) {
-    kernel::finger_table(f, px, py, frame, min_ratio, out);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,fma")]
-fn gram_block_avx512(frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
-    search::gram_block::<AVX512_LANES>(frame, block, out)
+compiled_copies! {
+    fn finger_table(
+        f: &PlanarFinger,
+        px: &[f64],
+        py: &[f64],
+        frame: &PoseFrame,
+        min_ratio: f64,
+        out: &mut FingerTable,
+    ) {
+        kernel::finger_table(f, px, py, frame, min_ratio, out)
+    }
+    fn gram_block(frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
+        kernel::gram_block::<LANES>(frame, block, out)
+    }
+    fn spatial_evaluate(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Criterion, KernelError> {
+        spatial_kernel::evaluate(pose, fingers)
+    }
+    fn spatial_evaluate_screened(pose: &PoseTerms, fingers: &[&FingerContactTable]) -> Result<Screened, KernelError> {
+        spatial_kernel::evaluate_screened(pose, fingers)
+    }
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! The backstop of issue 12: before a result is turned into JSON (where `serde_json` would write
+//! The last check before output: before a result is turned into JSON (where `serde_json` would write
 //! a NaN or an infinity as `null` without a word), every floating-point number in it is checked,
 //! and the first non-finite one is an error naming its field path. Such a number is a bug of the
 //! library, not of the input (inputs are checked when the scenario is built): the CLI reports it

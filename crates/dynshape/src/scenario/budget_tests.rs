@@ -1,4 +1,4 @@
-//! Issue 12 (part A): bounded work, finite intermediates. Every case is refused before any heavy
+//! Bounded work, finite intermediates. Every case is refused before any heavy
 //! work (these tests would otherwise allocate gigabytes or run for minutes), with the field named;
 //! an infeasible outcome is reported, never a panic or a NaN.
 
@@ -275,7 +275,7 @@ fn a_posture_that_never_reaches_its_contact_reports_no_infinite_stationarity() {
 
 #[test]
 fn urdf_and_mesh_files_are_counted_before_they_are_parsed() {
-    // Issue 12, part 2: the file's size bounds the parse's work and memory. The TriFingerPro URDF
+    // The file's size bounds the parse's work and memory. The TriFingerPro URDF
     // (25 kB, 1.3e6 units) is built before the peg mesh (103 kB, 2.1e6 units).
     let (field, text) = build_error("trifinger_peg", &["limits.max_work=1000000"]);
     assert_eq!(field, "hand.urdf", "{text}");

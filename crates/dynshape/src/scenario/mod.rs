@@ -2,17 +2,21 @@
 //! scenarios, command-line overrides (`path.to.field=value`), and the construction of the models.
 
 pub mod assets;
-pub mod build;
+pub mod built;
 pub mod builtin;
+pub mod resolve;
 pub mod schema;
 pub mod settings;
+pub mod spatial_plan;
 
 use std::fmt;
 use std::path::Path;
 
-pub use build::{BuiltScenario, build};
+pub use built::BuiltScenario;
+pub use resolve::build;
 pub use schema::Scenario;
-pub use settings::{plan_settings, refine_settings, spatial_plan_settings};
+pub use settings::{plan_settings, refine_settings};
+pub use spatial_plan::spatial_plan_settings;
 
 use crate::error::Error;
 
@@ -395,5 +399,7 @@ fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), OverrideErro
 
 #[cfg(test)]
 mod budget_tests;
+#[cfg(test)]
+mod docs_tests;
 #[cfg(test)]
 mod tests;

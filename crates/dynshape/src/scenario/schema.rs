@@ -12,8 +12,8 @@ use serde::{Deserialize, Serialize};
 use crate::accuracy::output_controllability::NConvention;
 use crate::analysis::{DEFAULT_SAMPLE_PERIOD_S, PAPER_DISTURBANCE_VARIANCE_N2M2, PAPER_HORIZON_S};
 use crate::hand::ElbowBranch;
+use crate::planner::planar::space::paper;
 use crate::planner::refine::DEFAULT_REFINE_EVALUATIONS;
-use crate::planner::search_space::paper;
 use crate::simulation::disturbance::{DEFAULT_SEED, PAPER_RUNS};
 use crate::simulation::dynamics::DEFAULT_STEP_S;
 use crate::space::Dimension;
@@ -467,7 +467,7 @@ pub struct AnalysisSpec {
     pub stiffness: StiffnessModel,
     /// `true`: `analyze` also tests the grasp for collisions (finger links against the object,
     /// the other fingers and the palm, the palm against the object; see
-    /// [`crate::planner::spatial::collision`]) and reports a penetration beyond
+    /// [`crate::collision`]) and reports a penetration beyond
     /// `collision_margin` as an infeasibility. Default: absent (no test).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub check_collisions: Option<bool>,
@@ -479,7 +479,7 @@ pub struct AnalysisSpec {
     /// `plan.distal_link` (`"clear_of_object_but_tip"`, default, or `"may_lie_on_contact_face"`);
     /// give both the same value so that a planned grasp re-analyses to the plan's verdict.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub distal_link: Option<crate::planner::spatial::collision::DistalLinkRule>,
+    pub distal_link: Option<crate::collision::DistalLinkRule>,
 }
 
 /// The joint-torque disturbance `d` of eq. (3).
@@ -660,13 +660,13 @@ pub struct PlanSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub collision_margin: Option<f64>,
     /// Spatial only: what the last link of a finger may touch on the object in the collision
-    /// test ([`crate::planner::spatial::collision::DistalLinkRule`]): `"clear_of_object_but_tip"`
+    /// test ([`crate::collision::DistalLinkRule`]): `"clear_of_object_but_tip"`
     /// (default: the link keeps clear of the whole object but its last `max(tip radius, 2 link
     /// radii)`) or `"may_lie_on_contact_face"` (the planar planner's rule: it may lie on the
     /// contact's own face, keeps clear of every other face and starts strictly outside the
     /// contact's plane).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub distal_link: Option<crate::planner::spatial::collision::DistalLinkRule>,
+    pub distal_link: Option<crate::collision::DistalLinkRule>,
     /// Spatial only: how a sampled search (a space beyond `budget_evaluations`) draws its
     /// candidates: this many contact sets at each of `ceil(budget / n)` poses drawn with `seed`
     /// (the candidates of one pose share its finger tests and tables, so a sample runs near the

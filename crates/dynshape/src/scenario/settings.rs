@@ -1,28 +1,29 @@
 //! From a scenario's sections to the settings types of the layers below: the analysis
-//! ([`AnalysisOptions`]), the simulation ([`SimulationOptions`], [`DisturbanceModel`]) and the
+//! ([`crate::analysis::AnalysisOptions`]), the simulation ([`crate::simulation::dynamics::SimulationOptions`], [`DisturbanceModel`]) and the
 //! planner ([`PlanSettings`], [`RefineSettings`]).
 //!
 //! The layers check the physical meaning of their own settings and name the fields of their own
 //! types (`variance`, `contact_step`); this module turns those names into the scenario's field
 //! paths (`disturbance.variance`, `plan.contact_step`) and checks what only makes sense in a
 //! scenario file (one field bounded by another, grids given as range and step). The defaults live
-//! in the layers (e.g. [`crate::planner::search_space::paper`]); the schema refers to them.
+//! in the layers (e.g. [`crate::planner::planar::space::paper`]); the schema refers to them.
 
 use super::assets::{AssetRoot, read_asset};
-use super::build::BuiltScenario;
 use super::schema::{DisturbanceSpec, GraspSpec, InternalForceRuleName, PlanSpec, Scenario};
-use crate::analysis::AnalysisOptions;
 use crate::budget::{self, Estimate, WorkBudget, cost};
 use crate::error::Error;
 use crate::grasp::grip::InternalForceRule;
 use crate::object::ObjectModel;
+use crate::planner::planar::space::{PlanSettings, contact_candidate_count, grid_nodes};
 use crate::planner::refine::RefineSettings;
-use crate::planner::search_space::{PlanSettings, contact_candidate_count, grid_nodes};
-use crate::planner::spatial::SpatialPlanSettings;
 use crate::simulation::DisturbanceModel;
 use crate::simulation::disturbance::{DisturbanceKind, TorqueSeries};
-use crate::simulation::dynamics::SimulationOptions;
 use crate::system::SystemModel;
+
+/// Largest accepted force, N: the internal force and the grip force. A robot hand
+/// squeezes with at most a few hundred newtons; absurd forces overflow the friction margins
+/// (1e300 N printed a margin of -inf).
+pub const MAX_FORCE_N: f64 = 1e6;
 
 /// `e` with its field renamed by `path` (a layer's field name to a scenario field path).
 fn renamed(e: Error, path: impl Fn(&str) -> String) -> Error {
@@ -74,13 +75,11 @@ pub fn internal_force_rule(spec: &GraspSpec) -> Result<InternalForceRule, Error>
             "internal_force_rule = \"max_margin\" needs the grip force (the sum of the contacts' normal forces)",
             "give grasp.grip_force in N, e.g. 20",
         )),
-        (InternalForceRuleName::MaxMargin, Some(g)) if g > super::build::MAX_FORCE_N && g.is_finite() => {
-            Err(Error::invalid(
-                "grasp.grip_force",
-                format!("{g:e} N is past the plausible bound {:e} N", super::build::MAX_FORCE_N),
-                format!("give a value <= {:e} N", super::build::MAX_FORCE_N),
-            ))
-        }
+        (InternalForceRuleName::MaxMargin, Some(g)) if g > MAX_FORCE_N && g.is_finite() => Err(Error::invalid(
+            "grasp.grip_force",
+            format!("{g:e} N is past the plausible bound {:e} N", MAX_FORCE_N),
+            format!("give a value <= {:e} N", MAX_FORCE_N),
+        )),
         (InternalForceRuleName::MaxMargin, Some(g)) if g.is_finite() && g > 0.0 => {
             Ok(InternalForceRule::MaxMargin { grip_force_n: g })
         }
@@ -225,59 +224,6 @@ pub fn plan_settings(scenario: &Scenario, model: &SystemModel) -> Result<PlanSet
     plan_settings_within(&scenario.plan.clone().unwrap_or_default(), &model.object, &scenario.limits.budget())
 }
 
-/// The validated settings of the 3-D planner for a spatial scenario (see
-/// [`crate::planner::spatial::spatial_plan_settings`]); a spatial scenario without a `[plan]`
-/// section is refused, naming the section.
-pub fn spatial_plan_settings(built: &BuiltScenario) -> Result<SpatialPlanSettings, Error> {
-    let s = &built.resolved;
-    let Some(spec) = &s.plan else {
-        return Err(Error::invalid(
-            "plan",
-            "a spatial scenario needs a `[plan]` section to plan (its contact candidates at least)",
-            "add `[plan]` with `contacts = { spacing = 0.004 }` (m), see docs/scenario.md",
-        ));
-    };
-    let clearance = super::build::mesh_edge_clearance_m(s)?.unwrap_or(0.0);
-    // An explicit candidate list, resolved onto the surface as `grasp.contacts` are.
-    let listed = match spec.contacts.as_ref().and_then(|c| c.list.as_ref()) {
-        Some(list) => Some(
-            super::build::resolve_contact_list(
-                list,
-                "plan.contacts.list",
-                s,
-                &built.model.object,
-                &built.com_in_shape,
-            )?
-            .iter()
-            .map(|sp| crate::planner::spatial::space::ListedContact {
-                face: sp.face,
-                point: [sp.point.x, sp.point.y, sp.point.z],
-            })
-            .collect(),
-        ),
-        None => None,
-    };
-    let mut settings =
-        crate::planner::spatial::spatial_plan_settings(spec, &built.model, &built.pose, s.grasp.mu, clearance, listed)?;
-    settings.work_budget = s.limits.budget();
-    // The search's work: its evaluations (each a placement, inverse kinematics and the
-    // criterion) and the refinement's trial points (the same work each, at most); its memory:
-    // the poses times the finger subsets (issue 12).
-    let spaces = budget::product(&[settings.pose_count() as u64, settings.finger_subsets.len() as u64]);
-    let trials = budget::product(&[settings.refine.starts as u64, settings.refine.max_evaluations as u64]);
-    let evaluations = trials.and_then(|t| t.checked_add(settings.budget_evaluations));
-    let estimate = Estimate {
-        work: evaluations.and_then(|n| n.checked_mul(budget::cost::SPATIAL_EVALUATION)),
-        bytes: spaces.and_then(|n| n.checked_mul(budget::cost::SPATIAL_POSE_BYTES)),
-    };
-    s.limits.budget().check(
-        "plan.budget_evaluations",
-        estimate,
-        "give a smaller plan.budget_evaluations (or fewer plan.refine_starts x plan.refine_evaluations) or a coarser plan.position / plan.orientation grid",
-    )?;
-    Ok(settings)
-}
-
 /// The validated refinement settings of `scenario` (the defaults when it has no `[plan]` section).
 pub fn refine_settings(scenario: &Scenario) -> Result<RefineSettings, Error> {
     let spec = scenario.plan.clone().unwrap_or_default();
@@ -289,58 +235,6 @@ pub fn refine_settings(scenario: &Scenario) -> Result<RefineSettings, Error> {
         "give fewer plan.refine_evaluations or plan.refine_starts",
     )?;
     Ok(settings)
-}
-
-impl BuiltScenario {
-    /// The collision geometry of the scenario's hand with the default capsule radii
-    /// ([`crate::scenario::build::hand_collision_geometry`]): URDF primitives, meshed links as
-    /// capsules, chain-built links as capsules of the planar planner's link radius.
-    ///
-    /// # Errors
-    /// The URDF cannot be read.
-    pub fn hand_collision_geometry(&self) -> Result<crate::hand::collision::HandCollisionGeometry, Error> {
-        super::build::hand_collision_geometry(
-            &self.resolved,
-            &self.model.hand,
-            &crate::hand::collision::CollisionOptions::default(),
-        )
-    }
-
-    /// The analysis settings of the scenario.
-    pub fn analysis_options(&self) -> AnalysisOptions {
-        let s = &self.resolved;
-        AnalysisOptions {
-            convention: s.analysis.convention,
-            stiffness: s.analysis.stiffness,
-            variance: s.disturbance.variance,
-            horizon_s: s.disturbance.horizon_s,
-            sample_period_s: s.disturbance.sample_period_s,
-        }
-    }
-
-    /// The simulation settings of the scenario.
-    pub fn simulation_options(&self) -> SimulationOptions {
-        SimulationOptions {
-            convention: self.resolved.analysis.convention,
-            ..SimulationOptions::new(self.resolved.simulation.step_s, 0)
-        }
-    }
-
-    /// The disturbance model of the scenario (validated by [`super::build()`], which also read
-    /// its torque series).
-    pub fn disturbance(&self) -> DisturbanceModel {
-        DisturbanceModel { series: self.disturbance_series.clone(), ..disturbance_model(&self.resolved.disturbance) }
-    }
-
-    /// The validated planner settings of the scenario (see [`plan_settings`]).
-    pub fn plan_settings(&self) -> Result<PlanSettings, Error> {
-        plan_settings(&self.resolved, &self.model)
-    }
-
-    /// The validated refinement settings of the scenario (see [`refine_settings`]).
-    pub fn refine_settings(&self) -> Result<RefineSettings, Error> {
-        refine_settings(&self.resolved)
-    }
 }
 
 #[cfg(test)]

@@ -263,7 +263,7 @@ fn slipping_at_rest_is_a_typed_infeasibility_with_the_same_text() {
 
 #[test]
 fn inertia_tensors_from_three_or_six_values() {
-    use super::build::inertia_tensor;
+    use super::resolve::inertia_tensor;
     let d = inertia_tensor(&[1e-4, 2e-4, 2.5e-4], "x.inertia").unwrap();
     assert_eq!(d, nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-4, 2e-4, 2.5e-4)));
     let f = inertia_tensor(&[2e-4, 2e-4, 3e-4, 1e-5, -2e-5, 3e-5], "x.inertia").unwrap();
@@ -320,7 +320,7 @@ fn given_joint_angles_place_the_fingers_and_are_checked() {
     assert!(e.contains("hand.fingers.0.joint_angles.1"), "{e}");
 }
 
-/// URDF hands in scenarios (issue 9): a hand-written finger and the same finger as a URDF, the
+/// URDF hands in scenarios: a hand-written finger and the same finger as a URDF, the
 /// paper's hexagon written as a URDF, and the TriFingerPro holding a box under gravity.
 mod urdf_hands {
     use nalgebra::Vector3;
@@ -514,7 +514,7 @@ links = [
             (trifinger_text("root_pose = { position = [0.0, 0.0] }", ""), vec!["hand.root_pose.position"]),
             (
                 trifinger_text("", "").replace("finger_tip_link_120", "finger_tip_link_7"),
-                vec!["hand.urdf", "finger_tip_link_7"],
+                vec!["hand.fingers.1.tip_link", "finger_tip_link_7"],
             ),
             (trifinger_text("", "").replace("trifingerpro.urdf", "nope.urdf"), vec!["hand.urdf", "nope.urdf"]),
             (trifinger_text("", "").replace("root_link = \"base_link\"\n", ""), vec!["hand.root_link", "missing"]),
@@ -646,4 +646,97 @@ fn override_paths_are_bounded_and_deep_toml_is_an_error_not_a_crash() {
     assert!(matches!(e, ScenarioError::MalformedToml { .. }), "{e:?}");
     let e = parse("test.toml", hexagon(), &[format!("a={}{}", "[".repeat(100_000), "]".repeat(100_000))]);
     assert!(e.is_err(), "a 100000-deep value is kept as a string and then refused by the schema");
+}
+
+#[test]
+fn the_analysis_applies_the_scenarios_collision_settings() {
+    // trifinger_peg's fingers are 11.16 mm apart: a demanded gap of 20 mm makes the grasp collide
+    // through `analysis::analyze` itself, with the settings the built scenario resolved.
+    let over = |ov: &[&str]| {
+        let ov: Vec<String> = ov.iter().map(|s| s.to_string()).collect();
+        let b = build(&load("trifinger_peg", &ov).unwrap().scenario).unwrap();
+        analyze(&b.model, &b.pose, &b.analysis_options())
+    };
+    let checked = over(&["analysis.check_collisions=true", "analysis.collision_margin=-0.02"]);
+    assert!(!checked.feasible);
+    let least = checked.collisions.as_ref().and_then(|c| c.least.as_ref()).expect("a least clearance");
+    assert_eq!(least.between, ["finger_120".to_string(), "finger_240".to_string()]);
+    assert!(least.colliding && (least.min_clearance_m - 0.01116).abs() < 1e-4, "{least:?}");
+    assert!(checked.reasons.iter().any(|r| r.message.contains("finger_120 and finger_240")), "{:?}", checked.reasons);
+    // The same grasp without the demanded gap, or without the check, is feasible.
+    let clear = over(&["analysis.check_collisions=true"]);
+    assert!(clear.feasible && clear.collisions.is_some(), "{:?}", clear.reasons);
+    let unchecked = over(&["analysis.collision_margin=-0.02"]);
+    assert!(unchecked.feasible && unchecked.collisions.is_none());
+    // A margin out of range is refused when the scenario is built, naming the field.
+    let e = err_of(hexagon(), &["analysis.collision_margin=0.5"]);
+    assert!(e.contains("analysis.collision_margin"), "{e}");
+}
+
+#[test]
+fn an_off_surface_contact_names_the_nearest_point_in_the_frame_it_was_written_in() {
+    // The peg's shape-frame origin is not its centre of mass, so a nearest point given in the
+    // object frame would not put the contact back on the surface.
+    let loaded = load("trifinger_peg", &[]).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    assert!(built.com_in_shape.norm() > 1e-3, "the test needs a centre of mass off the origin");
+    let on = &built.model.contacts[0].surface;
+    let off = on.point + on.normal * 2e-3 + built.com_in_shape;
+    let set = |p: &nalgebra::Vector3<f64>| format!("grasp.contacts.0={{ point = [{}, {}, {}] }}", p.x, p.y, p.z);
+    let msg = match build(&load("trifinger_peg", &[set(&off)]).unwrap().scenario) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("a contact 2 mm off the surface was accepted"),
+    };
+    assert!(msg.contains("grasp.contacts.0.point") && msg.contains("shape frame"), "{msg}");
+    let suggested: Vec<f64> = msg
+        .split("e.g. grasp.contacts.0.point = [")
+        .nth(1)
+        .and_then(|rest| rest.split(']').next())
+        .unwrap_or_else(|| panic!("no suggested point in: {msg}"))
+        .split(", ")
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let pasted = nalgebra::Vector3::new(suggested[0], suggested[1], suggested[2]);
+    let back = build(&load("trifinger_peg", &[set(&pasted)]).unwrap().scenario).expect("the suggested point builds");
+    assert!((back.model.contacts[0].surface.point - on.point).norm() < 1e-6);
+}
+
+#[test]
+fn the_mass_computed_from_a_density_is_reported() {
+    // trifinger_peg gives the peg's density (8000 kg/m^3), not its mass.
+    let loaded = load("trifinger_peg", &[]).unwrap();
+    assert!(loaded.scenario.object.density.is_some());
+    let built = build(&loaded.scenario).unwrap();
+    let crate::object::Shape::Mesh(mesh) = &built.model.object.shape else { panic!("a mesh object") };
+    let expected = 8000.0 * mesh.volume();
+    let a = analyze(&built.model, &built.pose, &built.analysis_options());
+    assert!((a.object_mass_kg - expected).abs() < 1e-12 * expected, "{} vs {expected}", a.object_mass_kg);
+    let json = serde_json::to_value(&a).unwrap();
+    assert_eq!(json["object_mass_kg"].as_f64(), Some(a.object_mass_kg));
+}
+
+#[test]
+fn a_urdf_finger_names_its_own_fields_in_errors() {
+    // A tip link the file lacks is the finger's `tip_link`, not the file.
+    let over = |o: &str| build(&load("trifinger_peg", &[o.to_string()]).unwrap().scenario);
+    let e = match over("hand.fingers.1.tip_link=\"no_such_link\"") {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("an unknown tip link was accepted"),
+    };
+    assert!(e.contains("hand.fingers.1.tip_link") && e.contains("no_such_link"), "{e}");
+    // An unreachable contact on a URDF hand: its fix names the remedy such a hand accepts.
+    let loaded = load("trifinger_peg", &["object.pose.position.0=1.0".to_string()]).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    let a = analyze(&built.model, &built.pose, &built.analysis_options());
+    assert!(!a.feasible);
+    let r = a.reasons.iter().find(|r| r.field.starts_with("grasp.contacts")).expect("an unreachable contact");
+    assert!(r.fix.contains("hand.root_pose"), "{r:?}");
+    // A joint limit on a URDF hand names a field such a hand has (the contact), and the file's
+    // limits in the fix.
+    let loaded = load("trifinger_peg", &["object.pose.position.2=0.5".to_string()]).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    let a = analyze(&built.model, &built.pose, &built.analysis_options());
+    let r = a.reasons.iter().find(|r| r.message.contains("outside its limits")).expect("a joint limit");
+    assert!(r.field.starts_with("grasp.contacts."), "{r:?}");
+    assert!(r.fix.contains("<limit>"), "{r:?}");
 }

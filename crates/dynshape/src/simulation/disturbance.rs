@@ -35,17 +35,17 @@ use crate::error::{Error, num};
 /// The paper's number of Monte Carlo runs (Section III-C).
 pub const PAPER_RUNS: usize = 50;
 
-/// Largest accepted disturbance variance per joint, N^2 m^2 (issue 12): a standard deviation of
+/// Largest accepted disturbance variance per joint, N^2 m^2: a standard deviation of
 /// 1e3 N m, far past any finger's actuator; absurd values overflow the covariances.
 pub const MAX_VARIANCE_N2M2: f64 = 1e6;
 
-/// Smallest accepted positive disturbance variance per joint, N^2 m^2 (issue 12): a standard
+/// Smallest accepted positive disturbance variance per joint, N^2 m^2: a standard
 /// deviation of 1e-10 N m. Below it the predicted covariances underflow towards subnormal numbers
 /// and the statistics that invert them become NaN (the fuzzer found 1e-300); 0 stays accepted (a
 /// deterministic run).
 pub const MIN_POSITIVE_VARIANCE_N2M2: f64 = 1e-20;
 
-/// Largest accepted constant disturbance torque, N m (issue 12), in size.
+/// Largest accepted constant disturbance torque, N m, in size.
 pub const MAX_TORQUE_NM: f64 = 1e6;
 /// Default seed of the random draws.
 pub const DEFAULT_SEED: u64 = 1;

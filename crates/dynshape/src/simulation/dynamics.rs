@@ -32,8 +32,8 @@
 //! projected onto the contacts (residual at machine precision, far below 1e-12 m) and `qd` onto
 //! `J qd = W^T xd_O` (`qd <- J# W^T xd_O + Z Z^T qd`). The exact flow keeps both constraints (its
 //! acceleration satisfies the differentiated constraint), so RK4 leaves them by O(h^5) per step and
-//! the projection moves the state by that much: the scheme stays of order four. Hands with
-//! square fingers only keep the code path above (joints not in the state), bit for bit.
+//! the projection moves the state by that much: the scheme stays of order four. For hands with
+//! square fingers only the joint vectors are empty and the same loop integrates the object alone.
 
 use nalgebra::{DVector, Matrix3, Vector3};
 use serde::Serialize;
@@ -52,9 +52,8 @@ use crate::system::whole_system::{
 };
 use crate::system::{ObjectPose, SystemModel, TaskOutput};
 
-/// Default integration step, s: a tenth of the shortest white-noise sample period in use (1e-4 s)
-/// and a thousandth of the system's ~10 ms time constants, so RK4's error is far below sampling
-/// error.
+/// Default integration step, s: the default white-noise sample period (one step per draw) and a
+/// thousandth of the system's ~10 ms time constants, so RK4's error is far below sampling error.
 pub const DEFAULT_STEP_S: f64 = 1e-5;
 
 /// Integration settings.
@@ -202,9 +201,9 @@ pub struct Sample {
     pub kinetic_energy_j: f64,
     /// Work done on the hand by the joint torques `tau_0 + d` since the start, J.
     pub joint_work_j: f64,
-    /// Hands with redundant fingers only (absent otherwise): the simulated joint angles per finger
-    /// after the projection onto the contacts, rad.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    /// The simulated joint angles per finger, rad: the configuration the step evaluated (placed
+    /// near the previous step's, with each fingertip sphere's contact point fixed in the
+    /// fingertip; for redundant fingers after the projection onto the contacts).
     pub joint_angles_rad: Vec<Vec<f64>>,
     /// Hands with redundant fingers only (absent otherwise): all joint velocities after the
     /// projection onto the contact constraint, rad/s (n_q, fingers in order).
@@ -400,7 +399,7 @@ fn sample(model: &SystemModel, time_s: f64, state: &SimState, ev: &Evaluation, w
         friction,
         kinetic_energy_j: system_kinetic_energy(model, &ev.config, &ev.system, &state.twist),
         joint_work_j: work,
-        joint_angles_rad: if state.has_joints() { ev.config.finger_angles.clone() } else { Vec::new() },
+        joint_angles_rad: ev.config.finger_angles.clone(),
         joint_velocities_rad_s: if state.has_joints() {
             ev.system.joint_velocities.iter().copied().collect()
         } else {
@@ -447,12 +446,17 @@ fn status(f: &FrictionState) -> Status {
     }
 }
 
-/// Runge-Kutta stage derivative: `(pdot, thetadot, xddot, work rate)`.
+/// Runge-Kutta stage derivative: `(pdot, thetadot, xddot, work rate)` of the object and, for a
+/// hand with redundant fingers, `(qd, qdd)` of all joints (empty otherwise).
 struct Rate {
     position: Vector3<f64>,
     rotation: Vector3<f64>,
     acceleration: DVector<f64>,
     power: f64,
+    /// The constrained joint velocity `J# W^T xd_O + Z Z^T qd`, equal to `qd` on the constraint:
+    /// the angles move along the contact to first order at every stage.
+    joint_velocity: DVector<f64>,
+    joint_acceleration: DVector<f64>,
 }
 
 /// Integrate eq. (7) from `start` over `horizon_s` (a whole number of steps) with the joint
@@ -494,109 +498,8 @@ pub fn simulate(
                 "start from `start_at_rest` for this hand",
             ));
         }
-        return Ok(simulate_with_joints(model, start, disturbance, steps, options));
     }
-    let every = options.record_every;
-    let mut samples = Vec::new();
-    let mut events = Vec::new();
-    let mut statuses: Vec<Status> = vec![Status::Inside; model.contacts.len()];
-    let mut state = start.state.clone();
-    let mut reference = start.configuration.clone();
-    let mut work = 0.0;
-    let zero_d = DVector::zeros(nq);
-
-    // The rate of the state at a stage, and the evaluation behind it.
-    let rate = |pose: &ObjectPose,
-                twist: &DVector<f64>,
-                theta: &Vector3<f64>,
-                reference: &GraspConfiguration,
-                tau: &DVector<f64>|
-     -> Result<(Rate, Evaluation), Infeasibility> {
-        let ev = evaluate(model, pose, twist, reference, tau, options.velocity_terms)?;
-        let t6 = res.embed_twist(twist);
-        let v: Vector3<f64> = t6.fixed_rows::<3>(0).into();
-        let w: Vector3<f64> = t6.fixed_rows::<3>(3).into();
-        let r = Rate {
-            position: v,
-            rotation: dexp_inv(theta) * w,
-            acceleration: ev.acceleration.clone(),
-            power: tau.dot(&ev.system.joint_velocities),
-        };
-        Ok((r, ev))
-    };
-
-    let mut n = 0;
-    let end = loop {
-        let t = n as f64 * h;
-        let tau = &start.joint_torques + disturbance.at_step(n).unwrap_or(&zero_d);
-        let zero3 = Vector3::zeros();
-        // Stage 1 at the step's start: also the state's recorded sample and its friction check.
-        let (k1, ev1) = match rate(&state.pose, &state.twist, &zero3, &reference, &tau) {
-            Ok(x) => x,
-            Err(reason) => break RunEnd::Stopped { time_s: t, reason },
-        };
-        reference.clone_from(&ev1.config);
-        let s = sample(model, t, &state, &ev1, work);
-        record_friction_onsets(&s, t, &mut statuses, &mut events);
-        let last = n == steps;
-        if n == 0 || last || (every > 0 && n % every == 0) {
-            samples.push(s);
-        }
-        if last {
-            break RunEnd::Completed { time_s: t };
-        }
-
-        // Stages 2-4 of the classical tableau (a21 = a32 = 1/2, a43 = 1).
-        let mut ks = vec![k1];
-        let mut failed = None;
-        for a in [0.5, 0.5, 1.0] {
-            let prev = &ks[ks.len() - 1];
-            let theta = prev.rotation * (a * h);
-            let pose = state.pose.displaced(&(prev.position * (a * h)), &theta);
-            let twist = &state.twist + &prev.acceleration * (a * h);
-            match rate(&pose, &twist, &theta, &reference, &tau) {
-                Ok((k, _)) => ks.push(k),
-                Err(reason) => {
-                    failed = Some(reason);
-                    break;
-                }
-            }
-        }
-        if let Some(reason) = failed {
-            // The sample of this step's start is the last valid state; make sure it is recorded.
-            if samples.last().map(|s| s.time_s) != Some(t)
-                && let Ok((_, ev)) = rate(&state.pose, &state.twist, &zero3, &reference, &tau)
-            {
-                samples.push(sample(model, t, &state, &ev, work));
-            }
-            break RunEnd::Stopped { time_s: t, reason };
-        }
-        let wts = [1.0, 2.0, 2.0, 1.0];
-        let mut dp = Vector3::zeros();
-        let mut dth = Vector3::zeros();
-        let mut dv = DVector::zeros(m);
-        let mut dw = 0.0;
-        for (k, wt) in ks.iter().zip(wts) {
-            dp += k.position * wt;
-            dth += k.rotation * wt;
-            dv += &k.acceleration * wt;
-            dw += k.power * wt;
-        }
-        let c = h / 6.0;
-        state.pose = state.pose.displaced(&(dp * c), &(dth * c));
-        state.twist += dv * c;
-        work += dw * c;
-        n += 1;
-    };
-    Ok(Trajectory { step_s: h, samples, events, end })
-}
-
-/// Runge-Kutta stage derivative with the joints in the state: the object's as in [`Rate`], and
-/// `(qd, qdd)` of all joints.
-struct JointRate {
-    object: Rate,
-    joint_velocity: DVector<f64>,
-    joint_acceleration: DVector<f64>,
+    Ok(integrate(model, start, disturbance, steps, options))
 }
 
 /// `q + a` finger by finger (`a` stacked, rad).
@@ -611,9 +514,11 @@ fn displaced_angles(q: &[Vec<f64>], a: &DVector<f64>) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// [`simulate`] for a hand with redundant fingers: the joint angles and velocities are part of
-/// the state (module doc), the contact constraint is restored at the start of every step.
-fn simulate_with_joints(
+/// The Runge-Kutta loop of [`simulate`] over `steps` steps (module doc). With the joints in the
+/// state (redundant fingers) `q` and `qd` run through the same tableau and the first stage's
+/// projection onto the contacts becomes the state; without them the joint vectors stay empty and
+/// the object's state alone is integrated.
+fn integrate(
     model: &SystemModel,
     start: &Start,
     disturbance: &DisturbanceSignal,
@@ -624,6 +529,8 @@ fn simulate_with_joints(
     let nq = model.hand.dof();
     let res = &model.restriction;
     let m = res.twist_dim();
+    let joints = start.state.has_joints();
+    let nj = if joints { nq } else { 0 };
     let every = options.record_every;
     let mut samples = Vec::new();
     let mut events = Vec::new();
@@ -633,6 +540,7 @@ fn simulate_with_joints(
     let mut work = 0.0;
     let zero_d = DVector::zeros(nq);
 
+    // The rate of the state at a stage, and the evaluation behind it.
     let rate = |pose: &ObjectPose,
                 twist: &DVector<f64>,
                 q: &[Vec<f64>],
@@ -640,21 +548,21 @@ fn simulate_with_joints(
                 theta: &Vector3<f64>,
                 reference: &GraspConfiguration,
                 tau: &DVector<f64>|
-     -> Result<(JointRate, Evaluation), Infeasibility> {
-        let ev = evaluate_with_joints(model, (pose, twist, q, qd), reference, tau, options.velocity_terms)?;
+     -> Result<(Rate, Evaluation), Infeasibility> {
+        let ev = if joints {
+            evaluate_with_joints(model, (pose, twist, q, qd), reference, tau, options.velocity_terms)?
+        } else {
+            evaluate(model, pose, twist, reference, tau, options.velocity_terms)?
+        };
         let t6 = res.embed_twist(twist);
         let v: Vector3<f64> = t6.fixed_rows::<3>(0).into();
         let w: Vector3<f64> = t6.fixed_rows::<3>(3).into();
-        let r = JointRate {
-            object: Rate {
-                position: v,
-                rotation: dexp_inv(theta) * w,
-                acceleration: ev.acceleration.clone(),
-                power: tau.dot(&ev.system.joint_velocities),
-            },
-            // The constrained joint velocity `J# W^T xd_O + Z Z^T qd`, equal to `qd` on the
-            // constraint: the angles move along the contact to first order at every stage.
-            joint_velocity: ev.system.joint_velocities.clone(),
+        let r = Rate {
+            position: v,
+            rotation: dexp_inv(theta) * w,
+            acceleration: ev.acceleration.clone(),
+            power: tau.dot(&ev.system.joint_velocities),
+            joint_velocity: if joints { ev.system.joint_velocities.clone() } else { DVector::zeros(0) },
             joint_acceleration: ev.joint_acceleration.clone(),
         };
         Ok((r, ev))
@@ -665,9 +573,10 @@ fn simulate_with_joints(
         let t = n as f64 * h;
         let tau = &start.joint_torques + disturbance.at_step(n).unwrap_or(&zero_d);
         let zero3 = Vector3::zeros();
-        // Stage 1 at the step's start. Its configuration is the projection of the integrated angles
-        // onto the contacts, its joint velocities the projection of `qd` onto the contact
-        // constraint: both become the state, which is then recorded.
+        // Stage 1 at the step's start: also the state's recorded sample and its friction check.
+        // With the joints in the state, its configuration is the projection of the integrated
+        // angles onto the contacts and its joint velocities the projection of `qd` onto the
+        // contact constraint: both become the state, which is then recorded.
         let (k1, ev1) = match rate(
             &state.pose,
             &state.twist,
@@ -680,26 +589,28 @@ fn simulate_with_joints(
             Ok(x) => x,
             Err(reason) => break RunEnd::Stopped { time_s: t, reason },
         };
-        state.joint_angles.clone_from(&ev1.config.finger_angles);
-        state.joint_velocities.clone_from(&ev1.system.joint_velocities);
+        if joints {
+            state.joint_angles.clone_from(&ev1.config.finger_angles);
+            state.joint_velocities.clone_from(&ev1.system.joint_velocities);
+        }
         reference.clone_from(&ev1.config);
         let s = sample(model, t, &state, &ev1, work);
         record_friction_onsets(&s, t, &mut statuses, &mut events);
         let last = n == steps;
-        if n == 0 || last || (every > 0 && n % every == 0) {
-            samples.push(s);
-        }
+        let recorded = n == 0 || last || (every > 0 && n % every == 0);
         if last {
+            samples.push(s);
             break RunEnd::Completed { time_s: t };
         }
 
+        // Stages 2-4 of the classical tableau (a21 = a32 = 1/2, a43 = 1).
         let mut ks = vec![k1];
         let mut failed = None;
         for a in [0.5, 0.5, 1.0] {
             let prev = &ks[ks.len() - 1];
-            let theta = prev.object.rotation * (a * h);
-            let pose = state.pose.displaced(&(prev.object.position * (a * h)), &theta);
-            let twist = &state.twist + &prev.object.acceleration * (a * h);
+            let theta = prev.rotation * (a * h);
+            let pose = state.pose.displaced(&(prev.position * (a * h)), &theta);
+            let twist = &state.twist + &prev.acceleration * (a * h);
             let q = displaced_angles(&state.joint_angles, &(&prev.joint_velocity * (a * h)));
             let qd = &state.joint_velocities + &prev.joint_acceleration * (a * h);
             match rate(&pose, &twist, &q, &qd, &theta, &reference, &tau) {
@@ -710,34 +621,36 @@ fn simulate_with_joints(
                 }
             }
         }
+        // The sample of this step's start is recorded when due, and always when the step fails:
+        // it is then the last valid state.
+        if recorded || failed.is_some() {
+            samples.push(s);
+        }
         if let Some(reason) = failed {
-            // The sample of this step's start (recorded from ev1, the projected state) is the last
-            // valid state; make sure it is recorded.
-            if samples.last().map(|s| s.time_s) != Some(t) {
-                samples.push(sample(model, t, &state, &ev1, work));
-            }
             break RunEnd::Stopped { time_s: t, reason };
         }
         let wts = [1.0, 2.0, 2.0, 1.0];
         let mut dp = Vector3::zeros();
         let mut dth = Vector3::zeros();
         let mut dv = DVector::zeros(m);
-        let mut dq = DVector::zeros(nq);
-        let mut dqd = DVector::zeros(nq);
+        let mut dq = DVector::zeros(nj);
+        let mut dqd = DVector::zeros(nj);
         let mut dw = 0.0;
         for (k, wt) in ks.iter().zip(wts) {
-            dp += k.object.position * wt;
-            dth += k.object.rotation * wt;
-            dv += &k.object.acceleration * wt;
+            dp += k.position * wt;
+            dth += k.rotation * wt;
+            dv += &k.acceleration * wt;
             dq += &k.joint_velocity * wt;
             dqd += &k.joint_acceleration * wt;
-            dw += k.object.power * wt;
+            dw += k.power * wt;
         }
         let c = h / 6.0;
         state.pose = state.pose.displaced(&(dp * c), &(dth * c));
         state.twist += dv * c;
-        state.joint_angles = displaced_angles(&state.joint_angles, &(dq * c));
-        state.joint_velocities += dqd * c;
+        if joints {
+            state.joint_angles = displaced_angles(&state.joint_angles, &(dq * c));
+            state.joint_velocities += dqd * c;
+        }
         work += dw * c;
         n += 1;
     };

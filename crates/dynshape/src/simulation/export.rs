@@ -1,4 +1,4 @@
-//! Runs written for replay in another simulator (issue 9, item 8): each run's joint-torque
+//! Runs written for replay in another simulator: each run's joint-torque
 //! disturbance and its trajectory as CSV, and a JSON index of the runs.
 //!
 //! For run `r` (0-based) [`write_runs`] writes into the output directory
@@ -16,10 +16,9 @@
 //! column names and the settings. Numbers are written in the shortest form that reads back to the
 //! same `f64`.
 //!
-//! The simulation state is the object pose (the joints follow from the contacts, eq. (1)), so the
-//! joint angles of a row are the inverse kinematics of that row's pose, seeded with the previous
-//! row's angles as the simulation itself does. With redundant fingers the joint angles are part of
-//! the simulated state (the pose leaves the self-motion free), and a row holds the state's angles.
+//! The joint angles of a row are the simulated ones of that step ([`super::dynamics::Sample`]):
+//! the configuration the integrator evaluated, with each fingertip sphere's contact point fixed in
+//! the fingertip (no rolling) and, for redundant fingers, the state's own angles.
 
 use std::path::Path;
 
@@ -32,7 +31,6 @@ use super::dynamics::{RunEnd, SimulationOptions, Trajectory, simulate, start_at_
 use crate::error::Error;
 use crate::progress::{Progress, ProgressUpdate};
 use crate::space::{Dimension, Restriction};
-use crate::system::configuration::configure;
 use crate::system::{ObjectPose, SystemModel};
 
 /// Name of the JSON index in the output directory.
@@ -147,20 +145,9 @@ pub fn trajectory_columns(model: &SystemModel) -> Vec<String> {
     c
 }
 
-/// The trajectory of one run as CSV text (see the module documentation). `seeds` are the joint
-/// angles at rest, the first inverse-kinematics seeds. For a hand with redundant fingers the joint
-/// angles (rad) are the simulated ones of each sample ([`super::dynamics::Sample::joint_angles_rad`]), not
-/// recomputed: the object pose does not fix the self-motion.
-///
-/// # Errors
-/// A recorded pose whose inverse kinematics fails (the simulation evaluated every one of them, so
-/// this means a branch change the seeds did not follow).
-pub fn trajectory_csv(
-    model: &SystemModel,
-    trajectory: &Trajectory,
-    seeds: &[Vec<f64>],
-    comment: &[String],
-) -> Result<String, SimulationError> {
+/// The trajectory of one run as CSV text (see the module documentation); the joint angles (rad)
+/// are each sample's simulated ones ([`super::dynamics::Sample::joint_angles_rad`]).
+pub fn trajectory_csv(model: &SystemModel, trajectory: &Trajectory, comment: &[String]) -> String {
     let two = two_components(&model.restriction);
     let mut out = String::new();
     for c in comment {
@@ -168,19 +155,9 @@ pub fn trajectory_csv(
     }
     out.push_str(&trajectory_columns(model).join(","));
     out.push('\n');
-    let mut seeds = seeds.to_vec();
     let k = if two { 2 } else { 3 };
     for s in &trajectory.samples {
         let r = &s.object_rotation;
-        let rotation = nalgebra::Matrix3::from_row_slice(r);
-        let pose = ObjectPose { position: nalgebra::Vector3::from_row_slice(&s.object_position_m), rotation };
-        // Redundant fingers: their angles are part of the simulated state (the pose does not fix
-        // the self-motion), so the recorded ones are written; square hands recompute them by IK.
-        let angles = if s.joint_angles_rad.is_empty() {
-            configure(model, &pose, Some(&seeds))?.finger_angles
-        } else {
-            s.joint_angles_rad.clone()
-        };
         let mut row: Vec<f64> = vec![s.time_s];
         row.extend(&s.task_point_m[..k]);
         row.extend(&s.object_position_m[..k]);
@@ -189,15 +166,14 @@ pub fn trajectory_csv(
         } else {
             row.extend(r.iter());
         }
-        for q in &angles {
+        for q in &s.joint_angles_rad {
             row.extend(q.iter());
         }
-        seeds = angles;
         let cells: Vec<String> = row.iter().map(|v| format!("{v:?}")).collect();
         out.push_str(&cells.join(","));
         out.push('\n');
     }
-    Ok(out)
+    out
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> Result<(), ExportError> {
@@ -248,11 +224,11 @@ pub fn write_runs(
             ];
             let series = TorqueSeries::of_signal(&signal, h, "");
             let disturbance_csv = format!("run_{r:04}_disturbance.csv");
-            let trajectory_csv = format!("run_{r:04}_trajectory.csv");
+            let trajectory_file = format!("run_{r:04}_trajectory.csv");
             write(dir, &disturbance_csv, &series.to_csv(&tau_names, &comment))?;
             let mut tcomment = comment.clone();
-            tcomment[1] = "hand frame; m, rad; joint angles by inverse kinematics of each row's object pose".into();
-            write(dir, &trajectory_csv, &trajectory_csv_text(model, &tr, &start.seeds, &tcomment)?)?;
+            tcomment[1] = "hand frame; m, rad; the simulated joint angles".into();
+            write(dir, &trajectory_file, &trajectory_csv(model, &tr, &tcomment))?;
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress(ProgressUpdate { stage: "write runs", done: n as u64, total: runs as u64 });
             let (completed, stop_reason) = match &tr.end {
@@ -263,7 +239,7 @@ pub fn write_runs(
                 run: r,
                 seed: spec.seed,
                 disturbance_csv,
-                trajectory_csv,
+                trajectory_csv: trajectory_file,
                 rows: tr.samples.len(),
                 completed,
                 end_time_s: tr.last().map_or(0.0, |s| s.time_s),
@@ -289,21 +265,12 @@ pub fn write_runs(
     Ok(index)
 }
 
-/// [`trajectory_csv`] with its error as an [`ExportError`].
-fn trajectory_csv_text(
-    model: &SystemModel,
-    tr: &Trajectory,
-    seeds: &[Vec<f64>],
-    comment: &[String],
-) -> Result<String, ExportError> {
-    Ok(trajectory_csv(model, tr, seeds, comment)?)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::scenario;
     use crate::simulation::disturbance::{DisturbanceKind, DisturbanceSignal};
+    use crate::simulation::dynamics::Start;
     use nalgebra::DVector;
 
     fn hexagon() -> (SystemModel, ObjectPose) {
@@ -364,27 +331,68 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir2);
     }
 
+    /// The trajectory of `model` at `pose` under the constant torque `push` (N m), written as CSV:
+    /// its rows (numbers), checked to hold each sample's simulated joint angles, and the run.
+    fn written_rows(model: &SystemModel, pose: &ObjectPose, push: DVector<f64>) -> (Vec<Vec<f64>>, Start, Trajectory) {
+        let start = start_at_rest(model, pose).unwrap();
+        let tr =
+            simulate(model, &start, &DisturbanceSignal::constant(push, 50), 0.005, &SimulationOptions::new(1e-4, 10))
+                .unwrap();
+        assert!(tr.completed(), "{:?}", tr.end);
+        let text = trajectory_csv(model, &tr, &[]);
+        let rows: Vec<Vec<f64>> =
+            body(&text).lines().skip(1).map(|l| l.split(',').map(|c| c.parse().unwrap()).collect()).collect();
+        assert_eq!(rows.len(), tr.samples.len());
+        for (row, s) in rows.iter().zip(&tr.samples) {
+            assert_eq!(&row[6..], s.joint_angles_rad.concat().as_slice(), "t = {}", s.time_s);
+        }
+        // The fingers moved (the columns are not the rest angles).
+        let moved = rows.last().unwrap()[6..].iter().zip(start.seeds.concat()).any(|(a, b)| (a - b).abs() > 1e-4);
+        assert!(moved);
+        (rows, start, tr)
+    }
+
     #[test]
     fn redundant_fingers_write_the_simulated_joint_angles() {
         let (model, pose) = hexagon();
         let mut r = crate::testing::rng(5);
         let model = crate::testing::with_redundant_fingers(&mut r, &model, &pose);
-        let start = start_at_rest(&model, &pose).unwrap();
         let push = DVector::from_fn(model.hand.dof(), |i, _| [0.075, -0.045, 0.06][i % 3]);
-        let signal = DisturbanceSignal::constant(push, 50);
-        let tr = simulate(&model, &start, &signal, 0.005, &SimulationOptions::new(1e-4, 10)).unwrap();
-        assert!(tr.completed(), "{:?}", tr.end);
-        let text = trajectory_csv(&model, &tr, &start.seeds, &[]).unwrap();
-        let rows: Vec<Vec<f64>> =
-            body(&text).lines().skip(1).map(|l| l.split(',').map(|c| c.parse().unwrap()).collect()).collect();
-        assert_eq!(rows.len(), tr.samples.len());
-        for (row, s) in rows.iter().zip(&tr.samples) {
-            let written = &row[6..];
-            assert_eq!(written, s.joint_angles_rad.concat().as_slice(), "t = {}", s.time_s);
+        written_rows(&model, &pose, push);
+    }
+
+    #[test]
+    fn fingertip_spheres_write_the_simulated_joint_angles() {
+        // With a fingertip sphere the contact point stays fixed in the fingertip (no rolling).
+        // Independently of the simulation's bookkeeping: the written angles put that fingertip
+        // point on the object's contact at each row's written pose.
+        let (mut model, pose) = hexagon();
+        for (f, c) in model.hand.fingers.iter_mut().zip(&model.contacts) {
+            f.tip_radius = 0.005;
+            f.base_position += 0.005 * (pose.rotation * c.surface.normal);
         }
-        // The fingers moved (the columns are not the rest angles).
-        let moved = rows.last().unwrap()[6..].iter().zip(start.seeds.concat()).any(|(a, b)| (a - b).abs() > 1e-4);
-        assert!(moved);
+        let (rows, start, _) = written_rows(&model, &pose, DVector::from_column_slice(&[0.05, -0.03, 0.04, 0.02]));
+        for row in &rows {
+            let at = ObjectPose {
+                position: nalgebra::Vector3::new(row[3], row[4], 0.0),
+                rotation: crate::rotation::rot_z(row[5]),
+            };
+            let mut q = &row[6..];
+            for (i, finger) in model.hand.fingers.iter().enumerate() {
+                let (qi, rest) = q.split_at(finger.dof());
+                q = rest;
+                let tip =
+                    crate::system::configuration::contact_finger(finger, &start.configuration.tip_contact_offsets[i]);
+                let reached = crate::hand::kinematics::forward_kinematics(&tip, qi).tip;
+                let contact = at.transform_point(&model.contacts[i].surface.point);
+                assert!(
+                    (reached - contact).norm() < 1e-9,
+                    "t = {}: finger {i} off by {:e} m",
+                    row[0],
+                    (reached - contact).norm()
+                );
+            }
+        }
     }
 
     #[test]

@@ -176,6 +176,12 @@ pub struct MonteCarlo {
     pub deterministic: Option<DeterministicCheck>,
 }
 
+/// Smallest final task-point displacement of a deterministic run (m) against which the linear
+/// model's difference is reported as a relative one: a picometre, far below any physical
+/// resolution and far above the integrator's rounding at rest (about 1e-19 m on the built-ins
+/// under a zero torque), so a run that does not move gets no meaningless 0/0 ratio.
+pub const MIN_RELATIVE_DISPLACEMENT_M: f64 = 1e-12;
+
 /// The linear model's response to a given disturbance, against the nonlinear run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LinearResponse {
@@ -185,7 +191,8 @@ pub struct LinearResponse {
     pub displacement_m: Vec<f64>,
     /// `|nonlinear - linear|`, m.
     pub difference_m: f64,
-    /// `|nonlinear - linear| / |nonlinear|` (`None` when the run did not move).
+    /// `|nonlinear - linear| / |nonlinear|`; `None` when the run did not move (its displacement
+    /// below [`MIN_RELATIVE_DISPLACEMENT_M`]) or did not complete.
     pub relative_difference: Option<f64>,
 }
 
@@ -382,6 +389,7 @@ pub fn monte_carlo_cancellable(
         variance: spec.variance,
         horizon_s: spec.horizon_s,
         sample_period_s: spec.sample_period_s,
+        collisions: None,
     };
     let data = analysis_data(model, pose, &analysis_options)?;
     let with_internal =
@@ -465,7 +473,8 @@ pub fn monte_carlo_cancellable(
                     stiffness_model: *s,
                     displacement_m: lr.iter().copied().collect(),
                     difference_m: if diff.is_finite() { diff } else { f64::MAX },
-                    relative_difference: (scale > 0.0 && diff.is_finite()).then(|| diff / scale),
+                    relative_difference: (scale >= MIN_RELATIVE_DISPLACEMENT_M && diff.is_finite())
+                        .then(|| diff / scale),
                 }
             })
             .collect();
@@ -587,6 +596,23 @@ mod tests {
             let lin = linear_response(&data.linear, &signal, h);
             let rel = (&nl - &lin).norm() / nl.norm();
             assert!(rel < 2e-3, "run {r}: nonlinear vs linear {rel:e}");
+        }
+    }
+
+    #[test]
+    fn a_zero_constant_torque_reports_no_relative_difference() {
+        let (model, pose) = hexagon();
+        let spec = DisturbanceModel {
+            kind: DisturbanceKind::Constant,
+            torque_nm: vec![0.0; 4],
+            horizon_s: 0.01,
+            ..DisturbanceModel::default()
+        };
+        let mc = monte_carlo(&model, &pose, &spec, &SimulationOptions::new(1e-4, 0), &|_| {}).unwrap();
+        let det = mc.deterministic.unwrap();
+        for l in &det.linear {
+            assert!(l.difference_m < 1e-15, "{l:?}");
+            assert_eq!(l.relative_difference, None, "{l:?}");
         }
     }
 

@@ -24,7 +24,7 @@
 //!
 //! with `qd` the full joint velocity above (self-motion included) in `h_H` and `Jdot qd`. `M_sys`
 //! is still square: `m + n_I + n_s = m + (d n - m) + (n_q - d n) = n_q`. For square fingers `Z` is
-//! empty, `J# = J^-1` and this is eq. (7) exactly (computed with today's LU arithmetic, see
+//! empty, `J# = J^-1` and this is eq. (7) exactly (computed with LU solves against `J`, see
 //! [`whole_system`]).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -139,7 +139,8 @@ fn hand_terms(
     (mass_hand, bias_hand, gravity_hand, jdot_qd)
 }
 
-/// The object's restricted inertia, velocity and gravity terms and `Wdot^T xd` at `twist`.
+/// The object's restricted inertia, velocity and gravity terms and `Wdot^T xd` at `twist` (the
+/// centripetal acceleration `omega x (omega x rho_i)` of each contact point).
 fn object_terms(
     model: &SystemModel,
     config: &GraspConfiguration,
@@ -220,37 +221,14 @@ pub(crate) fn general_whole_system(
 
 /// Eq. (7) for square fingers, with LU solves against `J` (the paper's arithmetic).
 fn square_whole_system(model: &SystemModel, config: &GraspConfiguration, twist: &DVector<f64>) -> WholeSystem {
-    let res = &model.restriction;
-    let d = res.point_dim();
     let nq = model.hand.dof();
-    let t = res.twist_matrix();
     let j = &config.jacobian;
     let w = &config.grasp_matrix;
     let jlu = j.clone().lu();
     let contact_velocity = w.transpose() * twist;
     let joint_velocities = jlu.solve(&contact_velocity).unwrap_or_else(|| DVector::zeros(nq));
     let (mass_hand, bias_hand, gravity_hand, jdot_qd) = hand_terms(model, config, &joint_velocities);
-
-    let (mass, inertia) = object_inertia_world(model, config);
-    let mut mo6 = DMatrix::<f64>::zeros(6, 6);
-    mo6.view_mut((0, 0), (3, 3)).fill_diagonal(mass);
-    mo6.view_mut((3, 3), (3, 3)).copy_from(&inertia);
-    let mass_object = t.transpose() * &mo6 * &t;
-    let twist6 = &t * twist;
-    let omega = Vector3::new(twist6[3], twist6[4], twist6[5]);
-    let mut h6 = DVector::<f64>::zeros(6);
-    h6.rows_mut(3, 3).copy_from(&omega.cross(&(inertia * omega)));
-    let bias_object = t.transpose() * h6;
-    let mut g6 = DVector::<f64>::zeros(6);
-    g6.rows_mut(0, 3).copy_from(&(-mass * model.gravity));
-    let gravity_object = t.transpose() * g6;
-
-    // Wdot^T xdot_O: the centripetal acceleration omega x (omega x rho_i) of each contact point.
-    let mut wdot_xd = DVector::zeros(d * model.contacts.len());
-    for (i, rho) in config.rho.iter().enumerate() {
-        let a = omega.cross(&omega.cross(rho));
-        wdot_xd.rows_mut(d * i, d).copy_from(&(res.point_basis.transpose() * a));
-    }
+    let (mass_object, bias_object, gravity_object, wdot_xd) = object_terms(model, config, twist);
 
     let jt = j.transpose();
     let jinv_wt = jlu.solve(&w.transpose()).unwrap_or_else(|| DMatrix::zeros(nq, w.nrows()));

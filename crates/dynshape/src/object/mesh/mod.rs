@@ -1,4 +1,4 @@
-//! Closed triangle meshes: objects from OBJ and STL files (issue 9).
+//! Closed triangle meshes: objects from OBJ and STL files.
 //!
 //! A [`TriMesh`] is a validated closed, consistently and outwardly oriented triangle surface in
 //! metres. Construction ([`TriMesh::new`], [`TriMesh::from_obj_bytes`], [`TriMesh::from_stl_bytes`])
@@ -6,7 +6,11 @@
 //!
 //! 1. every coordinate finite, every triangle's vertex index in range;
 //! 2. vertices welded: positions closer than [`WELD_REL_TOL`] times the bounding-box diagonal become
-//!    one vertex (STL stores every triangle's corners separately; OBJ groups repeat shared ones);
+//!    one vertex (STL stores every triangle's corners separately; OBJ groups repeat shared ones),
+//!    unless the file's own indexing already closes the surface (every edge of two triangles,
+//!    traversed in opposite directions): then it is kept, since welding by position could merge
+//!    two distinct vertices where the surface touches itself (a pinch) and make a valid mesh
+//!    non-manifold;
 //! 3. triangles whose corners coincide after welding (two equal indices) are *dropped* and counted
 //!    in [`TriMesh::dropped_triangles`]: they have no area and their two edges cancel, so dropping
 //!    them cannot open the mesh. A triangle with three distinct corners but (near) zero area, a
@@ -179,8 +183,9 @@ impl TriMesh {
         if diag <= 0.0 {
             return Err(source.err("every vertex is at the same point", "give a solid with a non-zero size"));
         }
-        // Weld, then drop collapsed triangles and compact the vertices in order of first use.
-        let rep = weld(&vertices, WELD_REL_TOL * diag);
+        // Weld (unless the file's indexing is closed already), then drop collapsed triangles and
+        // compact the vertices in order of first use.
+        let rep = if closed_as_indexed(&triangles) { (0..n).collect() } else { weld(&vertices, WELD_REL_TOL * diag) };
         let mut new_index = vec![usize::MAX; n];
         let mut kept_vertices = Vec::new();
         let mut kept = Vec::with_capacity(triangles.len());
@@ -555,6 +560,21 @@ fn bounds(points: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
     (lo, hi)
 }
 
+/// Whether `triangles`, as indexed (those with a repeated corner left out), form a closed surface
+/// with a consistent orientation: every directed edge used once and its reverse once.
+fn closed_as_indexed(triangles: &[[usize; 3]]) -> bool {
+    let mut directed: rustc_hash::FxHashMap<(usize, usize), u32> = rustc_hash::FxHashMap::default();
+    for t in triangles {
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+            continue;
+        }
+        for k in 0..3 {
+            *directed.entry((t[k], t[(k + 1) % 3])).or_default() += 1;
+        }
+    }
+    !directed.is_empty() && directed.iter().all(|(&(a, b), &n)| n == 1 && directed.get(&(b, a)) == Some(&1))
+}
+
 /// Representative index of every vertex: the first vertex within `tol` (max-norm) of it. A grid of
 /// cells of size `tol` is hashed; each vertex looks in the 27 cells around it, so every pair within
 /// `tol` is found. Representatives are chosen in index order, which makes the result deterministic.
@@ -651,7 +671,7 @@ fn edges_of(
                 let ts: Vec<usize> = half[i..j].iter().map(|h| original[h.2]).collect();
                 return Err(source.err(
                     format!("non-manifold edge {} is shared by {k} triangles {ts:?} (in file order)", describe(a, b)),
-                    "give a 2-manifold surface: every edge shared by exactly two triangles (split touching solids)",
+                    "give a 2-manifold surface: every edge shared by exactly two triangles (where two parts of the surface touch, give each its own vertices in the file)",
                 ));
             }
         }

@@ -735,3 +735,29 @@ fn random_input_never_panics() {
         let _ = TriMesh::from_stl_bytes(&header, 1.0, SRC);
     }
 }
+
+#[test]
+fn a_surface_closed_as_indexed_is_not_welded_into_a_pinch() {
+    // Two tetrahedra touching along an edge, each with its own copies of the edge's two vertices:
+    // closed as the file indexes it. Welding by position would make that edge one of four
+    // triangles (non-manifold); the file's indexing is kept instead.
+    let tet = |o: Vector3<f64>, s: f64| -> (Vec<Vector3<f64>>, Vec<[usize; 3]>) {
+        let v = vec![o, o + Vector3::new(s, 0.0, 0.0), o + Vector3::new(0.0, s, 0.0), o + Vector3::new(0.0, 0.0, s)];
+        (v, vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    };
+    let (mut v, mut t) = tet(Vector3::zeros(), 0.01);
+    // The second one shares the first's edge 0-1 (x axis), reflected below it.
+    let w = vec![
+        Vector3::zeros(),
+        Vector3::new(0.01, 0.0, 0.0),
+        Vector3::new(0.0, -0.01, 0.0),
+        Vector3::new(0.0, 0.0, -0.01),
+    ];
+    let base = v.len();
+    v.extend(w);
+    // Reflection in y and z keeps the orientation (two reflections), so the same index order.
+    t.extend([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]].map(|tri| tri.map(|i| i + base)));
+    let m = TriMesh::new(v, t, SRC).unwrap();
+    assert_eq!(m.vertices().len(), 8);
+    assert!(rel(m.volume(), 2.0 * 0.01f64.powi(3) / 6.0) < 1e-12, "{}", m.volume());
+}

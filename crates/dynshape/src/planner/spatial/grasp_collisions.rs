@@ -1,6 +1,6 @@
-//! The collision stage of the 3-D planner (issue 10): a candidate's grasp fingers, placed as
+//! The collision stage of the 3-D planner: a candidate's grasp fingers, placed as
 //! `analyze` places them, against the object, each other and the palm, and the palm against the
-//! object ([`super::collision`]'s signed clearances, m).
+//! object ([`crate::collision`]'s signed clearances, m).
 //!
 //! Built once per plan: the hand's [`HandCollisionModel`] (every finger of the hand) and the
 //! object's [`ObjectCollision`]. Cached, because a candidate's tests split by what they depend on:
@@ -21,30 +21,16 @@
 use std::collections::BTreeMap;
 
 use rayon::prelude::*;
-use serde::Serialize;
 
-use super::collision::{
-    DistalLinkRule, HandCollisionModel, ObjectCollision, PlacedFinger, placed_object_clearance_at,
+use super::search::Candidate;
+use crate::collision::{
+    DistalLinkRule, GraspClearance, HandCollisionModel, ObjectCollision, PlacedFinger, placed_object_clearance_at,
     placed_pair_clearance,
 };
-use super::search::Candidate;
 use crate::error::Error;
 use crate::hand::collision::HandCollisionGeometry;
 use crate::hand::ik::{inverse_kinematics, nearest_posture, rest_posture};
 use crate::system::{ObjectPose, SystemModel};
-
-/// The least clearance of a grasp and the two bodies it is between.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct GraspClearance {
-    /// The least signed clearance, m (negative: penetration).
-    pub min_clearance_m: f64,
-    /// The two bodies: finger names, `"palm"` or `"object"` (a finger twice: two of its links).
-    pub between: [String; 2],
-    /// Whether it is a collision (below `-margin_m`).
-    pub colliding: bool,
-    /// The penetration accepted, m (`plan.collision_margin` or `analysis.collision_margin`).
-    pub margin_m: f64,
-}
 
 /// What touches what in a grasp's least clearance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,7 +79,7 @@ pub fn placement_angles(model: &SystemModel, i: usize, c: &Candidate, pose: &Obj
 
 impl<'a> PlanCollisions<'a> {
     /// The stage for `model` (the whole hand) with the hand's collision `geometry` (e.g.
-    /// [`crate::scenario::build::hand_collision_geometry`]), the accepted penetration `margin_m`
+    /// the scenario's), the accepted penetration `margin_m`
     /// (m) and the rule of the last links against the object (`plan.distal_link`).
     ///
     /// # Errors
@@ -205,32 +191,4 @@ impl<'a> PlanCollisions<'a> {
             margin_m: self.margin_m,
         })
     }
-}
-
-/// The least clearance of a [`super::collision::CollisionReport`] of `model`'s hand (its fingers
-/// in report order), with the bodies named, for a margin `margin_m` (m); `None` without any pair.
-pub fn least_of_report(
-    model: &SystemModel,
-    report: &super::collision::CollisionReport,
-    margin_m: f64,
-) -> Option<GraspClearance> {
-    let finger = |i: usize| model.hand.fingers.get(i).map_or_else(|| format!("finger {i}"), |f| f.name.clone());
-    let mut all: Vec<(f64, String, String)> =
-        vec![(report.palm_object_clearance_m, "palm".to_string(), "object".to_string())];
-    for (i, &c) in report.object_clearance_m.iter().enumerate() {
-        all.push((c, finger(i), "object".into()));
-    }
-    for (i, &c) in report.self_clearance_m.iter().enumerate() {
-        all.push((c, finger(i), finger(i)));
-    }
-    for (i, &c) in report.palm_clearance_m.iter().enumerate() {
-        all.push((c, finger(i), "palm".into()));
-    }
-    for &(i, k, c) in &report.finger_pairs {
-        all.push((c, finger(i), finger(k)));
-    }
-    all.into_iter()
-        .filter(|(c, ..)| !c.is_nan() && *c < f64::INFINITY)
-        .min_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(c, a, b)| GraspClearance { min_clearance_m: c, between: [a, b], colliding: c < -margin_m, margin_m })
 }

@@ -92,20 +92,14 @@
 //! (inverse kinematics) and the tables (two thirds of them the gravity-torque difference) of each
 //! pose dominate. Enumerating, or sampling with `plan.sets_per_sampled_pose`, shares them.
 //!
-//! `cargo bench -p dynshape --bench plan_spatial_kernel` on trifinger_peg (3 fingers, gravity,
-//! 9 blocks of `N`, [`evaluate`] without the screen) on the project's 2-core machine (AMD EPYC,
-//! AVX2 and FMA, 2.45 GHz), lightly loaded (load average 1.5 to 2, the bench included), 7 runs
-//! of 2e6 candidates: on the AVX2 copy ([`crate::planner::Isa`]) 2 threads best 1.22e6, median
-//! 1.07e6, worst 0.98e6 candidates/s, 1 thread 6.3e5; on the SSE2 baseline copy 1.00e6 / 0.94e6
-//! / 0.87e6 (bit-identical results). Without gravity (one block of `N`, 1.6 kflop) 2.07e6 / 2.02e6
-//! (AVX2). About 5.4 kflop per candidate (counted by hand in the bench: the block loop 2.4 kflop,
-//! the gravity terms and `A'` 1.5, the Jacobi 0.7, the reductions 0.8), 3.4 GFlop/s per core,
-//! 8.8 % of the machine's AVX2 FMA peak: bound by latency (the Cholesky pivots, the Jacobi
-//! rotations' square roots and divisions), not by the arithmetic. History: nalgebra's generic
-//! Cholesky and triangular solves on `Matrix6` with two products per block ran 2.7e5 per
-//! CPU-second (40 % of the profile in those solves); the fixed-size rewrite 5.2e5; filling
-//! `Reduced` in place instead of returning it (its by-value copies were 11 % of the profile,
-//! `memmove`, now under 2 %) and the AVX2 copy give the figures above.
+//! `cargo bench -p dynshape --bench plan_spatial_kernel` measures the kernel on trifinger_peg
+//! (3 fingers, gravity, 9 blocks of `N`, [`evaluate`] without the screen); its figures are in
+//! `docs/performance.md`. About 5.4 kflop per candidate (counted by hand in the bench: the block
+//! loop 2.4 kflop, the gravity terms and `A'` 1.5, the Jacobi 0.7, the reductions 0.8): the
+//! kernel is bound by latency (the Cholesky pivots, the Jacobi rotations' square roots and
+//! divisions), not by the arithmetic. Why fixed-size arrays with hand-written 6 x 6 Cholesky and
+//! solves: nalgebra's generic ones on `Matrix6` took 40 % of the time; why `Reduced` is filled in
+//! place: returned by value, its copies took 11 %.
 //!
 //! # Scope and the general path
 //!

@@ -78,13 +78,13 @@ fn variants(model: &SystemModel, options: &AnalysisOptions) -> Vec<(&'static str
     pose_out.task.output = TaskOutput::Pose { characteristic_length_m: 0.03 };
     let mut pose_out_ng = pose_out.clone();
     pose_out_ng.gravity = Vector3::zeros();
-    let accel = AnalysisOptions { convention: NConvention::Acceleration, ..*options };
-    let si = AnalysisOptions { convention: NConvention::PaperSi, ..*options };
+    let accel = AnalysisOptions { convention: NConvention::Acceleration, ..options.clone() };
+    let si = AnalysisOptions { convention: NConvention::PaperSi, ..options.clone() };
     vec![
-        ("as built", model.clone(), *options),
-        ("no gravity", no_gravity, *options),
-        ("pose output", pose_out, *options),
-        ("pose output, no gravity", pose_out_ng, *options),
+        ("as built", model.clone(), options.clone()),
+        ("no gravity", no_gravity, options.clone()),
+        ("pose output", pose_out, options.clone()),
+        ("pose output, no gravity", pose_out_ng, options.clone()),
         ("acceleration convention", model.clone(), accel),
         ("paper SI convention", model.clone(), si),
     ]

@@ -1,4 +1,4 @@
-//! Grasp planning by dynamics shaping in 3-D (issue 10): any hand and mesh object that `analyze`
+//! Grasp planning by dynamics shaping in 3-D: any hand and mesh object that `analyze`
 //! accepts, `nf` fingers in space (the paper's method beyond its planar Section V).
 //!
 //! **Search space** ([`space`], from the scenario's `[plan]` section): object poses (centre-of-mass
@@ -68,17 +68,12 @@
 //! each, at most one per finger and candidate), freed after the pose; the survivors of the
 //! criterion (40 bytes each); and, when sampled, the drawn candidates: their indices while they
 //! are drawn (a `BTreeSet<u64>`) and, grouped by pose, 4 bytes each plus a list per subset and
-//! pose holding one. So a sampled search's memory grows with its budget, not with the space:
-//! `plan trifinger_peg`'s 10^9 candidates (34,749 poses x 30,300 sets of 200 candidates), of which
-//! it samples 100,000, take a maximum resident set of 15 MB, 1,000,000 samples 28 MB and
-//! 10,000,000 samples 217 MB (14 to 21 bytes per sample; `/usr/bin/time -v dynshape plan
-//! trifinger_peg --quiet`, with `--set plan.budget_evaluations=N` and, past 2e6, `--max-work`).
-//! The default work limit (1e12 units at 5e5 per evaluation) caps the budget at 2e6 samples, some
-//! 45 MB; the memory estimate checked against `limits.max_memory_bytes` counts the poses, not the
-//! samples.
+//! pose holding one. So a sampled search's memory grows with its budget (some 20 bytes per sample),
+//! not with the space; `docs/performance.md` gives the measured resident sets. The default work
+//! limit (1e12 units at 5e5 per evaluation) caps the budget at 2e6 samples; the memory estimate
+//! checked against `limits.max_memory_bytes` counts the poses, not the samples.
 
 pub mod checkpoint;
-pub mod collision;
 pub mod grasp_collisions;
 pub mod kernel;
 pub mod refine;
@@ -91,19 +86,20 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::analysis::{Analysis, AnalysisOptions, analyze};
+pub use crate::collision::GraspClearance;
 use crate::error::Error;
 use crate::hand::collision::HandCollisionGeometry;
 use crate::planner::Isa;
 use crate::progress::Progress;
 use crate::system::{ObjectPose, SystemModel};
-pub use grasp_collisions::{GraspClearance, PlanCollisions};
+pub use grasp_collisions::PlanCollisions;
 pub use refine::{SpatialRefinedGrasp, SpatialRefinement};
 use search::{
     Candidate, SearchInput, contact_candidates, finger_regions, grasp_model, object_frame_restriction, reach_m,
     subset_sets_in,
 };
 pub use search::{POSE_BATCH, SearchControl, SearchProgress, SearchState, SurvivorRecord};
-pub use space::{Orientation, SpatialPlanSettings, spatial_plan_settings};
+pub use space::{Orientation, SpatialPlanSettings};
 
 /// The force-closure decisions of every subset's contact sets against the scenario's work budget:
 /// three contacts in space (or two in a plane) have an exact closed-form test, more take a cone
@@ -386,7 +382,11 @@ pub fn analyze_grasp(
     orientation: Orientation,
     options: &AnalysisOptions,
 ) -> Analysis {
-    analyze(&grasp_model(model, fingers, contacts, mu), &object_pose(position, orientation), options)
+    analyze(
+        &grasp_model(model, fingers, contacts, mu),
+        &object_pose(position, orientation),
+        &options.without_collisions(),
+    )
 }
 
 /// Whether an analysed grasp passes stage 4's grip test and the criterion: feasible (force
@@ -441,7 +441,7 @@ pub fn planned_grasp(
 
 /// Search `settings`' space for the grasps of `model` that best satisfy the criterion, re-analysing
 /// them with `options`. The collision stage runs when `settings.collisions` and `geometry` (the
-/// hand's collision geometry, e.g. [`crate::scenario::build::hand_collision_geometry`]) is given.
+/// hand's collision geometry) is given.
 /// `progress` is called after each pose (stage `"planning"`), from any thread.
 ///
 /// # Errors
@@ -626,8 +626,8 @@ pub fn plan_spatial_with(
         instruction_set: isa.name(),
     };
     // Beyond the discrete space: the best grasps refined continuously (its own time_s).
-    let refined =
-        (!settings.refine.is_off()).then(|| refine::refine_spatial(model, settings, options, stage.as_ref(), &top));
+    let refined = (!settings.refine.is_off())
+        .then(|| refine::refine_spatial(model, settings, options, stage.as_ref(), &top).by_condition_number());
     Ok(SpatialPlan {
         settings: settings.clone(),
         timings,

@@ -1,11 +1,11 @@
-//! Issue 10's evidence that the 3-D planner finds good grasps on a planar scene: the peg of the
+//! Evidence that the 3-D planner finds good grasps on a planar scene: the peg of the
 //! paper's Fig. 7 on its planar hand, written as a 3-D scene restricted to the plane
 //! (`examples/peg_planar_as_3d.toml`: joint axes along z, a prism mesh of the outline,
 //! `motion_plane`), planned by the 3-D planner on the planar planner's grid, finds the planar
 //! planner's optimum, with the counts of the stages that must agree.
 
 use super::*;
-use crate::planner::{self, Plan};
+use crate::planner::planar::{self as planner, Plan};
 use crate::scenario::{self, BuiltScenario, build, load};
 
 /// The example scenario, inside the repository.
@@ -340,14 +340,14 @@ fn plan_pegs_optimum_reanalysed_in_the_example_is_free_under_the_planar_rule_onl
         "grasp.contacts=[{ point = [-0.02, 0.0505, 0.0] }, { point = [0.02, 0.0505, 0.0] }]",
         "analysis.check_collisions=true",
     ];
-    let free = crate::pipeline::analyze_scenario(&example(&strings(&grasp))).unwrap();
+    let free = crate::pipeline::analyze_scenario(&example(&strings(&grasp)));
     assert!(free.feasible, "{:?}", free.reasons);
     assert!((free.condition_number.unwrap() - 1.270_006_928_298_25).abs() < 1e-9);
     let least = free.collisions.as_ref().unwrap().least.clone().unwrap();
     assert!((0.0007..0.0009).contains(&least.min_clearance_m), "{least:?}");
     let mut set = strings(&grasp);
     set.push("analysis.distal_link=\"clear_of_object_but_tip\"".into());
-    let refused = crate::pipeline::analyze_scenario(&example(&set)).unwrap();
+    let refused = crate::pipeline::analyze_scenario(&example(&set));
     assert!(!refused.feasible);
     let r = 0.004;
     let report = &refused.collisions.as_ref().unwrap().report;
@@ -375,7 +375,7 @@ fn the_distal_link_rule_is_a_3d_field_with_named_values() {
     assert!(e.contains("plan.distal_link") && e.contains("may_lie_on_contact_face"), "{e}");
     // The example's rule reaches the settings; the default is left out of their JSON.
     let s = scenario::spatial_plan_settings(&example(&[])).unwrap();
-    assert_eq!(s.distal_link, collision::DistalLinkRule::MayLieOnContactFace);
+    assert_eq!(s.distal_link, crate::collision::DistalLinkRule::MayLieOnContactFace);
     let default = example(&strings(&["plan.distal_link=\"clear_of_object_but_tip\""]));
     let d = scenario::spatial_plan_settings(&default).unwrap();
     assert!(d.distal_link.is_default());

@@ -1,4 +1,4 @@
-//! Continuous refinement of the 3-D planner's best grasps (issue 10, item 3): a local search,
+//! Continuous refinement of the 3-D planner's best grasps: a local search,
 //! started from each of the best `plan.refine_starts` reported grasps, over the object pose and
 //! the contact points sliding on the mesh surface, for the largest condition number `c`
 //! (eq. (13)) under every feasibility test of the search. The 3-D counterpart of the planar
@@ -145,11 +145,21 @@ pub struct SpatialRefinement {
     pub time_s: f64,
     /// Index in `grasps` of the largest refined `c` (first on ties), if any.
     pub best: Option<usize>,
-    /// One per start, in rank order.
+    /// One per start: in the starts' order from [`refine_spatial`], by refined `c` (largest first,
+    /// ties in the starts' order) in a plan ([`SpatialRefinement::by_condition_number`]);
+    /// `start_rank` says which reported grasp each started from.
     pub grasps: Vec<SpatialRefinedGrasp>,
 }
 
 impl SpatialRefinement {
+    /// The same refinement with its grasps by refined `c`, largest first (a stable sort: ties keep
+    /// their order), and `best` pointing at the first.
+    pub fn by_condition_number(mut self) -> Self {
+        self.grasps.sort_by(|a, b| b.condition_number.total_cmp(&a.condition_number));
+        self.best = (!self.grasps.is_empty()).then_some(0);
+        self
+    }
+
     /// The refined grasp with the largest `c`.
     pub fn best_grasp(&self) -> Option<&SpatialRefinedGrasp> {
         self.best.map(|i| &self.grasps[i])

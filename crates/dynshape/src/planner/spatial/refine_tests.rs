@@ -5,8 +5,9 @@
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 
 use super::*;
+use crate::collision;
 use crate::planner::spatial::search::decide_force_closure;
-use crate::planner::spatial::{SpatialPlan, collision, plan_spatial};
+use crate::planner::spatial::{SpatialPlan, plan_spatial};
 use crate::scenario::{self, build, load};
 
 /// A reduced trifinger_peg space: two heights, the peg turned about x by 0 or 10 deg, coarse
@@ -76,17 +77,14 @@ fn check_refined(
     assert!(a.force_closure.force_closure, "{what}");
     // The collisions through the scenario's own geometry, at the analysis' joint angles.
     let q = a.joint_angles.clone().unwrap();
-    let options = crate::hand::collision::CollisionOptions::default();
-    let r = collision::scenario_grasp_collisions(
-        &s,
-        &b,
-        &q,
-        &options,
-        0.0,
+    let r = collision::CollisionSettings::new(
+        &b.model,
+        &b.collision_geometry,
         settings.collision_margin_m,
         settings.distal_link,
     )
-    .unwrap();
+    .unwrap()
+    .report(&b.model, &b.pose, &q);
     assert!(r.collision_free, "{what}: {r:?}");
     // The contacts: on the surface as analyze builds them, clear of the sharp edges, in their
     // fingers' regions, force closure by the search's own test; each finger passes its tests.
@@ -163,7 +161,11 @@ fn the_refined_grasps_of_a_plan_reanalyse_through_their_overrides() {
     let plan = crate::pipeline::plan_spatial_scenario(&built, crate::progress::SILENT).unwrap();
     let r = plan.refined.as_ref().expect("asked for");
     assert_eq!(r.grasps.len(), 2.min(plan.top.len()));
-    for (g, start) in r.grasps.iter().zip(&plan.top) {
+    // A plan reports its refined grasps by refined c, largest first, the best at index 0.
+    assert!(r.grasps.windows(2).all(|w| w[0].condition_number >= w[1].condition_number));
+    assert_eq!(r.best, Some(0));
+    for g in &r.grasps {
+        let start = plan.top.iter().find(|s| s.rank == g.start_rank).expect("every refined grasp names its start");
         check_refined(&loaded, &settings, start, g);
     }
     // Through `scenario::load`, as `dynshape analyze trifinger_peg --set ...` reads them.

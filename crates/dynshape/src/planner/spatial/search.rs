@@ -210,7 +210,7 @@ impl ClosureDecision {
 
 /// Force closure of `frames` (object frame), the cheap tests first. Two contacts in a plane (a
 /// planar restriction): the exact test of [`two_finger_planar`] (Nguyen), with the planar
-/// planner's rule ([`closure_pairs`](crate::planner::search_space::closure_pairs)): closure when
+/// planner's rule ([`closure_pairs`](crate::planner::planar::space::closure_pairs)): closure when
 /// its margin exceeds [`FORCE_CLOSURE_MARGIN_RAD`], so that pairs on the boundary of the cones,
 /// which a grid produces, are decided by geometry and not by rounding, as the planar planner
 /// decides them (accepted: the sufficient test; refused: the necessary test). Three contacts in
@@ -220,7 +220,7 @@ impl ClosureDecision {
 /// [`surely_not_force_closure`] may reject, and the cone program decides the rest.
 pub fn decide_force_closure(frames: &[ContactFrame], restriction: &crate::space::Restriction) -> ClosureDecision {
     use crate::grasp::force_closure::{THREE_CONTACT_BAND, three_contact_margin, two_finger_planar};
-    use crate::planner::search_space::FORCE_CLOSURE_MARGIN_RAD;
+    use crate::planner::planar::space::FORCE_CLOSURE_MARGIN_RAD;
     if let [a, b] = frames
         && restriction.point_dim() == 2
     {
@@ -289,7 +289,7 @@ impl SubsetSets {
 /// to hand frame), under which force closure is decided once for every pose: a spatial
 /// restriction is the same in every frame; a plane of motion is turned into the object frame
 /// (the same plane at every pose of the search, whose orientations keep the plane, see
-/// [`super::space::spatial_plan_settings`]).
+/// the conversion of a scenario's `[plan]` section).
 pub fn object_frame_restriction(model: &SystemModel, nominal: &Matrix3<f64>) -> Restriction {
     let r = &model.restriction;
     if r.dimension == Dimension::Spatial {

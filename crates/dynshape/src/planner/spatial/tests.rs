@@ -3,6 +3,7 @@
 
 use super::search::{contact_candidates, finger_regions, grasp_model};
 use super::*;
+use crate::collision;
 use crate::error::Error;
 use crate::scenario::{self, build, load};
 
@@ -112,7 +113,7 @@ fn the_best_grasp_equals_a_brute_force_through_the_general_analysis() {
 }
 
 /// A grasp as the scenario with the grasp's overrides: its analysis, its collision report through
-/// the scenario (`scenario_grasp_collisions`, default geometry) at the analysis' joint angles
+/// the scenario (`CollisionSettings`, default geometry) at the analysis' joint angles
 /// with the accepted penetration `margin_m` (m), and the built scenario.
 fn scenario_collisions(
     loaded: &scenario::LoadedScenario,
@@ -125,10 +126,14 @@ fn scenario_collisions(
     let b = build(&s).unwrap();
     let a = analyze(&b.model, &b.pose, &b.analysis_options());
     let q = a.joint_angles.clone().expect("a feasible grasp has joint angles");
-    let options = crate::hand::collision::CollisionOptions::default();
-    let r =
-        collision::scenario_grasp_collisions(&s, &b, &q, &options, 0.0, margin_m, collision::DistalLinkRule::default())
-            .unwrap();
+    let r = collision::CollisionSettings::new(
+        &b.model,
+        &b.collision_geometry,
+        margin_m,
+        collision::DistalLinkRule::default(),
+    )
+    .unwrap()
+    .report(&b.model, &b.pose, &q);
     (a, r, b)
 }
 
@@ -172,7 +177,7 @@ fn with_collisions_the_best_grasp_equals_a_brute_force_through_analyze_and_the_s
         assert_eq!(g.collisions, CollisionVerdict::Free);
         let (_, r, b) = scenario_collisions(&loaded, &g.analyze_overrides, margin);
         assert!(r.collision_free, "{r:?}");
-        let least = grasp_collisions::least_of_report(&b.model, &r, margin).unwrap();
+        let least = collision::least_of_report(&b.model, &r, margin).unwrap();
         let mine = g.clearance.as_ref().unwrap();
         assert!((least.min_clearance_m - mine.min_clearance_m).abs() <= 1e-12, "{least:?} vs {mine:?}");
         assert!(!mine.colliding && mine.min_clearance_m >= gap + 1e-6);

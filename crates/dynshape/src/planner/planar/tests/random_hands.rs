@@ -11,7 +11,7 @@ use rand::RngExt;
 use super::*;
 use crate::analysis::AnalysisOptions;
 use crate::hand::FingerModel;
-use crate::planner::kernel::{
+use crate::planner::planar::kernel::{
     FingerPoint, GRAM_FALLBACK_RATIO, PlanarFinger, PoseFrame, condition_by_svd, direction_angle_deg, direction_passes,
     explicit_pbx, finger_point,
 };

@@ -1,7 +1,6 @@
 //! Property tests over generated cases around every built-in (a fixed proptest seed, 64 cases per
-//! property: deterministic, a few seconds). Fields that the parallel work on issue 12's size and
-//! finite-intermediate checks covers ([`KNOWN_OPEN`]) are not generated here; the long fuzzer
-//! counts them separately.
+//! property: deterministic, a few seconds). Fields of known open defects ([`KNOWN_OPEN`]) are not
+//! generated here; the long fuzzer counts them separately.
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed};

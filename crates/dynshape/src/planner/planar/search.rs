@@ -7,15 +7,15 @@ use std::sync::atomic::{AtomicU64, Ordering as AtomicOrdering};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
-use super::collision::{ObjectOutline, fingers_collide};
-use super::isa::Isa;
 use super::kernel::{
-    FINGER_STAGES, FingerPoint, FingerStage, FingerTable, GRAM_FALLBACK_RATIO, PlanarHand, PoseFrame, Sym3,
-    condition_by_svd, direction_and_eigen, direction_passes_as, explicit_pbx, finger_point, object_plus,
+    BLOCK, FINGER_STAGES, FingerPoint, FingerStage, FingerTable, GRAM_FALLBACK_RATIO, GramOut, MAX_LANES, PairBlock,
+    PlanarHand, PoseFrame, Sym3, condition_by_svd, direction_and_eigen, explicit_pbx, finger_point, object_plus,
     pair_gram_from, stable_lambda_min,
 };
-use super::search_space::{ClosurePairs, ContactCandidate, PlanSettings};
-use super::top_k::{Ranked, TopK};
+use super::space::{ClosurePairs, ContactCandidate, PlanSettings};
+use crate::collision::planar::{ObjectOutline, fingers_collide};
+use crate::planner::isa::Isa;
+use crate::planner::top_k::{Ranked, TopK};
 use crate::progress::{Cancel, Progress, ProgressUpdate};
 
 /// Everything the search reads, constant over the poses.
@@ -108,8 +108,6 @@ struct Worker {
     gram: GramOut,
     isa: Isa,
 }
-
-const BLOCK: usize = 256;
 
 impl Worker {
     fn new(k: usize, candidates: &[ContactCandidate], isa: Isa) -> Self {
@@ -287,97 +285,6 @@ impl Worker {
             start += len;
         }
     }
-}
-
-/// The widest chunk of [`gram_block`] (AVX-512: 8 `f64`); the compacted finger-1 data carry
-/// `MAX_LANES - 1` zeros of padding.
-pub(crate) const MAX_LANES: usize = 8;
-
-/// Finger 0's point and a block of compacted finger-1 points: [`gram_block`]'s input.
-#[derive(Clone, Copy)]
-pub(crate) struct PairBlock<'a> {
-    /// `M'_O + A_0` ([`object_plus`]).
-    pub sa: Sym3,
-    /// `Q_0`.
-    pub qa: Sym3,
-    /// Compacted finger-1 `A` and `Q`, entry `k` of [`Sym3`] in `a1[k]` (zero padded).
-    pub a1: &'a [Vec<f64>; 6],
-    /// See `a1`.
-    pub q1: &'a [Vec<f64>; 6],
-    /// First compacted finger-1 point of the block.
-    pub start: usize,
-    /// Points in the block, at most `BLOCK`.
-    pub len: usize,
-}
-
-/// [`gram_block`]'s output: bit `j % 64` of `pass[j / 64]` says whether pair `j` of the block
-/// passed the direction test.
-pub(crate) struct GramOut {
-    pub pass: [u64; BLOCK / 64],
-}
-
-impl GramOut {
-    fn new() -> Self {
-        GramOut { pass: [0; BLOCK / 64] }
-    }
-}
-
-/// The Gram matrices and direction tests of finger 0's point with the block's finger-1 points;
-/// returns how many pass the direction test.
-///
-/// Why fixed chunks of `L` lanes: the runs of force-closure partners are short (about 30 on the
-/// peg), so a plain loop spent a large share of its time in the compiler's scalar remainder loop.
-/// Here every run is rounded up to whole chunks, each chunk a branch-free lane loop the compiler
-/// vectorises without a remainder; the lanes past `len` read the next compacted entries or the
-/// zero padding that [`Worker::pose`] writes after the compacted data (so they stay in bounds)
-/// and are discarded. Every lane performs [`pair_gram_from`]'s and [`direction_passes_as`]'
-/// operations in their order, so the results are bit-identical to the scalar kernel's. Always inlined: [`Isa::gram_block`]
-/// compiles it once per instruction set.
-#[inline(always)]
-pub(crate) fn gram_block<const L: usize>(frame: &PoseFrame, block: &PairBlock<'_>, out: &mut GramOut) -> usize {
-    if frame.cos_two_tol >= 0.0 {
-        gram_chunks::<L, true>(frame, block, out)
-    } else {
-        gram_chunks::<L, false>(frame, block, out)
-    }
-}
-
-/// [`gram_block`] with the direction test's branch decided ([`direction_passes_as`]).
-#[inline(always)]
-fn gram_chunks<const L: usize, const ACUTE: bool>(
-    frame: &PoseFrame,
-    block: &PairBlock<'_>,
-    out: &mut GramOut,
-) -> usize {
-    // By value: read through `block`, they would be reloaded after every store to `out`.
-    let PairBlock { sa, qa, a1, q1, start, len } = *block;
-    let chunks = len.div_ceil(L);
-    let padded = chunks * L;
-    let b: [&[f64]; 6] = std::array::from_fn(|k| &a1[k][start..start + padded]);
-    let r: [&[f64]; 6] = std::array::from_fn(|k| &q1[k][start..start + padded]);
-    out.pass = [0; BLOCK / 64];
-    for c in 0..chunks {
-        let o = c * L;
-        let lanes = |v: &[f64]| -> [f64; L] { v[o..o + L].try_into().expect("in bounds") };
-        let ab: [[f64; L]; 6] = std::array::from_fn(|k| lanes(b[k]));
-        let qb: [[f64; L]; 6] = std::array::from_fn(|k| lanes(r[k]));
-        let mut ok = [false; L];
-        for l in 0..L {
-            let gm = pair_gram_from(&sa, &qa, &std::array::from_fn(|k| ab[k][l]), &std::array::from_fn(|k| qb[k][l]));
-            ok[l] = direction_passes_as::<ACUTE>(frame, gm);
-        }
-        let mut mask = 0u64;
-        for (l, &p) in ok.iter().enumerate() {
-            mask |= u64::from(p) << l;
-        }
-        // L divides 64, so a chunk's bits never straddle two words.
-        out.pass[o / 64] |= mask << (o % 64);
-    }
-    // Lanes past `len` (padding or the next run's entries) never pass.
-    if len % 64 != 0 {
-        out.pass[len / 64] &= (1u64 << (len % 64)) - 1;
-    }
-    out.pass.iter().map(|w| w.count_ones() as usize).sum()
 }
 
 /// Run the search over every pose; `progress` (stage `"planning"`) after each pose. Once `cancel`

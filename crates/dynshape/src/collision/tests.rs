@@ -1,7 +1,11 @@
 use super::*;
-use crate::hand::collision::{CollisionOptions, HandCollisionGeometry};
+use crate::hand::HandModel;
+use crate::hand::collision::{CollisionOptions, CollisionPrimitive, LinkGeometrySource};
+use crate::object::{ObjectModel, Polyhedron, Shape, SurfacePoint};
+use crate::system::ObjectPose;
 use crate::testing::{random_configuration, random_spatial_finger};
 use nalgebra::Vector2;
+use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 
 fn random_point(rng: &mut ChaCha8Rng, s: f64) -> Vector3<f64> {
@@ -305,7 +309,7 @@ fn a_finger_through_the_object_and_crossing_fingers_are_detected() {
 fn the_planar_planner_and_the_spatial_tests_agree_on_a_planar_scene() {
     // The planar planner's rules on a square (planner/collision.rs) against the prism of the
     // square: a two-link finger in the plane, contact on the right face.
-    use crate::planner::collision::ObjectOutline;
+    use crate::collision::planar::ObjectOutline;
     let v2 = Vector2::new;
     let square =
         crate::object::Polygon::new(vec![v2(-0.04, -0.04), v2(0.04, -0.04), v2(0.04, 0.04), v2(-0.04, 0.04)], "sq")
@@ -349,16 +353,10 @@ fn the_planar_planner_and_the_spatial_tests_agree_on_a_planar_scene() {
 /// joint angles of the analysis.
 fn builtin_grasp(name: &str) -> (HandCollisionModel, ObjectCollision, ObjectPose, Vec<Vec<f64>>) {
     let loaded = crate::scenario::load(name, &[]).unwrap();
-    let built = crate::scenario::build::build(&loaded.scenario).unwrap();
+    let built = crate::scenario::build(&loaded.scenario).unwrap();
     let a = crate::analysis::analyze(&built.model, &built.pose, &built.analysis_options());
     let q = a.joint_angles.expect("the built-in grasp is reachable");
-    let g = crate::scenario::build::hand_collision_geometry(
-        &loaded.scenario,
-        &built.model.hand,
-        &CollisionOptions::default(),
-    )
-    .unwrap();
-    let m = HandCollisionModel::new(&built.model.hand, &g).unwrap();
+    let m = HandCollisionModel::new(&built.model.hand, &built.collision_geometry).unwrap();
     let o = ObjectCollision::new(&built.model.object, 0.0).unwrap();
     (m, o, built.pose, q)
 }
@@ -395,19 +393,12 @@ fn the_allegro_sugar_box_grasp_is_collision_free_and_a_shifted_box_is_not() {
     assert_eq!(m.geometry().palm.len(), 1);
     let r = m.report(&q, &o, &pose, 1e-6);
     eprintln!("allegro_sugar_box: {r:?}");
-    // The scenario-level call gives the same report.
+    // The analysis's collision settings give the same report.
     let loaded = crate::scenario::load("allegro_sugar_box", &[]).unwrap();
-    let built = crate::scenario::build::build(&loaded.scenario).unwrap();
-    let whole = scenario_grasp_collisions(
-        &loaded.scenario,
-        &built,
-        &q,
-        &CollisionOptions::default(),
-        0.0,
-        1e-6,
-        DistalLinkRule::default(),
-    )
-    .unwrap();
+    let built = crate::scenario::build(&loaded.scenario).unwrap();
+    let whole = CollisionSettings::new(&built.model, &built.collision_geometry, 1e-6, DistalLinkRule::default())
+        .unwrap()
+        .report(&built.model, &built.pose, &q);
     assert_eq!(whole, r);
     // Fingers clear of the box, of each other and of the palm.
     assert!(r.object.iter().all(|&b| !b) && r.fingers.is_empty(), "{r:?}");
@@ -454,7 +445,7 @@ fn a_finger_subset_gets_each_finger_s_own_geometry() {
     // geometry (the URDF's fingers are matched by name, not by position).
     let geometry = |set: &[String]| {
         let loaded = crate::scenario::load("allegro_sugar_box", set).unwrap();
-        let built = crate::scenario::build::build(&loaded.scenario).unwrap();
+        let built = crate::scenario::build(&loaded.scenario).unwrap();
         let g = built.hand_collision_geometry().unwrap();
         let names: Vec<String> = built.model.hand.fingers.iter().map(|f| f.name.clone()).collect();
         (names, g)
@@ -503,7 +494,7 @@ fn the_contact_face_rule_is_the_planar_planners_rule_for_every_link_direction() 
     // the face's line) against the prism of the outline under `MayLieOnContactFace`: the same
     // verdict for every elbow direction, grazing ones included (where the default rule, which
     // exempts only the last 2 r, refuses links lying on the face).
-    use crate::planner::collision::ObjectOutline;
+    use crate::collision::planar::ObjectOutline;
     let v2 = Vector2::new;
     let l = crate::object::Polygon::new(
         vec![v2(-0.04, -0.04), v2(0.04, -0.04), v2(0.04, 0.0), v2(0.0, 0.0), v2(0.0, 0.04), v2(-0.04, 0.04)],

@@ -36,7 +36,7 @@ pub mod paper {
     /// Radius of the finger links in the collision checks, m: links 8 mm thick, below the vertex
     /// clearance so that every allowed contact can be reached (not from the paper, which does not
     /// check collisions).
-    pub const LINK_RADIUS_M: f64 = 0.004;
+    pub const LINK_RADIUS_M: f64 = crate::hand::collision::DEFAULT_LINK_RADIUS_M;
     /// Smallest accepted `sigma_min / sigma_max` of a finger's tip Jacobian (not from the paper).
     pub const MIN_JACOBIAN_RATIO: f64 = 0.05;
 }

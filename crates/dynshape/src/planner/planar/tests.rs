@@ -3,11 +3,11 @@
 use nalgebra::{Vector2, Vector3};
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 
-use super::collision::{ObjectOutline, fingers_collide};
 use super::kernel::{FingerStage, PlanarHand, direction_and_eigen, pair_gram, stable_lambda_min};
 use super::search::{SearchInput, evaluate_finger, pose_setup};
 use super::*;
 use crate::analysis::{analysis_data, analyze, line_angle_deg};
+use crate::collision::planar::{ObjectOutline, fingers_collide};
 use crate::grasp::force_closure::force_closure;
 use crate::hand::ik::jacobian_conditioning;
 use crate::hand::kinematics::forward_kinematics;
@@ -32,7 +32,7 @@ struct Fixture {
     settings: PlanSettings,
     hand: PlanarHand,
     candidates: Vec<ContactCandidate>,
-    pairs: search_space::ClosurePairs,
+    pairs: space::ClosurePairs,
     outline: ObjectOutline,
 }
 
@@ -43,7 +43,7 @@ impl Fixture {
         let hand = PlanarHand::from_model(&built.model).unwrap();
         let candidates = candidates_for(&built.model, &settings);
         let mu = [built.model.contacts[0].mu, built.model.contacts[1].mu];
-        let pairs = search_space::closure_pairs(&candidates, mu);
+        let pairs = space::closure_pairs(&candidates, mu);
         let crate::object::Shape::Polygon(poly) = &built.model.object.shape else { panic!("planar") };
         let outline = ObjectOutline::new(poly);
         Fixture { built, settings, hand, candidates, pairs, outline }
@@ -169,7 +169,7 @@ fn finger_chains(m: &SystemModel, op: &ObjectPose, q: &[Vec<f64>]) -> [[Vector2<
 /// Every candidate of the grid through the general path: force closure, `analysis_data`, the
 /// conditioning of each finger, the collision rules on the general joint angles, the criterion.
 /// Returns the number ranked and the ranked list, best first, with the planner's tie order.
-fn brute_force(fx: &Fixture) -> (u64, Vec<top_k::Ranked>) {
+fn brute_force(fx: &Fixture) -> (u64, Vec<crate::planner::top_k::Ranked>) {
     let model = &fx.built.model;
     let options = fx.built.analysis_options();
     let s = &fx.settings;
@@ -184,7 +184,7 @@ fn brute_force(fx: &Fixture) -> (u64, Vec<top_k::Ranked>) {
                 let m = with_contacts(model, &fx.candidates[a], &fx.candidates[b]);
                 let frames = crate::analysis::contact_frames_at(&m, &op);
                 let fc = force_closure(&frames, &op.position, &m.restriction);
-                if !(fc.force_closure && fc.margin > search_space::FORCE_CLOSURE_MARGIN_RAD) {
+                if !(fc.force_closure && fc.margin > space::FORCE_CLOSURE_MARGIN_RAD) {
                     continue;
                 }
                 let Ok(data) = analysis_data(&m, &op, &options) else { continue };
@@ -214,7 +214,7 @@ fn brute_force(fx: &Fixture) -> (u64, Vec<top_k::Ranked>) {
                     continue;
                 }
                 ranked += 1;
-                all.push(top_k::Ranked { c, pose: pose as u32, a: a as u32, b: b as u32 });
+                all.push(crate::planner::top_k::Ranked { c, pose: pose as u32, a: a as u32, b: b as u32 });
             }
         }
     }
@@ -425,10 +425,10 @@ fn vectorised_finger_table_equals_the_scalar_kernel() {
 /// to the bit. A path the CPU lacks is said so, not compared.
 #[test]
 fn every_available_isa_path_matches_the_baseline_bit_for_bit() {
-    let wider: Vec<isa::Isa> = isa::Path::ALL[1..]
+    let wider: Vec<crate::planner::isa::Isa> = crate::planner::isa::Path::ALL[1..]
         .iter()
         .filter_map(|&p| {
-            let found = isa::Isa::checked(p);
+            let found = crate::planner::isa::Isa::checked(p);
             if found.is_none() {
                 eprintln!(
                     "{} path not available on this CPU (lacks {}): not compared",
@@ -446,12 +446,16 @@ fn every_available_isa_path_matches_the_baseline_bit_for_bit() {
             &["plan.contact_step=0.002", "plan.phi_step=0.14", "plan.angle_tolerance_deg=30.0", "plan.top_k=40", &lit],
         );
         let input = fx.input();
-        let (c_base, t_base) =
-            search::search(&input, isa::Isa::baseline(), crate::progress::SILENT, &crate::progress::NEVER);
+        let (c_base, t_base) = search::search(
+            &input,
+            crate::planner::isa::Isa::baseline(),
+            crate::progress::SILENT,
+            &crate::progress::NEVER,
+        );
         assert!(c_base.ranked > 40, "the grid should rank candidates: {c_base:?}");
         assert_eq!(t_base.len(), 40);
         for &path in &wider {
-            assert_ne!(path, isa::Isa::baseline());
+            assert_ne!(path, crate::planner::isa::Isa::baseline());
             let (c_wide, t_wide) = search::search(&input, path, crate::progress::SILENT, &crate::progress::NEVER);
             assert_eq!(c_wide, c_base, "{} counts", path.name());
             assert_eq!(t_wide.len(), t_base.len());
@@ -479,7 +483,7 @@ fn a_cancelled_plan_skips_the_poses_left_and_returns_no_plan() {
         seen.fetch_max(u.done, std::sync::atomic::Ordering::Relaxed);
         cancel.cancel();
     };
-    let p = crate::planner::plan_and_refine_cancellable(
+    let p = crate::planner::planar::plan_and_refine_cancellable(
         &fx.built.model,
         &fx.settings,
         &refine,
@@ -492,7 +496,7 @@ fn a_cancelled_plan_skips_the_poses_left_and_returns_no_plan() {
     assert!((1..=rayon::current_num_threads() as u64).contains(&done), "{done} of {total} poses ran");
     // Not cancelled: the same plan as `plan_and_refine`, bit for bit.
     let never = crate::progress::Cancel::new();
-    let a = crate::planner::plan_and_refine_cancellable(
+    let a = crate::planner::planar::plan_and_refine_cancellable(
         &fx.built.model,
         &fx.settings,
         &refine,
@@ -502,8 +506,14 @@ fn a_cancelled_plan_skips_the_poses_left_and_returns_no_plan() {
     )
     .unwrap()
     .unwrap();
-    let b = crate::planner::plan_and_refine(&fx.built.model, &fx.settings, &refine, &options, crate::progress::SILENT)
-        .unwrap();
+    let b = crate::planner::planar::plan_and_refine(
+        &fx.built.model,
+        &fx.settings,
+        &refine,
+        &options,
+        crate::progress::SILENT,
+    )
+    .unwrap();
     assert_eq!(serde_json::to_string(&a.top).unwrap(), serde_json::to_string(&b.top).unwrap());
     assert_eq!(a.counts.finger_collision_free, b.counts.finger_collision_free);
 }

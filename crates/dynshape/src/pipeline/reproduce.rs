@@ -3,15 +3,17 @@
 //! scatters), Fig. 5 (the map of max singular vectors over the contact heights) and Figs. 7-10
 //! (the planner's best grasps for the pegs and the L-shaped object, and their scatters).
 
+use std::fmt::{self, Display, Formatter};
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use super::command::{CommandResult, Hooks, Outcome};
+use super::scatter::{DisturbanceScatter, disturbance_scatter};
 use crate::figures::FigureError;
 use crate::figures::from_analysis::map_data;
 use crate::figures::map_figure;
-use crate::pipeline::{DisturbanceScatter, disturbance_scatter};
-use crate::planner;
+use crate::planner::planar as planner;
 use crate::progress::{Progress, relabel};
 use crate::scenario::{self, ScenarioError, builtin};
 use crate::simulation::SimulationError;
@@ -109,9 +111,9 @@ pub struct PlanningResult {
     /// What the paper reports for it.
     pub paper: String,
     /// Candidates left after every stage.
-    pub counts: crate::planner::StageCounts,
+    pub counts: crate::planner::planar::StageCounts,
     /// The best grasp (none if no candidate passed every stage).
-    pub best: Option<crate::planner::PlannedGrasp>,
+    pub best: Option<crate::planner::planar::PlannedGrasp>,
     /// Whether the best grasp is its own mirror image about the hand's y axis: pose `x = 0`,
     /// `phi = 0`, and the two contacts mirror images of each other (Fig. 7's symmetric optimum).
     pub best_is_symmetric: bool,
@@ -261,9 +263,25 @@ fn builtin_scenario(name: &str) -> (String, &'static str) {
     (format!("built-in `{name}`"), builtin::get(name).unwrap_or_default())
 }
 
+/// `dynshape reproduce`: [`reproduce_report`] into `out`, with its summary. `hooks.progress`
+/// names each stage (`Fig. 3 Monte Carlo`, ...).
+///
+/// # Errors
+/// As [`reproduce_report`].
+pub fn reproduce(out: &Path, hooks: Hooks<'_>) -> Result<CommandResult<ReproduceReport>, ReproduceError> {
+    let start = std::time::Instant::now();
+    let report = reproduce_report(out, hooks.progress)?;
+    let summary = ReproduceSummary { out, report: &report, elapsed_s: start.elapsed().as_secs_f64() }.to_string();
+    let figures = report.figures.clone();
+    Ok(CommandResult { outcome: Outcome::Done, value: report, json: None, summary, figures, notes: Vec::new() })
+}
+
 /// Run the paper's Section III-C and IV examples ([`PAPER_FIGURES`]) and write figures and
 /// reports into `out`.
-pub fn reproduce(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, ReproduceError> {
+///
+/// # Errors
+/// A built-in that does not load or simulate, or a file that cannot be written.
+pub fn reproduce_report(out: &Path, progress: Progress<'_>) -> Result<ReproduceReport, ReproduceError> {
     mark_incomplete(out)?;
     let (origin, text) = builtin_scenario("hexagon");
     let base = scenario::parse(&origin, text, &[])?;
@@ -371,7 +389,7 @@ fn plan_example(
     let b = scenario::build(&s).map_err(|e| ScenarioError::from_error(&origin, e))?;
     let settings = scenario::plan_settings(&s, &b.model).map_err(|e| ScenarioError::from_error(&origin, e))?;
     let stage = format!("{id} planning");
-    let plan = crate::planner::plan(&b.model, &settings, &b.analysis_options(), &relabel(progress, &stage))
+    let plan = crate::planner::planar::plan(&b.model, &settings, &b.analysis_options(), &relabel(progress, &stage))
         .map_err(|e| ScenarioError::from_error(&origin, e))?;
     let mut result = PlanningResult {
         figure: id.clone(),
@@ -643,6 +661,35 @@ fn markdown(r: &ReproduceReport) -> String {
         }
     }
     s
+}
+
+/// The readable summary of a reproduction (`dynshape reproduce`): the comparison rows and where
+/// the reports are.
+#[derive(Debug, Clone, Copy)]
+pub struct ReproduceSummary<'a> {
+    /// The output directory.
+    pub out: &'a std::path::Path,
+    /// The reproduction.
+    pub report: &'a ReproduceReport,
+    /// Wall-clock time of the command, s.
+    pub elapsed_s: f64,
+}
+
+impl Display for ReproduceSummary<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let out = self.out;
+        writeln!(
+            f,
+            "dynshape {} — reproduction of the paper's figures in {}",
+            crate::report::PROGRAM.version,
+            out.display()
+        )?;
+        for c in &self.report.comparison {
+            writeln!(f, "  {:<7} {:<48} paper: {:<40} ours: {}", c.figure, c.quantity, c.paper, c.ours)?;
+        }
+        writeln!(f, "  report: {}, {}", out.join("report.md").display(), out.join("report.json").display())?;
+        writeln!(f, "  elapsed: {:.1} s", self.elapsed_s)
+    }
 }
 
 #[cfg(test)]
