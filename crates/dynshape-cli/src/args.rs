@@ -92,11 +92,14 @@ pub enum Command {
     /// whose min singular vector lies along the task frame's precision axis and whose condition
     /// number c is the largest; print the best grasps and the candidates left after every stage.
     Plan(PlanArgs),
-    /// List the built-in scenarios, or print one as TOML.
+    /// List the built-in scenarios, print one as TOML, or export one with its data files.
     Scenarios {
         /// Print this built-in scenario's TOML (a starting point for your own file).
-        #[arg(long, value_name = "NAME")]
+        #[arg(long, value_name = "NAME", conflicts_with = "export")]
         show: Option<String>,
+        /// Write built-in NAME into DIR (NAME.toml, its data files and their licences).
+        #[arg(long, num_args = 2, value_names = ["NAME", "DIR"])]
+        export: Option<Vec<String>>,
     },
 }
 

@@ -118,9 +118,9 @@ fn run() -> Result<Outcome> {
             .context("cannot install the Ctrl-C handler")?;
             print(pipe::plan(&request, hooks)?, json, &bar)
         }
-        Command::Scenarios { show } => {
-            emit(&pipe::scenarios(show.as_deref())?)?;
-            Ok(Outcome::Done)
+        Command::Scenarios { show, export } => {
+            let text = pipe::scenarios(show.as_deref(), export.as_deref().map(|e| (&e[0][..], e[1].as_ref())))?;
+            emit(&text).map(|()| Outcome::Done)
         }
     }
 }

@@ -497,10 +497,13 @@ fn an_infeasible_grasp_exits_3_from_analyze_and_simulate_alike() {
 }
 
 #[test]
-fn analyze_checks_collisions_when_asked_and_reports_a_penetration_beyond_the_margin_with_exit_status_3() {
-    // Absent by default: the built-in's JSON has no collision report.
+fn analyze_checks_collisions_and_reports_a_penetration_beyond_the_margin_with_exit_status_3() {
+    // On by default in 3-D (the built-in's JSON has the collision report), off when asked.
     let o = dynshape(&["analyze", "trifinger_peg", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["collisions"]["report"]["collision_free"], serde_json::json!(true));
+    let o = dynshape(&["analyze", "trifinger_peg", "--json", "--set", "analysis.check_collisions=false"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
     assert!(v.get("collisions").is_none());
     // trifinger_peg's grasp clears everything by about 11 mm (two fingers' lower links).

@@ -32,6 +32,15 @@ pub const PAPER_HORIZON_S: f64 = 0.01;
 /// ([`crate::simulation::dynamics::DEFAULT_STEP_S`]): that pairing gives the paper's Fig. 3(b)
 /// scale, since the scatter grows with the square root of this period.
 pub const DEFAULT_SAMPLE_PERIOD_S: f64 = 1e-5;
+/// Default least friction margin a grasp keeps, as a share of the sum of its contacts' normal
+/// forces (`analysis.min_friction_margin_n`, `plan.min_friction_margin_n`): 1 %. A chosen value:
+/// a margin this thin is lost to a tangential push of 1 % of the grip, where a margin of 1e-4 N
+/// (what an unconstrained refinement ends on) is lost to any disturbance at all.
+pub const DEFAULT_FRICTION_MARGIN_SHARE: f64 = 0.01;
+/// Default least clearance between bodies not in contact, m (`analysis.min_clearance_m`,
+/// `plan.min_clearance_m`): 1 mm. A chosen value: above the fingers' joint backlash and a
+/// scanned mesh's noise, below the gaps of the built-in hands' nominal grasps.
+pub const DEFAULT_MIN_CLEARANCE_M: f64 = 0.001;
 
 /// Settings of an analysis.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -50,6 +59,13 @@ pub struct AnalysisOptions {
     /// no test.
     #[serde(skip)]
     pub collisions: Option<CollisionSettings>,
+    /// The least friction margin `mu f_n - |f_t|` every contact keeps, N, below which the analysis
+    /// warns (`analysis.min_friction_margin_n`); `None`: [`DEFAULT_FRICTION_MARGIN_SHARE`] of the
+    /// sum of the contacts' normal forces.
+    pub min_friction_margin_n: Option<f64>,
+    /// With the collision test: the least clearance between bodies, m, below which the analysis
+    /// warns (`analysis.min_clearance_m`).
+    pub min_clearance_m: f64,
 }
 
 impl AnalysisOptions {
@@ -69,6 +85,8 @@ impl Default for AnalysisOptions {
             horizon_s: PAPER_HORIZON_S,
             sample_period_s: DEFAULT_SAMPLE_PERIOD_S,
             collisions: None,
+            min_friction_margin_n: None,
+            min_clearance_m: DEFAULT_MIN_CLEARANCE_M,
         }
     }
 }
@@ -184,6 +202,9 @@ pub struct Analysis {
     pub feasible: bool,
     /// Why not: what, which scenario field, and the fix.
     pub reasons: Vec<Reason>,
+    /// What holds but on the edge (a friction margin or a clearance below the analysis' minimum):
+    /// what, which scenario field, and the fix.
+    pub warnings: Vec<Reason>,
     /// The blocking infeasibility, structured, if the analysis had to stop early.
     pub infeasibility: Option<Infeasibility>,
     /// Planar or spatial.
@@ -504,16 +525,111 @@ pub fn analyze_with_data(
     options: &AnalysisOptions,
 ) -> (Analysis, Option<AnalysisData>) {
     let (mut a, data) = analyze_accuracy(model, pose, options);
+    if let Some(thin) = thinnest_friction_margin(&a, options.min_friction_margin_n) {
+        a.warnings.push(thin.warning("analysis.min_friction_margin_n"));
+    }
     if let (Some(settings), Some(q)) = (&options.collisions, &a.joint_angles) {
         let report = settings.report(model, pose, q);
         let least = least_of_report(model, &report, settings.margin_m);
-        if let Some(l) = least.as_ref().filter(|l| l.colliding) {
-            a.feasible = false;
-            a.reasons.push(collision_reason(l, settings.margin_m));
+        match least.as_ref() {
+            Some(l) if l.colliding => {
+                a.feasible = false;
+                a.reasons.push(collision_reason(l, settings.margin_m));
+            }
+            Some(l) if l.min_clearance_m < options.min_clearance_m => {
+                a.warnings.push(clearance_warning(l, options.min_clearance_m, "analysis.min_clearance_m"));
+            }
+            _ => {}
         }
         a.collisions = Some(CollisionCheck { report, least });
     }
     (a, data)
+}
+
+/// The thinnest friction margin of an analysed grasp and the least it should keep.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThinFrictionMargin {
+    /// The contact (in grasp order).
+    pub contact: usize,
+    /// Its friction margin `mu f_n - |f_t|`, N.
+    pub margin_n: f64,
+    /// The least margin asked for, N.
+    pub required_n: f64,
+}
+
+impl ThinFrictionMargin {
+    /// A warning (or, for a planner, a reason) naming the setting `field`.
+    pub fn warning(&self, field: &str) -> Reason {
+        Reason::new(
+            format!(
+                "contact {} keeps a friction margin of {:.3e} N, less than the {:.3e} N asked for: a small tangential push makes it slip",
+                self.contact, self.margin_n, self.required_n
+            ),
+            field,
+            "raise grasp.grip_force or grasp.mu, move the contacts (grasp.contacts), or lower the margin asked for (N)",
+        )
+    }
+}
+
+/// Largest accepted least friction margin, N: a plausibility bound (the grip forces of hands
+/// are at most a few hundred newtons).
+pub const MAX_FRICTION_MARGIN_N: f64 = 1e4;
+
+/// The validated least friction margin of field `field`, N: absent (the default share of the
+/// normal forces) or finite in `[0, MAX_FRICTION_MARGIN_N]`.
+///
+/// # Errors
+/// A margin out of range, naming `field`.
+pub fn min_friction_margin_n(margin: Option<f64>, field: &str) -> Result<Option<f64>, crate::error::Error> {
+    match margin {
+        Some(m) if !(m.is_finite() && (0.0..=MAX_FRICTION_MARGIN_N).contains(&m)) => Err(crate::error::Error::invalid(
+            field,
+            format!("must lie in [0, {MAX_FRICTION_MARGIN_N}] N, got {m}"),
+            "give the least friction margin mu f_n - |f_t| each contact keeps, in N (e.g. 0.05; 0 keeps none), or drop it for 1 % of the normal forces",
+        )),
+        m => Ok(m),
+    }
+}
+
+/// The least friction margin `min_margin_n` (N) asks of `analysis`'s grasp: the value, or by
+/// default [`DEFAULT_FRICTION_MARGIN_SHARE`] of the sum of its contacts' normal forces.
+pub fn required_friction_margin_n(analysis: &Analysis, min_margin_n: Option<f64>) -> f64 {
+    min_margin_n.unwrap_or_else(|| {
+        let total: f64 = analysis.contacts.iter().filter_map(|c| c.friction).map(|f| f.normal_force_n.max(0.0)).sum();
+        DEFAULT_FRICTION_MARGIN_SHARE * total
+    })
+}
+
+/// The thinnest contact of a feasible `analysis` when its friction margin is below what
+/// `min_margin_n` asks ([`required_friction_margin_n`]); `None` when every margin keeps it, or
+/// when the grasp has no contact forces (an infeasible grasp says why in its reasons).
+pub fn thinnest_friction_margin(analysis: &Analysis, min_margin_n: Option<f64>) -> Option<ThinFrictionMargin> {
+    if !analysis.feasible {
+        return None;
+    }
+    let required_n = required_friction_margin_n(analysis, min_margin_n);
+    let (contact, margin_n) = analysis
+        .contacts
+        .iter()
+        .enumerate()
+        .filter_map(|(k, c)| c.friction.map(|f| (k, f.margin_n)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    (margin_n < required_n).then_some(ThinFrictionMargin { contact, margin_n, required_n })
+}
+
+/// The warning (or, for a planner, the reason) for a least clearance `least` below the asked
+/// `min_clearance_m` (m) of the setting `field`.
+pub fn clearance_warning(least: &GraspClearance, min_clearance_m: f64, field: &str) -> Reason {
+    let [a, b] = &least.between;
+    Reason::new(
+        format!(
+            "{a} and {b} are {:.3} mm apart, less than the {:.3} mm asked for",
+            least.min_clearance_m * 1e3,
+            min_clearance_m * 1e3
+        ),
+        field,
+        "move the contacts (grasp.contacts) or the object (object.pose), or lower the clearance asked for (m)",
+    )
 }
 
 /// The reason a grasp whose least clearance is `least` collides at the margin `margin_m` (m).
@@ -567,6 +683,7 @@ fn analyze_accuracy(
     let mut out = Analysis {
         feasible: false,
         reasons: Vec::new(),
+        warnings: Vec::new(),
         infeasibility: None,
         dimension: r.dimension,
         object_mass_kg: model.object.mass,

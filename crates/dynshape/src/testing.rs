@@ -126,7 +126,7 @@ pub(crate) fn random_configuration(rng: &mut impl Rng, finger: &FingerModel) -> 
         if let Some(last) = q.last_mut() {
             let magnitude = rng.random_range(0.3..pi - 0.3);
             *last = match finger.elbow {
-                ElbowBranch::Positive => magnitude,
+                ElbowBranch::Positive | ElbowBranch::Auto => magnitude,
                 ElbowBranch::Negative => -magnitude,
             };
         }
@@ -306,7 +306,7 @@ pub(crate) fn random_restricted_configuration(rng: &mut impl Rng, finger: &Finge
         if let Some(last) = q.last_mut() {
             let magnitude = rng.random_range(0.3..pi - 0.3);
             *last = match finger.elbow {
-                ElbowBranch::Positive => magnitude,
+                ElbowBranch::Positive | ElbowBranch::Auto => magnitude,
                 ElbowBranch::Negative => -magnitude,
             };
         }

@@ -38,6 +38,24 @@ pub fn collision_margin_m(margin: Option<f64>, field: &str) -> Result<f64, Error
     }
 }
 
+/// The validated least clearance of field `field`, m (default
+/// [`crate::analysis::DEFAULT_MIN_CLEARANCE_M`]): finite, in `[0, MAX_COLLISION_MARGIN_M]`.
+///
+/// # Errors
+/// A clearance out of range, naming `field`.
+pub fn min_clearance_m(clearance: Option<f64>, field: &str) -> Result<f64, Error> {
+    let m = clearance.unwrap_or(crate::analysis::DEFAULT_MIN_CLEARANCE_M);
+    if m.is_finite() && (0.0..=MAX_COLLISION_MARGIN_M).contains(&m) {
+        Ok(m)
+    } else {
+        Err(Error::invalid(
+            field,
+            format!("must lie in [0, {MAX_COLLISION_MARGIN_M}] m, got {m}"),
+            "give the gap to keep between bodies not in contact, in m (e.g. 0.001; 0 keeps none)",
+        ))
+    }
+}
+
 /// The collision test of an analysed grasp, resolved: the hand's and the object's collision
 /// models and the accepted penetration (`analysis.check_collisions`, `analysis.collision_margin`,
 /// `analysis.distal_link`).

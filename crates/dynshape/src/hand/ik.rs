@@ -133,6 +133,7 @@ fn on_branch(q: f64, elbow: ElbowBranch) -> bool {
     match elbow {
         ElbowBranch::Positive => q >= 0.0,
         ElbowBranch::Negative => q <= 0.0,
+        ElbowBranch::Auto => true,
     }
 }
 
@@ -276,6 +277,17 @@ fn planar_ik(
     let q1 = match finger.elbow {
         ElbowBranch::Positive => cos_rel.acos(),
         ElbowBranch::Negative => -cos_rel.acos(),
+        ElbowBranch::Auto => {
+            // Both postures, and the rule's choice between them.
+            let both = [ElbowBranch::Positive, ElbowBranch::Negative]
+                .map(|elbow| planar_ik(&FingerModel { elbow, ..finger.clone() }, finger_index, target, normal, sign));
+            let [first, second] = both;
+            return match (first, second) {
+                (Ok(a), Ok(b)) => Ok(choose_solution(finger, [a.clone(), b]).unwrap_or(a)),
+                (Ok(a), Err(_)) | (Err(_), Ok(a)) => Ok(a),
+                (Err(e), Err(_)) => Err(e),
+            };
+        }
     };
     let rel = sign * q1;
     let q0 = y.atan2(x) - (l1 * rel.sin()).atan2(l0 + l1 * rel.cos());
@@ -293,6 +305,7 @@ fn project(q: &mut [f64], elbow: ElbowBranch) {
         *last = match elbow {
             ElbowBranch::Positive => last.clamp(0.0, PI),
             ElbowBranch::Negative => last.clamp(-PI, 0.0),
+            ElbowBranch::Auto => *last,
         };
     }
 }
@@ -300,9 +313,10 @@ fn project(q: &mut [f64], elbow: ElbowBranch) {
 /// Fixed seeds on the elbow branch: the joint-limit midpoints, then a few spread postures.
 fn default_seeds(finger: &FingerModel) -> Vec<Vec<f64>> {
     let n = finger.dof();
-    let bend = match finger.elbow {
-        ElbowBranch::Positive => 1.0,
-        ElbowBranch::Negative => -1.0,
+    let bends: &[f64] = match finger.elbow {
+        ElbowBranch::Positive => &[1.0],
+        ElbowBranch::Negative => &[-1.0],
+        ElbowBranch::Auto => &[1.0, -1.0],
     };
     let mid: Vec<f64> = finger
         .links
@@ -328,17 +342,19 @@ fn default_seeds(finger: &FingerModel) -> Vec<Vec<f64>> {
     });
     let mut seeds = Vec::new();
     for last in [0.8, 2.0] {
-        for c in &combos {
-            if n == 0 {
-                continue;
+        for bend in bends {
+            for c in &combos {
+                if n == 0 {
+                    continue;
+                }
+                let mut s: Vec<f64> = mid.clone();
+                for (k, o) in c.iter().enumerate() {
+                    s[k] += o;
+                }
+                s[n - 1] = bend * last;
+                project(&mut s, finger.elbow);
+                seeds.push(s);
             }
-            let mut s: Vec<f64> = mid.clone();
-            for (k, o) in c.iter().enumerate() {
-                s[k] += o;
-            }
-            s[n - 1] = bend * last;
-            project(&mut s, finger.elbow);
-            seeds.push(s);
         }
     }
     seeds
@@ -1080,6 +1096,7 @@ mod tests {
                     match elbow {
                         ElbowBranch::Positive => assert!(sol.q[1] >= 0.0),
                         ElbowBranch::Negative => assert!(sol.q[1] <= 0.0),
+                        ElbowBranch::Auto => unreachable!("the test takes both branches"),
                     }
                 }
             }
@@ -1175,6 +1192,7 @@ mod tests {
                 match elbow {
                     ElbowBranch::Positive => assert!(sol.q[2] >= 0.0),
                     ElbowBranch::Negative => assert!(sol.q[2] <= 0.0),
+                    ElbowBranch::Auto => unreachable!("the test takes both branches"),
                 }
             }
         }

@@ -76,7 +76,7 @@ impl LinkModel {
 }
 
 /// Which inverse-kinematics branch a finger takes: the sign of its last joint's angle (for a
-/// 2-link planar finger, the two elbow postures that reach the same point).
+/// 2-link planar finger, the two elbow postures that reach the same point), or either.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ElbowBranch {
@@ -84,6 +84,12 @@ pub enum ElbowBranch {
     Positive,
     /// Last joint angle in `[-pi, 0]`.
     Negative,
+    /// Either sign: the solution within the joint limits nearest to their middle
+    /// ([`ik::SOLUTION_RULE`] over both branches). It means the same posture on every finger
+    /// whatever the signs of their joint axes, where `positive` on a finger whose last axis is
+    /// reversed is the other posture. Not for the planar planner, whose closed form takes one
+    /// branch.
+    Auto,
 }
 
 /// One finger: a serial chain of revolute joints fixed to the hand at its base.

@@ -36,5 +36,5 @@ pub use plan::{
 #[cfg(feature = "figures")]
 pub use reproduce::reproduce;
 pub use scatter::{DisturbanceScatter, check_simulation_budget, disturbance_scatter, disturbance_scatter_cancellable};
-pub use scenarios::scenarios;
+pub use scenarios::{export_scenario, scenarios};
 pub use simulate::{SimulateRequest, Simulation, simulate};

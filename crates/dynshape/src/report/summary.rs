@@ -36,6 +36,9 @@ impl Display for AnalysisSummary<'_> {
         for r in &a.reasons {
             writeln!(f, "    - {} (field `{}`)", r.message, r.field)?;
         }
+        for w in &a.warnings {
+            writeln!(f, "  warning: {} (field `{}`; fix: {})", w.message, w.field, w.fix)?;
+        }
         writeln!(
             f,
             "  force closure:       {} ({}, margin {:.4})",

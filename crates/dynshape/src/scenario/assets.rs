@@ -35,6 +35,36 @@ pub const BUILTIN_ASSETS: &[(&str, &[u8])] = &[
     ("objects/ycb/004_sugar_box_textured.obj", include_bytes!("../../data/objects/ycb/004_sugar_box_textured.obj")),
 ];
 
+/// `(path, bytes)` of the licence and provenance files of the built-in files' directories
+/// ([`BUILTIN_ASSETS`]), paths relative to `crates/dynshape/data/`: `dynshape scenarios --export`
+/// writes them beside the files it exports.
+pub const BUILTIN_NOTICES: &[(&str, &[u8])] = &[
+    ("hands/trifingerpro/LICENSE", include_bytes!("../../data/hands/trifingerpro/LICENSE")),
+    ("hands/trifingerpro/MANIFEST.md", include_bytes!("../../data/hands/trifingerpro/MANIFEST.md")),
+    ("hands/allegro_right/LICENSE.TXT", include_bytes!("../../data/hands/allegro_right/LICENSE.TXT")),
+    ("hands/allegro_right/LICENSE.drake.TXT", include_bytes!("../../data/hands/allegro_right/LICENSE.drake.TXT")),
+    ("hands/allegro_right/MANIFEST.md", include_bytes!("../../data/hands/allegro_right/MANIFEST.md")),
+    ("objects/factory_pegs/LICENSE.txt", include_bytes!("../../data/objects/factory_pegs/LICENSE.txt")),
+    ("objects/factory_pegs/MANIFEST.md", include_bytes!("../../data/objects/factory_pegs/MANIFEST.md")),
+    (
+        "objects/factory_pegs/factory-acknowledgments.txt",
+        include_bytes!("../../data/objects/factory_pegs/factory-acknowledgments.txt"),
+    ),
+    ("objects/ycb/LICENSE.txt", include_bytes!("../../data/objects/ycb/LICENSE.txt")),
+    ("objects/ycb/LICENSE.drake_sdf.TXT", include_bytes!("../../data/objects/ycb/LICENSE.drake_sdf.TXT")),
+    ("objects/ycb/MANIFEST.md", include_bytes!("../../data/objects/ycb/MANIFEST.md")),
+    ("objects/ycb/README.drake_models.md", include_bytes!("../../data/objects/ycb/README.drake_models.md")),
+];
+
+/// The built-in files (and their directories' licence and provenance files) a scenario naming
+/// the built-in files `named` needs: every file of [`BUILTIN_ASSETS`] and [`BUILTIN_NOTICES`] in
+/// the directory of a named one (a URDF may need its siblings).
+pub fn builtin_files_beside(named: &[&str]) -> Vec<(&'static str, &'static [u8])> {
+    let dir = |p: &str| p.rsplit_once('/').map_or(String::new(), |(d, _)| d.to_string());
+    let dirs: Vec<String> = named.iter().map(|p| dir(p)).collect();
+    BUILTIN_ASSETS.iter().chain(BUILTIN_NOTICES).filter(|(p, _)| dirs.contains(&dir(p))).copied().collect()
+}
+
 /// Where a scenario's files are read from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum AssetRoot {

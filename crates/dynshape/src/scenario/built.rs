@@ -61,6 +61,8 @@ impl BuiltScenario {
             horizon_s: s.disturbance.horizon_s,
             sample_period_s: s.disturbance.sample_period_s,
             collisions: self.analysis_collisions.clone(),
+            min_friction_margin_n: s.analysis.min_friction_margin_n,
+            min_clearance_m: s.analysis.min_clearance_m.unwrap_or(crate::analysis::DEFAULT_MIN_CLEARANCE_M),
         }
     }
 

@@ -81,6 +81,7 @@ fn the_documented_defaults_are_the_codes() {
         ("object (mesh)", "edge_clearance_m", DEFAULT_EDGE_CLEARANCE_M),
         ("object (mesh)", "contact_tolerance_m", DEFAULT_CONTACT_TOLERANCE_M),
         ("analysis", "collision_margin", 0.0),
+        ("analysis", "min_clearance_m", crate::analysis::DEFAULT_MIN_CLEARANCE_M),
         ("disturbance", "variance", d.variance),
         ("disturbance", "horizon_s", d.horizon_s),
         ("disturbance", "sample_period_s", d.sample_period_s),
@@ -100,7 +101,7 @@ fn the_documented_defaults_are_the_codes() {
         ("plan (spatial)", "budget_evaluations", DEFAULT_BUDGET_EVALUATIONS as f64),
         ("plan (spatial)", "seed", DEFAULT_SEED as f64),
         ("plan (spatial)", "max_candidates", DEFAULT_MAX_CANDIDATES as f64),
-        ("plan (spatial)", "collision_margin", 0.0),
+        ("plan (spatial)", "min_clearance_m", crate::analysis::DEFAULT_MIN_CLEARANCE_M),
     ];
     let docs = documented_defaults();
     let mut wrong = Vec::new();
@@ -128,6 +129,14 @@ fn the_documented_defaults_are_the_codes() {
     wrong.extend(grid("x", paper::X_RANGE_M, paper::XY_STEP_M));
     wrong.extend(grid("y", paper::Y_RANGE_M, paper::XY_STEP_M));
     wrong.extend(grid("phi", paper::PHI_RANGE_RAD, paper::PHI_STEP_RAD));
+    // The least friction margin's default is a share of the normal forces.
+    let share = format!("{} % of the normal forces", crate::analysis::DEFAULT_FRICTION_MARGIN_SHARE * 100.0);
+    for section in ["analysis", "plan (spatial)"] {
+        let cell = docs.get(&(section.to_string(), "min_friction_margin_n".to_string()));
+        if cell != Some(&share) {
+            wrong.push(format!("[{section}] min_friction_margin_n: the docs say {cell:?}, the code {share}"));
+        }
+    }
     // Every numeric default of the checked sections is in the list above.
     for ((section, field), cell) in &docs {
         let listed = expected.iter().any(|(s, f, _)| s == section && f == field);

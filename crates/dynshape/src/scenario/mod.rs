@@ -300,7 +300,45 @@ pub fn read(source: &str) -> Result<(String, String), ScenarioError> {
     }
     let text =
         std::fs::read_to_string(path).map_err(|e| ScenarioError::Unreadable { origin: source.into(), source: e })?;
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+        let toml = toml_of_json(&text).map_err(|e| ScenarioError::from_error(source, e))?;
+        return Ok((source.to_string(), toml));
+    }
     Ok((source.to_string(), text))
+}
+
+/// The TOML text of a scenario written as JSON: a result's JSON (its `scenario`, the scenario
+/// resolved with every default, is taken) or a scenario object itself. JSON's `null`s are left
+/// out (TOML has none; an absent field takes its default).
+fn toml_of_json(text: &str) -> Result<String, Error> {
+    let refuse = |what: String| {
+        Error::invalid(
+            "scenario",
+            what,
+            "give a scenario TOML file, or the JSON a command wrote (`--json` or `--out`), whose `scenario` is rerun",
+        )
+    };
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| refuse(format!("malformed JSON: {e}")))?;
+    let mut scenario = match value {
+        serde_json::Value::Object(mut o) if o.get("scenario").is_some_and(serde_json::Value::is_object) => {
+            o.remove("scenario").unwrap_or_default()
+        }
+        v @ serde_json::Value::Object(_) => v,
+        _ => return Err(refuse("the JSON is not an object".into())),
+    };
+    fn drop_nulls(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(o) => {
+                o.retain(|_, x| !x.is_null());
+                o.values_mut().for_each(drop_nulls);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(drop_nulls),
+            _ => {}
+        }
+    }
+    drop_nulls(&mut scenario);
+    let table = toml::Value::try_from(&scenario).map_err(|e| refuse(format!("not a scenario: {e}")))?;
+    toml::to_string(&table).map_err(|e| refuse(format!("not a scenario: {e}")))
 }
 
 /// Parse scenario text, apply overrides and resolve defaults. The files the scenario names are read
@@ -326,7 +364,8 @@ pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Scenario,
         }
     })?;
     scenario.resolve();
-    scenario.assets = if origin.starts_with(BUILTIN_ORIGIN_PREFIX) {
+    scenario.builtin_files |= origin.starts_with(BUILTIN_ORIGIN_PREFIX);
+    scenario.assets = if scenario.builtin_files {
         assets::AssetRoot::Builtin
     } else {
         assets::AssetRoot::of_scenario_file(Path::new(origin))

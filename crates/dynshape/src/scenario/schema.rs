@@ -72,6 +72,12 @@ pub struct Scenario {
     /// defaults. Not written out when absent, so scenarios without it print as before.
     #[serde(default, skip_serializing_if = "LimitsSpec::is_default")]
     pub limits: LimitsSpec,
+    /// `true`: the files the scenario names (`hand.urdf`, `object.shape.file`,
+    /// `disturbance.series_file`) are the library's built-in files (`dynshape scenarios --export`
+    /// writes them out), not paths on disk. A built-in scenario's resolved form (the `scenario`
+    /// of a result's JSON) has it, so that the JSON reruns from a file. Default `false`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub builtin_files: bool,
     /// Where the files the scenario names (URDF, meshes, time series) are read from: set by
     /// [`super::load`] (the scenario file's directory, or the built-in files); not part of the file.
     #[serde(skip)]
@@ -177,7 +183,9 @@ pub struct FingerSpec {
     /// joint angles). Spatial: roll, pitch, yaw of the base frame, rad (default 0, 0, 0).
     #[serde(default)]
     pub base_rotation: Option<Vec<f64>>,
-    /// Inverse-kinematics branch: the sign of the last joint's angle, `"positive"` or `"negative"`.
+    /// Inverse-kinematics branch: the sign of the last joint's angle, `"positive"` or `"negative"`,
+    /// or `"auto"` (the solution within the limits nearest to their middle; not for the planar
+    /// planner).
     pub elbow: ElbowBranch,
     /// Links from the base outwards. Required without `hand.urdf`, absent with it.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -468,13 +476,23 @@ pub struct AnalysisSpec {
     /// `true`: `analyze` also tests the grasp for collisions (finger links against the object,
     /// the other fingers and the palm, the palm against the object; see
     /// [`crate::collision`]) and reports a penetration beyond
-    /// `collision_margin` as an infeasibility. Default: absent (no test).
+    /// `collision_margin` as an infeasibility. Default: `true` for a spatial scenario (its
+    /// fingers can cross each other on a wrong elbow branch), `false` for a planar one (the
+    /// paper's grasps, whose links lie on the object's faces).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub check_collisions: Option<bool>,
     /// With `check_collisions`: the penetration accepted, m, in [-0.1, 0.1] (a clearance below
     /// `-collision_margin` is a collision; a negative margin demands that much gap). Default 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub collision_margin: Option<f64>,
+    /// With `check_collisions`: the least clearance between bodies, m, in [0, 0.1], below which
+    /// the analysis warns (the grasp stays feasible unless it collides). Default 0.001.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_clearance_m: Option<f64>,
+    /// The least friction margin `mu f_n - |f_t|` every contact keeps, N, >= 0, below which the
+    /// analysis warns. Default: 1 % of the sum of the contacts' normal forces.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_friction_margin_n: Option<f64>,
     /// With `check_collisions`: what the last link of a finger may touch on the object, as
     /// `plan.distal_link` (`"clear_of_object_but_tip"`, default, or `"may_lie_on_contact_face"`);
     /// give both the same value so that a planned grasp re-analyses to the plan's verdict.
@@ -659,6 +677,17 @@ pub struct PlanSpec {
     /// gap). Default 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub collision_margin: Option<f64>,
+    /// Spatial only: the least clearance a reported grasp keeps between bodies not in contact
+    /// (finger links against the object beside the contact, the other fingers and the palm; the
+    /// palm against the object), m, in [0, 0.1], honoured by the search and the refinement.
+    /// Exclusive with `collision_margin`. Default 0.001.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_clearance_m: Option<f64>,
+    /// Spatial only: the least friction margin `mu f_n - |f_t|` every contact of a reported grasp
+    /// keeps, N, >= 0, honoured by the search and the refinement. Default: 1 % of the sum of the
+    /// grasp's normal forces.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_friction_margin_n: Option<f64>,
     /// Spatial only: what the last link of a finger may touch on the object in the collision
     /// test ([`crate::collision::DistalLinkRule`]): `"clear_of_object_but_tip"`
     /// (default: the link keeps clear of the whole object but its last `max(tip radius, 2 link
@@ -850,6 +879,8 @@ impl Default for PlanSpec {
             max_candidates: None,
             collisions: None,
             collision_margin: None,
+            min_clearance_m: None,
+            min_friction_margin_n: None,
             distal_link: None,
             sets_per_sampled_pose: None,
         }

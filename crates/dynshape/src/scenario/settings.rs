@@ -174,6 +174,8 @@ fn plan_grid(spec: &PlanSpec, object: &ObjectModel) -> Result<PlanSettings, Erro
         ("max_candidates", spec.max_candidates.is_some()),
         ("collisions", spec.collisions.is_some()),
         ("collision_margin", spec.collision_margin.is_some()),
+        ("min_clearance_m", spec.min_clearance_m.is_some()),
+        ("min_friction_margin_n", spec.min_friction_margin_n.is_some()),
         ("distal_link", spec.distal_link.is_some()),
         ("sets_per_sampled_pose", spec.sets_per_sampled_pose.is_some()),
     ];

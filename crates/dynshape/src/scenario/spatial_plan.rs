@@ -629,7 +629,11 @@ pub fn spatial_plan_settings_of_spec(
         nominal_position,
         nominal_orientation: Orientation::of_matrix(&nominal.rotation),
         collisions: spec.collisions.unwrap_or(true),
-        collision_margin_m: crate::collision::collision_margin_m(spec.collision_margin, "plan.collision_margin")?,
+        collision_margin_m: plan_collision_margin_m(spec)?,
+        min_friction_margin_n: crate::analysis::min_friction_margin_n(
+            spec.min_friction_margin_n,
+            "plan.min_friction_margin_n",
+        )?,
         distal_link: spec.distal_link.unwrap_or_default(),
         refine: refine_settings(spec)?,
         position_freedom,
@@ -713,6 +717,21 @@ pub fn spatial_plan_settings(built: &BuiltScenario) -> Result<SpatialPlanSetting
         "give a smaller plan.budget_evaluations (or fewer plan.refine_starts x plan.refine_evaluations) or a coarser plan.position / plan.orientation grid",
     )?;
     Ok(settings)
+}
+
+/// The collision stage's accepted penetration, m: `plan.collision_margin` as given, else minus
+/// `plan.min_clearance_m` (its default keeps a gap of
+/// [`crate::analysis::DEFAULT_MIN_CLEARANCE_M`]).
+fn plan_collision_margin_m(spec: &PlanSpec) -> Result<f64, Error> {
+    match (spec.collision_margin, spec.min_clearance_m) {
+        (Some(_), Some(_)) => Err(Error::invalid(
+            "plan.min_clearance_m",
+            "plan.collision_margin and plan.min_clearance_m both set the collision stage's threshold",
+            "keep one: min_clearance_m = g demands a gap of g m, collision_margin = p accepts a penetration of p m",
+        )),
+        (Some(m), None) => crate::collision::collision_margin_m(Some(m), "plan.collision_margin"),
+        (None, c) => Ok(-crate::collision::min_clearance_m(c, "plan.min_clearance_m")?),
+    }
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! the model, and a resolved scenario written back out reproduces the analysis.
 
 use super::{build, builtin, load, parse};
-use crate::analysis::analyze;
+use crate::analysis::{Analysis, analyze};
 
 fn err_of(text: &str, overrides: &[&str]) -> String {
     let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
@@ -600,7 +600,8 @@ links = [
             local.iter().map(|p| format!("{{ point = [{}, {}, {}] }}", p[0], p[1], p[2])).collect();
         let text = format!(
             "{s0}{fingers}[object]\nmass = 0.05\nshape = {{ kind = \"box\", size = [{}, {}, {}] }}\npose = {{ position = [{}, {}, {}], rotation = [0.0, 0.0, {yaw}] }}\n\
-             [grasp]\nmu = 0.8\ncontacts = [{}]\n[task]\npoint = [0.0, 0.0, 0.02]\nprecision_axis = \"z\"\n",
+             [grasp]\nmu = 0.8\ncontacts = [{}]\n[task]\npoint = [0.0, 0.0, 0.02]\nprecision_axis = \"z\"\n\
+             [analysis]\ncheck_collisions = false\n",
             size[0],
             size[1],
             size[2],
@@ -609,6 +610,9 @@ links = [
             centre.z,
             contacts.join(", ")
         );
+        // The box is placed from the fingertips' posture alone: a link may dip 0.2 mm into it
+        // (the collision test, on by default in 3-D, would refuse it), which does not matter to
+        // the kinematics and the gravity balance tested here.
         let s = parse("built-in trifinger_box", &text, &[]).unwrap();
         let b = build(&s).unwrap();
         let a = analyze(&b.model, &b.pose, &b.analysis_options());
@@ -663,14 +667,98 @@ fn the_analysis_applies_the_scenarios_collision_settings() {
     assert_eq!(least.between, ["finger_120".to_string(), "finger_240".to_string()]);
     assert!(least.colliding && (least.min_clearance_m - 0.01116).abs() < 1e-4, "{least:?}");
     assert!(checked.reasons.iter().any(|r| r.message.contains("finger_120 and finger_240")), "{:?}", checked.reasons);
+    // A spatial scenario tests collisions by default: the same verdict without asking.
+    let by_default = over(&["analysis.collision_margin=-0.02"]);
+    assert!(!by_default.feasible && by_default.collisions.is_some(), "{:?}", by_default.reasons);
     // The same grasp without the demanded gap, or without the check, is feasible.
-    let clear = over(&["analysis.check_collisions=true"]);
-    assert!(clear.feasible && clear.collisions.is_some(), "{:?}", clear.reasons);
-    let unchecked = over(&["analysis.collision_margin=-0.02"]);
+    let clear = over(&[]);
+    assert!(clear.feasible && clear.collisions.is_some() && clear.warnings.is_empty(), "{:?}", clear.warnings);
+    let unchecked = over(&["analysis.check_collisions=false", "analysis.collision_margin=-0.02"]);
     assert!(unchecked.feasible && unchecked.collisions.is_none());
+    // A planar scenario (the paper's links lie on the object's faces) tests none by default.
+    let b = build(&load("peg", &[]).unwrap().scenario).unwrap();
+    assert!(analyze(&b.model, &b.pose, &b.analysis_options()).collisions.is_none());
     // A margin out of range is refused when the scenario is built, naming the field.
     let e = err_of(hexagon(), &["analysis.collision_margin=0.5"]);
     assert!(e.contains("analysis.collision_margin"), "{e}");
+}
+
+#[test]
+fn the_analysis_warns_of_a_thin_friction_margin_or_clearance_naming_the_setting() {
+    let over = |ov: &[&str]| {
+        let ov: Vec<String> = ov.iter().map(|s| s.to_string()).collect();
+        let b = build(&load("trifinger_peg", &ov).unwrap().scenario).unwrap();
+        analyze(&b.model, &b.pose, &b.analysis_options())
+    };
+    let nominal = over(&[]);
+    let margins: Vec<f64> = nominal.contacts.iter().map(|c| c.friction.unwrap().margin_n).collect();
+    let least = margins.iter().copied().fold(f64::INFINITY, f64::min);
+    let worst = margins.iter().position(|&m| m == least).unwrap();
+    assert!(nominal.feasible && nominal.warnings.is_empty(), "{:?}", nominal.warnings);
+    // Asking for more than the thinnest contact keeps warns, names the contact and the setting,
+    // and leaves the grasp feasible.
+    let ask = format!("analysis.min_friction_margin_n={:?}", least * 1.01);
+    let thin = over(&[&ask]);
+    assert!(thin.feasible);
+    assert_eq!(thin.warnings.len(), 1, "{:?}", thin.warnings);
+    assert_eq!(thin.warnings[0].field, "analysis.min_friction_margin_n");
+    assert!(thin.warnings[0].message.contains(&format!("contact {worst} ")), "{}", thin.warnings[0].message);
+    assert!(over(&[&format!("analysis.min_friction_margin_n={:?}", least * 0.99)]).warnings.is_empty());
+    // The fingers are 11.16 mm apart: asking for 12 mm warns, naming both.
+    let near = over(&["analysis.min_clearance_m=0.012"]);
+    assert!(near.feasible && near.warnings.len() == 1, "{:?}", near.warnings);
+    assert_eq!(near.warnings[0].field, "analysis.min_clearance_m");
+    assert!(near.warnings[0].message.contains("finger_120 and finger_240"), "{}", near.warnings[0].message);
+    for bad in ["analysis.min_clearance_m=-0.001", "analysis.min_friction_margin_n=1e300"] {
+        let e = match build(&load("trifinger_peg", &[bad.to_string()]).unwrap().scenario) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("{bad} was accepted"),
+        };
+        assert!(e.contains(bad.split('=').next().unwrap()), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn elbow_auto_takes_the_same_posture_whatever_the_sign_of_the_last_axis() {
+    let over = |ov: &[&str]| {
+        let ov: Vec<String> = ov.iter().map(|s| s.to_string()).collect();
+        let b = build(&load("three_finger_prism", &ov).unwrap().scenario).unwrap();
+        analyze(&b.model, &b.pose, &b.analysis_options())
+    };
+    let q = |a: &Analysis| a.joint_angles.clone().expect("placed")[0].clone();
+    let nominal = over(&["hand.fingers.0.links.2.limits=[-3.1, 0.05]"]);
+    let q0 = q(&nominal);
+    assert!(nominal.feasible && q0[2] < -0.1, "{q0:?}");
+    // The same finger as "auto": the other branch is outside the limits, so the same posture.
+    let auto = over(&["hand.fingers.0.links.2.limits=[-3.1, 0.05]", "hand.fingers.0.elbow=\"auto\""]);
+    assert!(q(&auto).iter().zip(&q0).all(|(a, b)| (a - b).abs() < 1e-12), "{:?} vs {q0:?}", q(&auto));
+    // The last axis reversed (as some URDFs have it), its limits mirrored: "auto" takes the same
+    // physical posture, the last angle negated, with the same c and contact forces.
+    let reversed = ["hand.fingers.0.links.2.axis=[0.0, -1.0, 0.0]", "hand.fingers.0.links.2.limits=[-0.05, 3.1]"];
+    let flipped = over(&[reversed[0], reversed[1], "hand.fingers.0.elbow=\"auto\""]);
+    let qf = q(&flipped);
+    assert!(flipped.feasible, "{:?}", flipped.reasons);
+    assert!(
+        (qf[0] - q0[0]).abs() < 1e-9 && (qf[1] - q0[1]).abs() < 1e-9 && (qf[2] + q0[2]).abs() < 1e-9,
+        "{qf:?} vs {q0:?}"
+    );
+    let (c0, cf) = (nominal.condition_number.unwrap(), flipped.condition_number.unwrap());
+    assert!((c0 - cf).abs() <= 1e-9 * c0, "{c0} vs {cf}");
+    for (a, b) in nominal.contacts.iter().zip(&flipped.contacts) {
+        let (fa, fb) = (a.force_n.as_ref().unwrap(), b.force_n.as_ref().unwrap());
+        assert!(fa.iter().zip(fb).all(|(x, y)| (x - y).abs() < 1e-9), "{fa:?} vs {fb:?}");
+    }
+    // Kept as "negative", the reversed finger takes the other posture, outside its limits.
+    let negative = over(&[reversed[0], reversed[1]]);
+    assert!(!negative.feasible || q(&negative) != qf, "{:?}", negative.joint_angles);
+    // The planar planner's closed form takes one branch: "auto" is refused, naming the field.
+    let loaded = load("peg", &["hand.fingers.0.elbow=\"auto\"".to_string()]).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    let settings = crate::scenario::plan_settings(&loaded.scenario, &built.model).unwrap();
+    let e = crate::planner::planar::plan(&built.model, &settings, &built.analysis_options(), crate::progress::SILENT)
+        .map(|_| ())
+        .unwrap_err();
+    assert!(e.to_string().contains("hand.fingers.0.elbow"), "{e}");
 }
 
 #[test]

@@ -389,7 +389,7 @@ pub fn monte_carlo_cancellable(
         variance: spec.variance,
         horizon_s: spec.horizon_s,
         sample_period_s: spec.sample_period_s,
-        collisions: None,
+        ..AnalysisOptions::default()
     };
     let data = analysis_data(model, pose, &analysis_options)?;
     let with_internal =

@@ -27,6 +27,7 @@ fn draw_within_limits(rng: &mut impl Rng, finger: &FingerModel) -> Option<Vec<f6
             match finger.elbow {
                 ElbowBranch::Positive => lo = lo.max(0.0),
                 ElbowBranch::Negative => hi = hi.min(0.0),
+                ElbowBranch::Auto => {}
             }
         }
         if lo >= hi {

@@ -117,6 +117,13 @@ impl PlanarFinger {
             elbow_sign: match f.elbow {
                 ElbowBranch::Positive => 1.0,
                 ElbowBranch::Negative => -1.0,
+                ElbowBranch::Auto => {
+                    return Err(Error::invalid(
+                        format!("{field}.elbow"),
+                        "the planar planner's closed form takes one elbow branch, not \"auto\"",
+                        "write `elbow = \"positive\"` or `elbow = \"negative\"`",
+                    ));
+                }
             },
             m11: a.mass * lc1_sq + i0 + b.mass * (l0 * l0 + lc2_sq) + i1,
             m12: b.mass * lc2_sq + i1,

@@ -390,10 +390,13 @@ pub fn analyze_grasp(
 }
 
 /// Whether an analysed grasp passes stage 4's grip test and the criterion: feasible (force
-/// closure, the grip within the friction cones and the effort limits) and the precision axis or
-/// plane within tolerance.
-pub fn grasp_holds(analysis: &Analysis) -> bool {
-    analysis.feasible && analysis.precision_within_tolerance == Some(true)
+/// closure, the grip within the friction cones and the effort limits), every contact's friction
+/// margin at least what `min_friction_margin_n` (N, `plan.min_friction_margin_n`) asks, and the
+/// precision axis or plane within tolerance.
+pub fn grasp_holds(analysis: &Analysis, min_friction_margin_n: Option<f64>) -> bool {
+    analysis.feasible
+        && analysis.precision_within_tolerance == Some(true)
+        && crate::analysis::thinnest_friction_margin(analysis, min_friction_margin_n).is_none()
 }
 
 /// The reported form of a grasp analysed by [`analyze_grasp`]: `search` holds the search's `c`
@@ -549,7 +552,7 @@ pub fn plan_spatial_with(
                 let cs: Vec<&Candidate> = idx.iter().map(|&i| &candidates[i as usize]).collect();
                 let (position, orientation) = settings.pose_parts(s.pose as usize);
                 let analysis = analyze_grasp(model, settings.mu, &sub.fingers, &cs, position, orientation, options);
-                let holds = grasp_holds(&analysis);
+                let holds = grasp_holds(&analysis, settings.min_friction_margin_n);
                 let grasp = planned_grasp(
                     model,
                     &sub.fingers,

@@ -429,7 +429,7 @@ impl Problem<'_> {
             self.options,
         );
         let c_full = analysis.condition_number.filter(|v| v.is_finite())?;
-        if !grasp_holds(&analysis) || c_full <= f * (1.0 + IMPROVEMENT_RATIO) {
+        if !grasp_holds(&analysis, self.settings.min_friction_margin_n) || c_full <= f * (1.0 + IMPROVEMENT_RATIO) {
             return None;
         }
         counts.accepted += 1;

@@ -237,7 +237,7 @@ fn symmetric_start(
     let cs: Vec<&Candidate> = cands.iter().collect();
     let orientation = settings.orientations[0];
     let a = analyze_grasp(model, settings.mu, &fingers, &cs, position, orientation, &built.analysis_options());
-    assert!(grasp_holds(&a), "{position:?}: {:?}", a.reasons);
+    assert!(grasp_holds(&a, None), "{position:?}: {:?}", a.reasons);
     let (c, angle) = (a.condition_number.unwrap(), a.precision_subspace_angle_deg.unwrap());
     let mut g = planned_grasp(
         model,

@@ -116,8 +116,13 @@ pub struct SpatialPlanSettings {
     pub nominal_orientation: Orientation,
     /// Whether the collision stage runs (`plan.collisions`).
     pub collisions: bool,
-    /// Penetration accepted by the collision stage, m (`plan.collision_margin`).
+    /// Penetration accepted by the collision stage, m: `plan.collision_margin`, or minus
+    /// `plan.min_clearance_m` (a negative margin demands that much gap).
     pub collision_margin_m: f64,
+    /// The least friction margin every contact of a reported grasp keeps, N
+    /// (`plan.min_friction_margin_n`); `None`: [`crate::analysis::DEFAULT_FRICTION_MARGIN_SHARE`]
+    /// of the grasp's normal forces.
+    pub min_friction_margin_n: Option<f64>,
     /// What the last links may touch on the object (`plan.distal_link`); not in the JSON when
     /// the default.
     #[serde(skip_serializing_if = "crate::collision::DistalLinkRule::is_default")]

@@ -42,7 +42,8 @@ fn brute_force(
     let model = &built.model;
     let candidates = contact_candidates(&model.object, settings).unwrap();
     let regions = finger_regions(model, settings, &candidates).unwrap();
-    let options = built.analysis_options();
+    // The planner tests collisions in its own stage (`keep` adds them where a test wants them).
+    let options = built.analysis_options().without_collisions();
     let subset: Vec<usize> = (0..model.hand.fingers.len()).collect();
     let mut found: Option<(f64, usize, [u32; 3])> = None;
     let mut kept = 0;
@@ -66,8 +67,10 @@ fn brute_force(
                             crate::linalg::inverse_condition(&j).unwrap_or(0.0) >= settings.min_jacobian_ratio
                         })
                     });
+                    let thin = crate::analysis::thinnest_friction_margin(&an, settings.min_friction_margin_n);
                     if an.feasible
                         && an.precision_within_tolerance == Some(true)
+                        && thin.is_none()
                         && conditioned
                         && keep(p, [a, b, c], &an)
                     {
@@ -181,6 +184,70 @@ fn with_collisions_the_best_grasp_equals_a_brute_force_through_analyze_and_the_s
         let mine = g.clearance.as_ref().unwrap();
         assert!((least.min_clearance_m - mine.min_clearance_m).abs() <= 1e-12, "{least:?} vs {mine:?}");
         assert!(!mine.colliding && mine.min_clearance_m >= gap + 1e-6);
+    }
+}
+
+/// The smallest friction margin over the contacts of an analysed grasp, N.
+fn least_friction_margin_n(a: &Analysis) -> f64 {
+    a.contacts.iter().map(|c| c.friction.unwrap().margin_n).fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn a_least_friction_margin_is_honoured_and_changes_the_answer_as_a_brute_force_says() {
+    // Without a margin asked for, the reduced space's grasps keep margins from a few hundredths
+    // of a newton up; asking for the median margin refuses about half of them.
+    let wide = ["task.angle_tolerance_deg=30.0", "plan.top_k=200", "plan.collisions=false"];
+    let (_, built, settings) = reduced(&[wide[0], wide[1], wide[2], "plan.min_friction_margin_n=0"]);
+    assert_eq!(settings.min_friction_margin_n, Some(0.0));
+    let free = plan_of(&built, &settings);
+    let mut margins: Vec<f64> = free.top.iter().map(|g| least_friction_margin_n(&g.analysis)).collect();
+    assert!(margins.len() >= 6, "{} grasps", margins.len());
+    margins.sort_by(f64::total_cmp);
+    let ask = margins[margins.len() / 2];
+    let demand = format!("plan.min_friction_margin_n={ask:?}");
+    let (_, built, settings) = reduced(&[wide[0], wide[1], wide[2], &demand]);
+    let plan = plan_of(&built, &settings);
+    assert!(!plan.top.is_empty() && plan.top.len() < free.top.len(), "{} of {}", plan.top.len(), free.top.len());
+    for g in &plan.top {
+        assert!(least_friction_margin_n(&g.analysis) >= ask, "{}", least_friction_margin_n(&g.analysis));
+    }
+    let (found, kept) = brute_force(&built, &settings, |_, _, _| true);
+    assert_eq!(kept, plan.top.len());
+    assert_best_is(&plan, &built, &settings, found.unwrap());
+    // The default asks 1 % of the normal forces (0.06 N at trifinger_peg's 6 N grip).
+    let (_, built, settings) = reduced(&[wide[0], wide[1], wide[2]]);
+    assert_eq!(settings.min_friction_margin_n, None);
+    for g in &plan_of(&built, &settings).top {
+        assert!(least_friction_margin_n(&g.analysis) >= 0.06 - 1e-9);
+    }
+}
+
+#[test]
+fn a_least_clearance_is_honoured_by_the_collision_stage() {
+    let wide = ["task.angle_tolerance_deg=30.0", "plan.top_k=200"];
+    let (_, built, settings) = reduced(&[wide[0], wide[1], "plan.min_clearance_m=0"]);
+    assert_eq!(settings.collision_margin_m, 0.0);
+    let touching = plan_of(&built, &settings);
+    let gaps: Vec<f64> = touching.top.iter().map(|g| g.clearance.as_ref().unwrap().min_clearance_m).collect();
+    let ask = 0.005;
+    assert!(gaps.iter().any(|&g| g < ask) && gaps.iter().any(|&g| g >= ask), "{gaps:?}");
+    let (_, built, settings) = reduced(&[wide[0], wide[1], &format!("plan.min_clearance_m={ask}")]);
+    assert_eq!(settings.collision_margin_m, -ask);
+    let plan = plan_of(&built, &settings);
+    assert_eq!(plan.top.len(), gaps.iter().filter(|&&g| g >= ask).count());
+    assert!(plan.top.iter().all(|g| g.clearance.as_ref().unwrap().min_clearance_m >= ask));
+    // The default keeps 1 mm.
+    let (_, _, settings) = reduced(&[]);
+    assert_eq!(settings.collision_margin_m, -crate::analysis::DEFAULT_MIN_CLEARANCE_M);
+    // One threshold: collision_margin and min_clearance_m together are refused.
+    let both = ["plan.collision_margin=0.001", "plan.min_clearance_m=0.001"];
+    let loaded = load("trifinger_peg", &both.map(String::from)).unwrap();
+    let e = scenario::spatial_plan_settings(&build(&loaded.scenario).unwrap()).unwrap_err();
+    assert!(e.to_string().contains("plan.min_clearance_m"), "{e}");
+    for bad in ["plan.min_clearance_m=-0.001", "plan.min_clearance_m=0.5", "plan.min_friction_margin_n=-1"] {
+        let loaded = load("trifinger_peg", &[bad.to_string()]).unwrap();
+        let e = scenario::spatial_plan_settings(&build(&loaded.scenario).unwrap()).unwrap_err();
+        assert!(e.to_string().contains(bad.split('=').next().unwrap()), "{bad}: {e}");
     }
 }
 

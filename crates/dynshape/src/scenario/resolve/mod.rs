@@ -14,7 +14,7 @@ use super::built::BuiltScenario;
 use super::schema::{Scenario, ShapeSpec, TaskSpec};
 use super::settings::MAX_FORCE_N;
 use crate::accuracy::output_controllability::NConvention;
-use crate::collision::{CollisionSettings, collision_margin_m};
+use crate::collision::{CollisionSettings, collision_margin_m, min_clearance_m};
 use crate::error::{Error, num};
 use crate::hand::HandModel;
 use crate::hand::collision::{CollisionOptions, HandCollisionGeometry};
@@ -272,14 +272,16 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     let model =
         SystemModel { hand, object, contacts, task, restriction, gravity, internal_force_n, internal_force_rule };
     let margin_m = collision_margin_m(s.analysis.collision_margin, "analysis.collision_margin")?;
-    let analysis_collisions = match s.analysis.check_collisions {
-        Some(true) => Some(CollisionSettings::new(
+    min_clearance_m(s.analysis.min_clearance_m, "analysis.min_clearance_m")?;
+    crate::analysis::min_friction_margin_n(s.analysis.min_friction_margin_n, "analysis.min_friction_margin_n")?;
+    let analysis_collisions = match s.analysis.check_collisions.unwrap_or(dim == Dimension::Spatial) {
+        true => Some(CollisionSettings::new(
             &model,
             &collision_geometry,
             margin_m,
             s.analysis.distal_link.unwrap_or_default(),
         )?),
-        _ => None,
+        false => None,
     };
     Ok(BuiltScenario {
         model,
