@@ -532,3 +532,99 @@ fn analyze_checks_collisions_when_asked_and_reports_a_penetration_beyond_the_mar
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("analysis.collision_margin"), "{}", stderr(&o));
 }
+
+/// The built-in `trifinger_peg` as a scenario file in `dir`, its URDF and mesh named by absolute
+/// paths into `crates/dynshape/data/`; `edit` changes its text first.
+fn trifinger_file(dir: &std::path::Path, edit: impl Fn(String) -> String) -> std::path::PathBuf {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../dynshape");
+    let data = root.join("data");
+    let text = std::fs::read_to_string(root.join("scenarios/trifinger_peg.toml")).expect("built-in text");
+    let text = text
+        .replace("\"hands/", &format!("\"{}/hands/", data.display()))
+        .replace("\"objects/", &format!("\"{}/objects/", data.display()));
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, edit(text)).expect("write the scenario");
+    path
+}
+
+#[test]
+fn devices_fifos_and_directories_are_refused_quickly_with_exit_2() {
+    let dir = temp_dir("special-files");
+    std::fs::create_dir_all(&dir).expect("the test directory");
+    let fifo = dir.join("pipe");
+    assert!(Command::new("mkfifo").arg(&fifo).status().expect("mkfifo").success());
+    std::os::unix::fs::symlink("/dev/zero", dir.join("zero.obj")).expect("symlink");
+    let scene = trifinger_file(&dir, |t| t);
+    let scene = scene.to_str().unwrap();
+    let series = ["--set", "disturbance.kind=\"series\"", "--set"];
+    let cases: Vec<Vec<String>> = vec![
+        vec!["analyze".into(), scene.into(), "--set".into(), "hand.urdf=\"/dev/urandom\"".into()],
+        vec!["analyze".into(), scene.into(), "--set".into(), "hand.urdf=\"pipe\"".into()],
+        vec!["analyze".into(), scene.into(), "--set".into(), "object.shape.file=\"zero.obj\"".into()],
+        vec!["analyze".into(), scene.into(), "--set".into(), "hand.urdf=\"/tmp\"".into()],
+        [&["simulate", scene][..], &series[..], &["disturbance.series_file=\"/dev/urandom\""]]
+            .concat()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        vec!["analyze".into(), fifo.to_str().unwrap().into()],
+        vec!["plan".into(), scene.into(), "--resume".into(), fifo.to_str().unwrap().into()],
+    ];
+    for args in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let start = std::time::Instant::now();
+        let o = dynshape(&args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains("not a regular file") && e.contains("fix:"), "{args:?}: {e}");
+        assert!(start.elapsed().as_secs() < 20, "{args:?} took {:?}", start.elapsed());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn error_messages_never_print_a_files_content() {
+    let dir = temp_dir("no-echo");
+    std::fs::create_dir_all(&dir).expect("the test directory");
+    let secret = "s3cr3t-token-0123456789abcdef";
+    let scene = trifinger_file(&dir, |t| t);
+    let scene = scene.to_str().unwrap();
+    // The process environment (NUL-separated) and secret-looking lines in text files.
+    std::fs::write(dir.join("env.csv"), format!("time_s,DYNSHAPE_SECRET={secret}\n0,{secret}\n")).unwrap();
+    std::fs::write(dir.join("cell.csv"), format!("time_s,j0,j1,j2,j3,j4,j5,j6,j7,j8\n0,{secret},0,0,0,0,0,0,0,0\n"))
+        .unwrap();
+    std::fs::write(dir.join("bad.obj"), format!("v 0 0 0\nv 1 0 0\nv 0 1 {secret}\nf 1 2 3\n")).unwrap();
+    std::fs::write(dir.join("face.obj"), format!("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 {secret}\n")).unwrap();
+    std::fs::write(dir.join("hand.urdf"), format!("DYNSHAPE_SECRET={secret}\n")).unwrap();
+    let series = |file: &str| {
+        vec![
+            "simulate".to_string(),
+            scene.into(),
+            "--set".into(),
+            "disturbance.kind=\"series\"".into(),
+            "--set".into(),
+            format!("disturbance.series_file=\"{file}\""),
+        ]
+    };
+    let cases = vec![
+        series("/proc/self/environ"),
+        series("env.csv"),
+        series("cell.csv"),
+        vec!["analyze".into(), scene.into(), "--set".into(), "object.shape.file=\"bad.obj\"".into()],
+        vec!["analyze".into(), scene.into(), "--set".into(), "object.shape.file=\"face.obj\"".into()],
+        vec!["analyze".into(), scene.into(), "--set".into(), "hand.urdf=\"hand.urdf\"".into()],
+    ];
+    for args in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = Command::new(env!("CARGO_BIN_EXE_dynshape"))
+            .args(&args)
+            .env("DYNSHAPE_SECRET", secret)
+            .output()
+            .expect("the binary runs");
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(!e.contains("s3cr3t") && !e.contains("DYNSHAPE_SECRET") && !e.contains("PATH="), "{args:?}: {e}");
+        assert!(e.contains("fix:"), "{args:?}: {e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -69,8 +69,15 @@ pub mod cost {
     pub const MESH_BYTES_PER_FILE_BYTE: u64 = 8;
     /// One byte of a URDF file (XML parsing and the kinematic tree).
     pub const URDF_FILE_BYTE: u64 = 50;
-    /// Bytes held per byte of a URDF file.
-    pub const URDF_BYTES_PER_FILE_BYTE: u64 = 16;
+    /// Bytes held per byte of a URDF file (the text, urdf-rs's and RustyXML's element trees and
+    /// the kinematic tree: a 22 MB file of 100,000 fixed links with inertials peaked at 1.05 GB,
+    /// 47 per byte).
+    pub const URDF_BYTES_PER_FILE_BYTE: u64 = 64;
+    /// One byte of a torque-series file (CSV parsing: about 5 ns).
+    pub const SERIES_FILE_BYTE: u64 = 10;
+    /// Bytes held per byte of a torque-series file (the text, and per row a vector of its
+    /// torques: a 490 MB file peaked at 5.6 GB, about 12 per byte).
+    pub const SERIES_BYTES_PER_FILE_BYTE: u64 = 12;
     /// One candidate evaluation of the 3-D planner (placement, inverse kinematics, the
     /// criterion: about 0.5 ms through the general path).
     pub const SPATIAL_EVALUATION: u64 = 500_000;

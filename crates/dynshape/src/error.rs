@@ -46,6 +46,34 @@ pub fn num(v: f64) -> String {
     if v == 0.0 || (1e-4..1e7).contains(&a) || !v.is_finite() { format!("{v}") } else { format!("{v:e}") }
 }
 
+/// The most characters of a file's content a message quotes ([`quoted_number`], [`quoted_name`]).
+pub const EXCERPT_CHARS: usize = 40;
+
+/// A word read from a file where a number was expected, quoted for a message (`` `1.2.3` ``) when
+/// it is short and made only of the characters of numbers (digits, `+ - . e E /`, `inf`, `nan`),
+/// else described by its length only: an unknown word from an unknown file is never printed.
+pub fn quoted_number(word: &str) -> String {
+    let numeric = word.len() <= 24
+        && (word.chars().all(|c| c.is_ascii_digit() || "+-.eE/".contains(c))
+            || ["inf", "+inf", "-inf", "infinity", "nan", "+nan", "-nan"]
+                .contains(&word.to_ascii_lowercase().as_str()));
+    if numeric && !word.is_empty() {
+        format!("`{word}`")
+    } else {
+        format!("a word of {} characters", word.chars().count())
+    }
+}
+
+/// A name read from a file (a column, a link), quoted for a message when it looks like one: at
+/// most [`EXCERPT_CHARS`] letters, digits and `_ - . : /`, no `=`; `None` otherwise (the message
+/// then names it by position only).
+pub fn quoted_name(name: &str) -> Option<String> {
+    let plain = !name.is_empty()
+        && name.len() <= EXCERPT_CHARS
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.:/".contains(c));
+    plain.then(|| format!("`{name}`"))
+}
+
 /// Why a grasp configuration cannot be realised. Reported as `feasible: false` with this reason.
 #[derive(Debug, Clone, PartialEq, Serialize, thiserror::Error)]
 #[serde(tag = "kind", rename_all = "snake_case")]

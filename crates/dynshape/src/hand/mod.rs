@@ -86,6 +86,10 @@ pub enum ElbowBranch {
     Negative,
 }
 
+/// The most joints (links) of one finger. A finger's inverse kinematics, Jacobians and dynamics
+/// grow with its joints, faster than linearly; real fingers have two to five.
+pub const MAX_FINGER_JOINTS: usize = 16;
+
 /// One finger: a serial chain of revolute joints fixed to the hand at its base.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FingerModel {

@@ -40,7 +40,7 @@ use std::f64::consts::PI;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::error::Error;
+use crate::error::{Error, num};
 use crate::hand::collision::{
     CollisionOptions, CollisionPrimitive, FingerCollision, HandCollisionGeometry, LinkCollision, LinkGeometrySource,
     segment_capsule,
@@ -166,7 +166,8 @@ pub struct UrdfJoint {
     pub origin: Vector3<f64>,
     /// `<origin rpy>` as a rotation: the joint frame's orientation in the parent link frame.
     pub origin_rotation: Matrix3<f64>,
-    /// `<axis xyz>` as given (joint frame; URDF's default `1 0 0`).
+    /// `<axis xyz>` as a unit vector (joint frame; URDF's default `1 0 0`; zero for a fixed joint
+    /// written with a zero axis).
     pub axis: Vector3<f64>,
     /// `<limit lower upper>`, rad (m for prismatic).
     pub limits: (f64, f64),
@@ -239,6 +240,83 @@ impl Pose {
     }
 }
 
+/// The deepest nesting of XML elements a URDF may have (a URDF needs about 5: `<robot>`, `<link>`,
+/// `<collision>`, `<geometry>`, `<mesh>`). Checked before the file is parsed, by a scan that does
+/// not recurse.
+pub const MAX_URDF_XML_DEPTH: usize = 64;
+
+/// The deepest nesting of elements in XML text, by a linear, non-recursive scan of its tags
+/// (comments, processing instructions, CDATA sections and declarations skipped; quoted attribute
+/// values may hold `>`). Malformed text gives some depth; the parser then reports the error.
+pub fn xml_depth(text: &str) -> usize {
+    let b = text.as_bytes();
+    let (mut i, mut depth, mut deepest) = (0, 0usize, 0usize);
+    let skip_to = |from: usize, end: &[u8]| {
+        b[from..].windows(end.len()).position(|w| w == end).map_or(b.len(), |p| from + p + end.len())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = skip_to(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = skip_to(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = skip_to(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") {
+            i = skip_to(i + 2, b">");
+        } else {
+            let closing = rest.get(1) == Some(&b'/');
+            // The end of the tag, past quoted attribute values.
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (None, b'>') => break,
+                    (None, q @ (b'"' | b'\'')) => quote = Some(q),
+                    (Some(q), c) if c == q => quote = None,
+                    _ => {}
+                }
+                j += 1;
+            }
+            let self_closing = j > i + 1 && b[j - 1] == b'/' && quote.is_none();
+            if closing {
+                depth = depth.saturating_sub(1);
+            } else if !self_closing {
+                depth += 1;
+                deepest = deepest.max(depth);
+            }
+            i = j + 1;
+        }
+    }
+    deepest
+}
+
+/// A library's error message without the file content it may quote: cut before the first
+/// bracket or quote, at most [`crate::error::EXCERPT_CHARS`] characters.
+fn library_message(message: &str) -> String {
+    let cut = message.find(['[', '"', '\'', '`', '(', '\n']).unwrap_or(message.len());
+    let kept: String = message[..cut].chars().filter(|c| c.is_ascii_graphic() || *c == ' ').take(60).collect();
+    let kept = kept.trim_end_matches([' ', ':', ',']).to_string();
+    if kept.is_empty() { "the parser's error quotes the file".to_string() } else { kept }
+}
+
+/// The most joints (fixed ones included) between a URDF hand's root link and a finger's tip link.
+pub const MAX_URDF_FINGER_CHAIN: usize = 256;
+
+/// The largest URDF `<origin xyz>` coordinate accepted, m, in size (the bound of every position
+/// in a scenario).
+pub const MAX_URDF_LENGTH_M: f64 = 10.0;
+/// The largest URDF `<origin rpy>` angle accepted, rad, in size.
+pub const MAX_URDF_ANGLE_RAD: f64 = 1e3;
+/// The largest URDF link `<mass>` accepted, kg (the bound of every mass in a scenario).
+pub const MAX_URDF_MASS_KG: f64 = 1e4;
+/// The largest URDF `<inertia>` entry accepted, kg m^2, in size.
+pub const MAX_URDF_INERTIA_KG_M2: f64 = 1e4;
+
 fn finite3(v: &[f64; 3]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
@@ -253,14 +331,41 @@ impl UrdfTree {
     /// [`Error::InvalidField`] naming `field`, the file and the element.
     pub fn parse(text: &str, file: &str, field: &str) -> Result<UrdfTree, Error> {
         let bad = |reason: String, fix: &str| Error::invalid(field, format!("{file}: {reason}"), fix);
+        let check_origin = |xyz: &[f64; 3], rpy: &[f64; 3], what: &str| -> Result<(), Error> {
+            if let Some(v) = xyz.iter().find(|v| v.abs() > MAX_URDF_LENGTH_M) {
+                return Err(bad(
+                    format!("{what} xyz {} m is past {} m in size", num(*v), num(MAX_URDF_LENGTH_M)),
+                    "give positions in m, within 10 m",
+                ));
+            }
+            if let Some(v) = rpy.iter().find(|v| v.abs() > MAX_URDF_ANGLE_RAD) {
+                return Err(bad(
+                    format!("{what} rpy {} rad is past {} rad in size", num(*v), num(MAX_URDF_ANGLE_RAD)),
+                    "give angles in rad",
+                ));
+            }
+            Ok(())
+        };
+        // The XML parsers recurse once per nested element: a deep file would overflow the stack.
+        let depth = xml_depth(text);
+        if depth > MAX_URDF_XML_DEPTH {
+            return Err(bad(
+                format!("its XML elements nest {depth} deep, past the limit {MAX_URDF_XML_DEPTH}"),
+                "give a URDF file (a robot's links and joints nest a few elements deep)",
+            ));
+        }
         let robot = urdf_rs::read_from_string(text).map_err(|e| {
-            bad(format!("not a readable URDF ({e})"), "give a well-formed URDF file (XML, <robot> root)")
+            bad(
+                format!("not a readable URDF ({})", library_message(&e.to_string())),
+                "give a well-formed URDF file (XML, <robot> root)",
+            )
         })?;
         // urdf-rs fills a missing <inertial> with zeros; which links really have one is read from
         // the XML itself, so that a missing one is never a silent zero mass.
-        let xml_root: xml::Element =
-            text.parse().map_err(|e| bad(format!("not well-formed XML ({e})"), "give a well-formed URDF file"))?;
-        let with_inertial: Vec<String> = xml_root
+        let xml_root = text.parse::<xml::Element>().map_err(|e| {
+            bad(format!("not well-formed XML ({})", library_message(&e.to_string())), "give a well-formed URDF file")
+        })?;
+        let with_inertial: std::collections::BTreeSet<String> = xml_root
             .get_children("link", None)
             .filter(|l| l.get_child("inertial", None).is_some())
             .filter_map(|l| l.get_attribute("name", None).map(str::to_string))
@@ -288,6 +393,31 @@ impl UrdfTree {
                         "give a mass >= 0 kg",
                     ));
                 }
+                if i.mass.value > MAX_URDF_MASS_KG {
+                    return Err(bad(
+                        format!(
+                            "link `{}`: <inertial><mass> {} kg is past {} kg (a plausibility bound)",
+                            l.name,
+                            num(i.mass.value),
+                            num(MAX_URDF_MASS_KG)
+                        ),
+                        "give the link's mass in kg",
+                    ));
+                }
+                if let Some(v) =
+                    [t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz].iter().find(|v| v.abs() > MAX_URDF_INERTIA_KG_M2)
+                {
+                    return Err(bad(
+                        format!(
+                            "link `{}`: <inertial><inertia> entry {} kg m^2 is past {} kg m^2 in size (a plausibility bound)",
+                            l.name,
+                            num(*v),
+                            num(MAX_URDF_INERTIA_KG_M2)
+                        ),
+                        "give the link's inertia in kg m^2",
+                    ));
+                }
+                check_origin(&i.origin.xyz, &i.origin.rpy, &format!("link `{}`: <inertial><origin>", l.name))?;
                 let r = from_rpy(&Vector3::from(*i.origin.rpy));
                 let tensor = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
                 Some(UrdfInertial {
@@ -351,11 +481,15 @@ impl UrdfTree {
                     "give effort >= 0",
                 ));
             }
+            check_origin(&xyz, &rpy, &format!("joint `{name}`: <origin>"))?;
             let moving = matches!(kind, JointKind::Revolute | JointKind::Continuous | JointKind::Prismatic);
+            // Normalised without squaring the given numbers (1e155 would overflow, 1e-170 underflow).
             let axis = Vector3::from(axis);
-            if moving && axis.norm() == 0.0 {
+            let largest = axis.amax();
+            if moving && largest == 0.0 {
                 return Err(bad(format!("joint `{name}` has a zero <axis>"), "give a non-zero axis, e.g. `0 0 1`"));
             }
+            let axis = if largest > 0.0 { (axis / largest).normalize() } else { axis };
             if child == parent {
                 return Err(bad(
                     format!("joint `{name}` connects link `{}` to itself", j.child.link),
@@ -386,15 +520,32 @@ impl UrdfTree {
         }
         let tree = UrdfTree { file: file.to_string(), links, joints, parent_joint, child_joints };
         // A cycle: walking up from some link never reaches a link without a parent.
+        // Each link is walked over once: a walk stops at a link already known to reach a root
+        // (linear in the links, where walking from every link would be quadratic on a long chain).
+        let mut reaches_root = vec![false; tree.links.len()];
+        let mut on_walk = vec![usize::MAX; tree.links.len()];
         for start in 0..tree.links.len() {
             let mut link = start;
-            for _ in 0..=tree.links.len() {
+            let mut cycle = false;
+            let mut walked = Vec::new();
+            while !reaches_root[link] {
+                if on_walk[link] == start {
+                    cycle = true;
+                    break;
+                }
+                on_walk[link] = start;
+                walked.push(link);
                 match tree.parent_joint[link] {
                     Some(j) => link = tree.joints[j].parent,
                     None => break,
                 }
             }
-            if tree.parent_joint[link].is_some() {
+            if !cycle {
+                for l in walked {
+                    reaches_root[l] = true;
+                }
+            }
+            if cycle {
                 return Err(bad(
                     format!("the joints form a cycle through link `{}`", tree.links[start].name),
                     "a URDF is a tree: remove the joint that closes the loop",
@@ -455,6 +606,31 @@ impl UrdfTree {
                     "choose a tip link in the subtree of the root link (or another root link)",
                 )
             })?;
+            let moving_count = chain.iter().filter(|&&j| self.joints[j].kind != JointKind::Fixed).count();
+            if moving_count > crate::hand::MAX_FINGER_JOINTS {
+                return Err(bad(
+                    format!(
+                        "finger `{}`: {moving_count} moving joints from root link `{}` to tip link `{}`, past the limit {}",
+                        f.name,
+                        spec.root_link,
+                        f.tip_link,
+                        crate::hand::MAX_FINGER_JOINTS
+                    ),
+                    "choose a tip link nearer the root (a finger has a few joints)",
+                ));
+            }
+            if chain.len() > MAX_URDF_FINGER_CHAIN {
+                return Err(bad(
+                    format!(
+                        "finger `{}`: {} joints (fixed ones included) from root link `{}` to tip link `{}`, past the limit {MAX_URDF_FINGER_CHAIN}",
+                        f.name,
+                        chain.len(),
+                        spec.root_link,
+                        f.tip_link
+                    ),
+                    "fold the fixed joints of the finger into fewer links",
+                ));
+            }
             let mut moving = Vec::new();
             for &j in &chain {
                 let joint = &self.joints[j];
@@ -773,11 +949,24 @@ fn urdf_collision(
             "give finite xyz (m) and rpy (rad)",
         ));
     }
+    if xyz.iter().any(|v| v.abs() > MAX_URDF_LENGTH_M) || rpy.iter().any(|v| v.abs() > MAX_URDF_ANGLE_RAD) {
+        return Err(bad(
+            format!(
+                "link `{link}`: <collision><origin> is past {} m (xyz) or {} rad (rpy) in size",
+                num(MAX_URDF_LENGTH_M),
+                num(MAX_URDF_ANGLE_RAD)
+            ),
+            "give xyz in m, within 10 m, and rpy in rad",
+        ));
+    }
     let size = |v: f64, what: &str| {
-        if v.is_finite() && v >= 0.0 {
+        if v.is_finite() && (0.0..=MAX_URDF_LENGTH_M).contains(&v) {
             Ok(v)
         } else {
-            Err(bad(format!("link `{link}`: <collision> {what} is {v}"), "give a finite size >= 0 (m)"))
+            Err(bad(
+                format!("link `{link}`: <collision> {what} is {}", num(v)),
+                "give a finite size >= 0 m and at most 10 m",
+            ))
         }
     };
     let geometry = match &c.geometry {

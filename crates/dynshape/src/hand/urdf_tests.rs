@@ -455,3 +455,57 @@ fn bad_urdfs_are_errors_naming_the_file_and_the_element() {
         }
     }
 }
+
+/// A URDF of one finger: `base` and `n` revolute joints, each child link with `mass` kg; the
+/// first joint's `<origin xyz>` and `<axis xyz>` as given.
+fn chain_urdf(n: usize, mass: &str, origin: &str, axis: &str) -> String {
+    let inertial = format!(
+        "<inertial><mass value=\"{mass}\"/><inertia ixx=\"1e-4\" iyy=\"1e-4\" izz=\"1e-4\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial>"
+    );
+    let mut s = String::from("<robot name=\"r\"><link name=\"base\"/>");
+    for k in 0..n {
+        let parent = if k == 0 { "base".to_string() } else { format!("l{}", k - 1) };
+        let (o, a) = if k == 0 { (origin, axis) } else { ("0 0 0.01", "0 0 1") };
+        s += &format!(
+            "<link name=\"l{k}\">{inertial}</link><joint name=\"j{k}\" type=\"revolute\"><parent link=\"{parent}\"/><child link=\"l{k}\"/><origin xyz=\"{o}\"/><axis xyz=\"{a}\"/><limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/></joint>"
+        );
+    }
+    s + "</robot>"
+}
+
+fn parse_error(text: &str) -> String {
+    UrdfTree::parse(text, "f.urdf", "hand.urdf").unwrap_err().to_string()
+}
+
+#[test]
+fn deeply_nested_xml_is_refused_before_parsing() {
+    let n = 20_000;
+    let text = format!("<robot name=\"r\">{}{}</robot>", "<a>".repeat(n), "</a>".repeat(n));
+    let e = parse_error(&text);
+    assert!(e.contains("hand.urdf") && e.contains("f.urdf") && e.contains("20001 deep"), "{e}");
+    assert_eq!(xml_depth(TRIFINGER), xml_depth(TRIFINGER).min(MAX_URDF_XML_DEPTH));
+    assert!(xml_depth(ALLEGRO) <= 8);
+    assert_eq!(xml_depth("<a x='>'><!-- <b> --><c/><![CDATA[<d>]]></a>"), 1);
+}
+
+#[test]
+fn urdf_numbers_are_bounded_naming_the_element() {
+    assert!(UrdfTree::parse(&chain_urdf(3, "0.1", "0 0 0", "0 0 1"), "f.urdf", "hand.urdf").is_ok());
+    let e = parse_error(&chain_urdf(3, "1e300", "0 0 0", "0 0 1"));
+    assert!(e.contains("link `l0`: <inertial><mass> 1e300 kg"), "{e}");
+    let e = parse_error(&chain_urdf(3, "0.1", "0 1e155 0", "0 0 1"));
+    assert!(e.contains("joint `j0`: <origin> xyz 1e155 m"), "{e}");
+    // A huge or tiny axis is a direction: normalised without overflow or underflow.
+    for axis in ["0 1e160 0", "0 1e-170 0"] {
+        let tree = UrdfTree::parse(&chain_urdf(3, "0.1", "0 0 0", axis), "f.urdf", "hand.urdf").unwrap();
+        assert!((tree.joints[0].axis - Vector3::y()).norm() < 1e-15, "{axis}");
+    }
+}
+
+#[test]
+fn a_finger_has_at_most_the_joint_limit() {
+    let spec = hand_spec("base", vec![finger("f", "l19", ElbowBranch::Positive)]);
+    let tree = UrdfTree::parse(&chain_urdf(20, "0.1", "0 0 0", "0 0 1"), "f.urdf", "hand.urdf").unwrap();
+    let e = tree.hand(&spec, "hand.urdf").unwrap_err().to_string();
+    assert!(e.contains("finger `f`: 20 moving joints") && e.contains("past the limit 16"), "{e}");
+}

@@ -195,8 +195,12 @@ fn plan_spatial(
     // Every refusal of a checkpoint names its file, the field and the fix.
     let resume = match &request.resume {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| CommandError::io(format!("cannot read the checkpoint {}", path.display()), e))?;
+            use crate::scenario::assets::{FileKind, read_file, text_of};
+            let refused = |r: crate::scenario::assets::FileRefusal| {
+                CommandError::Refused(format!("checkpoint {}: {}; fix: {}", path.display(), r.reason, r.fix))
+            };
+            let bytes = read_file(path, FileKind::Checkpoint).map_err(refused)?;
+            let text = text_of(bytes, &format!("`{}`", path.display()), "a checkpoint file (JSON)").map_err(refused)?;
             let ck = SpatialCheckpoint::from_json(&text)
                 .map_err(|e| CommandError::Refused(format!("checkpoint {}: {e}", path.display())))?;
             Some((path, ck))

@@ -69,19 +69,186 @@ impl AssetRoot {
     }
 }
 
-/// The bytes of the file `path` named by the scenario field `field`. The error names the field,
-/// the file it resolved to and the reason.
+/// The kinds of files read, each with the largest size read ([`FileKind::max_bytes`]). A file is
+/// read only when it is a regular file (not a directory, a device such as `/dev/zero`, a FIFO or a
+/// socket), and never past its kind's limit, so that no input can make a read hang or fill the
+/// memory before the checks run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum FileKind {
+    /// A scenario file (TOML).
+    Scenario,
+    /// A hand description (URDF).
+    Urdf,
+    /// An object's mesh (OBJ or STL).
+    Mesh,
+    /// A disturbance torque series (CSV).
+    Series,
+    /// A planner checkpoint (JSON).
+    Checkpoint,
+    /// Any other file a scenario names.
+    Other,
+}
+
+/// The largest scenario file read, bytes (16 MiB).
+pub const MAX_SCENARIO_FILE_BYTES: u64 = 16 << 20;
+/// The largest URDF file read, bytes (64 MiB).
+pub const MAX_URDF_FILE_BYTES: u64 = 64 << 20;
+/// The largest mesh file read, bytes (1 GiB).
+pub const MAX_MESH_FILE_BYTES: u64 = 1 << 30;
+/// The largest torque-series file read, bytes (1 GiB).
+pub const MAX_SERIES_FILE_BYTES: u64 = 1 << 30;
+/// The largest checkpoint file read, bytes (1 GiB).
+pub const MAX_CHECKPOINT_FILE_BYTES: u64 = 1 << 30;
+/// The largest other file read, bytes (1 GiB).
+pub const MAX_OTHER_FILE_BYTES: u64 = 1 << 30;
+
+impl FileKind {
+    /// The largest file of this kind that is read, bytes.
+    pub const fn max_bytes(self) -> u64 {
+        match self {
+            FileKind::Scenario => MAX_SCENARIO_FILE_BYTES,
+            FileKind::Urdf => MAX_URDF_FILE_BYTES,
+            FileKind::Mesh => MAX_MESH_FILE_BYTES,
+            FileKind::Series => MAX_SERIES_FILE_BYTES,
+            FileKind::Checkpoint => MAX_CHECKPOINT_FILE_BYTES,
+            FileKind::Other => MAX_OTHER_FILE_BYTES,
+        }
+    }
+
+    /// What the file is, for messages.
+    pub const fn what(self) -> &'static str {
+        match self {
+            FileKind::Scenario => "a scenario file (TOML)",
+            FileKind::Urdf => "a URDF file",
+            FileKind::Mesh => "a mesh file (OBJ or STL)",
+            FileKind::Series => "a torque-series file (CSV)",
+            FileKind::Checkpoint => "a checkpoint file (JSON)",
+            FileKind::Other => "a file",
+        }
+    }
+}
+
+/// Why a file was not read: what is wrong and what would fix it. Neither quotes the file's content.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileRefusal {
+    /// What is wrong (names the file).
+    pub reason: String,
+    /// What would fix it.
+    pub fix: String,
+}
+
+impl std::fmt::Display for FileRefusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}; fix: {}", self.reason, self.fix)
+    }
+}
+
+/// The bytes of the file at `path`, a file of `kind`: the one function every file a scenario or a
+/// command names is read with. Refuses, before opening it, anything but a regular file (a
+/// directory, a device, a FIFO, a socket: opening a FIFO or reading `/dev/urandom` would never
+/// end), and reads at most [`FileKind::max_bytes`] (files whose size the system does not report,
+/// such as those under `/proc`, are cut off there too).
+pub fn read_file(path: &Path, kind: FileKind) -> Result<Vec<u8>, FileRefusal> {
+    use std::io::Read;
+    let shown = path.display();
+    let limit = kind.max_bytes();
+    let not_regular = |t: std::fs::FileType| {
+        let what = file_type_name(t);
+        FileRefusal {
+            reason: format!("`{shown}` is {what}, not a regular file"),
+            fix: format!("give the path of {}", kind.what()),
+        }
+    };
+    let cannot = |e: std::io::Error| FileRefusal {
+        reason: format!("cannot read `{shown}`: {e}"),
+        fix: "check the path and its permissions".to_string(),
+    };
+    let too_large = |len: String| FileRefusal {
+        reason: format!("`{shown}` is {len} bytes, past the limit of {limit} bytes for {}", kind.what()),
+        fix: "give a smaller file (docs/scenario.md lists the size limits)".to_string(),
+    };
+    // The type is checked before opening: opening a FIFO for reading waits for a writer.
+    let meta = std::fs::metadata(path).map_err(cannot)?;
+    if !meta.file_type().is_file() {
+        return Err(not_regular(meta.file_type()));
+    }
+    if meta.len() > limit {
+        return Err(too_large(meta.len().to_string()));
+    }
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    // The file opened may not be the one checked (a rename in between): check it again.
+    let opened = file.metadata().map_err(cannot)?;
+    if !opened.file_type().is_file() {
+        return Err(not_regular(opened.file_type()));
+    }
+    let mut bytes = Vec::with_capacity(usize::try_from(opened.len().min(limit)).unwrap_or(0));
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(cannot)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(format!("more than {limit}")));
+    }
+    Ok(bytes)
+}
+
+/// What a file that is not a regular one is, for messages.
+fn file_type_name(t: std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_dir() { "a directory" } else { "not a regular file" }
+}
+
+/// The text of a file's bytes: UTF-8 without NUL or other control characters but tab, line feed,
+/// carriage return and form feed. `shown` names the file and `what` what it should be. A binary
+/// file (or a list of NUL-separated entries such as `/proc/self/environ`) is refused without
+/// quoting any of it.
+pub fn text_of(bytes: Vec<u8>, shown: &str, what: &str) -> Result<String, FileRefusal> {
+    let refuse = |why: &str, at: usize, bytes: &[u8]| {
+        let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        FileRefusal {
+            reason: format!("{shown} is not a text file ({why} on line {line})"),
+            fix: format!("give {what}"),
+        }
+    };
+    if let Some(at) = bytes.iter().position(|&b| b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r' | 0x0c) || b == 0x7f) {
+        return Err(refuse("a control character", at, &bytes));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        refuse("not UTF-8", at, e.as_bytes())
+    })
+}
+
+/// The bytes of the file `path` named by the scenario field `field` (read as [`FileKind::Other`]).
+/// See [`read_asset_as`].
 pub fn read_asset(root: &AssetRoot, path: &str, field: &str) -> Result<Vec<u8>, Error> {
+    read_asset_as(root, path, field, FileKind::Other)
+}
+
+/// The bytes of the file `path` of `kind` named by the scenario field `field`, read with
+/// [`read_file`]. The error names the field, the file it resolved to, the reason and the fix.
+pub fn read_asset_as(root: &AssetRoot, path: &str, field: &str, kind: FileKind) -> Result<Vec<u8>, Error> {
     if path.trim().is_empty() {
         return Err(Error::invalid(field, "the file name is empty", "give the path of the file"));
     }
     match root {
-        AssetRoot::Dir(dir) => std::fs::read(dir.join(path)).map_err(|e| {
-            Error::invalid(
-                field,
-                format!("cannot read `{}`: {e}", root.display(path)),
-                "give a path relative to the scenario file's directory (or an absolute path)",
-            )
+        AssetRoot::Dir(dir) => read_file(&dir.join(path), kind).map_err(|r| {
+            let fix = if r.fix.starts_with("check the path") {
+                "give a path relative to the scenario file's directory (or an absolute path)".to_string()
+            } else {
+                r.fix
+            };
+            Error::invalid(field, r.reason, fix)
         }),
         AssetRoot::Builtin => builtin_asset(path).map(<[u8]>::to_vec).ok_or_else(|| {
             let names: Vec<&str> = BUILTIN_ASSETS.iter().map(|(n, _)| *n).collect();
@@ -174,6 +341,53 @@ mod tests {
         let e = read_asset(&root, "missing.txt", "hand.urdf").unwrap_err().to_string();
         assert!(e.contains("hand.urdf") && e.contains("missing.txt"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn devices_fifos_and_directories_are_refused_before_reading() {
+        for (path, what) in [("/dev/zero", "a device"), ("/dev/urandom", "a device"), ("/tmp", "a directory")] {
+            let e = read_file(Path::new(path), FileKind::Mesh).unwrap_err();
+            assert!(e.reason.contains(path) && e.reason.contains(what), "{e}");
+            assert!(e.fix.contains("a mesh file"), "{e}");
+        }
+        let dir = std::env::temp_dir().join(format!("dynshape-fifo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("pipe.urdf");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success());
+        if made {
+            // Opening a FIFO would wait for a writer: the type is checked first.
+            let e = read_asset_as(&AssetRoot::Dir(dir.clone()), "pipe.urdf", "hand.urdf", FileKind::Urdf)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("hand.urdf") && e.contains("FIFO") && e.contains("give the path of a URDF file"), "{e}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn files_are_read_up_to_their_kinds_limit() {
+        let dir = std::env::temp_dir().join(format!("dynshape-large-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // A sparse file just past the URDF limit: refused from its size, never read.
+        let big = dir.join("big.urdf");
+        std::fs::File::create(&big).unwrap().set_len(MAX_URDF_FILE_BYTES + 1).unwrap();
+        let e = read_file(&big, FileKind::Urdf).unwrap_err();
+        assert!(e.reason.contains("past the limit") && e.reason.contains("big.urdf"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+        // A file whose size is not reported (/proc) is read only up to the limit.
+        let bytes = read_file(Path::new("/proc/self/status"), FileKind::Scenario).unwrap();
+        assert!(!bytes.is_empty() && bytes.len() as u64 <= MAX_SCENARIO_FILE_BYTES);
+    }
+
+    #[test]
+    fn binary_and_nul_separated_files_are_not_text_and_not_quoted() {
+        let secret = "DYNSHAPE_TEST_SECRET=s3cr3t-0123456789abcdef";
+        let bytes = format!("PATH=/usr/bin\0{secret}\0").into_bytes();
+        let e = text_of(bytes, "`env`", "a CSV text file").unwrap_err();
+        assert!(e.reason.contains("not a text file") && e.reason.contains("line 1"), "{e}");
+        assert!(!e.to_string().contains("s3cr3t") && !e.to_string().contains("PATH"), "{e}");
+        assert!(text_of(vec![b'a', 0xff], "f", "x").unwrap_err().reason.contains("not UTF-8"));
+        assert_eq!(text_of(b"a\tb\r\n".to_vec(), "f", "x").unwrap(), "a\tb\r\n");
     }
 
     #[test]

@@ -282,8 +282,10 @@ fn urdf_and_mesh_files_are_counted_before_they_are_parsed() {
     assert!(text.contains("work estimate"), "{text}");
     let (field, text) = build_error("trifinger_peg", &["limits.max_work=1500000"]);
     assert_eq!(field, "object.shape.file", "{text}");
-    let (field, _) = build_error("trifinger_peg", &["limits.max_memory_bytes=500000"]);
-    assert_eq!(field, "object.shape.file");
+    // 64 bytes held per byte of URDF: 1.6e6 bytes for the TriFingerPro's.
+    let (field, text) = build_error("trifinger_peg", &["limits.max_memory_bytes=1000000"]);
+    assert_eq!(field, "hand.urdf", "{text}");
+    assert!(text.contains("memory estimate"), "{text}");
     // The same limit refuses the file whether or not it was parsed before in this process.
     let ok = load("trifinger_peg", &[]).expect("loads");
     assert!(build(&ok.scenario).is_ok());
@@ -343,4 +345,21 @@ fn four_finger_closure_programs_count_in_the_budget() {
     let three: Vec<&str> =
         limited.iter().map(|s| if s.ends_with("=4") { "plan.finger_subsets=3" } else { s }).collect();
     assert_eq!(spatial_plan_error_field("allegro_sugar_box", &three), None);
+}
+
+#[test]
+fn a_torque_series_file_is_estimated_from_its_size_before_it_is_read() {
+    let dir = std::env::temp_dir().join(format!("dynshape-series-budget-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("scene.toml"), crate::scenario::builtin::get("hexagon").unwrap()).unwrap();
+    // A sparse file: its size is what is estimated; it is never read.
+    std::fs::File::create(dir.join("s.csv")).unwrap().set_len(1_000_000).unwrap();
+    let scene = dir.join("scene.toml");
+    let (field, e) = build_error(
+        scene.to_str().unwrap(),
+        &["disturbance.kind=\"series\"", "disturbance.series_file=\"s.csv\"", "limits.max_memory_bytes=1000000"],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(field, "disturbance.series_file", "{e}");
+    assert!(e.contains("memory estimate") && e.contains("--max-memory"), "{e}");
 }

@@ -39,6 +39,15 @@ pub enum ScenarioError {
         /// Why.
         source: std::io::Error,
     },
+    /// The file is not one that is read (a device, a FIFO, a directory, too large, not text).
+    Refused {
+        /// The path.
+        origin: String,
+        /// What is wrong.
+        reason: String,
+        /// What would fix it.
+        fix: String,
+    },
     /// The text is not TOML.
     MalformedToml {
         /// The file, or `built-in <name>`.
@@ -84,6 +93,7 @@ impl ScenarioError {
         match self {
             ScenarioError::NotFound { origin }
             | ScenarioError::Unreadable { origin, .. }
+            | ScenarioError::Refused { origin, .. }
             | ScenarioError::MalformedToml { origin, .. }
             | ScenarioError::Schema { origin, .. }
             | ScenarioError::Invalid { origin, .. } => origin.clone(),
@@ -94,9 +104,10 @@ impl ScenarioError {
     /// Dotted path of the field; empty when the error is not about one field (a syntax error).
     pub fn field(&self) -> String {
         match self {
-            ScenarioError::NotFound { .. } | ScenarioError::Unreadable { .. } | ScenarioError::MalformedToml { .. } => {
-                String::new()
-            }
+            ScenarioError::NotFound { .. }
+            | ScenarioError::Unreadable { .. }
+            | ScenarioError::Refused { .. }
+            | ScenarioError::MalformedToml { .. } => String::new(),
             ScenarioError::BadOverride { source, .. } => source.field(),
             ScenarioError::Schema { field, .. } => field.clone(),
             ScenarioError::Invalid { source, .. } => match source {
@@ -110,6 +121,7 @@ impl ScenarioError {
         match self {
             ScenarioError::NotFound { .. } => "no such file, and no built-in scenario of that name".into(),
             ScenarioError::Unreadable { source, .. } => format!("cannot read the file: {source}"),
+            ScenarioError::Refused { reason, .. } => reason.clone(),
             ScenarioError::MalformedToml { source, .. } => {
                 format!("malformed TOML: {}", source.to_string().trim_end())
             }
@@ -128,6 +140,7 @@ impl ScenarioError {
                 format!("give a TOML file path or one of the built-ins: {}", builtin::names().join(", "))
             }
             ScenarioError::Unreadable { .. } => "check the path and its permissions".into(),
+            ScenarioError::Refused { fix, .. } => fix.clone(),
             ScenarioError::MalformedToml { .. } => "correct the TOML syntax at the position shown".into(),
             ScenarioError::BadOverride { source, .. } => source.fix(),
             ScenarioError::Schema { .. } => "see docs/scenario.md for every field, its unit and its default".into(),
@@ -158,7 +171,7 @@ impl fmt::Display for ScenarioError {
 impl std::error::Error for ScenarioError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            ScenarioError::NotFound { .. } => None,
+            ScenarioError::NotFound { .. } | ScenarioError::Refused { .. } => None,
             ScenarioError::Unreadable { source, .. } => Some(source),
             ScenarioError::MalformedToml { source, .. } | ScenarioError::Schema { source, .. } => Some(source.as_ref()),
             ScenarioError::BadOverride { source, .. } => Some(source),
@@ -298,8 +311,10 @@ pub fn read(source: &str) -> Result<(String, String), ScenarioError> {
     if !path.exists() {
         return Err(ScenarioError::NotFound { origin: source.into() });
     }
-    let text =
-        std::fs::read_to_string(path).map_err(|e| ScenarioError::Unreadable { origin: source.into(), source: e })?;
+    let refused =
+        |r: assets::FileRefusal| ScenarioError::Refused { origin: source.into(), reason: r.reason, fix: r.fix };
+    let bytes = assets::read_file(path, assets::FileKind::Scenario).map_err(refused)?;
+    let text = assets::text_of(bytes, &format!("`{source}`"), "a scenario file (TOML text)").map_err(refused)?;
     Ok((source.to_string(), text))
 }
 

@@ -8,7 +8,7 @@
 //! scenario file (one field bounded by another, grids given as range and step). The defaults live
 //! in the layers (e.g. [`crate::planner::planar::space::paper`]); the schema refers to them.
 
-use super::assets::{AssetRoot, read_asset};
+use super::assets::{AssetRoot, FileKind, read_asset_as, text_of};
 use super::schema::{DisturbanceSpec, GraspSpec, InternalForceRuleName, PlanSpec, Scenario};
 use crate::budget::{self, Estimate, WorkBudget, cost};
 use crate::error::Error;
@@ -108,10 +108,9 @@ pub fn validated_disturbance_of(
     let mut model = disturbance_model(spec);
     if let Some(path) = &spec.series_file {
         let field = "disturbance.series_file";
-        let bytes = read_asset(assets, path, field)?;
-        let text = String::from_utf8(bytes).map_err(|_| {
-            Error::invalid(field, format!("`{}` is not UTF-8 text", assets.display(path)), "give a CSV text file")
-        })?;
+        let bytes = read_asset_as(assets, path, field, FileKind::Series)?;
+        let text = text_of(bytes, &format!("`{}`", assets.display(path)), "a CSV text file")
+            .map_err(|r| Error::invalid(field, r.reason, r.fix))?;
         let series =
             TorqueSeries::parse_csv(&text, &assets.display(path)).map_err(|e| renamed(e, disturbance_field))?;
         model.series = Some(series);

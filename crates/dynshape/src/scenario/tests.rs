@@ -233,8 +233,8 @@ fn errors_are_typed_and_keep_their_sources() {
     std::fs::create_dir_all(&dir).unwrap();
     let e = load(dir.to_str().unwrap(), &[]).unwrap_err();
     std::fs::remove_dir(&dir).unwrap();
-    assert!(matches!(e, ScenarioError::Unreadable { .. }), "{e:?}");
-    assert!(e.source().is_some_and(|s| s.downcast_ref::<std::io::Error>().is_some()));
+    assert!(matches!(e, ScenarioError::Refused { .. }), "{e:?}");
+    assert!(e.message().contains("is a directory"), "{e}");
     assert!(matches!(load("no_such_scenario", &[]), Err(ScenarioError::NotFound { .. })));
 }
 

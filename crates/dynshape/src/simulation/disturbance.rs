@@ -30,7 +30,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{DEFAULT_SAMPLE_PERIOD_S, PAPER_DISTURBANCE_VARIANCE_N2M2, PAPER_HORIZON_S};
-use crate::error::{Error, num};
+use crate::error::{Error, num, quoted_name, quoted_number};
 
 /// The paper's number of Monte Carlo runs (Section III-C).
 pub const PAPER_RUNS: usize = 50;
@@ -103,9 +103,14 @@ impl TorqueSeries {
     /// strictly increase. Errors (an [`Error::InvalidField`] on `series_file`) name the file, the
     /// line (1-based) and the column.
     pub fn parse_csv(text: &str, source: &str) -> Result<TorqueSeries, Error> {
+        // Cells and column names are quoted only when short and plain (`quoted_number`,
+        // `quoted_name`): a message never prints a line of an unknown file.
         let fail = |line: usize, column: Option<(usize, &str)>, reason: String, fix: &str| {
             let at = match column {
-                Some((c, name)) => format!("`{source}` line {line}, column {} (`{name}`)", c + 1),
+                Some((c, name)) => match quoted_name(name) {
+                    Some(name) => format!("`{source}` line {line}, column {} ({name})", c + 1),
+                    None => format!("`{source}` line {line}, column {}", c + 1),
+                },
                 None => format!("`{source}` line {line}"),
             };
             Error::invalid("series_file", format!("{at}: {reason}"), fix)
@@ -153,7 +158,12 @@ impl TorqueSeries {
             let mut row = Vec::with_capacity(joints);
             for (c, cell) in cells.iter().enumerate() {
                 let v: f64 = cell.parse().map_err(|_| {
-                    fail(line, Some((c, names[c])), format!("`{cell}` is not a number"), "give a decimal number")
+                    fail(
+                        line,
+                        Some((c, names[c])),
+                        format!("{} is not a number", quoted_number(cell)),
+                        "give a decimal number",
+                    )
                 })?;
                 if !v.is_finite() {
                     return Err(fail(line, Some((c, names[c])), format!("{v} is not finite"), "give a finite number"));
@@ -178,6 +188,17 @@ impl TorqueSeries {
                         }
                         _ => times_s.push(v),
                     }
+                } else if v.abs() > MAX_TORQUE_NM {
+                    return Err(fail(
+                        line,
+                        Some((c, names[c])),
+                        format!(
+                            "the torque {} N m is past {} N m in size (a plausibility bound)",
+                            num(v),
+                            num(MAX_TORQUE_NM)
+                        ),
+                        "give torques in N m, at most 1e6 in size",
+                    ));
                 } else {
                     row.push(v);
                 }

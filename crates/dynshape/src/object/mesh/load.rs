@@ -7,7 +7,7 @@ use std::io::Cursor;
 use nalgebra::Vector3;
 
 use super::MeshSource;
-use crate::error::Error;
+use crate::error::{Error, quoted_number};
 
 /// Vertex positions (file units) and triangles (vertex indices).
 type Parts = (Vec<Vector3<f64>>, Vec<[usize; 3]>);
@@ -50,13 +50,17 @@ fn scan_obj(bytes: &[u8], source: MeshSource) -> Result<(), Error> {
             Some("v") => {
                 vertex_count += 1;
                 let coords: Vec<&str> = words.take(3).collect();
-                let parsed: Vec<Option<f64>> = coords.iter().map(|w| w.parse::<f64>().ok()).collect();
-                if parsed.len() < 3 || parsed.iter().any(|c| !c.is_some_and(f64::is_finite)) {
+                // Only the offending word is quoted, and only when it reads as a number.
+                let bad = coords.iter().position(|w| !w.parse::<f64>().is_ok_and(f64::is_finite));
+                if coords.len() < 3 || bad.is_some() {
+                    let what = match bad {
+                        Some(k) => format!("coordinate {} is {}", k + 1, quoted_number(coords[k])),
+                        None => format!("has {} coordinates", coords.len()),
+                    };
                     return Err(source.err(
                         format!(
-                            "line {line}: vertex {} (0-based) `{}` needs three finite coordinates",
-                            vertex_count - 1,
-                            raw.trim()
+                            "line {line}: vertex {} (0-based) needs three finite coordinates ({what})",
+                            vertex_count - 1
                         ),
                         "write `v x y z` with finite numbers",
                     ));
@@ -66,7 +70,7 @@ fn scan_obj(bytes: &[u8], source: MeshSource) -> Result<(), Error> {
                 let refs: Vec<&str> = words.collect();
                 if refs.len() < 3 {
                     return Err(source.err(
-                        format!("line {line}: face `{}` has fewer than three vertices", raw.trim()),
+                        format!("line {line}: a face of {} vertices, fewer than three", refs.len()),
                         "give faces of three or more vertices",
                     ));
                 }
@@ -80,7 +84,8 @@ fn scan_obj(bytes: &[u8], source: MeshSource) -> Result<(), Error> {
                     if !ok {
                         return Err(source.err(
                             format!(
-                                "line {line}: face vertex `{r}` does not name one of the {vertex_count} vertices defined before it"
+                                "line {line}: face vertex {} does not name one of the {vertex_count} vertices defined before it",
+                                quoted_number(r)
                             ),
                             "use 1-based vertex numbers (or negative ones, relative to the last vertex)",
                         ));

@@ -26,7 +26,7 @@ use crate::error::Error;
 pub const FORMAT: &str = "dynshape spatial plan checkpoint";
 
 /// The version of the checkpoint format; a file of another version is refused.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// A checkpoint of a 3-D search (see the module documentation).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -47,6 +47,9 @@ pub struct SpatialCheckpoint {
     pub resolved_scenario: String,
     /// The search's state.
     pub search: SearchState,
+    /// FNV-1a (64 bits, hexadecimal) of the checkpoint's canonical content: its compact JSON with
+    /// this field empty. An edit anywhere (a count, a survivor, the progress) is refused on resume.
+    pub content_fingerprint: String,
 }
 
 /// FNV-1a, 64 bits, of `text`, as 16 hexadecimal digits: a fingerprint, not a cryptographic hash
@@ -96,7 +99,7 @@ impl SpatialCheckpoint {
     /// The checkpoint of `search`, a state of the search of the scenario `name` whose resolved
     /// scenario is `resolved` (compact JSON text), written by program version `program_version`.
     pub fn new(name: &str, resolved: String, program_version: &str, search: SearchState) -> Self {
-        SpatialCheckpoint {
+        let mut ck = SpatialCheckpoint {
             format: FORMAT.to_string(),
             format_version: FORMAT_VERSION,
             program_version: program_version.to_string(),
@@ -104,7 +107,17 @@ impl SpatialCheckpoint {
             scenario_fingerprint: fingerprint(&resolved),
             resolved_scenario: resolved,
             search,
-        }
+            content_fingerprint: String::new(),
+        };
+        ck.content_fingerprint = ck.content_fingerprint_now();
+        ck
+    }
+
+    /// The fingerprint of this checkpoint's content as it is now (see
+    /// [`SpatialCheckpoint::content_fingerprint`]).
+    fn content_fingerprint_now(&self) -> String {
+        let blank = SpatialCheckpoint { content_fingerprint: String::new(), ..self.clone() };
+        fingerprint(&serde_json::to_string(&blank).unwrap_or_default())
     }
 
     /// Read a checkpoint from its JSON text: the format and its version first (so that a file of
@@ -158,6 +171,13 @@ impl SpatialCheckpoint {
             return Err(Error::invalid(
                 "checkpoint.scenario_fingerprint",
                 "does not match the checkpoint's own scenario: the file was edited",
+                FIX,
+            ));
+        }
+        if self.content_fingerprint_now() != self.content_fingerprint {
+            return Err(Error::invalid(
+                "checkpoint.content_fingerprint",
+                "does not match the checkpoint's content: the file was edited",
                 FIX,
             ));
         }
@@ -226,6 +246,18 @@ mod tests {
         assert_ne!(edited, text);
         let e = SpatialCheckpoint::from_json(&edited).unwrap().state_for(resolved, "0.1.0").unwrap_err().to_string();
         assert!(e.contains("checkpoint.scenario_fingerprint"), "{e}");
+
+        // Any edit of the search state (a stage count raised by 1e6, a survivor's c) is refused.
+        let compact = serde_json::to_string(&ck).unwrap();
+        for (from, to) in
+            [("\"batches_done\":1", "\"batches_done\":1000001"), ("\"evaluated\":5", "\"evaluated\":1000005")]
+        {
+            let edited = compact.replace(from, to);
+            assert_ne!(edited, compact, "{from}");
+            let e =
+                SpatialCheckpoint::from_json(&edited).unwrap().state_for(resolved, "0.1.0").unwrap_err().to_string();
+            assert!(e.contains("checkpoint.content_fingerprint") && e.contains("edited"), "{e}");
+        }
     }
 
     #[test]
@@ -236,7 +268,7 @@ mod tests {
         assert!(e.contains("not JSON"), "{e}");
         let e = SpatialCheckpoint::from_json(r#"{"format": "other"}"#).unwrap_err().to_string();
         assert!(e.contains("checkpoint.format"), "{e}");
-        let e = SpatialCheckpoint::from_json(&text.replace("\"format_version\":1", "\"format_version\":9"))
+        let e = SpatialCheckpoint::from_json(&text.replace("\"format_version\":2", "\"format_version\":9"))
             .unwrap_err()
             .to_string();
         assert!(e.contains("checkpoint.format_version") && e.contains('9'), "{e}");

@@ -147,6 +147,13 @@ pub(super) fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f6
             "add `[[hand.fingers.links]]` tables",
         ));
     }
+    if f.links.len() > crate::hand::MAX_FINGER_JOINTS {
+        return Err(Error::invalid(
+            format!("{field}.links"),
+            format!("{} links, past the limit of {} joints per finger", f.links.len(), crate::hand::MAX_FINGER_JOINTS),
+            "give a finger at most 16 links (real fingers have two to five)",
+        ));
+    }
     let base_position = position(&f.base, dim, &format!("{field}.base"))?;
     let base_rotation =
         rotation(f.base_rotation.as_deref().unwrap_or(&zero_rotation(dim)), dim, &format!("{field}.base_rotation"))?;
@@ -220,10 +227,11 @@ pub(super) fn urdf_tree_and_spec(
         crate::budget::cost::URDF_BYTES_PER_FILE_BYTE,
     )?;
     let parse = || {
-        let bytes = super::super::assets::read_asset(&s.assets, path, "hand.urdf")?;
+        use super::super::assets::{FileKind, read_asset_as, text_of};
+        let bytes = read_asset_as(&s.assets, path, "hand.urdf", FileKind::Urdf)?;
         let file = s.assets.display(path);
-        let text = String::from_utf8(bytes)
-            .map_err(|_| Error::invalid("hand.urdf", format!("{file} is not UTF-8 text"), "give a URDF (XML) file"))?;
+        let text =
+            text_of(bytes, &file, "a URDF (XML) file").map_err(|r| Error::invalid("hand.urdf", r.reason, r.fix))?;
         UrdfTree::parse(&text, &file, "hand.urdf")
     };
     let tree = match s.assets {

@@ -214,6 +214,15 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         )?,
     };
     let n_joints: usize = fingers.iter().map(|f| f.dof()).sum();
+    if let Some(path) = &s.disturbance.series_file {
+        checks::check_file_budget(
+            s,
+            path,
+            "disturbance.series_file",
+            crate::budget::cost::SERIES_FILE_BYTE,
+            crate::budget::cost::SERIES_BYTES_PER_FILE_BYTE,
+        )?;
+    }
     let disturbance = super::settings::validated_disturbance_of(&s.disturbance, &s.assets, n_joints)?;
     positive(s.simulation.step_s, "simulation.step_s", "s")?;
     let periods = s.disturbance.sample_period_s / s.simulation.step_s;

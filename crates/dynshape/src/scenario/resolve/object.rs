@@ -273,8 +273,14 @@ pub(super) fn build_mesh_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f6
         crate::budget::cost::MESH_BYTES_PER_FILE_BYTE,
     )?;
     let parse = || {
-        let bytes = super::super::assets::read_asset(&s.assets, file, field)?;
+        use super::super::assets::{FileKind, read_asset_as, text_of};
+        let mut bytes = read_asset_as(&s.assets, file, field, FileKind::Mesh)?;
         let shown = s.assets.display(file);
+        if format == MeshFormat::Obj {
+            bytes = text_of(bytes, &shown, "a Wavefront OBJ text file")
+                .map_err(|r| Error::invalid(field, r.reason, r.fix))?
+                .into_bytes();
+        }
         TriMesh::from_bytes(&bytes, format, settings.scale, MeshSource { field, file: &shown })
     };
     let mut trimesh = match s.assets {
