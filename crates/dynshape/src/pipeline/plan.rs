@@ -197,7 +197,12 @@ fn plan_spatial(
         Some(path) => {
             use crate::scenario::assets::{FileKind, read_file, text_of};
             let refused = |r: crate::scenario::assets::FileRefusal| {
-                CommandError::Refused(format!("checkpoint {}: {}; fix: {}", path.display(), r.reason, r.fix))
+                CommandError::Refused(format!(
+                    "cannot read the checkpoint {}: {}; fix: {}",
+                    path.display(),
+                    r.reason,
+                    r.fix
+                ))
             };
             let bytes = read_file(path, FileKind::Checkpoint).map_err(refused)?;
             let text = text_of(bytes, &format!("`{}`", path.display()), "a checkpoint file (JSON)").map_err(refused)?;
