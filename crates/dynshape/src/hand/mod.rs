@@ -19,6 +19,7 @@ pub mod collision;
 pub mod dynamics;
 pub mod ik;
 pub mod kinematics;
+pub mod mjcf;
 pub mod urdf;
 
 use nalgebra::{Matrix3, Vector3};

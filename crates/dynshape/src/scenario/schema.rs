@@ -144,6 +144,12 @@ pub struct HandSpec {
     /// every finger is cut out of the file by its `tip_link` and has no `base` or `links`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub urdf: Option<String>,
+    /// An MJCF (MuJoCo XML) file describing the hand, instead of `urdf` (exactly one of the two):
+    /// its bodies are the links `root_link` and each finger's `tip_link` name, the world body
+    /// included as `world` (built-in scenarios name built-in files such as
+    /// `hands/leap_hand_right/right_hand.xml`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mjcf: Option<String>,
     /// The URDF link whose frame is the hand frame's reference (required with `urdf`); links
     /// rigidly attached to it are the palm.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -1,9 +1,10 @@
-//! The hand of a scenario: chain-built fingers from their links, or a URDF's fingers cut out
-//! by their tip links; the fingers `grasp.fingers` names.
+//! The hand of a scenario: chain-built fingers from their links, or a URDF's or an MJCF
+//! model's fingers cut out by their tip links (bodies); the fingers `grasp.fingers` names.
 
 use super::super::schema::{FingerSpec, LinkSpec, Scenario};
 use super::checks::*;
 use crate::error::Error;
+use crate::hand::mjcf::MjcfTree;
 use crate::hand::urdf::{UrdfHandSpec, UrdfTree};
 use crate::hand::{FingerModel, LinkModel};
 use crate::linalg::inertia_tensor;
@@ -136,8 +137,8 @@ pub(super) fn build_finger(f: &FingerSpec, i: usize, dim: Dimension, density: f6
     if f.tip_link.is_some() {
         return Err(Error::invalid(
             format!("{field}.tip_link"),
-            "a tip link needs a URDF hand",
-            "set `hand.urdf` (and `hand.root_link`), or drop `tip_link`",
+            "a tip link needs a URDF or MJCF hand",
+            "set `hand.urdf` or `hand.mjcf` (and `hand.root_link`), or drop `tip_link`",
         ));
     }
     if f.links.is_empty() {
@@ -205,36 +206,72 @@ pub(super) fn tip_radius(f: &FingerSpec, field: &str) -> Result<f64, Error> {
 pub(super) static BUILTIN_URDFS: super::super::assets::ParsedBuiltins<crate::hand::urdf::UrdfTree> =
     super::super::assets::ParsedBuiltins::new();
 
-/// The parsed URDF of `hand.urdf` (at `path`) and the hand specification the scenario gives.
-pub(super) fn urdf_tree_and_spec(
+/// Built-in MJCF files parsed so far, by path.
+pub(super) static BUILTIN_MJCFS: super::super::assets::ParsedBuiltins<MjcfTree> =
+    super::super::assets::ParsedBuiltins::new();
+
+/// A hand file as read: a URDF's tree, or an MJCF model's (with its own finger checks).
+pub(super) enum HandFile {
+    Urdf(UrdfTree),
+    Mjcf(MjcfTree),
+}
+
+impl HandFile {
+    fn tree(&self) -> &UrdfTree {
+        match self {
+            HandFile::Urdf(t) => t,
+            HandFile::Mjcf(m) => &m.tree,
+        }
+    }
+
+    fn hand(&self, spec: &UrdfHandSpec, field: &str) -> Result<crate::hand::HandModel, Error> {
+        match self {
+            HandFile::Urdf(t) => t.hand(spec, field),
+            HandFile::Mjcf(m) => m.hand(spec, field),
+        }
+    }
+}
+
+/// The parsed hand file named by `field` (`hand.urdf` or `hand.mjcf`, at `path`) and the hand
+/// specification the scenario gives.
+pub(super) fn hand_file_and_spec(
     s: &Scenario,
     path: &str,
-) -> Result<(crate::hand::urdf::UrdfTree, crate::hand::urdf::UrdfHandSpec), Error> {
-    use crate::hand::urdf::{UrdfFingerSpec, UrdfHandSpec, UrdfTree};
+    field: &str,
+) -> Result<(HandFile, crate::hand::urdf::UrdfHandSpec), Error> {
+    use crate::hand::urdf::{UrdfFingerSpec, UrdfHandSpec};
     let dim = s.dimension;
+    // An MJCF file costs what a URDF of its size does: both are XML trees of the same kind.
     check_file_budget(
         s,
         path,
-        "hand.urdf",
+        field,
         crate::budget::cost::URDF_FILE_BYTE,
         crate::budget::cost::URDF_BYTES_PER_FILE_BYTE,
     )?;
-    let parse = || {
-        let bytes = super::super::assets::read_asset(&s.assets, path, "hand.urdf")?;
+    let mjcf = field == "hand.mjcf";
+    let text = || {
+        let bytes = super::super::assets::read_asset(&s.assets, path, field)?;
         let file = s.assets.display(path);
-        let text = String::from_utf8(bytes)
-            .map_err(|_| Error::invalid("hand.urdf", format!("{file} is not UTF-8 text"), "give a URDF (XML) file"))?;
-        UrdfTree::parse(&text, &file, "hand.urdf")
+        let kind = if mjcf { "an MJCF (XML) file" } else { "a URDF (XML) file" };
+        String::from_utf8(bytes)
+            .map(|t| (t, file.clone()))
+            .map_err(|_| Error::invalid(field, format!("{file} is not UTF-8 text"), format!("give {kind}")))
     };
-    let tree = match s.assets {
-        super::super::assets::AssetRoot::Builtin => BUILTIN_URDFS.get_or_parse(path, 0, parse)?,
-        super::super::assets::AssetRoot::Dir(_) => parse()?,
+    let builtin = matches!(s.assets, super::super::assets::AssetRoot::Builtin);
+    let file = if mjcf {
+        let parse = || text().and_then(|(t, f)| MjcfTree::parse(&t, &f, field));
+        HandFile::Mjcf(if builtin { BUILTIN_MJCFS.get_or_parse(path, 0, parse)? } else { parse()? })
+    } else {
+        let parse = || text().and_then(|(t, f)| UrdfTree::parse(&t, &f, field));
+        HandFile::Urdf(if builtin { BUILTIN_URDFS.get_or_parse(path, 0, parse)? } else { parse()? })
     };
+    let what = if mjcf { "body" } else { "link" };
     let root_link = s.hand.root_link.clone().ok_or_else(|| {
         Error::invalid(
             "hand.root_link",
-            "missing: a URDF hand needs its root link",
-            "write `root_link = \"<link name>\"`",
+            format!("missing: a {} hand needs its root {what}", if mjcf { "MJCF" } else { "URDF" }),
+            format!("write `root_link = \"<{what} name>\"`"),
         )
     })?;
     let (root_position, root_rotation) = match &s.hand.root_pose {
@@ -250,12 +287,12 @@ pub(super) fn urdf_tree_and_spec(
         if !f.links.is_empty() || !f.base.is_empty() || f.base_rotation.is_some() {
             return Err(Error::invalid(
                 &field,
-                "a finger of a URDF hand takes its base and links from the file",
+                "a finger of a URDF or MJCF hand takes its base and links from the file",
                 "drop `base`, `base_rotation` and `links` (give `tip_link`)",
             ));
         }
         let tip_link = f.tip_link.clone().ok_or_else(|| {
-            Error::invalid(format!("{field}.tip_link"), "missing", "name the URDF link that carries the fingertip")
+            Error::invalid(format!("{field}.tip_link"), "missing", format!("name the {what} that carries the fingertip"))
         })?;
         fingers.push(UrdfFingerSpec {
             name: f.name.clone().unwrap_or_else(|| format!("finger{i}")),
@@ -272,30 +309,34 @@ pub(super) fn urdf_tree_and_spec(
         fingers,
         missing_inertia: s.hand.missing_inertia.unwrap_or_default(),
     };
-    Ok((tree, spec))
+    Ok((file, spec))
 }
 
-/// The fingers of a URDF hand (`hand.urdf`): read the file through the scenario's assets, cut
-/// each finger out by its tip link ([`crate::hand::urdf`]). In a planar scenario every joint
-/// axis must be along the hand's z and every joint and fingertip in the z = 0 plane.
-pub(super) fn build_urdf_fingers(
+/// The fingers of a URDF hand (`hand.urdf`) or an MJCF hand (`hand.mjcf`, named by `field`):
+/// read the file through the scenario's assets, cut each finger out by its tip link or body
+/// ([`crate::hand::urdf`], [`crate::hand::mjcf`]). In a planar scenario every joint axis must be
+/// along the hand's z and every joint and fingertip in the z = 0 plane.
+pub(super) fn build_file_fingers(
     s: &Scenario,
     path: &str,
+    field: &str,
 ) -> Result<(Vec<FingerModel>, UrdfTree, UrdfHandSpec), Error> {
     let dim = s.dimension;
-    let (tree, spec) = urdf_tree_and_spec(s, path)?;
+    let (file, spec) = hand_file_and_spec(s, path, field)?;
+    let tree = file.tree();
+    let what = if field == "hand.mjcf" { "body" } else { "link" };
     // A tip link the file does not have is the finger's field's fault, not the file's.
     for (i, f) in spec.fingers.iter().enumerate() {
         if tree.link_index(&f.tip_link).is_none() {
             let names: Vec<&str> = tree.links.iter().map(|l| l.name.as_str()).collect();
             return Err(Error::invalid(
                 format!("hand.fingers.{i}.tip_link"),
-                format!("`{}` is not a link of {}", f.tip_link, tree.file),
-                format!("name one of the file's links: {}", names.join(", ")),
+                format!("`{}` is not a {what} of {}", f.tip_link, tree.file),
+                format!("name one of the file's {what}s: {}", names.join(", ")),
             ));
         }
     }
-    let mut hand = tree.hand(&spec, "hand.urdf")?;
+    let mut hand = file.hand(&spec, field)?;
     for (i, (finger, f)) in hand.fingers.iter_mut().zip(&s.hand.fingers).enumerate() {
         finger.joint_angles =
             given_joint_angles(f.joint_angles.as_deref(), finger.dof(), &format!("hand.fingers.{i}.joint_angles"))?;
@@ -317,6 +358,10 @@ pub(super) fn build_urdf_fingers(
             }
         }
     }
+    let tree = match file {
+        HandFile::Urdf(t) => t,
+        HandFile::Mjcf(m) => m.tree,
+    };
     Ok((hand.fingers, tree, spec))
 }
 

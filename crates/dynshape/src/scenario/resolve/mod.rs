@@ -151,9 +151,21 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
     if s.hand.fingers.is_empty() {
         return Err(Error::invalid("hand.fingers", "the hand has no fingers", "add `[[hand.fingers]]` tables"));
     }
-    let (fingers, urdf) = match &s.hand.urdf {
-        Some(path) => {
-            let (fingers, tree, spec) = build_urdf_fingers(s, path)?;
+    let hand_file = match (&s.hand.urdf, &s.hand.mjcf) {
+        (Some(_), Some(_)) => {
+            return Err(Error::invalid(
+                "hand.mjcf",
+                "both `urdf` and `mjcf` are given",
+                "describe the hand by one file: drop one of them",
+            ));
+        }
+        (Some(path), None) => Some((path, "hand.urdf")),
+        (None, Some(path)) => Some((path, "hand.mjcf")),
+        (None, None) => None,
+    };
+    let (fingers, urdf) = match hand_file {
+        Some((path, field)) => {
+            let (fingers, tree, spec) = build_file_fingers(s, path, field)?;
             (fingers, Some((tree, spec)))
         }
         None => (
@@ -166,11 +178,11 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
             None,
         ),
     };
-    if s.hand.urdf.is_none() && (s.hand.root_link.is_some() || s.hand.root_pose.is_some()) {
+    if hand_file.is_none() && (s.hand.root_link.is_some() || s.hand.root_pose.is_some()) {
         return Err(Error::invalid(
             "hand.root_link",
-            "`root_link` and `root_pose` place a URDF hand, and there is no `hand.urdf`",
-            "add `urdf = \"<file>\"` or drop them",
+            "`root_link` and `root_pose` place a URDF or MJCF hand, and there is neither `hand.urdf` nor `hand.mjcf`",
+            "add `urdf = \"<file>\"` (or `mjcf`) or drop them",
         ));
     }
     let fingers = match &s.grasp.fingers {
