@@ -268,7 +268,11 @@ fn z_to(z: &Vector3<f64>) -> Option<Matrix3<f64>> {
     let cross = Vector3::z().cross(&z);
     let s = cross.norm();
     if s < 1e-14 {
-        return Some(if z.z > 0.0 { Matrix3::identity() } else { Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0)) });
+        return Some(if z.z > 0.0 {
+            Matrix3::identity()
+        } else {
+            Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0))
+        });
     }
     Some(axis_rotation(&(cross / s), s.atan2(z.z)))
 }
@@ -357,7 +361,12 @@ impl<'a> Reader<'a> {
         Ok(Matrix3::identity())
     }
 
-    fn push_link(&mut self, name: String, inertial: Option<UrdfInertial>, collisions: Vec<UrdfCollision>) -> Result<usize, Error> {
+    fn push_link(
+        &mut self,
+        name: String,
+        inertial: Option<UrdfInertial>,
+        collisions: Vec<UrdfCollision>,
+    ) -> Result<usize, Error> {
         if self.links.iter().any(|l| l.name == name) {
             return Err((self.bad)(format!("body `{name}` is defined twice"), "give every body a unique name"));
         }
@@ -484,7 +493,10 @@ impl<'a> Reader<'a> {
             let mass = a.number("mass", bad)?;
             let density = a.number("density", bad)?.unwrap_or(DEFAULT_DENSITY);
             if mass.is_some_and(|m| m < 0.0) || density < 0.0 {
-                return Err(bad(format!("{}: negative mass or density", a.what), "give mass (kg) and density (kg/m^3) >= 0"));
+                return Err(bad(
+                    format!("{}: negative mass or density", a.what),
+                    "give mass (kg) and density (kg/m^3) >= 0",
+                ));
             }
             let volume_and_unit_inertia = match kind {
                 "sphere" => Some((4.0 / 3.0 * PI * r.powi(3), Vector3::repeat(0.4 * r * r))),
@@ -560,11 +572,12 @@ impl<'a> Reader<'a> {
                 "define it in <default class=\"...\"> or fix the name",
             ));
         }
-        let own = Attrs { map: n.attrs.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(), what: format!("body `{name}`") };
-        let frame = Frame {
-            rotation: self.orientation(&own)?,
-            position: own.vec3("pos", bad)?.unwrap_or_else(Vector3::zeros),
+        let own = Attrs {
+            map: n.attrs.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(),
+            what: format!("body `{name}`"),
         };
+        let frame =
+            Frame { rotation: self.orientation(&own)?, position: own.vec3("pos", bad)?.unwrap_or_else(Vector3::zeros) };
         let mut inertial = None;
         let mut joints = Vec::new();
         for &c in &n.children {
@@ -625,7 +638,10 @@ impl<'a> Reader<'a> {
                 "ball" => (JointKind::Spherical, "ball"),
                 "free" => (JointKind::Floating, "free"),
                 other => {
-                    return Err(bad(format!("{}: unknown joint type `{other}`", a.what), "use hinge, slide, ball or free"));
+                    return Err(bad(
+                        format!("{}: unknown joint type `{other}`", a.what),
+                        "use hinge, slide, ball or free",
+                    ));
                 }
             };
             if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && !(axis.norm() > 1e-14) {
@@ -681,7 +697,17 @@ impl<'a> Reader<'a> {
             None => {
                 let link = self.push_link(name.clone(), inertial.take(), collisions)?;
                 let info = JointInfo { mjcf_type: "weld", body: name.clone(), armature: 0.0, reference: 0.0 };
-                self.push_joint(format!("{name}:weld"), JointKind::Fixed, prev, link, at, Vector3::z(), (0.0, 0.0), None, info)?;
+                self.push_joint(
+                    format!("{name}:weld"),
+                    JointKind::Fixed,
+                    prev,
+                    link,
+                    at,
+                    Vector3::z(),
+                    (0.0, 0.0),
+                    None,
+                    info,
+                )?;
                 link
             }
         };
@@ -698,8 +724,13 @@ impl<'a> Reader<'a> {
     fn inertial(&self, node: usize, body: &str) -> Result<UrdfInertial, Error> {
         let bad = self.bad;
         let n = &self.nodes[node];
-        let a = Attrs { map: n.attrs.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(), what: format!("body `{body}`: <inertial>") };
-        let com = a.vec3("pos", bad)?.ok_or_else(|| bad(format!("{}: no pos", a.what), "give pos=\"x y z\" (m), the centre of mass"))?;
+        let a = Attrs {
+            map: n.attrs.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(),
+            what: format!("body `{body}`: <inertial>"),
+        };
+        let com = a
+            .vec3("pos", bad)?
+            .ok_or_else(|| bad(format!("{}: no pos", a.what), "give pos=\"x y z\" (m), the centre of mass"))?;
         let mass = a.number("mass", bad)?.ok_or_else(|| bad(format!("{}: no mass", a.what), "give mass (kg)"))?;
         if mass < 0.0 {
             return Err(bad(format!("{}: negative mass {mass} kg", a.what), "give a mass >= 0 kg"));
@@ -707,7 +738,10 @@ impl<'a> Reader<'a> {
         let inertia = match (a.vec3("diaginertia", bad)?, a.numbers("fullinertia", 6, 6, bad)?) {
             (Some(d), None) => {
                 if d.iter().any(|x| *x < 0.0) {
-                    return Err(bad(format!("{}: negative diaginertia", a.what), "give principal moments >= 0 (kg m^2)"));
+                    return Err(bad(
+                        format!("{}: negative diaginertia", a.what),
+                        "give principal moments >= 0 (kg m^2)",
+                    ));
                 }
                 let r = self.orientation(&a)?;
                 r * Matrix3::from_diagonal(&d) * r.transpose()
@@ -725,7 +759,10 @@ impl<'a> Reader<'a> {
                 return Err(bad(format!("{}: both diaginertia and fullinertia", a.what), "give one of them"));
             }
             (None, None) => {
-                return Err(bad(format!("{}: no diaginertia or fullinertia", a.what), "give diaginertia=\"ixx iyy izz\" (kg m^2)"));
+                return Err(bad(
+                    format!("{}: no diaginertia or fullinertia", a.what),
+                    "give diaginertia=\"ixx iyy izz\" (kg m^2)",
+                ));
             }
         };
         Ok(UrdfInertial { mass, com, inertia })
@@ -838,13 +875,16 @@ impl MjcfTree {
                         None | Some("auto") => compiler.from_geom,
                         Some("true") => FromGeom::Always,
                         Some("false") => FromGeom::Never,
-                        Some(v) => return Err(bad(format!("<compiler inertiafromgeom=\"{v}\">"), "write true, false or auto")),
+                        Some(v) => {
+                            return Err(bad(format!("<compiler inertiafromgeom=\"{v}\">"), "write true, false or auto"));
+                        }
                     };
                     if let Some(r) = a.numbers("inertiagrouprange", 2, 2, &bad)? {
                         compiler.group_range = (r[0], r[1]);
                     }
                     if let Some(d) = a.get("meshdir") {
-                        compiler.meshdir = if d.is_empty() || d.ends_with('/') { d.to_string() } else { format!("{d}/") };
+                        compiler.meshdir =
+                            if d.is_empty() || d.ends_with('/') { d.to_string() } else { format!("{d}/") };
                     }
                     let unsupported = [
                         ("coordinate", a.get("coordinate").is_some_and(|v| v != "local")),
@@ -898,7 +938,10 @@ impl MjcfTree {
                 }
                 "include" => {
                     return Err(bad(
-                        format!("<include file=\"{}\"> is not supported", n.attrs.get("file").map(String::as_str).unwrap_or("")),
+                        format!(
+                            "<include file=\"{}\"> is not supported",
+                            n.attrs.get("file").map(String::as_str).unwrap_or("")
+                        ),
                         "paste the included file's content in place",
                     ));
                 }
@@ -1011,7 +1054,12 @@ impl MjcfTree {
                                 ));
                             }
                         }
-                        stack.extend(t.child_joints[l].iter().filter(|&&c| t.joints[c].kind == JointKind::Fixed).map(|&c| t.joints[c].child));
+                        stack.extend(
+                            t.child_joints[l]
+                                .iter()
+                                .filter(|&&c| t.joints[c].kind == JointKind::Fixed)
+                                .map(|&c| t.joints[c].child),
+                        );
                     }
                 }
             }

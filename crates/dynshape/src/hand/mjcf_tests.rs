@@ -205,7 +205,9 @@ fn default_classes_nest_and_childclass_is_inherited() {
     assert_eq!((links[1].joint_axis, links[1].limits), (Vector3::x(), (-0.5, 2.0)));
     // jc: its body's childclass "main" is the root class.
     assert_eq!((links[2].joint_axis, links[2].limits), (Vector3::y(), (-1.0, 1.0)));
-    let e = hand_of(&CLASSES.replace("name=\"jb\" class=\"tipjoint\"", "name=\"jb\" class=\"nope\""), "palm", &["c"]).unwrap_err().to_string();
+    let e = hand_of(&CLASSES.replace("name=\"jb\" class=\"tipjoint\"", "name=\"jb\" class=\"nope\""), "palm", &["c"])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("joint `jb`") && e.contains("class `nope`"), "{e}");
 }
 
@@ -277,11 +279,14 @@ fn out_of_scope_models_are_refused_naming_the_element() {
     let cases: Vec<(String, Vec<&str>)> = vec![
         (finger("<joint name=\"j\"/>", ""), vec!["<tendon> <fixed> `couple`", "tendons are not supported"]),
         (
-            finger("<joint name=\"j\"/>", "").replace("<tendon><fixed name=\"couple\"><joint joint=\"j\" coef=\"1\"/></fixed></tendon>", ""),
+            finger("<joint name=\"j\"/>", "")
+                .replace("<tendon><fixed name=\"couple\"><joint joint=\"j\" coef=\"1\"/></fixed></tendon>", ""),
             vec!["<equality> <joint> `same`", "equality constraints"],
         ),
         (
-            finger("<joint name=\"s\" type=\"slide\" range=\"0 0.1\"/>", "").replace("<tendon>", "<!--").replace("</equality>", "-->"),
+            finger("<joint name=\"s\" type=\"slide\" range=\"0 0.1\"/>", "")
+                .replace("<tendon>", "<!--")
+                .replace("</equality>", "-->"),
             vec!["body `b` has slide joint `s`"],
         ),
         (
@@ -289,11 +294,15 @@ fn out_of_scope_models_are_refused_naming_the_element() {
             vec!["body `b` has ball joint `j`"],
         ),
         (
-            finger("<joint name=\"j\" armature=\"0.01\"/>", "").replace("<tendon>", "<!--").replace("</equality>", "-->"),
+            finger("<joint name=\"j\" armature=\"0.01\"/>", "")
+                .replace("<tendon>", "<!--")
+                .replace("</equality>", "-->"),
             vec!["joint `j` has armature 0.01"],
         ),
         (
-            finger("<joint name=\"j\"/><frame pos=\"0 0 1\"/>", "").replace("<tendon>", "<!--").replace("</equality>", "-->"),
+            finger("<joint name=\"j\"/><frame pos=\"0 0 1\"/>", "")
+                .replace("<tendon>", "<!--")
+                .replace("</equality>", "-->"),
             vec!["body `b`: <frame> is not supported"],
         ),
     ];
@@ -379,24 +388,5 @@ fn an_mjcf_finger_equals_the_same_urdf_finger() {
         let (ka, kb) = (forward_kinematics(fa, &q), forward_kinematics(fb, &q));
         assert!((ka.tip - kb.tip).norm() < 1e-15);
         assert!((mass_matrix(fa, &q) - mass_matrix(fb, &q)).norm() < 1e-18);
-    }
-}
-
-#[test]
-#[ignore]
-fn explore_leap() {
-    let tips = ["if_ds", "mf_ds", "rf_ds", "th_ds"];
-    let mut hand = hand_of(LEAP, "world", &tips).unwrap();
-    for (k, f) in hand.fingers.iter_mut().enumerate() {
-        f.tip_offset = if k == 3 { Vector3::new(-0.0008, -0.050, -0.0145) } else { Vector3::new(-0.0008, -0.038, 0.0145) };
-    }
-    for f in &hand.fingers {
-        for frac in [0.0, 0.25, 0.4, 0.5, 0.6] {
-            let q: Vec<f64> = f.links.iter().map(|l| if frac == 0.0 { 0.0 } else { l.limits.0 + frac * (l.limits.1 - l.limits.0) }).collect();
-            let q: Vec<f64> = q.iter().enumerate().map(|(i, v)| if i == 1 && f.name != "th_ds" { 0.0 } else { *v }).collect();
-            let kin = forward_kinematics(f, &q);
-            let r = kin.link_rotations.last().unwrap();
-            eprintln!("{} frac {frac}: tip {:.4?} x {:.2?} y {:.2?} z {:.2?}", f.name, kin.tip.as_slice(), r.column(0).as_slice(), r.column(1).as_slice(), r.column(2).as_slice());
-        }
     }
 }

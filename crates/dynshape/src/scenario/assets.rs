@@ -22,6 +22,9 @@ pub const BUILTIN_ASSETS: &[(&str, &[u8])] = &[
         "hands/allegro_right/allegro_hand_description_right.urdf",
         include_bytes!("../../data/hands/allegro_right/allegro_hand_description_right.urdf"),
     ),
+    // The LEAP hand (right), MuJoCo Menagerie's MJCF (MIT, data/hands/leap_hand_right/LICENSE
+    // and MANIFEST.md); its meshes are not needed (visual, or fingertips of explicit inertia).
+    ("hands/leap_hand_right/right_hand.xml", include_bytes!("../../data/hands/leap_hand_right/right_hand.xml")),
     // Factory round pegs (BSD-3-Clause, NVIDIA; objects/factory_pegs/LICENSE.txt, MANIFEST.md).
     (
         "objects/factory_pegs/factory_round_peg_16mm_loose.obj",

@@ -10,6 +10,7 @@ const BUILTINS: &[(&str, &str)] = &[
     ("l_shape_y", include_str!("../../scenarios/l_shape_y.toml")),
     ("trifinger_peg", include_str!("../../scenarios/trifinger_peg.toml")),
     ("allegro_sugar_box", include_str!("../../scenarios/allegro_sugar_box.toml")),
+    ("leap_peg", include_str!("../../scenarios/leap_peg.toml")),
 ];
 
 /// The TOML text of a built-in scenario.

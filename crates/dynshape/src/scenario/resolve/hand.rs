@@ -292,7 +292,11 @@ pub(super) fn hand_file_and_spec(
             ));
         }
         let tip_link = f.tip_link.clone().ok_or_else(|| {
-            Error::invalid(format!("{field}.tip_link"), "missing", format!("name the {what} that carries the fingertip"))
+            Error::invalid(
+                format!("{field}.tip_link"),
+                "missing",
+                format!("name the {what} that carries the fingertip"),
+            )
         })?;
         fingers.push(UrdfFingerSpec {
             name: f.name.clone().unwrap_or_else(|| format!("finger{i}")),
