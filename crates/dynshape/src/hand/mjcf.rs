@@ -236,7 +236,7 @@ impl Attrs<'_> {
 /// The rotation of the unit quaternion `w x y z` (normalised first, as MuJoCo's compiler does).
 fn quat_matrix(q: &[f64]) -> Option<Matrix3<f64>> {
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if !(n > 1e-14) {
+    if n <= 1e-14 {
         return None;
     }
     let (w, x, y, z) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
@@ -261,7 +261,7 @@ fn axis_rotation(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
 /// The rotation that turns `(0, 0, 1)` into the direction `z` by the shortest arc.
 fn z_to(z: &Vector3<f64>) -> Option<Matrix3<f64>> {
     let n = z.norm();
-    if !(n > 1e-14) {
+    if n <= 1e-14 {
         return None;
     }
     let z = z / n;
@@ -320,7 +320,7 @@ impl<'a> Reader<'a> {
         if let Some(v) = a.numbers("axisangle", 4, 4, bad)? {
             let axis = Vector3::new(v[0], v[1], v[2]);
             let n = axis.norm();
-            if !(n > 1e-14) {
+            if n <= 1e-14 {
                 return Err(degenerate("axisangle's axis"));
             }
             return Ok(axis_rotation(&(axis / n), self.compiler.angle(v[3])));
@@ -343,13 +343,13 @@ impl<'a> Reader<'a> {
             let x = Vector3::new(v[0], v[1], v[2]);
             let y = Vector3::new(v[3], v[4], v[5]);
             let xn = x.norm();
-            if !(xn > 1e-14) {
+            if xn <= 1e-14 {
                 return Err(degenerate("xyaxes"));
             }
             let x = x / xn;
             let y = y - x * x.dot(&y);
             let yn = y.norm();
-            if !(yn > 1e-14) {
+            if yn <= 1e-14 {
                 return Err(degenerate("xyaxes"));
             }
             let y = y / yn;
@@ -644,7 +644,7 @@ impl<'a> Reader<'a> {
                     ));
                 }
             };
-            if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && !(axis.norm() > 1e-14) {
+            if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && axis.norm() <= 1e-14 {
                 return Err(bad(format!("{}: zero axis", a.what), "give a non-zero axis, e.g. \"0 0 1\""));
             }
             let range = a.numbers("range", 2, 2, bad)?.unwrap_or_else(|| vec![0.0, 0.0]);
