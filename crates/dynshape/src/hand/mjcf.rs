@@ -876,7 +876,10 @@ impl MjcfTree {
                         Some("true") => FromGeom::Always,
                         Some("false") => FromGeom::Never,
                         Some(v) => {
-                            return Err(bad(format!("<compiler inertiafromgeom=\"{v}\">"), "write true, false or auto"));
+                            return Err(bad(
+                                format!("<compiler inertiafromgeom=\"{v}\">"),
+                                "write true, false or auto",
+                            ));
                         }
                     };
                     if let Some(r) = a.numbers("inertiagrouprange", 2, 2, &bad)? {

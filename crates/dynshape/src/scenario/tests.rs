@@ -505,6 +505,32 @@ links = [
     }
 
     #[test]
+    fn mjcf_hand_fields_are_checked_with_their_field_names() {
+        let leap = super::builtin::get("leap_peg").unwrap();
+        let s = parse("built-in test", leap, &[]).unwrap();
+        let b = build(&s).unwrap();
+        // grasp.fingers keeps index, middle and thumb; each a LEAP finger of 4 hinges.
+        let names: Vec<&str> = b.model.hand.fingers.iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["index", "middle", "thumb"]);
+        assert!(b.model.hand.fingers.iter().all(|f| f.dof() == 4));
+        let cases = [
+            (
+                leap.replace("[hand]\n", "[hand]\nurdf = \"hands/trifingerpro/trifingerpro.urdf\"\n"),
+                vec!["hand.mjcf", "both `urdf` and `mjcf`"],
+            ),
+            (leap.replace("\"if_ds\"", "\"if_tip\""), vec!["hand.fingers.0.tip_link", "is not a body of", "if_ds"]),
+            (leap.replace("root_link = \"world\"", ""), vec!["hand.root_link", "root body"]),
+            (leap.replace("right_hand.xml", "left_hand.xml"), vec!["hand.mjcf", "left_hand.xml"]),
+        ];
+        for (text, needles) in cases {
+            let e = build_error(&text);
+            for n in needles {
+                assert!(e.contains(n), "`{n}` not in: {e}");
+            }
+        }
+    }
+
+    #[test]
     fn urdf_hand_fields_are_checked_with_their_field_names() {
         assert!(build(&parse("built-in test", &trifinger_text("", ""), &[]).unwrap()).is_ok());
         let cases = [
