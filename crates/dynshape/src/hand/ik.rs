@@ -666,9 +666,11 @@ pub fn project_onto_contact(
 ///
 /// When that descent from `rest` ends outside the limits or fails, it is run again from each
 /// distinct contact configuration within the limits that Levenberg-Marquardt kept in the limits
-/// reaches from a grid of seeds inside them (joint `k` at 1/4, 1/2 and 3/4 of its range), and the
-/// result nearest to `rest` is taken: a target reached within the limits is not refused because
-/// the descent from `rest` met the limits on the far side of the self-motion.
+/// reaches from a grid of seeds inside them (joint `k` at 1/4, 1/2 and 3/4 of its range; where
+/// none descends within the limits, a finer grid at 0.1 to 0.9 of it), and the result nearest to
+/// `rest` is taken; where every descent runs into a limit, the contact configuration nearest to
+/// `rest` itself: a target reached within the limits is not refused because the descent from
+/// `rest` met the limits on the far side of the self-motion.
 ///
 /// # Errors
 /// [`Infeasibility::PostureNotConverged`] when no start reaches the contact to
@@ -689,28 +691,49 @@ pub fn nearest_posture(
     }
     let distance = |q: &[f64]| q.iter().zip(rest).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
     let mut best: Option<(f64, IkSolution)> = None;
-    for start in contact_starts_within_limits(finger, target) {
-        let all = vec![true; finger.dof()];
-        let mut q = start;
-        let residual = project_onto_contact(finger, basis, target, &mut q, &all);
-        let Ok(sol) = descend_to_rest(finger, finger_index, basis, target, rest, q, residual) else { continue };
-        if check_joint_limits(finger, finger_index, &sol.q).is_err() {
-            continue;
+    // A start itself, where every descent towards rest from the starts runs into a joint limit:
+    // the nearest to rest of them (a contact reached within the limits is never refused).
+    let mut nearest_start: Option<(f64, IkSolution)> = None;
+    // The coarse grid of starts first; the finer one only where it finds nothing within the
+    // limits (a 4-joint finger's basins can all lie between the coarse grid's points).
+    for fractions in [&COARSE_START_FRACTIONS[..], &FINE_START_FRACTIONS[..]] {
+        for start in contact_starts_within_limits(finger, target, fractions) {
+            let all = vec![true; finger.dof()];
+            let mut q = start;
+            let residual = project_onto_contact(finger, basis, target, &mut q, &all);
+            if within(residual, IK_ACCEPT_RESIDUAL_M) && check_joint_limits(finger, finger_index, &q).is_ok() {
+                let d = distance(&q);
+                if nearest_start.as_ref().is_none_or(|(b, _)| d < *b) {
+                    nearest_start = Some((d, IkSolution { q: q.clone(), residual_m: residual }));
+                }
+            }
+            let Ok(sol) = descend_to_rest(finger, finger_index, basis, target, rest, q, residual) else { continue };
+            if check_joint_limits(finger, finger_index, &sol.q).is_err() {
+                continue;
+            }
+            let d = distance(&sol.q);
+            if best.as_ref().is_none_or(|(b, _)| d < *b) {
+                best = Some((d, sol));
+            }
         }
-        let d = distance(&sol.q);
-        if best.as_ref().is_none_or(|(b, _)| d < *b) {
-            best = Some((d, sol));
+        if best.is_some() {
+            break;
         }
     }
-    best.map_or(first, |(_, sol)| Ok(sol))
+    best.or(nearest_start).map_or(first, |(_, sol)| Ok(sol))
 }
+
+/// Where in each joint's range [`contact_starts_within_limits`] seeds first: 3^n starts.
+const COARSE_START_FRACTIONS: [f64; 3] = [0.5, 0.25, 0.75];
+/// Its second, finer grid, tried only when the first finds no posture within the limits: 5^n
+/// starts (625 for a 4-joint finger).
+const FINE_START_FRACTIONS: [f64; 5] = [0.5, 0.1, 0.3, 0.7, 0.9];
 
 /// Distinct configurations within the limits that put the fingertip on `target` (m, to
 /// [`IK_ACCEPT_RESIDUAL_M`]): Levenberg-Marquardt kept in the limits from every point of the grid
-/// at 1/4, 1/2 and 3/4 of each joint's range (of `[-pi, pi]` where a side is unlimited), in grid
+/// at the `fractions` of each joint's range (of `[-pi, pi]` where a side is unlimited), in grid
 /// order; results within 1e-6 rad of an earlier one are left out.
-fn contact_starts_within_limits(finger: &FingerModel, target: &Vector3<f64>) -> Vec<Vec<f64>> {
-    const FRACTIONS: [f64; 3] = [0.5, 0.25, 0.75];
+fn contact_starts_within_limits(finger: &FingerModel, target: &Vector3<f64>, fractions: &[f64]) -> Vec<Vec<f64>> {
     let ranges: Vec<(f64, f64)> = finger
         .links
         .iter()
@@ -724,7 +747,7 @@ fn contact_starts_within_limits(finger: &FingerModel, target: &Vector3<f64>) -> 
     for &(lo, hi) in &ranges {
         grid = grid
             .into_iter()
-            .flat_map(|g| FRACTIONS.iter().map(move |f| [g.clone(), vec![lo + f * (hi - lo)]].concat()))
+            .flat_map(|g| fractions.iter().map(move |f| [g.clone(), vec![lo + f * (hi - lo)]].concat()))
             .collect();
     }
     let mut starts: Vec<Vec<f64>> = Vec::new();

@@ -49,6 +49,7 @@ pub fn export_scenario(name: &str, dir: &Path) -> Result<Exported, CommandError>
     let s = scenario::load(name, &[])?.scenario;
     let named: Vec<&str> = [
         s.hand.urdf.as_deref(),
+        s.hand.mjcf.as_deref(),
         match &s.object.shape {
             crate::scenario::schema::ShapeSpec::Mesh { file, .. } => Some(file.as_str()),
             _ => None,
@@ -119,7 +120,8 @@ mod tests {
             assert!(!from_disk.builtin_files, "{name}: read from disk");
             assert_eq!(analysed(&path), analysed(name), "{name}");
             // Every data file comes with its directory's licence.
-            for f in out.files.iter().filter(|f| f.extension().is_some_and(|e| e == "urdf" || e == "obj")) {
+            for f in out.files.iter().filter(|f| f.extension().is_some_and(|e| e == "urdf" || e == "xml" || e == "obj"))
+            {
                 let licence = std::fs::read_dir(f.parent().unwrap())
                     .unwrap()
                     .any(|e| e.unwrap().file_name().to_string_lossy().to_uppercase().starts_with("LICENSE"));

@@ -22,6 +22,9 @@ pub const BUILTIN_ASSETS: &[(&str, &[u8])] = &[
         "hands/allegro_right/allegro_hand_description_right.urdf",
         include_bytes!("../../data/hands/allegro_right/allegro_hand_description_right.urdf"),
     ),
+    // The LEAP hand (right), MuJoCo Menagerie's MJCF (MIT, data/hands/leap_hand_right/LICENSE
+    // and MANIFEST.md); its meshes are not needed (visual, or fingertips of explicit inertia).
+    ("hands/leap_hand_right/right_hand.xml", include_bytes!("../../data/hands/leap_hand_right/right_hand.xml")),
     // Factory round pegs (BSD-3-Clause, NVIDIA; objects/factory_pegs/LICENSE.txt, MANIFEST.md).
     (
         "objects/factory_pegs/factory_round_peg_16mm_loose.obj",
@@ -44,6 +47,9 @@ pub const BUILTIN_NOTICES: &[(&str, &[u8])] = &[
     ("hands/allegro_right/LICENSE.TXT", include_bytes!("../../data/hands/allegro_right/LICENSE.TXT")),
     ("hands/allegro_right/LICENSE.drake.TXT", include_bytes!("../../data/hands/allegro_right/LICENSE.drake.TXT")),
     ("hands/allegro_right/MANIFEST.md", include_bytes!("../../data/hands/allegro_right/MANIFEST.md")),
+    ("hands/leap_hand_right/LICENSE", include_bytes!("../../data/hands/leap_hand_right/LICENSE")),
+    ("hands/leap_hand_right/MANIFEST.md", include_bytes!("../../data/hands/leap_hand_right/MANIFEST.md")),
+    ("hands/leap_hand_right/README.md", include_bytes!("../../data/hands/leap_hand_right/README.md")),
     ("objects/factory_pegs/LICENSE.txt", include_bytes!("../../data/objects/factory_pegs/LICENSE.txt")),
     ("objects/factory_pegs/MANIFEST.md", include_bytes!("../../data/objects/factory_pegs/MANIFEST.md")),
     (
@@ -108,7 +114,7 @@ impl AssetRoot {
 pub enum FileKind {
     /// A scenario file (TOML).
     Scenario,
-    /// A hand description (URDF).
+    /// A hand description (URDF or MJCF).
     Urdf,
     /// An object's mesh (OBJ or STL).
     Mesh,
@@ -150,7 +156,7 @@ impl FileKind {
     pub const fn what(self) -> &'static str {
         match self {
             FileKind::Scenario => "a scenario file (TOML)",
-            FileKind::Urdf => "a URDF file",
+            FileKind::Urdf => "a URDF or MJCF file",
             FileKind::Mesh => "a mesh file (OBJ or STL)",
             FileKind::Series => "a torque-series file (CSV)",
             FileKind::Checkpoint => "a checkpoint file (JSON)",
@@ -389,7 +395,10 @@ mod tests {
             let e = read_asset_as(&AssetRoot::Dir(dir.clone()), "pipe.urdf", "hand.urdf", FileKind::Urdf)
                 .unwrap_err()
                 .to_string();
-            assert!(e.contains("hand.urdf") && e.contains("FIFO") && e.contains("give the path of a URDF file"), "{e}");
+            assert!(
+                e.contains("hand.urdf") && e.contains("FIFO") && e.contains("give the path of a URDF or MJCF file"),
+                "{e}"
+            );
         }
         std::fs::remove_dir_all(&dir).unwrap();
     }
