@@ -37,10 +37,7 @@ pub const DEFAULT_SAMPLE_PERIOD_S: f64 = 1e-5;
 /// a margin this thin is lost to a tangential push of 1 % of the grip, where a margin of 1e-4 N
 /// (what an unconstrained refinement ends on) is lost to any disturbance at all.
 pub const DEFAULT_FRICTION_MARGIN_SHARE: f64 = 0.01;
-/// Default least clearance between bodies not in contact, m (`analysis.min_clearance_m`,
-/// `plan.min_clearance_m`): 1 mm. A chosen value: above the fingers' joint backlash and a
-/// scanned mesh's noise, below the gaps of the built-in hands' nominal grasps.
-pub const DEFAULT_MIN_CLEARANCE_M: f64 = 0.001;
+pub use crate::collision::DEFAULT_MIN_CLEARANCE_M;
 
 /// Settings of an analysis.
 #[derive(Debug, Clone, PartialEq, Serialize)]

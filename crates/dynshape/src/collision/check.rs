@@ -38,13 +38,18 @@ pub fn collision_margin_m(margin: Option<f64>, field: &str) -> Result<f64, Error
     }
 }
 
-/// The validated least clearance of field `field`, m (default
-/// [`crate::analysis::DEFAULT_MIN_CLEARANCE_M`]): finite, in `[0, MAX_COLLISION_MARGIN_M]`.
+/// Default least clearance between bodies not in contact, m (`analysis.min_clearance_m`,
+/// `plan.min_clearance_m`): 1 mm. A chosen value: above the fingers' joint backlash and a
+/// scanned mesh's noise, below the gaps of most built-in hands' nominal grasps.
+pub const DEFAULT_MIN_CLEARANCE_M: f64 = 0.001;
+
+/// The validated least clearance of field `field`, m (default [`DEFAULT_MIN_CLEARANCE_M`]):
+/// finite, in `[0, MAX_COLLISION_MARGIN_M]`.
 ///
 /// # Errors
 /// A clearance out of range, naming `field`.
 pub fn min_clearance_m(clearance: Option<f64>, field: &str) -> Result<f64, Error> {
-    let m = clearance.unwrap_or(crate::analysis::DEFAULT_MIN_CLEARANCE_M);
+    let m = clearance.unwrap_or(DEFAULT_MIN_CLEARANCE_M);
     if m.is_finite() && (0.0..=MAX_COLLISION_MARGIN_M).contains(&m) {
         Ok(m)
     } else {
