@@ -144,6 +144,8 @@ pub fn condition_map_cancellable(
     cancel: &Cancel,
 ) -> Result<Option<Vec<MapNode>>, ScenarioError> {
     let total = x.values.len() * y.values.len();
+    // Every node reads the same hand and mesh files: parse each once for the whole map.
+    let _files = crate::scenario::assets::SweepFiles::begin();
     let mut nodes = Vec::with_capacity(total);
     for &yv in &y.values {
         for &xv in &x.values {

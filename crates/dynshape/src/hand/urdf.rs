@@ -304,6 +304,28 @@ fn library_message(message: &str) -> String {
     if kept.is_empty() { "the parser's error quotes the file".to_string() } else { kept }
 }
 
+/// The first `<link>` or `<joint>` of a URDF that urdf-rs cannot read on its own (its library
+/// messages name no element): `("the 3rd <joint> element (`j2`)", the library's reason)`.
+fn unreadable_element(root: &xml::Element) -> Option<(String, String)> {
+    for tag in ["link", "joint"] {
+        for (k, element) in root.get_children(tag, None).enumerate() {
+            let alone = format!("<robot name=\"probe\">{element}</robot>");
+            if let Err(e) = urdf_rs::read_from_string(&alone) {
+                let name =
+                    element.get_attribute("name", None).map(quoted_name).unwrap_or_else(|| "no name".to_string());
+                return Some((format!("<{tag}> element {} ({name})", k + 1), library_message(&e.to_string())));
+            }
+        }
+    }
+    None
+}
+
+/// A name from the file for a message: backquoted, printable ASCII only, at most 60 characters.
+fn quoted_name(name: &str) -> String {
+    let kept: String = name.chars().filter(|c| c.is_ascii_graphic()).take(60).collect();
+    format!("`{kept}`")
+}
+
 /// The most joints (fixed ones included) between a URDF hand's root link and a finger's tip link.
 pub const MAX_URDF_FINGER_CHAIN: usize = 256;
 
@@ -354,17 +376,34 @@ impl UrdfTree {
                 "give a URDF file (a robot's links and joints nest a few elements deep)",
             ));
         }
-        let robot = urdf_rs::read_from_string(text).map_err(|e| {
-            bad(
-                format!("not a readable URDF ({})", library_message(&e.to_string())),
-                "give a well-formed URDF file (XML, <robot> root)",
-            )
-        })?;
+        let xml_root = || {
+            text.parse::<xml::Element>().map_err(|e| {
+                bad(
+                    format!("not well-formed XML ({})", library_message(&e.to_string())),
+                    "give a well-formed URDF file",
+                )
+            })
+        };
+        let robot = match urdf_rs::read_from_string(text) {
+            Ok(robot) => robot,
+            Err(e) => {
+                let root = xml_root()?;
+                let (reason, fix) = match unreadable_element(&root) {
+                    Some((what, message)) => (
+                        format!("{what} is not a readable URDF element ({message})"),
+                        "give the element the attributes and children the URDF specification requires (e.g. an <origin xyz=\"0 0 0\"/> with three numbers)",
+                    ),
+                    None => (
+                        format!("not a readable URDF ({})", library_message(&e.to_string())),
+                        "give a well-formed URDF file (XML, <robot name=\"...\"> root)",
+                    ),
+                };
+                return Err(bad(reason, fix));
+            }
+        };
         // urdf-rs fills a missing <inertial> with zeros; which links really have one is read from
         // the XML itself, so that a missing one is never a silent zero mass.
-        let xml_root = text.parse::<xml::Element>().map_err(|e| {
-            bad(format!("not well-formed XML ({})", library_message(&e.to_string())), "give a well-formed URDF file")
-        })?;
+        let xml_root = xml_root()?;
         let with_inertial: std::collections::BTreeSet<String> = xml_root
             .get_children("link", None)
             .filter(|l| l.get_child("inertial", None).is_some())

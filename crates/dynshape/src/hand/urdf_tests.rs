@@ -446,6 +446,21 @@ fn bad_urdfs_are_errors_naming_the_file_and_the_element() {
             small_spec("tip"),
             &["`jx`", "`ghost`"],
         ),
+        // urdf-rs's own messages name no element: the element is found and named.
+        (
+            with(
+                r#"<joint name="j2" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" velocity="1"/></joint>"#,
+                LINK_B,
+                "",
+            ),
+            small_spec("tip"),
+            &["<joint> element 2 (`j2`)", "not a readable URDF element"],
+        ),
+        (
+            with(JOINT_2, &LINK_B.replace(r#"value="0.05""#, r#"value="heavy""#), ""),
+            small_spec("tip"),
+            &["<link> element", "(`b`)"],
+        ),
     ];
     for (text, spec, needles) in cases {
         let e = small_error(&text, &spec);

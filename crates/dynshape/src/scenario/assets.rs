@@ -357,6 +357,73 @@ impl<T: Clone> ParsedBuiltins<T> {
     }
 }
 
+/// Files on disk parsed during one sweep, while a [`SweepFiles`] guard lives on this thread: a
+/// map's nodes (a scenario with one or two fields changed) read the same hand and mesh files, and
+/// a 40 MB mesh parsed at every node of a 21 x 21 map would take minutes. Keyed by the file's path
+/// under its root, its length and modification time (a file changed between nodes is read again),
+/// the parse parameter's bits and the parsed type. Outside a sweep nothing is kept: files on disk
+/// may change between calls.
+pub struct SweepFiles {
+    _not_send: std::marker::PhantomData<*const ()>,
+}
+
+type SweepEntry =
+    ((std::path::PathBuf, u64, Option<std::time::SystemTime>, u64, std::any::TypeId), Box<dyn std::any::Any>);
+
+thread_local! {
+    static SWEEP_FILES: std::cell::RefCell<Option<Vec<SweepEntry>>> = const { std::cell::RefCell::new(None) };
+}
+
+impl SweepFiles {
+    /// Starts keeping parsed disk files on this thread until the guard is dropped.
+    pub fn begin() -> SweepFiles {
+        SWEEP_FILES.with(|c| *c.borrow_mut() = Some(Vec::new()));
+        SweepFiles { _not_send: std::marker::PhantomData }
+    }
+}
+
+impl Drop for SweepFiles {
+    fn drop(&mut self) {
+        SWEEP_FILES.with(|c| *c.borrow_mut() = None);
+    }
+}
+
+/// The parsed file `path` (under `root`) with parameter bits `param`: from the current sweep's
+/// files when a [`SweepFiles`] guard lives and the file is unchanged, else `parse()`'s (kept for
+/// the sweep if it succeeded). Built-in files go to their own process-wide caches.
+pub fn parse_disk_file<T: Clone + 'static, E>(
+    root: &AssetRoot,
+    path: &str,
+    param: u64,
+    parse: impl FnOnce() -> Result<T, E>,
+) -> Result<T, E> {
+    let AssetRoot::Dir(dir) = root else { return parse() };
+    let active = SWEEP_FILES.with(|c| c.borrow().is_some());
+    if !active {
+        return parse();
+    }
+    let full = dir.join(path);
+    let Ok(meta) = std::fs::metadata(&full) else { return parse() };
+    let key = (full, meta.len(), meta.modified().ok(), param, std::any::TypeId::of::<T>());
+    let found = SWEEP_FILES.with(|c| {
+        c.borrow()
+            .as_ref()
+            .and_then(|list| list.iter().find(|(k, _)| *k == key).and_then(|(_, v)| v.downcast_ref::<T>().cloned()))
+    });
+    if let Some(v) = found {
+        return Ok(v);
+    }
+    let v = parse()?;
+    SWEEP_FILES.with(|c| {
+        if let Some(list) = c.borrow_mut().as_mut()
+            && list.len() < PARSED_BUILTIN_LIMIT
+        {
+            list.push((key, Box::new(v.clone())));
+        }
+    });
+    Ok(v)
+}
+
 impl<T: Clone> Default for ParsedBuiltins<T> {
     fn default() -> Self {
         Self::new()
@@ -365,6 +432,39 @@ impl<T: Clone> Default for ParsedBuiltins<T> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_sweep_parses_a_disk_file_once_until_it_changes() {
+        let dir = std::env::temp_dir().join(format!("dynshape-sweep-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("m.obj"), "v 0 0 0\n").unwrap();
+        let root = super::AssetRoot::Dir(dir.clone());
+        let parses = std::cell::Cell::new(0);
+        let parse = |param: u64| {
+            super::parse_disk_file(&root, "m.obj", param, || {
+                parses.set(parses.get() + 1);
+                Ok::<_, ()>(parses.get())
+            })
+        };
+        // Outside a sweep: parsed at every call.
+        parse(0).unwrap();
+        parse(0).unwrap();
+        assert_eq!(parses.get(), 2);
+        {
+            let _sweep = super::SweepFiles::begin();
+            assert_eq!(parse(0), Ok(3));
+            assert_eq!(parse(0), Ok(3));
+            // Another parameter (a scale) is another parse.
+            assert_eq!(parse(1), Ok(4));
+            // A changed file (its length) is read again.
+            std::fs::write(dir.join("m.obj"), "v 0 0 0\nv 1 0 0\n").unwrap();
+            assert_eq!(parse(0), Ok(5));
+            assert_eq!(parse(0), Ok(5));
+        }
+        parse(0).unwrap();
+        assert_eq!(parses.get(), 6);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     use super::*;
 
     #[test]

@@ -343,6 +343,11 @@ pub enum ShapeSpec {
         /// is projected onto the surface). Default 0.001.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         contact_tolerance_m: Option<f64>,
+        /// How the file's vertices are merged: `"auto"` (default: the file's own indexing when it
+        /// already closes the surface, else welded by position), `"position"` (always welded by
+        /// position) or `"none"` (the file's indexing as it is).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        weld: Option<String>,
     },
 }
 

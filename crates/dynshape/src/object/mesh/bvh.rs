@@ -160,6 +160,28 @@ impl Bvh {
     }
 }
 
+impl Bvh {
+    /// Calls `visit(t)` for every triangle `t` in a leaf whose box overlaps `[lo, hi]` (a superset
+    /// of the triangles whose own boxes overlap it).
+    pub(super) fn for_each_overlapping(&self, lo: &Vector3<f64>, hi: &Vector3<f64>, visit: &mut dyn FnMut(usize)) {
+        let mut stack = vec![0usize];
+        while let Some(k) = stack.pop() {
+            let node = &self.nodes[k];
+            if box_box_distance2(lo, hi, &node.lo, &node.hi) > 0.0 {
+                continue;
+            }
+            if node.count > 0 {
+                for &t in &self.order[node.start..node.start + node.count] {
+                    visit(t);
+                }
+            } else {
+                stack.push(node.start + 1);
+                stack.push(node.start);
+            }
+        }
+    }
+}
+
 /// Squared distance between the boxes `[alo, ahi]` and `[blo, bhi]`, m² (0 when they overlap).
 fn box_box_distance2(alo: &Vector3<f64>, ahi: &Vector3<f64>, blo: &Vector3<f64>, bhi: &Vector3<f64>) -> f64 {
     (0..3)

@@ -4,8 +4,10 @@
 //! metres. Construction ([`TriMesh::new`], [`TriMesh::from_obj_bytes`], [`TriMesh::from_stl_bytes`])
 //! checks, in this order, and fails with an [`Error`] that names the file, the element and the fix:
 //!
-//! 1. every coordinate finite, every triangle's vertex index in range;
-//! 2. vertices welded: positions closer than [`WELD_REL_TOL`] times the bounding-box diagonal become
+//! 1. every coordinate finite, every triangle's vertex index in range, the mesh within
+//!    [`MAX_MESH_COORDINATE_M`] of the origin and at least [`MIN_MESH_SIZE_M`] across (else the
+//!    file's unit is wrong);
+//! 2. vertices welded as [`Weld`] says (by default): positions closer than [`WELD_REL_TOL`] times the bounding-box diagonal become
 //!    one vertex (STL stores every triangle's corners separately; OBJ groups repeat shared ones),
 //!    unless the file's own indexing already closes the surface (every edge of two triangles,
 //!    traversed in opposite directions): then it is kept, since welding by position could merge
@@ -18,7 +20,9 @@
 //! 4. every edge shared by exactly two triangles (one: the mesh is open; three or more: it is not
 //!    manifold), traversed in opposite directions by them (else the orientation is inconsistent);
 //! 5. the enclosed (signed) volume positive: a consistently *inward* mesh is an error whose fix is
-//!    to flip it (reverse every triangle's vertex order); it is not flipped silently.
+//!    to flip it (reverse every triangle's vertex order); it is not flipped silently;
+//! 6. no two triangles crossing, and every shell (connected part) oriented as its nesting requires:
+//!    outward at even depth, inward (a cavity) at odd depth (the `shells` checks).
 //!
 //! Mass properties (volume, centroid, full inertia tensor) come from the divergence theorem over
 //! the signed tetrahedra spanned by each triangle and a reference point; they are exact for the
@@ -34,6 +38,7 @@
 mod bvh;
 mod load;
 mod sample;
+mod shells;
 #[cfg(test)]
 mod tests;
 
@@ -61,6 +66,32 @@ pub const DEFAULT_EDGE_CLEARANCE_M: f64 = 0.005;
 /// surface departs from the smooth one it approximates (a cylinder of radius r with n sides by
 /// `r (1 - cos(pi/n))`), so a point placed on the smooth design surface must be accepted.
 pub const DEFAULT_CONTACT_TOLERANCE_M: f64 = 1e-3;
+
+/// How the vertices of a mesh file become the mesh's vertices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Weld {
+    /// The file's own indexing where it already closes the surface (every edge of two triangles,
+    /// traversed in opposite directions); otherwise welded by position. Welding then never makes a
+    /// closed file non-manifold.
+    #[default]
+    Auto,
+    /// Always welded by position (within [`WELD_REL_TOL`] of the size).
+    Position,
+    /// The file's indexing as it is (an STL reader still merges bit-identical corners).
+    None,
+}
+
+impl Weld {
+    /// The setting named `name` (`"auto"`, `"position"`, `"none"`).
+    pub fn from_name(name: &str) -> Option<Weld> {
+        match name {
+            "auto" => Some(Weld::Auto),
+            "position" => Some(Weld::Position),
+            "none" => Some(Weld::None),
+            _ => None,
+        }
+    }
+}
 
 /// The file format of a mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -162,6 +193,16 @@ impl TriMesh {
     /// A mesh from vertex positions (m) and triangles (vertex indices, counter-clockwise seen from
     /// outside), validated as described in the module documentation.
     pub fn new(vertices: Vec<Vector3<f64>>, triangles: Vec<[usize; 3]>, source: MeshSource) -> Result<Self, Error> {
+        TriMesh::with_weld(vertices, triangles, Weld::Auto, source)
+    }
+
+    /// [`TriMesh::new`] with the vertex welding chosen by `weld`.
+    pub fn with_weld(
+        vertices: Vec<Vector3<f64>>,
+        triangles: Vec<[usize; 3]>,
+        weld: Weld,
+        source: MeshSource,
+    ) -> Result<Self, Error> {
         if let Some((k, v)) = vertices.iter().enumerate().find(|(_, v)| !v.iter().all(|c| c.is_finite())) {
             return Err(source.err(
                 format!("vertex {k} has a non-finite coordinate [{}, {}, {}]", v.x, v.y, v.z),
@@ -183,9 +224,15 @@ impl TriMesh {
         if diag <= 0.0 {
             return Err(source.err("every vertex is at the same point", "give a solid with a non-zero size"));
         }
-        // Weld (unless the file's indexing is closed already), then drop collapsed triangles and
-        // compact the vertices in order of first use.
-        let rep = if closed_as_indexed(&triangles) { (0..n).collect() } else { weld(&vertices, WELD_REL_TOL * diag) };
+        check_extent(&lo, &hi, source)?;
+        // Weld (unless the file's indexing is closed already, or as `weld` says), then drop
+        // collapsed triangles and compact the vertices in order of first use.
+        let keep_indexing = match weld {
+            Weld::Auto => closed_as_indexed(&triangles),
+            Weld::Position => false,
+            Weld::None => true,
+        };
+        let rep = if keep_indexing { (0..n).collect() } else { weld_by_position(&vertices, &lo, WELD_REL_TOL * diag) };
         let mut new_index = vec![usize::MAX; n];
         let mut kept_vertices = Vec::new();
         let mut kept = Vec::with_capacity(triangles.len());
@@ -243,7 +290,7 @@ impl TriMesh {
             normals.push(cross / doubled);
             areas.push(0.5 * doubled);
         }
-        let edges = edges_of(&vertices, &triangles, &normals, &original, source)?;
+        let edges = edges_of(&vertices, &triangles, &normals, &original, weld, source)?;
         let (volume, centroid, unit_inertia) = moments(&vertices, &triangles, &(0.5 * (lo + hi)));
         // `volume` is finite: every coordinate is.
         if volume <= SLIVER_REL_TOL * diag * diag * diag {
@@ -259,6 +306,8 @@ impl TriMesh {
             });
         }
         let bvh = Bvh::build(&vertices, &triangles);
+        shells::check_shells(&vertices, &triangles, &edges, &original, source)?;
+        shells::check_self_intersection(&vertices, &triangles, &normals, &bvh, &original, diag, source)?;
         let mut mesh = TriMesh {
             vertices,
             triangles,
@@ -282,26 +331,35 @@ impl TriMesh {
     /// ignored. Coordinates are multiplied by `scale` to give metres (1 for a file in m, 0.001 for
     /// mm). Errors name `source` and, for a bad vertex line, its line number.
     pub fn from_obj_bytes(bytes: &[u8], scale: f64, source: MeshSource) -> Result<Self, Error> {
-        check_scale(scale, source)?;
-        let (vertices, triangles) = load::obj(bytes, source)?;
-        TriMesh::new(vertices.into_iter().map(|v| v * scale).collect(), triangles, source)
+        TriMesh::from_bytes_welded(bytes, MeshFormat::Obj, scale, Weld::Auto, source)
     }
 
     /// A mesh from the bytes of an STL file (binary or ASCII), corners welded (see
     /// [`WELD_REL_TOL`]), coordinates multiplied by `scale` to give metres. The facet normals
     /// stored in the file are ignored: the orientation is the vertex order.
     pub fn from_stl_bytes(bytes: &[u8], scale: f64, source: MeshSource) -> Result<Self, Error> {
-        check_scale(scale, source)?;
-        let (vertices, triangles) = load::stl(bytes, source)?;
-        TriMesh::new(vertices.into_iter().map(|v| v * scale).collect(), triangles, source)
+        TriMesh::from_bytes_welded(bytes, MeshFormat::Stl, scale, Weld::Auto, source)
     }
 
     /// A mesh from file bytes in `format`.
     pub fn from_bytes(bytes: &[u8], format: MeshFormat, scale: f64, source: MeshSource) -> Result<Self, Error> {
-        match format {
-            MeshFormat::Obj => TriMesh::from_obj_bytes(bytes, scale, source),
-            MeshFormat::Stl => TriMesh::from_stl_bytes(bytes, scale, source),
-        }
+        TriMesh::from_bytes_welded(bytes, format, scale, Weld::Auto, source)
+    }
+
+    /// A mesh from file bytes in `format`, its vertices welded as `weld` says.
+    pub fn from_bytes_welded(
+        bytes: &[u8],
+        format: MeshFormat,
+        scale: f64,
+        weld: Weld,
+        source: MeshSource,
+    ) -> Result<Self, Error> {
+        check_scale(scale, source)?;
+        let (vertices, triangles) = match format {
+            MeshFormat::Obj => load::obj(bytes, source)?,
+            MeshFormat::Stl => load::stl(bytes, source)?,
+        };
+        TriMesh::with_weld(vertices.into_iter().map(|v| v * scale).collect(), triangles, weld, source)
     }
 
     /// Vertex positions, m (welded, in order of first use by a triangle).
@@ -538,6 +596,39 @@ impl TriMesh {
     }
 }
 
+/// Every mesh coordinate lies within this distance of the origin, m: the bound of every position
+/// in a scenario (a hand's workspace is under a metre). Past it, file units are wrong.
+pub const MAX_MESH_COORDINATE_M: f64 = 10.0;
+
+/// The smallest accepted mesh size (bounding-box diagonal), m: no fingertip grasps an object a
+/// tenth of a millimetre across; smaller, the file's units are wrong.
+pub const MIN_MESH_SIZE_M: f64 = 1e-4;
+
+/// The bounds of the mesh after the scale to metres, for files in the wrong unit (a file in
+/// micrometres read as metres, a scale of 1e-100) before any later check misreads them as slivers,
+/// infinite masses or degenerate triangles.
+fn check_extent(lo: &Vector3<f64>, hi: &Vector3<f64>, source: MeshSource) -> Result<(), Error> {
+    let far = lo.amax().max(hi.amax());
+    let fix = "give the file's length unit: object.shape.units = \"m\", \"cm\" or \"mm\", or object.shape.scale = metres per file unit";
+    if far > MAX_MESH_COORDINATE_M {
+        return Err(source.err(
+            format!(
+                "a vertex lies {far:.3e} m from the origin (in metres, after the unit scale), past the bound of {} m",
+                MAX_MESH_COORDINATE_M
+            ),
+            fix,
+        ));
+    }
+    let size = (hi - lo).norm();
+    if size < MIN_MESH_SIZE_M {
+        return Err(source.err(
+            format!("the mesh is {size:.3e} m across (in metres, after the unit scale), under the least size of {MIN_MESH_SIZE_M} m"),
+            fix,
+        ));
+    }
+    Ok(())
+}
+
 fn check_scale(scale: f64, source: MeshSource) -> Result<(), Error> {
     if scale.is_finite() && scale > 0.0 {
         Ok(())
@@ -575,12 +666,16 @@ fn closed_as_indexed(triangles: &[[usize; 3]]) -> bool {
     !directed.is_empty() && directed.iter().all(|(&(a, b), &n)| n == 1 && directed.get(&(b, a)) == Some(&1))
 }
 
-/// Representative index of every vertex: the first vertex within `tol` (max-norm) of it. A grid of
+/// Representative index of every vertex: the first vertex within `tol` (max-norm) of it
+/// (`lo`: the lower bound of the points). A grid of
 /// cells of size `tol` is hashed; each vertex looks in the 27 cells around it, so every pair within
 /// `tol` is found. Representatives are chosen in index order, which makes the result deterministic.
-fn weld(vertices: &[Vector3<f64>], tol: f64) -> Vec<usize> {
+fn weld_by_position(vertices: &[Vector3<f64>], lo: &Vector3<f64>, tol: f64) -> Vec<usize> {
     use std::collections::HashMap;
-    let cell = |v: &Vector3<f64>| (v / tol).map(|c| c.floor() as i64);
+    // Cells counted from the lower bound: the mesh spans `diag / tol` = 1e9 cells, so every cell
+    // index is exact and distinct (counted from the origin, coordinates far from it would
+    // saturate the integer cast and put every vertex in one cell).
+    let cell = |v: &Vector3<f64>| ((v - lo) / tol).map(|c| c.floor() as i64);
     let mut grid: HashMap<Vector3<i64>, Vec<usize>> = HashMap::new();
     let mut rep = vec![0; vertices.len()];
     for (i, v) in vertices.iter().enumerate() {
@@ -620,6 +715,7 @@ fn edges_of(
     triangles: &[[usize; 3]],
     normals: &[Vector3<f64>],
     original: &[usize],
+    weld: Weld,
     source: MeshSource,
 ) -> Result<Vec<MeshEdge>, Error> {
     // (low, high, triangle, forward: the triangle traverses low -> high).
@@ -669,9 +765,17 @@ fn edges_of(
             }
             k => {
                 let ts: Vec<usize> = half[i..j].iter().map(|h| original[h.2]).collect();
+                let fix = match weld {
+                    Weld::None => {
+                        "give a 2-manifold surface: every edge shared by exactly two triangles (where two parts of the surface touch, give each its own vertices in the file)"
+                    }
+                    Weld::Auto | Weld::Position => {
+                        "give a 2-manifold surface: every edge shared by exactly two triangles; if the file's own indexing is manifold (two parts of the surface touch at distinct vertices that welding by position merges), set object.shape.weld = \"none\""
+                    }
+                };
                 return Err(source.err(
                     format!("non-manifold edge {} is shared by {k} triangles {ts:?} (in file order)", describe(a, b)),
-                    "give a 2-manifold surface: every edge shared by exactly two triangles (where two parts of the surface touch, give each its own vertices in the file)",
+                    fix,
                 ));
             }
         }
@@ -685,7 +789,10 @@ fn edges_of(
                 describe(a, b),
                 original[t]
             ),
-            "close the holes (every edge must be shared by exactly two triangles) in a mesh tool",
+            match weld {
+                Weld::None => "close the holes in a mesh tool, or weld the vertices by position (object.shape.weld = \"auto\"): the file may repeat shared vertices",
+                Weld::Auto | Weld::Position => "close the holes (every edge must be shared by exactly two triangles) in a mesh tool",
+            },
         ));
     }
     Ok(edges)

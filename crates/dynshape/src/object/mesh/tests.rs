@@ -761,3 +761,109 @@ fn a_surface_closed_as_indexed_is_not_welded_into_a_pinch() {
     assert_eq!(m.vertices().len(), 8);
     assert!(rel(m.volume(), 2.0 * 0.01f64.powi(3) / 6.0) < 1e-12, "{}", m.volume());
 }
+
+#[test]
+fn welding_can_be_chosen_and_position_welding_names_the_setting() {
+    // The pinch of two tetrahedra touching along an edge (as above): kept by "auto" and "none",
+    // made non-manifold by "position", whose error points at `weld = "none"`.
+    let (mut v, mut t) = (
+        vec![
+            Vector3::zeros(),
+            Vector3::new(0.01, 0.0, 0.0),
+            Vector3::new(0.0, 0.01, 0.0),
+            Vector3::new(0.0, 0.0, 0.01),
+        ],
+        vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    );
+    v.extend([
+        Vector3::zeros(),
+        Vector3::new(0.01, 0.0, 0.0),
+        Vector3::new(0.0, -0.01, 0.0),
+        Vector3::new(0.0, 0.0, -0.01),
+    ]);
+    t.extend([[4, 6, 5], [4, 5, 7], [4, 7, 6], [5, 6, 7]]);
+    assert_eq!(TriMesh::with_weld(v.clone(), t.clone(), Weld::None, SRC).unwrap().vertices().len(), 8);
+    let s = err(TriMesh::with_weld(v.clone(), t.clone(), Weld::Position, SRC));
+    assert!(s.contains("non-manifold") && s.contains("weld = \"none\""), "{s}");
+    // A box whose faces repeat their corners (an OBJ of six separate quads): "none" keeps it open
+    // and says to weld; "auto" welds it closed.
+    let (bv, bt) = box_parts(Vector3::new(0.02, 0.03, 0.04), Vector3::zeros());
+    let mut sv = Vec::new();
+    let mut st = Vec::new();
+    for tri in &bt {
+        st.push([0, 1, 2].map(|k| sv.len() + k));
+        sv.extend(tri.map(|i| bv[i]));
+    }
+    let s = err(TriMesh::with_weld(sv.clone(), st.clone(), Weld::None, SRC));
+    assert!(s.contains("open") && s.contains("weld = \"auto\""), "{s}");
+    assert_eq!(TriMesh::with_weld(sv, st, Weld::Auto, SRC).unwrap().vertices().len(), 8);
+    assert_eq!(Weld::from_name("none"), Some(Weld::None));
+    assert_eq!(Weld::from_name("welded"), None);
+}
+
+#[test]
+fn a_mesh_in_the_wrong_unit_names_the_unit_setting() {
+    let (v, t) = box_parts(Vector3::new(20.0, 30.0, 40.0), Vector3::zeros());
+    let text = obj_text(&v, &t);
+    for scale in [1e-100, 1e-9] {
+        let s = err(TriMesh::from_obj_bytes(text.as_bytes(), scale, SRC));
+        assert!(s.contains("across") && s.contains("object.shape.units"), "{scale}: {s}");
+    }
+    for scale in [1e150, 1.0] {
+        let s = err(TriMesh::from_obj_bytes(text.as_bytes(), scale, SRC));
+        assert!(s.contains("from the origin") && s.contains("object.shape.units"), "{scale}: {s}");
+    }
+    assert!(TriMesh::from_obj_bytes(text.as_bytes(), 1e-3, SRC).is_ok());
+    let mut far = v.clone();
+    far[7].x = 1e308;
+    let s = err(TriMesh::new(far, t.clone(), SRC));
+    assert!(s.contains("from the origin"), "{s}");
+}
+
+#[test]
+fn welding_far_from_the_origin_stays_linear() {
+    // Grid cells counted from the mesh's own corner: a mesh 1e11 m away is refused at once (past
+    // the scene's bound), and the welding itself stays exact there.
+    let (v, t) = box_parts(Vector3::new(0.02, 0.03, 0.04), Vector3::repeat(1e11));
+    assert!(err(TriMesh::new(v.clone(), t, SRC)).contains("from the origin"));
+    let lo = v.iter().fold(Vector3::repeat(f64::INFINITY), |a, p| a.inf(p));
+    let mut doubled = v.clone();
+    doubled.extend(v.iter().map(|p| p + Vector3::repeat(1e-12)));
+    let rep = super::weld_by_position(&doubled, &lo, 1e-6);
+    assert_eq!(rep, (0..8).chain(0..8).collect::<Vec<_>>());
+}
+
+#[test]
+fn nested_shells_and_self_intersections_are_refused_cavities_accepted() {
+    let outer = box_parts(Vector3::repeat(0.04), Vector3::zeros());
+    let inner = box_parts(Vector3::repeat(0.02), Vector3::repeat(0.01));
+    let join = |a: &(Vec<Vector3<f64>>, Vec<[usize; 3]>), b: &(Vec<Vector3<f64>>, Vec<[usize; 3]>), flip: bool| {
+        let mut v = a.0.clone();
+        let mut t = a.1.clone();
+        let base = v.len();
+        v.extend(b.0.iter().copied());
+        t.extend(b.1.iter().map(|f| if flip { [f[0] + base, f[2] + base, f[1] + base] } else { f.map(|i| i + base) }));
+        (v, t)
+    };
+    // A half-size copy nested inside, winding outward: its volume would count twice.
+    let (v, t) = join(&outer, &inner, false);
+    let s = err(TriMesh::new(v, t, SRC));
+    assert!(s.contains("inside another shell") && s.contains("count twice"), "{s}");
+    // The same copy flipped bounds a cavity: the volume is the difference.
+    let (v, t) = join(&outer, &inner, true);
+    let m = TriMesh::new(v, t, SRC).unwrap();
+    assert!(rel(m.volume(), 0.04f64.powi(3) - 0.02f64.powi(3)) < 1e-12, "{}", m.volume());
+    // An inward shell beside a larger outward one (the total volume positive) bounds nothing.
+    let beside = box_parts(Vector3::repeat(0.01), Vector3::new(0.1, 0.0, 0.0));
+    let (v, t) = join(&outer, &beside, true);
+    let s = err(TriMesh::new(v, t, SRC));
+    assert!(s.contains("winds inward") && s.contains("inside no other"), "{s}");
+    // Two disjoint outward solids are one object of two parts.
+    let (v, t) = join(&outer, &beside, false);
+    assert!(rel(TriMesh::new(v, t, SRC).unwrap().volume(), 0.04f64.powi(3) + 0.01f64.powi(3)) < 1e-12);
+    // Two overlapping boxes written as one mesh cross each other.
+    let overlapping = box_parts(Vector3::repeat(0.04), Vector3::new(0.02, 0.01, 0.015));
+    let (v, t) = join(&outer, &overlapping, false);
+    let s = err(TriMesh::new(v, t, SRC));
+    assert!(s.contains("intersects itself") && s.contains("cross near"), "{s}");
+}

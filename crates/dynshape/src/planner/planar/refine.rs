@@ -85,9 +85,10 @@ pub struct Refinement {
     pub settings: RefineSettings,
     /// Wall clock, s.
     pub time_s: f64,
-    /// Index in `grasps` of the largest refined `c` (first on ties), if any.
+    /// Index in `grasps` of the largest refined `c`: 0, unless there are none.
     pub best: Option<usize>,
-    /// One per start, in the grid's rank order.
+    /// One per start, by refined `c` (largest first; ties in the grid's rank order);
+    /// `start_rank` says which grid grasp each started from.
     pub grasps: Vec<RefinedGrasp>,
 }
 
@@ -352,14 +353,11 @@ pub fn refine(
             report(model, options, settings, g, &found)
         })
         .collect();
-    let best = grasps
-        .iter()
-        .enumerate()
-        .fold(None, |acc: Option<(usize, f64)>, (i, r)| match acc {
-            Some((_, c)) if c >= r.grasp.condition_number => acc,
-            _ => Some((i, r.grasp.condition_number)),
-        })
-        .map(|(i, _)| i);
+    // By refined c, largest first (a stable sort: ties keep the grid's rank order), as the 3-D
+    // refinement reports them; `start_rank` says where each began.
+    let mut grasps = grasps;
+    grasps.sort_by(|a, b| b.grasp.condition_number.total_cmp(&a.grasp.condition_number));
+    let best = (!grasps.is_empty()).then_some(0);
     Ok(Refinement { settings: *refine, time_s: t0.elapsed().as_secs_f64(), best, grasps })
 }
 
@@ -500,8 +498,14 @@ mod tests {
             let (_, built, s, p) = planned(name, &o);
             let r = p.refined.as_ref().unwrap();
             assert_eq!(r.grasps.len(), 3.min(p.top.len()));
-            for (g, top) in r.grasps.iter().zip(&p.top) {
-                assert_eq!(g.start_rank, top.rank);
+            // Sorted by refined c; every start once.
+            assert!(r.grasps.windows(2).all(|w| w[0].grasp.condition_number >= w[1].grasp.condition_number), "{name}");
+            assert_eq!(r.best, Some(0));
+            let mut ranks: Vec<usize> = r.grasps.iter().map(|g| g.start_rank).collect();
+            ranks.sort_unstable();
+            assert_eq!(ranks, p.top.iter().take(3).map(|t| t.rank).collect::<Vec<_>>());
+            for g in &r.grasps {
+                let top = p.top.iter().find(|t| t.rank == g.start_rank).unwrap();
                 assert_eq!(g.grid_condition_number, top.grasp.condition_number);
                 assert!(g.grasp.condition_number >= g.grid_condition_number, "{name}");
                 assert!(g.evaluations <= r.settings.max_evaluations);

@@ -268,10 +268,18 @@ pub(super) fn hand_file_and_spec(
     let builtin = matches!(s.assets, super::super::assets::AssetRoot::Builtin);
     let file = if mjcf {
         let parse = || text().and_then(|(t, f)| MjcfTree::parse(&t, &f, field));
-        HandFile::Mjcf(if builtin { BUILTIN_MJCFS.get_or_parse(path, 0, parse)? } else { parse()? })
+        HandFile::Mjcf(if builtin {
+            BUILTIN_MJCFS.get_or_parse(path, 0, parse)?
+        } else {
+            super::super::assets::parse_disk_file(&s.assets, path, 0, parse)?
+        })
     } else {
         let parse = || text().and_then(|(t, f)| UrdfTree::parse(&t, &f, field));
-        HandFile::Urdf(if builtin { BUILTIN_URDFS.get_or_parse(path, 0, parse)? } else { parse()? })
+        HandFile::Urdf(if builtin {
+            BUILTIN_URDFS.get_or_parse(path, 0, parse)?
+        } else {
+            super::super::assets::parse_disk_file(&s.assets, path, 0, parse)?
+        })
     };
     let what = if mjcf { "body" } else { "link" };
     let root_link = s.hand.root_link.clone().ok_or_else(|| {

@@ -76,9 +76,10 @@ impl Scenario {
         if self.task.precision_plane.is_none() {
             self.task.precision_axis.get_or_insert_with(|| "x".to_string());
         }
-        if let ShapeSpec::Mesh { units, scale, sharp_edge_deg, edge_clearance_m, contact_tolerance_m, .. } =
+        if let ShapeSpec::Mesh { units, scale, sharp_edge_deg, edge_clearance_m, contact_tolerance_m, weld, .. } =
             &mut self.object.shape
         {
+            weld.get_or_insert_with(|| "auto".to_string());
             if scale.is_none() {
                 units.get_or_insert_with(|| "m".to_string());
             }

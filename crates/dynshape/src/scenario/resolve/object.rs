@@ -192,11 +192,13 @@ pub(super) struct MeshSettings {
     pub(super) sharp_edge_rad: f64,
     pub(super) edge_clearance_m: f64,
     pub(super) contact_tolerance_m: f64,
+    pub(super) weld: mesh::Weld,
 }
 
 /// The settings of the scenario's mesh shape, `None` for other shapes.
 pub(super) fn mesh_settings(s: &Scenario) -> Result<Option<MeshSettings>, Error> {
-    let ShapeSpec::Mesh { units, scale, sharp_edge_deg, edge_clearance_m, contact_tolerance_m, .. } = &s.object.shape
+    let ShapeSpec::Mesh { units, scale, sharp_edge_deg, edge_clearance_m, contact_tolerance_m, weld, .. } =
+        &s.object.shape
     else {
         return Ok(None);
     };
@@ -229,7 +231,18 @@ pub(super) fn mesh_settings(s: &Scenario) -> Result<Option<MeshSettings>, Error>
             "give the dihedral angle above which an edge is sharp, e.g. 20",
         ));
     }
+    let weld = match weld.as_deref() {
+        None => mesh::Weld::Auto,
+        Some(name) => mesh::Weld::from_name(name).ok_or_else(|| {
+            Error::invalid(
+                format!("{f}.weld"),
+                "unknown welding (the setting names how the file's vertices are merged)",
+                "use \"auto\" (the file's indexing when it closes the surface, else by position), \"position\" or \"none\"",
+            )
+        })?,
+    };
     Ok(Some(MeshSettings {
+        weld,
         scale,
         sharp_edge_rad: deg.to_radians(),
         edge_clearance_m: non_negative(
@@ -281,13 +294,15 @@ pub(super) fn build_mesh_object(s: &Scenario) -> Result<(ObjectModel, Vector3<f6
                 .map_err(|r| Error::invalid(field, r.reason, r.fix))?
                 .into_bytes();
         }
-        TriMesh::from_bytes(&bytes, format, settings.scale, MeshSource { field, file: &shown })
+        TriMesh::from_bytes_welded(&bytes, format, settings.scale, settings.weld, MeshSource { field, file: &shown })
     };
+    // The parse parameter: the scale's bits and the welding, which both change the mesh.
+    let param = settings.scale.to_bits() ^ (settings.weld as u64).rotate_right(2);
     let mut trimesh = match s.assets {
-        super::super::assets::AssetRoot::Builtin => {
-            BUILTIN_MESHES.get_or_parse(file, settings.scale.to_bits(), parse)?
+        super::super::assets::AssetRoot::Builtin => BUILTIN_MESHES.get_or_parse(file, param, parse)?,
+        super::super::assets::AssetRoot::Dir(_) => {
+            super::super::assets::parse_disk_file(&s.assets, file, param, parse)?
         }
-        super::super::assets::AssetRoot::Dir(_) => parse()?,
     };
     trimesh.set_sharp_edge_angle(settings.sharp_edge_rad);
     let mass = match (o.mass, o.density) {
