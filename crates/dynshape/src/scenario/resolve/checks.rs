@@ -167,5 +167,10 @@ pub(super) fn check_file_budget(
 ) -> Result<(), Error> {
     let Some(len) = super::super::assets::asset_len(&s.assets, path) else { return Ok(()) };
     let estimate = crate::budget::Estimate::items(Some(len), work_per_byte, bytes_per_byte);
-    s.limits.budget().check(field, estimate, "give a smaller file (a coarser mesh)")
+    let smaller = match field {
+        "object.shape.file" => "give a smaller file (a coarser mesh)",
+        "disturbance.series_file" => "give a smaller file (a shorter series, or fewer lines within the horizon)",
+        _ => "give a smaller file",
+    };
+    s.limits.budget().check(field, estimate, smaller)
 }
