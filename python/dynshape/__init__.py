@@ -19,6 +19,7 @@ or ``True`` for a tqdm bar when tqdm is installed.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -36,13 +37,17 @@ __all__ = [
     "Figure",
     "Grasp",
     "Map",
+    "Matrices",
     "Plan",
     "Reason",
+    "RefinedGrasp",
     "Scenario",
     "ScenarioError",
     "SpatialGrasp",
     "Simulation",
     "builtins",
+    "data_path",
+    "export_builtin",
     "__version__",
 ]
 
@@ -55,6 +60,30 @@ PathLike = Union[str, "os.PathLike[str]"]
 def builtins() -> List[str]:
     """The names of the built-in scenarios (``dynshape scenarios``)."""
     return list(_native.builtins())
+
+
+def export_builtin(name: str, directory: PathLike) -> Path:
+    """Write the built-in scenario ``name`` into ``directory`` as ``<name>.toml`` with the data
+    files it names (URDF, MJCF, meshes) at the same relative paths and their licences
+    (``dynshape scenarios --export NAME DIR``); returns the scenario file, which
+    :meth:`Scenario.from_file` reads and a copy of which can be edited."""
+    scenario, _files = _native.export_builtin(name, os.fspath(directory))
+    return Path(scenario)
+
+
+def data_path(directory: Optional[PathLike] = None) -> Path:
+    """A folder holding every built-in scenario and its data files (URDFs, MJCF, meshes, with
+    their licences), written on first use: ``directory``, by default ``dynshape-<version>`` in
+    the user's cache folder (``$XDG_CACHE_HOME`` or ``~/.cache``). The built-ins themselves read
+    the copies compiled into the library; these files are for reading, editing and other tools."""
+    if directory is None:
+        cache = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        directory = os.path.join(cache, f"dynshape-{__version__}")
+    root = Path(directory)
+    for name in builtins():
+        if not (root / f"{name}.toml").exists():
+            export_builtin(name, root)
+    return root
 
 
 # --- helpers -------------------------------------------------------------------------------------
@@ -96,12 +125,58 @@ def _toml_literal(value: Any) -> str:
 
 
 def _without_none(v: Any) -> Any:
-    """``v`` without the ``None`` entries of its dicts (TOML has no null: an absent field)."""
+    """``v`` as plain JSON values (numpy arrays and scalars, tuples and paths converted) without
+    the ``None`` entries of its dicts (TOML has no null: an absent field)."""
     if isinstance(v, Mapping):
-        return {k: _without_none(x) for k, x in v.items() if x is not None}
+        return {str(k): _without_none(x) for k, x in v.items() if x is not None}
+    if isinstance(v, np.ndarray):
+        return _without_none(v.tolist())
     if isinstance(v, (list, tuple)):
         return [_without_none(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, os.PathLike):
+        return os.fspath(v)
     return v
+
+
+#: How deeply an override's value or a scenario dict may nest (a scenario's tables nest 5 deep).
+MAX_DEPTH = 32
+
+
+def _check_depth(value: Any, where: str) -> None:
+    """Refuse a value nested deeper than :data:`MAX_DEPTH` (without recursion)."""
+    stack = [(value, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ScenarioError(
+                f"{where}: nested more than {MAX_DEPTH} levels deep\n  fix: a scenario's fields nest at most a few "
+                "levels (tables of arrays of tables): give the value of one field",
+                "", where, f"nested more than {MAX_DEPTH} levels deep", "give the value of one field",
+            )
+        if isinstance(v, Mapping):
+            stack.extend((x, depth + 1) for x in v.values())
+        elif isinstance(v, (list, tuple)):
+            stack.extend((x, depth + 1) for x in v)
+
+
+def _written_field(reached: str, written: Sequence[str]) -> Optional[str]:
+    """The field of ``written`` that the library's error field ``reached`` comes from: the same,
+    a prefix of it (``grasp.contacts`` for ``grasp.contacts.0.mu``), or one with the same last
+    name that fills it as a default (``grasp.mu`` for ``grasp.contacts.0.mu``); ``None`` when
+    none does."""
+    if not reached:
+        return None
+    for w in reversed(list(written)):
+        if w == reached or reached.startswith(w + "."):
+            return w
+    last = reached.rsplit(".", 1)[-1]
+    for w in reversed(list(written)):
+        if w.rsplit(".", 1)[-1] == last and w.split(".", 1)[0] == reached.split(".", 1)[0]:
+            return w
+    return None
+
 
 
 def _range_text(r: Union[str, Sequence[float]]) -> str:
@@ -112,10 +187,16 @@ def _range_text(r: Union[str, Sequence[float]]) -> str:
     return ":".join(repr(float(v)) for v in r)
 
 
+#: What a progress callback's ``done`` and ``total`` count, per stage.
+PROGRESS_UNITS = {"planning": "poses", "Monte Carlo": "runs", "map": "nodes", "write runs": "runs"}
+
+
 class _TqdmProgress:
-    """``progress=True``: a tqdm bar when tqdm is installed, otherwise nothing."""
+    """``progress=True``: a tqdm bar per stage (its unit from :data:`PROGRESS_UNITS`) when tqdm
+    is installed, otherwise nothing."""
 
     def __init__(self) -> None:
+        self._stage = ""
         try:
             from tqdm.auto import tqdm  # noqa: PLC0415 (optional dependency)
         except ImportError:
@@ -126,8 +207,12 @@ class _TqdmProgress:
     def __call__(self, stage: str, done: int, total: int) -> None:
         if self._tqdm is None:
             return
+        if self._bar is not None and self._stage != stage:
+            self._bar.close()
+            self._bar = None
         if self._bar is None:
-            self._bar = self._tqdm(total=total, desc=stage, unit="")
+            self._stage = stage
+            self._bar = self._tqdm(total=total, desc=stage, unit=" " + PROGRESS_UNITS.get(stage, "steps"))
         self._bar.total = total
         self._bar.n = done
         self._bar.refresh()
@@ -153,6 +238,57 @@ def _run_with_progress(progress: ProgressArg, call: Callable[[Any], Any]) -> Any
 
 def _out(out: Optional[PathLike]) -> Optional[str]:
     return None if out is None else os.fspath(out)
+
+
+
+def _rotation_matrix(rotation: Sequence[float]) -> np.ndarray:
+    """The 3x3 rotation matrix of a result's ``object_rotation``: the row-major 9-list of a spatial
+    analysis, or the planar angle ``[phi]`` (rad, about the hand's z axis)."""
+    r = _f64(rotation)
+    if r.size == 9:
+        return r.reshape(3, 3)
+    if r.size == 1:
+        c, s = math.cos(r[0]), math.sin(r[0])
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    raise ValueError(f"an object rotation is 9 numbers (row-major 3x3) or 1 (planar phi), not {r.size}")
+
+
+def _quaternion_wxyz(m: np.ndarray) -> np.ndarray:
+    """The unit quaternion (w, x, y, z), w >= 0, of the rotation matrix ``m`` (Shepperd's method)."""
+    t = np.trace(m)
+    if t > 0:
+        w = math.sqrt(1.0 + t) / 2
+        q = np.array([w, (m[2, 1] - m[1, 2]) / (4 * w), (m[0, 2] - m[2, 0]) / (4 * w), (m[1, 0] - m[0, 1]) / (4 * w)])
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        r = math.sqrt(max(1.0 + m[i, i] - m[j, j] - m[k, k], 0.0))
+        q = np.empty(4)
+        q[1 + i] = r / 2
+        q[0] = (m[k, j] - m[j, k]) / (2 * r)
+        q[1 + j] = (m[j, i] + m[i, j]) / (2 * r)
+        q[1 + k] = (m[k, i] + m[i, k]) / (2 * r)
+    q /= np.linalg.norm(q)
+    return -q if q[0] < 0 else q
+
+
+def _singular_value_units(convention: Mapping[str, Any], stiffness_is_zero: bool) -> str:
+    """The units of N's singular values under an analysis' ``n_convention`` (eq. (12))."""
+    base = "m s^-2 per N m (task-point acceleration per joint torque; a pose output's rotation rows are L dtheta, m)"
+    kind = convention.get("kind")
+    if kind == "acceleration" or stiffness_is_zero:
+        return base + ": N is its first block P B_x alone" + ("" if kind == "acceleration" else " (K = 0)")
+    if kind == "time_scaled":
+        t = convention.get("time_unit_s")
+        return base + f"; block k of N multiplied by ({t!r} s)^(2k): eq. (12) with time in units of {t!r} s (c depends on the time unit)"
+    return base + "; block k of N carries s^-2k more: eq. (12) in seconds (c depends on the time unit)"
+
+def _read_csv(path: Path) -> Tuple[List[str], np.ndarray]:
+    """A CSV written by the library: ``#`` comment lines, a header, then numbers."""
+    lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln and not ln.startswith("#")]
+    names = lines[0].split(",")
+    rows = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]], dtype=np.float64).reshape(-1, len(names))
+    return names, rows
 
 
 # --- figures -------------------------------------------------------------------------------------
@@ -219,9 +355,9 @@ class Analysis:
     joint_angles: Optional[List[np.ndarray]]
     #: Equilibrium joint torques per finger, N m; ``None`` when not computed.
     joint_torques: Optional[List[np.ndarray]]
-    #: Contact positions, hand frame, m, shape (n, 3).
+    #: Contact positions, hand frame, m, shape (n, d) (d = 2 planar, 3 spatial).
     contact_positions: np.ndarray
-    #: Contact forces on the object, hand frame, N, shape (n, 3); NaN where not computed.
+    #: Contact forces on the object, hand frame, N, shape (n, d); NaN where not computed.
     contact_forces: np.ndarray
     #: Normal force, tangential force magnitude and friction-cone margin per contact, N, shape (n,);
     #: NaN where not computed.
@@ -238,7 +374,85 @@ class Analysis:
     predicted_covariance: Optional[np.ndarray]
     #: The same for one torque draw held over the whole horizon, m^2, shape (d, d).
     predicted_covariance_held: Optional[np.ndarray]
+    #: The hand's joints in the order of :attr:`q` (fingers in the scenario's order, each from its
+    #: base to its tip); empty when the grasp cannot be placed.
+    joint_names: List[str]
+    #: Every joint angle in the order of :attr:`joint_names`, rad, shape (n_q,); empty when the
+    #: grasp cannot be placed.
+    q: np.ndarray
+    #: The hand's joint-space mass matrix M_H of eq. (3) at ``q`` (block diagonal, one block per
+    #: finger), kg m^2, shape (n_q, n_q); ``None`` when the grasp cannot be placed.
+    hand_mass_matrix: Optional[np.ndarray]
+    #: Per finger, the Jacobian of its contact point (hand frame, m/rad), shape (3, joints of the
+    #: finger): ``v = J_i qdot_i``; ``None`` when the grasp cannot be placed.
+    contact_jacobians: Optional[List[np.ndarray]]
+    #: The object's orientation in the hand frame as a rotation matrix, shape (3, 3) (a planar
+    #: grasp: the rotation by phi about z).
+    object_rotation: np.ndarray
+    #: The same as a unit quaternion (w, x, y, z), w >= 0, shape (4,).
+    object_quaternion: np.ndarray
+    #: The units of :attr:`singular_values` (they depend on ``to_dict()["n_convention"]``).
+    singular_value_units: str
     _dict: Dict[str, Any] = field(repr=False)
+    #: The scenario analysed, for the matrices (computed on first use).
+    _scenario: Optional["Scenario"] = field(default=None, repr=False, compare=False)
+    _cache: Dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    # --- the linear model and the matrices of eqs. (1)-(12), computed by the library on first use
+
+    @property
+    def matrices(self) -> "Matrices":
+        """The matrices behind this analysis (:class:`Matrices`), from the library (computed on
+        first use by building the scenario again)."""
+        if "matrices" not in self._cache:
+            if self._scenario is None:
+                raise ValueError("this analysis carries no scenario: use Scenario.analyze() or Plan.scenario_of(grasp)")
+            self._cache["matrices"] = self._scenario.matrices()
+        return self._cache["matrices"]
+
+    @property
+    def output_controllability(self) -> np.ndarray:
+        """N of eq. (12) without its zero blocks, shape (d, blocks * n_q): ``[C A B, C A^3 B, ...]``,
+        block k = ``P (-K)^k B_x`` (times the convention's time scale); units in
+        :attr:`singular_value_units`. ``singular_values`` are its singular values."""
+        return self.matrices.output_controllability
+
+    N = output_controllability
+
+    @property
+    def output_controllability_blocks(self) -> List[np.ndarray]:
+        """The blocks of :attr:`output_controllability`, each shape (d, n_q)."""
+        return self.matrices.output_controllability_blocks
+
+    @property
+    def A(self) -> np.ndarray:
+        """A of eq. (9) in the reduced state ``[dx_O; dxdot_O]``: ``[[0, I], [-K, 0]]``."""
+        return self.matrices.A
+
+    @property
+    def B(self) -> np.ndarray:
+        """B of eq. (9) in the reduced state: ``[0; B_x]``, B_x the object rows of M_sys^-1."""
+        return self.matrices.B
+
+    @property
+    def C(self) -> np.ndarray:
+        """C of eq. (10) in the reduced state: ``[P, 0]``, P = dp/dx_O."""
+        return self.matrices.C
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """K = B_x G of the linear model, ``ddx_O = -K dx_O + B_x dtau``, 1/s^2 (per m or rad)."""
+        return self.matrices.stiffness
+
+    @property
+    def grasp_matrix(self) -> np.ndarray:
+        """The grasp matrix W of eq. (1), restricted (m x d n): wrench on the object per contact force."""
+        return self.matrices.grasp_matrix
+
+    @property
+    def internal_force_basis(self) -> np.ndarray:
+        """The internal-force basis E of eq. (5), W E = 0, shape (d n, n_I), N per N."""
+        return self.matrices.internal_force_basis
 
     @property
     def c(self) -> Optional[float]:
@@ -255,7 +469,7 @@ class Analysis:
         return json.loads(json.dumps(self._dict))
 
     @classmethod
-    def _from_dict(cls, d: Dict[str, Any]) -> "Analysis":
+    def _from_dict(cls, d: Dict[str, Any], scenario: Optional["Scenario"] = None) -> "Analysis":
         contacts = d.get("contacts", [])
         dim = 3 if not contacts else len(contacts[0]["position"])
         forces = np.full((len(contacts), dim), np.nan)
@@ -271,6 +485,9 @@ class Analysis:
         vectors = np.asarray(rows, dtype=np.float64) if rows else np.empty((0, 0), dtype=np.float64)
         pred = d.get("prediction")
         cov = (lambda key: None if pred is None else _f64(pred[key]["covariance_m2"]))
+
+        fingers = d.get("fingers") or []
+        rotation = _rotation_matrix(d.get("object_rotation") or [0.0])
 
         def per_finger(v: Optional[List[List[float]]]) -> Optional[List[np.ndarray]]:
             return None if v is None else [_f64(x) for x in v]
@@ -295,7 +512,136 @@ class Analysis:
             task_point=_f64(d.get("task_point")),
             predicted_covariance=cov("white_noise"),
             predicted_covariance_held=cov("held"),
+            joint_names=[n for f in fingers for n in f["joint_names"]],
+            q=_f64([x for f in fingers for x in f["joint_angles"]]),
+            hand_mass_matrix=None if d.get("hand_mass_matrix") is None else _f64(d["hand_mass_matrix"]),
+            contact_jacobians=None if d.get("fingers") is None else [_f64(f["contact_jacobian"]) for f in fingers],
+            object_rotation=rotation,
+            object_quaternion=_quaternion_wxyz(rotation),
+            singular_value_units=_singular_value_units(d.get("n_convention") or {}, bool(d.get("stiffness_is_zero"))),
             _dict=d,
+            _scenario=scenario,
+        )
+
+
+@dataclass(frozen=True)
+class Matrices:
+    """The matrices the library builds to analyse a grasp (:meth:`Scenario.matrices`), float64, SI
+    units, hand frame, in the restricted coordinates of the analysis: m = 3 (planar ``x, y, phi``)
+    or 6 (spatial ``[dp; dtheta]``) object coordinates, d = output rows, n contacts, n_q joints.
+    With redundant fingers the object coordinates are followed by the fingers' self-motion
+    coordinates in ``A``, ``B``, ``K``, ``B_x`` and ``G``."""
+
+    #: N of eq. (12) without its zero blocks: ``[C A B, C A^3 B, ...]``, shape (d, blocks * n_q).
+    output_controllability: np.ndarray
+    #: How many blocks N holds (1 when K = 0 or under the acceleration convention).
+    blocks: int
+    #: The convention of N (``{"kind": "paper_si"}``, ``{"kind": "time_scaled", "time_unit_s": t}``
+    #: or ``{"kind": "acceleration"}``): block k is scaled by ``t^(2k)`` under ``time_scaled``.
+    convention: Dict[str, Any]
+    #: Whether K = 0 (then every convention gives the same N).
+    stiffness_is_zero: bool
+    #: ``"paper"`` (K = B_x G) or ``"with_internal_force"``.
+    stiffness_model: str
+    #: Singular values of N, descending (the analysis' ``singular_values``).
+    singular_values: np.ndarray
+    #: The reduced linear model of eqs. (9)-(10), state ``[dx_O; dxdot_O]``: ``A = [[0, I], [-K, 0]]``
+    #: (1/s^2 and 1), ``B = [0; B_x]`` (1/(kg m^2) or 1/(kg m)), ``C = [P, 0]`` (m per m or rad).
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    #: ``P = dp/dx_O`` (d x m): the output per object displacement.
+    output_map: np.ndarray
+    #: ``B_x``: the object rows of M_sys^-1 (m x n_q), object acceleration per joint torque.
+    input_map: np.ndarray
+    #: ``K`` (m x m), 1/s^2: ``ddx_O = -K dx_O + B_x dtau``.
+    stiffness: np.ndarray
+    #: ``G = d g_sys / d x_O`` (n_q x m), N m per m or rad (zero without gravity).
+    gravity_stiffness: np.ndarray
+    #: ``M_sys`` of eq. (7) (n_q x n_q) and its inverse.
+    mass_system: np.ndarray
+    mass_system_inverse: np.ndarray
+    #: ``M_H`` of eq. (3), kg m^2 (n_q x n_q), and ``M_O`` of eq. (4), kg and kg m^2 (m x m).
+    hand_mass_matrix: np.ndarray
+    object_mass_matrix: np.ndarray
+    #: The block-diagonal contact Jacobian J of eq. (1), restricted (d n x n_q), m/rad.
+    jacobian: np.ndarray
+    #: The grasp matrix W of eq. (1), restricted (m x d n).
+    grasp_matrix: np.ndarray
+    #: The internal-force basis E (d n x n_I), W E = 0, and how its columns are chosen.
+    internal_force_basis: np.ndarray
+    internal_force_basis_kind: str
+    #: The internal force f_I0 (N, in the basis E) and the joint torques tau_0 (N m) at rest.
+    internal_force: np.ndarray
+    joint_torques: np.ndarray
+    #: Every joint angle (rad) in the order of ``joint_names``.
+    q: np.ndarray
+    joint_names: List[str]
+    #: Object position (m) and rotation matrix (3x3), hand frame.
+    object_position: np.ndarray
+    object_rotation: np.ndarray
+
+    @property
+    def N(self) -> np.ndarray:
+        """Alias of :attr:`output_controllability`."""
+        return self.output_controllability
+
+    @property
+    def K(self) -> np.ndarray:
+        """Alias of :attr:`stiffness`."""
+        return self.stiffness
+
+    @property
+    def W(self) -> np.ndarray:
+        """Alias of :attr:`grasp_matrix`."""
+        return self.grasp_matrix
+
+    @property
+    def E(self) -> np.ndarray:
+        """Alias of :attr:`internal_force_basis`."""
+        return self.internal_force_basis
+
+    @property
+    def output_controllability_blocks(self) -> List[np.ndarray]:
+        """The blocks of N, each (d, n_q): block k is ``C A^(2k+1) B`` (times ``t^(2k)`` under the
+        ``time_scaled`` convention)."""
+        nq = self.input_map.shape[1]
+        return [self.output_controllability[:, k * nq:(k + 1) * nq] for k in range(self.blocks)]
+
+    @classmethod
+    def _from_dict(cls, d: Dict[str, Any]) -> "Matrices":
+        def mat(key: str, cols: int = 0) -> np.ndarray:
+            m = _f64(d[key])
+            return m if m.ndim == 2 else m.reshape(len(d[key]), cols)
+
+        return cls(
+            output_controllability=mat("output_controllability"),
+            blocks=int(d["blocks"]),
+            convention=dict(d["convention"]),
+            stiffness_is_zero=bool(d["stiffness_is_zero"]),
+            stiffness_model=str(d["stiffness_model"]),
+            singular_values=_f64(d["singular_values"]),
+            A=mat("a"),
+            B=mat("b"),
+            C=mat("c"),
+            output_map=mat("output_map"),
+            input_map=mat("input_map"),
+            stiffness=mat("stiffness"),
+            gravity_stiffness=mat("gravity_stiffness"),
+            mass_system=mat("mass_system"),
+            mass_system_inverse=mat("mass_system_inverse"),
+            hand_mass_matrix=mat("hand_mass_matrix"),
+            object_mass_matrix=mat("object_mass_matrix"),
+            jacobian=mat("jacobian"),
+            grasp_matrix=mat("grasp_matrix"),
+            internal_force_basis=mat("internal_force_basis", 0),
+            internal_force_basis_kind=str(d["internal_force_basis_kind"]),
+            internal_force=_f64(d["internal_force"]),
+            joint_torques=_f64(d["joint_torques"]),
+            q=_f64(d["q"]),
+            joint_names=list(d["joint_names"]),
+            object_position=_f64(d["object_position"]),
+            object_rotation=_f64(d["object_rotation"]),
         )
 
 
@@ -338,6 +684,44 @@ class Simulation:
     def figures(self) -> List[Figure]:
         """The figures written with ``out=`` (empty without)."""
         return _figures((self._dict or {}).get("figures"))
+
+    @property
+    def runs_index(self) -> Optional[Path]:
+        """The index ``runs.json`` of the runs written with ``write_runs=`` (``None`` without)."""
+        p = (self._dict or {}).get("runs_index")
+        return None if p is None else Path(p)
+
+    def runs(self, as_frame: Optional[bool] = None) -> List[Any]:
+        """The runs written with ``write_runs=``, one per run: a dict of float64 columns (the
+        trajectory CSV's, SI units as their names say: ``time_s``, ``q_*`` rad, ...) plus ``run``
+        and ``seed``; with pandas installed (or ``as_frame=True``) a ``pandas.DataFrame`` of the
+        trajectory with ``run`` and ``seed`` in ``attrs``."""
+        index_path = self.runs_index
+        if index_path is None:
+            raise ValueError("no runs were written: call simulate(write_runs=DIR)")
+        index = json.loads(index_path.read_text(encoding="utf-8"))
+        if as_frame is None:
+            try:
+                import pandas  # noqa: F401, PLC0415 (optional dependency)
+
+                as_frame = True
+            except ImportError:
+                as_frame = False
+        out: List[Any] = []
+        for entry in index["runs"]:
+            path = index_path.parent / entry["trajectory_csv"]
+            names, rows = _read_csv(path)
+            if as_frame:
+                import pandas as pd  # noqa: PLC0415 (optional dependency)
+
+                frame = pd.DataFrame(rows, columns=names)
+                frame.attrs.update(run=entry["run"], seed=entry["seed"])
+                out.append(frame)
+            else:
+                cols: Dict[str, Any] = {n: rows[:, i] for i, n in enumerate(names)}
+                cols.update(run=entry["run"], seed=entry["seed"])
+                out.append(cols)
+        return out
 
     def to_dict(self) -> Dict[str, Any]:
         """The JSON object of ``dynshape simulate --json`` (``{}`` for an infeasible grasp)."""
@@ -458,9 +842,10 @@ class Grasp:
     analysis: Analysis
 
     @classmethod
-    def _from_dict(cls, d: Dict[str, Any]) -> "Grasp":
+    def _from_dict(cls, d: Dict[str, Any], scenario: Optional["Scenario"] = None) -> "Grasp":
         g = d.get("grasp", d)  # the grasp's fields sit beside `rank`
         pose = g["object_pose"]
+        overrides = list(g["analyze_overrides"])
         return cls(
             rank=int(d["rank"]),
             condition_number=float(g["condition_number"]),
@@ -469,8 +854,8 @@ class Grasp:
             contact_positions=_f64([c["position"] for c in g["contacts"]]),
             contact_points_object=_f64([c["point_object"] for c in g["contacts"]]),
             joint_angles=[_f64(q) for q in g["joint_angles"]],
-            overrides=dict(o.split("=", 1) for o in g["analyze_overrides"]),
-            analysis=Analysis._from_dict(g["analysis"]),
+            overrides=dict(o.split("=", 1) for o in overrides),
+            analysis=Analysis._from_dict(g["analysis"], None if scenario is None else scenario._with(overrides)),
         )
 
 
@@ -502,7 +887,8 @@ class SpatialGrasp:
     clearance: Optional[Dict[str, Any]]
 
     @classmethod
-    def _from_dict(cls, d: Dict[str, Any]) -> "SpatialGrasp":
+    def _from_dict(cls, d: Dict[str, Any], scenario: Optional["Scenario"] = None) -> "SpatialGrasp":
+        overrides = list(d["analyze_overrides"])
         return cls(
             rank=int(d["rank"]),
             condition_number=float(d["condition_number"]),
@@ -512,48 +898,140 @@ class SpatialGrasp:
             fingers=list(d["fingers"]),
             contact_positions=_f64([c["position"] for c in d["contacts"]]),
             contact_points_object=_f64([c["point_object"] for c in d["contacts"]]),
-            overrides=dict(o.split("=", 1) for o in d["analyze_overrides"]),
-            analysis=Analysis._from_dict(d["analysis"]),
+            overrides=dict(o.split("=", 1) for o in overrides),
+            analysis=Analysis._from_dict(d["analysis"], None if scenario is None else scenario._with(overrides)),
             clearance=d.get("clearance"),
         )
 
 
-def _grasp_from_dict(d: Dict[str, Any]) -> Union["Grasp", SpatialGrasp]:
+def _grasp_from_dict(d: Dict[str, Any], scenario: Optional["Scenario"] = None) -> Union["Grasp", SpatialGrasp]:
     """A planar planner's grasp, or the 3-D planner's (which gives a ``position``)."""
-    return SpatialGrasp._from_dict(d) if "position" in d else Grasp._from_dict(d)
+    return SpatialGrasp._from_dict(d, scenario) if "position" in d else Grasp._from_dict(d, scenario)
+
+
+@dataclass(frozen=True)
+class RefinedGrasp:
+    """A grid grasp refined by the continuous local search (``refine=``): the refined grasp, typed
+    as the planner's grasps, and where it started."""
+
+    #: Rank among the refined grasps by c (1 = the largest c).
+    rank: int
+    #: Condition number c of eq. (13) of the refined grasp.
+    condition_number: float
+    #: The grid grasp it started from: its rank among the grid's grasps, and its c.
+    start_rank: int
+    start_condition_number: float
+    #: ``condition_number / start_condition_number - 1``.
+    improvement: float
+    #: Whether the local search converged (otherwise its evaluations ran out).
+    converged: bool
+    #: The refined grasp (``Grasp`` of the planar planner, ``SpatialGrasp`` of the 3-D planner).
+    grasp: Union[Grasp, SpatialGrasp]
+    _dict: Dict[str, Any] = field(repr=False)
+
+    @property
+    def overrides(self) -> Dict[str, str]:
+        """The overrides that set the scenario to this grasp (``dynshape analyze --set ...``)."""
+        return self.grasp.overrides
+
+    @property
+    def analysis(self) -> Analysis:
+        """The analysis of the refined grasp."""
+        return self.grasp.analysis
+
+    @property
+    def c(self) -> float:
+        """Alias of :attr:`condition_number`."""
+        return self.condition_number
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The entry of the plan JSON's ``refined.grasps``."""
+        return json.loads(json.dumps(self._dict))
+
+
+def _refined_from_dict(refined: Optional[Dict[str, Any]], scenario: Optional["Scenario"]) -> List[RefinedGrasp]:
+    """The refined grasps of a plan JSON's ``refined`` object, sorted by c, largest first (ties in
+    the order of the grid ranks they started from)."""
+    entries = list((refined or {}).get("grasps", []))
+    entries.sort(key=lambda e: -float(e["condition_number"]))
+    out = []
+    for rank, e in enumerate(entries, start=1):
+        if "grasp" in e:  # the 3-D planner: the grasp is nested
+            g = dataclasses.replace(_grasp_from_dict(e["grasp"], scenario), rank=rank)
+            start_c = float(e["start_condition_number"])
+        else:  # the planar planner: the grasp's fields sit beside the refinement's
+            g = Grasp._from_dict({**e, "rank": rank}, scenario)
+            start_c = float(e["grid_condition_number"])
+        out.append(
+            RefinedGrasp(
+                rank=rank,
+                condition_number=float(e["condition_number"]),
+                start_rank=int(e["start_rank"]),
+                start_condition_number=start_c,
+                improvement=float(e["improvement"]),
+                converged=bool(e["converged"]),
+                grasp=g,
+                _dict=e,
+            )
+        )
+    return out
 
 
 @dataclass(frozen=True)
 class Plan:
-    """A planned grasp (``dynshape plan``): the best grasps of the grid search, best first."""
+    """A planned grasp (``dynshape plan``): the best grasps of the search, best first, and their
+    refinement when asked for."""
 
-    #: The best grasps, best first (empty when no candidate survives every stage): ``Grasp`` of
-    #: the planar planner, ``SpatialGrasp`` of the 3-D planner.
+    #: The best grasps of the search, best first (empty when no candidate survives every stage):
+    #: ``Grasp`` of the planar planner, ``SpatialGrasp`` of the 3-D planner.
     top: List[Union[Grasp, SpatialGrasp]]
+    #: The refined grasps, largest c first (empty without a refinement).
+    refined: List[RefinedGrasp]
     #: Candidates left after each stage of the search.
     counts: Dict[str, Any]
-    #: The scenario the plan ran on (to analyse a grasp: ``plan.scenario_of(plan.best)``).
+    #: The scenario the plan ran on, with every flag of the call recorded as an override.
     scenario: "Scenario"
     _dict: Dict[str, Any] = field(repr=False)
 
     @property
     def best(self) -> Optional[Union[Grasp, SpatialGrasp]]:
-        """The best grasp, if any."""
-        return self.top[0] if self.top else None
+        """The best grasp found at all, as ``out=`` draws it: the best refined grasp when the
+        refinement beat the search's best, else the search's best; ``None`` when none was found."""
+        if not self.top:
+            return None
+        if self.refined and self.refined[0].condition_number > self.top[0].condition_number:
+            return self.refined[0].grasp
+        return self.top[0]
 
     @property
-    def refined(self) -> Optional[Dict[str, Any]]:
-        """The continuous refinement of the best grid grasps (with ``refine=``)."""
-        return self._dict.get("refined")
+    def best_is_refined(self) -> bool:
+        """Whether :attr:`best` is a refined grasp."""
+        return bool(self.top and self.refined and self.best is self.refined[0].grasp)
+
+    @property
+    def refinement(self) -> Optional[Dict[str, Any]]:
+        """The refinement's settings and wall-clock time (the JSON's ``refined`` without its
+        grasps); ``None`` without a refinement."""
+        r = self._dict.get("refined")
+        return None if r is None else {k: v for k, v in r.items() if k not in ("grasps", "best")}
 
     @property
     def figures(self) -> List[Figure]:
         """The figures written with ``out=`` (empty without)."""
         return _figures(self._dict.get("figures"))
 
-    def scenario_of(self, grasp: Union[Grasp, SpatialGrasp]) -> "Scenario":
-        """The scenario set to ``grasp`` (its object pose and contacts)."""
-        return self.scenario.with_overrides(grasp.overrides)
+    def scenario_of(self, grasp: Union[Grasp, SpatialGrasp, RefinedGrasp, Mapping[str, Any]]) -> "Scenario":
+        """The scenario set to ``grasp`` (its object pose and contacts): any grasp of the plan
+        (``top``, ``refined``, ``best``), or a grasp's dict of ``to_dict()``."""
+        if isinstance(grasp, (Grasp, SpatialGrasp, RefinedGrasp)):
+            return self.scenario.with_overrides(grasp.overrides)
+        if isinstance(grasp, Mapping):
+            g = grasp.get("grasp", grasp)
+            if isinstance(g, Mapping) and "analyze_overrides" in g:
+                return self.scenario._with(list(g["analyze_overrides"]))
+        raise TypeError(
+            f"scenario_of takes a grasp of this plan (Grasp, SpatialGrasp or RefinedGrasp), not {type(grasp).__name__}"
+        )
 
     def to_dict(self) -> Dict[str, Any]:
         """The JSON object of ``dynshape plan --json``."""
@@ -597,15 +1075,49 @@ class Scenario:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], origin: str = "<dict>") -> "Scenario":
         """A scenario from a dict of its tables (as :meth:`to_dict` returns, or a TOML file read)."""
+        _check_depth(d, "(scenario dict)")
         return cls(origin, _native.json_to_toml(origin, json.dumps(_without_none(d))))
 
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
+    def with_overrides(self, overrides: Mapping[str, Any], validate: bool = True) -> "Scenario":
         """This scenario with fields set, e.g. ``{"grasp.contacts.0.point.1": 0.015}`` (array
-        elements by index; values in the field's SI unit). A string value is taken as ``--set``
-        takes it: read as TOML (``"0.015"``, ``"[1, 2]"``), or as text when it does not parse
-        (``"negative"``). The overrides are recorded as ``path=value``, as ``--set``."""
-        extra = [f"{k}={v if isinstance(v, str) else _toml_literal(v)}" for k, v in overrides.items()]
-        return Scenario(self._origin, self._text, self._overrides + extra)
+        elements by index; values in the field's SI unit; numpy arrays and scalars are taken). A
+        string value is taken as ``--set`` takes it: read as TOML (``"0.015"``, ``"[1, 2]"``), or
+        as text when it does not parse (``"negative"``). The overrides are recorded as
+        ``path=value``, as ``--set``.
+
+        The scenario is built at once (its files read, every value checked: ``validate=False``
+        skips this), so that a bad value raises :class:`ScenarioError` here, naming the field as
+        written in ``overrides`` (``grasp.mu``) and the field it reached (``grasp.contacts.0.mu``)."""
+        if not isinstance(overrides, Mapping):
+            raise TypeError(
+                f"with_overrides takes a dict {{field: value}}, e.g. {{'grasp.mu': 0.8}}, not {type(overrides).__name__}"
+            )
+        extra = []
+        for k, v in overrides.items():
+            if not isinstance(k, str) or not k:
+                raise TypeError(f"an override's field is a dotted path text such as 'grasp.mu', not {k!r}")
+            _check_depth(v, k)
+            extra.append(f"{k}={v if isinstance(v, str) else _toml_literal(v)}")
+        out = Scenario(self._origin, self._text, self._overrides + extra)
+        if validate:
+            out._check([str(k) for k in overrides])
+        return out
+
+    def _check(self, written: Sequence[str] = ()) -> None:
+        """Build the scenario (files read, values checked); a ``ScenarioError`` names the field of
+        ``written`` (the user's overrides) that led to the error when the library names another."""
+        try:
+            _native.check(self._origin, self._text, self._overrides)
+        except ScenarioError as e:
+            user = _written_field(e.field, written)
+            if user is None or user == e.field:
+                raise
+            text = f"{e.origin}: field `{user}` (at `{e.field}`): {e.problem}" + (f"\n  fix: {e.fix}" if e.fix else "")
+            raise ScenarioError(text, e.origin, user, e.problem, e.fix) from e
+
+    def _with(self, overrides: Sequence[str]) -> "Scenario":
+        """This scenario with ``path=value`` overrides after its own."""
+        return Scenario(self._origin, self._text, self._overrides + list(overrides))
 
     @property
     def origin(self) -> str:
@@ -635,7 +1147,17 @@ class Scenario:
         friction margins, N of eq. (12), its singular values and vectors, c of eq. (13), the
         predicted task-point covariance. With ``out``, the grasp figure and ``analysis.json`` are
         written into that folder."""
-        return Analysis._from_dict(json.loads(_native.analyze(self._origin, self._text, self._overrides, _out(out))))
+        d = json.loads(_native.analyze(self._origin, self._text, self._overrides, _out(out)))
+        return Analysis._from_dict(d, self)
+
+    def matrices(self) -> Matrices:
+        """The matrices the library builds to analyse this scenario's grasp (:class:`Matrices`:
+        N, A, B, C, K, W, E, M_H, M_sys, J, ...); raises ``ValueError`` with the reason when the
+        grasp cannot be placed (``analyze()`` then reports it as infeasible)."""
+        text, why = _native.matrices(self._origin, self._text, self._overrides)
+        if text is None:
+            raise ValueError(f"{self._origin}: the grasp cannot be placed, so it has no matrices: {why}")
+        return Matrices._from_dict(json.loads(text))
 
     def simulate(
         self,
@@ -643,32 +1165,55 @@ class Scenario:
         seed: Optional[int] = None,
         out: Optional[PathLike] = None,
         progress: ProgressArg = None,
+        write_runs: Optional[PathLike] = None,
     ) -> Simulation:
         """Monte Carlo simulation of eq. (7) (``dynshape simulate``): ``runs`` runs (default
         ``disturbance.runs``) from the recorded ``seed`` (default ``disturbance.seed``), each from
-        rest over ``disturbance.horizon_s`` seconds. With ``out``, the grasp and scatter figures."""
+        rest over ``disturbance.horizon_s`` seconds. With ``out``, the grasp and scatter figures;
+        with ``write_runs``, every run's disturbance and trajectory as CSV files and their index
+        ``runs.json`` in that folder (``--write-runs``), read back by :meth:`Simulation.runs`."""
         ov = list(self._overrides)
         if runs is not None:
             ov.append(f"disturbance.runs={int(runs)}")
         if seed is not None:
             ov.append(f"disturbance.seed={int(seed)}")
+        wr = _out(write_runs)
         text, reason = _run_with_progress(
-            progress, lambda p: _native.simulate(self._origin, self._text, ov, _out(out), p)
+            progress, lambda p: _native.simulate(self._origin, self._text, ov, _out(out), p, wr)
         )
         return Simulation._from_dict(None if text is None else json.loads(text), reason)
 
     def map(
         self,
-        x: str = "grasp.contacts.0.point.1",
-        x_range: Union[str, Sequence[float]] = (-0.015, 0.015, 0.0015),
-        y: str = "grasp.contacts.1.point.1",
-        y_range: Union[str, Sequence[float]] = (-0.015, 0.015, 0.0015),
+        x: Optional[str] = None,
+        x_range: Union[None, str, Sequence[float]] = None,
+        y: Optional[str] = None,
+        y_range: Union[None, str, Sequence[float]] = None,
         out: Optional[PathLike] = None,
         progress: ProgressArg = None,
     ) -> Map:
         """The map of Fig. 5 (``dynshape map``): c and the max singular vector over the grid of the
-        fields ``x`` and ``y`` (``(start, stop, step)`` in the fields' unit, m for contact heights;
-        by default the contact heights over +-1.5 cm in 0.15 cm steps)."""
+        fields ``x`` and ``y`` (``(start, stop, step)`` in the fields' unit, m for positions). A
+        planar scenario maps by default the two contact heights over +-1.5 cm in 0.15 cm steps
+        (the paper's Fig. 5); a spatial scenario has no such default: name both fields and their
+        ranges, e.g. ``x="object.pose.position.0", x_range=(-0.005, 0.005, 0.001)``."""
+        given = [v is not None for v in (x, x_range, y, y_range)]
+        if not all(given):
+            dimension = self.to_dict().get("dimension", "planar")
+            if dimension != "planar":
+                missing = [n for n, g in zip(("x", "x_range", "y", "y_range"), given) if not g]
+                raise ScenarioError(
+                    f"{self._origin}: map() of a {dimension} scenario needs both fields and their ranges "
+                    f"(missing: {', '.join(missing)})\n  fix: e.g. map(x=\"object.pose.position.0\", "
+                    "x_range=(-0.005, 0.005, 0.001), y=\"object.pose.position.1\", y_range=(-0.005, 0.005, 0.001))",
+                    self._origin, "", f"map() of a {dimension} scenario needs both fields and their ranges",
+                    "name x, x_range, y and y_range",
+                )
+            paper = (-0.015, 0.015, 0.0015)
+            x = "grasp.contacts.0.point.1" if x is None else x
+            y = "grasp.contacts.1.point.1" if y is None else y
+            x_range = paper if x_range is None else x_range
+            y_range = paper if y_range is None else y_range
         xr, yr = _range_text(x_range), _range_text(y_range)
         text = _run_with_progress(
             progress,
@@ -680,33 +1225,65 @@ class Scenario:
         self,
         top: Optional[int] = None,
         paper_literal: bool = False,
-        refine: Union[bool, int] = False,
-        budget: Optional[int] = None,
+        refine: Union[None, bool, int] = None,
+        budget: Union[None, int, str] = None,
+        refine_evaluations: Optional[int] = None,
         out: Optional[PathLike] = None,
         progress: ProgressArg = None,
     ) -> Plan:
         """Plan a grasp (``dynshape plan``, the paper's Section V) over the scenario's ``[plan]``
         grid (a spatial scenario: the 3-D planner over its poses, finger subsets and mesh
-        contacts, its grasps ``SpatialGrasp``): the ``top`` best grasps (``plan.top_k``);
-        ``paper_literal`` drops the collision checks; ``refine=True`` refines the best 3 grid grasps by a continuous local search,
-        ``refine=n`` the best n, with ``budget`` evaluations per start
-        (``plan.refine_evaluations``). With ``out``, the best grasp and its scatter are drawn."""
+        contacts, its grasps ``SpatialGrasp``).
+
+        - ``top``: how many grasps to report (``--top``, ``plan.top_k``).
+        - ``paper_literal``: drop the collision checks (``--paper-literal``).
+        - ``refine``: ``None`` as the scenario says (``plan.refine_starts``); ``False`` (or 0) no
+          refinement; ``True`` refines the best 3 grasps (``--refine``); ``n`` the best n
+          (``--refine=n``).
+        - ``budget``: the 3-D search's budget, as ``--budget``: an int of candidate evaluations
+          (``plan.budget_evaluations``) or a text, ``"5s"`` for seconds (``plan.budget_s``) or
+          ``"20000"``; refused for a planar scenario (its grid is searched whole).
+        - ``refine_evaluations``: evaluations per refinement start (``plan.refine_evaluations``).
+        - ``out``: draw the best grasp (:attr:`Plan.best`) and its scatter into this folder.
+        """
         ov = list(self._overrides)
-        if budget is not None:
-            ov.append(f"plan.refine_evaluations={int(budget)}")
-        asked = refine is not False and refine is not None
-        starts = None if isinstance(refine, bool) or refine is None else int(refine)
+        if refine is None:
+            asked, starts = False, None
+        elif isinstance(refine, bool):
+            asked, starts = refine, None
+            if not refine:
+                ov.append("plan.refine_starts=0")
+        elif isinstance(refine, (int, np.integer)) and refine >= 0:
+            asked, starts = int(refine) > 0, int(refine)
+            if refine == 0:
+                ov.append("plan.refine_starts=0")
+        else:
+            raise ValueError(f"refine={refine!r}: give None (the scenario's), False, True or a number of starts >= 0")
+        if budget is None:
+            budget_text = None
+        elif isinstance(budget, bool) or not isinstance(budget, (int, np.integer, str)):
+            raise TypeError(
+                f"budget={budget!r}: give candidate evaluations as an int (20000) or seconds as a text ('5s'), "
+                "as --budget takes it"
+            )
+        else:
+            budget_text = str(budget) if isinstance(budget, str) else str(int(budget))
+        if refine_evaluations is not None:
+            if isinstance(refine_evaluations, bool) or not isinstance(refine_evaluations, (int, np.integer)):
+                raise TypeError(f"refine_evaluations={refine_evaluations!r}: give an int (plan.refine_evaluations)")
+            ov.append(f"plan.refine_evaluations={int(refine_evaluations)}")
         text = _run_with_progress(
             progress,
             lambda p: _native.plan(
-                self._origin, self._text, ov, top, bool(paper_literal), (asked, starts), _out(out), p
+                self._origin, self._text, ov, top, bool(paper_literal), (asked, starts), budget_text, _out(out), p
             ),
         )
         d = json.loads(text)
+        scenario = Scenario(self._origin, self._text, d["overrides"])
         return Plan(
-            top=[_grasp_from_dict(g) for g in d["top"]],
+            top=[_grasp_from_dict(g, scenario) for g in d["top"]],
+            refined=_refined_from_dict(d.get("refined"), scenario),
             counts=d["counts"],
-            scenario=Scenario(self._origin, self._text, d["overrides"]),
+            scenario=scenario,
             _dict=d,
         )
-

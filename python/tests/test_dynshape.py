@@ -111,13 +111,13 @@ def test_plan_equals_the_cli():
 
 def test_plan_with_refinement_and_paper_literal_equals_the_cli():
     s = dynshape.Scenario.builtin("peg").with_overrides(FAST_PLAN)
-    p = s.plan(top=2, paper_literal=True, refine=True, budget=40)
+    p = s.plan(top=2, paper_literal=True, refine=True, refine_evaluations=40)
     expected = cli_json(
         "plan", "peg", *sets(FAST_PLAN), "--set", "plan.refine_evaluations=40", "--top", "2",
         "--paper-literal", "--refine", "--quiet",
     )
     assert without_times(p.to_dict()) == without_times(expected)
-    assert p.refined is not None
+    assert len(p.refined) == 2
 
 
 def test_a_spatial_plan_equals_the_cli_and_its_best_grasp_reanalyses():
@@ -128,13 +128,14 @@ def test_a_spatial_plan_equals_the_cli_and_its_best_grasp_reanalyses():
     expected = cli_json("plan", "trifinger_peg", *sets(fast), "--top", "2", "--quiet")
     assert without_times(p.to_dict()) == without_times(expected)
     assert isinstance(p.best, dynshape.SpatialGrasp) and len(p.top) == 2
-    assert p.best.condition_number == expected["best"]["condition_number"]
-    assert p.best.position.shape == (3,) and p.best.contact_positions.shape == (3, 3)
-    assert p.best.fingers == expected["best"]["fingers"]
-    # Through its overrides, `analyze` gives the grasp the planner reported.
-    a = p.scenario_of(p.best).analyze()
-    assert a.feasible
-    assert a.condition_number == pytest.approx(p.best.condition_number, rel=1e-9)
+    assert p.top[0].condition_number == expected["best"]["condition_number"]
+    assert p.top[0].position.shape == (3,) and p.top[0].contact_positions.shape == (3, 3)
+    assert p.top[0].fingers == expected["best"]["fingers"]
+    # Through their overrides, `analyze` gives the grasps the planner reported.
+    for g in [*p.top, *p.refined]:
+        a = p.scenario_of(g).analyze()
+        assert a.feasible
+        assert a.condition_number == pytest.approx(g.condition_number, rel=1e-9)
 
 
 def test_simulate_equals_the_cli_and_gives_the_samples():

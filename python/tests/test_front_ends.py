@@ -59,16 +59,23 @@ def test_simulate_agrees_on_every_builtin(name):
 @pytest.mark.parametrize("name", dynshape.builtins())
 def test_map_agrees_on_every_builtin(name):
     x, y = SMALL_GRID
-    v = agree(
-        ["map", name, "--x-range", x, "--y-range", y],
-        lambda: dynshape.Scenario.builtin(name).map(x_range=x, y_range=y),
-    )
+    s = dynshape.Scenario.builtin(name)
+    if s.to_dict()["dimension"] == "planar":
+        fields = {}
+    else:
+        # A spatial scenario has no default fields in Python (the planar contact heights do not
+        # apply): it names them, and the command line is given the same.
+        with pytest.raises(dynshape.ScenarioError, match="needs both fields"):
+            s.map(x_range=x, y_range=y)
+        fields = {"x": "object.pose.position.0", "y": "object.pose.position.1"}
+    flags = [a for k, v in fields.items() for a in (f"--{k}", v)]
+    v = agree(["map", name, *flags, "--x-range", x, "--y-range", y], lambda: s.map(x_range=x, y_range=y, **fields))
     if not v:
         return  # a scenario whose contacts are not given as points: both refuse the default fields
     assert len(v["nodes"]) == 9
     # No feasible node is an infeasible outcome (exit 3) of the command line alike.
     feasible = any(n["feasible"] for n in v["nodes"])
-    assert p_status(["map", name, "--x-range", x, "--y-range", y]) == (0 if feasible else 3)
+    assert p_status(["map", name, *flags, "--x-range", x, "--y-range", y]) == (0 if feasible else 3)
 
 
 def planning_builtins() -> list:

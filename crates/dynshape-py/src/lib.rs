@@ -20,7 +20,7 @@ use dynshape::pipeline::{self, CommandError, CommandResult, Hooks, Input, Outcom
 use dynshape::progress::{Cancel, Progress, ProgressUpdate};
 use dynshape::report;
 use dynshape::scenario::{self, ScenarioError, builtin};
-use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 /// How often the waiting thread looks for Ctrl-C and forwards progress, s.
@@ -137,6 +137,15 @@ fn resolve(py: Python<'_>, origin: &str, text: &str, overrides: Vec<String>) -> 
     serde_json::to_string(&scenario).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// Build the scenario `(origin, text)` with `overrides` as a command would (the files it names
+/// read, every value checked), with the GIL released and Ctrl-C honoured; raises
+/// `ScenarioError` naming the field.
+#[pyfunction]
+fn check(py: Python<'_>, origin: &str, text: &str, overrides: Vec<String>) -> PyResult<()> {
+    let built = run_interruptible(py, None, |_, _| Some(pipeline::load_text(origin, text, &overrides).map(|_| ())))?;
+    built.map_err(|e| scenario_error(py, &e))
+}
+
 /// TOML text of a scenario given as JSON text (a Python dict, `json.dumps`d).
 #[pyfunction]
 fn json_to_toml(py: Python<'_>, origin: &str, json: &str) -> PyResult<String> {
@@ -153,12 +162,14 @@ fn json_to_toml(py: Python<'_>, origin: &str, json: &str) -> PyResult<String> {
 }
 
 /// The Python exception of a command's error: `ScenarioError` for a bad scenario, field or
-/// request, `OSError` for a file that cannot be written, `RuntimeError` for anything else.
+/// request, `OSError` for a file that cannot be written, `ValueError` for a request the command
+/// refuses (a `budget` for a planar scenario), `RuntimeError` for anything else.
 fn command_error(py: Python<'_>, e: CommandError) -> PyErr {
     match e {
         CommandError::Scenario(e) => scenario_error(py, &e),
         CommandError::Figure(e) => PyOSError::new_err(format!("cannot write the figures: {e}")),
         e @ CommandError::Io { .. } => PyOSError::new_err(pipeline::error_text(&e)),
+        e @ CommandError::Refused(_) => PyValueError::new_err(pipeline::error_text(&e)),
         e => PyRuntimeError::new_err(pipeline::error_text(&e)),
     }
 }
@@ -197,10 +208,11 @@ fn analyze(py: Python<'_>, origin: &str, text: &str, overrides: Vec<String>, out
     json_of(&run_command(py, None, |_| pipeline::analyze(&request))?)
 }
 
-/// `dynshape simulate --json [--out out]`: the JSON text; `None` when the grasp is infeasible,
-/// with the reasons as the second element.
+/// `dynshape simulate --json [--out out] [--write-runs write_runs]`: the JSON text; `None` when
+/// the grasp is infeasible, with the reasons as the second element.
 #[pyfunction]
-#[pyo3(signature = (origin, text, overrides, out=None, progress=None))]
+#[pyo3(signature = (origin, text, overrides, out=None, progress=None, write_runs=None))]
+#[allow(clippy::too_many_arguments)]
 fn simulate(
     py: Python<'_>,
     origin: &str,
@@ -208,6 +220,7 @@ fn simulate(
     overrides: Vec<String>,
     out: Option<&str>,
     progress: Option<&Bound<'_, PyAny>>,
+    write_runs: Option<&str>,
 ) -> PyResult<(Option<String>, Option<String>)> {
     let input = input(origin, text, overrides);
     let request = pipeline::SimulateRequest {
@@ -216,7 +229,7 @@ fn simulate(
         seed: None,
         json: false,
         out: out.map(PathBuf::from),
-        write_runs: None,
+        write_runs: write_runs.map(PathBuf::from),
     };
     let done = run_command(py, progress, |hooks| pipeline::simulate(&request, hooks))?;
     match &done.value {
@@ -255,11 +268,12 @@ fn condition_map(
     json_of(&run_command(py, progress, |hooks| pipeline::map(&request, hooks))?)
 }
 
-/// `dynshape plan --json [--top K] [--paper-literal] [--refine[=N]] [--out out]`, with
-/// `refine = (asked, starts)`: `(false, _)` no refinement, `(true, None)` `--refine`, `(true, Some(n))`
-/// `--refine=n`. A Ctrl-C stops the search and raises `KeyboardInterrupt` (nothing is written).
+/// `dynshape plan --json [--top K] [--paper-literal] [--refine[=N]] [--budget B] [--out out]`,
+/// with `refine = (asked, starts)`: `(false, _)` no refinement flag, `(true, None)` `--refine`,
+/// `(true, Some(n))` `--refine=n`; `budget` as `--budget` takes it (`5s` or `20000`). A Ctrl-C
+/// stops the search and raises `KeyboardInterrupt` (nothing is written).
 #[pyfunction]
-#[pyo3(signature = (origin, text, overrides, top=None, paper_literal=false, refine=(false, None), out=None, progress=None))]
+#[pyo3(signature = (origin, text, overrides, top=None, paper_literal=false, refine=(false, None), budget=None, out=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn plan(
     py: Python<'_>,
@@ -269,14 +283,16 @@ fn plan(
     top: Option<usize>,
     paper_literal: bool,
     refine: (bool, Option<usize>),
+    budget: Option<&str>,
     out: Option<&str>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<String> {
     let refine = refine.0.then(|| refine.1.map_or(RefineRequest::Default, RefineRequest::Starts));
+    let budget = budget.map(pipeline::PlanBudget::parse).transpose().map_err(|e| command_error(py, e))?;
     let request = pipeline::PlanRequest {
         input: input(origin, text, overrides),
         flags: pipeline::PlanFlags { top, paper_literal, refine },
-        budget: None,
+        budget,
         json: true,
         out: out.map(PathBuf::from),
         checkpoint: None,
@@ -284,6 +300,76 @@ fn plan(
         keep_interrupted: false,
     };
     json_of(&run_command(py, progress, |hooks| pipeline::plan(&request, hooks))?)
+}
+
+/// Rows of `m`, as JSON.
+fn rows(m: &nalgebra::DMatrix<f64>) -> serde_json::Value {
+    (0..m.nrows()).map(|i| m.row(i).iter().copied().collect::<Vec<f64>>()).collect::<Vec<_>>().into()
+}
+
+/// The matrices behind `dynshape analyze` at the scenario's grasp, as the library computes them
+/// ([`dynshape::analysis::analysis_data`]), as JSON text: the linear model of eqs. (9)-(11) in its
+/// reduced state `[dx_O; dxdot_O]` (`A`, `B`, `C`, and `P`, `B_x`, `K`, `G`), `N` of eq. (12)
+/// without its zero blocks and its convention, eq. (7)'s `M_H`, `M_O`, `M_sys`, the restricted
+/// contact Jacobian `J`, the grasp matrix `W` and the internal-force basis `E`, the joint angles
+/// stacked and the object pose. `None` (with the reason) when the grasp cannot be placed.
+#[pyfunction]
+fn matrices(py: Python<'_>, origin: &str, text: &str, overrides: Vec<String>) -> PyResult<(Option<String>, String)> {
+    let done = run_interruptible(py, None, |_, _| {
+        Some(pipeline::load_text(origin, text, &overrides).map(|(_, built)| {
+            let data = dynshape::analysis::analysis_data(&built.model, &built.pose, &built.analysis_options());
+            (built, data)
+        }))
+    })?;
+    let (built, data) = done.map_err(|e| scenario_error(py, &e))?;
+    let data = match data {
+        Ok(d) => d,
+        Err(why) => return Ok((None, why.to_string())),
+    };
+    let lin = &data.linear;
+    // The reduced state [dx; dxdot] (n_x = rows of B_x): A = [[0, I], [-K, 0]], B = [0; B_x], C = [P, 0].
+    let nx = lin.input_map.nrows();
+    let nq = lin.input_map.ncols();
+    let mut a = nalgebra::DMatrix::zeros(2 * nx, 2 * nx);
+    a.view_mut((0, nx), (nx, nx)).fill_with_identity();
+    a.view_mut((nx, 0), (nx, nx)).copy_from(&(-&lin.stiffness));
+    let mut b = nalgebra::DMatrix::zeros(2 * nx, nq);
+    b.view_mut((nx, 0), (nx, nq)).copy_from(&lin.input_map);
+    let mut c = nalgebra::DMatrix::zeros(lin.output_map.nrows(), 2 * nx);
+    c.view_mut((0, 0), (lin.output_map.nrows(), nx)).copy_from(&lin.output_map);
+    let n = &data.controllability;
+    let cfg = &data.config;
+    let v = serde_json::json!({
+        "output_controllability": rows(&n.matrix),
+        "blocks": n.matrix.ncols().checked_div(nq).unwrap_or(0),
+        "convention": n.convention,
+        "stiffness_is_zero": n.stiffness_is_zero,
+        "stiffness_model": lin.stiffness_model,
+        "singular_values": n.singular_values,
+        "a": rows(&a),
+        "b": rows(&b),
+        "c": rows(&c),
+        "output_map": rows(&lin.output_map),
+        "input_map": rows(&lin.input_map),
+        "stiffness": rows(&lin.stiffness),
+        "gravity_stiffness": rows(&lin.gravity_stiffness),
+        "mass_system_inverse": rows(&lin.mass_system_inverse),
+        "mass_system": rows(&data.system.mass_system),
+        "hand_mass_matrix": rows(&data.system.mass_hand),
+        "object_mass_matrix": rows(&data.system.mass_object),
+        "jacobian": rows(&cfg.jacobian),
+        "grasp_matrix": rows(&cfg.grasp_matrix),
+        "internal_force_basis": rows(&cfg.internal.basis),
+        "internal_force_basis_kind": cfg.internal.kind,
+        "internal_force": data.equilibrium.internal_force.iter().copied().collect::<Vec<f64>>(),
+        "joint_torques": data.equilibrium.joint_torques.iter().copied().collect::<Vec<f64>>(),
+        "q": cfg.q.iter().copied().collect::<Vec<f64>>(),
+        "joint_names": built.model.hand.fingers.iter().flat_map(|f| f.links.iter().map(|l| l.name.clone())).collect::<Vec<_>>(),
+        "object_position": cfg.pose.position.iter().copied().collect::<Vec<f64>>(),
+        "object_rotation": (0..3).map(|i| (0..3).map(|j| cfg.pose.rotation[(i, j)]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
+    });
+    let text = serde_json::to_string(&v).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok((Some(text), String::new()))
 }
 
 /// Test hook of the interruption machinery: sleeps `seconds` in steps of 10 ms on the worker
@@ -304,6 +390,15 @@ fn _sleep_steps(py: Python<'_>, seconds: f64, progress: Option<&Bound<'_, PyAny>
     })
 }
 
+/// `dynshape scenarios --export NAME DIR`: the built-in scenario `name` written into `dir` with
+/// its data files and their licences; returns `(scenario file, every file written)`.
+#[pyfunction]
+fn export_builtin(py: Python<'_>, name: &str, dir: &str) -> PyResult<(String, Vec<String>)> {
+    let done = pipeline::export_scenario(name, std::path::Path::new(dir)).map_err(|e| command_error(py, e))?;
+    let text = |p: &std::path::Path| p.display().to_string();
+    Ok((text(&done.scenario), done.files.iter().map(|p| text(p)).collect()))
+}
+
 /// The version of the Rust library.
 #[pyfunction]
 fn version() -> &'static str {
@@ -315,12 +410,15 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(builtins, m)?)?;
     m.add_function(wrap_pyfunction!(read_source, m)?)?;
     m.add_function(wrap_pyfunction!(resolve, m)?)?;
+    m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(json_to_toml, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(condition_map, m)?)?;
     m.add_function(wrap_pyfunction!(plan, m)?)?;
+    m.add_function(wrap_pyfunction!(matrices, m)?)?;
     m.add_function(wrap_pyfunction!(_sleep_steps, m)?)?;
+    m.add_function(wrap_pyfunction!(export_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
     Ok(())
 }

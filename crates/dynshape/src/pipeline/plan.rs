@@ -151,10 +151,10 @@ pub fn plan(request: &PlanRequest, hooks: Hooks<'_>) -> Result<CommandResult<Pla
     };
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
-    if let (Some(dir), Some(best)) = (&request.out, result.best()) {
-        let grasp = &best.grasp.analyze_overrides;
-        figures =
-            super::draw::best_grasp((&origin, &text, &overrides), grasp, (&built.resolved.name, "best grasp"), dir)?;
+    if let (Some(dir), Some((best, refined))) = (&request.out, result.best_overall()) {
+        let label = if refined { "best refined grasp" } else { "best grasp" };
+        let grasp = &best.analyze_overrides;
+        figures = super::draw::best_grasp((&origin, &text, &overrides), grasp, (&built.resolved.name, label), dir)?;
     }
     let json =
         plan_json(request, || report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures))?;

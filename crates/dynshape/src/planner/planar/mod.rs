@@ -236,6 +236,16 @@ impl Plan {
     pub fn best(&self) -> Option<&PlannedGrasp> {
         self.top.first()
     }
+
+    /// The best grasp found at all, as `--out` draws it: the best refined grasp when the
+    /// refinement beat the grid's best, else that best; and whether it is refined.
+    pub fn best_overall(&self) -> Option<(&GraspSolution, bool)> {
+        let best = self.best()?;
+        match self.refined.as_ref().and_then(|r| r.best_grasp()) {
+            Some(r) if r.grasp.condition_number > best.grasp.condition_number => Some((&r.grasp, true)),
+            _ => Some((&best.grasp, false)),
+        }
+    }
 }
 
 /// [`plan`], then, when `refine_settings.starts > 0`, the continuous refinement of the best grid

@@ -517,3 +517,31 @@ fn a_cancelled_plan_skips_the_poses_left_and_returns_no_plan() {
     assert_eq!(serde_json::to_string(&a.top).unwrap(), serde_json::to_string(&b.top).unwrap());
     assert_eq!(a.counts.finger_collision_free, b.counts.finger_collision_free);
 }
+
+#[test]
+fn the_best_overall_grasp_is_the_refined_one_when_it_beats_the_grid() {
+    // What `--out` draws: the refinement's best when it improved on the grid's best.
+    let fast = ["plan.contact_step=0.002", "plan.phi_step=0.07", "plan.refine_starts=2", "plan.refine_evaluations=300"];
+    let fx = Fixture::new("peg", &fast);
+    let (loaded, _) = load("peg", &fast);
+    let refine = scenario::refine_settings(&loaded.scenario).unwrap();
+    let options = fx.built.analysis_options();
+    let plan = crate::planner::planar::plan_and_refine(
+        &fx.built.model,
+        &fx.settings,
+        &refine,
+        &options,
+        crate::progress::SILENT,
+    )
+    .unwrap();
+    let grid = plan.best().unwrap().grasp.condition_number;
+    let refined = plan.refined.as_ref().and_then(|r| r.best_grasp()).unwrap();
+    assert!(refined.grasp.condition_number > grid, "the refinement improves the grid's best");
+    let (g, is_refined) = plan.best_overall().unwrap();
+    assert!(is_refined && g.condition_number == refined.grasp.condition_number);
+    // Without a refinement, the grid's best.
+    let mut unrefined = plan.clone();
+    unrefined.refined = None;
+    let (g, is_refined) = unrefined.best_overall().unwrap();
+    assert!(!is_refined && g.condition_number == grid);
+}
