@@ -179,6 +179,81 @@ def _written_field(reached: str, written: Sequence[str]) -> Optional[str]:
 
 
 
+def _mesh_arrays(shape: Any) -> Optional[Tuple[np.ndarray, np.ndarray, Dict[str, Any]]]:
+    """``(vertices, faces, other fields)`` of an in-memory mesh shape, ``None`` for any other."""
+    if isinstance(shape, Mapping):
+        if shape.get("kind") == "mesh" and "vertices" in shape and "faces" in shape:
+            rest = {k: v for k, v in shape.items() if k not in ("kind", "vertices", "faces", "file")}
+            return np.asarray(shape["vertices"], dtype=np.float64), np.asarray(shape["faces"]), rest
+        return None
+    if hasattr(shape, "vertices") and hasattr(shape, "faces"):
+        return np.asarray(shape.vertices, dtype=np.float64), np.asarray(shape.faces), {}
+    return None
+
+
+def _holds_models(d: Mapping[str, Any]) -> bool:
+    hand, obj = d.get("hand"), d.get("object")
+    urdf = hand.get("urdf") if isinstance(hand, Mapping) else None
+    shape = obj.get("shape") if isinstance(obj, Mapping) else None
+    return (isinstance(urdf, str) and urdf.lstrip().startswith("<")) or _mesh_arrays(shape) is not None
+
+
+def _holds_files(d: Mapping[str, Any], directory: PathLike) -> bool:
+    """Whether ``d`` names a file written by :func:`_models_written` into ``directory``."""
+    names = [d.get("hand", {}).get("urdf"), d.get("object", {}).get("shape", {}).get("file")]
+    return any(isinstance(n, str) and (Path(directory) / n).exists() for n in names)
+
+
+def _models_written(d: Mapping[str, Any], directory: Optional[PathLike]) -> Dict[str, Any]:
+    """``d`` with its in-memory URDF text and mesh arrays written as files into ``directory``
+    and named by their file names there."""
+    import hashlib  # noqa: PLC0415
+
+    if directory is None:
+        raise ScenarioError(
+            "(scenario dict): a URDF text or a mesh given as arrays is written as a file, so that the "
+            "scenario reruns from disk\n  fix: give from_dict(..., directory=DIR), a folder to write them into",
+            "<dict>", "", "a URDF text or a mesh given as arrays needs a directory", "give directory=DIR",
+        )
+    root = Path(directory)
+    root.mkdir(parents=True, exist_ok=True)
+    out = json.loads(json.dumps(_without_none({k: v for k, v in d.items() if k != "object"})))
+    obj = dict(d.get("object") or {})
+
+    def write(stem: str, ext: str, text: str) -> str:
+        name = f"{stem}-{hashlib.sha256(text.encode()).hexdigest()[:12]}.{ext}"
+        tmp = root / f".{name}.tmp-{os.getpid()}"
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, root / name)
+        return name
+
+    urdf = out.get("hand", {}).get("urdf")
+    if isinstance(urdf, str) and urdf.lstrip().startswith("<"):
+        out["hand"]["urdf"] = write("hand", "urdf", urdf)
+    mesh = _mesh_arrays(obj.get("shape"))
+    if mesh is not None:
+        v, f, rest = mesh
+        if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
+            raise ScenarioError(
+                f"(scenario dict): field `object.shape.vertices`: a mesh's vertices are an (n, 3) array of finite "
+                f"numbers (m), not shape {v.shape}\n  fix: give the vertices as rows x, y, z",
+                "<dict>", "object.shape.vertices", "not an (n, 3) array of finite numbers", "rows x, y, z",
+            )
+        if f.ndim != 2 or f.shape[1] != 3 or not np.issubdtype(f.dtype, np.integer) or f.size == 0 \
+                or f.min() < 0 or f.max() >= len(v):
+            raise ScenarioError(
+                f"(scenario dict): field `object.shape.faces`: a mesh's faces are a (k, 3) integer array of vertex "
+                f"indices in [0, {len(v)})\n  fix: give triangles as rows of three indices from 0",
+                "<dict>", "object.shape.faces", "not a (k, 3) array of vertex indices", "rows of three indices from 0",
+            )
+        lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in v.tolist()]
+        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in f.tolist()]
+        obj["shape"] = {"kind": "mesh", "file": write("object", "obj", "\n".join(lines) + "\n"), **rest}
+    out["object"] = json.loads(json.dumps(_without_none(obj)))
+    return out
+
+
+
 def _range_text(r: Union[str, Sequence[float]]) -> str:
     if isinstance(r, str):
         return r
@@ -1073,10 +1148,27 @@ class Scenario:
         return cls(origin, text)
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], origin: str = "<dict>") -> "Scenario":
-        """A scenario from a dict of its tables (as :meth:`to_dict` returns, or a TOML file read)."""
+    def from_dict(
+        cls, d: Mapping[str, Any], origin: str = "<dict>", directory: Optional[PathLike] = None
+    ) -> "Scenario":
+        """A scenario from a dict of its tables (as :meth:`to_dict` returns, or a TOML file read);
+        numpy arrays and scalars are taken as lists and numbers.
+
+        A model held in memory comes in too: ``hand.urdf`` may be the URDF text itself (it starts
+        with ``<``), and ``object.shape`` a triangle mesh, ``{"kind": "mesh", "vertices": V,
+        "faces": F}`` (V (n, 3) m, F (k, 3) vertex indices from 0, outward counter-clockwise) or
+        an object with ``vertices`` and ``faces`` arrays such as a ``trimesh.Trimesh``. They are
+        written as files into ``directory`` (``hand-<hash>.urdf``, ``object-<hash>.obj``) with the
+        scenario itself (``scenario.toml``), which is the scenario's origin: it reruns from there,
+        without Python. Files a URDF names (meshes) are read relative to ``directory``."""
         _check_depth(d, "(scenario dict)")
-        return cls(origin, _native.json_to_toml(origin, json.dumps(_without_none(d))))
+        d = _without_none(d) if not _holds_models(d) else _without_none(_models_written(d, directory))
+        text = _native.json_to_toml(origin, json.dumps(d))
+        if directory is not None and _holds_files(d, directory):
+            path = Path(directory) / "scenario.toml"
+            path.write_text(text, encoding="utf-8")
+            origin = os.fspath(path)
+        return cls(origin, text)
 
     def with_overrides(self, overrides: Mapping[str, Any], validate: bool = True) -> "Scenario":
         """This scenario with fields set, e.g. ``{"grasp.contacts.0.point.1": 0.015}`` (array

@@ -1,0 +1,69 @@
+"""A user's own models from memory: a hand from URDF text and an object from vertex and face
+arrays (or anything with `vertices` and `faces`, as a trimesh.Trimesh) give the built-in's
+numbers, and the scenario written with them reruns from its directory alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dynshape
+
+
+def read_obj(path):
+    v, f = [], []
+    for line in path.read_text().splitlines():
+        parts = line.split()
+        if parts and parts[0] == "v":
+            v.append([float(x) for x in parts[1:4]])
+        elif parts and parts[0] == "f":
+            f.append([int(p.split("/")[0]) - 1 for p in parts[1:4]])
+    return np.array(v), np.array(f, dtype=np.int64)
+
+
+class Mesh:
+    """What trimesh.Trimesh offers the loader: `vertices` and `faces` arrays."""
+
+    def __init__(self, vertices, faces):
+        self.vertices, self.faces = vertices, faces
+
+
+@pytest.mark.parametrize("as_object", [False, True])
+def test_a_urdf_text_and_mesh_arrays_give_the_builtins_c(tmp_path, as_object):
+    builtin = dynshape.Scenario.builtin("trifinger_peg")
+    a0 = builtin.analyze()
+    files = dynshape.export_builtin("trifinger_peg", tmp_path / "data").parent
+    d = builtin.to_dict()
+    d.pop("builtin_files")
+    urdf_text = (files / d["hand"]["urdf"]).read_text()
+    v, f = read_obj(files / d["object"]["shape"]["file"])
+    d["hand"]["urdf"] = urdf_text
+    if as_object:
+        d["object"]["shape"] = Mesh(v, f)
+    else:
+        d["object"]["shape"] = {"kind": "mesh", "vertices": v, "faces": f}
+    out = tmp_path / "mine"
+    s = dynshape.Scenario.from_dict(d, directory=out)
+    a = s.analyze()
+    assert a.condition_number == pytest.approx(a0.condition_number, rel=1e-12, abs=0)
+    assert a.object_mass_kg == pytest.approx(a0.object_mass_kg, rel=1e-12)
+    assert np.allclose(a.hand_mass_matrix, a0.hand_mass_matrix, rtol=1e-12, atol=1e-18)
+    # The scenario and its files rerun from the directory alone.
+    assert s.origin == str(out / "scenario.toml")
+    again = dynshape.Scenario.from_file(out / "scenario.toml").analyze()
+    assert again.condition_number == a.condition_number
+    assert sorted(p.suffix for p in out.iterdir()) == [".obj", ".toml", ".urdf"]
+
+
+def test_models_in_memory_need_a_directory_and_well_formed_arrays(tmp_path):
+    d = dynshape.Scenario.builtin("trifinger_peg").to_dict()
+    d.pop("builtin_files")
+    d["object"]["shape"] = {"kind": "mesh", "vertices": np.zeros((4, 3)), "faces": np.array([[0, 1, 2]])}
+    with pytest.raises(dynshape.ScenarioError, match="directory="):
+        dynshape.Scenario.from_dict(d)
+    d["object"]["shape"]["faces"] = np.array([[0, 1, 7]])
+    with pytest.raises(dynshape.ScenarioError, match="object.shape.faces"):
+        dynshape.Scenario.from_dict(d, directory=tmp_path)
+    d["object"]["shape"]["vertices"] = np.zeros((4, 2))
+    with pytest.raises(dynshape.ScenarioError, match="object.shape.vertices"):
+        dynshape.Scenario.from_dict(d, directory=tmp_path)
