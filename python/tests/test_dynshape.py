@@ -52,6 +52,16 @@ def without_times(d: dict) -> dict:
     return d
 
 
+def optional(module: str):
+    """An optional package's module: skipped when absent, unless $DYNSHAPE_REQUIRE_OPTIONAL is
+    set (as CI sets it), where its absence fails the test."""
+    if os.environ.get("DYNSHAPE_REQUIRE_OPTIONAL"):
+        import importlib
+
+        return importlib.import_module(module)
+    return pytest.importorskip(module)
+
+
 FAST_PLAN = {"plan.contact_step": 0.002, "plan.phi_step": 0.07}
 
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import dynshape
+from test_dynshape import optional
 
 
 def read_obj(path):
@@ -67,3 +68,48 @@ def test_models_in_memory_need_a_directory_and_well_formed_arrays(tmp_path):
     d["object"]["shape"]["vertices"] = np.zeros((4, 2))
     with pytest.raises(dynshape.ScenarioError, match="object.shape.vertices"):
         dynshape.Scenario.from_dict(d, directory=tmp_path)
+
+
+def test_a_hand_from_a_pinocchio_model_gives_the_builtins_c_and_reruns_without_it(tmp_path):
+    pin = optional("pinocchio")
+    builtin = dynshape.Scenario.builtin("trifinger_peg")
+    a0 = builtin.analyze()
+    files = dynshape.export_builtin("trifinger_peg", tmp_path / "data").parent
+    d = builtin.to_dict()
+    d.pop("builtin_files")
+    model = pin.buildModelFromUrdf(str(files / d["hand"]["urdf"]))
+    d["hand"]["urdf"] = model
+    d["object"]["shape"]["file"] = str(files / d["object"]["shape"]["file"])
+    out = tmp_path / "from_pinocchio"
+    a = dynshape.Scenario.from_dict(d, directory=out).analyze()
+    assert a.feasible
+    assert a.condition_number == pytest.approx(a0.condition_number, rel=1e-12, abs=0)
+    # The hand mass matrix and the contact Jacobians are Pinocchio's own at the analysed q.
+    data = model.createData()
+    q = np.zeros(model.nq)
+    for j in range(1, model.njoints):
+        q[model.idx_qs[j]] = a.q[a.joint_names.index(model.names[j])]
+    order = [model.idx_vs[model.getJointId(n)] for n in a.joint_names]
+    mh = pin.crba(model, data, q)
+    mh = np.triu(mh) + np.triu(mh, 1).T
+    assert np.allclose(a.hand_mass_matrix, mh[np.ix_(order, order)], rtol=0, atol=1e-15)
+    # Contact Jacobians: the tip frame's, moved to the contact point fixed in the fingertip
+    # (v_c = v_tip + w x (c - tip)), hand frame = the world frame of the model.
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    off = 0
+    for i, finger in enumerate(d["hand"]["fingers"]):
+        fid = model.getFrameId(finger["tip_link"])
+        jac = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        r = a.contact_positions[i] - data.oMf[fid].translation
+        skew = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+        j_contact = jac[:3] - skew @ jac[3:]
+        n = a.contact_jacobians[i].shape[1]
+        cols = order[off:off + n]
+        off += n
+        assert np.allclose(a.contact_jacobians[i], j_contact[:, cols], rtol=0, atol=1e-15)
+    # The URDF written reruns with no Pinocchio object around.
+    (urdf,) = out.glob("*.urdf")
+    assert "<robot" in urdf.read_text()
+    again = dynshape.Scenario.from_file(out / "scenario.toml").analyze()
+    assert again.condition_number == a.condition_number

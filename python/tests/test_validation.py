@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import dynshape
-from test_dynshape import cli
+from test_dynshape import cli, optional
 
 
 def test_a_bad_value_is_refused_by_with_overrides_naming_the_field_written():
@@ -83,7 +83,7 @@ def test_simulate_writes_its_runs_and_reads_them_back_as_arrays(tmp_path):
     for written in index["runs"]:
         name = written["trajectory_csv"]
         assert (cli_dir / name).read_text() == (tmp_path / name).read_text()
-    pd = pytest.importorskip("pandas")
+    pd = optional("pandas")
     frames = sim.runs()
     assert isinstance(frames[0], pd.DataFrame) and frames[0].attrs["run"] == 0
     assert np.array_equal(frames[1]["time_s"].to_numpy(), runs[1]["time_s"])
