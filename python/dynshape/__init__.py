@@ -31,7 +31,7 @@ import numpy as np
 
 from . import _models, _native
 from ._errors import ScenarioError
-from ._models import urdf_from_pinocchio
+from ._models import urdf_from_mujoco, urdf_from_pinocchio
 
 __all__ = [
     "Analysis",
@@ -49,6 +49,7 @@ __all__ = [
     "builtins",
     "data_path",
     "export_builtin",
+    "urdf_from_mujoco",
     "urdf_from_pinocchio",
     "__version__",
 ]
@@ -196,7 +197,7 @@ def _mesh_arrays(shape: Any) -> Optional[Tuple[np.ndarray, np.ndarray, Dict[str,
 def _holds_models(d: Mapping[str, Any]) -> bool:
     hand, obj = d.get("hand"), d.get("object")
     urdf = hand.get("urdf") if isinstance(hand, Mapping) else None
-    if _models.is_pinocchio_model(urdf):
+    if _models.is_pinocchio_model(urdf) or _models.is_mujoco_model(urdf):
         return True
     shape = obj.get("shape") if isinstance(obj, Mapping) else None
     return (isinstance(urdf, str) and urdf.lstrip().startswith("<")) or _mesh_arrays(shape) is not None
@@ -224,6 +225,8 @@ def _models_written(d: Mapping[str, Any], directory: Optional[PathLike]) -> Dict
     hand = d.get("hand")
     if isinstance(hand, Mapping) and _models.is_pinocchio_model(hand.get("urdf")):
         d = {**d, "hand": {**hand, "urdf": _models.urdf_from_pinocchio(hand["urdf"])}}
+    elif isinstance(hand, Mapping) and _models.is_mujoco_model(hand.get("urdf")):
+        d = {**d, "hand": {**hand, "urdf": _models.urdf_from_mujoco(hand["urdf"])}}
     out = json.loads(json.dumps(_without_none({k: v for k, v in d.items() if k != "object"})))
     obj = dict(d.get("object") or {})
 
@@ -1162,9 +1165,10 @@ class Scenario:
         numpy arrays and scalars are taken as lists and numbers.
 
         A model held in memory comes in too: ``hand.urdf`` may be the URDF text itself (it starts
-        with ``<``) or a ``pinocchio.Model`` (its kinematic tree and inertias, read from its
-        arrays: Pinocchio is not needed to rerun; see :func:`urdf_from_pinocchio`; the fingers'
-        ``tip_link`` and the ``root_link`` name its body frames), and ``object.shape`` a triangle mesh, ``{"kind": "mesh", "vertices": V,
+        with ``<``), a ``pinocchio.Model`` or a ``mujoco.MjModel`` (its kinematic tree and
+        inertias, read from its arrays and written as URDF: neither package is needed to rerun;
+        see :func:`urdf_from_pinocchio` and :func:`urdf_from_mujoco`; the fingers' ``tip_link``
+        and the ``root_link`` name its body frames or bodies), and ``object.shape`` a triangle mesh, ``{"kind": "mesh", "vertices": V,
         "faces": F}`` (V (n, 3) m, F (k, 3) vertex indices from 0, outward counter-clockwise) or
         an object with ``vertices`` and ``faces`` arrays such as a ``trimesh.Trimesh``. They are
         written as files into ``directory`` (``hand-<hash>.urdf``, ``object-<hash>.obj``) with the

@@ -131,3 +131,68 @@ def urdf_from_pinocchio(model: Any, name: Optional[str] = None) -> str:
 def is_pinocchio_model(value: Any) -> bool:
     """Whether ``value`` looks like a ``pinocchio.Model`` (its arrays, not its type)."""
     return all(hasattr(value, a) for a in ("jointPlacements", "inertias", "frames", "njoints", "parents"))
+
+
+def _quat_matrix(q: Any) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in np.asarray(q, dtype=np.float64).ravel() / np.linalg.norm(q))
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def is_mujoco_model(value: Any) -> bool:
+    """Whether ``value`` looks like a ``mujoco.MjModel`` (its arrays, not its type)."""
+    return all(hasattr(value, a) for a in ("body_parentid", "body_pos", "body_quat", "jnt_axis", "nbody"))
+
+
+#: MuJoCo's `mjJNT_HINGE`.
+_MJ_HINGE = 3
+
+
+def urdf_from_mujoco(model: Any, name: str = "hand") -> str:
+    """URDF text of the kinematic tree and inertias of a ``mujoco.MjModel``: one link per body
+    (named as the body), a revolute joint for a body with one hinge (its axis, range and name) and
+    a fixed joint for a body without joints; each body's mass, centre of mass and inertia
+    (``body_ipos``, ``body_iquat``, ``body_inertia``). The world body is the URDF's root link
+    ``world``. Other joint types, several joints on one body and hinges off the body's origin
+    are refused (write the hand as MJCF or URDF instead)."""
+
+    def body_name(i: int) -> str:
+        return str(model.body(i).name) or f"body_{i}"
+
+    lines: List[str] = [f'<robot name="{name}">', '<link name="world"/>']
+    for b in range(1, int(model.nbody)):
+        com = np.asarray(model.body_ipos[b], dtype=np.float64)
+        r = _quat_matrix(model.body_iquat[b])
+        inertia = r @ np.diag(np.asarray(model.body_inertia[b], dtype=np.float64)) @ r.T
+        lines.append(f'<link name="{body_name(b)}">{_inertial(float(model.body_mass[b]), com, inertia)}</link>')
+    for b in range(1, int(model.nbody)):
+        parent = int(model.body_parentid[b])
+        t = np.eye(4)
+        t[:3, :3] = _quat_matrix(model.body_quat[b])
+        t[:3, 3] = np.asarray(model.body_pos[b], dtype=np.float64)
+        link = f'<parent link="{"world" if parent == 0 else body_name(parent)}"/><child link="{body_name(b)}"/>'
+        n = int(model.body_jntnum[b])
+        if n == 0:
+            lines.append(f'<joint name="{body_name(b)}_fixed" type="fixed">{link}{_origin(t)}</joint>')
+            continue
+        j = int(model.body_jntadr[b])
+        if n > 1 or int(model.jnt_type[j]) != _MJ_HINGE or np.any(np.asarray(model.jnt_pos[j]) != 0):
+            raise ValueError(
+                f"body {body_name(b)}: a hand from a MuJoCo model takes one hinge per body at the body's origin; "
+                "give the hand as MJCF ([hand] mjcf) instead"
+            )
+        ax = " ".join(repr(float(v)) for v in np.asarray(model.jnt_axis[j], dtype=np.float64))
+        if bool(model.jnt_limited[j]):
+            lo, hi = (float(v) for v in model.jnt_range[j])
+        else:
+            lo, hi = -math.pi, math.pi
+        lines.append(
+            f'<joint name="{model.jnt(j).name}" type="revolute">{link}{_origin(t)}<axis xyz="{ax}"/>'
+            f'<limit lower="{lo!r}" upper="{hi!r}" effort="1000.0" velocity="1000.0"/></joint>'
+        )
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"

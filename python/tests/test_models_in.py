@@ -113,3 +113,46 @@ def test_a_hand_from_a_pinocchio_model_gives_the_builtins_c_and_reruns_without_i
     assert "<robot" in urdf.read_text()
     again = dynshape.Scenario.from_file(out / "scenario.toml").analyze()
     assert again.condition_number == a.condition_number
+
+
+def mujoco_trifinger(mujoco, urdf_path):
+    """The TriFingerPro's URDF compiled by MuJoCo, its fixed links kept (fusestatic off) and its
+    meshes dropped (the model needs no geometry)."""
+    import re
+
+    t = urdf_path.read_text()
+    t = re.sub(r"<visual>.*?</visual>", "", t, flags=re.S)
+    t = re.sub(r"<collision>.*?</collision>", "", t, flags=re.S)
+    t = re.sub(r"(<robot[^>]*>)", r'\1<mujoco><compiler fusestatic="false" discardvisual="true"/></mujoco>', t, count=1)
+    return mujoco.MjModel.from_xml_string(t)
+
+
+def test_a_hand_from_a_mujoco_model_gives_the_builtins_c_and_reruns_without_it(tmp_path):
+    mujoco = optional("mujoco")
+    builtin = dynshape.Scenario.builtin("trifinger_peg")
+    a0 = builtin.analyze()
+    files = dynshape.export_builtin("trifinger_peg", tmp_path / "data").parent
+    d = builtin.to_dict()
+    d.pop("builtin_files")
+    model = mujoco_trifinger(mujoco, files / d["hand"]["urdf"])
+    d["hand"]["urdf"] = model
+    d["object"]["shape"]["file"] = str(files / d["object"]["shape"]["file"])
+    out = tmp_path / "from_mujoco"
+    a = dynshape.Scenario.from_dict(d, directory=out).analyze()
+    assert a.feasible
+    assert a.condition_number == pytest.approx(a0.condition_number, rel=1e-12, abs=0)
+    # The hand mass matrix is MuJoCo's mj_fullM at the analysed q.
+    data = mujoco.MjData(model)
+    names = [model.jnt(j).name for j in range(model.njnt)]
+    for j, n in enumerate(names):
+        data.qpos[model.jnt_qposadr[j]] = a.q[a.joint_names.index(n)]
+    mujoco.mj_forward(model, data)
+    full = np.zeros((model.nv, model.nv))
+    if hasattr(data, "qM"):  # MuJoCo 3: mj_fullM(m, dst, qM)
+        mujoco.mj_fullM(model, full, data.qM)
+    else:  # MuJoCo 4: mj_fullM(m, d, dst)
+        mujoco.mj_fullM(model, data, full)
+    order = [model.jnt_dofadr[names.index(n)] for n in a.joint_names]
+    assert np.allclose(a.hand_mass_matrix, full[np.ix_(order, order)], rtol=0, atol=1e-15)
+    again = dynshape.Scenario.from_file(out / "scenario.toml").analyze()
+    assert again.condition_number == a.condition_number
