@@ -382,17 +382,71 @@ def _read_csv(path: Path) -> Tuple[List[str], np.ndarray]:
 @dataclass(frozen=True)
 class Figure:
     """A figure written to files: ``stem.svg``, ``stem.png`` and, for a spatial grasp, the
-    interactive ``stem.html``. Shown inline in Jupyter (``_repr_svg_``, ``_repr_png_``)."""
+    interactive ``stem.html``. Jupyter shows one format inline, the SVG, scaled to the cell's
+    width (its ``viewBox`` kept, ``width="100%"``, at most its drawn size); the PNG is on disk for
+    other uses, and :meth:`interactive` shows the 3-D scene inline."""
 
     svg: Optional[Path]
     png: Optional[Path]
     html: Optional[Path] = None
 
+    def svg_text(self, width: str = "100%") -> Optional[str]:
+        """The SVG, its root sized to ``width`` (any CSS width) with its aspect kept by its
+        ``viewBox``, at most its drawn width."""
+        if self.svg is None:
+            return None
+        return _scalable_svg(self.svg.read_text(encoding="utf-8"), width)
+
     def _repr_svg_(self) -> Optional[str]:
-        return self.svg.read_text(encoding="utf-8") if self.svg is not None else None
+        return self.svg_text()
 
     def _repr_png_(self) -> Optional[bytes]:
-        return self.png.read_bytes() if self.png is not None else None
+        # Only without an SVG, so that a notebook embeds one format.
+        return self.png.read_bytes() if self.svg is None and self.png is not None else None
+
+    def interactive(self, height_px: int = 600) -> "_Html":
+        """The interactive 3-D view (``stem.html``, a spatial grasp's) for inline display in
+        Jupyter: an ``iframe`` holding the page; raises ``ValueError`` for a figure without one."""
+        if self.html is None:
+            raise ValueError("this figure has no interactive view (only spatial grasps have one)")
+        return _Html(self.html.read_text(encoding="utf-8"), int(height_px))
+
+
+@dataclass(frozen=True)
+class _Html:
+    """A standalone HTML page shown inline in Jupyter, in an ``iframe``."""
+
+    page: str
+    height_px: int
+
+    def _repr_html_(self) -> str:
+        import html as _html  # noqa: PLC0415
+
+        return (
+            f'<iframe srcdoc="{_html.escape(self.page, quote=True)}" style="width:100%;'
+            f'height:{self.height_px}px;border:0"></iframe>'
+        )
+
+
+def _scalable_svg(text: str, width: str) -> str:
+    """``text`` with its root ``<svg>`` sized to ``width`` and the height following the
+    ``viewBox`` (added from the drawn size when absent)."""
+    import re  # noqa: PLC0415
+
+    m = re.search(r"<svg\b[^>]*>", text)
+    if m is None:
+        return text
+    tag = m.group(0)
+    attr = lambda name: re.search(rf'\s{name}="([^"]*)"', tag)  # noqa: E731
+    w, h = attr("width"), attr("height")
+    drawn_w = re.sub(r"[^0-9.]", "", w.group(1)) if w else ""
+    drawn_h = re.sub(r"[^0-9.]", "", h.group(1)) if h else ""
+    new = re.sub(r'\s(width|height|style)="[^"]*"', "", tag)
+    if attr("viewBox") is None and drawn_w and drawn_h:
+        new = new.replace("<svg", f'<svg viewBox="0 0 {drawn_w} {drawn_h}"', 1)
+    style = f"max-width:{drawn_w}px;height:auto" if drawn_w else "height:auto"
+    new = new.replace("<svg", f'<svg width="{width}" style="{style}"', 1)
+    return text[: m.start()] + new + text[m.end():]
 
 
 def _figures(files: Optional[Sequence[str]]) -> List[Figure]:

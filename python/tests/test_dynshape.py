@@ -362,8 +362,19 @@ def test_figures_are_written_and_shown_in_jupyter(tmp_path):
     assert (tmp_path / "analysis.json").exists()
     (fig,) = a.figures
     assert fig.svg == tmp_path / "grasp.svg" and fig.png == tmp_path / "grasp.png"
-    assert fig._repr_svg_().lstrip().startswith("<svg") or "<svg" in fig._repr_svg_()[:400]
-    assert fig._repr_png_()[:8] == b"\x89PNG\r\n\x1a\n"
+    svg = fig._repr_svg_()
+    root = svg[svg.index("<svg"):svg.index(">", svg.index("<svg"))]
+    # Scaled to the cell: a viewBox, a relative width, no fixed height; one format embedded.
+    assert 'viewBox="0 0 ' in root and 'width="100%"' in root and " height=" not in root, root
+    assert "max-width:" in root
+    assert fig._repr_png_() is None and fig.png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert svg[len(svg) - 200:] == fig.svg.read_text()[-200:]
+    with pytest.raises(ValueError, match="interactive"):
+        fig.interactive()
+    # A spatial grasp's interactive view, inline.
+    (fig3,) = dynshape.Scenario.builtin("three_finger_prism").analyze(out=tmp_path / "prism").figures
+    page = fig3.interactive()._repr_html_()
+    assert page.startswith("<iframe srcdoc=") and "&lt;" in page
     on_disk = json.loads((tmp_path / "analysis.json").read_text())
     assert without_times(on_disk) == without_times(a.to_dict())
 
