@@ -401,3 +401,20 @@ def test_the_stubs_cover_the_extension_and_every_public_call_is_documented():
             sig = getattr(member, "__func__", member)
             if inspect.isfunction(sig):
                 assert "return" in sig.__annotations__, f"Scenario.{name} has no return annotation"
+
+
+# --- the example notebook ------------------------------------------------------------------------
+
+
+def test_the_example_notebook_runs_headless(tmp_path):
+    nbformat = optional("nbformat")
+    nbclient = optional("nbclient")
+    optional("ipykernel")
+    nb = nbformat.read(REPO / "examples" / "python" / "quickstart.ipynb", as_version=4)
+    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    svgs = [o for o in outputs if "image/svg+xml" in o.get("data", {})]
+    assert len(svgs) == 2 and not [o for o in outputs if "image/png" in o.get("data", {})]
+    assert any("text/html" in o.get("data", {}) and "<iframe" in o["data"]["text/html"] for o in outputs)
+    assert (tmp_path / "out" / "notebook" / "peg").is_dir()
