@@ -1233,7 +1233,9 @@ class Scenario:
         text = _native.json_to_toml(origin, json.dumps(d))
         if directory is not None and _holds_files(d, directory):
             path = Path(directory) / "scenario.toml"
-            path.write_text(text, encoding="utf-8")
+            tmp = path.with_name(f".scenario.toml.tmp-{os.getpid()}")
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, path)  # atomic: a reader sees the old file or the new one
             origin = os.fspath(path)
         return cls(origin, text)
 
