@@ -15,9 +15,8 @@ from typing import Any, List, Optional, Tuple
 
 import numpy as np
 
-#: The mass of a link that carries none (the fixed links whose inertia Pinocchio merged into the
-#: body they hang on), kg; the library refuses links without mass, and 1e-300 kg changes no
-#: number at double precision.
+#: The mass written for a link that carries none (a fixed link whose inertia Pinocchio merged
+#: into the body it hangs on), kg: an explicit zero, so that no default mass is given to it.
 _MASSLESS_KG = 0.0
 
 
