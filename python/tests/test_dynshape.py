@@ -52,6 +52,16 @@ def without_times(d: dict) -> dict:
     return d
 
 
+def optional(module: str):
+    """An optional package's module: skipped when absent, unless $DYNSHAPE_REQUIRE_OPTIONAL is
+    set (as CI sets it), where its absence fails the test."""
+    if os.environ.get("DYNSHAPE_REQUIRE_OPTIONAL"):
+        import importlib
+
+        return importlib.import_module(module)
+    return pytest.importorskip(module)
+
+
 FAST_PLAN = {"plan.contact_step": 0.002, "plan.phi_step": 0.07}
 
 
@@ -111,13 +121,13 @@ def test_plan_equals_the_cli():
 
 def test_plan_with_refinement_and_paper_literal_equals_the_cli():
     s = dynshape.Scenario.builtin("peg").with_overrides(FAST_PLAN)
-    p = s.plan(top=2, paper_literal=True, refine=True, budget=40)
+    p = s.plan(top=2, paper_literal=True, refine=True, refine_evaluations=40)
     expected = cli_json(
         "plan", "peg", *sets(FAST_PLAN), "--set", "plan.refine_evaluations=40", "--top", "2",
         "--paper-literal", "--refine", "--quiet",
     )
     assert without_times(p.to_dict()) == without_times(expected)
-    assert p.refined is not None
+    assert len(p.refined) == 2
 
 
 def test_a_spatial_plan_equals_the_cli_and_its_best_grasp_reanalyses():
@@ -128,13 +138,14 @@ def test_a_spatial_plan_equals_the_cli_and_its_best_grasp_reanalyses():
     expected = cli_json("plan", "trifinger_peg", *sets(fast), "--top", "2", "--quiet")
     assert without_times(p.to_dict()) == without_times(expected)
     assert isinstance(p.best, dynshape.SpatialGrasp) and len(p.top) == 2
-    assert p.best.condition_number == expected["best"]["condition_number"]
-    assert p.best.position.shape == (3,) and p.best.contact_positions.shape == (3, 3)
-    assert p.best.fingers == expected["best"]["fingers"]
-    # Through its overrides, `analyze` gives the grasp the planner reported.
-    a = p.scenario_of(p.best).analyze()
-    assert a.feasible
-    assert a.condition_number == pytest.approx(p.best.condition_number, rel=1e-9)
+    assert p.top[0].condition_number == expected["best"]["condition_number"]
+    assert p.top[0].position.shape == (3,) and p.top[0].contact_positions.shape == (3, 3)
+    assert p.top[0].fingers == expected["best"]["fingers"]
+    # Through their overrides, `analyze` gives the grasps the planner reported.
+    for g in [*p.top, *p.refined]:
+        a = p.scenario_of(g).analyze()
+        assert a.feasible
+        assert a.condition_number == pytest.approx(g.condition_number, rel=1e-9)
 
 
 def test_simulate_equals_the_cli_and_gives_the_samples():
@@ -351,8 +362,19 @@ def test_figures_are_written_and_shown_in_jupyter(tmp_path):
     assert (tmp_path / "analysis.json").exists()
     (fig,) = a.figures
     assert fig.svg == tmp_path / "grasp.svg" and fig.png == tmp_path / "grasp.png"
-    assert fig._repr_svg_().lstrip().startswith("<svg") or "<svg" in fig._repr_svg_()[:400]
-    assert fig._repr_png_()[:8] == b"\x89PNG\r\n\x1a\n"
+    svg = fig._repr_svg_()
+    root = svg[svg.index("<svg"):svg.index(">", svg.index("<svg"))]
+    # Scaled to the cell: a viewBox, a relative width, no fixed height; one format embedded.
+    assert 'viewBox="0 0 ' in root and 'width="100%"' in root and " height=" not in root, root
+    assert "max-width:" in root
+    assert fig._repr_png_() is None and fig.png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert svg[len(svg) - 200:] == fig.svg.read_text()[-200:]
+    with pytest.raises(ValueError, match="interactive"):
+        fig.interactive()
+    # A spatial grasp's interactive view, inline.
+    (fig3,) = dynshape.Scenario.builtin("three_finger_prism").analyze(out=tmp_path / "prism").figures
+    page = fig3.interactive()._repr_html_()
+    assert page.startswith("<iframe srcdoc=") and "&lt;" in page
     on_disk = json.loads((tmp_path / "analysis.json").read_text())
     assert without_times(on_disk) == without_times(a.to_dict())
 
@@ -379,3 +401,20 @@ def test_the_stubs_cover_the_extension_and_every_public_call_is_documented():
             sig = getattr(member, "__func__", member)
             if inspect.isfunction(sig):
                 assert "return" in sig.__annotations__, f"Scenario.{name} has no return annotation"
+
+
+# --- the example notebook ------------------------------------------------------------------------
+
+
+def test_the_example_notebook_runs_headless(tmp_path):
+    nbformat = optional("nbformat")
+    nbclient = optional("nbclient")
+    optional("ipykernel")
+    nb = nbformat.read(REPO / "examples" / "python" / "quickstart.ipynb", as_version=4)
+    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    svgs = [o for o in outputs if "image/svg+xml" in o.get("data", {})]
+    assert len(svgs) == 2 and not [o for o in outputs if "image/png" in o.get("data", {})]
+    assert any("text/html" in o.get("data", {}) and "<iframe" in o["data"]["text/html"] for o in outputs)
+    assert (tmp_path / "out" / "notebook" / "peg").is_dir()
