@@ -10,6 +10,7 @@ use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, w
 use crate::accuracy::linearization::{LinearModel, linearize};
 use crate::accuracy::output_controllability::{NConvention, OutputControllability, output_controllability};
 use crate::accuracy::precision::{precision_subspace, precision_subspace_angle_deg};
+use crate::accuracy::success::{TaskSuccess, task_success};
 use crate::collision::{CollisionReport, CollisionSettings, GraspClearance, least_of_report};
 use crate::error::Infeasibility;
 use crate::grasp::force_closure::{ForceClosure, force_closure};
@@ -118,6 +119,11 @@ pub struct ScatterPrediction {
     /// Pose output only: the rotational part (`L dtheta`, hand frame, 3 in space, 1 in a plane) of
     /// the major axis, whose translational part is `major_axis`.
     pub major_axis_rotation: Option<Vec<f64>>,
+    /// The probability that the task point's error in the precision axis or plane stays within
+    /// `task.clearance_m`, and the clearance for `task.target_probability`
+    /// ([`crate::accuracy::success`]); `None` when the precision subspace has no component in the
+    /// analysed motion.
+    pub success: Option<TaskSuccess>,
 }
 
 /// A left singular vector of `N` (eq. (12)) split into its parts. For the position output (the
@@ -419,7 +425,12 @@ fn output_line_angle_deg(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
     (&ua - &ub * c).norm().atan2(c.abs()).to_degrees()
 }
 
-fn scatter(model: &SystemModel, cov: &DMatrix<f64>, max_vec: Option<&DVector<f64>>) -> ScatterPrediction {
+fn scatter(
+    model: &SystemModel,
+    cov: &DMatrix<f64>,
+    max_vec: Option<&DVector<f64>>,
+    precision_basis: Option<&DMatrix<f64>>,
+) -> ScatterPrediction {
     let (stds, axes) = principal_axes(cov);
     let major_out = axes.column(0).into_owned();
     let (major, major_axis_rotation) = split_output(model, &major_out);
@@ -437,6 +448,7 @@ fn scatter(model: &SystemModel, cov: &DMatrix<f64>, max_vec: Option<&DVector<f64
         major_axis: report_vec(&model.restriction, &major),
         major_axis_to_max_singular_vector_deg: angle,
         major_axis_rotation,
+        success: precision_basis.map(|b| task_success(cov, b, model.task.clearance_m, model.task.target_probability)),
     }
 }
 
@@ -858,8 +870,8 @@ fn analyze_accuracy(
         variance: options.variance,
         horizon_s: options.horizon_s,
         sample_period_s: options.sample_period_s,
-        white_noise: scatter(model, &white, columns.first()),
-        held: scatter(model, &held, columns.first()),
+        white_noise: scatter(model, &white, columns.first(), precision_basis.as_ref()),
+        held: scatter(model, &held, columns.first(), precision_basis.as_ref()),
     });
     out.feasible = reasons.is_empty();
     out.reasons = reasons;

@@ -137,7 +137,8 @@ pub fn plan(request: &PlanRequest, hooks: Hooks<'_>) -> Result<CommandResult<Pla
     let settings = scenario::plan_settings(&loaded.scenario, &built.model).map_err(err)?;
     let refine_settings = scenario::refine_settings(&loaded.scenario).map_err(err)?;
     let options = built.analysis_options();
-    let Some(result) = crate::planner::planar::plan_and_refine_cancellable(
+    let objective = plan_objective(&loaded.scenario, &built).map_err(err)?;
+    let Some(mut result) = crate::planner::planar::plan_and_refine_cancellable(
         &built.model,
         &settings,
         &refine_settings,
@@ -149,6 +150,10 @@ pub fn plan(request: &PlanRequest, hooks: Hooks<'_>) -> Result<CommandResult<Pla
     else {
         return Ok(CommandResult::interrupted(PlanResult::Interrupted));
     };
+    crate::planner::objective::rerank(&mut result.top, objective, |g| &g.grasp.analysis);
+    for (k, g) in result.top.iter_mut().enumerate() {
+        g.rank = k + 1;
+    }
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
     if let (Some(dir), Some(best)) = (&request.out, result.best()) {
@@ -163,6 +168,19 @@ pub fn plan(request: &PlanRequest, hooks: Hooks<'_>) -> Result<CommandResult<Pla
     let summary = summary.to_string();
     let value = PlanResult::Planar(Box::new(result));
     Ok(CommandResult { outcome: Outcome::Done, value, json, summary, figures, notes: Vec::new() })
+}
+
+/// The scenario's `plan.objective` ([`crate::planner::objective`]).
+fn plan_objective(
+    scenario: &Scenario,
+    built: &BuiltScenario,
+) -> Result<crate::planner::objective::Objective, crate::Error> {
+    let held = built.disturbance().kind == crate::simulation::disturbance::DisturbanceKind::Held;
+    crate::planner::objective::objective(
+        scenario.plan.as_ref().and_then(|p| p.objective.as_deref()),
+        built.model.task.clearance_m,
+        held,
+    )
 }
 
 /// The plan's JSON when asked for or written, written into `out` as `plan.json`.
@@ -226,6 +244,7 @@ fn plan_spatial(
             });
         }
     };
+    let objective = plan_objective(&loaded.scenario, built).map_err(|e| CommandError::invalid(origin, e))?;
     let result = plan_spatial_scenario_with(built, &progress, hooks.cancel, resume.as_ref().map(|(_, ck)| ck))
         .map_err(|e| match &resume {
             Some((path, _)) if is_checkpoint_error(&e) => {
@@ -253,6 +272,11 @@ fn plan_spatial(
         && let Some(ck) = spatial_checkpoint(built, &result).map_err(|e| CommandError::invalid(origin, e))?
     {
         write_checkpoint(&checkpoint_path, &ck)?;
+    }
+    let mut result = result;
+    crate::planner::objective::rerank(&mut result.top, objective, |g| &g.analysis);
+    for (k, g) in result.top.iter_mut().enumerate() {
+        g.rank = k + 1;
     }
     let elapsed = start.elapsed().as_secs_f64();
     let mut figures = Vec::new();
@@ -517,6 +541,48 @@ mod tests {
             resume: None,
             keep_interrupted: false,
         }
+    }
+
+    fn planar_rows(overrides: &[&str]) -> Result<Plan, CommandError> {
+        let input = Input {
+            source: super::super::command::Source::Named("peg".into()),
+            overrides: overrides.iter().map(|s| s.to_string()).collect(),
+        };
+        match plan(&PlanRequest { input, ..request("peg") }, Hooks::SILENT)?.value {
+            PlanResult::Planar(p) => Ok(*p),
+            _ => panic!("a planar plan"),
+        }
+    }
+
+    #[test]
+    fn the_success_probability_objective_reranks_the_rows_of_c() {
+        use crate::planner::objective::{Objective, success_probability};
+        use crate::planner::planar::PlannedGrasp;
+        let by_c = planar_rows(&["task.target_probability=0.5"]).unwrap();
+        assert!(by_c.top.len() >= 3);
+        // The clearance the best grasp by c holds with probability 1/2: the rows spread about it.
+        let median = |g: &PlannedGrasp| {
+            g.grasp.analysis.prediction.as_ref().unwrap().white_noise.success.as_ref().unwrap().clearance_for_target_m
+        };
+        let r = median(&by_c.top[0]);
+        let clearance = format!("task.clearance_m={r:e}");
+        let ranked = planar_rows(&[&clearance, "plan.objective=\"success_probability\""]).unwrap();
+        let objective = Objective::SuccessProbability { held: false };
+        let p: Vec<f64> =
+            ranked.top.iter().map(|g| success_probability(&g.grasp.analysis, objective).unwrap()).collect();
+        assert!(p.windows(2).all(|w| w[0] >= w[1]), "{p:?}");
+        assert!(ranked.top.iter().enumerate().all(|(k, g)| g.rank == k + 1));
+        // The same rows as by c, in another order here.
+        let key = |g: &PlannedGrasp| g.grasp.analyze_overrides.clone();
+        let mut a: Vec<_> = by_c.top.iter().map(key).collect();
+        let mut b: Vec<_> = ranked.top.iter().map(key).collect();
+        assert_ne!(a, b, "the order by probability differs from the order by c on peg");
+        a.sort();
+        b.sort();
+        assert_eq!(a, b);
+        // Without a clearance the objective is refused, naming the field.
+        let e = planar_rows(&["plan.objective=\"success_probability\""]).err().unwrap();
+        assert!(format!("{e}").contains("task.clearance_m"), "{e}");
     }
 
     #[test]

@@ -139,6 +139,20 @@ impl Display for AnalysisSummary<'_> {
                 fmt_vec(&p.white_noise.principal_std_m, 1e3, 4),
                 fmt_vec(&p.held.principal_std_m, 1e3, 3)
             )?;
+            for (label, s) in [("white noise", &p.white_noise.success), ("one held draw", &p.held.success)] {
+                let Some(s) = s else { continue };
+                let within = match (s.clearance_m, s.probability) {
+                    (Some(r), Some(pr)) => format!("P(error within {:.4} mm) = {pr:.6}; ", r * 1e3),
+                    _ => String::new(),
+                };
+                writeln!(
+                    f,
+                    "  task success ({label}, {}): {within}{:.4} mm holds it with P = {}",
+                    s.region.name(),
+                    s.clearance_for_target_m * 1e3,
+                    s.target_probability
+                )?;
+            }
         }
         writeln!(f, "  elapsed:             {elapsed:.3} s")
     }
@@ -231,6 +245,20 @@ impl Display for MonteCarloSummary<'_> {
                 fmt_vec(&p.predicted.principal_std_m, 1e3, 4),
                 p.agrees
             )?;
+            if let Some(s) = &p.success {
+                writeln!(
+                    f,
+                    "    within {:.4} mm: predicted {:.4}, runs {}/{} = {:.4} (Wilson 95 % [{:.4}, {:.4}]): {}",
+                    s.clearance_m * 1e3,
+                    s.predicted_probability,
+                    s.runs_within,
+                    s.runs,
+                    s.fraction,
+                    s.wilson_interval[0],
+                    s.wilson_interval[1],
+                    if s.agrees { "agree" } else { "disagree" }
+                )?;
+            }
         }
         if let Some(d) = &mc.deterministic {
             if let Some(nl) = &d.nonlinear_displacement_m {

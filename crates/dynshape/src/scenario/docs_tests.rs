@@ -94,6 +94,7 @@ fn the_documented_defaults_are_the_codes() {
         ("plan", "vertex_clearance", paper::VERTEX_CLEARANCE_M),
         ("plan", "angle_tolerance_deg", paper::ANGLE_TOLERANCE_DEG),
         ("plan", "top_k", paper::TOP_K as f64),
+        ("task", "target_probability", crate::accuracy::success::DEFAULT_TARGET_PROBABILITY),
         ("plan", "link_radius", paper::LINK_RADIUS_M),
         ("plan", "min_jacobian_ratio", paper::MIN_JACOBIAN_RATIO),
         ("plan", "refine_starts", 0.0),

@@ -465,6 +465,13 @@ pub struct TaskSpec {
     /// The characteristic length `L` of the pose output, m (> 0); required with `output = "pose"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub characteristic_length_m: Option<f64>,
+    /// The task's clearance, m (> 0): a hole's radial clearance for a precision plane, the
+    /// half-width of the accepted interval for a precision axis. Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clearance_m: Option<f64>,
+    /// The probability whose clearance is reported, in (0, 1). Default 0.99.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_probability: Option<f64>,
 }
 
 /// Analysis settings.
@@ -709,6 +716,11 @@ pub struct PlanSpec {
     /// (about one per pose on a large space).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sets_per_sampled_pose: Option<u64>,
+    /// The order of the reported grasps: `"condition_number"` (default, the paper's `c`) or
+    /// `"success_probability"` (the search's top K by `c`, re-ranked by the probability of
+    /// staying within `task.clearance_m`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objective: Option<String>,
 }
 
 /// The object's centre-of-mass positions of a spatial search, hand frame, m: either `box` (three
@@ -889,6 +901,7 @@ impl Default for PlanSpec {
             min_friction_margin_n: None,
             distal_link: None,
             sets_per_sampled_pose: None,
+            objective: None,
         }
     }
 }

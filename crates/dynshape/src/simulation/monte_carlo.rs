@@ -119,6 +119,72 @@ pub struct PredictionCheck {
     pub mean_critical: f64,
     /// Both statistics below their 95 % points.
     pub agrees: bool,
+    /// With `task.clearance_m`: the predicted success probability against the fraction of runs
+    /// within the clearance. Not written without a clearance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub success: Option<SuccessCheck>,
+}
+
+/// The predicted probability that the task point's error stays within the clearance, against
+/// the runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SuccessCheck {
+    /// The clearance (`task.clearance_m`), m: radial in a precision plane, the half-width along
+    /// a precision axis.
+    pub clearance_m: f64,
+    /// The probability the linear prediction gives ([`crate::accuracy::success`]).
+    pub predicted_probability: f64,
+    /// Completed runs whose error in the precision subspace is within the clearance.
+    pub runs_within: usize,
+    /// Completed runs.
+    pub runs: usize,
+    /// `runs_within / runs`.
+    pub fraction: f64,
+    /// The Wilson score interval of the fraction at 95 % confidence.
+    pub wilson_interval: [f64; 2],
+    /// Whether the predicted probability lies in the interval.
+    pub agrees: bool,
+}
+
+/// The Wilson score interval of a binomial proportion, `successes` of `n` (Wilson 1927):
+/// `(p + z^2/2n -+ z sqrt(p (1 - p)/n + z^2/4n^2)) / (1 + z^2/n)`, `z` the standard normal
+/// quantile of the two-sided confidence. `[0, 1]` for `n = 0`.
+pub fn wilson_interval(successes: usize, n: usize, z: f64) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (nf, p) = (n as f64, successes as f64 / n as f64);
+    let z2 = z * z;
+    let centre = p + z2 / (2.0 * nf);
+    let half = z * (p * (1.0 - p) / nf + z2 / (4.0 * nf * nf)).sqrt();
+    let d = 1.0 + z2 / nf;
+    [((centre - half) / d).max(0.0), ((centre + half) / d).min(1.0)]
+}
+
+/// The predicted success probability for the output covariance `pred` (m^2) and the precision
+/// subspace `basis` (orthonormal, output coordinates) at `clearance_m` (m), against the
+/// `displacements` (output coordinates, m) of the runs, with the 95 % Wilson interval.
+pub fn success_check(
+    pred: &DMatrix<f64>,
+    basis: &DMatrix<f64>,
+    displacements: &[DVector<f64>],
+    clearance_m: f64,
+) -> SuccessCheck {
+    let cov_k = crate::accuracy::success::precision_covariance(pred, basis);
+    let predicted_probability = crate::accuracy::success::within_probability(&cov_k, clearance_m);
+    let runs = displacements.len();
+    let runs_within =
+        displacements.iter().filter(|d| crate::accuracy::success::precision_error(d, basis) <= clearance_m).count();
+    let wilson = wilson_interval(runs_within, runs, Z_TWO_SIDED);
+    SuccessCheck {
+        clearance_m,
+        predicted_probability,
+        runs_within,
+        runs,
+        fraction: if runs > 0 { runs_within as f64 / runs as f64 } else { 0.0 },
+        wilson_interval: wilson,
+        agrees: runs > 0 && predicted_probability >= wilson[0] && predicted_probability <= wilson[1],
+    }
 }
 
 /// A run that ended before the horizon.
@@ -296,6 +362,7 @@ fn check(
         mean_statistic: None,
         mean_critical: chi_square_quantile(d as f64, Z_ONE_SIDED),
         agrees: false,
+        success: None,
     };
     let Some((mean, cov)) = sample else { return out };
     for (c, std) in stds.iter().enumerate() {
@@ -481,10 +548,17 @@ pub fn monte_carlo_cancellable(
         let nonlinear_displacement_m = nonlinear.map(|d| d.iter().copied().collect());
         (Vec::new(), Some(DeterministicCheck { nonlinear_displacement_m, linear }))
     } else {
+        let (_, basis) = crate::accuracy::precision::precision_subspace(model, &pose.rotation);
         let predictions = linear_models
             .iter()
             .zip(&predicted)
-            .map(|((s, _), cov)| check(*s, cov, sample.as_ref().map(|(m, c)| (m, c)), n, &max_vector))
+            .map(|((s, _), cov)| {
+                let mut c = check(*s, cov, sample.as_ref().map(|(m, c)| (m, c)), n, &max_vector);
+                if let (Some(b), Some(r)) = (&basis, model.task.clearance_m) {
+                    c.success = Some(success_check(cov, b, &displacements, r));
+                }
+                c
+            })
             .collect();
         (predictions, None)
     };
@@ -806,6 +880,76 @@ mod tests {
         let far = ObjectPose { position: pose.position + nalgebra::Vector3::new(0.0, 0.2, 0.0), ..pose };
         spec.sample_period_s = 1e-4;
         assert!(matches!(monte_carlo(&model, &far, &spec, &opts, &|_| {}), Err(SimulationError::Infeasible(_))));
+    }
+
+    /// The runs of built-in `name` at its disturbance with `runs` runs and variance `variance`,
+    /// checked against the predicted success probability (internal-force stiffness, the model
+    /// the runs follow) at the clearances the prediction gives 10 %, 50 % and 90 %.
+    fn success_at_three_clearances(name: &str, runs: usize, variance: f64) {
+        use crate::accuracy::success::{clearance_for_probability, precision_covariance};
+        let loaded = scenario::load(name, &[]).expect("built-in");
+        let built = scenario::build(&loaded.scenario).expect("builds");
+        let spec = DisturbanceModel { runs, variance, ..built.disturbance() };
+        let mc = monte_carlo(&built.model, &built.pose, &spec, &built.simulation_options(), &|_| {}).unwrap();
+        assert_eq!(mc.completed_runs, runs, "{:?}", mc.failed_runs);
+        let pred = &mc.predictions[1];
+        assert_eq!(pred.stiffness_model, StiffnessModel::WithInternalForce);
+        let d = pred.predicted.covariance_m2.len();
+        let cov = DMatrix::from_fn(d, d, |i, j| pred.predicted.covariance_m2[i][j]);
+        let (_, basis) = crate::accuracy::precision::precision_subspace(&built.model, &built.pose.rotation);
+        let basis = basis.expect("a precision subspace in the motion");
+        let cov_k = precision_covariance(&cov, &basis);
+        eprintln!(
+            "{name}: variance ratios {:?} (interval {:?}), agrees {}, mean {:?}, period {}",
+            pred.axes.iter().map(|a| a.variance_ratio).collect::<Vec<_>>(),
+            pred.axes.first().map(|a| a.ratio_interval),
+            pred.agrees,
+            mc.sampled.as_ref().map(|s| s.mean_m.clone()),
+            spec.sample_period_s
+        );
+        let samples: Vec<DVector<f64>> = mc.displacements_m.iter().map(|v| DVector::from_vec(v.clone())).collect();
+        for p in [0.1, 0.5, 0.9] {
+            let r = clearance_for_probability(&cov_k, p);
+            let s = success_check(&cov, &basis, &samples, r);
+            eprintln!(
+                "{name}: clearance {:.4e} m: predicted {:.4}, runs {}/{} = {:.3}, Wilson 95 % [{:.3}, {:.3}]",
+                r,
+                s.predicted_probability,
+                s.runs_within,
+                s.runs,
+                s.fraction,
+                s.wilson_interval[0],
+                s.wilson_interval[1]
+            );
+            assert!((s.predicted_probability - p).abs() < 1e-9);
+            assert!(s.agrees, "{name} at {p}: {s:?}");
+        }
+    }
+
+    #[test]
+    fn hexagon_success_probability_lies_in_the_monte_carlo_interval() {
+        // Precision axis: the interval probability (erf).
+        success_at_three_clearances("hexagon", 800, 0.02e-6);
+    }
+
+    #[test]
+    fn trifinger_peg_success_probability_lies_in_the_monte_carlo_interval() {
+        // Precision plane: the disc probability.
+        success_at_three_clearances("trifinger_peg", 200, 0.02e-6);
+    }
+
+    #[test]
+    fn wilson_interval_matches_its_closed_form() {
+        // 0 of n: [0, z^2 / (n + z^2)]; n of n: [n / (n + z^2), 1].
+        let z = Z_TWO_SIDED;
+        let w = wilson_interval(0, 50, z);
+        assert!(w[0].abs() < 1e-15 && (w[1] - z * z / (50.0 + z * z)).abs() < 1e-15, "{w:?}");
+        let w = wilson_interval(50, 50, z);
+        assert!((w[0] - 50.0 / (50.0 + z * z)).abs() < 1e-15 && w[1] == 1.0, "{w:?}");
+        // 50 of 100: symmetric about 1/2, half-width z sqrt(1/400 + z^2/40000) / (1 + z^2/100).
+        let w = wilson_interval(50, 100, z);
+        let half = z * (0.25f64 / 100.0 + z * z / 40000.0).sqrt() / (1.0 + z * z / 100.0);
+        assert!((w[0] - (0.5 - half)).abs() < 1e-15 && (w[1] - (0.5 + half)).abs() < 1e-15);
     }
 
     #[test]

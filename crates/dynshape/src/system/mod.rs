@@ -47,6 +47,11 @@ pub struct TaskFrame {
     pub angle_tolerance_deg: f64,
     /// What the output `y = C x` of eq. (10) measures.
     pub output: TaskOutput,
+    /// The clearance the task point's error must stay within, m: radial for a precision plane,
+    /// the half-width for an axis ([`crate::accuracy::success`]); `None`: not given.
+    pub clearance_m: Option<f64>,
+    /// The probability whose clearance is reported, in (0, 1).
+    pub target_probability: f64,
 }
 
 /// Default of [`TaskFrame::angle_tolerance_deg`], degrees (the paper's planner, Section IV).
@@ -63,6 +68,8 @@ impl TaskFrame {
             precision_plane: None,
             angle_tolerance_deg: DEFAULT_ANGLE_TOLERANCE_DEG,
             output: TaskOutput::Position,
+            clearance_m: None,
+            target_probability: crate::accuracy::success::DEFAULT_TARGET_PROBABILITY,
         }
     }
 

@@ -391,6 +391,17 @@ fn build_task(t: &TaskSpec, dim: Dimension, point: Vector3<f64>, rotation: Matri
         }
         task.angle_tolerance_deg = tol;
     }
+    task.clearance_m = t.clearance_m.map(|c| positive(c, "task.clearance_m", "m")).transpose()?;
+    if let Some(p) = t.target_probability {
+        if !(p > 0.0 && p < 1.0) {
+            return Err(Error::invalid(
+                "task.target_probability",
+                format!("must lie strictly between 0 and 1, got {p}"),
+                "give a probability, e.g. 0.99",
+            ));
+        }
+        task.target_probability = p;
+    }
     task.output = match (t.output.as_deref().unwrap_or("position"), t.characteristic_length_m) {
         ("position", None) => TaskOutput::Position,
         ("position", Some(_)) => {
