@@ -16,6 +16,7 @@ use crate::error::Infeasibility;
 use crate::grasp::force_closure::{ForceClosure, force_closure};
 use crate::grasp::friction::{ContactFrame, FrictionState};
 use crate::grasp::internal_forces::InternalForceBasis;
+use crate::grasp::metrics::{GraspMatrixMetrics, grasp_matrix_metrics};
 use crate::hand::dynamics::mass_matrix;
 use crate::hand::kinematics::tip_jacobian;
 use crate::space::{Dimension, Restriction};
@@ -290,6 +291,10 @@ pub struct Analysis {
     /// ([`crate::grasp::grip`]). Not written when absent (the paper's rule).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grip: Option<GripReport>,
+    /// Classical grasp-matrix metrics beside `c` ([`crate::grasp::metrics`]): the smallest
+    /// singular value and the isotropy of `W` with its moment rows divided by the largest
+    /// contact distance. `None` when they cannot be formed.
+    pub grasp_matrix_metrics: Option<GraspMatrixMetrics>,
     /// With [`AnalysisOptions::collisions`]: the collision tests of the grasp at its joint angles.
     /// Not written when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -736,6 +741,10 @@ fn analyze_accuracy(
         hand_mass_matrix: None,
         finger_postures: Vec::new(),
         grip: None,
+        grasp_matrix_metrics: grasp_matrix_metrics(
+            &frames.iter().map(|c| c.position - pose.position).collect::<Vec<_>>(),
+            r,
+        ),
         collisions: None,
     };
     let data = match analysis_data(model, pose, options) {

@@ -6,3 +6,4 @@ pub mod friction;
 pub mod grasp_matrix;
 pub mod grip;
 pub mod internal_forces;
+pub mod metrics;

@@ -129,6 +129,15 @@ impl Display for AnalysisSummary<'_> {
             let rows: Vec<String> = fr.contact_jacobian.iter().map(|r| fmt_vec(r, 1.0, 5)).collect();
             writeln!(f, "  {} contact Jacobian (m/rad, hand frame): [{}]", fr.name, rows.join(", "))?;
         }
+        if let Some(g) = &a.grasp_matrix_metrics {
+            writeln!(
+                f,
+                "  grasp matrix (moments / {:.2} mm): smallest singular value {:.4}, isotropy {:.4}",
+                g.torque_length_m * 1e3,
+                g.min_singular_value,
+                g.isotropy
+            )?;
+        }
         if let Some(p) = &a.prediction {
             writeln!(
                 f,
