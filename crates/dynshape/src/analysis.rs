@@ -10,11 +10,13 @@ use crate::accuracy::covariance::{held_disturbance_covariance, principal_axes, w
 use crate::accuracy::linearization::{LinearModel, linearize};
 use crate::accuracy::output_controllability::{NConvention, OutputControllability, output_controllability};
 use crate::accuracy::precision::{precision_subspace, precision_subspace_angle_deg};
+use crate::accuracy::success::{TaskSuccess, task_success};
 use crate::collision::{CollisionReport, CollisionSettings, GraspClearance, least_of_report};
 use crate::error::Infeasibility;
 use crate::grasp::force_closure::{ForceClosure, force_closure};
 use crate::grasp::friction::{ContactFrame, FrictionState};
 use crate::grasp::internal_forces::InternalForceBasis;
+use crate::grasp::metrics::{GraspMatrixMetrics, grasp_matrix_metrics};
 use crate::hand::dynamics::mass_matrix;
 use crate::hand::kinematics::tip_jacobian;
 use crate::space::{Dimension, Restriction};
@@ -118,6 +120,11 @@ pub struct ScatterPrediction {
     /// Pose output only: the rotational part (`L dtheta`, hand frame, 3 in space, 1 in a plane) of
     /// the major axis, whose translational part is `major_axis`.
     pub major_axis_rotation: Option<Vec<f64>>,
+    /// The probability that the task point's error in the precision axis or plane stays within
+    /// `task.clearance_m`, and the clearance for `task.target_probability`
+    /// ([`crate::accuracy::success`]); `None` when the precision subspace has no component in the
+    /// analysed motion.
+    pub success: Option<TaskSuccess>,
 }
 
 /// A left singular vector of `N` (eq. (12)) split into its parts. For the position output (the
@@ -284,6 +291,10 @@ pub struct Analysis {
     /// ([`crate::grasp::grip`]). Not written when absent (the paper's rule).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grip: Option<GripReport>,
+    /// Classical grasp-matrix metrics beside `c` ([`crate::grasp::metrics`]): the smallest
+    /// singular value and the isotropy of `W` with its moment rows divided by the largest
+    /// contact distance. `None` when they cannot be formed.
+    pub grasp_matrix_metrics: Option<GraspMatrixMetrics>,
     /// With [`AnalysisOptions::collisions`]: the collision tests of the grasp at its joint angles.
     /// Not written when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -419,7 +430,12 @@ fn output_line_angle_deg(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
     (&ua - &ub * c).norm().atan2(c.abs()).to_degrees()
 }
 
-fn scatter(model: &SystemModel, cov: &DMatrix<f64>, max_vec: Option<&DVector<f64>>) -> ScatterPrediction {
+fn scatter(
+    model: &SystemModel,
+    cov: &DMatrix<f64>,
+    max_vec: Option<&DVector<f64>>,
+    precision_basis: Option<&DMatrix<f64>>,
+) -> ScatterPrediction {
     let (stds, axes) = principal_axes(cov);
     let major_out = axes.column(0).into_owned();
     let (major, major_axis_rotation) = split_output(model, &major_out);
@@ -437,6 +453,7 @@ fn scatter(model: &SystemModel, cov: &DMatrix<f64>, max_vec: Option<&DVector<f64
         major_axis: report_vec(&model.restriction, &major),
         major_axis_to_max_singular_vector_deg: angle,
         major_axis_rotation,
+        success: precision_basis.map(|b| task_success(cov, b, model.task.clearance_m, model.task.target_probability)),
     }
 }
 
@@ -724,6 +741,10 @@ fn analyze_accuracy(
         hand_mass_matrix: None,
         finger_postures: Vec::new(),
         grip: None,
+        grasp_matrix_metrics: grasp_matrix_metrics(
+            &frames.iter().map(|c| c.position - pose.position).collect::<Vec<_>>(),
+            r,
+        ),
         collisions: None,
     };
     let data = match analysis_data(model, pose, options) {
@@ -858,8 +879,8 @@ fn analyze_accuracy(
         variance: options.variance,
         horizon_s: options.horizon_s,
         sample_period_s: options.sample_period_s,
-        white_noise: scatter(model, &white, columns.first()),
-        held: scatter(model, &held, columns.first()),
+        white_noise: scatter(model, &white, columns.first(), precision_basis.as_ref()),
+        held: scatter(model, &held, columns.first(), precision_basis.as_ref()),
     });
     out.feasible = reasons.is_empty();
     out.reasons = reasons;

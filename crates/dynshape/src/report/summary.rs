@@ -129,6 +129,15 @@ impl Display for AnalysisSummary<'_> {
             let rows: Vec<String> = fr.contact_jacobian.iter().map(|r| fmt_vec(r, 1.0, 5)).collect();
             writeln!(f, "  {} contact Jacobian (m/rad, hand frame): [{}]", fr.name, rows.join(", "))?;
         }
+        if let Some(g) = &a.grasp_matrix_metrics {
+            writeln!(
+                f,
+                "  grasp matrix (moments / {:.2} mm): smallest singular value {:.4}, isotropy {:.4}",
+                g.torque_length_m * 1e3,
+                g.min_singular_value,
+                g.isotropy
+            )?;
+        }
         if let Some(p) = &a.prediction {
             writeln!(
                 f,
@@ -139,6 +148,20 @@ impl Display for AnalysisSummary<'_> {
                 fmt_vec(&p.white_noise.principal_std_m, 1e3, 4),
                 fmt_vec(&p.held.principal_std_m, 1e3, 3)
             )?;
+            for (label, s) in [("white noise", &p.white_noise.success), ("one held draw", &p.held.success)] {
+                let Some(s) = s else { continue };
+                let within = match (s.clearance_m, s.probability) {
+                    (Some(r), Some(pr)) => format!("P(error within {:.4} mm) = {pr:.6}; ", r * 1e3),
+                    _ => String::new(),
+                };
+                writeln!(
+                    f,
+                    "  task success ({label}, {}): {within}{:.4} mm holds it with P = {}",
+                    s.region.name(),
+                    s.clearance_for_target_m * 1e3,
+                    s.target_probability
+                )?;
+            }
         }
         writeln!(f, "  elapsed:             {elapsed:.3} s")
     }
@@ -231,6 +254,20 @@ impl Display for MonteCarloSummary<'_> {
                 fmt_vec(&p.predicted.principal_std_m, 1e3, 4),
                 p.agrees
             )?;
+            if let Some(s) = &p.success {
+                writeln!(
+                    f,
+                    "    within {:.4} mm: predicted {:.4}, runs {}/{} = {:.4} (Wilson 95 % [{:.4}, {:.4}]): {}",
+                    s.clearance_m * 1e3,
+                    s.predicted_probability,
+                    s.runs_within,
+                    s.runs,
+                    s.fraction,
+                    s.wilson_interval[0],
+                    s.wilson_interval[1],
+                    if s.agrees { "agree" } else { "disagree" }
+                )?;
+            }
         }
         if let Some(d) = &mc.deterministic {
             if let Some(nl) = &d.nonlinear_displacement_m {
