@@ -92,6 +92,21 @@ pub enum Command {
     /// whose min singular vector lies along the task frame's precision axis and whose condition
     /// number c is the largest; print the best grasps and the candidates left after every stage.
     Plan(PlanArgs),
+    /// Merge the shard files of one search (`dynshape plan SCENARIO --shard I/N`, I = 0..N-1, any
+    /// order) into the plan of the unsharded search: the same grasps, counts and refinement.
+    /// Shards of another scenario, settings or version, a shard given twice or a missing one are
+    /// refused (exit status 2).
+    Merge {
+        /// The shard files.
+        #[arg(required = true, value_name = "SHARD")]
+        shards: Vec<PathBuf>,
+        /// Print one JSON object on stdout instead of the readable summary.
+        #[arg(long)]
+        json: bool,
+        /// Draw the best grasp and write the plan's JSON into this directory, as `plan --out`.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// List the built-in scenarios, print one as TOML, or export one with its data files.
     Scenarios {
         /// Print this built-in scenario's TOML (a starting point for your own file).
@@ -187,4 +202,8 @@ pub struct PlanArgs {
     /// is refused, exit status 2); the result equals that of the search never interrupted.
     #[arg(long, value_name = "CHECKPOINT")]
     pub resume: Option<PathBuf>,
+    /// Search only shard I of N (0-based) of the space and write `shard-I-of-N.json` into `--out
+    /// DIR` (default: the current directory), for `dynshape merge`.
+    #[arg(long, value_name = "I/N", conflicts_with_all = ["resume", "checkpoint"])]
+    pub shard: Option<String>,
 }

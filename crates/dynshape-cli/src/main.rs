@@ -13,6 +13,7 @@ use anyhow::{Context, Result};
 use args::{Cli, Command, PlanArgs};
 use clap::Parser;
 use dynshape::pipeline::{self as pipe, CommandResult, Hooks, Outcome, RefineRequest};
+use dynshape::planner::part::Part;
 use dynshape::progress::{Cancel, ProgressUpdate};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -96,8 +97,16 @@ fn run() -> Result<Outcome> {
         }
         Command::Reproduce { out } => print(pipe::reproduce(&out, hooks)?, false, &bar),
         Command::Plan(args) => {
-            let PlanArgs { input, top, json, paper_literal, quiet: _, out, refine, budget, checkpoint, resume } = args;
+            let PlanArgs { input, top, json, paper_literal, quiet: _, out, refine, budget, checkpoint, resume, shard } =
+                args;
             let refine = refine.map(|starts| starts.map_or(RefineRequest::Default, RefineRequest::Starts));
+            if let Some(part) = shard {
+                let (flags, part) = (pipe::PlanFlags { top, paper_literal, refine }, Part::parse(&part)?);
+                let budget = budget.as_deref().map(pipe::PlanBudget::parse).transpose()?;
+                let out = Some(out.unwrap_or_else(|| ".".into()));
+                let request = pipe::ShardRequest { input: input.input(), flags, budget, part, out, json };
+                return print(pipe::plan_shard(&request, hooks)?, json, &bar);
+            }
             let request = pipe::PlanRequest {
                 input: input.input(),
                 flags: pipe::PlanFlags { top, paper_literal, refine },
@@ -117,6 +126,9 @@ fn run() -> Result<Outcome> {
             })
             .context("cannot install the Ctrl-C handler")?;
             print(pipe::plan(&request, hooks)?, json, &bar)
+        }
+        Command::Merge { shards, json, out } => {
+            print(pipe::merge(&pipe::MergeRequest { shards, json, out })?, json, &bar)
         }
         Command::Scenarios { show, export } => {
             let text = pipe::scenarios(show.as_deref(), export.as_deref().map(|e| (&e[0][..], e[1].as_ref())))?;

@@ -631,3 +631,36 @@ fn error_messages_never_print_a_files_content() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn plan_shards_merge_into_the_unsharded_plan_and_a_missing_shard_is_refused() {
+    let dir = temp_dir("shards");
+    let d = dir.to_str().expect("utf-8 path");
+    let set = ["--set", "plan.budget_evaluations=2000", "--set", "plan.refine_evaluations=50"];
+    let whole = dynshape(&[&["plan", "trifinger_peg", "--json", "--quiet"][..], &set].concat());
+    assert!(whole.status.success(), "{}", stderr(&whole));
+    for i in ["0/2", "1/2"] {
+        let o = dynshape(&[&["plan", "trifinger_peg", "--quiet", "--shard", i, "--out", d][..], &set].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let (s0, s1) = (dir.join("shard-0-of-2.json"), dir.join("shard-1-of-2.json"));
+    let (s0, s1) = (s0.to_str().expect("utf-8"), s1.to_str().expect("utf-8"));
+    let merged = dynshape(&["merge", s1, s0, "--json"]);
+    assert!(merged.status.success(), "{}", stderr(&merged));
+    let parse = |o: &Output| {
+        let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+        for k in ["timings", "elapsed_s"] {
+            v.as_object_mut().expect("an object").remove(k);
+        }
+        v["refined"].as_object_mut().expect("refined").remove("time_s");
+        v
+    };
+    assert_eq!(parse(&merged), parse(&whole));
+    let o = dynshape(&["merge", s0]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("1 of the 2 shards") && stderr(&o).contains("missing: 1/2"), "{}", stderr(&o));
+    let o = dynshape(&["plan", "trifinger_peg", "--shard", "2/2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("field `shard`"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -19,6 +19,7 @@ pub mod plan;
 pub mod reproduce;
 pub mod scatter;
 pub mod scenarios;
+pub mod shard;
 pub mod simulate;
 
 pub use analyze::{AnalyzeRequest, analyze, analyze_scenario};
@@ -37,4 +38,5 @@ pub use plan::{
 pub use reproduce::reproduce;
 pub use scatter::{DisturbanceScatter, check_simulation_budget, disturbance_scatter, disturbance_scatter_cancellable};
 pub use scenarios::{export_scenario, scenarios};
+pub use shard::{MergeRequest, ShardFile, ShardRequest, merge, merge_shards, plan_shard};
 pub use simulate::{SimulateRequest, Simulation, simulate};

@@ -10,10 +10,12 @@
 //!
 //! and what both share: the run-time choice of the instruction set of their hot loops
 //! ([`isa`]), the bounded top-K list ([`top_k`]) and the settings of the continuous refinement of
-//! the best grasps ([`refine`]). Each planner re-analyses every grasp it reports with
-//! [`crate::analysis::analyze`], so a plan's numbers are those `analyze` gives for the grasp.
+//! the best grasps ([`refine`]), and the deterministic parts (shards) of a search ([`part`]). Each
+//! planner re-analyses every grasp it reports with [`crate::analysis::analyze`], so a plan's
+//! numbers are those `analyze` gives for the grasp.
 
 mod isa;
+pub mod part;
 pub mod planar;
 pub mod refine;
 pub mod spatial;

@@ -49,6 +49,7 @@
 pub mod kernel;
 pub mod refine;
 mod search;
+pub mod shard;
 pub mod space;
 
 #[cfg(test)]
@@ -339,6 +340,26 @@ fn plan_cancellable(
     progress: Progress<'_>,
     cancel: &Cancel,
 ) -> Result<Option<Plan>, Error> {
+    with_search(model, settings, options, |input, isa, t0| {
+        let t1 = std::time::Instant::now();
+        let (raw, ranked) = search::search(input, isa, progress, cancel);
+        if cancel.is_cancelled() {
+            return Ok(None);
+        }
+        let t2 = std::time::Instant::now();
+        let times = ((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), t2);
+        Ok(Some(finish(model, settings, options, input, isa, (raw, ranked), times)))
+    })
+}
+
+/// Run `f` on the search's input (everything pose-independent: the hand, the contact candidates,
+/// the force-closure pairs), the instruction set and the time the setup began.
+pub(crate) fn with_search<T>(
+    model: &SystemModel,
+    settings: &PlanSettings,
+    options: &AnalysisOptions,
+    f: impl FnOnce(&SearchInput<'_>, super::isa::Isa, std::time::Instant) -> Result<T, Error>,
+) -> Result<T, Error> {
     let hand = PlanarHand::from_model(model)?;
     if options.stiffness != StiffnessModel::Paper {
         return Err(Error::invalid(
@@ -369,13 +390,23 @@ fn plan_cancellable(
         task_point: xy(&task.point),
         precision_axis: Vector2::new(axis.x, axis.y),
     };
-    let t1 = std::time::Instant::now();
     let isa = super::isa::Isa::detect()?;
-    let (raw, ranked) = search::search(&input, isa, progress, cancel);
-    if cancel.is_cancelled() {
-        return Ok(None);
-    }
-    let t2 = std::time::Instant::now();
+    f(&input, isa, t0)
+}
+
+/// The plan of the search of `input` whose counts and best `top_k` are `raw` and `ranked`: the
+/// stage counts and the general re-analysis of the ranked grasps; the setup took `pairs_s` and
+/// the search `search_s` (s), ended at `t2`.
+pub(crate) fn finish(
+    model: &SystemModel,
+    settings: &PlanSettings,
+    options: &AnalysisOptions,
+    input: &SearchInput<'_>,
+    isa: super::isa::Isa,
+    (raw, ranked): (search::RawCounts, Vec<crate::planner::top_k::Ranked>),
+    (pairs_s, search_s, t2): (f64, f64, std::time::Instant),
+) -> Plan {
+    let (candidates, pairs) = (input.candidates, input.pairs);
     let poses = settings.pose_count() as u64;
     let n = candidates.len() as u64;
     let fc = poses * pairs.count;
@@ -410,20 +441,15 @@ fn plan_cancellable(
             let (x, y, phi) = settings.pose(r.pose as usize);
             let pose = PlanPose { x, y, phi };
             let (ca, cb) = (&candidates[r.a as usize], &candidates[r.b as usize]);
-            let ps = pose_setup(&input, r.pose as usize);
-            let fa = evaluate_finger(&input, &ps, 0, ca);
-            let fb = evaluate_finger(&input, &ps, 1, cb);
+            let ps = pose_setup(input, r.pose as usize);
+            let fa = evaluate_finger(input, &ps, 0, ca);
+            let fb = evaluate_finger(input, &ps, 1, cb);
             let g = pair_gram(&ps, &fa.a, &fa.q_gram, &fb.a, &fb.q_gram);
             let joint_angles = vec![fa.joint_angles().to_vec(), fb.joint_angles().to_vec()];
             let grasp = GraspSolution::new(model, options, pose, [ca, cb], r.c, direction_angle_deg(g), joint_angles);
             PlannedGrasp { rank: i + 1, grasp }
         })
         .collect();
-    let timings = PlanTimings {
-        pairs_s: (t1 - t0).as_secs_f64(),
-        search_s: (t2 - t1).as_secs_f64(),
-        report_s: t2.elapsed().as_secs_f64(),
-        instruction_set: isa.name(),
-    };
-    Ok(Some(Plan { settings: settings.clone(), timings, counts, top, refined: None }))
+    let timings = PlanTimings { pairs_s, search_s, report_s: t2.elapsed().as_secs_f64(), instruction_set: isa.name() };
+    Plan { settings: settings.clone(), timings, counts, top, refined: None }
 }

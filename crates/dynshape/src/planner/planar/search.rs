@@ -32,8 +32,9 @@ pub(crate) struct SearchInput<'a> {
 }
 
 /// Raw counters of one search: candidates that fell out at each stage.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct RawCounts {
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCounts {
     /// Candidates (force-closure pairs x poses) failing per finger stage (index = stage).
     pub finger_fail: [u64; FINGER_STAGES],
     /// Candidates whose min singular vector is off the precision axis.
@@ -45,7 +46,8 @@ pub(crate) struct RawCounts {
 }
 
 impl RawCounts {
-    fn add(&mut self, o: &RawCounts) {
+    /// Add the counts `o` (of other poses).
+    pub fn add(&mut self, o: &RawCounts) {
         for k in 0..FINGER_STAGES {
             self.finger_fail[k] += o.finger_fail[k];
         }
@@ -295,10 +297,22 @@ pub(crate) fn search(
     progress: Progress<'_>,
     cancel: &Cancel,
 ) -> (RawCounts, Vec<Ranked>) {
-    let total = input.settings.pose_count();
+    search_poses(input, isa, progress, cancel, 0..input.settings.pose_count())
+}
+
+/// [`search`] of the poses `poses` only (a part of the grid): the sums of the counts of parts
+/// that cover the grid, and the best `top_k` of their merged lists, are the whole search's.
+pub(crate) fn search_poses(
+    input: &SearchInput<'_>,
+    isa: Isa,
+    progress: Progress<'_>,
+    cancel: &Cancel,
+    poses: std::ops::Range<usize>,
+) -> (RawCounts, Vec<Ranked>) {
+    let total = poses.len();
     let done = AtomicU64::new(0);
     let k = input.settings.top_k;
-    let (counts, top) = (0..total)
+    let (counts, top) = poses
         .into_par_iter()
         .fold(
             || Worker::new(k, input.candidates, isa),

@@ -65,7 +65,7 @@ pub fn fingerprint(text: &str) -> String {
 
 /// The first place where `a` and `b` differ, as a dotted path (`plan.seed`), with both values;
 /// `None` when equal.
-fn first_difference(a: &Value, b: &Value, path: &str) -> Option<(String, String, String)> {
+pub fn first_difference(a: &Value, b: &Value, path: &str) -> Option<(String, String, String)> {
     let join = |k: &str| if path.is_empty() { k.to_string() } else { format!("{path}.{k}") };
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {

@@ -78,6 +78,7 @@ pub mod grasp_collisions;
 pub mod kernel;
 pub mod refine;
 pub mod search;
+pub mod shard;
 pub mod space;
 
 use std::time::Instant;
@@ -480,37 +481,84 @@ pub fn plan_spatial_with(
     control: SearchControl<'_>,
 ) -> Result<SpatialPlan, Error> {
     let start = Instant::now();
-    let isa = Isa::detect()?;
-    let mut stage = match geometry {
-        Some(g) if settings.collisions => {
-            Some(PlanCollisions::new(model, g, settings.collision_margin_m, settings.distal_link)?)
-        }
-        _ => None,
-    };
-    let candidates = contact_candidates(&model.object, settings)?;
-    let regions = finger_regions(model, settings, &candidates)?;
-    let closure_restriction = object_frame_restriction(model, &settings.nominal_orientation.rotation());
-    check_closure_work(settings, &regions)?;
-    let subsets = settings
-        .finger_subsets
-        .iter()
-        .map(|f| subset_sets_in(&closure_restriction, f, &regions, &candidates, settings.mu))
-        .collect::<Result<Vec<_>, _>>()?;
-    let reach: Vec<f64> = model.hand.fingers.iter().map(reach_m).collect();
+    let setup = Setup::new(model, settings, geometry)?;
     let t1 = Instant::now();
-    let input = SearchInput {
-        model,
-        settings,
-        options,
-        candidates: &candidates,
-        subsets: &subsets,
-        reach: &reach,
-        fast_kernel: true,
-        isa,
-    };
-    let outcome = search::search(&input, progress, start, control)?;
+    let outcome = search::search(&setup.input(model, settings, options), progress, start, control)?;
     let t2 = Instant::now();
+    let search_s = (t2 - t1).as_secs_f64();
+    Ok(finish(model, settings, options, setup, outcome, ((t1 - start).as_secs_f64(), search_s, t2)))
+}
 
+/// The pose-independent work of a search: the instruction set, the collision stage, the contact
+/// candidates, the finger regions, the force-closure sets of every subset and the fingers' reach.
+pub(crate) struct Setup<'g> {
+    isa: Isa,
+    stage: Option<PlanCollisions<'g>>,
+    candidates: Vec<Candidate>,
+    regions: Vec<Vec<u32>>,
+    subsets: Vec<search::SubsetSets>,
+    reach: Vec<f64>,
+}
+
+impl<'g> Setup<'g> {
+    /// The setup of `settings`' search of `model`, with the collision stage when
+    /// `settings.collisions` and `geometry` is given.
+    pub(crate) fn new(
+        model: &'g SystemModel,
+        settings: &SpatialPlanSettings,
+        geometry: Option<&'g HandCollisionGeometry>,
+    ) -> Result<Self, Error> {
+        let isa = Isa::detect()?;
+        let stage = match geometry {
+            Some(g) if settings.collisions => {
+                Some(PlanCollisions::new(model, g, settings.collision_margin_m, settings.distal_link)?)
+            }
+            _ => None,
+        };
+        let candidates = contact_candidates(&model.object, settings)?;
+        let regions = finger_regions(model, settings, &candidates)?;
+        let closure_restriction = object_frame_restriction(model, &settings.nominal_orientation.rotation());
+        check_closure_work(settings, &regions)?;
+        let subsets = settings
+            .finger_subsets
+            .iter()
+            .map(|f| subset_sets_in(&closure_restriction, f, &regions, &candidates, settings.mu))
+            .collect::<Result<Vec<_>, _>>()?;
+        let reach: Vec<f64> = model.hand.fingers.iter().map(reach_m).collect();
+        Ok(Setup { isa, stage, candidates, regions, subsets, reach })
+    }
+
+    /// The search's input.
+    pub(crate) fn input<'a>(
+        &'a self,
+        model: &'a SystemModel,
+        settings: &'a SpatialPlanSettings,
+        options: &'a AnalysisOptions,
+    ) -> SearchInput<'a> {
+        SearchInput {
+            model,
+            settings,
+            options,
+            candidates: &self.candidates,
+            subsets: &self.subsets,
+            reach: &self.reach,
+            fast_kernel: true,
+            isa: self.isa,
+        }
+    }
+}
+
+/// Stage 4 on the survivors of `outcome`, the counts and the refinement: the plan of a search
+/// whose setup took `setup_s` and search `search_s` (s) and ended at `t2`.
+pub(crate) fn finish(
+    model: &SystemModel,
+    settings: &SpatialPlanSettings,
+    options: &AnalysisOptions,
+    setup: Setup<'_>,
+    outcome: search::SearchOutcome,
+    (setup_s, search_s, t2): (f64, f64, Instant),
+) -> SpatialPlan {
+    let Setup { isa, mut stage, candidates, regions, subsets, reach: _ } = setup;
     // Stage 4, lazily in rank order: the collisions, then the full analysis (grip, friction,
     // effort limits) of the collision-free, in parallel batches whose results are taken in order.
     let k = settings.top_k;
@@ -620,9 +668,8 @@ pub fn plan_spatial_with(
         collision_free,
         reported: top.len() as u64,
     };
-    let search_s = (t2 - t1).as_secs_f64();
     let timings = SpatialPlanTimings {
-        setup_s: (t1 - start).as_secs_f64(),
+        setup_s,
         search_s,
         report_s: t2.elapsed().as_secs_f64(),
         candidates_per_s: if search_s > 0.0 { outcome.evaluated_here as f64 / search_s } else { 0.0 },
@@ -631,7 +678,7 @@ pub fn plan_spatial_with(
     // Beyond the discrete space: the best grasps refined continuously (its own time_s).
     let refined = (!settings.refine.is_off())
         .then(|| refine::refine_spatial(model, settings, options, stage.as_ref(), &top).by_condition_number());
-    Ok(SpatialPlan {
+    SpatialPlan {
         settings: settings.clone(),
         timings,
         counts,
@@ -641,7 +688,7 @@ pub fn plan_spatial_with(
         top,
         resume_state: outcome.state,
         refined,
-    })
+    }
 }
 #[cfg(test)]
 #[path = "planar_scene_tests.rs"]

@@ -20,6 +20,7 @@ use crate::hand::ik::{check_joint_limits, inverse_kinematics, nearest_posture, r
 use crate::hand::kinematics::{forward_kinematics, tip_jacobian};
 use crate::object::{ObjectModel, Shape, SurfacePoint};
 use crate::planner::Isa;
+use crate::planner::part::Part;
 use crate::progress::{Cancel, Progress, ProgressUpdate};
 use crate::space::{Dimension, Restriction};
 use crate::system::configuration::contact_finger;
@@ -1029,6 +1030,39 @@ pub fn search(
     start: Instant,
     control: SearchControl<'_>,
 ) -> Result<SearchOutcome, Error> {
+    search_part(input, progress, start, control, None)
+}
+
+/// The poses a search visits, in its order, and the candidates at each: fixed by the settings
+/// and the seed (see [`search`]).
+pub struct Schedule {
+    /// The poses, in the order visited.
+    pub poses: Vec<usize>,
+    /// Per pose of `poses`, the sampled candidates (empty when exhaustive: every candidate).
+    pub work: Vec<PoseWork>,
+    /// Whether the whole space is enumerated.
+    pub exhaustive: bool,
+    /// Candidates in the space (poses x force-closure sets).
+    pub space: u64,
+}
+
+impl Schedule {
+    /// Batches of [`POSE_BATCH`] poses.
+    pub fn batches(&self) -> usize {
+        self.poses.len().div_ceil(POSE_BATCH)
+    }
+
+    /// Candidates to evaluate: the space when enumerated, else `plan.budget_evaluations`.
+    pub fn candidates(&self, settings: &SpatialPlanSettings) -> u64 {
+        if self.exhaustive { self.space } else { settings.budget_evaluations }
+    }
+}
+
+/// The [`Schedule`] of the search of `input`.
+///
+/// # Errors
+/// A space beyond `plan.max_candidates`.
+pub fn schedule(input: &SearchInput<'_>) -> Result<Schedule, Error> {
     let s = input.settings;
     let poses = s.pose_count();
     let per_pose: u64 = input.subsets.iter().map(|x| x.closed.len() as u64).sum();
@@ -1119,6 +1153,24 @@ pub fn search(
     if !exhaustive {
         work = order.iter().map(|&i| work[i].clone()).collect();
     }
+    Ok(Schedule { poses: pose_list, work, exhaustive, space })
+}
+
+/// [`search`] of the batches of `part` only (all with `None`): a part visits the batches of its
+/// range ([`Part::range`] of the batches) and is never resumed; the sum of the counts of the
+/// parts of a search and the merged ranking of their survivors are those of the whole search.
+///
+/// # Errors
+/// As [`search`], and a part with a resumed state (the field `shard` is named).
+pub fn search_part(
+    input: &SearchInput<'_>,
+    progress: Progress<'_>,
+    start: Instant,
+    control: SearchControl<'_>,
+    part: Option<Part>,
+) -> Result<SearchOutcome, Error> {
+    let s = input.settings;
+    let Schedule { poses: pose_list, work, exhaustive, space } = schedule(input)?;
     let every: PoseWork = vec![None; input.subsets.len()];
     let total = pose_list.len() as u64;
     let batches = pose_list.len().div_ceil(POSE_BATCH);
@@ -1134,13 +1186,24 @@ pub fn search(
         Some(state) => (resume_from(state, &progress_now, space, input)?, state.counts),
         None => (Vec::new(), PoseCounts::default()),
     };
-    let first = control.resume.map_or(0, |st| st.progress.batches_done as usize);
+    if part.is_some() && control.resume.is_some() {
+        return Err(Error::invalid("shard", "a shard is searched whole, never resumed", "run the shard afresh"));
+    }
+    let range = part.map_or(0..batches, |p| p.range(batches));
+    let first = control.resume.map_or(range.start, |st| st.progress.batches_done as usize);
     let resumed_evaluated = counts.evaluated;
-    let mut visited = (first * POSE_BATCH).min(pose_list.len()) as u64;
+    let mut visited = if part.is_some() { 0 } else { (first * POSE_BATCH).min(pose_list.len()) as u64 };
     let done = std::sync::atomic::AtomicU64::new(visited);
+    // A part's progress counts its own poses.
+    let total = match part {
+        Some(_) => {
+            ((range.end * POSE_BATCH).min(pose_list.len()) - (range.start * POSE_BATCH).min(pose_list.len())) as u64
+        }
+        None => total,
+    };
     let (mut stopped_by_time, mut interrupted) = (false, false);
     let mut batches_done = first;
-    for (b, chunk) in pose_list.chunks(POSE_BATCH).enumerate().skip(first) {
+    for (b, chunk) in pose_list.chunks(POSE_BATCH).enumerate().take(range.end).skip(first) {
         if control.cancel.is_cancelled() {
             interrupted = true;
             break;
@@ -1173,7 +1236,7 @@ pub fn search(
     progress_now.batches_done = batches_done as u64;
     progress_now.poses_done = visited;
     progress_now.candidates_done = counts.evaluated;
-    let state = (batches_done < batches).then(|| SearchState {
+    let state = (part.is_none() && batches_done < range.end).then(|| SearchState {
         progress: progress_now,
         space,
         counts,
