@@ -107,6 +107,26 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// Plan one hand for many objects: the scenarios given, or every mesh of `--meshes DIR` in the
+    /// scenario file `--template`; each plan written as it finishes (OUT/<object>.json and a line
+    /// of OUT/results.jsonl), a failing object recorded with its message; run again to resume.
+    PlanBatch {
+        /// Scenario files or built-in names (without `--meshes`).
+        #[arg(value_name = "SCENARIO", required_unless_present = "meshes")]
+        scenarios: Vec<String>,
+        /// A folder of meshes (.obj, .stl), each replacing `object.shape.file` of `--template`.
+        #[arg(long, value_name = "DIR", requires = "template", conflicts_with = "scenarios")]
+        meshes: Option<PathBuf>,
+        /// The template scenario file of `--meshes`.
+        #[arg(long, value_name = "FILE")]
+        template: Option<String>,
+        /// Override a field of every object's scenario (repeatable).
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
+        /// The output directory.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// List the built-in scenarios, print one as TOML, or export one with its data files.
     Scenarios {
         /// Print this built-in scenario's TOML (a starting point for your own file).

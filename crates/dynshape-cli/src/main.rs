@@ -130,6 +130,14 @@ fn run() -> Result<Outcome> {
         Command::Merge { shards, json, out } => {
             print(pipe::merge(&pipe::MergeRequest { shards, json, out })?, json, &bar)
         }
+        Command::PlanBatch { scenarios, meshes, template, set, out } => {
+            let objects = match (meshes, template) {
+                (Some(dir), Some(template)) => pipe::BatchObjects::Meshes { template, dir },
+                _ => pipe::BatchObjects::Scenarios(scenarios),
+            };
+            let request = pipe::BatchRequest { objects, overrides: set, flags: Default::default(), budget: None, out };
+            print(pipe::plan_batch(&request, hooks)?, false, &bar)
+        }
         Command::Scenarios { show, export } => {
             let text = pipe::scenarios(show.as_deref(), export.as_deref().map(|e| (&e[0][..], e[1].as_ref())))?;
             emit(&text).map(|()| Outcome::Done)

@@ -11,6 +11,7 @@
 //! command draws ([`draw`], with the `figures` feature).
 
 pub mod analyze;
+pub mod batch;
 pub mod command;
 pub mod draw;
 pub mod map;
@@ -23,6 +24,7 @@ pub mod shard;
 pub mod simulate;
 
 pub use analyze::{AnalyzeRequest, analyze, analyze_scenario};
+pub use batch::{BatchObjects, BatchRequest, BatchSummary, plan_batch};
 pub use command::{
     CommandError, CommandResult, EXIT_INFEASIBLE, EXIT_INTERRUPTED, Hooks, Input, Outcome, Source, error_text,
     is_non_finite, load, load_text,
