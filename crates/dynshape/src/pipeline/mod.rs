@@ -11,6 +11,7 @@
 //! command draws ([`draw`], with the `figures` feature).
 
 pub mod analyze;
+pub mod batch;
 pub mod command;
 pub mod draw;
 pub mod map;
@@ -19,9 +20,11 @@ pub mod plan;
 pub mod reproduce;
 pub mod scatter;
 pub mod scenarios;
+pub mod shard;
 pub mod simulate;
 
 pub use analyze::{AnalyzeRequest, analyze, analyze_scenario};
+pub use batch::{BatchObjects, BatchRequest, BatchSummary, plan_batch};
 pub use command::{
     CommandError, CommandResult, EXIT_INFEASIBLE, EXIT_INTERRUPTED, Hooks, Input, Outcome, Source, error_text,
     is_non_finite, load, load_text,
@@ -37,4 +40,5 @@ pub use plan::{
 pub use reproduce::reproduce;
 pub use scatter::{DisturbanceScatter, check_simulation_budget, disturbance_scatter, disturbance_scatter_cancellable};
 pub use scenarios::{export_scenario, scenarios};
+pub use shard::{MergeRequest, ShardFile, ShardRequest, merge, merge_shards, plan_shard};
 pub use simulate::{SimulateRequest, Simulation, simulate};
