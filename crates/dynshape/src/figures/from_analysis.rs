@@ -202,13 +202,19 @@ fn arr(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
 
+/// Slant length of a drawn friction cone as a fraction of the object's bounding size: the cone's
+/// height is this times cos(atan(mu)) of it (0.54 of it for mu = 0.5, 0.42 for mu = 1).
+pub const CONE_FRACTION_OF_OBJECT: f64 = 0.6;
+
 /// The spatial grasp figure's scene: the fingers at the analysed configuration (joints and
 /// fingertip from `hand::kinematics::forward_kinematics`, as the configuration holds them), the
 /// object's triangles at the pose, the contacts with their friction cones, the left singular
 /// vectors of `N` at the task point and the precision axis.
 ///
-/// Sizes: the cones' slant length is 0.35 and the σ1 arrow 0.8 of the object's radius (largest
-/// distance of a surface vertex from the centre of mass). Singular vectors are drawn when `N` has
+/// Sizes: the cones' slant length is [`CONE_FRACTION_OF_OBJECT`] of the object's bounding size
+/// (largest side of the axis-aligned box of its surface at the pose, m), so a cone is as visible
+/// next to a 16 mm peg as next to a 100 mm box; the σ1 arrow is 0.8 of the object's radius
+/// (largest distance of a surface vertex from the centre of mass). Singular vectors are drawn when `N` has
 /// one row per point coordinate (its rows are the task point's position); otherwise they are
 /// left out and a note says so.
 pub fn spatial_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> SpatialScene {
@@ -227,6 +233,15 @@ pub fn spatial_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> S
     let radius =
         triangles.iter().flatten().map(|p| (p - pose.position).norm()).filter(|r| r.is_finite()).fold(0.0, f64::max);
     let radius = if radius > 0.0 { radius } else { 0.05 };
+    let (lo, hi) = triangles
+        .iter()
+        .flatten()
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .fold((Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)), |(lo, hi), p| {
+            (lo.inf(p), hi.sup(p))
+        });
+    let bounding = (hi - lo).max();
+    let bounding = if bounding.is_finite() && bounding > 0.0 { bounding } else { 2.0 * radius };
     let contacts = data
         .config
         .contact_points
@@ -279,7 +294,7 @@ pub fn spatial_scene(model: &SystemModel, data: &AnalysisData, title: &str) -> S
         fingers,
         object_triangles: triangles.iter().map(|t| t.map(|p| arr(&p))).collect(),
         contacts,
-        cone_length_m: 0.35 * radius,
+        cone_length_m: CONE_FRACTION_OF_OBJECT * bounding,
         task_point: arr(&pose.transform_point(&model.task.point)),
         singular,
         precision_axes,
@@ -398,6 +413,38 @@ mod tests {
         assert_eq!(plate.len(), 8);
         let (area, volume, _) = surface_integrals(&plate);
         assert!((area - 2.0 * 6e-4).abs() < 1e-15 && volume.abs() < 1e-18, "{area} {volume}");
+    }
+
+    #[test]
+    fn the_cones_and_the_view_target_scale_with_a_small_object_in_a_large_hand() {
+        let loaded = scenario::load("trifinger_peg", &[]).expect("built-in");
+        let b = scenario::build(&loaded.scenario).expect("builds");
+        let data = analysis_data(&b.model, &b.pose, &b.analysis_options()).expect("feasible");
+        let scene = spatial_scene(&b.model, &data, "peg");
+        let pts: Vec<Vector3<f64>> = scene.object_triangles.iter().flatten().map(|p| Vector3::from(*p)).collect();
+        let lo = pts.iter().fold(Vector3::repeat(f64::INFINITY), |a, p| a.inf(p));
+        let hi = pts.iter().fold(Vector3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
+        let size = (hi - lo).max();
+        // The peg is far smaller than the hand: the fingers' joints span several times its size.
+        let joints: Vec<Vector3<f64>> =
+            scene.fingers.iter().flat_map(|f| f.points.iter().map(|p| Vector3::from(*p))).collect();
+        let hand = (joints.iter().fold(Vector3::repeat(f64::INFINITY), |a, p| a.inf(p))
+            - joints.iter().fold(Vector3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p)))
+        .abs()
+        .max();
+        assert!(hand > 3.0 * size, "hand {hand} m, object {size} m");
+        // Each cone's height (slant length times cos atan mu) is 0.5 to 1 of the object's size
+        // (the peg's mu is 0.5).
+        for c in &scene.contacts {
+            assert!(c.mu <= 0.5, "{}", c.mu);
+            let height = scene.cone_length_m * c.mu.atan().cos();
+            assert!((0.5 * size..=size).contains(&height), "cone height {height} m, object {size} m");
+        }
+        // The interactive view turns about the object: its bounding-box centre, at the peg's
+        // (symmetric) centre of mass to within 1% of its size.
+        let t = Vector3::from(crate::figures::html::view_target(&scene).expect("an object"));
+        assert!((t - 0.5 * (lo + hi)).norm() < 1e-12);
+        assert!((t - b.pose.position).norm() < 0.01 * size, "{t} vs {}", b.pose.position);
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! A self-contained interactive 3-D view of a [`SpatialScene`]: one HTML file
 //! with the geometry embedded as JSON and inline JavaScript drawing it on a canvas (drag to rotate,
-//! wheel to zoom, buttons for the figure's four views). It needs no network access: no external
+//! shift-drag or right-drag to pan, wheel to zoom, buttons for the figure's four views and to
+//! re-centre). The camera turns and zooms about the object's centre ([`view_target`]), so the
+//! object stays in the view however far it is from the middle of the hand. It needs no network access: no external
 //! script, style sheet, font or image.
 //!
 //! The drawing follows the static figure ([`super::spatial_grasp_figure`]): back faces culled,
@@ -29,6 +31,31 @@ fn point(p: &[f64; 3]) -> Value {
 
 fn finite(p: &[f64; 3]) -> bool {
     p.iter().all(|v| v.is_finite())
+}
+
+/// The point the view turns and zooms about, hand frame, m: the centre of the object's bounding
+/// box, or the contacts' centroid when there is no object surface; `None` when neither has a
+/// finite point (the page then uses the scene's middle).
+pub fn view_target(scene: &SpatialScene) -> Option<[f64; 3]> {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let mut any = false;
+    for p in scene.object_triangles.iter().filter(|t| t.iter().all(finite)).flatten() {
+        any = true;
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    if any {
+        return Some([0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k])));
+    }
+    let pts: Vec<&[f64; 3]> = scene.contacts.iter().map(|c| &c.point).filter(|p| finite(p)).collect();
+    if pts.is_empty() {
+        return None;
+    }
+    let n = pts.len() as f64;
+    Some([0, 1, 2].map(|k| pts.iter().map(|p| p[k]).sum::<f64>() / n))
 }
 
 /// The scene as the JSON the page reads: only finite values (a non-finite triangle or point is
@@ -69,6 +96,7 @@ pub fn scene_json(scene: &SpatialScene) -> Value {
         "fingers": fingers,
         "contacts": contacts,
         "cone_length_m": or0(scene.cone_length_m),
+        "target": view_target(scene).map_or(Value::Null, |t| point(&t)),
         "task_point": if finite(&scene.task_point) { point(&scene.task_point) } else { Value::Null },
         "singular": singular,
         "precision_axes": scene.precision_axes.iter().filter(|a| finite(a)).collect::<Vec<_>>(),
@@ -127,9 +155,10 @@ canvas { display: block; cursor: grab; }
 </style>
 </head>
 <body>
-<div id="bar"><b>{{TITLE}}</b> &nbsp; drag: rotate, wheel: zoom &nbsp;
+<div id="bar"><b>{{TITLE}}</b> &nbsp; drag: rotate, shift-drag or right-drag: pan, wheel: zoom about the object &nbsp;
 <button data-v="front">front x-z</button><button data-v="side">side y-z</button>
-<button data-v="top">top x-y</button><button data-v="oblique">oblique</button></div>
+<button data-v="top">top x-y</button><button data-v="oblique">oblique</button>
+<button id="recentre">re-centre on the object</button></div>
 <div id="info"></div>
 <canvas id="view"></canvas>
 <script id="{{ID}}" type="application/json">{{DATA}}</script>
@@ -160,6 +189,9 @@ const size = Math.max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1e-3);
 const VIEWS = { front: [-Math.PI / 2, 0], side: [0, 0], top: [-Math.PI / 2, Math.PI / 2], oblique: [-55 * Math.PI / 180, 25 * Math.PI / 180] };
 let [yaw, pitch] = VIEWS.oblique;
 let zoom = 1;
+// The point the view turns and zooms about, m: the object's centre; panning moves it.
+let target = S.target || centre;
+const scale = () => zoom * Math.min(cv.width, cv.height) / (1.3 * size);
 // The view basis: toward the viewer at azimuth yaw and elevation pitch, z up on screen.
 function basis() {
   const p = Math.max(-1.5707, Math.min(1.5707, pitch));
@@ -180,8 +212,8 @@ const cones = S.contacts.map(cone);
 const SV = ["#005aaa", "#009673", "#cc328c"];
 function draw() {
   const W = cv.width = window.innerWidth, H = cv.height = window.innerHeight - 40;
-  const B = basis(), s = zoom * Math.min(W, H) / (1.3 * size);
-  const scr = (p) => { const d = sub(p, centre); return [W / 2 + s * dot(B.r, d), H / 2 - s * dot(B.u, d)]; };
+  const B = basis(), s = scale();
+  const scr = (p) => { const d = sub(p, target); return [W / 2 + s * dot(B.r, d), H / 2 - s * dot(B.u, d)]; };
   const depth = (p) => dot(B.t, p);
   ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, W, H);
   const items = [];
@@ -261,13 +293,17 @@ info.push("hand frame; cones: half-angle atan(mu)");
 S.notes.forEach((n) => info.push(n));
 document.getElementById("info").textContent = info.join("\n");
 let drag = null;
-cv.addEventListener("mousedown", (e) => { drag = [e.clientX, e.clientY]; });
+cv.addEventListener("contextmenu", (e) => e.preventDefault());
+cv.addEventListener("mousedown", (e) => { drag = { x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 2 }; });
 window.addEventListener("mouseup", () => { drag = null; });
 window.addEventListener("mousemove", (e) => { if (!drag) return;
-  yaw -= 0.01 * (e.clientX - drag[0]); pitch = Math.max(-1.5707, Math.min(1.5707, pitch + 0.01 * (e.clientY - drag[1])));
-  drag = [e.clientX, e.clientY]; draw(); });
+  const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
+  if (drag.pan) { const B = basis(), s = scale(); target = add(target, add(mul(B.r, -dx / s), mul(B.u, dy / s))); }
+  else { yaw -= 0.01 * dx; pitch = Math.max(-1.5707, Math.min(1.5707, pitch + 0.01 * dy)); }
+  drag.x = e.clientX; drag.y = e.clientY; draw(); });
+document.getElementById("recentre").addEventListener("click", () => { target = S.target || centre; zoom = 1; draw(); });
 cv.addEventListener("wheel", (e) => { e.preventDefault(); zoom *= Math.exp(-0.0015 * e.deltaY); draw(); }, { passive: false });
-document.querySelectorAll("#bar button").forEach((b) => b.addEventListener("click", () => { [yaw, pitch] = VIEWS[b.dataset.v]; draw(); }));
+document.querySelectorAll("#bar button[data-v]").forEach((b) => b.addEventListener("click", () => { [yaw, pitch] = VIEWS[b.dataset.v]; draw(); }));
 window.addEventListener("resize", draw);
 draw();
 </script>
@@ -342,6 +378,34 @@ mod tests {
         assert_eq!(v["condition_number"].as_f64(), Some(2.5));
         assert_eq!(v["task_point"], json!([0.0, 0.0, 0.12]));
         assert_eq!(v["precision_axes"].as_array().unwrap().len(), 2);
+    }
+
+    #[test]
+    fn the_camera_turns_about_the_object_centre_and_pans() {
+        let page = html_document(&scene());
+        // The object's bounding box (the non-finite triangle left out) is [0, 0.02]^2 x [0.1, 0.12].
+        let v = embedded(&page);
+        let t: Vec<f64> = v["target"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        for (got, want) in t.iter().zip([0.01, 0.01, 0.11]) {
+            assert!((got - want).abs() < 1e-7, "{t:?}");
+        }
+        // The scene's middle (with the finger from z = 0) is elsewhere: the target is not it.
+        assert!((t[2] - 0.06).abs() > 0.04);
+        // The script starts at the embedded target and projects about it.
+        assert!(page.contains("let target = S.target || centre;"));
+        assert!(page.contains("const scr = (p) => { const d = sub(p, target);"));
+        assert!(!page.contains("sub(p, centre)"));
+        // Panning moves the target; the on-screen hint says how.
+        assert!(page.contains("target = add(target,"));
+        assert!(page.contains("shift-drag or right-drag: pan"));
+        // Without an object the contacts' centroid is the target; with neither, none.
+        let mut no_object = scene();
+        no_object.object_triangles.clear();
+        no_object.contacts.push(ContactMark3 { point: [0.03, 0.02, 0.1], inward_normal: [1.0, 0.0, 0.0], mu: 0.5 });
+        assert_eq!(view_target(&no_object), Some([0.02, 0.01, 0.1]));
+        no_object.contacts.clear();
+        assert_eq!(view_target(&no_object), None);
+        assert_eq!(embedded(&html_document(&no_object))["target"], Value::Null);
     }
 
     #[test]

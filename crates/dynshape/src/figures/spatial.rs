@@ -25,9 +25,14 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::util::{self, Chart2, Mark};
 use super::{Figure, FigureError, FigurePaths, write_figure_sized};
 
-/// Size of the spatial grasp figure, pixels (width, height): four panels need more room than the
-/// planar figures' [`super::FIGURE_SIZE_PX`].
-pub const SPATIAL_FIGURE_SIZE_PX: (u32, u32) = (1800, 1400);
+/// Size of the spatial grasp figure, pixels (width, height): four scene panels and two close-up
+/// panels need more room than the planar figures' [`super::FIGURE_SIZE_PX`].
+pub const SPATIAL_FIGURE_SIZE_PX: (u32, u32) = (2400, 1400);
+/// Margin around the close-up panels' frame (the object's bounding box, the contacts and their
+/// cones), as a fraction of the frame's larger side.
+const CLOSE_UP_MARGIN: f64 = 0.12;
+/// Smallest side of the close-up frame, mm (a point-sized object still gets a readable panel).
+const CLOSE_UP_MIN_SIDE_MM: f64 = 1.0;
 
 /// Metres to millimetres.
 const MM: f64 = 1000.0;
@@ -112,7 +117,9 @@ pub struct SpatialScene {
 }
 
 /// Draws the spatial grasp figure into `<dir>/<stem>.svg` and `<dir>/<stem>.png`,
-/// [`SPATIAL_FIGURE_SIZE_PX`] in size: four views in a 2 x 2 grid, axes in mm, and a legend.
+/// [`SPATIAL_FIGURE_SIZE_PX`] in size: four views of the whole scene in a 2 x 2 grid with one
+/// scale, a column of two close-up views (oblique and front) framed on the object and its
+/// contacts with their own scale, axes in mm, and a legend.
 pub fn spatial_grasp_figure(scene: &SpatialScene, dir: &Path, stem: &str) -> Result<FigurePaths, FigureError> {
     write_figure_sized(scene, dir, stem, SPATIAL_FIGURE_SIZE_PX)
 }
@@ -418,6 +425,33 @@ fn extent_points(scene: &SpatialScene, surface: &Surface) -> Vec<Vector3<f64>> {
     pts
 }
 
+/// Every point the close-up views frame, hand frame, m: the object's vertices, the contacts,
+/// their friction cones' rims, and the task point with its singular arrows.
+fn close_up_points(scene: &SpatialScene, surface: &Surface) -> Vec<Vector3<f64>> {
+    let mut pts: Vec<Vector3<f64>> = surface.triangles.iter().flatten().copied().collect();
+    let cone_len = util::positive_or(scene.cone_length_m, 0.0);
+    for c in &scene.contacts {
+        let p = v3(&c.point);
+        if finite3(&p) {
+            pts.push(p);
+        }
+        if let Some((rim, _)) = cone_points(c, cone_len) {
+            pts.extend(rim);
+        }
+    }
+    let task = v3(&scene.task_point);
+    if finite3(&task) && !pts.is_empty() {
+        pts.push(task);
+        let len = util::positive_or(scene.arrow_length_m, 0.0);
+        for s in &scene.singular {
+            if let Some(d) = unit3(&v3(&s.direction)) {
+                pts.push(task + len * relative(s) * d);
+            }
+        }
+    }
+    pts
+}
+
 /// The precision axis is drawn this multiple of the arrow length to both sides of the task point.
 const PRECISION_AXIS_FRACTION: f64 = 1.15;
 
@@ -430,6 +464,8 @@ fn relative(s: &SingularArrow) -> f64 {
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct PanelLayout {
     pub(super) view: View,
+    /// A close-up panel (framed on the object and contacts) rather than a whole-scene panel.
+    pub(super) close_up: bool,
     pub(super) x: Range<f64>,
     pub(super) y: Range<f64>,
     /// Pixel columns and rows of the plotting rectangle (absolute, on the root area).
@@ -474,11 +510,53 @@ fn panel_chart<'a, DB: DrawingBackend>(
     Ok(chart)
 }
 
-/// The four view panels with their layouts, and the legend panel.
+/// The view panels with their layouts, and the legend panel.
 type Panels<DB> = (Vec<(DrawingArea<DB, Shift>, PanelLayout)>, DrawingArea<DB, Shift>);
 
-/// Splits the root into the title band, four panels and the legend panel, and fits the scene in
-/// the panels with one shared scale and equal aspect.
+/// The caption of a panel.
+fn caption(view: &View, close_up: bool) -> String {
+    if close_up { format!("close-up, {}", view.name) } else { view.name.to_string() }
+}
+
+/// Fits `points` in the panels of `views` with one shared scale (mm per pixel) and equal aspect:
+/// each panel's data ranges, mm.
+fn fit(
+    points: &[Vector3<f64>],
+    views: &[View],
+    rects: &[(Range<i32>, Range<i32>)],
+    pad: f64,
+    min_side: f64,
+) -> Vec<(Range<f64>, Range<f64>)> {
+    let mut bounds = Vec::new();
+    let mut scale: f64 = 0.0;
+    for (view, (cols, rows)) in views.iter().zip(rects) {
+        let mut b = util::Bounds::default();
+        for p in points {
+            let [u, v] = view.project(p);
+            b.add([MM * u, MM * v]);
+        }
+        let (x, y) = b.ranges(pad, min_side, [-100.0..100.0, -100.0..100.0]);
+        let (w, h) = (span_px(cols), span_px(rows));
+        scale = scale.max((x.end - x.start) / w).max((y.end - y.start) / h);
+        bounds.push((x, y, w, h));
+    }
+    bounds
+        .into_iter()
+        .map(|(x, y, w, h)| {
+            let widen = |r: &Range<f64>, n: f64| {
+                let c = 0.5 * (r.start + r.end);
+                (c - 0.5 * scale * n)..(c + 0.5 * scale * n)
+            };
+            let (xw, yw) = (widen(&x, w), widen(&y, h));
+            if util::usable_range(&xw) && util::usable_range(&yw) { (xw, yw) } else { (x, y) }
+        })
+        .collect()
+}
+
+/// Splits the root into the title band, a 2 x 3 grid and the legend panel. The left 2 x 2 block
+/// holds the four whole-scene views (one shared scale, equal aspect); the right column the
+/// close-up oblique and front views, framed on the object's bounding box, the contacts and their
+/// cones plus a margin (their own shared scale).
 fn layout<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     scene: &SpatialScene,
@@ -486,38 +564,29 @@ fn layout<DB: DrawingBackend>(
 ) -> Result<Panels<DB>, FigureError> {
     let title = util::title_with_c(&scene.title, scene.condition_number);
     let (area, legend) = util::layout(root, &title)?;
-    let panels = area.split_evenly((2, 2));
-    let points = extent_points(scene, surface);
-    let views = View::standard();
-    // Plotting-rectangle sizes (the panels are equal but their pixel counts may differ by one).
-    let mut rects = Vec::new();
-    for (panel, view) in panels.iter().zip(&views) {
-        let probe = panel_chart(panel, view.name, 0.0..1.0, 0.0..1.0)?;
-        rects.push(probe.plotting_area().get_pixel_range());
-    }
-    // Projected bounds per view, mm, and the common scale, mm per pixel.
-    let mut bounds = Vec::new();
-    let mut scale: f64 = 0.0;
-    for (view, (cols, rows)) in views.iter().zip(&rects) {
-        let mut b = util::Bounds::default();
-        for p in &points {
-            let [u, v] = view.project(p);
-            b.add([MM * u, MM * v]);
-        }
-        let (x, y) = b.ranges(0.06, 10.0, [-100.0..100.0, -100.0..100.0]);
-        let (w, h) = (span_px(cols), span_px(rows));
-        scale = scale.max((x.end - x.start) / w).max((y.end - y.start) / h);
-        bounds.push((x, y, w, h));
-    }
+    // Row-major: scene panels at 0, 1, 3, 4; close-ups at 2 and 5.
+    let mut grid: Vec<Option<DrawingArea<DB, Shift>>> = area.split_evenly((2, 3)).into_iter().map(Some).collect();
+    let mut take = |i: usize| grid.get_mut(i).and_then(Option::take);
+    let scene_panels: Vec<_> = [0, 1, 3, 4].into_iter().filter_map(&mut take).collect();
+    let close_panels: Vec<_> = [2, 5].into_iter().filter_map(&mut take).collect();
+    let scene_views = View::standard();
+    let close_views = [scene_views[3], scene_views[0]];
     let mut out = Vec::new();
-    for ((panel, view), ((x, y, w, h), px)) in panels.into_iter().zip(views).zip(bounds.into_iter().zip(rects)) {
-        let widen = |r: Range<f64>, n: f64| {
-            let c = 0.5 * (r.start + r.end);
-            (c - 0.5 * scale * n)..(c + 0.5 * scale * n)
+    for (panels, views, close_up) in [(scene_panels, &scene_views[..], false), (close_panels, &close_views[..], true)] {
+        // Plotting-rectangle sizes (the panels are equal but their pixel counts may differ by one).
+        let mut rects = Vec::new();
+        for (panel, view) in panels.iter().zip(views) {
+            let probe = panel_chart(panel, &caption(view, close_up), 0.0..1.0, 0.0..1.0)?;
+            rects.push(probe.plotting_area().get_pixel_range());
+        }
+        let ranges = if close_up {
+            fit(&close_up_points(scene, surface), views, &rects, CLOSE_UP_MARGIN, CLOSE_UP_MIN_SIDE_MM)
+        } else {
+            fit(&extent_points(scene, surface), views, &rects, 0.06, 10.0)
         };
-        let (xw, yw) = (widen(x.clone(), w), widen(y.clone(), h));
-        let (x, y) = if util::usable_range(&xw) && util::usable_range(&yw) { (xw, yw) } else { (x, y) };
-        out.push((panel, PanelLayout { view, x, y, px }));
+        for ((panel, view), ((x, y), px)) in panels.into_iter().zip(views).zip(ranges.into_iter().zip(rects)) {
+            out.push((panel, PanelLayout { view: *view, close_up, x, y, px }));
+        }
     }
     Ok((out, legend))
 }
@@ -612,8 +681,37 @@ fn singular_color(k: usize, d: usize) -> RGBColor {
 
 const TIP_FILL: RGBColor = RGBColor(232, 226, 214);
 
-fn draw_solid<DB: DrawingBackend>(chart: &mut Chart2<'_, DB>, s: &Solid) -> Result<(), FigureError> {
+/// The part of the segment `a`-`b` inside the rectangle `x` x `y` (Liang-Barsky), or `None`.
+/// Plotters moves points outside a chart onto its border, so a finger link leaving a close-up
+/// panel is cut at the border instead.
+fn clip_segment(a: (f64, f64), b: (f64, f64), x: &Range<f64>, y: &Range<f64>) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for (p, q) in [(-dx, a.0 - x.start), (dx, x.end - a.0), (-dy, a.1 - y.start), (dy, y.end - a.1)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    (t0 <= t1).then_some(((a.0 + t0 * dx, a.1 + t0 * dy), (a.0 + t1 * dx, a.1 + t1 * dy)))
+}
+
+fn draw_solid<DB: DrawingBackend>(
+    chart: &mut Chart2<'_, DB>,
+    s: &Solid,
+    x: &Range<f64>,
+    y: &Range<f64>,
+) -> Result<(), FigureError> {
     let area = chart.plotting_area();
+    let inside = |p: &(f64, f64)| x.contains(&p.0) && y.contains(&p.1);
     match s {
         Solid::Triangle { pts, fill, creases } => {
             area.draw(&Polygon::new(pts.to_vec(), fill.filled()))?;
@@ -627,7 +725,12 @@ fn draw_solid<DB: DrawingBackend>(chart: &mut Chart2<'_, DB>, s: &Solid) -> Resu
                 }
             }
         }
-        Solid::Link { a, b } => area.draw(&PathElement::new(vec![*a, *b], util::LINK.stroke_width(10)))?,
+        Solid::Link { a, b } => {
+            if let Some((a, b)) = clip_segment(*a, *b, x, y) {
+                area.draw(&PathElement::new(vec![a, b], util::LINK.stroke_width(10)))?;
+            }
+        }
+        Solid::Joint { at, .. } | Solid::Tip { at, .. } if !inside(at) => {}
         Solid::Joint { at, base } => {
             let fill = if *base { util::LINK } else { WHITE };
             area.draw(&Circle::new(*at, 8, fill.filled()))?;
@@ -654,12 +757,12 @@ fn draw_view<DB: DrawingBackend>(
     surface: &Surface,
 ) -> Result<(), FigureError> {
     let view = &layout.view;
-    let mut chart = panel_chart(panel, view.name, layout.x.clone(), layout.y.clone())?;
+    let mut chart = panel_chart(panel, &caption(view, layout.close_up), layout.x.clone(), layout.y.clone())?;
     util::draw_mesh(&mut chart, view.x_label, view.y_label)?;
     let (cols, _) = &layout.px;
     let mm_per_px = (layout.x.end - layout.x.start) / span_px(cols);
     for s in solids(scene, surface, view, mm_per_px) {
-        draw_solid(&mut chart, &s)?;
+        draw_solid(&mut chart, &s, &layout.x, &layout.y)?;
     }
     let to2 = |p: &Vector3<f64>| {
         let [u, v] = view.project(p);
@@ -799,7 +902,11 @@ impl Figure for SpatialScene {
         legend.push((Mark::Dot { color: util::INK }, "task point"));
         let y = util::draw_legend(&legend_area, 24, &legend)?;
 
-        let mut notes = vec!["hand frame, mm; one scale".to_string(), "and equal aspect in all views".to_string()];
+        let mut notes = vec![
+            "hand frame, mm; equal aspect;".to_string(),
+            "one scale in the scene views,".to_string(),
+            "another in the close-ups".to_string(),
+        ];
         if let Some(c) = self.condition_number.filter(|c| c.is_finite()) {
             notes.push(format!("c = {c:.3} (eq. 13)"));
         }
@@ -967,7 +1074,9 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         assert!(svg.contains("front: x-z") && svg.contains("oblique"), "captions");
         let layouts = panel_layouts(&scene, SPATIAL_FIGURE_SIZE_PX);
-        assert_eq!(layouts.len(), 4);
+        assert_eq!(layouts.len(), 6);
+        assert_eq!(layouts.iter().filter(|l| l.close_up).count(), 2);
+        let layouts: Vec<PanelLayout> = layouts.into_iter().filter(|l| !l.close_up).collect();
         let scale = |l: &PanelLayout| {
             let (c, r) = &l.px;
             ((l.x.end - l.x.start) / span_px(c), (l.y.end - l.y.start) / span_px(r))
@@ -1083,6 +1192,71 @@ mod tests {
         // Shaded object pixels: the sphere covers a large part of every panel.
         let shaded = img.pixels().filter(|p| i32::from(p.0[2]) > i32::from(p.0[0]) + 40).count();
         assert!(shaded > 50_000, "{shaded}");
+    }
+
+    #[test]
+    fn a_link_leaving_a_panel_is_cut_at_its_border() {
+        let (x, y) = (0.0..10.0, 0.0..10.0);
+        assert_eq!(clip_segment((5.0, 5.0), (15.0, 5.0), &x, &y), Some(((5.0, 5.0), (10.0, 5.0))));
+        assert_eq!(clip_segment((-10.0, 5.0), (20.0, 5.0), &x, &y), Some(((0.0, 5.0), (10.0, 5.0))));
+        assert_eq!(clip_segment((1.0, 1.0), (2.0, 3.0), &x, &y), Some(((1.0, 1.0), (2.0, 3.0))));
+        assert_eq!(clip_segment((-1.0, 20.0), (20.0, 20.0), &x, &y), None);
+        assert_eq!(clip_segment((-5.0, 5.0), (5.0, 15.0), &x, &y), Some(((0.0, 10.0), (0.0, 10.0))));
+    }
+
+    #[test]
+    fn the_close_ups_frame_the_object_and_contacts_much_tighter_than_the_scene() {
+        // A 16 mm cube held by two 300 mm fingers whose bases are 300 mm apart.
+        let centre = [0.0, 0.0, 0.3];
+        let contacts = vec![
+            ContactMark3 { point: [0.008, 0.0, 0.3], inward_normal: [-1.0, 0.0, 0.0], mu: 0.8 },
+            ContactMark3 { point: [-0.008, 0.002, 0.301], inward_normal: [1.0, 0.0, 0.0], mu: 0.8 },
+        ];
+        let fingers = [-1.0, 1.0]
+            .map(|s: f64| FingerDrawing {
+                points: vec![[0.15 * s, 0.0, 0.0], [0.15 * s, 0.0, 0.15], [0.013 * s, 0.0, 0.3]],
+                tip_radius_m: 0.005,
+            })
+            .to_vec();
+        let scene = SpatialScene {
+            title: "small cube".into(),
+            fingers,
+            object_triangles: cube(centre, 0.008),
+            contacts: contacts.clone(),
+            cone_length_m: 0.012,
+            task_point: centre,
+            ..SpatialScene::default()
+        };
+        let layouts = panel_layouts(&scene, SPATIAL_FIGURE_SIZE_PX);
+        let (close, whole): (Vec<_>, Vec<_>) = layouts.into_iter().partition(|l| l.close_up);
+        assert_eq!((close.len(), whole.len()), (2, 4));
+        assert_eq!(close.iter().map(|l| l.view.name).collect::<Vec<_>>(), [whole[3].view.name, whole[0].view.name]);
+        let mm_per_px = |l: &PanelLayout| (l.x.end - l.x.start) / span_px(&l.px.0);
+        let mut corners = Vec::new();
+        for i in 0..8 {
+            let c = |k: usize| centre[k] + if i >> k & 1 == 1 { 0.008 } else { -0.008 };
+            corners.push(Vector3::new(c(0), c(1), c(2)));
+        }
+        for l in &close {
+            // Every contact and every corner of the object's bounding box is inside the frame.
+            for p in contacts.iter().map(|c| v3(&c.point)).chain(corners.iter().copied()) {
+                let [u, v] = l.view.project(&p);
+                assert!(l.x.contains(&(MM * u)) && l.y.contains(&(MM * v)), "{}: {p} outside", l.view.name);
+            }
+            // The frame is the object's size plus a margin, not the hand's: more than 5 times finer.
+            let side = (l.x.end - l.x.start).max(l.y.end - l.y.start);
+            assert!(side < 60.0, "{}: {side} mm", l.view.name);
+            assert!(mm_per_px(l) * 5.0 < mm_per_px(&whole[0]), "{} vs {}", mm_per_px(l), mm_per_px(&whole[0]));
+            // Equal aspect in the close-ups too, one scale for both.
+            let sy = (l.y.end - l.y.start) / span_px(&l.px.1);
+            assert!((sy - mm_per_px(l)).abs() < 1e-9 * sy && (mm_per_px(l) - mm_per_px(&close[0])).abs() < 1e-9 * sy);
+        }
+        // The figure names its close-ups.
+        let dir = temp_dir("close-up");
+        let paths = spatial_grasp_figure(&scene, &dir, "cube").unwrap();
+        let svg = std::fs::read_to_string(&paths.svg).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(svg.contains("close-up, oblique") && svg.contains("close-up, front"));
     }
 
     #[test]
