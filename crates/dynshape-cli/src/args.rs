@@ -61,15 +61,16 @@ pub enum Command {
     Map {
         #[command(flatten)]
         input: ScenarioArgs,
-        /// The field on the map's x axis.
-        #[arg(long, default_value = map::DEFAULT_X)]
-        x: String,
+        /// The field on the map's x axis (planar default: the first contact's height; a 3-D
+        /// scenario needs one).
+        #[arg(long)]
+        x: Option<String>,
         /// Range of the x axis, `start:stop:step` in the field's unit.
         #[arg(long, default_value = map::DEFAULT_RANGE, allow_hyphen_values = true)]
         x_range: String,
-        /// The field on the map's y axis.
-        #[arg(long, default_value = map::DEFAULT_Y)]
-        y: String,
+        /// The field on the map's y axis (planar default: the second contact's height).
+        #[arg(long)]
+        y: Option<String>,
         /// Range of the y axis, `start:stop:step`.
         #[arg(long, default_value = map::DEFAULT_RANGE, allow_hyphen_values = true)]
         y_range: String,

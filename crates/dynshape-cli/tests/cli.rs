@@ -132,6 +132,10 @@ fn map_writes_its_figure_and_nodes() {
     let o = dynshape(&["map", "hexagon", "--x-range", "0:1:0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--x-range"));
+    // A 3-D scenario has no default axes (the planar contact heights would map nothing meant).
+    let o = dynshape(&["map", "trifinger_peg"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("field `--x`") && stderr(&o).contains("--x FIELD --y FIELD"), "{}", stderr(&o));
 }
 
 #[test]

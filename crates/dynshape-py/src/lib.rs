@@ -259,7 +259,7 @@ fn condition_map(
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<String> {
     let axis = |field: &str, range: &str, flag: &str| pipeline::AxisRequest {
-        field: field.into(),
+        field: Some(field.into()),
         range: range.into(),
         flag: flag.into(),
     };

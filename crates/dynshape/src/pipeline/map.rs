@@ -18,8 +18,9 @@ pub const DEFAULT_RANGE: &str = "-0.015:0.015:0.0015";
 /// One axis of a map request.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct AxisRequest {
-    /// The dotted scenario field.
-    pub field: String,
+    /// The dotted scenario field; `None`: the default of a planar scenario ([`DEFAULT_X`],
+    /// [`DEFAULT_Y`], the contact heights). A 3-D scenario has no default axes.
+    pub field: Option<String>,
     /// `start:stop:step`, in the field's unit.
     pub range: String,
     /// The name a bad range is reported under (the front end's flag, e.g. `--x-range`).
@@ -56,9 +57,30 @@ pub fn map(request: &MapRequest, hooks: Hooks<'_>) -> Result<CommandResult<Map>,
     let start = Instant::now();
     let (loaded, built) = load(&request.input, &[])?;
     let origin = &loaded.origin;
-    let axis =
-        |a: &AxisRequest| SweepAxis::parse(&a.field, &a.range, &a.flag).map_err(|e| CommandError::invalid(origin, e));
-    let axes = [axis(&request.axes[0])?, axis(&request.axes[1])?];
+    let mut fields = Vec::with_capacity(2);
+    for (a, default) in request.axes.iter().zip([DEFAULT_X, DEFAULT_Y]) {
+        let field = match (&a.field, built.resolved.dimension) {
+            (Some(f), _) => f.clone(),
+            (None, crate::space::Dimension::Planar) => default.to_string(),
+            (None, crate::space::Dimension::Spatial) => {
+                let flag = a.flag.trim_end_matches("-range").trim_end_matches("_range");
+                return Err(CommandError::invalid(
+                    origin,
+                    crate::Error::invalid(
+                        flag,
+                        "a 3-D scenario's map has no default axes (the defaults are a planar two-finger scenario's contact heights)",
+                        "name both axes: --x FIELD --y FIELD (Python: map(x=..., y=...)), e.g. --x object.pose.position.2 --y grasp.mu",
+                    ),
+                ));
+            }
+        };
+        check_axis_field(&built.resolved, &field).map_err(|e| CommandError::invalid(origin, e))?;
+        fields.push(field);
+    }
+    let axis = |a: &AxisRequest, field: &str| {
+        SweepAxis::parse(field, &a.range, &a.flag).map_err(|e| CommandError::invalid(origin, e))
+    };
+    let axes = [axis(&request.axes[0], &fields[0])?, axis(&request.axes[1], &fields[1])?];
     let [xa, ya] = &axes;
     check_map_budget(&built.resolved.limits.budget(), xa, ya).map_err(|e| CommandError::invalid(origin, e))?;
     let Some(nodes) =
@@ -96,6 +118,34 @@ pub fn map(request: &MapRequest, hooks: Hooks<'_>) -> Result<CommandResult<Map>,
     Ok(CommandResult { outcome, value: Map { axes, nodes }, json: Some(v), summary, figures, notes })
 }
 
+/// A map axis must vary a number inside a field the scenario has: an axis under a table or list
+/// the scenario lacks (the planar default `grasp.contacts.0.point.1` on 3-D contacts given as
+/// `{ face, uv }`) would add that field at every node and map nothing the user meant.
+fn check_axis_field(resolved: &crate::scenario::schema::Scenario, field: &str) -> Result<(), crate::Error> {
+    let Ok(mut at) = serde_json::to_value(resolved) else { return Ok(()) };
+    let parts: Vec<&str> = field.split('.').collect();
+    for (k, part) in parts.iter().enumerate().take(parts.len().saturating_sub(1)) {
+        let next = match &at {
+            serde_json::Value::Object(m) => m.get(*part).cloned(),
+            serde_json::Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get(i).cloned()),
+            _ => None,
+        };
+        // A field serialised as null is one the scenario leaves out.
+        match next.filter(|v| !v.is_null()) {
+            Some(v) => at = v,
+            None => {
+                let parent = parts[..=k].join(".");
+                return Err(crate::Error::invalid(
+                    field,
+                    format!("a map axis varies a field the scenario has, and the scenario has no `{parent}`"),
+                    "give --x FIELD and --y FIELD (Python: map(x=..., y=...)) naming numbers the scenario gives, e.g. `grasp.contacts.0.uv.0` and `object.pose.position.2` for 3-D contacts given as { face, uv }",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -103,7 +153,7 @@ mod tests {
 
     fn request(overrides: &[&str]) -> MapRequest {
         let axis = |field: &str, flag: &str| AxisRequest {
-            field: field.into(),
+            field: Some(field.into()),
             range: DEFAULT_RANGE.into(),
             flag: flag.into(),
         };
@@ -135,5 +185,26 @@ mod tests {
         let done = map(&request(&[]), Hooks::SILENT).unwrap();
         assert_eq!((done.value.nodes.len(), done.outcome), (441, Outcome::Done));
         assert!(done.json.is_some() && done.summary.contains("feasible nodes:"));
+    }
+
+    #[test]
+    fn a_map_of_a_3d_scenario_refuses_the_planar_default_axes() {
+        let mut r = request(&[]);
+        r.input.source = Source::Named("trifinger_peg".into());
+        r.axes[0].field = None;
+        r.axes[1].field = None;
+        let e = map(&r, Hooks::SILENT).unwrap_err().to_string();
+        assert!(e.contains("no default axes") && e.contains("--x FIELD"), "{e}");
+        // A field under a table the scenario lacks (3-D contacts given as points have no `uv`).
+        r.axes[0].field = Some("grasp.contacts.0.uv.0".into());
+        r.axes[1].field = Some("grasp.mu".into());
+        let e = map(&r, Hooks::SILENT).unwrap_err().to_string();
+        assert!(e.contains("no `grasp.contacts.0.uv`"), "{e}");
+        // Axes the scenario has: a 3 x 3 map.
+        let axis =
+            |field: &str, range: &str| AxisRequest { field: Some(field.into()), range: range.into(), flag: "x".into() };
+        r.axes = [axis("object.pose.position.2", "0.096:0.098:0.001"), axis("grasp.mu", "0.4:0.6:0.1")];
+        let done = map(&r, Hooks::SILENT).unwrap();
+        assert_eq!(done.value.nodes.len(), 9);
     }
 }
