@@ -1407,6 +1407,23 @@ class Scenario:
         - ``refine_evaluations``: evaluations per refinement start (``plan.refine_evaluations``).
         - ``out``: draw the best grasp (:attr:`Plan.best`) and its scatter into this folder.
         """
+        ov, asked, starts, budget_text = self._plan_arguments(refine, budget, refine_evaluations)
+        text = _run_with_progress(
+            progress,
+            lambda p: _native.plan(
+                self._origin, self._text, ov, top, bool(paper_literal), (asked, starts), budget_text, _out(out), p
+            ),
+        )
+        return self._plan_from_json(text)
+
+    def _plan_arguments(
+        self,
+        refine: Union[None, bool, int],
+        budget: Union[None, int, str],
+        refine_evaluations: Optional[int],
+    ) -> Tuple[List[str], bool, Optional[int], Optional[str]]:
+        """:meth:`plan`'s ``refine``, ``budget`` and ``refine_evaluations`` checked, as the
+        extension takes them: ``(overrides, refine asked, refine starts, budget text)``."""
         ov = list(self._overrides)
         if refine is None:
             asked, starts = False, None
@@ -1433,12 +1450,11 @@ class Scenario:
             if isinstance(refine_evaluations, bool) or not isinstance(refine_evaluations, (int, np.integer)):
                 raise TypeError(f"refine_evaluations={refine_evaluations!r}: give an int (plan.refine_evaluations)")
             ov.append(f"plan.refine_evaluations={int(refine_evaluations)}")
-        text = _run_with_progress(
-            progress,
-            lambda p: _native.plan(
-                self._origin, self._text, ov, top, bool(paper_literal), (asked, starts), budget_text, _out(out), p
-            ),
-        )
+        return ov, asked, starts, budget_text
+
+    def _plan_from_json(self, text: str) -> Plan:
+        """The :class:`Plan` of a plan's JSON text (``dynshape plan --json``, ``dynshape merge
+        --json``) of this scenario."""
         d = json.loads(text)
         scenario = Scenario(self._origin, self._text, d["overrides"])
         return Plan(

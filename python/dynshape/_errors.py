@@ -22,3 +22,7 @@ class ScenarioError(ValueError):
         self.field = field
         self.problem = problem
         self.fix = fix
+
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        # Pickled with its parts (to another process: a Ray task's error reaches its caller whole).
+        return (type(self), (str(self), self.origin, self.field, self.problem, self.fix))

@@ -42,6 +42,19 @@ def plan(
     out: Optional[str] = None,
     progress: ProgressCallback = None,
 ) -> str: ...
+def plan_shard(
+    origin: str,
+    text: str,
+    overrides: List[str],
+    index: int,
+    count: int,
+    top: Optional[int] = None,
+    paper_literal: bool = False,
+    refine: Tuple[bool, Optional[int]] = (False, None),
+    budget: Optional[str] = None,
+    progress: ProgressCallback = None,
+) -> str: ...
+def merge_shards(shards: List[str]) -> str: ...
 def matrices(origin: str, text: str, overrides: List[str]) -> Tuple[Optional[str], str]: ...
 def _sleep_steps(seconds: float, progress: ProgressCallback = None) -> int: ...
 def export_builtin(name: str, dir: str) -> Tuple[str, List[str]]: ...

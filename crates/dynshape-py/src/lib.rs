@@ -302,6 +302,61 @@ fn plan(
     json_of(&run_command(py, progress, |hooks| pipeline::plan(&request, hooks))?)
 }
 
+/// `dynshape plan --shard index/count`, with the arguments of [`plan`]: the shard file's JSON
+/// text (the content the CLI writes as `shard-I-of-N.json`), searched with the GIL released; a
+/// Ctrl-C stops the search and raises `KeyboardInterrupt`.
+#[pyfunction]
+#[pyo3(signature = (origin, text, overrides, index, count, top=None, paper_literal=false, refine=(false, None), budget=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+fn plan_shard(
+    py: Python<'_>,
+    origin: &str,
+    text: &str,
+    overrides: Vec<String>,
+    index: u64,
+    count: u64,
+    top: Option<usize>,
+    paper_literal: bool,
+    refine: (bool, Option<usize>),
+    budget: Option<&str>,
+    progress: Option<&Bound<'_, PyAny>>,
+) -> PyResult<String> {
+    let part = dynshape::planner::part::Part::new(index, count).map_err(|e| invalid(py, origin, e))?;
+    let refine = refine.0.then(|| refine.1.map_or(RefineRequest::Default, RefineRequest::Starts));
+    let budget = budget.map(pipeline::PlanBudget::parse).transpose().map_err(|e| command_error(py, e))?;
+    let request = pipeline::ShardRequest {
+        input: input(origin, text, overrides),
+        flags: pipeline::PlanFlags { top, paper_literal, refine },
+        budget,
+        part,
+        out: None,
+        json: false,
+    };
+    let done = run_command(py, progress, |hooks| pipeline::plan_shard(&request, hooks))?;
+    let file = done.value.ok_or_else(|| PyKeyboardInterrupt::new_err("cancelled"))?;
+    file.to_json().map_err(|e| command_error(py, e))
+}
+
+/// `dynshape merge SHARD... --json` of shard files given as their JSON texts (any order): the
+/// plan's JSON text, as [`plan`] returns it; the merge (with its stage 4 and refinement) runs with
+/// the GIL released. A shard of another search, a shard given twice or a missing one raises
+/// `ValueError` naming it (`shard k`, its position in `shards`).
+#[pyfunction]
+fn merge_shards(py: Python<'_>, shards: Vec<String>) -> PyResult<String> {
+    let done = run_interruptible(py, None, |_, _| {
+        let read = shards
+            .iter()
+            .enumerate()
+            .map(|(k, text)| {
+                let name = format!("shard {k}");
+                pipeline::ShardFile::from_json(&name, text).map(|file| (name, file))
+            })
+            .collect::<Result<Vec<_>, CommandError>>();
+        Some(read.and_then(|files| pipeline::merge_shards(&files, true, None)))
+    })?;
+    json_of(&done.map_err(|e| command_error(py, e))?)
+}
+
 /// Rows of `m`, as JSON.
 fn rows(m: &nalgebra::DMatrix<f64>) -> serde_json::Value {
     (0..m.nrows()).map(|i| m.row(i).iter().copied().collect::<Vec<f64>>()).collect::<Vec<_>>().into()
@@ -416,6 +471,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(condition_map, m)?)?;
     m.add_function(wrap_pyfunction!(plan, m)?)?;
+    m.add_function(wrap_pyfunction!(plan_shard, m)?)?;
+    m.add_function(wrap_pyfunction!(merge_shards, m)?)?;
     m.add_function(wrap_pyfunction!(matrices, m)?)?;
     m.add_function(wrap_pyfunction!(_sleep_steps, m)?)?;
     m.add_function(wrap_pyfunction!(export_builtin, m)?)?;
