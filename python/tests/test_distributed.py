@@ -3,17 +3,15 @@ Ray tasks and merged give the plan of `Scenario.plan()` (3-D and planar), and `p
 returns one result per scenario in order, a bad scenario's entry its exception."""
 
 import json
-import os
+from pathlib import Path
 
 import pytest
+from test_dynshape import cli, optional, sets
 
 import dynshape
-from dynshape import distributed
+from dynshape import _native, distributed
 
-if os.environ.get("DYNSHAPE_REQUIRE_OPTIONAL"):
-    import ray
-else:
-    ray = pytest.importorskip("ray")
+ray = optional("ray")
 
 # The 3-D search with a small budget of evaluations, and the planar grid coarsened.
 SPATIAL = {"plan.budget_evaluations": 3000, "plan.refine_evaluations": 100}
@@ -36,6 +34,18 @@ def without_timings(v):
         return {k: without_timings(x) for k, x in v.items() if k not in ("timings", "elapsed_s", "time_s")}
     if isinstance(v, list):
         return [without_timings(x) for x in v]
+    return v
+
+
+def without_shard_timings(v):
+    """A shard file's JSON without its timings (the `..._s` fields) and the fingerprint of its
+    content (which holds them)."""
+    if isinstance(v, dict):
+        return {
+            k: without_shard_timings(x) for k, x in v.items() if not k.endswith("_s") and k != "content_fingerprint"
+        }
+    if isinstance(v, list):
+        return [without_shard_timings(x) for x in v]
     return v
 
 
@@ -82,3 +92,17 @@ def test_plan_many_returns_one_result_per_scenario_in_order_and_a_failure_as_its
     for r, s in ((results[0], good_3d), (results[2], good_planar)):
         assert isinstance(r, dynshape.Plan), r
         assert plan_json(r) == plan_json(s.plan(top=2))
+
+
+def test_a_shard_is_the_file_the_command_line_writes_and_the_merge_refuses_a_missing_or_repeated_shard(tmp_path: Path):
+    s = dynshape.Scenario.builtin("peg").with_overrides(PLANAR)
+    ov = s._plan_arguments(None, None, None)[0]
+    texts = [_native.plan_shard(s._origin, s._text, ov, i, 3) for i in range(3)]
+    with pytest.raises(ValueError, match="missing: 1/3"):
+        _native.merge_shards([texts[2], texts[0]])
+    with pytest.raises(ValueError, match="both shard"):
+        _native.merge_shards([texts[0], texts[1], texts[1]])
+    assert json.loads(_native.merge_shards([texts[2], texts[0], texts[1]]))["counts"] == s.plan().counts
+    cli("plan", "peg", *sets(PLANAR), "--shard", "1/3", "--out", str(tmp_path), "--quiet")
+    written = json.loads((tmp_path / "shard-1-of-3.json").read_text(encoding="utf-8"))
+    assert without_shard_timings(written) == without_shard_timings(json.loads(texts[1]))

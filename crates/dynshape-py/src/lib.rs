@@ -303,8 +303,8 @@ fn plan(
 }
 
 /// `dynshape plan --shard index/count`, with the arguments of [`plan`]: the shard file's JSON
-/// text (the content the CLI writes as `shard-I-of-N.json`), searched with the GIL released; a
-/// Ctrl-C stops the search and raises `KeyboardInterrupt`.
+/// text (as the CLI writes `shard-I-of-N.json`; its timings are this run's), searched with the
+/// GIL released; a Ctrl-C stops the search and raises `KeyboardInterrupt`.
 #[pyfunction]
 #[pyo3(signature = (origin, text, overrides, index, count, top=None, paper_literal=false, refine=(false, None), budget=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
