@@ -26,8 +26,7 @@ use serde::Serialize;
 pub const PROBABILITY_TOLERANCE: f64 = 1e-12;
 /// Relative accuracy of [`clearance_for_probability`].
 pub const CLEARANCE_RELATIVE_TOLERANCE: f64 = 1e-10;
-/// Default probability whose clearance is reported (`task.target_probability`).
-pub const DEFAULT_TARGET_PROBABILITY: f64 = 0.99;
+pub use crate::system::DEFAULT_TARGET_PROBABILITY;
 /// Beyond this many principal deviations of the major axis a clearance holds the error with
 /// probability 1 to double precision (`exp(-40^2 / 2)` underflows any tolerance).
 const SURE_DEVIATIONS: f64 = 40.0;

@@ -48,11 +48,15 @@ pub struct TaskFrame {
     /// What the output `y = C x` of eq. (10) measures.
     pub output: TaskOutput,
     /// The clearance the task point's error must stay within, m: radial for a precision plane,
-    /// the half-width for an axis ([`crate::accuracy::success`]); `None`: not given.
+    /// the half-width for an axis (the success probability of the accuracy analysis); `None`:
+    /// not given.
     pub clearance_m: Option<f64>,
     /// The probability whose clearance is reported, in (0, 1).
     pub target_probability: f64,
 }
+
+/// Default probability whose clearance is reported (`task.target_probability`).
+pub const DEFAULT_TARGET_PROBABILITY: f64 = 0.99;
 
 /// Default of [`TaskFrame::angle_tolerance_deg`], degrees (the paper's planner, Section IV).
 pub const DEFAULT_ANGLE_TOLERANCE_DEG: f64 = 5.0;
@@ -69,7 +73,7 @@ impl TaskFrame {
             angle_tolerance_deg: DEFAULT_ANGLE_TOLERANCE_DEG,
             output: TaskOutput::Position,
             clearance_m: None,
-            target_probability: crate::accuracy::success::DEFAULT_TARGET_PROBABILITY,
+            target_probability: DEFAULT_TARGET_PROBABILITY,
         }
     }
 
