@@ -6,6 +6,7 @@ from __future__ import annotations
 import _thread
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -311,7 +312,17 @@ def test_progress_reaches_the_callback_on_the_calling_thread():
     assert all(b[1] >= a[1] for a, b in zip(seen, seen[1:]))
 
 
-def test_a_long_plan_is_interrupted_by_ctrl_c():
+@pytest.fixture
+def ctrl_c_raises():
+    """Python's own SIGINT handler for the test: a process started in the background by a
+    non-interactive shell begins with SIGINT ignored, and Python then installs no handler, so
+    a Ctrl-C (and `_thread.interrupt_main`) would raise nothing."""
+    saved = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, saved)
+
+
+def test_a_long_plan_is_interrupted_by_ctrl_c(ctrl_c_raises):
     s = dynshape.Scenario.builtin("peg").with_overrides({"plan.contact_step": 0.0005, "plan.phi_step": 0.005})
     seen = []
 
@@ -327,7 +338,7 @@ def test_a_long_plan_is_interrupted_by_ctrl_c():
     assert done < total, f"the plan ran to the end ({done}/{total}) instead of stopping"
 
 
-def test_an_exception_in_the_callback_cancels_and_propagates():
+def test_an_exception_in_the_callback_cancels_and_propagates(ctrl_c_raises):
     class Stop(Exception):
         pass
 
