@@ -273,7 +273,13 @@ def _range_text(r: Union[str, Sequence[float]]) -> str:
 
 
 #: What a progress callback's ``done`` and ``total`` count, per stage.
-PROGRESS_UNITS = {"planning": "poses", "Monte Carlo": "runs", "map": "nodes", "write runs": "runs"}
+PROGRESS_UNITS = {
+    "planning": "poses",
+    "refinement": "trial points",
+    "Monte Carlo": "runs",
+    "map": "nodes",
+    "write runs": "runs",
+}
 
 
 class _TqdmProgress:

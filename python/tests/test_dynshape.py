@@ -312,6 +312,23 @@ def test_progress_reaches_the_callback_on_the_calling_thread():
     assert all(b[1] >= a[1] for a, b in zip(seen, seen[1:]))
 
 
+@pytest.mark.parametrize("name", ["peg", "trifinger_peg"])
+def test_a_plans_progress_counts_the_search_then_the_refinement_to_its_end(name):
+    seen = []
+
+    def progress(stage, done, total):
+        seen.append((stage, done, total))
+
+    s = dynshape.Scenario.builtin(name)
+    s.plan(refine=2, refine_evaluations=40, budget=2000 if name == "trifinger_peg" else None, progress=progress)
+    stages = [stage for stage, _, _ in seen]
+    assert stages[0] == "planning" and stages[-1] == "refinement", stages
+    # The search's updates all come before the refinement's, which end at 2 starts x 40 trials.
+    assert stages.index("refinement") > max(i for i, st in enumerate(stages) if st == "planning")
+    assert seen[-1] == ("refinement", 80, 80)
+    assert dynshape.PROGRESS_UNITS["refinement"] == "trial points"
+
+
 @pytest.fixture
 def ctrl_c_raises():
     """Python's own SIGINT handler for the test: a process started in the background by a

@@ -54,8 +54,8 @@ fn run() -> Result<Outcome> {
         _ => (false, false),
     };
     let template = match plan {
-        true => "{spinner} {msg} {pos}/{len} poses [{elapsed_precise}] {wide_bar} Ctrl-C: stop, write a checkpoint",
-        false => "{msg:>20} [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})",
+        true => "{spinner} {msg} {pos}/{len} {prefix} [{elapsed_precise}] {wide_bar} Ctrl-C: stop, write a checkpoint",
+        false => "{msg:>20} [{bar:40}] {pos}/{len} {prefix} ({elapsed}, eta {eta})",
     };
     let bar = ProgressBar::with_draw_target(
         None,
@@ -66,6 +66,7 @@ fn run() -> Result<Outcome> {
     );
     let progress = |u: ProgressUpdate<'_>| {
         bar.set_message(u.stage.to_string());
+        bar.set_prefix(dynshape::progress::unit(u.stage));
         bar.set_length(u.total);
         bar.set_position(u.done);
     };

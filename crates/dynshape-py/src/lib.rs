@@ -68,8 +68,9 @@ fn run_interruptible<T: Send>(
         let worker = s.spawn(|| {
             let progress = |u: ProgressUpdate<'_>| {
                 if let Ok(mut l) = latest.lock() {
-                    // Updates from several threads arrive out of order: keep the furthest.
-                    if l.as_ref().is_none_or(|(_, done, _)| u.done >= *done) {
+                    // Updates from several threads arrive out of order: keep the furthest of a
+                    // stage; a new stage (the refinement after the search) starts again from 0.
+                    if l.as_ref().is_none_or(|(stage, done, _)| stage != u.stage || u.done >= *done) {
                         *l = Some((u.stage.to_string(), u.done, u.total));
                     }
                 }

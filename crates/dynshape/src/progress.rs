@@ -1,5 +1,5 @@
-//! One progress-callback type for every long computation: the planner's search over poses, the
-//! Monte Carlo runs, the map's nodes and the reproduction of the paper's figures.
+//! One progress-callback type for every long computation: the planner's search over poses and its
+//! refinement, the Monte Carlo runs, the map's nodes and the reproduction of the paper's figures.
 //!
 //! A [`Progress`] is a plain callback, so a front end can drive a progress bar, a log line or a
 //! notebook widget from it; [`SILENT`] ignores every update. Callbacks may be called from any
@@ -19,6 +19,30 @@ pub struct ProgressUpdate<'s> {
     pub done: u64,
     /// Units of work in this stage.
     pub total: u64,
+}
+
+/// The stage of the planners' search over poses.
+pub const PLANNING: &str = "planning";
+/// The stage of the planners' continuous refinement of their best grasps.
+pub const REFINEMENT: &str = "refinement";
+
+/// What `done` and `total` count in the library's stage `stage` (a progress bar's unit), read
+/// from the stage's last word so that relabelled stages keep theirs (`"Fig. 7 planning"`):
+/// `"poses"` for [`PLANNING`], `"trial points"` for [`REFINEMENT`], `"runs"` for the Monte Carlo
+/// runs and their export, `"nodes"` for a map, `"steps"` otherwise.
+pub fn unit(stage: &str) -> &'static str {
+    let ends = |s: &str| stage.ends_with(s);
+    if ends(PLANNING) {
+        "poses"
+    } else if ends(REFINEMENT) {
+        "trial points"
+    } else if ends("Monte Carlo") || ends("write runs") {
+        "runs"
+    } else if ends("map") {
+        "nodes"
+    } else {
+        "steps"
+    }
 }
 
 /// A progress callback (see the module documentation).
@@ -71,6 +95,17 @@ pub fn relabel<'a>(progress: Progress<'a>, stage: &'a str) -> impl Fn(ProgressUp
 mod tests {
     use super::*;
     use std::sync::Mutex;
+
+    #[test]
+    fn every_stage_the_library_reports_has_its_unit() {
+        assert_eq!(unit(PLANNING), "poses");
+        assert_eq!(unit("Fig. 7 planning"), "poses");
+        assert_eq!(unit(REFINEMENT), "trial points");
+        assert_eq!(unit("Fig. 3 Monte Carlo"), "runs");
+        assert_eq!(unit("write runs"), "runs");
+        assert_eq!(unit("Fig. 5 map"), "nodes");
+        assert_eq!(unit("something else"), "steps");
+    }
 
     #[test]
     fn relabel_keeps_the_counts_and_replaces_the_stage() {

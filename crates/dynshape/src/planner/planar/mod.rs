@@ -287,7 +287,7 @@ pub fn plan_and_refine_cancellable(
         if cancel.is_cancelled() {
             return Ok(None);
         }
-        p.refined = Some(refine::refine(model, &p, settings, refine_settings, options)?);
+        p.refined = Some(refine::refine(model, &p, settings, refine_settings, options, progress)?);
     }
     Ok(Some(p))
 }

@@ -42,7 +42,8 @@ use crate::analysis::AnalysisOptions;
 use crate::collision::planar::{ObjectOutline, fingers_collide};
 use crate::error::Error;
 use crate::object::{Polygon, Shape};
-use crate::planner::refine::RefineSettings;
+use crate::planner::refine::{RefineProgress, RefineSettings};
+use crate::progress::Progress;
 use crate::system::SystemModel;
 
 /// A refined point keeps its min singular vector this much inside the angle tolerance, degrees.
@@ -284,6 +285,7 @@ pub fn refine(
     settings: &PlanSettings,
     refine: &RefineSettings,
     options: &AnalysisOptions,
+    progress: Progress<'_>,
 ) -> Result<Refinement, Error> {
     let t0 = std::time::Instant::now();
     let hand = PlanarHand::from_model(model)?;
@@ -301,6 +303,8 @@ pub fn refine(
     let (yl, yh, ys) = extent(&settings.ys);
     let (pl, ph, ps) = extent(&settings.phis);
     let starts: Vec<_> = plan.top.iter().take(refine.starts).collect();
+    // Per start: a start's evaluations take microseconds.
+    let tally = RefineProgress::new(progress, starts.len(), refine.max_evaluations);
     let grasps: Vec<RefinedGrasp> = starts
         .par_iter()
         .map(|g| {
@@ -350,7 +354,9 @@ pub fn refine(
                 unreachable!("the search keeps the contacts on their faces")
             };
             let found = Found { start, best, eval, contacts, evaluations: search.evaluations, converged };
-            report(model, options, settings, g, &found)
+            let r = report(model, options, settings, g, &found);
+            tally.finished(0);
+            r
         })
         .collect();
     // By refined c, largest first (a stable sort: ties keep the grid's rank order), as the 3-D

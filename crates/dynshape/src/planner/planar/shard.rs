@@ -126,7 +126,8 @@ pub fn merge_planar_parts(
         Ok(finish(model, settings, options, input, isa, (counts, top.into_vec()), (pairs_s, search_s, Instant::now())))
     })?;
     if refine_settings.starts > 0 {
-        plan.refined = Some(super::refine::refine(model, &plan, settings, refine_settings, options)?);
+        plan.refined =
+            Some(super::refine::refine(model, &plan, settings, refine_settings, options, crate::progress::SILENT)?);
     }
     Ok(plan)
 }

@@ -446,7 +446,8 @@ pub fn planned_grasp(
 /// Search `settings`' space for the grasps of `model` that best satisfy the criterion, re-analysing
 /// them with `options`. The collision stage runs when `settings.collisions` and `geometry` (the
 /// hand's collision geometry) is given.
-/// `progress` is called after each pose (stage `"planning"`), from any thread.
+/// `progress` is called after each pose (stage `"planning"`), then during the refinement (stage
+/// `"refinement"`), from any thread.
 ///
 /// # Errors
 /// Settings the search cannot run (the field is named). An empty result is not an error: `top` is
@@ -486,7 +487,7 @@ pub fn plan_spatial_with(
     let outcome = search::search(&setup.input(model, settings, options), progress, start, control)?;
     let t2 = Instant::now();
     let search_s = (t2 - t1).as_secs_f64();
-    Ok(finish(model, settings, options, setup, outcome, ((t1 - start).as_secs_f64(), search_s, t2)))
+    Ok(finish(model, settings, options, setup, outcome, ((t1 - start).as_secs_f64(), search_s, t2), progress))
 }
 
 /// The pose-independent work of a search: the instruction set, the collision stage, the contact
@@ -557,6 +558,7 @@ pub(crate) fn finish(
     setup: Setup<'_>,
     outcome: search::SearchOutcome,
     (setup_s, search_s, t2): (f64, f64, Instant),
+    progress: Progress<'_>,
 ) -> SpatialPlan {
     let Setup { isa, mut stage, candidates, regions, subsets, reach: _ } = setup;
     // Stage 4, lazily in rank order: the collisions, then the full analysis (grip, friction,
@@ -676,8 +678,9 @@ pub(crate) fn finish(
         instruction_set: isa.name(),
     };
     // Beyond the discrete space: the best grasps refined continuously (its own time_s).
-    let refined = (!settings.refine.is_off())
-        .then(|| refine::refine_spatial(model, settings, options, stage.as_ref(), &top).by_condition_number());
+    let refined = (!settings.refine.is_off()).then(|| {
+        refine::refine_spatial(model, settings, options, stage.as_ref(), &top, progress).by_condition_number()
+    });
     SpatialPlan {
         settings: settings.clone(),
         timings,

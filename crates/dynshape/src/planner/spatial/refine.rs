@@ -66,7 +66,8 @@ use super::{
 use crate::analysis::{Analysis, AnalysisOptions};
 use crate::grasp::friction::ContactFrame;
 use crate::object::Shape;
-use crate::planner::refine::RefineSettings;
+use crate::planner::refine::{RefineProgress, RefineSettings};
+use crate::progress::Progress;
 use crate::system::{ContactModel, ObjectPose, SystemModel};
 
 /// The search stops once every step is below this fraction of its first value (6 um for contacts
@@ -467,6 +468,7 @@ struct Compass<'a, 'b> {
     budget: usize,
     counts: RefineCounts,
     signs: Vec<f64>,
+    tally: &'a RefineProgress<'a>,
 }
 
 /// The state of a search: the point, its cache and its accepted analysis (`None`: the start).
@@ -486,7 +488,10 @@ impl Compass<'_, '_> {
     /// Try `v` moved by `delta` from `state`; on success `state` becomes the trial point.
     fn step(&mut self, state: &mut State, v: Variable, delta: f64) -> bool {
         let Some(trial) = self.problem.moved(&state.point, v, delta) else { return false };
-        match self.problem.try_point(&trial, v, &state.cache, state.f, &mut self.counts) {
+        let tried = self.counts.tried;
+        let accepted = self.problem.try_point(&trial, v, &state.cache, state.f, &mut self.counts);
+        self.tally.add(self.counts.tried - tried);
+        match accepted {
             Some((cache, acc)) => {
                 *state = State { point: trial, cache, f: acc.c, accepted: Some(acc) };
                 true
@@ -590,15 +595,17 @@ impl Default for Freedom {
 }
 
 /// Refine the best `settings.refine.starts` grasps of `top` (reported by [`super::plan_spatial`]
-/// for `model` with `settings` and `options`; `collisions`: its collision stage, if it ran).
+/// for `model` with `settings` and `options`; `collisions`: its collision stage, if it ran),
+/// reporting the trial points spent to `progress` (stage [`crate::progress::REFINEMENT`]).
 pub fn refine_spatial(
     model: &SystemModel,
     settings: &SpatialPlanSettings,
     options: &AnalysisOptions,
     collisions: Option<&PlanCollisions<'_>>,
     top: &[SpatialPlannedGrasp],
+    progress: Progress<'_>,
 ) -> SpatialRefinement {
-    refine_spatial_with(model, settings, options, collisions, top, Freedom::default())
+    refine_spatial_with(model, settings, options, collisions, top, Freedom::default(), progress)
 }
 
 /// [`refine_spatial`] with only the variables `freedom` allows.
@@ -609,11 +616,19 @@ pub fn refine_spatial_with(
     collisions: Option<&PlanCollisions<'_>>,
     top: &[SpatialPlannedGrasp],
     freedom: Freedom,
+    progress: Progress<'_>,
 ) -> SpatialRefinement {
     let t0 = std::time::Instant::now();
     let starts: Vec<&SpatialPlannedGrasp> = top.iter().take(settings.refine.starts).collect();
-    let grasps: Vec<SpatialRefinedGrasp> =
-        starts.par_iter().map(|g| refine_one(model, settings, options, collisions, g, freedom)).collect();
+    let tally = RefineProgress::new(progress, starts.len(), settings.refine.max_evaluations);
+    let grasps: Vec<SpatialRefinedGrasp> = starts
+        .par_iter()
+        .map(|g| {
+            let r = refine_one(model, settings, options, collisions, g, freedom, &tally);
+            tally.finished(r.counts.tried);
+            r
+        })
+        .collect();
     let best = grasps
         .iter()
         .enumerate()
@@ -650,6 +665,7 @@ fn refine_one(
     collisions: Option<&PlanCollisions<'_>>,
     g: &SpatialPlannedGrasp,
     freedom: Freedom,
+    tally: &RefineProgress<'_>,
 ) -> SpatialRefinedGrasp {
     // The start as the search built it: the subset, the contacts from their faces and face
     // coordinates, the pose and its coordinates in the orientation set.
@@ -704,6 +720,7 @@ fn refine_one(
         budget: settings.refine.max_evaluations,
         counts: RefineCounts::default(),
         signs: vec![1.0; n],
+        tally,
     };
     // Restarts with the first steps from each converged point, while they improve: the
     // coordinate moves stall where the optimum lies on a constraint's slanted boundary.

@@ -45,7 +45,15 @@ fn refine_these(
     s.refine = RefineSettings { starts: starts.len(), max_evaluations: budget };
     let geometry = built.hand_collision_geometry().unwrap();
     let stage = PlanCollisions::new(&built.model, &geometry, s.collision_margin_m, s.distal_link).unwrap();
-    refine_spatial_with(&built.model, &s, &built.analysis_options(), Some(&stage), starts, freedom)
+    refine_spatial_with(
+        &built.model,
+        &s,
+        &built.analysis_options(),
+        Some(&stage),
+        starts,
+        freedom,
+        crate::progress::SILENT,
+    )
 }
 
 /// Every test of the search on the refined grasp `g`, re-run from its `analyze` overrides through

@@ -179,5 +179,5 @@ pub fn merge_spatial_parts(
         state: None,
     };
     let setup_s = start.elapsed().as_secs_f64();
-    Ok(finish(model, settings, options, setup, outcome, (setup_s, search_s, Instant::now())))
+    Ok(finish(model, settings, options, setup, outcome, (setup_s, search_s, Instant::now()), crate::progress::SILENT))
 }
