@@ -1144,7 +1144,8 @@ class Plan:
         refinement beat the search's best, else the search's best; ``None`` when none was found."""
         if not self.top:
             return None
-        if self.refined and self.refined[0].condition_number > self.top[0].condition_number:
+        # The library's choice (the JSON's `best_is_refined`); refined grasps are sorted best first.
+        if self._dict.get("best_is_refined") and self.refined:
             return self.refined[0].grasp
         return self.top[0]
 

@@ -106,7 +106,8 @@ pub fn map(
 
 /// `dynshape plan --json` of a spatial scenario (the 3-D planner,
 /// [`crate::planner::spatial::plan_spatial`]): the provenance
-/// ([`Provenance::for_plan`]), the best grasp, the top grasps, the stage counts,
+/// ([`Provenance::for_plan`]), the best grasp of the search (`best`; `best_is_refined`: whether
+/// the refinement's best beats it, the grasp `--out` draws), the top grasps, the stage counts,
 /// whether the time budget stopped the search, the settings, the timings, `elapsed_s` (s) and
 /// the figures written (empty when none); when a cancellation (Ctrl-C) stopped the search,
 /// `interrupted`: how far it came ([`crate::planner::spatial::SearchProgress`]: batches,
@@ -127,6 +128,7 @@ pub fn spatial_plan(
         provenance,
         json!({
             "best": plan.best(),
+            "best_is_refined": plan.best_overall().is_some_and(|(_, refined)| refined),
             "top": plan.top,
             "counts": plan.counts,
             "stopped_by_time": plan.stopped_by_time,
@@ -147,8 +149,9 @@ pub fn spatial_plan(
     Ok(v)
 }
 
-/// `dynshape plan --json`: the provenance ([`Provenance::for_plan`]), the best grasp, the top
-/// grasps, the refinement, the stage counts, the settings, the timings, `elapsed_s` (s) and the
+/// `dynshape plan --json`: the provenance ([`Provenance::for_plan`]), the best grid grasp
+/// (`best`; `best_is_refined`: whether the refinement's best beats it, the grasp `--out` draws),
+/// the top grasps, the refinement, the stage counts, the settings, the timings, `elapsed_s` (s) and the
 /// figures written (empty when none).
 ///
 /// # Errors
@@ -159,6 +162,7 @@ pub fn plan(provenance: &Provenance, plan: &Plan, elapsed_s: f64, figures: &[Str
         provenance,
         json!({
             "best": plan.best(),
+            "best_is_refined": plan.best_overall().is_some_and(|(_, refined)| refined),
             "top": plan.top,
             "refined": plan.refined,
             "counts": plan.counts,
