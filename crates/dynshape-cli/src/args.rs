@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use dynshape::pipeline::{Input, Source, map};
+use dynshape::pipeline::{CommandError, Input, PlanBudget, PlanFlags, RefineRequest, Source, map};
 
 /// Grasp planning by dynamics shaping: how accurately does a grasped object's task point (a peg
 /// tip, a tool tip) hold against unknown joint-torque disturbances? SI units throughout (m, kg, s,
@@ -124,6 +124,8 @@ pub enum Command {
         /// Override a field of every object's scenario (repeatable).
         #[arg(long = "set", value_name = "PATH=VALUE")]
         set: Vec<String>,
+        #[command(flatten)]
+        search: SearchArgs,
         /// The output directory.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
@@ -183,17 +185,11 @@ pub struct PlanArgs {
     /// `l_shape_x`, `l_shape_y`).
     #[command(flatten)]
     pub input: ScenarioArgs,
-    /// Number of grasps to report (sets `plan.top_k`; without `--refine`, a scenario file's
-    /// `plan.refine_starts` above K is lowered to K).
-    #[arg(long, value_name = "K")]
-    pub top: Option<usize>,
+    #[command(flatten)]
+    pub search: SearchArgs,
     /// Print one JSON object on stdout instead of the readable summary.
     #[arg(long)]
     pub json: bool,
-    /// No collision checks, as the paper's search (sets `plan.paper_literal = true`): the best
-    /// grasps can then have a finger passing through the object.
-    #[arg(long)]
-    pub paper_literal: bool,
     /// No progress bar on stderr.
     #[arg(long)]
     pub quiet: bool,
@@ -201,17 +197,6 @@ pub struct PlanArgs {
     /// 7(b)-10(b)) into this directory, with the plan's JSON.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Refine the best grasps by a continuous local search over the pose and the contacts (planar:
-    /// along their faces; spatial: sliding on the mesh, the pose within its continuous set), every
-    /// feasibility test a constraint (sets `plan.refine_starts`; `--refine` alone refines the best
-    /// 3, or `plan.top_k` if fewer; `--refine=N` asks for N, at most `plan.top_k`). The budget per
-    /// start is `plan.refine_evaluations`.
-    #[arg(long, value_name = "STARTS", num_args = 0..=1, require_equals = true)]
-    pub refine: Option<Option<usize>>,
-    /// Spatial scenarios: the search's budget, seconds (`5s`, sets `plan.budget_s`) or candidate
-    /// evaluations (`20000`, sets `plan.budget_evaluations`).
-    #[arg(long, value_name = "BUDGET")]
-    pub budget: Option<String>,
     /// Spatial scenarios: the file a search stopped early writes its checkpoint to. A Ctrl-C
     /// always writes one (by default `checkpoint.json` in `--out DIR`, else the `--resume` file,
     /// else `dynshape-plan.checkpoint.json` in the current directory); a search stopped by a
@@ -227,4 +212,38 @@ pub struct PlanArgs {
     /// DIR` (default: the current directory), for `dynshape merge`.
     #[arg(long, value_name = "I/N", conflicts_with_all = ["resume", "checkpoint"])]
     pub shard: Option<String>,
+}
+
+/// The flags of a search, shared by `plan` and `plan-batch`.
+#[derive(clap::Args)]
+pub struct SearchArgs {
+    /// Number of grasps to report (sets `plan.top_k`; without `--refine`, a scenario file's
+    /// `plan.refine_starts` above K is lowered to K).
+    #[arg(long, value_name = "K")]
+    pub top: Option<usize>,
+    /// No collision checks, as the paper's search (sets `plan.paper_literal = true`): the best
+    /// grasps can then have a finger passing through the object.
+    #[arg(long)]
+    pub paper_literal: bool,
+    /// Refine the best grasps by a continuous local search over the pose and the contacts (planar:
+    /// along their faces; spatial: sliding on the mesh, the pose within its continuous set), every
+    /// feasibility test a constraint (sets `plan.refine_starts`; `--refine` alone refines the best
+    /// 3, or `plan.top_k` if fewer; `--refine=N` asks for N, at most `plan.top_k`). The budget per
+    /// start is `plan.refine_evaluations`.
+    #[arg(long, value_name = "STARTS", num_args = 0..=1, require_equals = true)]
+    pub refine: Option<Option<usize>>,
+    /// Spatial scenarios: the search's budget, seconds (`5s`, sets `plan.budget_s`) or candidate
+    /// evaluations (`20000`, sets `plan.budget_evaluations`).
+    #[arg(long, value_name = "BUDGET")]
+    pub budget: Option<String>,
+}
+
+impl SearchArgs {
+    /// The flags as the pipeline takes them, and the budget (refused, naming `--budget`, when it
+    /// is neither seconds nor a count).
+    pub fn flags(self) -> Result<(PlanFlags, Option<PlanBudget>), CommandError> {
+        let refine = self.refine.map(|starts| starts.map_or(RefineRequest::Default, RefineRequest::Starts));
+        let budget = self.budget.as_deref().map(PlanBudget::parse).transpose()?;
+        Ok((PlanFlags { top: self.top, paper_literal: self.paper_literal, refine }, budget))
+    }
 }

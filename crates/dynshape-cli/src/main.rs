@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use args::{Cli, Command, PlanArgs};
 use clap::Parser;
-use dynshape::pipeline::{self as pipe, CommandResult, Hooks, Outcome, RefineRequest};
+use dynshape::pipeline::{self as pipe, CommandResult, Hooks, Outcome};
 use dynshape::planner::part::Part;
 use dynshape::progress::{Cancel, ProgressUpdate};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -98,20 +98,18 @@ fn run() -> Result<Outcome> {
         }
         Command::Reproduce { out } => print(pipe::reproduce(&out, hooks)?, false, &bar),
         Command::Plan(args) => {
-            let PlanArgs { input, top, json, paper_literal, quiet: _, out, refine, budget, checkpoint, resume, shard } =
-                args;
-            let refine = refine.map(|starts| starts.map_or(RefineRequest::Default, RefineRequest::Starts));
+            let PlanArgs { input, search, json, quiet: _, out, checkpoint, resume, shard } = args;
+            let (flags, budget) = search.flags()?;
             if let Some(part) = shard {
-                let (flags, part) = (pipe::PlanFlags { top, paper_literal, refine }, Part::parse(&part)?);
-                let budget = budget.as_deref().map(pipe::PlanBudget::parse).transpose()?;
+                let part = Part::parse(&part)?;
                 let out = Some(out.unwrap_or_else(|| ".".into()));
                 let request = pipe::ShardRequest { input: input.input(), flags, budget, part, out, json };
                 return print(pipe::plan_shard(&request, hooks)?, json, &bar);
             }
             let request = pipe::PlanRequest {
                 input: input.input(),
-                flags: pipe::PlanFlags { top, paper_literal, refine },
-                budget: budget.as_deref().map(pipe::PlanBudget::parse).transpose()?,
+                flags,
+                budget,
                 json,
                 out,
                 checkpoint,
@@ -131,12 +129,13 @@ fn run() -> Result<Outcome> {
         Command::Merge { shards, json, out } => {
             print(pipe::merge(&pipe::MergeRequest { shards, json, out })?, json, &bar)
         }
-        Command::PlanBatch { scenarios, meshes, template, set, out } => {
+        Command::PlanBatch { scenarios, meshes, template, set, search, out } => {
             let objects = match (meshes, template) {
                 (Some(dir), Some(template)) => pipe::BatchObjects::Meshes { template, dir },
                 _ => pipe::BatchObjects::Scenarios(scenarios),
             };
-            let request = pipe::BatchRequest { objects, overrides: set, flags: Default::default(), budget: None, out };
+            let (flags, budget) = search.flags()?;
+            let request = pipe::BatchRequest { objects, overrides: set, flags, budget, out };
             print(pipe::plan_batch(&request, hooks)?, false, &bar)
         }
         Command::Scenarios { show, export } => {

@@ -668,3 +668,53 @@ fn plan_shards_merge_into_the_unsharded_plan_and_a_missing_shard_is_refused() {
     assert!(stderr(&o).contains("field `shard`"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn plan_batch_takes_the_plan_flags_records_a_failure_and_resumes() {
+    let dir = temp_dir("batch");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[hand\n").expect("write");
+    let bad = bad.to_str().expect("utf-8");
+    let read = |path: std::path::PathBuf| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("a plan file")).expect("JSON")
+    };
+    let lines = |out: &std::path::Path| -> Vec<serde_json::Value> {
+        let text = std::fs::read_to_string(out.join("results.jsonl")).expect("results");
+        text.lines().map(|l| serde_json::from_str(l).expect("a JSON line")).collect()
+    };
+    let flags = ["--top", "2", "--refine=1", "--set", "plan.refine_evaluations=30"];
+    // A planar object and a broken file; then a 3-D one with a search budget.
+    let (planar, spatial) = (dir.join("planar"), dir.join("spatial"));
+    let (p, s) = (planar.to_str().expect("utf-8"), spatial.to_str().expect("utf-8"));
+    let batch_p = [&["plan-batch", "peg", bad][..], &flags, &["--out", p]].concat();
+    let batch_s = [&["plan-batch", "trifinger_peg", "--budget", "1500"][..], &flags, &["--out", s]].concat();
+    for (args, summary) in [(&batch_p, "2 objects: 1 planned, 1 failed"), (&batch_s, "1 objects: 1 planned, 0 failed")]
+    {
+        let o = dynshape(args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(String::from_utf8_lossy(&o.stdout).contains(summary), "{}", String::from_utf8_lossy(&o.stdout));
+    }
+    let (lp, ls) = (lines(&planar), lines(&spatial));
+    assert_eq!((lp.len(), ls.len()), (2, 1));
+    for (line, out, name) in [(&lp[0], &planar, "peg"), (&ls[0], &spatial, "trifinger_peg")] {
+        assert_eq!((line["object"].as_str(), line["status"].as_str()), (Some(name), Some("planned")), "{line}");
+        // The flags reach the object's plan: 2 reported, 1 refined.
+        assert_eq!(line["reported"], 2, "{line}");
+        let plan = read(out.join(format!("{name}.json")));
+        assert_eq!(plan["top"].as_array().map(Vec::len), Some(2));
+        assert_eq!(plan["refined"]["grasps"].as_array().map(Vec::len), Some(1), "{name}");
+        assert_eq!(plan["best_is_refined"], line["best_is_refined"]);
+    }
+    assert_eq!(read(spatial.join("trifinger_peg.json"))["settings"]["budget_evaluations"], 1500);
+    assert_eq!(lp[1]["status"], "failed");
+    assert!(lp[1]["error"].as_str().is_some_and(|e| e.contains("bad.toml")), "{}", lp[1]);
+    // Run again: nothing is planned twice.
+    let again = dynshape(&batch_p);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(String::from_utf8_lossy(&again.stdout).contains("0 planned, 0 failed, 2 already done"));
+    let o = dynshape(&["plan-batch", "trifinger_peg", "--budget", "soon", "--out", s]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--budget soon"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}

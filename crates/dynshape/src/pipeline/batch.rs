@@ -201,10 +201,16 @@ pub fn plan_batch(request: &BatchRequest, hooks: Hooks<'_>) -> Result<CommandRes
                 let name = format!("{}.json", o.name);
                 write_json(out, &name, &v)?;
                 summary.planned.push(o.name.clone());
-                let best = v.get("best").and_then(|b| b.get("condition_number")).cloned().unwrap_or(Value::Null);
+                // The best grasp found at all (the one `plan --out` draws): refined or not.
+                let (best, refined) = match &done.value {
+                    PlanResult::Planar(p) => p.best_overall().map(|(g, r)| (g.condition_number, r)),
+                    PlanResult::Spatial(p) => p.best_overall().map(|(g, r)| (g.condition_number, r)),
+                    PlanResult::Interrupted => None,
+                }
+                .unzip();
                 let reported = v.get("top").and_then(Value::as_array).map_or(0, Vec::len);
                 json!({ "object": o.name, "source": o.source, "status": "planned", "file": name,
-                        "reported": reported, "best_condition_number": best })
+                        "reported": reported, "best_condition_number": best, "best_is_refined": refined })
             }
             Err(e) => {
                 summary.failed.push(o.name.clone());
