@@ -38,40 +38,19 @@ def _ray() -> Any:
     return ray
 
 
-def _plan_shard_task(
-    origin: str,
-    text: str,
-    overrides: List[str],
-    index: int,
-    count: int,
-    top: Optional[int],
-    paper_literal: bool,
-    refine: Any,
-    budget: Optional[str],
-) -> str:
-    """Body of a shard's Ray task: the shard file's JSON text."""
+def _native_task(function: str, *arguments: Any) -> str:
+    """Body of every Ray task: the extension's ``function`` (``plan_shard``: a shard file's JSON
+    text; ``plan``: a whole plan's) on ``arguments``, on the worker."""
     from dynshape import _native as native
 
-    return native.plan_shard(origin, text, overrides, index, count, top, paper_literal, tuple(refine), budget)
+    return getattr(native, function)(*arguments)
 
 
-def _plan_task(
-    origin: str,
-    text: str,
-    overrides: List[str],
-    top: Optional[int],
-    paper_literal: bool,
-    refine: Any,
-    budget: Optional[str],
-) -> str:
-    """Body of a whole plan's Ray task: the plan's JSON text."""
-    from dynshape import _native as native
-
-    return native.plan(origin, text, overrides, top, paper_literal, tuple(refine), budget)
-
-
-def _remote(ray: Any, function: Any, num_cpus: float) -> Any:
-    return ray.remote(num_cpus=num_cpus)(function)
+def _submit(ray: Any, num_cpus: float, function: str, calls: List[tuple]) -> List[Any]:
+    """One Ray task of ``function`` per argument tuple of ``calls``, each reserving ``num_cpus``;
+    their object references, in order."""
+    task = ray.remote(num_cpus=num_cpus)(_native_task)
+    return [task.remote(function, *arguments) for arguments in calls]
 
 
 def _check_num_cpus(num_cpus: float) -> float:
@@ -117,13 +96,9 @@ def plan(
         shards = max(1, int(ray.cluster_resources().get("CPU", 1)))
     if isinstance(shards, bool) or not isinstance(shards, int) or shards < 1:
         raise ValueError(f"shards={shards!r}: give the number of parts of the search, an int >= 1")
-    task = _remote(ray, _plan_shard_task, num_cpus)
-    origin, text = scenario._origin, scenario._text
-    refs = [
-        task.remote(origin, text, ov, i, shards, top, bool(paper_literal), (asked, starts), budget_text)
-        for i in range(shards)
-    ]
-    texts = ray.get(refs)
+    origin, text, pl = scenario._origin, scenario._text, bool(paper_literal)
+    calls = [(origin, text, ov, i, shards, top, pl, (asked, starts), budget_text) for i in range(shards)]
+    texts = ray.get(_submit(ray, num_cpus, "plan_shard", calls))
     return scenario._plan_from_json(_native.merge_shards(texts))
 
 
@@ -157,11 +132,11 @@ def plan_many(
     arguments = [s._plan_arguments(refine, budget, refine_evaluations) for s in scenarios]
     num_cpus = _check_num_cpus(num_cpus)
     ray = _ray()
-    task = _remote(ray, _plan_task, num_cpus)
-    refs = [
-        task.remote(s._origin, s._text, ov, top, bool(paper_literal), (asked, starts), budget_text)
+    calls = [
+        (s._origin, s._text, ov, top, bool(paper_literal), (asked, starts), budget_text)
         for s, (ov, asked, starts, budget_text) in zip(scenarios, arguments)
     ]
+    refs = _submit(ray, num_cpus, "plan", calls)
     results: List[Union[Plan, BaseException]] = []
     for s, ref in zip(scenarios, refs):
         try:

@@ -383,14 +383,13 @@ fn bounding_size(triangles: &[[Vector3<f64>; 3]]) -> f64 {
     if s.is_finite() && s > 0.0 { s } else { 1.0 }
 }
 
-/// Every point whose projection must fit in the views, hand frame, m.
+/// Every point whose projection must fit in the views, hand frame, m: the close-ups' points,
+/// the fingers (their tips' spheres included) and the precision axes.
 fn extent_points(scene: &SpatialScene, surface: &Surface) -> Vec<Vector3<f64>> {
-    let mut pts: Vec<Vector3<f64>> = surface.triangles.iter().flatten().copied().collect();
+    let mut pts = close_up_points(scene, surface);
     for f in &scene.fingers {
         let r = util::positive_or(f.tip_radius_m, 0.0);
-        for p in f.points.iter().map(v3).filter(finite3) {
-            pts.push(p);
-        }
+        pts.extend(f.points.iter().map(v3).filter(finite3));
         if let Some(tip) = f.points.last().map(v3).filter(finite3) {
             for d in [Vector3::x(), Vector3::y(), Vector3::z()] {
                 pts.push(tip + r * d);
@@ -398,25 +397,10 @@ fn extent_points(scene: &SpatialScene, surface: &Surface) -> Vec<Vector3<f64>> {
             }
         }
     }
-    let cone_len = util::positive_or(scene.cone_length_m, 0.0);
-    for c in &scene.contacts {
-        let p = v3(&c.point);
-        if finite3(&p) {
-            pts.push(p);
-        }
-        if let Some((rim, _)) = cone_points(c, cone_len) {
-            pts.extend(rim);
-        }
-    }
     let task = v3(&scene.task_point);
     if finite3(&task) {
         pts.push(task);
         let len = util::positive_or(scene.arrow_length_m, 0.0);
-        for s in &scene.singular {
-            if let Some(d) = unit3(&v3(&s.direction)) {
-                pts.push(task + len * relative(s) * d);
-            }
-        }
         for a in scene.precision_axes.iter().filter_map(|a| unit3(&v3(a))) {
             pts.push(task + PRECISION_AXIS_FRACTION * len * a);
             pts.push(task - PRECISION_AXIS_FRACTION * len * a);
@@ -426,7 +410,8 @@ fn extent_points(scene: &SpatialScene, surface: &Surface) -> Vec<Vector3<f64>> {
 }
 
 /// Every point the close-up views frame, hand frame, m: the object's vertices, the contacts,
-/// their friction cones' rims, and the task point with its singular arrows.
+/// their friction cones' rims, and the task point with its singular arrows (when there is
+/// anything else to frame).
 fn close_up_points(scene: &SpatialScene, surface: &Surface) -> Vec<Vector3<f64>> {
     let mut pts: Vec<Vector3<f64>> = surface.triangles.iter().flatten().copied().collect();
     let cone_len = util::positive_or(scene.cone_length_m, 0.0);
