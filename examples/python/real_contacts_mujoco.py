@@ -234,7 +234,7 @@ def links_hand(hand: Dict[str, Any], planar: bool, joint_names: List[str]) -> Ha
     for fi, f in enumerate(hand["fingers"]):
         base = np.zeros(3)
         base[: len(f["base"])] = f["base"]
-        rot = f.get("base_rotation") or [0.0]
+        rot = f.get("base_rotation") or ([0.0] if planar else [0.0, 0.0, 0.0])
         base_r = rotz(rot[0]) if planar else rpy_matrix(rot)
         parent = ET.Element("body", name=f"{f['name']}_base", pos=fmt(base), quat=fmt(quat_wxyz(base_r)))
         bodies.append(parent)
@@ -294,10 +294,21 @@ def _is_convex(poly: np.ndarray) -> bool:
 
 def convex_pieces(vertices: np.ndarray) -> List[np.ndarray]:
     """A simple polygon (counter-clockwise) as convex polygons: ear clipping, then merging
-    neighbouring pieces while their union stays convex (Hertel-Mehlhorn)."""
+    neighbouring pieces while their union stays convex (Hertel-Mehlhorn), from each starting
+    vertex; the fewest pieces found."""
+    poly = np.asarray(vertices, dtype=float)
+    if _is_convex(poly):
+        return [poly]
+    best: Optional[List[np.ndarray]] = None
+    for start in range(len(poly)):
+        pieces = _clip_and_merge(np.roll(poly, -start, axis=0))
+        if best is None or len(pieces) < len(best):
+            best = pieces
+    return best
+
+
+def _clip_and_merge(vertices: np.ndarray) -> List[np.ndarray]:
     poly = [np.asarray(p, dtype=float) for p in vertices]
-    if _is_convex(np.array(poly)):
-        return [np.array(poly)]
     idx = list(range(len(poly)))
     tris = []
     while len(idx) > 3:
@@ -305,9 +316,10 @@ def convex_pieces(vertices: np.ndarray) -> List[np.ndarray]:
             a, b, c = idx[k - 1], idx[k], idx[(k + 1) % len(idx)]
             if _cross2(poly[a], poly[b], poly[c]) <= 1e-15:
                 continue
+            # A vertex inside the ear or on its boundary (a reflex vertex on the diagonal) blocks it.
             inside = any(
-                _cross2(poly[a], poly[b], poly[p]) > 0 and _cross2(poly[b], poly[c], poly[p]) > 0 and _cross2(poly[c], poly[a], poly[p]) > 0
-                for p in idx if p not in (a, b, c)
+                min(_cross2(poly[a], poly[b], poly[p]), _cross2(poly[b], poly[c], poly[p]), _cross2(poly[c], poly[a], poly[p])) >= -1e-15
+                for p in idx if p not in (a, b, c) and not any(np.array_equal(poly[p], poly[v]) for v in (a, b, c))
             )
             if not inside:
                 tris.append([a, b, c])
@@ -539,12 +551,11 @@ def build_scene(scenario: "dynshape.Scenario", analysis: "dynshape.Analysis", ma
         for name, _, _ in meshes:
             ET.SubElement(ob, "geom", name=name, type="mesh", mesh=name, contype="0", conaffinity="1", friction="0 0 0")
         ET.SubElement(ob, "site", name="task", pos=fmt(task_shape), size="0.001")
-        # Every finger body is welded to the scene by its chain; the bodies the copies share are
-        # copied per scene, so the hand's element tree is not reused.
         return ET.tostring(m, encoding="unicode")
 
     centres = [p.copy() for p in hb.tip_points]
-    # The hand's bodies are appended to each document: keep a pristine copy for the second pass.
+    # The first pass gives the tip links' orientations (for the point tips' spheres); the second
+    # builds on a fresh copy of the hand's bodies, which the first pass's geoms were added to.
     pristine = [ET.fromstring(ET.tostring(b)) for b in hb.bodies]
     model = mujoco.MjModel.from_xml_string(xml_text(centres))
     data = mujoco.MjData(model)
@@ -1001,6 +1012,7 @@ def compare(case: Case, st: Settings, cm: ContactModel, sweep: bool, out: Option
             "model_check": scene.check,
             "settle_s": settle_time(st, cm),
             "settled_force_error_n": float(np.abs(settled["forces_n"] - rest).max()),
+            "settled_force_rel_error": float(np.abs(settled["forces_n"] - rest).max() / normals.max()),
             "penetration_m": settled["penetration_m"].tolist(),
             # Normal stiffness of each contact at the settled grip: its force over its penetration.
             "contact_stiffness_n_per_m": (normals / np.maximum(settled["penetration_m"], 1e-300)).tolist(),
@@ -1017,12 +1029,17 @@ def compare(case: Case, st: Settings, cm: ContactModel, sweep: bool, out: Option
     full = replay(grip, case, 1.0)
     e_full = np.array([r.displacement_m for r in full])
     mc_cov = np.asarray(sim.sample_covariance)
+    pred_if = next(
+        (np.asarray(p["predicted"]["covariance_m2"]) for p in sim.statistics["predictions"] if p["stiffness_model"] == "with_internal_force"),
+        pred,
+    )
     for key, e, results in (("small", e_small, small), ("paper", e_full, full)):
         cov = np.cov(e.T, ddof=1)
         res[f"mujoco_{key}"] = {
             "scale": st.small_scale if key == "small" else 1.0,
             "scatter": scatter(cov, basis),
             "vs_prediction": versus(cov, pred),
+            "vs_prediction_with_internal_force": versus(cov, pred_if),
             "vs_dynshape_monte_carlo": versus(cov, mc_cov),
             "run_by_run_difference": run_by_run(e, case.rigid_displacements),
             "contacts": slip_summary(results, steps),
@@ -1168,3 +1185,128 @@ def check_finite(v: Any, where: str = "summary") -> None:
             check_finite(x, f"{where}[{i}]")
     elif isinstance(v, float) and not math.isfinite(v):
         raise ValueError(f"{where} is {v}: not a finite number")
+
+
+# --- output ---------------------------------------------------------------------------------------
+
+
+def table(summary: Dict[str, Any]) -> str:
+    """The short table: per scenario and grasp, the spread in the precision axis or plane (RMS,
+    micrometres, per unit disturbance scale) predicted, by dynshape's Monte Carlo and in MuJoCo,
+    the run-by-run difference, the hold's drift and where slip starts."""
+    um = lambda v: f"{v * 1e6:8.3f}"  # noqa: E731
+    lines = [
+        "scenario        grasp       c      precision RMS [um]: predicted  dynshape-MC  MuJoCo(x0.1)  MuJoCo(x1)"
+        "   run-by-run(x0.1, x1)   hold drift [um]   slip from scale (MuJoCo, rigid)"
+    ]
+    for name, e in summary["scenarios"].items():
+        for label, g in e["grasps"].items():
+            ds = g["dynshape"]
+            so = g["slip_onset"]
+            lines.append(
+                f"{name:15s} {label:9s} {ds['condition_number']:6.3f}                    {um(ds['prediction']['precision_rms_m'])}"
+                f"   {um(ds['monte_carlo']['precision_rms_m'])}      {um(g['mujoco_small']['scatter']['precision_rms_m'])}"
+                f"    {um(g['mujoco_paper']['scatter']['precision_rms_m'])}"
+                f"       {g['mujoco_small']['run_by_run_difference']:6.3f}, {g['mujoco_paper']['run_by_run_difference']:6.3f}"
+                f"        {g['hold']['drift_m'] * 1e6:9.2e}        {so['mujoco_any_run']['scale']}, {so['rigid_model_any_run']['scale']}"
+            )
+        r = e["planned_vs_nominal"]["precision_rms_ratio"]
+        lines.append(
+            f"{'':15s} planned more precise by (nominal / planned RMS): predicted {r['prediction']:.3f}, dynshape-MC "
+            f"{r['dynshape_monte_carlo']:.3f}, MuJoCo x0.1 {r['mujoco_small']:.3f}, MuJoCo x1 {r['mujoco_paper']:.3f}"
+        )
+    return "\n".join(lines)
+
+
+def figure(summary: Dict[str, Any], path: Path) -> Optional[Path]:
+    """Per scenario and grasp, the task point's final errors in the precision axis or plane (or
+    the plane of the two largest spreads) from MuJoCo (paper scale) with the predicted 2-sigma
+    ellipse; and the slip sweep. Needs matplotlib (``None`` without)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    names = list(summary["scenarios"])
+    fig, axes = plt.subplots(len(names), 3, figsize=(14, 4.3 * len(names)), squeeze=False)
+    for row, name in enumerate(names):
+        e = summary["scenarios"][name]
+        for col, label in enumerate(("nominal", "planned")):
+            ax = axes[row][col]
+            g = e["grasps"][label]
+            basis = np.asarray(g["dynshape"]["precision_subspace"])
+            pred = np.asarray(g["dynshape"]["prediction"]["covariance_m2"])
+            if basis.shape[0] == 1:  # an axis: the axis and its normal in the output plane
+                b = basis[0]
+                frame = np.array([b, [-b[1], b[0]]]) if len(b) == 2 else np.array([b, np.linalg.svd(np.eye(3) - np.outer(b, b))[0][:, 0]])
+                names_ax = ("along the precision axis [um]", "across it [um]")
+            else:
+                frame = basis[:2]
+                names_ax = ("precision plane, first axis [um]", "second axis [um]")
+            for key, colour, mark in (("mujoco_paper", "tab:red", "o"), ("mujoco_small", "tab:blue", "x")):
+                pts = np.asarray(g[key]["displacements_m"]) @ frame.T * 1e6
+                ax.plot(pts[:, 0], pts[:, 1], mark, color=colour, ms=4, alpha=0.7,
+                        label=f"MuJoCo, scale {g[key]['scale']:g} (per unit scale)")
+            c2 = frame @ pred @ frame.T * 1e12
+            lam, vec = np.linalg.eigh(c2)
+            t = np.linspace(0, 2 * np.pi, 200)
+            ell = vec @ (2 * np.sqrt(np.maximum(lam, 0))[:, None] * np.array([np.cos(t), np.sin(t)]))
+            ax.plot(ell[0], ell[1], "k-", lw=1.2, label="predicted 2-sigma")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_xlabel(names_ax[0])
+            ax.set_ylabel(names_ax[1])
+            ax.set_title(f"{name}, {label} (c = {g['dynshape']['condition_number']:.3f})")
+            ax.legend(fontsize=7)
+        ax = axes[row][2]
+        for label, style in (("nominal", "-"), ("planned", "--")):
+            sw = e["grasps"][label]["sweep"]
+            s = [r["scale"] for r in sw]
+            ax.semilogx(s, [r["mujoco"]["share_of_steps_broken"] for r in sw], "r" + style, label=f"{label}: steps broken (MuJoCo)")
+            ax.semilogx(s, [r["mujoco"]["share_of_steps_on_cone"] for r in sw], "b" + style, label=f"{label}: steps on the cone (MuJoCo)")
+            ax.semilogx(s, [r["rigid_runs_with_slip_or_separation"] / r["rigid_runs"] for r in sw], "k" + style,
+                        label=f"{label}: runs slipping (rigid model)")
+        ax.set_xlabel("disturbance scale (on the torques)")
+        ax.set_ylabel("share")
+        ax.set_title(f"{name}: where the contacts slip")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default="out/real-contacts", help="output folder (default out/real-contacts)")
+    p.add_argument("--quick", action="store_true", help="few runs, a 5 ms horizon, a small 3-D planning budget, no sensitivity study")
+    p.add_argument("--scenarios", nargs="+", default=None, help="built-ins to compare (default trifinger_peg peg)")
+    p.add_argument("--runs", type=int, default=None, help="Monte Carlo runs per grasp (default 50; --quick 8)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the disturbances (default 1)")
+    p.add_argument("--no-sensitivity", action="store_true", help="skip the contact-settings sensitivity study")
+    p.add_argument("--timestep", type=float, default=None, help="MuJoCo's step, s (default 1e-5)")
+    p.add_argument("--timeconst", type=float, default=None, help="solref time constant, s (default 1e-4)")
+    args = p.parse_args(argv)
+    st = Settings(**QUICK) if args.quick else Settings()
+    changes: Dict[str, Any] = {}
+    if args.scenarios:
+        changes["scenarios"] = tuple(args.scenarios)
+    if args.runs is not None:
+        changes["runs"] = args.runs
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    if args.no_sensitivity:
+        changes["sensitivity"] = False
+    cm = {k: v for k, v in (("timestep", args.timestep), ("timeconst", args.timeconst)) if v is not None}
+    st = replace(st, contact=replace(st.contact, **cm), **changes)
+    out = Path(args.out)
+    summary = run(st, out, log=lambda m: print(m, file=sys.stderr))
+    fig = figure(summary, out / "scatter.png")
+    print(table(summary))
+    print(f"wrote {out / 'summary.json'}" + (f" and {fig}" if fig else " (no figure: matplotlib is not installed)"))
+    return summary
+
+
+if __name__ == "__main__":
+    main()
