@@ -437,7 +437,7 @@ class ContactModel:
     #: MuJoCo's noslip iterations (0: none; the friction then creeps slowly under load).
     noslip_iterations: int = 0
     #: Radius of the sphere that stands for a point fingertip (``tip_radius = 0``), m.
-    point_tip_radius: float = 0.002
+    point_tip_radius: float = 0.0005
     #: Thickness of the extruded planar object, m.
     planar_depth: float = 0.02
     #: Constraint solver iterations and tolerance.
@@ -1014,13 +1014,15 @@ def compare(case: Case, st: Settings, cm: ContactModel, sweep: bool, out: Option
             "settled_force_error_n": float(np.abs(settled["forces_n"] - rest).max()),
             "settled_force_rel_error": float(np.abs(settled["forces_n"] - rest).max() / normals.max()),
             "penetration_m": settled["penetration_m"].tolist(),
-            # Normal stiffness of each contact at the settled grip: its force over its penetration.
-            "contact_stiffness_n_per_m": (normals / np.maximum(settled["penetration_m"], 1e-300)).tolist(),
+            "settled_touching": bool(np.all(settled["penetration_m"] > 0)),
+            # Normal stiffness of each contact at the settled grip: its force over its penetration
+            # (None: the sphere does not touch the object after the settle).
+            "contact_stiffness_n_per_m": [float(f / x) if x > 0 else None for f, x in zip(normals, settled["penetration_m"])],
         },
         "hold": {
             "drift_m": drift,
             "tolerance_m": tol,
-            "holds": bool(drift <= tol and not hold.slipped),
+            "holds": bool(drift <= tol and not hold.slipped and np.all(settled["penetration_m"] > 0)),
             "contacts": slip_summary([hold], steps),
         },
     }
@@ -1161,6 +1163,8 @@ def run(st: Settings, out: Path, log: Any = print) -> Dict[str, Any]:
                     continue
                 r = compare(cases[0], st, c2, False, None)
                 sens[label] = {
+                    "settled_touching": r["mujoco_scene"]["settled_touching"],
+                    "holds": r["hold"]["holds"],
                     "hold_drift_m": r["hold"]["drift_m"],
                     "contact_stiffness_n_per_m": r["mujoco_scene"]["contact_stiffness_n_per_m"],
                     "small": {k: r["mujoco_small"][k] for k in ("vs_prediction", "run_by_run_difference")},
