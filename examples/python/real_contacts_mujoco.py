@@ -25,7 +25,8 @@ The MuJoCo scene (what is the same as dynshape's model, and what is not):
   out (dynshape's dynamics has none);
 - fingertip spheres of the scenario's ``tip_radius`` centred at the tip point; a point fingertip
   (radius 0, the planar built-ins) becomes a sphere of ``--point-tip-radius`` whose surface
-  touches the contact point (centre at ``c + r n``), which is the same rigid contact;
+  touches the contact point (centre at ``c + r n``): the same contact point, but the sphere
+  rolls, which the model's point fixed in the fingertip does not (less so the smaller the sphere);
 - the object: a mesh object's triangle mesh, which MuJoCo collides as its convex hull (the
   16 mm Factory peg is convex); a planar polygon extruded along z by ``--planar-depth``,
   decomposed into convex pieces when it is not convex; its mass, centre of mass and inertia are
@@ -37,16 +38,19 @@ The MuJoCo scene (what is the same as dynshape's model, and what is not):
 - soft contacts: MuJoCo's contacts are stiff springs, not constraints; ``solref`` (time constant,
   damping ratio) and ``solimp`` are stated in the summary, with the normal stiffness they give at
   the settled grasp (N/m); the friction is regularised too (``impratio``), and MuJoCo's
-  ``noslip`` iterations can remove the creep it otherwise allows; ``--sensitivity`` repeats the
-  nominal comparison with other time constants, time steps and integrators;
-- the hold: the fingers are first pressed into the object held still, with joint damping, until
-  the contact forces equal the rest forces; then the damping is removed, the object released and
-  the rest torques alone hold it; ``hold`` reports the task point's drift over the horizon
-  without disturbance.
+  ``noslip`` iterations can remove the creep it otherwise allows; the summary's
+  ``sensitivity_nominal`` repeats the nominal comparison with other time constants, time steps and
+  integrators (``--no-sensitivity`` skips it);
+- the hold: the fingers are first pressed by the rest torques into the object held still (for
+  ``max(20 ms, 30 time constants)``; the contacts' damping settles them) until the contact forces
+  are the rest forces (``settled_force_rel_error``); then the object is released and the rest
+  torques alone hold it; ``hold`` reports the task point's drift over the horizon without
+  disturbance.
 
-Slip: a contact slips when its force lies on the friction cone (``|f_t| >= 0.999 mu f_n``)
-while the fingertip slides on the object, or it breaks when the sphere leaves the object (no
-contact, or no normal force); each run records the contacts' sliding distances. The rigid
+Slip: a contact is on its friction cone when ``|f_t| >= 0.999 mu f_n`` (MuJoCo's friction then
+lets it slide), and broken when the sphere carries no normal force (off the object); each run
+records the steps of both and the contacts' sliding distances (the integral of the tangential
+relative velocity). The rigid
 model's slip is dynshape's own: the runs whose contact force left the cone (``friction_events``
 of ``simulate``).
 """
@@ -56,7 +60,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 import xml.etree.ElementTree as ET
@@ -421,7 +424,7 @@ def object_geoms(obj: Dict[str, Any], root: Path, planar: bool, depth: float) ->
 class ContactModel:
     """MuJoCo's settings for the scene (SI units). The defaults stiffen MuJoCo's soft contacts
     far enough that the task point's scatter over the 10 ms horizon matches the rigid model at
-    small disturbances (``--sensitivity`` shows how much each one matters)."""
+    small disturbances (the summary's ``sensitivity_nominal`` shows how much each one matters)."""
 
     #: Integration step, s (dynshape's step and the disturbance's sample period: 1e-5 s).
     timestep: float = 1e-5
@@ -1291,6 +1294,8 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
     p.add_argument("--no-sensitivity", action="store_true", help="skip the contact-settings sensitivity study")
     p.add_argument("--timestep", type=float, default=None, help="MuJoCo's step, s (default 1e-5)")
     p.add_argument("--timeconst", type=float, default=None, help="solref time constant, s (default 1e-4)")
+    p.add_argument("--point-tip-radius", type=float, default=None, help="sphere for a point fingertip, m (default 5e-4)")
+    p.add_argument("--planar-depth", type=float, default=None, help="thickness of an extruded planar object, m (default 0.02)")
     args = p.parse_args(argv)
     st = Settings(**QUICK) if args.quick else Settings()
     changes: Dict[str, Any] = {}
@@ -1302,7 +1307,9 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
         changes["seed"] = args.seed
     if args.no_sensitivity:
         changes["sensitivity"] = False
-    cm = {k: v for k, v in (("timestep", args.timestep), ("timeconst", args.timeconst)) if v is not None}
+    given = (("timestep", args.timestep), ("timeconst", args.timeconst), ("point_tip_radius", args.point_tip_radius),
+             ("planar_depth", args.planar_depth))
+    cm = {k: v for k, v in given if v is not None}
     st = replace(st, contact=replace(st.contact, **cm), **changes)
     out = Path(args.out)
     summary = run(st, out, log=lambda m: print(m, file=sys.stderr))
