@@ -28,7 +28,7 @@ The MuJoCo scene (what is the same as dynshape's model, and what is not):
   touches the contact point (centre at ``c + r n``): the same contact point, but the sphere
   rolls, which the model's point fixed in the fingertip does not (less so the smaller the sphere);
 - the object: a mesh object's triangle mesh, which MuJoCo collides as its convex hull (the
-  16 mm Factory peg is convex); a planar polygon extruded along z by ``--planar-depth``,
+  16 mm Factory peg is convex: no vertex lies more than 7 nm outside a face's plane); a planar polygon extruded along z by ``--planar-depth``,
   decomposed into convex pieces when it is not convex; its mass, centre of mass and inertia are
   dynshape's (``object_mass_matrix``);
 - planar scenarios: fingers with hinges about z and the object on x and y slides and a z hinge,
