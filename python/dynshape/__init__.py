@@ -42,6 +42,7 @@ __all__ = [
     "Plan",
     "Reason",
     "RefinedGrasp",
+    "Robustness",
     "Scenario",
     "ScenarioError",
     "SpatialGrasp",
@@ -959,6 +960,63 @@ class Map:
 
 
 @dataclass(frozen=True)
+class Robustness:
+    """Robustness to model error (``dynshape robustness``): the grasp re-analysed over models
+    perturbed by the scenario's ``[uncertainty]``."""
+
+    #: The number of perturbed models and their seed.
+    draws: int
+    seed: int
+    #: Share of the perturbed grasps that stay feasible, in [0, 1].
+    feasible_fraction: float
+    #: Per draw: feasibility (bool), c, the angle to the precision axis or plane (degrees) and the
+    #: success probability (NaN where undefined), shape (draws,).
+    feasible: np.ndarray
+    condition_number: np.ndarray
+    precision_angle_deg: np.ndarray
+    success_probability: np.ndarray
+    #: The nominal model's c and angle (degrees); None where undefined.
+    nominal_condition_number: Optional[float]
+    nominal_precision_angle_deg: Optional[float]
+    _dict: Dict[str, Any] = field(repr=False)
+
+    def quantiles(self, quantity: str = "condition_number") -> Dict[float, float]:
+        """The reported quantiles (5, 25, 50, 75, 95 %) of ``condition_number``,
+        ``precision_angle_deg`` or ``success_probability`` over the feasible draws."""
+        s = self._dict["robustness"]["distributions"][quantity]
+        if s is None:
+            return {}
+        return dict(zip(s["quantile_levels"], s["quantiles"]))
+
+    @property
+    def figures(self) -> List[Figure]:
+        """The figures written with ``out=`` (empty without)."""
+        return _figures(self._dict.get("figures"))
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The JSON object of ``dynshape robustness --json``."""
+        return json.loads(json.dumps(self._dict))
+
+    @classmethod
+    def _from_dict(cls, d: Dict[str, Any]) -> "Robustness":
+        r = d["robustness"]
+        per = r["per_draw"]
+        col = lambda key: np.array([_opt(x[key]) for x in per], dtype=np.float64)  # noqa: E731
+        return cls(
+            draws=int(r["distributions"]["draws"]),
+            seed=int(r["seed"]),
+            feasible_fraction=float(r["distributions"]["feasible_fraction"]),
+            feasible=np.array([bool(x["feasible"]) for x in per], dtype=bool),
+            condition_number=col("condition_number"),
+            precision_angle_deg=col("precision_angle_deg"),
+            success_probability=col("success_probability"),
+            nominal_condition_number=r["nominal"]["condition_number"],
+            nominal_precision_angle_deg=r["nominal"]["precision_angle_deg"],
+            _dict=d,
+        )
+
+
+@dataclass(frozen=True)
 class Grasp:
     """One planned grasp."""
 
@@ -1343,6 +1401,31 @@ class Scenario:
             progress, lambda p: _native.simulate(self._origin, self._text, ov, _out(out), p, wr)
         )
         return Simulation._from_dict(None if text is None else json.loads(text), reason)
+
+    def robustness(
+        self,
+        draws: Optional[int] = None,
+        seed: Optional[int] = None,
+        out: Optional[PathLike] = None,
+        progress: ProgressArg = None,
+    ) -> Robustness:
+        """Robustness to model error (``dynshape robustness``): ``draws`` models (default
+        ``uncertainty.draws``) perturbed by the scenario's ``[uncertainty]`` from the recorded
+        ``seed`` (default ``uncertainty.seed``), each analysed; per-draw c and angle as numpy
+        arrays, the quantiles, the share that stays feasible. With ``out``, the figure."""
+        text = _run_with_progress(
+            progress,
+            lambda p: _native.robustness(
+                self._origin,
+                self._text,
+                list(self._overrides),
+                None if draws is None else int(draws),
+                None if seed is None else int(seed),
+                _out(out),
+                p,
+            ),
+        )
+        return Robustness._from_dict(json.loads(text))
 
     def map(
         self,

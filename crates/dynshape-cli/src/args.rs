@@ -55,6 +55,26 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         write_runs: Option<PathBuf>,
     },
+    /// Robustness to model error: the grasp re-analysed over models perturbed by the scenario's
+    /// `[uncertainty]`; the quantiles of c, of the angle to the precision axis or plane and of
+    /// the success probability, and the share of perturbed grasps that stay feasible.
+    Robustness {
+        #[command(flatten)]
+        input: ScenarioArgs,
+        /// Number of perturbed models (overrides `uncertainty.draws`).
+        #[arg(long)]
+        draws: Option<usize>,
+        /// Seed of the draws (overrides `uncertainty.seed`), in [0, 2^63 - 1].
+        #[arg(long, value_parser = clap::value_parser!(u64).range(..=TOML_INTEGER_MAX))]
+        seed: Option<u64>,
+        /// Print one JSON object on stdout instead of the readable summary.
+        #[arg(long)]
+        json: bool,
+        /// Write the figure of the distributions (SVG and PNG) and the JSON result into this
+        /// directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// The map of Fig. 5: the max singular vector and the condition number over a grid of two
     /// scenario fields (by default the contact heights yc1, yc2 of a two-finger planar scenario
     /// over +-1.5 cm in 0.15 cm steps, 21 x 21 nodes).

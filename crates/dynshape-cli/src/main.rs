@@ -89,6 +89,10 @@ fn run() -> Result<Outcome> {
             let request = pipe::SimulateRequest { input: input.input(), runs, seed, json, out, write_runs };
             print(pipe::simulate(&request, hooks)?, json, &bar)
         }
+        Command::Robustness { input, draws, seed, json, out } => {
+            let request = pipe::RobustnessRequest { input: input.input(), draws, seed, json, out };
+            print(pipe::robustness(&request, hooks)?, json, &bar)
+        }
         Command::Map { input, x, x_range, y, y_range, json, out } => {
             let axis = |field, range, flag: &str| pipe::AxisRequest { field, range, flag: flag.into() };
             let axes = [axis(x, x_range, "--x-range"), axis(y, y_range, "--y-range")];

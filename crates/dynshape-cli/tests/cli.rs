@@ -668,3 +668,30 @@ fn plan_shards_merge_into_the_unsharded_plan_and_a_missing_shard_is_refused() {
     assert!(stderr(&o).contains("field `shard`"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn robustness_reports_its_draws_seed_and_figure_and_refuses_a_bad_deviation() {
+    let dir = temp_dir("robustness");
+    let d = dir.to_str().expect("utf-8");
+    let o = dynshape(&["robustness", "peg", "--draws", "6", "--seed", "5", "--json", "--out", d]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["robustness"]["seed"], 5);
+    assert_eq!(v["scenario"]["uncertainty"]["seed"], 5);
+    assert_eq!(v["robustness"]["per_draw"].as_array().map(Vec::len), Some(6));
+    assert_eq!(
+        v["robustness"]["distributions"]["condition_number"]["quantile_levels"].as_array().map(Vec::len),
+        Some(5)
+    );
+    for f in ["robustness.svg", "robustness.png", "robustness.json"] {
+        assert!(dir.join(f).exists(), "{f} written");
+    }
+    assert_no_temporaries(&dir);
+    let o = dynshape(&["robustness", "peg", "--draws", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("quantiles 5 / 25 / 50 / 75 / 95 %"));
+    let o = dynshape(&["robustness", "peg", "--set", "uncertainty.mu=-1.0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("uncertainty.mu"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}

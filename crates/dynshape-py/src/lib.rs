@@ -241,6 +241,31 @@ fn simulate(
     }
 }
 
+/// `dynshape robustness --json [--draws draws] [--seed seed] [--out out]`: the JSON text (also
+/// when the nominal grasp is infeasible: its draws are reported).
+#[pyfunction]
+#[pyo3(signature = (origin, text, overrides, draws=None, seed=None, out=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+fn robustness(
+    py: Python<'_>,
+    origin: &str,
+    text: &str,
+    overrides: Vec<String>,
+    draws: Option<usize>,
+    seed: Option<u64>,
+    out: Option<&str>,
+    progress: Option<&Bound<'_, PyAny>>,
+) -> PyResult<String> {
+    let request = pipeline::RobustnessRequest {
+        input: input(origin, text, overrides),
+        draws,
+        seed,
+        json: true,
+        out: out.map(PathBuf::from),
+    };
+    json_of(&run_command(py, progress, |hooks| pipeline::robustness(&request, hooks))?)
+}
+
 /// `dynshape map --json [--out out]`: the map of two scenario fields `x`, `y` over `x_range`,
 /// `y_range` (`start:stop:step`, the fields' units).
 #[pyfunction]
@@ -470,6 +495,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(condition_map, m)?)?;
+    m.add_function(wrap_pyfunction!(robustness, m)?)?;
     m.add_function(wrap_pyfunction!(plan, m)?)?;
     m.add_function(wrap_pyfunction!(plan_shard, m)?)?;
     m.add_function(wrap_pyfunction!(merge_shards, m)?)?;

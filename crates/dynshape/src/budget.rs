@@ -81,6 +81,14 @@ pub mod cost {
     /// One candidate evaluation of the 3-D planner (placement, inverse kinematics, the
     /// criterion: about 0.5 ms through the general path).
     pub const SPATIAL_EVALUATION: u64 = 500_000;
+    /// One perturbed model of `dynshape robustness` or `plan.robust`: the model's copy and one
+    /// analysis with its collision tests (about 2 ms on `trifinger_peg`).
+    pub const ROBUSTNESS_DRAW: u64 = 2_000_000;
+    /// Bytes per draw of a robustness run held until its statistics are taken (the result and
+    /// what was drawn), plus [`ROBUSTNESS_DRAW_BYTES_PER_CONTACT`] per contact.
+    pub const ROBUSTNESS_DRAW_BYTES: u64 = 512;
+    /// The per-contact part of [`ROBUSTNESS_DRAW_BYTES`]' estimate, bytes.
+    pub const ROBUSTNESS_DRAW_BYTES_PER_CONTACT: u64 = 32;
     /// Bytes per pose and finger subset of the 3-D planner's search space.
     pub const SPATIAL_POSE_BYTES: u64 = 256;
 }

@@ -74,6 +74,7 @@ pub mod pipeline;
 pub mod planner;
 pub mod progress;
 pub mod report;
+pub mod robustness;
 pub mod rotation;
 pub mod scenario;
 pub mod simulation;

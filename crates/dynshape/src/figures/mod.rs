@@ -16,6 +16,7 @@ pub mod from_analysis;
 mod grasp;
 pub mod html;
 mod map;
+mod robustness;
 mod scatter;
 mod scatter3d;
 mod spatial;
@@ -29,6 +30,7 @@ use plotters::prelude::*;
 
 pub use grasp::{ContactMark, GraspScene, SingularDirections, TaskFrame2, grasp_figure};
 pub use map::{MapData, MapNode, map_figure};
+pub use robustness::{HistogramPanel, ROBUSTNESS_FIGURE_SIZE_PX, RobustnessData, robustness_figure};
 pub use scatter::{ScatterData, TaskFrameAxes, scatter_figure};
 pub use scatter3d::{PRINCIPAL_PLANES, PrincipalFrame, SCATTER3_FIGURE_SIZE_PX, Scatter3Data, scatter3d_figure};
 pub use spatial::{

@@ -18,6 +18,7 @@ pub mod map;
 pub mod plan;
 #[cfg(feature = "figures")]
 pub mod reproduce;
+pub mod robustness;
 pub mod scatter;
 pub mod scenarios;
 pub mod shard;
@@ -38,6 +39,7 @@ pub use plan::{
 };
 #[cfg(feature = "figures")]
 pub use reproduce::reproduce;
+pub use robustness::{Robustness, RobustnessRequest, robustness};
 pub use scatter::{DisturbanceScatter, check_simulation_budget, disturbance_scatter, disturbance_scatter_cancellable};
 pub use scenarios::{export_scenario, scenarios};
 pub use shard::{MergeRequest, ShardFile, ShardRequest, merge, merge_shards, plan_shard};

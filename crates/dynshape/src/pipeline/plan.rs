@@ -151,6 +151,12 @@ pub fn plan(request: &PlanRequest, hooks: Hooks<'_>) -> Result<CommandResult<Pla
         return Ok(CommandResult::interrupted(PlanResult::Interrupted));
     };
     crate::planner::objective::rerank(&mut result.top, objective, |g| &g.grasp.analysis);
+    let ranking = scenario::settings::robust_ranking(&loaded.scenario).map_err(err)?;
+    let Some(robust) =
+        robust_rerank(ranking, (&origin, &text, &overrides), &mut result.top, |g| &g.grasp.analyze_overrides, hooks)?
+    else {
+        return Ok(CommandResult::interrupted(PlanResult::Interrupted));
+    };
     for (k, g) in result.top.iter_mut().enumerate() {
         g.rank = k + 1;
     }
@@ -161,13 +167,68 @@ pub fn plan(request: &PlanRequest, hooks: Hooks<'_>) -> Result<CommandResult<Pla
         let grasp = &best.analyze_overrides;
         figures = super::draw::best_grasp((&origin, &text, &overrides), grasp, (&built.resolved.name, label), dir)?;
     }
-    let json =
-        plan_json(request, || report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures))?;
+    let json = plan_json(request, || {
+        let v = report::json::plan(&Provenance::for_plan(&loaded, &built), &result, elapsed, &figures)?;
+        with_robust(v, &robust)
+    })?;
     let summary =
         PlanSummary { origin: &origin, plan: PlanView::Planar(&result), elapsed_s: elapsed, figures: &figures };
-    let summary = summary.to_string();
+    let summary = summary.to_string() + &robust_summary(&robust);
     let value = PlanResult::Planar(Box::new(result));
     Ok(CommandResult { outcome: Outcome::Done, value, json, summary, figures, notes: Vec::new() })
+}
+
+/// Re-rank `rows` (in the objective's order) by `plan.robust`'s statistic
+/// ([`super::robustness::row_robustness`]): a stable sort, largest quantile of `c` first. Returns
+/// the statistics in the new order (empty without `plan.robust`), `None` when cancelled.
+fn robust_rerank<T: Clone>(
+    ranking: Option<crate::robustness::RobustRanking>,
+    source: (&str, &str, &[String]),
+    rows: &mut Vec<T>,
+    overrides_of: impl Fn(&T) -> &Vec<String>,
+    hooks: Hooks<'_>,
+) -> Result<Option<Vec<super::robustness::RowRobustness>>, CommandError> {
+    let Some(ranking) = ranking else { return Ok(Some(Vec::new())) };
+    let overrides: Vec<&[String]> = rows.iter().map(|g| overrides_of(g).as_slice()).collect();
+    let Some(stats) = super::robustness::row_robustness(source, &overrides, &ranking, hooks)? else {
+        return Ok(None);
+    };
+    let order = super::robustness::robust_order(&stats);
+    *rows = order.iter().map(|&k| rows[k].clone()).collect();
+    Ok(Some(order.iter().map(|&k| stats[k].clone()).collect()))
+}
+
+/// The plan's JSON with each row's robust statistic (`top.K.robust`) under `plan.robust`.
+fn with_robust(
+    mut v: serde_json::Value,
+    robust: &[super::robustness::RowRobustness],
+) -> Result<serde_json::Value, report::ReportError> {
+    if let Some(top) = v.get_mut("top").and_then(|t| t.as_array_mut()) {
+        for (row, stat) in top.iter_mut().zip(robust) {
+            row["robust"] = serde_json::to_value(stat)?;
+        }
+    }
+    Ok(v)
+}
+
+/// The summary's lines of `plan.robust`: the rows' statistics in rank order.
+fn robust_summary(robust: &[super::robustness::RowRobustness]) -> String {
+    let Some(first) = robust.first() else { return String::new() };
+    let mut s = format!(
+        "ranked by plan.robust: the {} % quantile of c over {} perturbed models (seed {}; an infeasible draw counts as c = 0)\n",
+        first.quantile * 100.0,
+        first.draws,
+        first.seed
+    );
+    for (k, r) in robust.iter().enumerate() {
+        s.push_str(&format!(
+            "  rank {}: robust c = {:.4}, {:.1} % of the draws feasible\n",
+            k + 1,
+            r.condition_number_quantile,
+            100.0 * r.feasible_fraction
+        ));
+    }
+    s
 }
 
 /// The scenario's `plan.objective` ([`crate::planner::objective`]).
@@ -275,6 +336,11 @@ fn plan_spatial(
     }
     let mut result = result;
     crate::planner::objective::rerank(&mut result.top, objective, |g| &g.analysis);
+    let ranking = scenario::settings::robust_ranking(&loaded.scenario).map_err(|e| CommandError::invalid(origin, e))?;
+    let source = (origin.as_str(), loaded.text.as_str(), loaded.overrides.as_slice());
+    let Some(robust) = robust_rerank(ranking, source, &mut result.top, |g| &g.analyze_overrides, hooks)? else {
+        return Ok(CommandResult::interrupted(PlanResult::Interrupted));
+    };
     for (k, g) in result.top.iter_mut().enumerate() {
         g.rank = k + 1;
     }
@@ -286,10 +352,11 @@ fn plan_spatial(
         figures = super::draw::best_grasp(source, &best.analyze_overrides, (&built.resolved.name, label), dir)?;
     }
     let json = plan_json(request, || {
-        report::json::spatial_plan(&Provenance::for_plan(loaded, built), &result, elapsed, &figures)
+        let v = report::json::spatial_plan(&Provenance::for_plan(loaded, built), &result, elapsed, &figures)?;
+        with_robust(v, &robust)
     })?;
     let summary = PlanSummary { origin, plan: PlanView::Spatial(&result), elapsed_s: elapsed, figures: &figures };
-    let summary = summary.to_string();
+    let summary = summary.to_string() + &robust_summary(&robust);
     if stopped_early {
         let g = &result.progress;
         notes.push(format!(
@@ -583,6 +650,56 @@ mod tests {
         // Without a clearance the objective is refused, naming the field.
         let e = planar_rows(&["plan.objective=\"success_probability\""]).err().unwrap();
         assert!(format!("{e}").contains("task.clearance_m"), "{e}");
+    }
+
+    #[test]
+    fn plan_robust_orders_the_rows_by_the_quantile_of_c_over_the_draws() {
+        let run = |overrides: &[&str]| {
+            let input = Input {
+                source: super::super::command::Source::Named("peg".into()),
+                overrides: overrides.iter().map(|s| s.to_string()).collect(),
+            };
+            let done = plan(&PlanRequest { input, json: true, ..request("peg") }, Hooks::SILENT).unwrap();
+            let PlanResult::Planar(p) = done.value else { panic!("a planar plan") };
+            (*p, done.json.unwrap(), done.summary)
+        };
+        let robust = "plan.robust={ draws = 6, quantile = 0.5 }";
+        let (by_c, _, _) = run(&["plan.top_k=4"]);
+        let (ranked, json, summary) = run(&["plan.top_k=4", robust]);
+        assert!(summary.contains("ranked by plan.robust"), "{summary}");
+        let stats: Vec<f64> = json["top"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|row| row["robust"]["condition_number_quantile"].as_f64().unwrap())
+            .collect();
+        assert_eq!(stats.len(), 4);
+        assert!(stats.windows(2).all(|w| w[0] >= w[1]), "{stats:?}");
+        // Each row's statistic is the median of c over its own draws (a robustness run of the row).
+        let (origin, text) = scenario::read("peg").unwrap();
+        for (g, stat) in ranked.top.iter().zip(&stats) {
+            let mut o = vec!["plan.top_k=4".to_string(), robust.to_string()];
+            o.extend(g.grasp.analyze_overrides.iter().cloned());
+            let (_, built) = load_text(&origin, &text, &o).unwrap();
+            let r = super::super::robustness::run_scenario(&built, 6, built.resolved.uncertainty.seed, Hooks::SILENT)
+                .unwrap()
+                .unwrap();
+            assert_eq!(crate::robustness::robust_condition_number(&r.per_draw, 0.5), *stat);
+        }
+        // The same rows as by c.
+        let key = |g: &crate::planner::planar::PlannedGrasp| g.grasp.analyze_overrides.clone();
+        let mut a: Vec<_> = by_c.top.iter().map(key).collect();
+        let mut b: Vec<_> = ranked.top.iter().map(key).collect();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b);
+        assert!(ranked.top.iter().enumerate().all(|(k, g)| g.rank == k + 1));
+        let input = Input {
+            source: super::super::command::Source::Named("peg".into()),
+            overrides: vec!["plan.robust={ quantile = 1.5 }".into()],
+        };
+        let e = plan(&PlanRequest { input, ..request("peg") }, Hooks::SILENT).err().unwrap().to_string();
+        assert!(e.contains("plan.robust.quantile"), "{e}");
     }
 
     #[test]

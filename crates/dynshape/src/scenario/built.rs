@@ -37,6 +37,8 @@ pub struct BuiltScenario {
     pub collision_geometry: HandCollisionGeometry,
     /// Under `analysis.check_collisions = true`: the analysis's collision test.
     pub analysis_collisions: Option<CollisionSettings>,
+    /// The validated standard deviations of `[uncertainty]`.
+    pub uncertainty: crate::robustness::Uncertainty,
 }
 
 impl BuiltScenario {

@@ -16,8 +16,8 @@ use crate::simulation::dynamics::DEFAULT_STEP_S;
 const SCENARIO_DOC: &str = include_str!("../../../../docs/scenario.md");
 
 /// Sections whose numeric defaults are all checked.
-const CHECKED: [&str; 7] =
-    ["object (mesh)", "analysis", "disturbance", "limits", "simulation", "plan", "plan (spatial)"];
+const CHECKED: [&str; 8] =
+    ["object (mesh)", "analysis", "disturbance", "limits", "simulation", "plan", "plan (spatial)", "uncertainty"];
 
 /// The section a heading opens: the bracketed table name, with the heading's qualifier for the
 /// two sections that share one.
@@ -76,6 +76,11 @@ fn number(cell: &str) -> Option<f64> {
 #[test]
 fn the_documented_defaults_are_the_codes() {
     let d = DisturbanceModel::default();
+    let u = crate::scenario::schema::UncertaintySpec::default();
+    let com = match u.object_com_m {
+        crate::scenario::schema::ComUncertaintySpec::Isotropic(v) => v,
+        crate::scenario::schema::ComUncertaintySpec::PerAxis(_) => f64::NAN,
+    };
     let expected: Vec<(&str, &str, f64)> = vec![
         ("object (mesh)", "sharp_edge_deg", DEFAULT_SHARP_EDGE_DEG),
         ("object (mesh)", "edge_clearance_m", DEFAULT_EDGE_CLEARANCE_M),
@@ -103,6 +108,15 @@ fn the_documented_defaults_are_the_codes() {
         ("plan (spatial)", "seed", DEFAULT_SEED as f64),
         ("plan (spatial)", "max_candidates", DEFAULT_MAX_CANDIDATES as f64),
         ("plan (spatial)", "min_clearance_m", crate::analysis::DEFAULT_MIN_CLEARANCE_M),
+        ("uncertainty", "object_mass_kg", u.object_mass_kg),
+        ("uncertainty", "object_com_m", com),
+        ("uncertainty", "object_inertia_rel", u.object_inertia_rel),
+        ("uncertainty", "mu", u.mu),
+        ("uncertainty", "contact_position_m", u.contact_position_m),
+        ("uncertainty", "joint_offset_rad", u.joint_offset_rad),
+        ("uncertainty", "link_mass_rel", u.link_mass_rel),
+        ("uncertainty", "draws", u.draws as f64),
+        ("uncertainty", "seed", u.seed as f64),
     ];
     let docs = documented_defaults();
     let mut wrong = Vec::new();

@@ -68,6 +68,11 @@ pub struct Scenario {
     /// Nonlinear simulation settings.
     #[serde(default)]
     pub simulation: SimulationSpec,
+    /// The model's uncertainty (`dynshape robustness`, `plan.robust`): standard deviations of
+    /// the object's and the hand's parameters. Absent: no uncertainty. Not written out when
+    /// absent, so scenarios without it print as before.
+    #[serde(default, skip_serializing_if = "UncertaintySpec::is_default")]
+    pub uncertainty: UncertaintySpec,
     /// Limits of the work and memory a run may take (see [`crate::budget`]); absent: the
     /// defaults. Not written out when absent, so scenarios without it print as before.
     #[serde(default, skip_serializing_if = "LimitsSpec::is_default")]
@@ -726,6 +731,109 @@ pub struct PlanSpec {
     /// staying within `task.clearance_m`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub objective: Option<String>,
+    /// Re-rank the reported grasps by a robust statistic: the `quantile` of `c` over `draws`
+    /// models perturbed by `[uncertainty]` (see [`RobustSpec`]). Default: none (no re-ranking).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust: Option<RobustSpec>,
+}
+
+/// `plan.robust`: re-rank the reported grasps by the `quantile` of `c` over `draws` perturbed
+/// models (an infeasible draw counts as `c = 0`), largest first.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobustSpec {
+    /// Perturbed models per reported grasp, >= 1. Default `uncertainty.draws`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub draws: Option<usize>,
+    /// The quantile of `c` that ranks, in [0, 1]. Default
+    /// [`crate::robustness::DEFAULT_RANK_QUANTILE`] (0.1: the `c` that 90 % of the draws exceed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quantile: Option<f64>,
+}
+
+/// `[uncertainty]`: standard deviations of the model's parameters, each drawn independently from
+/// a normal distribution about its nominal value (SI units; `_rel` fields relative to the
+/// nominal value). A draw outside the physical range (a mass or a relative factor not positive, a
+/// negative friction coefficient) is drawn again: the distributions are normal truncated to the
+/// physical range. Every field defaults to 0 (no uncertainty); see [`crate::robustness`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintySpec {
+    /// Standard deviation of the object's mass, kg.
+    #[serde(default)]
+    pub object_mass_kg: f64,
+    /// Standard deviation of the object's centre of mass, m: one number for every axis of the
+    /// shape frame, or one per axis (2 in a planar scenario, 3 in a spatial one). The inertia
+    /// about the centre of mass is kept.
+    #[serde(default = "default_com_sd")]
+    pub object_com_m: ComUncertaintySpec,
+    /// Relative standard deviation of the object's inertia tensor (scaled as a whole).
+    #[serde(default)]
+    pub object_inertia_rel: f64,
+    /// Standard deviation of every contact's friction coefficient.
+    #[serde(default)]
+    pub mu: f64,
+    /// Standard deviation of every contact's position along each tangent direction of the
+    /// surface, m; the moved point is projected back onto the surface.
+    #[serde(default)]
+    pub contact_position_m: f64,
+    /// Standard deviation of every joint encoder's offset, rad: the fingertip lands where the
+    /// offset joint angles put it, projected onto the surface.
+    #[serde(default)]
+    pub joint_offset_rad: f64,
+    /// Relative standard deviation of every finger link's mass (its inertia scaled with it).
+    #[serde(default)]
+    pub link_mass_rel: f64,
+    /// Perturbed models drawn by `dynshape robustness` (and by default by `plan.robust`), >= 1.
+    /// Default [`crate::robustness::DEFAULT_DRAWS`].
+    #[serde(default = "default_uncertainty_draws")]
+    pub draws: usize,
+    /// Seed of the draws; draw `k` comes from its own stream of `(seed, k)`. Default 1.
+    #[serde(default = "default_uncertainty_seed")]
+    pub seed: u64,
+}
+
+/// `uncertainty.object_com_m`: one standard deviation for every axis, or one per axis, m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ComUncertaintySpec {
+    /// The same standard deviation along every axis, m.
+    Isotropic(f64),
+    /// One standard deviation per shape-frame axis, m.
+    PerAxis(Vec<f64>),
+}
+
+fn default_com_sd() -> ComUncertaintySpec {
+    ComUncertaintySpec::Isotropic(0.0)
+}
+fn default_uncertainty_draws() -> usize {
+    crate::robustness::DEFAULT_DRAWS
+}
+fn default_uncertainty_seed() -> u64 {
+    crate::robustness::DEFAULT_SEED
+}
+
+impl Default for UncertaintySpec {
+    fn default() -> Self {
+        UncertaintySpec {
+            object_mass_kg: 0.0,
+            object_com_m: default_com_sd(),
+            object_inertia_rel: 0.0,
+            mu: 0.0,
+            contact_position_m: 0.0,
+            joint_offset_rad: 0.0,
+            link_mass_rel: 0.0,
+            draws: default_uncertainty_draws(),
+            seed: default_uncertainty_seed(),
+        }
+    }
+}
+
+impl UncertaintySpec {
+    /// Whether nothing is given (then a resolved scenario does not write the section).
+    pub fn is_default(&self) -> bool {
+        *self == UncertaintySpec::default()
+    }
 }
 
 /// The object's centre-of-mass positions of a spatial search, hand frame, m: either `box` (three
@@ -907,6 +1015,7 @@ impl Default for PlanSpec {
             distal_link: None,
             sets_per_sampled_pose: None,
             objective: None,
+            robust: None,
         }
     }
 }

@@ -43,7 +43,7 @@ pub(super) fn non_negative(v: f64, field: &str, unit: &str) -> Result<f64, Error
 
 /// Largest accepted friction coefficient: rubber on dry surfaces reaches about 2; past
 /// 10 the cone is a half-space for every purpose, and absurd values overflow the friction margins.
-pub(super) const MAX_FRICTION_COEFFICIENT: f64 = 10.0;
+pub const MAX_FRICTION_COEFFICIENT: f64 = 10.0;
 
 /// Largest accepted fingertip radius, m: no hand has a fingertip a metre wide, and
 /// absurd radii overflow the placement's distances.

@@ -26,7 +26,8 @@ use crate::space::{Dimension, Restriction};
 use crate::system::{ContactModel, ObjectPose, SystemModel, TaskFrame, TaskOutput};
 use checks::*;
 pub use checks::{
-    MAX_DENSITY_KG_M3, MAX_INERTIA_KG_M2, MAX_LENGTH_M, MAX_LINE_DENSITY_KG_M, MAX_MASS_KG, MAX_TORQUE_NM,
+    MAX_DENSITY_KG_M3, MAX_FRICTION_COEFFICIENT, MAX_INERTIA_KG_M2, MAX_LENGTH_M, MAX_LINE_DENSITY_KG_M, MAX_MASS_KG,
+    MAX_TORQUE_NM,
 };
 pub use contacts::CONTACT_SURFACE_TOLERANCE;
 pub(crate) use contacts::resolve_contact_list;
@@ -191,6 +192,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         None => fingers,
     };
     check_prediction_periods(s)?;
+    let uncertainty = super::settings::uncertainty_of(&s.uncertainty, dim)?;
     let (object, com) = build_object(s)?;
     if s.grasp.contacts.len() != fingers.len() {
         return Err(Error::invalid(
@@ -314,6 +316,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         disturbance_series: disturbance.series,
         collision_geometry,
         analysis_collisions,
+        uncertainty,
     })
 }
 
