@@ -29,7 +29,8 @@ pub const REFINEMENT: &str = "refinement";
 /// What `done` and `total` count in the library's stage `stage` (a progress bar's unit), read
 /// from the stage's last word so that relabelled stages keep theirs (`"Fig. 7 planning"`):
 /// `"poses"` for [`PLANNING`], `"trial points"` for [`REFINEMENT`], `"runs"` for the Monte Carlo
-/// runs and their export, `"nodes"` for a map, `"steps"` otherwise.
+/// runs and their export, `"nodes"` for a map, `"draws"` for the robustness analysis' perturbed
+/// models (and the plan's robust ranking), `"steps"` otherwise.
 pub fn unit(stage: &str) -> &'static str {
     let ends = |s: &str| stage.ends_with(s);
     if ends(PLANNING) {
@@ -40,6 +41,8 @@ pub fn unit(stage: &str) -> &'static str {
         "runs"
     } else if ends("map") {
         "nodes"
+    } else if ends("robustness") || ends("robust ranking") {
+        "draws"
     } else {
         "steps"
     }
@@ -104,6 +107,8 @@ mod tests {
         assert_eq!(unit("Fig. 3 Monte Carlo"), "runs");
         assert_eq!(unit("write runs"), "runs");
         assert_eq!(unit("Fig. 5 map"), "nodes");
+        assert_eq!(unit("robustness"), "draws");
+        assert_eq!(unit("robust ranking"), "draws");
         assert_eq!(unit("something else"), "steps");
     }
 
