@@ -16,7 +16,10 @@ use crate::error::Infeasibility;
 use crate::grasp::force_closure::{ForceClosure, force_closure};
 use crate::grasp::friction::{ContactFrame, FrictionState};
 use crate::grasp::internal_forces::InternalForceBasis;
-use crate::grasp::metrics::{GraspMatrixMetrics, grasp_matrix_metrics};
+use crate::grasp::metrics::{
+    GraspMatrixMetrics, HandObjectManipulability, grasp_matrix_metrics, hand_object_manipulability,
+};
+use crate::grasp::wrench_space::{DEFAULT_FRICTION_PYRAMID_EDGES, WrenchSpaceMetrics, wrench_space_metrics};
 use crate::hand::dynamics::mass_matrix;
 use crate::hand::kinematics::tip_jacobian;
 use crate::space::{Dimension, Restriction};
@@ -65,6 +68,11 @@ pub struct AnalysisOptions {
     /// With the collision test: the least clearance between bodies, m, below which the analysis
     /// warns (`analysis.min_clearance_m`).
     pub min_clearance_m: f64,
+    /// Whether to compute the wrench-space metrics and the manipulability
+    /// ([`Analysis::wrench_space_metrics`], [`Analysis::manipulability`]): on for a reported
+    /// grasp, off where a command analyses a whole grid (the map).
+    #[serde(skip)]
+    pub classical_metrics: bool,
 }
 
 impl AnalysisOptions {
@@ -86,6 +94,7 @@ impl Default for AnalysisOptions {
             collisions: None,
             min_friction_margin_n: None,
             min_clearance_m: DEFAULT_MIN_CLEARANCE_M,
+            classical_metrics: true,
         }
     }
 }
@@ -295,6 +304,16 @@ pub struct Analysis {
     /// singular value and the isotropy of `W` with its moment rows divided by the largest
     /// contact distance. `None` when they cannot be formed.
     pub grasp_matrix_metrics: Option<GraspMatrixMetrics>,
+    /// Wrench-space metrics beside `c` ([`crate::grasp::wrench_space`]): the Ferrari-Canny
+    /// epsilon of the L1 and L-infinity spaces and the L1 space's volume, friction pyramids of
+    /// [`DEFAULT_FRICTION_PYRAMID_EDGES`] edges (2 in a plane), unit normal forces, moments
+    /// divided by the same length as `grasp_matrix_metrics`. `None` when they cannot be formed or
+    /// were not asked for ([`AnalysisOptions::classical_metrics`]).
+    pub wrench_space_metrics: Option<WrenchSpaceMetrics>,
+    /// The manipulability of the hand-object system, `sqrt(det(H H^T))`
+    /// ([`crate::grasp::metrics::hand_object_manipulability`]); `None` when the fingers could not
+    /// be placed, `W` lacks full row rank or it was not asked for.
+    pub manipulability: Option<HandObjectManipulability>,
     /// With [`AnalysisOptions::collisions`]: the collision tests of the grasp at its joint angles.
     /// Not written when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -745,6 +764,12 @@ fn analyze_accuracy(
             &frames.iter().map(|c| c.position - pose.position).collect::<Vec<_>>(),
             r,
         ),
+        wrench_space_metrics: if options.classical_metrics {
+            wrench_space_metrics(&frames, &pose.position, &pose.rotation, r, DEFAULT_FRICTION_PYRAMID_EDGES)
+        } else {
+            None
+        },
+        manipulability: None,
         collisions: None,
     };
     let data = match analysis_data(model, pose, options) {
@@ -771,6 +796,17 @@ fn analyze_accuracy(
             .collect()
     };
     out.joint_angles = Some(data.config.finger_angles.clone());
+    if options.classical_metrics {
+        let jacobians: Vec<DMatrix<f64>> = model
+            .hand
+            .fingers
+            .iter()
+            .enumerate()
+            .map(|(i, f)| contact_point_jacobian(f, &data.config.finger_kinematics[i], &data.config.contact_points[i]))
+            .collect();
+        let rho: Vec<Vector3<f64>> = data.config.contact_points.iter().map(|c| c - pose.position).collect();
+        out.manipulability = hand_object_manipulability(&rho, r, &jacobians);
+    }
     out.finger_postures = model
         .hand
         .fingers

@@ -112,6 +112,12 @@ pub struct MapNode {
     pub reasons: Vec<String>,
 }
 
+/// The analysis settings of a map's node: the scenario's, without the wrench-space metrics and
+/// the manipulability (a map reports `c` and the singular vectors only).
+fn grid_options(b: &crate::scenario::BuiltScenario) -> crate::analysis::AnalysisOptions {
+    crate::analysis::AnalysisOptions { classical_metrics: false, ..b.analysis_options() }
+}
+
 /// The map of Fig. 5: the analysis at every node of the grid `x` by `y` (row-major: `y` outer).
 /// `overrides` apply to every node before the axis values. `progress` is called after each node
 /// (stage `"map"`, counting nodes).
@@ -158,7 +164,7 @@ pub fn condition_map_cancellable(
             let scenario = parse(origin, text, &ov)?;
             let node = match build(&scenario) {
                 Ok(b) => {
-                    let a = analyze(&b.model, &b.pose, &b.analysis_options());
+                    let a = analyze(&b.model, &b.pose, &grid_options(&b));
                     MapNode {
                         x: xv,
                         y: yv,

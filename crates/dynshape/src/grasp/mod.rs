@@ -7,3 +7,4 @@ pub mod grasp_matrix;
 pub mod grip;
 pub mod internal_forces;
 pub mod metrics;
+pub mod wrench_space;

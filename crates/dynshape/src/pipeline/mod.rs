@@ -42,3 +42,7 @@ pub use scatter::{DisturbanceScatter, check_simulation_budget, disturbance_scatt
 pub use scenarios::{export_scenario, scenarios};
 pub use shard::{MergeRequest, ShardFile, ShardRequest, merge, merge_shards, plan_shard};
 pub use simulate::{SimulateRequest, Simulation, simulate};
+
+#[cfg(test)]
+#[path = "metrics_table_tests.rs"]
+mod metrics_table_tests;

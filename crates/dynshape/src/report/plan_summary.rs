@@ -5,6 +5,7 @@ use std::fmt::{self, Display, Formatter};
 
 use super::provenance::PROGRAM;
 use super::summary::AnalysisSummary;
+use crate::analysis::Analysis;
 use crate::planner::planar::refine::Refinement;
 use crate::planner::planar::{GraspSolution, Plan};
 use crate::planner::spatial::SpatialPlan;
@@ -70,8 +71,15 @@ impl Display for PlanSummary<'_> {
             }
             Some((overrides, analysis)) => {
                 match self.plan {
-                    PlanView::Planar(p) => planar_top(f, p)?,
-                    PlanView::Spatial(p) => spatial_top(f, p)?,
+                    PlanView::Planar(p) => {
+                        planar_top(f, p)?;
+                        let top = p.top.iter().map(|g| (g.rank, g.grasp.condition_number, &g.grasp.analysis));
+                        metrics_table(f, "rank", top)?;
+                    }
+                    PlanView::Spatial(p) => {
+                        spatial_top(f, p)?;
+                        metrics_table(f, "rank", p.top.iter().map(|g| (g.rank, g.condition_number, &g.analysis)))?;
+                    }
                 }
                 analyse_hint(f, "best grasp", overrides)?;
                 write!(f, "{}", AnalysisSummary { origin: "the best grasp", analysis, elapsed_s: self.elapsed_s })?;
@@ -89,6 +97,43 @@ impl Display for PlanSummary<'_> {
         }
         Ok(())
     }
+}
+
+/// The classical metrics of a plan's grasps beside `c`, one row each (`label` names the first
+/// column): the grasp matrix's smallest singular value and isotropy, the Ferrari-Canny epsilons,
+/// the L1 volume, the manipulability; `-` where a metric could not be formed.
+fn metrics_table<'a>(
+    f: &mut Formatter<'_>,
+    label: &str,
+    rows: impl Iterator<Item = (usize, f64, &'a Analysis)>,
+) -> fmt::Result {
+    let rows: Vec<(usize, f64, &Analysis)> = rows.collect();
+    let Some(w) = rows.iter().find_map(|r| r.2.wrench_space_metrics.as_ref()) else {
+        return Ok(());
+    };
+    writeln!(
+        f,
+        "  classical metrics (moments / L, the largest contact distance; friction pyramids of {} edges, unit normal forces):",
+        w.friction_pyramid_edges
+    )?;
+    writeln!(f, "  {label:>5}        c  sigma_min  isotropy   eps_L1  eps_Linf     vol_L1  manipulability")?;
+    let opt = |v: Option<f64>, w: usize, d: usize| v.map_or(format!("{:>w$}", "-"), |v| format!("{v:>w$.d$}"));
+    let sci = |v: Option<f64>, w: usize| v.map_or(format!("{:>w$}", "-"), |v| format!("{v:>w$.3e}"));
+    for (rank, c, a) in rows {
+        let g = a.grasp_matrix_metrics.as_ref();
+        let ws = a.wrench_space_metrics.as_ref();
+        writeln!(
+            f,
+            "  {rank:>5} {c:>8.4} {} {} {} {} {} {}",
+            opt(g.map(|g| g.min_singular_value), 10, 4),
+            opt(g.map(|g| g.isotropy), 9, 4),
+            opt(ws.map(|w| w.epsilon_l1), 8, 4),
+            opt(ws.map(|w| w.epsilon_linf), 9, 4),
+            sci(ws.map(|w| w.volume_l1), 10),
+            sci(a.manipulability.as_ref().map(|m| m.manipulability), 15),
+        )?;
+    }
+    Ok(())
 }
 
 /// The command that analyses a grasp of the plan: `what` through its `overrides`.
@@ -273,6 +318,7 @@ impl Display for SpatialRefinementSummary<'_> {
                 if g.converged { "" } else { "  [budget spent]" }
             )?;
         }
+        metrics_table(f, "start", r.grasps.iter().map(|g| (g.start_rank, g.condition_number, &g.grasp.analysis)))?;
         if let Some(b) = r.best_grasp() {
             analyse_hint(f, "best refined grasp", &b.grasp.analyze_overrides)?;
         }
@@ -313,6 +359,11 @@ impl Display for RefinementSummary<'_> {
                 if g.verified { "" } else { "  [analysis disagrees]" }
             )?;
         }
+        metrics_table(
+            f,
+            "start",
+            r.grasps.iter().map(|g| (g.start_rank, g.grasp.condition_number, &g.grasp.analysis)),
+        )?;
         if let Some(b) = r.best_grasp() {
             analyse_hint(f, "best refined grasp", &b.grasp.analyze_overrides)?;
         }

@@ -138,6 +138,26 @@ impl Display for AnalysisSummary<'_> {
                 g.isotropy
             )?;
         }
+        if let Some(w) = &a.wrench_space_metrics {
+            writeln!(
+                f,
+                "  wrench space (friction pyramids of {} edges, unit normal forces, moments / {:.2} mm): epsilon L1 {:.4}, L-infinity {:.4}; L1 volume {:.4e}",
+                w.friction_pyramid_edges,
+                w.torque_length_m * 1e3,
+                w.epsilon_l1,
+                w.epsilon_linf,
+                w.volume_l1
+            )?;
+        }
+        if let Some(m) = &a.manipulability {
+            writeln!(
+                f,
+                "  hand-object manipulability sqrt(det(H H^T)): {:.4e} (m/rad)^{} (angular rates times {:.2} mm)",
+                m.manipulability,
+                m.singular_values.len(),
+                m.torque_length_m * 1e3
+            )?;
+        }
         if let Some(p) = &a.prediction {
             writeln!(
                 f,

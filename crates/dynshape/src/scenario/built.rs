@@ -63,6 +63,7 @@ impl BuiltScenario {
             collisions: self.analysis_collisions.clone(),
             min_friction_margin_n: s.analysis.min_friction_margin_n,
             min_clearance_m: s.analysis.min_clearance_m.unwrap_or(crate::analysis::DEFAULT_MIN_CLEARANCE_M),
+            classical_metrics: true,
         }
     }
 
