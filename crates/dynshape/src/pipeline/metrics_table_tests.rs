@@ -80,7 +80,7 @@ fn planned_rows(name: &str, top: usize) -> Vec<(f64, Analysis)> {
 }
 
 fn cells(c: Option<f64>, a: &Analysis) -> String {
-    let m: Vec<String> = metrics(a).iter().map(|m| m.map_or("-".into(), |v| format!("{v:.4}"))).collect();
+    let m: Vec<String> = metrics(a).iter().map(|m| m.map_or("-".into(), |v| format!("{v:.4e}"))).collect();
     format!("{} | {}", c.map_or("-".into(), |c| format!("{c:.4}")), m.join(" | "))
 }
 
