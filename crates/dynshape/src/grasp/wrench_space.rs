@@ -42,6 +42,7 @@
 //!   its directions are spanned by those of the faces (none, an edge, a triangle, the polygon or
 //!   the whole pyramid): the normals are those of every choice of one face per contact whose
 //!   directions span a hyperplane.
+//!
 //! The choices are enumerated depth first, a branch abandoned once its directions span the whole
 //! space; their count is at most `(2k + 2)^n` (L1) and `(3k + 3)^n` (L-infinity), a few thousand for
 //! three contacts. The volume sums the cones from an interior point over the facets of `W_1`
