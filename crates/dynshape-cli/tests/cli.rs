@@ -640,7 +640,15 @@ fn error_messages_never_print_a_files_content() {
 fn plan_shards_merge_into_the_unsharded_plan_and_a_missing_shard_is_refused() {
     let dir = temp_dir("shards");
     let d = dir.to_str().expect("utf-8 path");
-    let set = ["--set", "plan.budget_evaluations=2000", "--set", "plan.refine_evaluations=50"];
+    // 100 sets a pose: 20 poses in 3 batches, split between the shards.
+    let set = [
+        "--set",
+        "plan.budget_evaluations=2000",
+        "--set",
+        "plan.sets_per_sampled_pose=100",
+        "--set",
+        "plan.refine_evaluations=50",
+    ];
     let whole = dynshape(&[&["plan", "trifinger_peg", "--json", "--quiet"][..], &set].concat());
     assert!(whole.status.success(), "{}", stderr(&whole));
     for i in ["0/2", "1/2"] {

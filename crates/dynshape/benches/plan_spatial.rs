@@ -1,8 +1,10 @@
 //! Benchmark of the 3-D planner on the built-in `trifinger_peg` with its default `[plan]` space,
 //! its figures of speed and convergence. The space: 34,749 poses (891 positions
 //! 2.5 mm apart x 39 orientations within 15 deg, 5 deg apart) x 30,300 force-closure contact sets
-//! (candidates 3 mm apart) = 1,052,894,700 candidates, of which the default budget draws 100,000
-//! with `plan.seed`; the five reported grasps are then refined continuously (`refine_starts = 5`).
+//! (candidates 3 mm apart) = 1,052,894,700 candidates, of which the default budget
+//! (`plan.budget_evaluations`) draws a sample with `plan.seed`, clustered by pose
+//! (`plan.sets_per_sampled_pose` contact sets at each drawn pose); the five reported grasps are
+//! then refined continuously (`refine_starts = 5`).
 //! The plan's best `c` below is the larger of the discrete search's best and the best refined
 //! grasp (the refinement never lowers a start's `c`); the discrete search's own is shown beside it.
 //!
@@ -11,8 +13,8 @@
 //!   second of the search, the best `c` and angle, and how many candidates took the fast kernel;
 //! * (b) `--budget 5s` (`plan.budget_s = 5`): its best `c` relative to (a)'s, b/a (target:
 //!   at least 90 %);
-//! * (c) 10 times the default budget (1,000,000 evaluations): (c_10x - c_a) / c_10x (target:
-//!   at most 2 %);
+//! * (c) 10 times the default budget (the work limit raised to fit): (c_10x - c_a) / c_10x
+//!   (target: at most 2 %);
 //! * (d) five seeds (`plan.seed` = 1..5) at the default budget: each best `c` and their spread
 //!   (max - min) / max.
 //!
@@ -133,9 +135,9 @@ fn main() {
         );
     }
     if part("c") {
-        // 10x the default's `plan.budget_evaluations` (100,000).
+        // 10x the default's `plan.budget_evaluations`, past the default work limit.
         let budget = 10 * reference.as_ref().map_or(0, |p| p.settings.budget_evaluations);
-        let (p, wall) = run(&[format!("plan.budget_evaluations={budget}")]);
+        let (p, wall) = run(&[format!("plan.budget_evaluations={budget}"), "limits.max_work=100000000000000".into()]);
         let (c, dc) = (best(&p).0, discrete(&p).0);
         let gap = (c - reference_c) / c;
         println!(

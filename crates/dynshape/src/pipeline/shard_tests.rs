@@ -75,7 +75,9 @@ fn check_equal(name: &str, overrides: &[&str], flags: PlanFlags) -> Value {
     whole
 }
 
-const SAMPLED: [&str; 2] = ["plan.budget_evaluations=3000", "plan.refine_evaluations=100"];
+// 100 sets a pose: 30 poses in 4 batches, so that the shards split the search.
+const SAMPLED: [&str; 3] =
+    ["plan.budget_evaluations=3000", "plan.sets_per_sampled_pose=100", "plan.refine_evaluations=100"];
 
 #[test]
 fn the_merged_shards_of_a_sampled_3d_search_give_the_unsharded_plan() {

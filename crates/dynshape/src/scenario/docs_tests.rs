@@ -9,7 +9,9 @@ use crate::budget::{DEFAULT_MAX_MEMORY_BYTES, DEFAULT_MAX_WORK};
 use crate::object::mesh::{DEFAULT_CONTACT_TOLERANCE_M, DEFAULT_EDGE_CLEARANCE_M, DEFAULT_SHARP_EDGE_DEG};
 use crate::planner::planar::space::paper;
 use crate::planner::refine::DEFAULT_REFINE_EVALUATIONS;
-use crate::planner::spatial::space::{DEFAULT_BUDGET_EVALUATIONS, DEFAULT_MAX_CANDIDATES, DEFAULT_SEED};
+use crate::planner::spatial::space::{
+    DEFAULT_BUDGET_EVALUATIONS, DEFAULT_MAX_CANDIDATES, DEFAULT_SEED, DEFAULT_SETS_PER_SAMPLED_POSE,
+};
 use crate::simulation::disturbance::DisturbanceModel;
 use crate::simulation::dynamics::DEFAULT_STEP_S;
 
@@ -101,6 +103,7 @@ fn the_documented_defaults_are_the_codes() {
         ("plan", "refine_evaluations", DEFAULT_REFINE_EVALUATIONS as f64),
         ("plan (spatial)", "budget_evaluations", DEFAULT_BUDGET_EVALUATIONS as f64),
         ("plan (spatial)", "seed", DEFAULT_SEED as f64),
+        ("plan (spatial)", "sets_per_sampled_pose", DEFAULT_SETS_PER_SAMPLED_POSE as f64),
         ("plan (spatial)", "max_candidates", DEFAULT_MAX_CANDIDATES as f64),
         ("plan (spatial)", "min_clearance_m", crate::analysis::DEFAULT_MIN_CLEARANCE_M),
     ];

@@ -717,8 +717,9 @@ pub struct PlanSpec {
     /// Spatial only: how a sampled search (a space beyond `budget_evaluations`) draws its
     /// candidates: this many contact sets at each of `ceil(budget / n)` poses drawn with `seed`
     /// (the candidates of one pose share its finger tests and tables, so a sample runs near the
-    /// enumeration's speed), >= 1. Default: none, every candidate of the space equally likely
-    /// (about one per pose on a large space).
+    /// enumeration's speed), >= 1. Default:
+    /// [`crate::planner::spatial::space::DEFAULT_SETS_PER_SAMPLED_POSE`]; `1` spreads the sample
+    /// over as many poses as the budget allows (one set a pose while the poses last).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sets_per_sampled_pose: Option<u64>,
     /// The order of the reported grasps: `"condition_number"` (default, the paper's `c`) or

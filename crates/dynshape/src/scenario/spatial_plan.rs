@@ -13,8 +13,9 @@ use crate::object::Shape;
 use crate::planner::planar::space::grid_nodes;
 use crate::planner::refine::{MAX_REFINE_EVALUATIONS, RefineSettings};
 use crate::planner::spatial::space::{
-    ConeAxis, DEFAULT_BUDGET_EVALUATIONS, DEFAULT_MAX_CANDIDATES, DEFAULT_NORMAL_CONE_DEG, DEFAULT_SEED, ListedContact,
-    MAX_POSES, Orientation, OrientationFreedom, PositionFreedom, SpatialPlanSettings,
+    ConeAxis, DEFAULT_BUDGET_EVALUATIONS, DEFAULT_MAX_CANDIDATES, DEFAULT_NORMAL_CONE_DEG, DEFAULT_SEED,
+    DEFAULT_SETS_PER_SAMPLED_POSE, ListedContact, MAX_POSES, Orientation, OrientationFreedom, PositionFreedom,
+    SpatialPlanSettings,
 };
 use crate::rotation::axis_angle;
 use crate::system::{ObjectPose, SystemModel};
@@ -624,7 +625,7 @@ pub fn spatial_plan_settings_of_spec(
         budget_s: spec.budget_s,
         budget_evaluations,
         seed,
-        sets_per_sampled_pose: spec.sets_per_sampled_pose,
+        sets_per_sampled_pose: Some(spec.sets_per_sampled_pose.unwrap_or(DEFAULT_SETS_PER_SAMPLED_POSE)),
         max_candidates,
         nominal_position,
         nominal_orientation: Orientation::of_matrix(&nominal.rotation),

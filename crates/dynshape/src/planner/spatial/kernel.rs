@@ -46,6 +46,23 @@
 //!   ([`crate::accuracy::precision`]), `atan2(sin_max, cos_min)`, and whether it is within
 //!   `task.angle_tolerance_deg`.
 //!
+//! # Outside the kernel
+//!
+//! * **Redundant fingers** (more joints than contact components, the Allegro's four-joint
+//!   fingers): the closed form above rests on `J_i` being square. With `n_i > 3` joints the
+//!   contact leaves each finger a self-motion, which eq. (7) keeps as state (`n_s` coordinates
+//!   beside the object's, `crate::system::whole_system`): the linear model of eqs. (9)-(11) is of
+//!   dimension `6 + n_s`, its stiffness holds the derivatives along the self-motion too, the
+//!   posture the finger takes is the posture rule's (a nonlinear solve per contact, not a
+//!   closed-form inverse), and `N`'s blocks are `P (-K)^k B_x` of the larger system. A kernel
+//!   would be a new reduction of that `(6 + n_s)`-dimensional system per candidate; there is
+//!   none, and such candidates take the general path (their finger tests are shared by the
+//!   pose's candidates, and the candidates run in parallel).
+//! * **Planar scenes written in 3-D** (a `motion_plane`): the planar planner's pair kernel covers
+//!   Section V's scene; the spatial kernel's fixed 6 x 6 arithmetic is that of the full twist
+//!   space, and a restricted twist basis changes every block's dimension. Such scenes take the
+//!   general path.
+//!
 //! The internal force at rest does not enter: with [`StiffnessModel::Paper`] `K` holds only
 //! `G = d g_sys / d x_O`, and `g_sys` does not contain `f_I`; both internal-force rules give the
 //! same `N`.
@@ -90,7 +107,8 @@
 //! In the planner ([`super::search::evaluate_pose`]) the kernel is not the search's main cost
 //! when the candidates of a pose are few (a uniformly sampled search): there the finger tests
 //! (inverse kinematics) and the tables (two thirds of them the gravity-torque difference) of each
-//! pose dominate. Enumerating, or sampling with `plan.sets_per_sampled_pose`, shares them.
+//! pose dominate. Enumerating, or sampling by pose (`plan.sets_per_sampled_pose`, the default),
+//! shares them.
 //!
 //! `cargo bench -p dynshape --bench plan_spatial_kernel` measures the kernel on trifinger_peg
 //! (3 fingers, gravity, 9 blocks of `N`, [`evaluate`] without the screen); its figures are in

@@ -20,8 +20,8 @@
 //!    singular configuration (`plan.min_jacobian_ratio`);
 //! 3. per candidate whose fingers all pass: the criterion, `c` (eq. (13)) and the precision axis
 //!    or plane within `task.angle_tolerance_deg` of the smallest singular vectors, through the
-//!    fast kernel ([`kernel::evaluate`], its per (finger, contact) tables built lazily once per
-//!    pose) when the subset's model is inside [`kernel::fast_path_support`] (square fingers, in
+//!    fast kernel ([`kernel::evaluate`], its per (finger, contact) tables built once per pose for
+//!    the candidates that need them) when the subset's model is inside [`kernel::fast_path_support`] (square fingers, in
 //!    space, the paper's stiffness), else through the general analysis
 //!    ([`kernel::general_criterion`]); the counts say how many took each path;
 //! 4. lazily, in rank order, only until `top_k` grasps are accepted: first the collisions
@@ -51,7 +51,12 @@
 //!
 //! **Budget**: the whole space (poses x force-closure sets) is enumerated when it holds at most
 //! `plan.budget_evaluations` candidates; beyond, that many are drawn without replacement with
-//! `plan.seed`. `plan.budget_s` stops the search between fixed batches of poses (then the result
+//! `plan.seed`, `plan.sets_per_sampled_pose` contact sets at each drawn pose, so that the
+//! candidates of a pose share its stage 2 work.
+//!
+//! **Parallelism**: the poses of a batch run in parallel, and within a pose each stage runs in
+//! parallel over its (finger, contact) cells or its candidates ([`search::evaluate_pose`]), each
+//! cell computed once; the result does not depend on the thread count. `plan.budget_s` stops the search between fixed batches of poses (then the result
 //! depends on the machine's speed; the evaluation budget alone is deterministic).
 //!
 //! **Interruption and resumption** ([`plan_spatial_with`]): a cancellation flag, checked before
@@ -63,7 +68,7 @@
 //! the uninterrupted one.
 //!
 //! **Memory**: the candidates and the force-closure sets (8 bytes per set); per pose being
-//! evaluated (one per thread) a cache of [`search::FINGER_CELL_BYTES`] (32) bytes per finger and
+//! evaluated (the poses of a batch) a cache of [`search::FINGER_CELL_BYTES`] (32) bytes per finger and
 //! candidate and the kernel tables built at that pose ([`search::FINGER_TABLE_BYTES`] (648) bytes
 //! each, at most one per finger and candidate), freed after the pose; the survivors of the
 //! criterion (40 bytes each); and, when sampled, the drawn candidates: their indices while they

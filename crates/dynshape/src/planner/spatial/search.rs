@@ -645,97 +645,101 @@ pub const FINGER_CELL_BYTES: usize = std::mem::size_of::<FingerCell>();
 /// that a candidate reaching the criterion uses.
 pub const FINGER_TABLE_BYTES: usize = std::mem::size_of::<FingerContactTable>();
 
-/// The per-pose cache of the finger tests and the kernel's finger tables: `nf x candidates`
-/// cells of [`FINGER_CELL_BYTES`], and an arena of the tables built (at most one per cell).
-struct PoseCache {
-    candidates: usize,
-    cells: Vec<FingerCell>,
-    tables: Vec<FingerContactTable>,
-}
-
-impl PoseCache {
-    fn new(fingers: usize, candidates: usize) -> Self {
-        PoseCache { candidates, cells: vec![FingerCell::Untested; fingers * candidates], tables: Vec::new() }
-    }
-
-    /// The finger tests of finger `f` on candidate `cand` (computed once).
-    fn stage(
-        &mut self,
-        input: &SearchInput<'_>,
-        kernel_fingers: &[bool],
-        f: usize,
-        cand: usize,
-        pose: &ObjectPose,
-        counts: &mut PoseCounts,
-    ) -> FingerStage {
-        let cell = &mut self.cells[f * self.candidates + cand];
-        if let Some(s) = cell.stage() {
-            return s;
+/// The finger tests of finger `f` on candidate `cand` at `pose`, as a cell of the pose's cache
+/// (with the joint angles when the finger takes part in a kernel subset).
+fn finger_cell(
+    input: &SearchInput<'_>,
+    kernel_fingers: &[bool],
+    f: usize,
+    cand: usize,
+    pose: &ObjectPose,
+) -> FingerCell {
+    let (st, angles) = finger_placement(
+        input.model,
+        f,
+        input.reach[f],
+        &input.candidates[cand],
+        pose,
+        input.settings.min_jacobian_ratio,
+    );
+    match (st, angles) {
+        (FingerStage::Pass, Some(q)) if kernel_fingers[f] && q.len() == SQUARE_FINGER_JOINTS => {
+            FingerCell::Passed([q[0], q[1], q[2]])
         }
-        counts.finger_entries += 1;
-        let (st, angles) = finger_placement(
-            input.model,
-            f,
-            input.reach[f],
-            &input.candidates[cand],
-            pose,
-            input.settings.min_jacobian_ratio,
-        );
-        *cell = match (st, angles) {
-            (FingerStage::Pass, Some(q)) if kernel_fingers[f] && q.len() == SQUARE_FINGER_JOINTS => {
-                FingerCell::Passed([q[0], q[1], q[2]])
-            }
-            (FingerStage::Pass, _) => FingerCell::PassedGeneral,
-            (s, _) => FingerCell::Failed(s),
-        };
-        st
+        (FingerStage::Pass, _) => FingerCell::PassedGeneral,
+        (s, _) => FingerCell::Failed(s),
     }
+}
 
-    /// The kernel table of finger `f` on candidate `cand` (which passed the finger tests), built
-    /// on first use; `None` when the finger is outside the kernel or its Jacobian has no inverse.
-    fn table(&mut self, input: &SearchInput<'_>, f: usize, cand: usize, pose: &ObjectPose) -> Option<u32> {
-        let at = f * self.candidates + cand;
-        match self.cells[at] {
-            FingerCell::Table(i) => Some(i),
-            FingerCell::Passed(q) => {
-                let contact = pose.transform_point(&input.candidates[cand].surface.point);
-                match FingerContactTable::new(input.model, f, &q, &contact, &pose.position) {
-                    Ok(t) => {
-                        let i = self.tables.len() as u32;
-                        self.tables.push(t);
-                        self.cells[at] = FingerCell::Table(i);
-                        Some(i)
-                    }
-                    Err(_) => {
-                        self.cells[at] = FingerCell::NoTable;
-                        None
-                    }
-                }
+/// (finger, contact) cells per rayon task at one pose: a finger's inverse kinematics or table
+/// costs some microseconds.
+const CELLS_PER_TASK: usize = 4;
+/// Candidates per rayon task at one pose: the kernel costs some microseconds a candidate.
+const CANDIDATES_PER_TASK: usize = 32;
+/// Candidates of one pose held at once (their subset, set and contacts: some 24 bytes each), so
+/// that a pose of millions of contact sets is evaluated in parts of bounded memory.
+const CANDIDATES_PER_PART: usize = 1 << 16;
+
+/// The candidates of one pose: per candidate its subset, its contact set and, at `offset` in
+/// `contacts`, one candidate index per finger of the subset.
+struct PoseJobs {
+    jobs: Vec<(u32, u64, u32)>,
+    contacts: Vec<u32>,
+}
+
+impl PoseJobs {
+    /// Candidates `range` of the pose's work (the subsets in order, each's chosen sets in order).
+    fn new(input: &SearchInput<'_>, work: &PoseWork, range: std::ops::Range<usize>) -> Self {
+        let mut out = PoseJobs { jobs: Vec::with_capacity(range.len()), contacts: Vec::new() };
+        let mut start = 0;
+        for (si, sub) in input.subsets.iter().enumerate() {
+            let Some(selection) = work.get(si) else { continue };
+            let n = selection.as_ref().map_or(sub.closed.len(), Vec::len);
+            let (lo, hi) = (range.start.max(start), range.end.min(start + n));
+            for j in lo..hi {
+                let ci = selection.as_ref().map_or(j - start, |v| v[j - start] as usize);
+                let set = sub.closed[ci];
+                out.jobs.push((si as u32, set, out.contacts.len() as u32));
+                out.contacts.extend(sub.decode(set));
             }
-            _ => None,
+            start += n;
         }
+        out
+    }
+
+    /// Candidates of the pose's work.
+    fn count(input: &SearchInput<'_>, work: &PoseWork) -> usize {
+        input.subsets.iter().zip(work).map(|(sub, w)| w.as_ref().map_or(sub.closed.len(), Vec::len)).sum::<usize>()
+    }
+
+    /// The subset, the set and the contacts (one per finger of the subset) of candidate `j`.
+    fn get<'a>(&'a self, input: &'a SearchInput<'_>, j: usize) -> (usize, u64, &'a [usize], &'a [u32]) {
+        let (si, set, at) = self.jobs[j];
+        let fingers = &input.subsets[si as usize].fingers;
+        (si as usize, set, fingers, &self.contacts[at as usize..at as usize + fingers.len()])
     }
 }
 
-/// Which path computed a candidate's criterion.
-enum CriterionPath {
-    Kernel,
-    General,
-}
-
-/// Evaluate one pose: the finger tests (lazily, once per finger and contact, kept in the pose's
-/// cache), then each candidate's criterion: through the fast kernel ([`kernel::evaluate`], with
-/// the per (finger, contact) tables built lazily and cached for the pose) when the subset's model
+/// Evaluate one pose: the finger tests (once per finger and contact that a candidate needs,
+/// kept in the pose's cache), the kernel's per (finger, contact) tables (once each), then each
+/// candidate's criterion: through the fast kernel ([`kernel::evaluate`]) when the subset's model
 /// is inside [`kernel::fast_path_support`], else (a redundant finger, a planar restriction, the
 /// internal-force stiffness, or a table that cannot be built) through the general analysis
 /// ([`general_criterion`]); returns the survivors and the counts.
+///
+/// Each stage runs in parallel over its cells or candidates and computes exactly what a
+/// candidate-by-candidate pass would: a candidate's fingers are tested in the subset's order up
+/// to the first that is out of reach, and its tables built in that order up to the first that
+/// cannot be, so the finger tests and tables are done in rounds, one finger position a round,
+/// each cell once. Every cell is a function of its finger, contact and pose alone, and the
+/// survivors and counts are collected in candidate order: the result does not depend on the
+/// thread count.
 pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork) -> (Vec<Survivor>, PoseCounts) {
     let s = input.settings;
     let pose = s.pose(pose_index);
     let nf = input.model.hand.fingers.len();
-    let mut cache = PoseCache::new(nf, input.candidates.len());
+    let nc = input.candidates.len();
     let mut counts = PoseCounts::default();
-    let mut out = Vec::new();
     // The subsets' kernel terms at this pose (None: the general path), and the fingers that take
     // part in a kernel subset (their passing entries keep the joint angles for the tables).
     let mut templates = Vec::with_capacity(input.subsets.len());
@@ -756,113 +760,194 @@ pub fn evaluate_pose(input: &SearchInput<'_>, pose_index: usize, work: &PoseWork
         templates.push(template);
         terms.push(t);
     }
-    let mut idx_tables: Vec<u32> = Vec::with_capacity(nf);
-    for (si, sub) in input.subsets.iter().enumerate() {
-        let Some(selection) = work.get(si) else { continue };
-        let template = &mut templates[si];
-        let all: Vec<u32>;
-        let chosen: &[u32] = match selection {
-            Some(v) => v,
-            None => {
-                all = (0..sub.closed.len() as u32).collect();
-                &all
+    let rounds = input.subsets.iter().map(|x| x.fingers.len()).max().unwrap_or(0);
+    let mut cells = vec![FingerCell::Untested; nf * nc];
+    let mut queued = vec![false; nf * nc];
+    let mut tables: Vec<FingerContactTable> = Vec::new();
+    let mut table_queued = vec![false; nf * nc];
+    let passes = |fingers: &[usize], idx: &[u32], cells: &[FingerCell]| -> FingerStage {
+        let mut worst = FingerStage::Pass;
+        for (&f, &c) in fingers.iter().zip(idx) {
+            // A candidate passes stage k when all its fingers do, so the other fingers are
+            // tested after a failure too (their verdicts are kept per pose), unless none can
+            // make it worse.
+            worst = worst.min(cells[f * nc + c as usize].stage().unwrap_or(FingerStage::Unreachable));
+            if worst == FingerStage::Unreachable {
+                break;
             }
-        };
-        for &ci in chosen {
-            let set = sub.closed[ci as usize];
-            let idx = sub.decode(set);
-            counts.evaluated += 1;
-            let mut worst = FingerStage::Pass;
-            for (k, &f) in sub.fingers.iter().enumerate() {
-                let st = cache.stage(input, &kernel_fingers, f, idx[k] as usize, &pose, &mut counts);
-                worst = worst.min(st);
-                // A candidate passes stage k when all its fingers do, so the other fingers are
-                // tested after a failure too (their verdicts are cached per pose), unless none
-                // can make it worse.
-                if worst == FingerStage::Unreachable {
-                    break;
+        }
+        worst
+    };
+    let mut out = Vec::new();
+    let total = PoseJobs::count(input, work);
+    for start in (0..total).step_by(CANDIDATES_PER_PART) {
+        let jobs = PoseJobs::new(input, work, start..(start + CANDIDATES_PER_PART).min(total));
+        // The finger tests, round k: the k-th finger of every candidate whose earlier fingers are all
+        // within reach.
+        for k in 0..rounds {
+            let mut needed: Vec<usize> = Vec::new();
+            for j in 0..jobs.jobs.len() {
+                let (_, _, fingers, idx) = jobs.get(input, j);
+                if k >= fingers.len() {
+                    continue;
+                }
+                let reachable =
+                    (0..k).all(|i| cells[fingers[i] * nc + idx[i] as usize].stage() != Some(FingerStage::Unreachable));
+                let at = fingers[k] * nc + idx[k] as usize;
+                if reachable && !queued[at] {
+                    queued[at] = true;
+                    needed.push(at);
                 }
             }
-            for (k, slot) in counts.finger_pass.iter_mut().enumerate() {
-                if worst as usize > k {
-                    *slot += 1;
+            let done: Vec<FingerCell> = needed
+                .par_iter()
+                .with_min_len(CELLS_PER_TASK)
+                .map(|&at| finger_cell(input, &kernel_fingers, at / nc, at % nc, &pose))
+                .collect();
+            counts.finger_entries += needed.len() as u64;
+            for (&at, cell) in needed.iter().zip(done) {
+                cells[at] = cell;
+            }
+        }
+        // The kernel tables, round k: the k-th finger's of every kernel candidate whose fingers all
+        // passed and whose earlier tables exist.
+        for k in 0..rounds {
+            let mut needed: Vec<usize> = Vec::new();
+            for j in 0..jobs.jobs.len() {
+                let (si, _, fingers, idx) = jobs.get(input, j);
+                if terms[si].is_none() || k >= fingers.len() || passes(fingers, idx, &cells) != FingerStage::Pass {
+                    continue;
+                }
+                let built = (0..k).all(|i| matches!(cells[fingers[i] * nc + idx[i] as usize], FingerCell::Table(_)));
+                let at = fingers[k] * nc + idx[k] as usize;
+                if built && matches!(cells[at], FingerCell::Passed(_)) && !table_queued[at] {
+                    table_queued[at] = true;
+                    needed.push(at);
                 }
             }
-            if worst != FingerStage::Pass {
-                continue;
-            }
-            // The kernel when the subset and every finger's table allow it.
-            let mut fast = None;
-            if let Some(t) = &terms[si] {
-                idx_tables.clear();
-                for (k, &f) in sub.fingers.iter().enumerate() {
-                    match cache.table(input, f, idx[k] as usize, &pose) {
-                        Some(i) => idx_tables.push(i),
-                        None => break,
+            let done: Vec<Option<FingerContactTable>> = needed
+                .par_iter()
+                .with_min_len(CELLS_PER_TASK)
+                .map(|&at| {
+                    let FingerCell::Passed(q) = cells[at] else { return None };
+                    let contact = pose.transform_point(&input.candidates[at % nc].surface.point);
+                    FingerContactTable::new(input.model, at / nc, &q, &contact, &pose.position).ok()
+                })
+                .collect();
+            for (&at, t) in needed.iter().zip(done) {
+                cells[at] = match t {
+                    Some(t) => {
+                        tables.push(t);
+                        FingerCell::Table(tables.len() as u32 - 1)
                     }
-                }
-                if !idx_tables.is_empty() && idx_tables.len() == sub.fingers.len() && idx_tables.len() <= MAX_FINGERS {
-                    let mut refs: [&FingerContactTable; MAX_FINGERS] =
-                        [&cache.tables[idx_tables[0] as usize]; MAX_FINGERS];
-                    for (r, &i) in refs.iter_mut().zip(&idx_tables) {
-                        *r = &cache.tables[i as usize];
+                    None => FingerCell::NoTable,
+                };
+            }
+        }
+        // The criterion of every candidate, in order.
+        let parts: Vec<(Vec<Survivor>, PoseCounts)> = (0..jobs.jobs.len())
+            .into_par_iter()
+            .with_min_len(CANDIDATES_PER_TASK)
+            .fold(
+                || (Vec::new(), PoseCounts::default(), vec![None::<SystemModel>; templates.len()]),
+                |(mut out, mut counts, mut local), j| {
+                    let (si, set, fingers, idx) = jobs.get(input, j);
+                    counts.evaluated += 1;
+                    let worst = passes(fingers, idx, &cells);
+                    for (k, slot) in counts.finger_pass.iter_mut().enumerate() {
+                        if worst as usize > k {
+                            *slot += 1;
+                        }
                     }
-                    match input.isa.spatial_evaluate_screened(t, &refs[..idx_tables.len()]) {
-                        Ok(Screened::Evaluated(c)) => fast = Some(c),
-                        Ok(Screened::OutsideTolerance) => {
-                            // N N^T proves a finite c and an angle beyond the tolerance: counted
-                            // as the full kernel's result would be, without its eigenvectors.
+                    if worst != FingerStage::Pass {
+                        return (out, counts, local);
+                    }
+                    // The kernel when the subset and every finger's table allow it.
+                    let mut fast = None;
+                    if let Some(t) = &terms[si]
+                        && !fingers.is_empty()
+                        && fingers.len() <= MAX_FINGERS
+                    {
+                        let mut refs: [Option<&FingerContactTable>; MAX_FINGERS] = [None; MAX_FINGERS];
+                        let mut all = true;
+                        for (r, (&f, &c)) in refs.iter_mut().zip(fingers.iter().zip(idx)) {
+                            match cells[f * nc + c as usize] {
+                                FingerCell::Table(i) => *r = Some(&tables[i as usize]),
+                                _ => {
+                                    all = false;
+                                    break;
+                                }
+                            }
+                        }
+                        if all {
+                            let first = refs[0].unwrap_or_else(|| unreachable!("a table per finger"));
+                            let refs: [&FingerContactTable; MAX_FINGERS] = refs.map(|r| r.unwrap_or(first));
+                            match input.isa.spatial_evaluate_screened(t, &refs[..fingers.len()]) {
+                                Ok(Screened::Evaluated(c)) => fast = Some(c),
+                                Ok(Screened::OutsideTolerance) => {
+                                    // N N^T proves a finite c and an angle beyond the tolerance:
+                                    // counted as the full kernel's result would be, without its
+                                    // eigenvectors.
+                                    counts.criterion_kernel += 1;
+                                    counts.configured += 1;
+                                    counts.full_rank += 1;
+                                    return (out, counts, local);
+                                }
+                                Err(_) => {}
+                            }
+                        }
+                    }
+                    let result = match fast {
+                        Some(c) => {
                             counts.criterion_kernel += 1;
+                            Ok(c)
+                        }
+                        None => {
+                            counts.criterion_general += 1;
+                            let template = local[si].get_or_insert_with(|| templates[si].clone());
+                            template.contacts = idx
+                                .iter()
+                                .map(|&k| ContactModel { surface: input.candidates[k as usize].surface, mu: s.mu })
+                                .collect();
+                            general_criterion(template, &pose, input.options)
+                        }
+                    };
+                    match result {
+                        Ok(c) => {
                             counts.configured += 1;
-                            counts.full_rank += 1;
-                            continue;
+                            if let (Some(cn), Some(angle)) = (
+                                c.condition_number.filter(|v| v.is_finite()),
+                                c.precision_angle_deg.filter(|v| v.is_finite()),
+                            ) {
+                                counts.full_rank += 1;
+                                if angle <= s.angle_tolerance_deg {
+                                    counts.precision_direction += 1;
+                                    out.push(Survivor {
+                                        condition_number: cn,
+                                        angle_deg: angle,
+                                        pose: pose_index as u32,
+                                        subset: si as u32,
+                                        set,
+                                    });
+                                }
+                            }
+                        }
+                        Err(Infeasibility::RankDeficientN { .. } | Infeasibility::UndecomposableN { .. }) => {
+                            counts.configured += 1;
                         }
                         Err(_) => {}
                     }
-                }
-            }
-            let (result, path) = match fast {
-                Some(c) => (Ok(c), CriterionPath::Kernel),
-                None => {
-                    template.contacts = idx
-                        .iter()
-                        .map(|&k| ContactModel { surface: input.candidates[k as usize].surface, mu: s.mu })
-                        .collect();
-                    (general_criterion(template, &pose, input.options), CriterionPath::General)
-                }
-            };
-            match path {
-                CriterionPath::Kernel => counts.criterion_kernel += 1,
-                CriterionPath::General => counts.criterion_general += 1,
-            }
-            match result {
-                Ok(c) => {
-                    counts.configured += 1;
-                    let (Some(cn), Some(angle)) =
-                        (c.condition_number.filter(|v| v.is_finite()), c.precision_angle_deg.filter(|v| v.is_finite()))
-                    else {
-                        continue;
-                    };
-                    counts.full_rank += 1;
-                    if angle <= s.angle_tolerance_deg {
-                        counts.precision_direction += 1;
-                        out.push(Survivor {
-                            condition_number: cn,
-                            angle_deg: angle,
-                            pose: pose_index as u32,
-                            subset: si as u32,
-                            set,
-                        });
-                    }
-                }
-                Err(Infeasibility::RankDeficientN { .. } | Infeasibility::UndecomposableN { .. }) => {
-                    counts.configured += 1;
-                }
-                Err(_) => {}
-            }
+                    (out, counts, local)
+                },
+            )
+            .map(|(out, counts, _)| (out, counts))
+            .collect();
+        for (sv, c) in parts {
+            out.extend(sv);
+            counts.add(&c);
         }
     }
-    counts.kernel_tables += cache.tables.len() as u64;
+    counts.kernel_tables += tables.len() as u64;
     (out, counts)
 }
 

@@ -11,6 +11,12 @@ use crate::system::ObjectPose;
 
 /// Default budget of candidate evaluations (`plan.budget_evaluations`).
 pub const DEFAULT_BUDGET_EVALUATIONS: u64 = 20_000;
+/// Default contact sets drawn at each sampled pose (`plan.sets_per_sampled_pose`): a tuned
+/// constant, not derived. The candidates of one pose share its finger tests and kernel tables,
+/// so a sample clustered by pose runs near the enumeration's speed; on `trifinger_peg` (30,300
+/// force-closure sets a pose) this many a pose, at many more poses in the same time, gave a
+/// better best `c` than a uniform sample (docs/performance.md).
+pub const DEFAULT_SETS_PER_SAMPLED_POSE: u64 = 1000;
 /// Default seed of the sampling (`plan.seed`).
 pub const DEFAULT_SEED: u64 = 1;
 /// Default guard on the size of the space (`plan.max_candidates`).
@@ -104,8 +110,9 @@ pub struct SpatialPlanSettings {
     pub budget_evaluations: u64,
     /// Seed of the sampling.
     pub seed: u64,
-    /// Contact sets drawn at each sampled pose (`plan.sets_per_sampled_pose`); `None`: every
-    /// candidate of the space equally likely. Not in the JSON when `None`.
+    /// Contact sets drawn at each sampled pose (`plan.sets_per_sampled_pose`, default
+    /// [`DEFAULT_SETS_PER_SAMPLED_POSE`]); `None` (settings built in code only): every candidate
+    /// of the space equally likely. Not in the JSON when `None`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sets_per_sampled_pose: Option<u64>,
     /// Guard on the size of the space.

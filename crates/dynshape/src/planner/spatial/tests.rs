@@ -286,6 +286,30 @@ fn the_result_does_not_depend_on_the_thread_count() {
 }
 
 #[test]
+fn the_default_sampled_search_of_the_built_in_does_not_depend_on_the_thread_count() {
+    // The built-in's own space (34,749 poses x 30,300 force-closure sets), sampled by pose as by
+    // default: the candidates of a pose are split over the threads, and the plan is the same.
+    let loaded =
+        load("trifinger_peg", &["plan.budget_evaluations=2500".into(), "plan.refine_starts=0".into()]).unwrap();
+    let built = build(&loaded.scenario).unwrap();
+    let settings = scenario::spatial_plan_settings(&built).unwrap();
+    let m = crate::planner::spatial::space::DEFAULT_SETS_PER_SAMPLED_POSE;
+    assert_eq!(settings.sets_per_sampled_pose, Some(m));
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| plan_of(&built, &settings))
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.counts.evaluated, 2500);
+    assert_eq!(a.counts.poses_visited, 2500u64.div_ceil(m));
+    assert!(a.counts.criterion_kernel > 0 && a.best().is_some());
+    assert_eq!(
+        serde_json::to_string(&(&a.top, &a.counts)).unwrap(),
+        serde_json::to_string(&(&b.top, &b.counts)).unwrap()
+    );
+}
+
+#[test]
 fn a_sampled_search_is_seeded_and_finds_only_grasps_of_the_whole_space() {
     let (_, built, settings) = reduced(&[]);
     let all = plan_of(&built, &settings);
@@ -341,8 +365,12 @@ fn a_search_sampled_pose_by_pose_draws_its_sets_at_few_poses_and_is_seeded() {
     assert!(n >= 1 && few.pose_count() == 8);
     let c = plan_of(&built, &few);
     assert_eq!((c.counts.evaluated, c.counts.poses_visited), (2 * n + 1, 3));
-    let (_, built, uniform) = reduced(&[four, &small[0]]);
+    let (_, built, mut uniform) = reduced(&[four, &small[0]]);
+    uniform.sets_per_sampled_pose = None;
     assert!(plan_of(&built, &uniform).counts.poses_visited > 3, "uniform sampling spreads over the poses");
+    // By default the sample is clustered by pose too.
+    let (_, _, default) = reduced(&[four, &small[0]]);
+    assert_eq!(default.sets_per_sampled_pose, Some(crate::planner::spatial::space::DEFAULT_SETS_PER_SAMPLED_POSE));
     // Zero sets is refused, naming the field.
     let loaded = load("trifinger_peg", &["plan.sets_per_sampled_pose=0".to_string()]).unwrap();
     let e = scenario::spatial_plan_settings(&build(&loaded.scenario).unwrap()).unwrap_err().to_string();
@@ -847,7 +875,9 @@ fn a_sampled_search_stopped_at_once_and_resumed_equals_the_search_never_stopped(
     let (_, built, settings) = batched(&[]);
     let space = spatial_space(&built, &settings);
     let budget = space / 4;
-    let (_, built, settings) = batched(&[&format!("plan.budget_evaluations={budget}"), "plan.seed=3"]);
+    // One set a pose while the poses last: the sample spreads over more than one batch.
+    let (_, built, settings) =
+        batched(&[&format!("plan.budget_evaluations={budget}"), "plan.seed=3", "plan.sets_per_sampled_pose=1"]);
     let full = plan_of(&built, &settings);
     assert!(!full.counts.exhaustive && full.progress.batches >= 2, "{:?}", full.progress);
     assert_eq!(full.counts.evaluated, budget);
