@@ -143,7 +143,9 @@ pub fn run_scenario(
     seed: u64,
     hooks: Hooks<'_>,
 ) -> Result<Option<Robustness>, CommandError> {
-    let options = built.analysis_options();
+    // The draws report c, the precision angle and the success probability: no classical metrics
+    // (a hull enumeration per analysis).
+    let options = crate::analysis::AnalysisOptions { classical_metrics: false, ..built.analysis_options() };
     let a = crate::analysis::analyze(&built.model, &built.pose, &options);
     let held = built.disturbance().kind == DisturbanceKind::Held;
     let nominal_perturbation = crate::robustness::Perturbation {

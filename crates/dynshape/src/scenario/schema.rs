@@ -723,7 +723,8 @@ pub struct PlanSpec {
     /// candidates: this many contact sets at each of `ceil(budget / n)` poses drawn with `seed`
     /// (the candidates of one pose share its finger tests and tables, so a sample runs near the
     /// enumeration's speed), >= 1. Default:
-    /// [`crate::planner::spatial::space::DEFAULT_SETS_PER_SAMPLED_POSE`]; `1` spreads the sample
+    /// [`crate::planner::spatial::space::default_sets_per_sampled_pose`] (1000, fewer for a budget
+    /// under 100,000 so that 100 poses are drawn); `1` spreads the sample
     /// over as many poses as the budget allows (one set a pose while the poses last).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sets_per_sampled_pose: Option<u64>,

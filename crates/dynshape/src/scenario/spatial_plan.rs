@@ -13,9 +13,8 @@ use crate::object::Shape;
 use crate::planner::planar::space::grid_nodes;
 use crate::planner::refine::{MAX_REFINE_EVALUATIONS, RefineSettings};
 use crate::planner::spatial::space::{
-    ConeAxis, DEFAULT_BUDGET_EVALUATIONS, DEFAULT_MAX_CANDIDATES, DEFAULT_NORMAL_CONE_DEG, DEFAULT_SEED,
-    DEFAULT_SETS_PER_SAMPLED_POSE, ListedContact, MAX_POSES, Orientation, OrientationFreedom, PositionFreedom,
-    SpatialPlanSettings,
+    ConeAxis, DEFAULT_BUDGET_EVALUATIONS, DEFAULT_MAX_CANDIDATES, DEFAULT_NORMAL_CONE_DEG, DEFAULT_SEED, ListedContact,
+    MAX_POSES, Orientation, OrientationFreedom, PositionFreedom, SpatialPlanSettings, default_sets_per_sampled_pose,
 };
 use crate::rotation::axis_angle;
 use crate::system::{ObjectPose, SystemModel};
@@ -625,7 +624,9 @@ pub fn spatial_plan_settings_of_spec(
         budget_s: spec.budget_s,
         budget_evaluations,
         seed,
-        sets_per_sampled_pose: Some(spec.sets_per_sampled_pose.unwrap_or(DEFAULT_SETS_PER_SAMPLED_POSE)),
+        sets_per_sampled_pose: Some(
+            spec.sets_per_sampled_pose.unwrap_or_else(|| default_sets_per_sampled_pose(budget_evaluations)),
+        ),
         max_candidates,
         nominal_position,
         nominal_orientation: Orientation::of_matrix(&nominal.rotation),

@@ -680,6 +680,7 @@ fn refine_one(
         })
         .collect();
     let (Some(fingers), Some(contacts)) = (fingers, contacts) else { return unrefined(g) };
+    let trial_options = AnalysisOptions { classical_metrics: false, ..options.clone() };
     let orientation = Orientation { rpy: g.rotation_rpy };
     let coordinates =
         settings.orientations.iter().position(|o| *o == orientation).map(|i| settings.orientation_coordinates[i]);
@@ -701,7 +702,9 @@ fn refine_one(
     let mut problem = Problem {
         model,
         settings,
-        options,
+        // The trial points' analyses skip the classical metrics (a hull enumeration each), which
+        // only the reported grasp carries: it is analysed again below with `options`.
+        options: &trial_options,
         collisions,
         regions: fingers.iter().map(|&f| FingerRegion::new(model, settings, f)).collect(),
         reach: fingers.iter().map(|&f| reach_m(&model.hand.fingers[f])).collect(),
@@ -743,6 +746,9 @@ fn refine_one(
     };
     let p = &state.point;
     let cs: Vec<&Candidate> = p.contacts.iter().collect();
+    // The accepted analysis again, with the classical metrics (the same c: the model is the same).
+    let analysis = analyze_grasp(model, settings.mu, &fingers, &cs, p.position, p.orientation, options);
+    debug_assert_eq!(analysis.condition_number, acc.analysis.condition_number);
     let mut grasp = planned_grasp(
         model,
         &fingers,
@@ -750,7 +756,7 @@ fn refine_one(
         (p.position, p.orientation),
         (acc.search_c, acc.search_angle_deg),
         (acc.verdict, acc.clearance),
-        acc.analysis,
+        analysis,
     );
     grasp.rank = g.rank;
     let r_change = p.orientation.rotation() * orientation.rotation().transpose();

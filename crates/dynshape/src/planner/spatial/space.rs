@@ -17,6 +17,18 @@ pub const DEFAULT_BUDGET_EVALUATIONS: u64 = 20_000;
 /// force-closure sets a pose) this many a pose, at many more poses in the same time, gave a
 /// better best `c` than a uniform sample (docs/performance.md).
 pub const DEFAULT_SETS_PER_SAMPLED_POSE: u64 = 1000;
+/// Fewest poses a sampled search draws by default, budget permitting: a small budget
+/// (`budget_evaluations` below `MIN_SAMPLED_POSES * DEFAULT_SETS_PER_SAMPLED_POSE`) draws fewer
+/// sets at each pose rather than fewer poses, so that it still looks at a spread of poses (two
+/// poses of `trifinger_peg` may hold no grasp along its precision plane). A tuned constant.
+pub const MIN_SAMPLED_POSES: u64 = 100;
+
+/// The contact sets drawn at each sampled pose when `plan.sets_per_sampled_pose` is not given,
+/// for a budget of `budget_evaluations`: [`DEFAULT_SETS_PER_SAMPLED_POSE`], or fewer (at least
+/// 1) so that [`MIN_SAMPLED_POSES`] poses are drawn.
+pub fn default_sets_per_sampled_pose(budget_evaluations: u64) -> u64 {
+    (budget_evaluations / MIN_SAMPLED_POSES).clamp(1, DEFAULT_SETS_PER_SAMPLED_POSE)
+}
 /// Default seed of the sampling (`plan.seed`).
 pub const DEFAULT_SEED: u64 = 1;
 /// Default guard on the size of the space (`plan.max_candidates`).
@@ -111,7 +123,7 @@ pub struct SpatialPlanSettings {
     /// Seed of the sampling.
     pub seed: u64,
     /// Contact sets drawn at each sampled pose (`plan.sets_per_sampled_pose`, default
-    /// [`DEFAULT_SETS_PER_SAMPLED_POSE`]); `None` (settings built in code only): every candidate
+    /// [`default_sets_per_sampled_pose`]); `None` (settings built in code only): every candidate
     /// of the space equally likely. Not in the JSON when `None`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sets_per_sampled_pose: Option<u64>,

@@ -293,8 +293,9 @@ fn the_default_sampled_search_of_the_built_in_does_not_depend_on_the_thread_coun
         load("trifinger_peg", &["plan.budget_evaluations=2500".into(), "plan.refine_starts=0".into()]).unwrap();
     let built = build(&loaded.scenario).unwrap();
     let settings = scenario::spatial_plan_settings(&built).unwrap();
-    let m = crate::planner::spatial::space::DEFAULT_SETS_PER_SAMPLED_POSE;
-    assert_eq!(settings.sets_per_sampled_pose, Some(m));
+    // A budget this small draws 25 sets at each of 100 poses.
+    let m = crate::planner::spatial::space::default_sets_per_sampled_pose(2500);
+    assert_eq!((m, settings.sets_per_sampled_pose), (25, Some(m)));
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| plan_of(&built, &settings))
@@ -307,6 +308,27 @@ fn the_default_sampled_search_of_the_built_in_does_not_depend_on_the_thread_coun
         serde_json::to_string(&(&a.top, &a.counts)).unwrap(),
         serde_json::to_string(&(&b.top, &b.counts)).unwrap()
     );
+}
+
+#[test]
+fn a_small_default_budget_samples_fewer_sets_at_a_hundred_poses_and_still_finds_grasps() {
+    use crate::planner::spatial::space::{DEFAULT_SETS_PER_SAMPLED_POSE, default_sets_per_sampled_pose};
+    assert_eq!(default_sets_per_sampled_pose(1_000_000), DEFAULT_SETS_PER_SAMPLED_POSE);
+    assert_eq!(default_sets_per_sampled_pose(100_000), DEFAULT_SETS_PER_SAMPLED_POSE);
+    assert_eq!(default_sets_per_sampled_pose(2000), 20);
+    assert_eq!(default_sets_per_sampled_pose(50), 1);
+    // With 1000 sets a pose, `--budget 2000` would look at two poses of trifinger_peg, and
+    // neither holds a grasp along the precision plane; at 100 poses of 20 sets some do.
+    let set = |o: &[&str]| o.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    for (overrides, finds) in [
+        (set(&["plan.budget_evaluations=2000", "plan.refine_starts=0"]), true),
+        (set(&["plan.budget_evaluations=2000", "plan.refine_starts=0", "plan.sets_per_sampled_pose=1000"]), false),
+    ] {
+        let built = build(&load("trifinger_peg", &overrides).unwrap().scenario).unwrap();
+        let plan = plan_of(&built, &scenario::spatial_plan_settings(&built).unwrap());
+        assert_eq!(plan.counts.poses_visited, if finds { 100 } else { 2 });
+        assert_eq!(plan.best().is_some(), finds, "{overrides:?}");
+    }
 }
 
 #[test]
@@ -368,9 +390,10 @@ fn a_search_sampled_pose_by_pose_draws_its_sets_at_few_poses_and_is_seeded() {
     let (_, built, mut uniform) = reduced(&[four, &small[0]]);
     uniform.sets_per_sampled_pose = None;
     assert!(plan_of(&built, &uniform).counts.poses_visited > 3, "uniform sampling spreads over the poses");
-    // By default the sample is clustered by pose too.
+    // By default the sample is clustered by pose too (this budget is small: 100 poses' worth).
     let (_, _, default) = reduced(&[four, &small[0]]);
-    assert_eq!(default.sets_per_sampled_pose, Some(crate::planner::spatial::space::DEFAULT_SETS_PER_SAMPLED_POSE));
+    let expected = crate::planner::spatial::space::default_sets_per_sampled_pose(2 * n + 1);
+    assert_eq!(default.sets_per_sampled_pose, Some(expected));
     // Zero sets is refused, naming the field.
     let loaded = load("trifinger_peg", &["plan.sets_per_sampled_pose=0".to_string()]).unwrap();
     let e = scenario::spatial_plan_settings(&build(&loaded.scenario).unwrap()).unwrap_err().to_string();
