@@ -20,6 +20,15 @@ def simulate(
     progress: ProgressCallback = None,
     write_runs: Optional[str] = None,
 ) -> Tuple[Optional[str], Optional[str]]: ...
+def robustness(
+    origin: str,
+    text: str,
+    overrides: List[str],
+    draws: Optional[int] = None,
+    seed: Optional[int] = None,
+    out: Optional[str] = None,
+    progress: ProgressCallback = None,
+) -> str: ...
 def condition_map(
     origin: str,
     text: str,

@@ -129,7 +129,7 @@ pub(crate) fn unit_or_zero(v: &Vector3<f64>) -> Vector3<f64> {
 }
 
 /// The coordinate axis least aligned with `v` (never parallel to a non-zero `v`).
-fn least_aligned_axis(v: &Vector3<f64>) -> Vector3<f64> {
+pub(crate) fn least_aligned_axis(v: &Vector3<f64>) -> Vector3<f64> {
     let a = v.abs();
     if a.x <= a.y && a.x <= a.z {
         Vector3::x()

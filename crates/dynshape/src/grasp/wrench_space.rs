@@ -55,7 +55,7 @@ use std::collections::BTreeMap;
 use nalgebra::{DVector, Matrix3, Vector3};
 use serde::Serialize;
 
-use super::friction::{ContactFrame, restricted_cone};
+use super::friction::{ContactFrame, least_aligned_axis, restricted_cone};
 use crate::space::Restriction;
 
 /// Edges of each contact's friction pyramid in a spatial analysis (in a plane the cone has two).
@@ -518,18 +518,6 @@ fn scale_of(points: &[&DVector<f64>]) -> f64 {
 /// The wrench dimension of `p` (3 or 6).
 fn dim_of(p: &PrimitiveWrenches) -> usize {
     p.wrenches.iter().flatten().next().map_or(0, |w| w.len())
-}
-
-/// The coordinate axis least aligned with `v` (never parallel to a non-zero `v`).
-fn least_aligned_axis(v: &Vector3<f64>) -> Vector3<f64> {
-    let a = v.abs();
-    if a.x <= a.y && a.x <= a.z {
-        Vector3::x()
-    } else if a.y <= a.z {
-        Vector3::y()
-    } else {
-        Vector3::z()
-    }
 }
 
 #[cfg(test)]
