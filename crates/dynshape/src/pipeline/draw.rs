@@ -165,58 +165,10 @@ pub fn map_figures(
     Err(no_figures((nodes, x, y, name, dir)))
 }
 
-/// The figure of a robustness run (`dynshape robustness --out`): histograms of `c`, of the
-/// precision angle and (with a clearance) of the success probability over the feasible draws,
-/// the nominal values marked, as `<out>/robustness.{svg,png}`. Returns the files written.
-///
-/// # Errors
-/// The directory or a file cannot be written, or a build without figures.
-pub fn robustness_figures(
-    r: &super::robustness::Robustness,
-    name: &str,
-    out: &Path,
-) -> Result<Vec<String>, CommandError> {
-    #[cfg(feature = "figures")]
-    {
-        use crate::figures::{HistogramPanel, RobustnessData, robustness_figure};
-        let feasible: Vec<&crate::robustness::DrawResult> = r.per_draw.iter().filter(|d| d.feasible).collect();
-        let mut panels = vec![
-            HistogramPanel {
-                label: "condition number c".into(),
-                values: feasible.iter().filter_map(|d| d.condition_number).collect(),
-                nominal: r.nominal.condition_number,
-            },
-            HistogramPanel {
-                label: "angle to the precision axis or plane [deg]".into(),
-                values: feasible.iter().filter_map(|d| d.precision_angle_deg).collect(),
-                nominal: r.nominal.precision_angle_deg,
-            },
-        ];
-        if r.distributions.success_probability.is_some() {
-            panels.push(HistogramPanel {
-                label: format!("success probability ({})", r.success_model.replace('_', " ")),
-                values: feasible.iter().filter_map(|d| d.success_probability).collect(),
-                nominal: r.nominal.success_probability,
-            });
-        }
-        let d = &r.distributions;
-        let notes = vec![
-            format!("{} draws, seed {}", d.draws, r.seed),
-            format!("{} feasible ({:.1} %)", d.feasible, 100.0 * d.feasible_fraction),
-            "histograms: feasible draws".into(),
-        ];
-        let data = RobustnessData { title: format!("{name}: robustness to model error"), panels, notes };
-        let paths = robustness_figure(&data, out, "robustness")?;
-        Ok([paths.svg, paths.png].iter().map(|p| p.display().to_string()).collect())
-    }
-    #[cfg(not(feature = "figures"))]
-    return Err(no_figures((r, name, out)));
-}
-
 /// The refusal to draw of a build without the `figures` feature (what it would have drawn is
 /// dropped).
 #[cfg(not(feature = "figures"))]
-fn no_figures<T>(_unused: T) -> CommandError {
+pub(super) fn no_figures<T>(_unused: T) -> CommandError {
     CommandError::Refused("this build of dynshape draws no figures: build it with its `figures` feature".into())
 }
 

@@ -82,7 +82,7 @@ pub fn robustness(
     };
     let elapsed_s = start.elapsed().as_secs_f64();
     let figures = match &request.out {
-        Some(dir) => super::draw::robustness_figures(&value, &built.resolved.name, dir)?,
+        Some(dir) => robustness_figures(&value, &built.resolved.name, dir)?,
         None => Vec::new(),
     };
     let json = if request.json || request.out.is_some() {
@@ -279,4 +279,48 @@ fn summary(origin: &str, r: &Robustness, elapsed_s: f64) -> String {
     }
     let _ = writeln!(s, "  elapsed: {elapsed_s:.2} s");
     s
+}
+
+/// The figure of a robustness run (`dynshape robustness --out`): histograms of `c`, of the
+/// precision angle and (with a clearance) of the success probability over the feasible draws,
+/// the nominal values marked, as `<out>/robustness.{svg,png}`. Returns the files written.
+///
+/// # Errors
+/// The directory or a file cannot be written, or a build without figures.
+fn robustness_figures(r: &Robustness, name: &str, out: &std::path::Path) -> Result<Vec<String>, CommandError> {
+    #[cfg(feature = "figures")]
+    {
+        use crate::figures::{HistogramPanel, RobustnessData, robustness_figure};
+        let feasible: Vec<&crate::robustness::DrawResult> = r.per_draw.iter().filter(|d| d.feasible).collect();
+        let mut panels = vec![
+            HistogramPanel {
+                label: "condition number c".into(),
+                values: feasible.iter().filter_map(|d| d.condition_number).collect(),
+                nominal: r.nominal.condition_number,
+            },
+            HistogramPanel {
+                label: "angle to the precision axis or plane [deg]".into(),
+                values: feasible.iter().filter_map(|d| d.precision_angle_deg).collect(),
+                nominal: r.nominal.precision_angle_deg,
+            },
+        ];
+        if r.distributions.success_probability.is_some() {
+            panels.push(HistogramPanel {
+                label: format!("success probability ({})", r.success_model.replace('_', " ")),
+                values: feasible.iter().filter_map(|d| d.success_probability).collect(),
+                nominal: r.nominal.success_probability,
+            });
+        }
+        let d = &r.distributions;
+        let notes = vec![
+            format!("{} draws, seed {}", d.draws, r.seed),
+            format!("{} feasible ({:.1} %)", d.feasible, 100.0 * d.feasible_fraction),
+            "histograms: feasible draws".into(),
+        ];
+        let data = RobustnessData { title: format!("{name}: robustness to model error"), panels, notes };
+        let paths = robustness_figure(&data, out, "robustness")?;
+        Ok([paths.svg, paths.png].iter().map(|p| p.display().to_string()).collect())
+    }
+    #[cfg(not(feature = "figures"))]
+    return Err(super::draw::no_figures((r, name, out)));
 }

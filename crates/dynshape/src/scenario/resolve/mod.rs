@@ -5,6 +5,7 @@ mod checks;
 mod contacts;
 mod hand;
 mod object;
+mod uncertainty;
 
 use std::f64::consts::PI;
 
@@ -192,7 +193,7 @@ pub fn build(s: &Scenario) -> Result<BuiltScenario, Error> {
         None => fingers,
     };
     check_prediction_periods(s)?;
-    let uncertainty = super::settings::uncertainty_of(&s.uncertainty, dim)?;
+    let uncertainty = uncertainty::uncertainty_of(&s.uncertainty, dim)?;
     let (object, com) = build_object(s)?;
     if s.grasp.contacts.len() != fingers.len() {
         return Err(Error::invalid(
